@@ -1,0 +1,237 @@
+"""All file-format knowledge: Parquet tables with schemas, JSON records, images, videos,
+ground truth and user-supplied tracks. Library code elsewhere works on arrays and frames."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from webcam3d.camera import Camera, Intrinsics, Pose
+from webcam3d.schemas import TableSchema
+
+
+class InputError(ValueError):
+    """Bad user input: the message names the file and the problem."""
+
+
+# ---------------------------------------------------------------- tables and records
+def write_table(df: pd.DataFrame, path: str | Path, schema: TableSchema) -> Path:
+    schema.validate(df, str(path))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    df.reset_index(drop=True).to_parquet(path, index=False)
+    return path
+
+
+def read_table(path: str | Path, schema: TableSchema) -> pd.DataFrame:
+    try:
+        df = pd.read_parquet(path)
+    except Exception as exc:  # noqa: BLE001 - re-raised with the file name
+        raise InputError(f"{path}: cannot read Parquet table ({exc})") from exc
+    return schema.validate(df, str(path))
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def write_json(record: dict, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_jsonable(record), indent=2, allow_nan=False) + "\n")
+    return path
+
+
+def read_json(path: str | Path) -> dict:
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: cannot read JSON ({exc})") from exc
+
+
+# ---------------------------------------------------------------- images and videos
+def write_image(img: np.ndarray, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(path), img):
+        raise OSError(f"{path}: could not write image")
+    return path
+
+
+def read_image(path: str | Path, gray: bool = False) -> np.ndarray:
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE if gray else cv2.IMREAD_COLOR)
+    if img is None:
+        raise InputError(f"{path}: cannot read image")
+    return img
+
+
+def video_info(path: str | Path) -> dict:
+    """width, height, fps and frame count of a video; InputError if it cannot be opened."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: video file does not exist")
+    cap = cv2.VideoCapture(str(path))
+    try:
+        if not cap.isOpened():
+            raise InputError(f"{path}: cannot open video (unknown or corrupt format)")
+        info = {
+            "width": int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
+            "height": int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)),
+            "fps": float(cap.get(cv2.CAP_PROP_FPS)),
+            "frames": int(cap.get(cv2.CAP_PROP_FRAME_COUNT)),
+        }
+        ok, _ = cap.read()
+        if not ok or info["width"] <= 0:
+            raise InputError(f"{path}: video opens but no frame can be decoded")
+    finally:
+        cap.release()
+    return info
+
+
+def iter_frames(path: str | Path, frames: set[int] | None = None, gray: bool = False):
+    """Yield (frame_index, image) for every frame, or only the indices in `frames`."""
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        raise InputError(f"{path}: cannot open video")
+    last = max(frames) if frames else None
+    j = 0
+    try:
+        while True:
+            if frames is not None and j not in frames:
+                if not cap.grab():
+                    break
+            else:
+                ok, img = cap.read()
+                if not ok:
+                    break
+                yield j, (cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if gray else img)
+            j += 1
+            if last is not None and j > last:
+                break
+    finally:
+        cap.release()
+
+
+def write_video(path: str | Path, frames, fps: float, size: tuple[int, int], fourcc: str = "mp4v") -> int:
+    """Write BGR frames (iterable) as a video; returns the number written."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    wr = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), float(fps), size)
+    if not wr.isOpened():
+        raise OSError(f"{path}: cannot open video writer ({fourcc})")
+    n = 0
+    try:
+        for img in frames:
+            wr.write(img)
+            n += 1
+    finally:
+        wr.release()
+    return n
+
+
+# ---------------------------------------------------------------- ground truth
+def camera_record(cam: Camera, fps: float, t0: float) -> dict:
+    i = cam.intrinsics
+    q = cam.pose.quat_wxyz
+    return {
+        "width": i.width,
+        "height": i.height,
+        "model": "SIMPLE_DIVISION",
+        "params": i.params,
+        "cam_from_world": dict(zip(("qw", "qx", "qy", "qz"), q)) | dict(zip(("tx", "ty", "tz"), cam.pose.t)),
+        "fps": fps,
+        "t0": t0,
+    }
+
+
+def camera_from_record(name: str, rec: dict) -> tuple[Camera, float, float]:
+    """(Camera, fps, t0) from one entry of ground_truth/cameras.json."""
+    if rec.get("model", "SIMPLE_DIVISION") != "SIMPLE_DIVISION":
+        raise InputError(f"camera {name}: model {rec.get('model')} not supported (SIMPLE_DIVISION only)")
+    f, cx, cy, k = rec["params"]
+    p = rec["cam_from_world"]
+    pose = Pose.from_quat_wxyz([p["qw"], p["qx"], p["qy"], p["qz"]], [p["tx"], p["ty"], p["tz"]])
+    return Camera(name, Intrinsics(int(rec["width"]), int(rec["height"]), f, cx, cy, k), pose), rec["fps"], rec["t0"]
+
+
+def read_gt_cameras(gt_dir: str | Path) -> dict[str, tuple[Camera, float, float]]:
+    recs = read_json(Path(gt_dir) / "cameras.json")
+    return {name: camera_from_record(name, rec) for name, rec in recs.items()}
+
+
+def read_control_points(path: str | Path) -> pd.DataFrame:
+    from webcam3d.schemas import CONTROL_POINTS
+
+    try:
+        df = pd.read_csv(path)
+    except Exception as exc:  # noqa: BLE001
+        raise InputError(f"{path}: cannot read control points CSV ({exc})") from exc
+    return CONTROL_POINTS.validate(df, str(path))
+
+
+# ---------------------------------------------------------------- user-supplied tracks
+def read_supplied_tracks(path: str | Path) -> pd.DataFrame:
+    """Tracks a user supplies instead of video: CSV/Parquet/whitespace text with frame, x, y
+    [, track_id]. Drone-style files (`frame x y`, optional header, `0 0` = missing, 1-based
+    frames) load as they are; duplicate frames keep the first valid row."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: tracks file does not exist")
+    if path.suffix == ".parquet":
+        df = pd.read_parquet(path)
+    else:
+        rows = []
+        for line in path.read_text().splitlines():
+            parts = line.replace(",", " ").split()
+            if not parts:
+                continue
+            try:
+                rows.append([float(v) for v in parts])
+            except ValueError:
+                continue  # header line
+        if not rows:
+            raise InputError(f"{path}: no numeric rows (expected columns frame x y [track_id])")
+        width = len(rows[0])
+        if width not in (3, 4) or any(len(r) != width for r in rows):
+            raise InputError(f"{path}: expected 3 or 4 numeric columns (frame x y [track_id])")
+        cols = ["frame", "x", "y", "track_id"][:width]
+        df = pd.DataFrame(rows, columns=cols)
+    if not {"frame", "x", "y"} <= set(df.columns):
+        raise InputError(f"{path}: needs columns frame, x, y")
+    if "track_id" not in df:
+        df["track_id"] = 0
+    df = df[~((df.x == 0) & (df.y == 0))].dropna(subset=["x", "y"])
+    df = df.drop_duplicates(subset=["track_id", "frame"], keep="first")
+    out = pd.DataFrame(
+        {
+            "track_id": df.track_id.astype(np.int64),
+            "frame": df.frame.astype(np.int64),
+            "x": df.x.astype(float),
+            "y": df.y.astype(float),
+            "w": df["w"].astype(float) if "w" in df else 0.0,
+            "h": df["h"].astype(float) if "h" in df else 0.0,
+            "score": df["score"].astype(float) if "score" in df else 1.0,
+        }
+    )
+    return out.sort_values(["track_id", "frame"]).reset_index(drop=True)

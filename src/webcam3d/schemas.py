@@ -1,0 +1,78 @@
+"""One schema per Parquet artefact, checked on write and on read (webcam3d.io).
+
+A schema maps column name -> numpy dtype kind: "i" integer, "f" float, "U" string, "b" bool.
+Extra columns are allowed (documented per table); missing columns or wrong kinds are errors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pandas as pd
+
+
+@dataclass(frozen=True)
+class TableSchema:
+    name: str
+    columns: dict[str, str]
+
+    def validate(self, df: pd.DataFrame, source: str = "") -> pd.DataFrame:
+        where = f" in {source}" if source else ""
+        missing = [c for c in self.columns if c not in df.columns]
+        if missing:
+            raise ValueError(f"{self.name} table{where}: missing columns {missing}")
+        for col, kind in self.columns.items():
+            actual = df[col].dtype
+            ok = {
+                "i": pd.api.types.is_integer_dtype(actual),
+                "f": pd.api.types.is_float_dtype(actual) or pd.api.types.is_integer_dtype(actual),
+                "U": pd.api.types.is_string_dtype(actual) or pd.api.types.is_object_dtype(actual),
+                "b": pd.api.types.is_bool_dtype(actual),
+            }[kind]
+            if not ok and len(df):
+                raise ValueError(f"{self.name} table{where}: column {col!r} has dtype {actual}, expected kind {kind!r}")
+        return df
+
+
+FRAMES = TableSchema("frames", {"frame": "i", "t": "f"})
+"""Sampled frames of one camera: frame index in the video, t = frame / fps (camera clock, s)."""
+
+TRACKS = TableSchema(
+    "tracks", {"track_id": "i", "frame": "i", "x": "f", "y": "f", "w": "f", "h": "f", "score": "f"}
+)
+"""2D trajectories: centre x, y and box w, h in distorted pixels."""
+
+OBJECTS = TableSchema("objects", {"object_id": "i", "kind": "U", "t": "f", "x": "f", "y": "f", "z": "f"})
+"""Ground-truth 3D object centres on the world clock (metres, seconds)."""
+
+CONTROL_POINTS = TableSchema("control_points", {"point_id": "i", "camera": "U", "x": "f", "y": "f"})
+"""Control points in distorted pixels (CSV, DESIGN.md input contract)."""
+
+MATCHES = TableSchema("matches", {"xa": "f", "ya": "f", "xb": "f", "yb": "f", "score": "f"})
+"""Point correspondences between cameras a and b of a pair, distorted pixels."""
+
+CAMERAS = TableSchema(
+    "cameras",
+    {
+        "camera": "U",
+        "width": "i",
+        "height": "i",
+        "model": "U",
+        "qw": "f",
+        "qx": "f",
+        "qy": "f",
+        "qz": "f",
+        "tx": "f",
+        "ty": "f",
+        "tz": "f",
+        "alpha": "f",
+        "beta": "f",
+        "fps": "f",
+    },
+)
+"""Reconstructed cameras (cam_from_world); `params` is a list column of model parameters."""
+
+TRAJECTORIES = TableSchema("trajectories", {"object_id": "i", "t": "f", "x": "f", "y": "f", "z": "f"})
+"""Reconstructed 3D trajectories, t in seconds on the reference clock."""
+
+ALL = {s.name: s for s in (FRAMES, TRACKS, OBJECTS, CONTROL_POINTS, MATCHES, CAMERAS, TRAJECTORIES)}
