@@ -76,3 +76,28 @@ TRAJECTORIES = TableSchema("trajectories", {"object_id": "i", "t": "f", "x": "f"
 """Reconstructed 3D trajectories, t in seconds on the reference clock."""
 
 ALL = {s.name: s for s in (FRAMES, TRACKS, OBJECTS, CONTROL_POINTS, MATCHES, CAMERAS, TRAJECTORIES)}
+
+VISIBILITY = TableSchema(
+    "visibility",
+    {
+        "camera": "U",
+        "frame": "i",
+        "object_id": "i",
+        "x": "f",
+        "y": "f",
+        "x0": "f",
+        "y0": "f",
+        "x1": "f",
+        "y1": "f",
+        "visible_fraction": "f",
+    },
+)
+"""Synthetic ground truth: objects drawn in each frame of each camera. x, y: projected centre
+(distorted px); x0 y0 x1 y1: bbox of the visible rendered mask (pixel edges, NaN when fully
+occluded); visible_fraction: visible sub-pixel samples / samples the object would cover with
+no occluders (in-image part). Extra column `pixels`: visible area in pixels."""
+
+POINTS3D = TableSchema("points3d", {"point_id": "i", "x": "f", "y": "f", "z": "f"})
+"""Synthetic ground truth: 3D positions (world, m) of the control points."""
+
+ALL.update({s.name: s for s in (VISIBILITY, POINTS3D)})
