@@ -179,10 +179,15 @@ def _timesq() -> TwinSpec:
 
 def _aalshav() -> TwinSpec:
     lowc = dict(contrast=0.06, noise_scale=30.0)
+    quay = dict(material="paving", rgb=(0.55, 0.52, 0.48), cell=(1.2, 1.2), jitter=0.3, contrast=0.25, noise_scale=4.0)
     surf = (
-        ground(-3000, -1500, 4000, 0, material="grass", rgb=(0.42, 0.48, 0.36), **lowc),
+        ground(-3000, -1500, 350, 0, **quay),  # near cam0: only cam0 sees it up close
+        ground(350, -1500, 1250, 0, material="grass", rgb=(0.42, 0.48, 0.36), **lowc),
+        ground(1250, -1500, 4000, 0, **quay),
         ground(-3000, 0, 4000, 420, z=-1.0, material="water", rgb=(0.36, 0.42, 0.45), contrast=0.04, noise_scale=30.0),
-        ground(-3000, 420, 4000, 3000, material="grass", rgb=(0.44, 0.49, 0.38), **lowc),
+        ground(-3000, 420, 350, 3000, **quay),
+        ground(350, 420, 1250, 3000, material="grass", rgb=(0.44, 0.49, 0.38), **lowc),
+        ground(1250, 420, 4000, 3000, **quay),
     )
     # textured surroundings behind each camera: the cameras face each other, so each one
     # sees only the other's surroundings; the common view is the channel between them
@@ -317,10 +322,10 @@ def _texair() -> TwinSpec:
 
 
 def _lauwhav() -> TwinSpec:
-    lowc = dict(contrast=0.08, noise_scale=25.0)
+    lowc = dict(contrast=0.18, noise_scale=12.0)
     surf = (
         ground(-5000, -2000, 5000, 0, material="field", rgb=(0.5, 0.52, 0.45), **lowc),
-        Surface(origin=(-5000, 0, 0), edge_u=(10000, 0, 0), edge_v=(0, 30, -4.5), material="sand", rgb=(0.62, 0.6, 0.52), contrast=0.1, noise_scale=10.0),
+        Surface(origin=(-5000, 0, 0), edge_u=(10000, 0, 0), edge_v=(0, 30, -4.5), material="sand", rgb=(0.62, 0.6, 0.52), contrast=0.22, noise_scale=6.0),
         ground(-8000, 30, 8000, 9000, z=-4.5, material="water", rgb=(0.4, 0.45, 0.47), contrast=0.06, noise_scale=30.0),
     )
     # two breakwaters running obliquely out to sea: sloped stone flanks and a flat crest
@@ -332,9 +337,9 @@ def _lauwhav() -> TwinSpec:
         for side in (-1.0, 1.0):
             o = (round(x0 + side * 6 * nx, 3), round(30 + side * 6 * ny, 3), -1.5)
             surf += (Surface(origin=o, edge_u=axis, edge_v=(round(side * 7 * nx, 3), round(side * 7 * ny, 3), -3.0), material="sand",
-                             rgb=(0.5, 0.49, 0.45), contrast=0.16, noise_scale=3.0),)
+                             rgb=(0.5, 0.49, 0.45), contrast=0.4, noise_scale=2.5),)
         surf += (Surface(origin=(round(x0 - 6 * nx, 3), round(30 - 6 * ny, 3), -1.5), edge_u=axis, edge_v=(round(12 * nx, 3), round(12 * ny, 3), 0.0),
-                         material="field", rgb=(0.56, 0.55, 0.5), contrast=0.12, noise_scale=4.0),)
+                         material="field", rgb=(0.56, 0.55, 0.5), contrast=0.3, noise_scale=3.0),)
     return TwinSpec(
         name="lauwhav",
         description="Hazy, low-contrast harbour mouth without Manhattan structure (no buildings): ships.",

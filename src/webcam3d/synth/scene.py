@@ -161,7 +161,7 @@ class StaticScene:
         for o in range(OCTAVES):
             lam = scale / 2.0**o
             w = np.clip(lam / (3.0 * phi) - 1.0, 0.0, 1.0)
-            amp = 0.62**o
+            amp = 0.72**o
             norm += amp**2
             live = w > 0
             if not live.any():
