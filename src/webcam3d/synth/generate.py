@@ -212,6 +212,7 @@ def generate_twin(name: str | TwinSpec, out_dir: str | Path, seed: int = 0, dura
     Writes <cam>.mp4, background_<cam>.png, control_points.csv, manifest.json and
     ground_truth/{cameras.json, objects.parquet, visibility.parquet, points3d.parquet}."""
     t_start = time.perf_counter()
+    cpu_start = time.process_time()
     spec = resolve_spec(name, duration, **overrides)
     out = Path(out_dir)
     gt = out / "ground_truth"
@@ -240,6 +241,7 @@ def generate_twin(name: str | TwinSpec, out_dir: str | Path, seed: int = 0, dura
             img, depth, rays = render_static(world.scene, cam, ss)
             io.write_image(to_u8(img[..., ::-1]), out / f"background_{cam.name}.png")
             timings[f"static_{cam.name}"] = time.perf_counter() - t1
+            log.info("twin %s: static render of %s (%dx%d, ss=%d) in %.1f s", spec.name, cam.name, cam.intrinsics.width, cam.intrinsics.height, ss, timings[f"static_{cam.name}"])
             t1 = time.perf_counter()
             rend = CameraRenderer(cam, world.scene, world.objects, ss, img, depth, rays)
             offset = codec_offset(rend.static_u8, fps, out / f".codec_{cam.name}.mp4")
@@ -256,6 +258,7 @@ def generate_twin(name: str | TwinSpec, out_dir: str | Path, seed: int = 0, dura
 
             io.write_video(out / f"{cam.name}.mp4", gen(), fps, (cam.intrinsics.width, cam.intrinsics.height))
             timings[f"video_{cam.name}"] = time.perf_counter() - t1
+            log.info("twin %s: %d frames of %s at %g fps in %.1f s", spec.name, nf, cam.name, fps, timings[f"video_{cam.name}"])
         cols = ["camera", "frame", *VIS_COLUMNS]
         vis_df = pd.concat(vis_rows, ignore_index=True) if vis_rows else pd.DataFrame({c: [] for c in cols})
         vis_df = vis_df[cols].astype({"frame": np.int64, "object_id": np.int64})
@@ -263,6 +266,7 @@ def generate_twin(name: str | TwinSpec, out_dir: str | Path, seed: int = 0, dura
         n_both = objects_in_both(world)
         seen = vis_df[vis_df.pixels >= 4].groupby("object_id").camera.nunique()
         timings["total"] = time.perf_counter() - t_start
+        timings["cpu_total"] = time.process_time() - cpu_start
         manifest = {
             "twin": spec.name,
             "seed": int(seed),
