@@ -175,10 +175,13 @@ def make_objects(groups: tuple[ObjectGroup, ...], t_lo: float, t_hi: float, rng:
             cols["perp"].append(perp)
             cols["L"].append(max(L, 1e-9))
             cols["m"].append(rng.uniform(*g.mid))
-            cols["sign"].append(1.0 if (not g.both_ways or rng.random() < 0.5) else -1.0)
+            sign = 1.0 if (not g.both_ways or rng.random() < 0.5) else -1.0
+            cols["sign"].append(sign)
             cols["v"].append(rng.uniform(*g.speed) if g.kind != "marker" else 1e-9)
             cols["tm"].append(rng.uniform(t_lo, t_hi))
-            cols["off"].append(rng.uniform(-g.spread, g.spread))
+            # two-way lanes keep right: opposite directions use opposite halves of the lane
+            off = rng.uniform(-g.spread, g.spread)
+            cols["off"].append(-sign * abs(off) if g.both_ways else off)
             cols["dz"].append(rng.uniform(0, g.z_spread))
             cols["amp"].append(rng.uniform(0, g.wiggle))
             cols["w"].append(2 * np.pi / rng.uniform(*g.wiggle_period))
