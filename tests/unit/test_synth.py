@@ -137,7 +137,8 @@ def test_object_centres_land_on_rendered_objects(tiny_out):
     for cam, fps, t0 in world.cams:
         img, depth, rays = render_static(world.scene, cam, spec.supersample)
         rend = CameraRenderer(cam, world.scene, world.objects, spec.supersample, img, depth, rays)
-        owner = np.full((cam.intrinsics.height, cam.intrinsics.width), -1, np.int64)
+        ss = spec.supersample
+        owner = np.full((cam.intrinsics.height * ss, cam.intrinsics.width * ss), -1, np.int64)
         for j in (0, 5, 9):
             t = t0 + j / fps
             _, _ = rend.render(t, owner=owner)
@@ -150,7 +151,7 @@ def test_object_centres_land_on_rendered_objects(tiny_out):
                 r = v.loc[oid]
                 assert abs(r.x - x) < 0.01 and abs(r.y - y) < 0.01
                 assert r.x0 <= x <= r.x1 and r.y0 <= y <= r.y1
-                assert owner[int(y), int(x)] == oid
+                assert owner[int(y * ss), int(x * ss)] == oid  # the sub-pixel sample at the centre
                 checked += 1
     assert checked >= 5
 
@@ -172,18 +173,24 @@ def test_objects_table_interpolates_linearly(tiny_out):
 
 def test_video_and_background(tiny_out):
     out, manifest = tiny_out
+    vis = io.read_table(out / "ground_truth" / "visibility.parquet", VISIBILITY)
     for name, m in manifest["cameras"].items():
         info = io.video_info(out / f"{name}.mp4")
         assert (info["width"], info["height"]) == (m["width"], m["height"])
         assert info["frames"] == m["frames"] == int(1.5 * m["fps"])
         bg = io.read_image(out / f"background_{name}.png").astype(float)
         frames = np.stack([f for _, f in io.iter_frames(out / f"{name}.mp4")]).astype(float)
+        # pixels no object ever touched (visible-mask boxes, dilated by 2 px)
+        free = np.ones(bg.shape[:2], bool)
+        for r in vis[(vis.camera == name) & (vis.pixels > 0)].itertuples():
+            free[max(int(r.y0) - 2, 0) : int(r.y1) + 2, max(int(r.x0) - 2, 0) : int(r.x1) + 2] = False
+        assert free.mean() > 0.5
         med = np.median(frames, axis=0)
-        # moving objects vanish in the median; what is left is noise and compression
-        # (mp4v at this tiny resolution smooths the fine texture: a few DN, but no bias)
-        assert np.abs(med - bg).mean() < 4.5
-        assert np.abs((med - bg).mean(axis=(0, 1))).max() < 1.0
-        assert 0.5 < np.abs(frames[0] - bg).mean() < 10.0  # noisy, but not wildly
+        # what is left is noise and compression (mp4v at this tiny resolution smooths the
+        # fine texture: a few DN) but no colour bias
+        assert np.abs(med - bg)[free].mean() < 4.5
+        assert np.abs((med - bg)[free].mean(axis=0)).max() < 1.0
+        assert 0.5 < np.abs(frames[0] - bg)[free].mean() < 10.0  # noisy, but not wildly
     assert manifest["objects_in_both"] >= 1
 
 

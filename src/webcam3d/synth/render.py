@@ -129,8 +129,8 @@ class CameraRenderer:
 
     def render(self, t: float, owner: Array | None = None) -> tuple[Array, dict[str, Array]]:
         """Noise-free frame at world time t: (BGR uint8 [H x W x 3], records of the objects
-        drawn, as arrays keyed by VIS_COLUMNS). If `owner` ([H x W] int array) is given, it
-        is filled with the id of an object covering each pixel (-1: none)."""
+        drawn, as arrays keyed by VIS_COLUMNS). If `owner` ([H*ss x W*ss] int array) is
+        given, it is filled with the id of the object seen at each sub-pixel sample (-1: none)."""
         if owner is not None:
             owner[:] = -1
         ob = self.objects
@@ -218,7 +218,7 @@ class CameraRenderer:
         newc = self.static_flat[upix] * (1 - cnt / S)[:, None] + acc / S
         out.reshape(-1, 3)[upix] = to_u8(newc)
         if owner is not None:
-            owner.reshape(-1)[pix] = gid[win]
+            owner.reshape(-1)[wkey] = gid[win]
         # per-object records: visible mask bbox (pixel edges), visible fraction
         lw = lobj[win]
         n_vis = np.bincount(lw, minlength=len(alive))
