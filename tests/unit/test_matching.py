@@ -1,0 +1,142 @@
+"""Tests of webcam3d.matching: SIFT and learned matching on a synthetic textured pair with a
+known homography (so every match can be checked), conventions, pooling and errors."""
+
+from __future__ import annotations
+
+import socket
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from webcam3d import matching as mt
+from webcam3d.schemas import MATCHES
+
+
+def _texture(w=320, h=240, seed=0):
+    rng = np.random.default_rng(seed)
+    img = np.full((h, w, 3), 128, np.uint8)
+    for _ in range(250):
+        c = tuple(int(v) for v in rng.integers(0, 256, 3))
+        p = tuple(int(v) for v in rng.integers(0, [w, h]))
+        if rng.random() < 0.5:
+            cv2.circle(img, p, int(rng.integers(3, 14)), c, -1)
+        else:
+            q = tuple(int(v) for v in np.array(p) + rng.integers(-25, 25, 2))
+            cv2.rectangle(img, p, q, c, -1)
+    return cv2.GaussianBlur(img, (3, 3), 0)
+
+
+H_AB = np.array([[0.95, 0.05, 12.0], [-0.04, 0.97, 8.0], [1e-5, 2e-5, 1.0]])
+
+
+def _pair(w=320, h=240):
+    a = _texture(w, h)
+    # OpenCV warps in its own pixel convention (centres at integers); H in that convention
+    b = cv2.warpPerspective(a, H_AB, (w, h), flags=cv2.INTER_LINEAR, borderValue=(128, 128, 128))
+    return a, b
+
+
+def _h_error(m: pd.DataFrame) -> np.ndarray:
+    """Transfer error (px) of matches under the true homography, COLMAP convention in/out."""
+    xa, xb = mt.matches_array(m)
+    pa = cv2.perspectiveTransform((xa - 0.5).reshape(-1, 1, 2), H_AB).reshape(-1, 2) + 0.5
+    return np.linalg.norm(pa - xb, axis=1)
+
+
+def test_presets_and_conf():
+    assert {"sift", "aliked+lightglue", "disk+lightglue"} <= set(mt.CONFS)
+    assert mt.CONFS["aliked+lightglue"].learned.features == "aliked"
+    assert mt.CONFS["disk+lightglue"].learned.features == "disk"
+    c = mt.match_conf("sift", resolutions=(640,))
+    assert c.method == "sift" and c.resolutions == (640,)
+    with pytest.raises(ValueError):
+        mt.match_conf("superglue")
+    with pytest.raises(ValueError):
+        mt.MatchConf(method="orb")
+    with pytest.raises(ValueError):
+        mt.MatchConf(resolutions=())
+
+
+@pytest.mark.parametrize("res", [None, 200])
+def test_sift_matches_are_correct_in_original_pixels(res):
+    a, b = _pair()
+    m, info = mt.match_images(a, b, mt.match_conf("sift", resolutions=(res,)))
+    MATCHES.validate(m)
+    assert info["n_matches"] == len(m) > 50 and info["seconds"] > 0
+    err = _h_error(m)
+    tol = 1.5 if res is None else 3.0
+    assert np.median(err) < tol / 2 and np.mean(err < tol) > 0.9
+    assert (m["score"].diff().dropna() <= 1e-12).all()  # sorted by score
+
+
+def test_learned_matcher_smoke_offline(monkeypatch):
+    """ALIKED+LightGlue on a 320 px pair with every network path disabled."""
+    import torch
+
+    def no_net(*args, **kwargs):
+        raise RuntimeError("network access attempted")
+
+    monkeypatch.setattr(torch.hub, "download_url_to_file", no_net)
+    monkeypatch.setattr(torch.hub, "load_state_dict_from_url", no_net)
+    monkeypatch.setattr(socket.socket, "connect", no_net)
+    mt.load_learned.cache_clear()
+    a, b = _pair()
+    m, info = mt.match_images(a, b, mt.match_conf("aliked+lightglue", resolutions=(320,), threads=2))
+    MATCHES.validate(m)
+    assert info["n_keypoints_a"] > 100 and len(m) > 50
+    err = _h_error(m)
+    assert np.median(err) < 1.5 and np.mean(err < 3) > 0.9
+    assert ((m["score"] >= 0) & (m["score"] <= 1)).all()
+
+
+@pytest.mark.slow
+def test_disk_lightglue_smoke():
+    a, b = _pair()
+    m, _ = mt.match_images(a, b, mt.match_conf("disk+lightglue", resolutions=(320,)))
+    assert len(m) > 30 and np.median(_h_error(m)) < 2
+
+
+def test_swapping_images_swaps_columns():
+    a, b = _pair()
+    conf = mt.match_conf("sift", sift=mt.SiftConf(mutual=True))
+    m_ab, _ = mt.match_images(a, b, conf)
+    m_ba, _ = mt.match_images(b, a, conf)
+    key = lambda df, c: set(map(tuple, np.round(df[c].to_numpy(), 2)))  # noqa: E731
+    ab = key(m_ab, ["xa", "ya", "xb", "yb"])
+    ba = key(m_ba, ["xb", "yb", "xa", "ya"])
+    assert len(ab & ba) > 0.8 * min(len(ab), len(ba))
+
+
+def test_pooling_and_dedup():
+    a, b = _pair()
+    conf = mt.match_conf("sift")
+    single, _ = mt.match_images(a, b, conf)
+    pooled, info = mt.match_pooled([a, a], [b, b], [conf, conf])
+    assert len(info["parts"]) == 4
+    assert len(pooled) == len(mt.dedup(single, 1.5))  # identical parts collapse
+    ms, _ = mt.match_images(a, b, mt.match_conf("sift", resolutions=(None, 200)))
+    assert len(ms) >= len(single)
+    assert len(mt.dedup(mt.empty_matches(), 1.5)) == 0
+
+
+def test_featureless_images_give_empty_matches():
+    flat = np.full((120, 160, 3), 90, np.uint8)
+    m, info = mt.match_images(flat, flat, mt.match_conf("sift"))
+    MATCHES.validate(m)
+    assert len(m) == 0 and info["n_matches"] == 0
+
+
+def test_bad_input():
+    with pytest.raises(ValueError):
+        mt.match_images(np.zeros((4, 4), np.uint8), np.zeros((100, 100), np.uint8), mt.CONFS["sift"])
+    with pytest.raises(ValueError):
+        mt.match_pooled([], [], [mt.CONFS["sift"]])
+
+
+def test_draw_matches():
+    a, b = _pair()
+    m, _ = mt.match_images(a, b, mt.CONFS["sift"])
+    img = mt.draw_matches(a, b, m, height=200)
+    assert img.shape[0] == 200 and img.shape[2] == 3 and img.shape[1] == 2 * round(320 * 200 / 240)

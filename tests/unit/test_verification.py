@@ -1,0 +1,161 @@
+"""Tests of webcam3d.verification on synthetic correspondences with known F."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from webcam3d.camera import Camera, Intrinsics, Pose, fundamental_from_cameras, sampson_distance
+from webcam3d.verification import (
+    ReliabilityConf,
+    VerifyConf,
+    coverage,
+    estimate_fundamental,
+    log10_nfa,
+    verify_matches,
+    verify_points,
+)
+
+W, H = 1280, 720
+
+
+def _cams(k: float = 0.0):
+    intr = Intrinsics.centred(W, H, 1000.0, k)
+    a = Camera("a", intr, Pose.look_at([0, -20, 5], [0, 0, 0]))
+    b = Camera("b", intr, Pose.look_at([12, -16, 6], [0, 0, 0]))
+    return a, b
+
+
+def _scene(n_in=300, n_out=300, noise=0.5, k=0.0, seed=0, clustered=False):
+    """Inliers: projections of random 3D points (+ Gaussian noise px); outliers: random pixel
+    pairs. Returns xa, xb (distorted px), truth inlier mask, true F (undistorted px), cams."""
+    rng = np.random.default_rng(seed)
+    a, b = _cams(k)
+    spread = 0.4 if clustered else 6.0
+    X = rng.uniform(-spread, spread, (4 * n_in, 3)) + ([3.0, 1.0, 1.0] if clustered else 0.0)
+    ua, _ = a.project(X)
+    ub, _ = b.project(X)
+    vis = a.in_image(ua, 2) & b.in_image(ub, 2)
+    ua, ub = ua[vis][:n_in], ub[vis][:n_in]
+    ua = ua + rng.normal(0, noise, ua.shape)
+    ub = ub + rng.normal(0, noise, ub.shape)
+    oa = rng.uniform([0, 0], [W, H], (n_out, 2))
+    ob = rng.uniform([0, 0], [W, H], (n_out, 2))
+    xa, xb = np.vstack([ua, oa]), np.vstack([ub, ob])
+    truth = np.r_[np.ones(len(ua), bool), np.zeros(n_out, bool)]
+    perm = rng.permutation(len(xa))
+    return xa[perm], xb[perm], truth[perm], fundamental_from_cameras(a, b), (a, b)
+
+
+def _table(xa, xb):
+    return pd.DataFrame({"xa": xa[:, 0], "ya": xa[:, 1], "xb": xb[:, 0], "yb": xb[:, 1], "score": np.ones(len(xa))})
+
+
+@pytest.mark.parametrize("est", ["ransac", "magsac"])
+def test_recovers_known_f_with_outliers(est):
+    xa, xb, truth, F_true, _ = _scene(seed=1)
+    v = verify_points(xa, xb, (W, H), (W, H), VerifyConf(estimator=est, threshold_px=1.5))
+    assert v.F.shape == (3, 3) and v.inliers.shape == (len(xa),) and v.inliers.dtype == bool
+    assert v.status == "ok", v.reason
+    precision = np.mean(truth[v.inliers])
+    recall = np.mean(v.inliers[truth])
+    assert precision > 0.97 and recall > 0.8
+    # estimated F explains the true inliers like the true F does
+    assert np.median(sampson_distance(v.F, xa[truth], xb[truth])) < 1.5
+    assert 0.0 < v.confidence <= 1.0
+
+
+def test_magsac_not_worse_than_ransac_on_noisy_data():
+    scores = {}
+    for est in ("ransac", "magsac"):
+        err = []
+        for seed in range(4):
+            xa, xb, truth, F_true, _ = _scene(n_in=200, n_out=400, noise=1.5, seed=10 + seed)
+            v = verify_points(xa, xb, (W, H), (W, H), VerifyConf(estimator=est, threshold_px=3.0))
+            # distance of the noise-free geometry: error of F on the true inliers
+            err.append(np.median(sampson_distance(v.F, xa[truth], xb[truth])))
+        scores[est] = np.mean(err)
+    assert scores["magsac"] <= scores["ransac"] * 1.1, scores
+
+
+def test_undistortion_with_calibration():
+    k = -0.25
+    xa, xb, truth, F_true, (a, b) = _scene(k=k, seed=2, noise=0.3)
+    m = _table(xa, xb)
+    out, rec = verify_matches(m, (W, H), (W, H), VerifyConf(), a.intrinsics, b.intrinsics)
+    assert rec["frame"] == "undistorted" and rec["status"] == "ok"
+    assert list(out.columns[:5]) == ["xa", "ya", "xb", "yb", "score"]
+    # output matches stay in distorted pixels (subset of the input rows)
+    assert np.isin(out["xa"].to_numpy(), m["xa"].to_numpy()).all()
+    F = np.asarray(rec["F"])
+    ua, ub = a.intrinsics.undistort_pixels(xa[truth]), b.intrinsics.undistort_pixels(xb[truth])
+    assert np.median(sampson_distance(F, ua, ub)) < 1.0
+    # without the calibration, raw pixels: fewer inliers under strong distortion
+    out_raw, rec_raw = verify_matches(m, (W, H), (W, H), VerifyConf())
+    assert rec_raw["frame"] == "distorted" and rec_raw["intrinsics_a"] is None
+    assert rec_raw["n_inliers"] < rec["n_inliers"]
+
+
+def test_clustered_inliers_are_unreliable():
+    xa, xb, truth, _, _ = _scene(n_in=80, n_out=150, clustered=True, seed=3)
+    v = verify_points(xa, xb, (W, H), (W, H), VerifyConf())
+    assert v.status == "unreliable"
+    assert "clustered" in v.reason
+
+
+def test_pure_outliers_are_not_ok():
+    rng = np.random.default_rng(4)
+    xa, xb = rng.uniform([0, 0], [W, H], (400, 2)), rng.uniform([0, 0], [W, H], (400, 2))
+    for est in ("ransac", "magsac"):
+        v = verify_points(xa, xb, (W, H), (W, H), VerifyConf(estimator=est))
+        assert v.status in ("unreliable", "failed"), (est, v.reason)
+        assert v.confidence < 0.5
+
+
+def test_no_overlap_gives_failed_empty_result():
+    m = _table(np.zeros((3, 2)) + 10, np.zeros((3, 2)) + 20)
+    out, rec = verify_matches(m, (W, H), (W, H), VerifyConf())
+    assert rec["status"] == "failed" and "tentative" in rec["reason"]
+    assert len(out) == 0 and rec["F"] is None and rec["n_inliers"] == 0
+    empty = m.iloc[:0]
+    out, rec = verify_matches(empty, (W, H), (W, H), VerifyConf())
+    assert rec["status"] == "failed" and len(out) == 0
+    assert list(out.columns[:5]) == ["xa", "ya", "xb", "yb", "score"]
+
+
+def test_swapping_cameras_transposes_f():
+    xa, xb, truth, _, _ = _scene(seed=5)
+    v = verify_points(xa, xb, (W, H), (W, H), VerifyConf(estimator="ransac"))
+    w = verify_points(xb, xa, (W, H), (W, H), VerifyConf(estimator="ransac"))
+    d1 = sampson_distance(v.F, xa[truth], xb[truth])
+    d2 = sampson_distance(w.F.T, xa[truth], xb[truth])
+    assert np.median(d1) < 1.5 and np.median(d2) < 1.5
+
+
+def test_nfa_and_coverage_helpers():
+    assert log10_nfa(1000, 200, 1.5, (W, H)) < -50
+    assert log10_nfa(1000, 12, 1.5, (W, H)) > 0
+    assert log10_nfa(5, 3, 1.5, (W, H)) == np.inf
+    full = np.repeat(np.array([[0, 0], [W, 0], [W, H], [0, H]], float), 2, axis=0)
+    hull, cells = coverage(full, (W, H), grid=4)
+    assert hull == pytest.approx(1.0) and cells == 4
+    assert coverage(np.zeros((0, 2)), (W, H)) == (0.0, 0)
+
+
+def test_errors():
+    with pytest.raises(ValueError):
+        VerifyConf(estimator="lmeds")
+    with pytest.raises(ValueError):
+        VerifyConf(threshold_px=0)
+    with pytest.raises(ValueError):
+        verify_points(np.zeros((10, 2)), np.zeros((9, 2)), (W, H), (W, H), VerifyConf())
+    F, mask = estimate_fundamental(np.zeros((5, 2)), np.zeros((5, 2)), VerifyConf())
+    assert F is None and mask.shape == (5,) and not mask.any()
+
+
+def test_deterministic():
+    xa, xb, _, _, _ = _scene(seed=6)
+    conf = VerifyConf(reliability=ReliabilityConf(n_bootstrap=3))
+    v1, v2 = verify_points(xa, xb, (W, H), (W, H), conf), verify_points(xa, xb, (W, H), (W, H), conf)
+    assert np.array_equal(v1.inliers, v2.inliers) and np.allclose(v1.F, v2.F)
