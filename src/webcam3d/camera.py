@@ -196,5 +196,5 @@ def ray_angle_error_deg(est: Intrinsics, true: Intrinsics, grid: int = 32) -> fl
     uv = np.stack(np.meshgrid(u, v), -1).reshape(-1, 2)
     ra, rb = est.rays(uv), true.rays(uv)
     ok = np.isfinite(ra).all(1) & np.isfinite(rb).all(1)
-    cos = np.clip(np.sum(ra[ok] * rb[ok], axis=1), -1, 1)
-    return float(np.degrees(np.arccos(cos)).mean()) if ok.any() else float("nan")
+    ang = np.arctan2(np.linalg.norm(np.cross(ra[ok], rb[ok]), axis=1), np.sum(ra[ok] * rb[ok], axis=1))
+    return float(np.degrees(ang).mean()) if ok.any() else float("nan")

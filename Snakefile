@@ -1,0 +1,21 @@
+# webcam3d: cameras, sync, static structure and object trajectories from webcam videos.
+# Table of contents; the stages are in rules/, their logic in src/webcam3d/.
+from snakemake.utils import min_version
+
+min_version("9.0")
+
+
+configfile: "config/config.yaml"
+configfile: "config/datasets.yaml"
+
+
+include: "rules/common.smk"
+include: "rules/synth.smk"
+include: "rules/frames.smk"
+include: "rules/summary.smk"
+
+
+rule all:
+    input:
+        "results/all_datasets",
+    default_target: True

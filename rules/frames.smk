@@ -1,0 +1,18 @@
+# Per camera: frame sampling, static background, camera facts (size, fps, frame count).
+
+
+rule frames:
+    input:
+        source=camera_source,
+    output:
+        frames="results/{ds}/cams/{cam}/frames.parquet",
+        background="results/{ds}/cams/{cam}/background.png",
+        camera="results/{ds}/cams/{cam}/camera.json",
+    params:
+        camera=camera_entry,
+        conf=config["frames"],
+        code=code_version("frames", "io", "schemas"),
+    log:
+        "logs/{ds}/frames/{cam}.log",
+    script:
+        "../workflow/scripts/frames.py"

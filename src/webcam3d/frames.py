@@ -1,0 +1,80 @@
+"""Per camera: sample frames evenly over the video and build a clean static background
+(temporal median of the samples: moving objects vanish where they cover a pixel less than
+half of the time)."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from webcam3d.io import InputError, iter_frames, video_info
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class FramesConf:
+    n_samples: int = 60  # frames sampled evenly over the video
+    min_frames: int = 10  # fewer frames than this: InputError
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "FramesConf":
+        return cls(**(d or {}))
+
+
+def sample_indices(n_frames: int, n_samples: int) -> np.ndarray:
+    """Evenly spaced frame indices [n] in [0, n_frames), unique, sorted."""
+    if n_frames <= 0:
+        return np.zeros(0, dtype=np.int64)
+    return np.unique(np.linspace(0, n_frames - 1, min(n_samples, n_frames)).round().astype(np.int64))
+
+
+def sample_video(video: str, conf: FramesConf, fps: float | None = None, progress: bool = True):
+    """-> (frames table [frame, t], background BGR uint8 [H x W x 3], info dict).
+
+    t = frame / fps on the camera's own clock; fps from the container unless given."""
+    t0 = time.perf_counter()
+    info = video_info(video)
+    fps = float(fps or info["fps"])
+    if not fps > 0:
+        raise InputError(f"{video}: frame rate unknown; give `fps:` for this camera")
+    n = info["frames"]
+    if n < conf.min_frames:
+        raise InputError(f"{video}: only {n} frames, at least {conf.min_frames} needed")
+    idx = sample_indices(n, conf.n_samples)
+    wanted = set(idx.tolist())
+    imgs, got = [], []
+    for j, img in tqdm(iter_frames(video, wanted), total=len(idx), disable=not progress, desc="sampling"):
+        imgs.append(img)
+        got.append(j)
+    if len(got) < min(conf.min_frames, len(idx)):
+        raise InputError(f"{video}: only {len(got)} of {len(idx)} sampled frames could be decoded")
+    background = np.median(np.stack(imgs), axis=0).round().astype(np.uint8)
+    frames = pd.DataFrame({"frame": np.asarray(got, dtype=np.int64), "t": np.asarray(got) / fps})
+    info |= {
+        "fps": fps,
+        "container_fps": info["fps"],
+        "duration": n / fps,
+        "n_samples": len(got),
+        "background": "temporal median",
+        "seconds": time.perf_counter() - t0,
+    }
+    log.info("%s: %d frames, sampled %d, %.1f s", video, n, len(got), info["seconds"])
+    return frames, background, info
+
+
+def tracks_camera(tracks, width: int, height: int, fps: float):
+    """A camera that supplies tracks instead of video: frames from the tracks, a uniform
+    grey background (no static content can be matched), info."""
+    frames = np.unique(tracks["frame"].to_numpy()) if len(tracks) else np.zeros(0, np.int64)
+    table = pd.DataFrame({"frame": frames.astype(np.int64), "t": frames / float(fps)})
+    background = np.full((height, width, 3), 128, np.uint8)
+    n = int(frames.max()) + 1 if len(frames) else 0
+    info = {"width": width, "height": height, "fps": float(fps), "frames": n, "duration": n / fps,
+            "n_samples": 0, "background": "none (camera supplies tracks)"}
+    return table, background, info
