@@ -16,6 +16,6 @@ include: "rules/summary.smk"
 
 
 rule all:
+    default_target: True
     input:
         "results/all_datasets",
-    default_target: True

@@ -9,7 +9,10 @@ from webcam3d import config as w3c
 from webcam3d.provenance import code_version
 
 try:
-    config = w3c.validate(config, w3c.load_schema(Path(workflow.basedir) / "workflow/schemas/config.schema.yaml"))
+    config = w3c.validate(
+        config,
+        w3c.load_schema(Path(workflow.basedir) / "workflow/schemas/config.schema.yaml"),
+    )
     DATASETS = w3c.resolve_datasets(config)
 except w3c.ConfigError as exc:
     sys.exit(f"webcam3d: configuration error: {exc}")

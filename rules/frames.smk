@@ -8,11 +8,11 @@ rule frames:
         frames="results/{ds}/cams/{cam}/frames.parquet",
         background="results/{ds}/cams/{cam}/background.png",
         camera="results/{ds}/cams/{cam}/camera.json",
+    log:
+        "logs/{ds}/frames/{cam}.log",
     params:
         camera=camera_entry,
         conf=config["frames"],
         code=code_version("frames", "io", "schemas"),
-    log:
-        "logs/{ds}/frames/{cam}.log",
     script:
         "../workflow/scripts/frames.py"

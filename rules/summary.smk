@@ -7,11 +7,11 @@ rule dataset_info:
         manifest=twin_manifest,
     output:
         "results/{ds}/dataset.json",
+    log:
+        "logs/{ds}/dataset_info.log",
     params:
         entry=dataset_entry,
         code=code_version("summary", "io"),
-    log:
-        "logs/{ds}/dataset_info.log",
     script:
         "../workflow/scripts/dataset_info.py"
 
@@ -21,9 +21,9 @@ rule all_datasets:
         datasets=all_datasets_inputs,
     output:
         directory("results/all_datasets"),
-    params:
-        code=code_version("summary", "io"),
     log:
         "logs/all_datasets.log",
+    params:
+        code=code_version("summary", "io"),
     script:
         "../workflow/scripts/all_datasets.py"

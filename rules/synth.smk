@@ -20,6 +20,10 @@ for _ds, _twin in TWINS.items():
             points=f"{_dir}/ground_truth/points3d.parquet",
             control_points=f"{_dir}/control_points.csv",
             manifest=f"{_dir}/manifest.json",
+        log:
+            f"logs/synth/{_ds}.log",
+        benchmark:
+            f"logs/benchmark/synth/{_ds}.tsv"
         params:
             twin=_twin,
             spec=dataclasses.asdict(w3synth.TWINS[_twin]),
@@ -27,9 +31,5 @@ for _ds, _twin in TWINS.items():
             duration=DATASETS[_ds].get("duration"),
             out_dir=_dir,
             code=code_version("synth", "camera", "io", "schemas"),
-        log:
-            f"logs/synth/{_ds}.log",
-        benchmark:
-            f"logs/benchmark/synth/{_ds}.tsv"
         script:
             "../workflow/scripts/synth_twin.py"
