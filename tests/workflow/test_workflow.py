@@ -59,3 +59,10 @@ def test_bad_config_stops_before_any_job(tmp_path, cams, expect):
 def test_lint_is_clean(tmp_path):
     proc = run_snakemake(REPO, "--lint", check=False)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+
+
+def test_snakefmt_is_clean():
+    proc = subprocess.run(
+        [sys.executable, "-m", "snakefmt", "--check", "Snakefile", "rules"], cwd=REPO, capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
