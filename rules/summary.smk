@@ -1,0 +1,29 @@
+# Per dataset facts and the all-datasets tables (results/all_datasets).
+
+
+rule dataset_info:
+    input:
+        cameras=per_camera("results/{ds}/cams/{cam}/camera.json"),
+        manifest=twin_manifest,
+    output:
+        "results/{ds}/dataset.json",
+    log:
+        "logs/{ds}/dataset_info.log",
+    params:
+        entry=dataset_entry,
+        code=code_version("summary", "io"),
+    script:
+        "../workflow/scripts/dataset_info.py"
+
+
+rule all_datasets:
+    input:
+        datasets=all_datasets_inputs,
+    output:
+        directory("results/all_datasets"),
+    log:
+        "logs/all_datasets.log",
+    params:
+        code=code_version("summary", "io"),
+    script:
+        "../workflow/scripts/all_datasets.py"
