@@ -88,18 +88,26 @@ def wt_fundamental(ca: dict, cb: dict) -> np.ndarray:
 
 WT_MATCHERS = {
     "sift (baseline)": [mt.CONFS["sift"]],
-    "aliked 1024 (baseline)": [mt.match_conf("aliked+lightglue", learned=mt.LearnedConf(detection_threshold=0.2, max_keypoints=-1, depth_confidence=0.95, width_confidence=0.99))],
+    "aliked 1024 (baseline)": [mt.match_conf("aliked+lightglue", learned=mt.LearnedConf(
+        detection_threshold=0.2, max_keypoints=-1, depth_confidence=0.95, width_confidence=0.99))],
     "sift-plus": [mt.CONFS["sift-plus"]],
-    "aliked 1024": [mt.CONFS["aliked+lightglue"]],
     "aliked full": [mt.match_conf("aliked+lightglue", resolutions=(None,))],
+    "aliked 1024": [mt.CONFS["aliked+lightglue"]],
     "disk 1024": [mt.CONFS["disk+lightglue"]],
 }
+"""Matchers compared on WILDTRACK; a list pools its members (cached per member)."""
+
+
+def _conf_id(conf: mt.MatchConf) -> str:
+    import hashlib
+
+    return hashlib.sha1(repr(conf).encode()).hexdigest()[:10]
 
 
 def _match_all(name, confs, imgs, pairs):
     out = {}
     for conf in confs:
-        cid = f"{name}-{confs.index(conf)}".replace(" ", "_").replace("(", "").replace(")", "")
+        cid = _conf_id(conf)
         feats = {}
         t0 = time.perf_counter()
         for c in sorted({c for p in pairs for c in p}):
@@ -107,7 +115,12 @@ def _match_all(name, confs, imgs, pairs):
         t_ext = time.perf_counter() - t0
         for a, b in pairs:
             t1 = time.perf_counter()
-            m = mt.match_features(feats[a], feats[b], conf)
+            p = CACHE / f"wt-{cid}-{a}-{b}.parquet"
+            if p.is_file():
+                m = pd.read_parquet(p)
+            else:
+                m = mt.match_features(feats[a], feats[b], conf)
+                m.to_parquet(p)
             out.setdefault((a, b), []).append(m)
         print(f"  [{name}] extraction {t_ext:.0f} s (7 images, cached if 0), matching {time.perf_counter() - t1:.1f} s last pair", file=sys.stderr)
     return {p: mt.dedup(pd.concat(v, ignore_index=True), 1.5) for p, v in out.items()}
@@ -142,15 +155,159 @@ def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | N
     return pd.DataFrame(rows)
 
 
+# ---------------------------------------------------------------- twins
+TWINS = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
+
+
+def bench_twins(twins_dir: Path, sift_confs=None, learned_confs=None, vconf: dict | None = None,
+                use_true_calibration: bool = False) -> pd.DataFrame:
+    """Paper Table 2 layout per twin: tentative, verified and correct (Sampson < 2 px with the
+    true cameras, after undistorting with the TRUE intrinsics) per matcher and estimator.
+    Verification runs on raw pixels (no calibration estimate) unless use_true_calibration."""
+    from webcam3d import io
+    from webcam3d.camera import fundamental_from_cameras
+
+    sift_confs = sift_confs or mt.confs_from_dict({"presets": ["sift"], "resolutions": [None]})
+    learned_confs = learned_confs or mt.confs_from_dict({"presets": ["aliked+lightglue"], "resolutions": [1024]})
+    rows = []
+    for twin in TWINS:
+        d = twins_dir / twin
+        if not (d / "ground_truth" / "cameras.json").is_file():
+            print(f"  twin {twin}: not generated under {d}, skipped", file=sys.stderr)
+            continue
+        gt = io.read_gt_cameras(d / "ground_truth")
+        names = sorted(gt)
+        for a, b in itertools.combinations(names, 2):
+            ca, cb = gt[a][0], gt[b][0]
+            img_a, img_b = (io.read_image(next(iter(sorted(d.glob(f"background_{c}.png"))), d / f"{c}.png")) for c in (a, b))
+            F_true = fundamental_from_cameras(ca, cb)
+            size_a, size_b = (img_a.shape[1], img_a.shape[0]), (img_b.shape[1], img_b.shape[0])
+            row = {"twin": twin, "pair": f"{a}-{b}"}
+            for mname, confs in (("sift", sift_confs), ("learned", learned_confs)):
+                t0 = time.perf_counter()
+                m, _ = mt.match_pooled([img_a], [img_b], confs)
+                row[f"{mname} s"] = time.perf_counter() - t0
+                row[f"{mname} tent"] = len(m)
+                for est in ("ransac", "magsac"):
+                    conf = vf.conf_from_dict(vconf, est)
+                    intr = (ca.intrinsics, cb.intrinsics) if use_true_calibration else (None, None)
+                    ver, rec = vf.verify_matches(m, size_a, size_b, conf, *intr)
+                    ya, yb = mt.matches_array(ver)
+                    dist = sampson_distance(F_true, ca.intrinsics.undistort_pixels(ya), cb.intrinsics.undistort_pixels(yb))
+                    corr = int(np.sum(dist < 2.0))
+                    row[f"{mname} {est} ver"] = len(ver)
+                    row[f"{mname} {est} corr"] = corr
+                    row[f"{mname} {est} prec"] = corr / len(ver) if len(ver) else np.nan
+                    row[f"{mname} {est} status"] = rec["status"]
+            rows.append(row)
+            print(f"  twin {twin} {a}-{b} done", file=sys.stderr)
+    return pd.DataFrame(rows)
+
+
+def twins_verdict(df: pd.DataFrame) -> list[str]:
+    if df.empty:
+        return ["no twins available"]
+    out = []
+    pm = df["learned magsac prec"].fillna(0).ge(0.95) & df["sift magsac prec"].fillna(1).ge(0.95)
+    out.append(f"MAGSAC++ precision >= 95 % (both matchers): {int(pm.sum())} of {len(df)} twins")
+    ls = (df["learned magsac corr"] >= df["sift magsac corr"]).sum()
+    out.append(f"learned >= SIFT correct verified (MAGSAC++): {ls} of {len(df)} twins (target >= 7 of 9)")
+    for mname in ("sift", "learned"):
+        mr = (df[f"{mname} magsac corr"] >= df[f"{mname} ransac corr"]).sum()
+        out.append(f"MAGSAC++ >= RANSAC correct inliers ({mname}): {mr} of {len(df)} twins (target >= 7 of 9)")
+    return out
+
+
+# ---------------------------------------------------------------- magsac_pairs
+def epipolar_line_distance(F: np.ndarray, xa: np.ndarray, xb: np.ndarray) -> np.ndarray:
+    """Symmetric point-to-epipolar-line distance (px): mean of d(xb, F xa) and d(xa, F^T xb)."""
+    ha, hb = np.column_stack([xa, np.ones(len(xa))]), np.column_stack([xb, np.ones(len(xb))])
+    la, lb = hb @ F, ha @ F.T  # lines in a, in b
+    num = np.abs(np.sum(hb * lb, axis=1))
+    return 0.5 * (num / np.hypot(lb[:, 0], lb[:, 1]) + num / np.hypot(la[:, 0], la[:, 1]))
+
+
+def bench_magsac(thresholds=(1.5, 3.0)) -> pd.DataFrame:
+    """RANSAC vs MAGSAC++ on the tentative matches given with each pair (label-0 rows only: the
+    label-1 rows are the annotated validation points themselves and are held out)."""
+    import scipy.io as sio
+
+    d = REAL / "magsac_pairs" / "data" / "fundamental_matrix"
+    rows = []
+    for name in ["castle", "kampa", "plant", "shout", "wall"]:
+        val = sio.loadmat(d / f"{name}_vpts.mat")["validation"]
+        P = val["pts"][0, 0]
+        va, vb = P[:2].T, P[3:5].T
+        pts = np.loadtxt(d / f"{name}_pts.txt")
+        tent = pts[pts[:, 6] == 0]
+        img = cv2.imread(str(next(d.glob(f"{name}A.*"))))
+        imgb = cv2.imread(str(next(d.glob(f"{name}B.*"))))
+        sa, sb = (img.shape[1], img.shape[0]), (imgb.shape[1], imgb.shape[0])
+        F_ref = np.loadtxt(d / f"{name}_model.txt").T  # stored as x_a^T F x_b = 0
+        row = {"pair": name, "tentative": len(tent), "annotated": len(va),
+               "reference F": epipolar_line_distance(F_ref, va, vb).mean()}
+        for th in thresholds:
+            for est in ("ransac", "magsac"):
+                errs, inl, stat = [], [], []
+                for seed in range(5):  # mean over seeds: both estimators are randomised
+                    v = vf.verify_points(tent[:, :2], tent[:, 3:5], sa, sb, vf.VerifyConf(estimator=est, threshold_px=th, seed=seed))
+                    errs.append(epipolar_line_distance(v.F, va, vb).mean() if v.F is not None else np.nan)
+                    inl.append(v.n_inliers)
+                    stat.append(v.status)
+                row[f"{est}@{th} err"] = float(np.nanmean(errs))
+                row[f"{est}@{th} inl"] = float(np.mean(inl))
+                row[f"{est}@{th} ok"] = f"{stat.count('ok')}/5"
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    mean = {"pair": "mean"} | {c: df[c].mean() for c in df.columns if c != "pair" and df[c].dtype.kind == "f"}
+    return pd.concat([df, pd.DataFrame([mean])], ignore_index=True)
+
+
+# ---------------------------------------------------------------- timing
+def bench_timing(repeats: int = 2) -> pd.DataFrame:
+    """Seconds per pair (extraction of both images + matching; models loaded beforehand) on a
+    1280x720 pair (WILDTRACK C1, C4 resized), per matcher preset at its working resolution.
+    Threads: torch/OpenCV get 2 (the cores given); the machine is shared, see the load column."""
+    root = REAL / "wildtrack" / "images_or"
+    a, b = (cv2.resize(cv2.imread(str(root / f"{c}.jpg")), (1280, 720), interpolation=cv2.INTER_AREA) for c in ("C1", "C4"))
+    cv2.setNumThreads(2)
+    rows = []
+    for name in ["sift", "sift-plus", "aliked+lightglue", "disk+lightglue", "aliked+lightglue-ms"]:
+        conf = mt.match_conf(name, threads=2)
+        mt.match_images(a[:64, :64], b[:64, :64], conf) if conf.method == "learned" else None  # load models
+        ts, n = [], 0
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            m, info = mt.match_images(a, b, conf)
+            ts.append(time.perf_counter() - t0)
+            n = len(m)
+        rows.append({"matcher": name, "resolutions": str(conf.resolutions), "matches": n, "seconds (min)": min(ts),
+                     "seconds (max)": max(ts), "load1": os.getloadavg()[0]})
+    return pd.DataFrame(rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("what", nargs="?", default="all", choices=["twins", "magsac", "wildtrack", "timing", "all"])
+    ap.add_argument("--twins-dir", default=str(REPO / "results" / "twins"))
+    ap.add_argument("--true-calib", action="store_true", help="verify twins on pixels undistorted with the true intrinsics")
     args = ap.parse_args()
     pd.set_option("display.width", 250, "display.max_rows", 500, "display.max_columns", 30, "display.max_colwidth", 70)
     if args.what in ("wildtrack", "all"):
         df = bench_wildtrack()
         print(df.drop(columns=["reason"]).to_string(index=False))
         df.to_csv(CACHE / "wildtrack.csv", index=False)
+    if args.what in ("twins", "all"):
+        df = bench_twins(Path(args.twins_dir), use_true_calibration=args.true_calib)
+        print("\n## twins: tentative / verified / correct (Sampson < 2 px, true cameras)")
+        print(df.round(3).to_string(index=False))
+        print("\n".join(twins_verdict(df)))
+    if args.what in ("timing", "all"):
+        print("\n## time per 1280x720 pair (2 threads, shared machine: load1 = 1-min load average)")
+        print(bench_timing().round(2).to_string(index=False))
+    if args.what in ("magsac", "all"):
+        print("\n## magsac_pairs: mean epipolar distance (px) of the annotated correspondences")
+        print(bench_magsac().round(2).to_string(index=False))
 
 
 if __name__ == "__main__":

@@ -364,3 +364,48 @@ def draw_matches(img_a: Array, img_b: Array, m: pd.DataFrame, max_lines: int = 3
     cv2.putText(canvas, label, (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 0), 4, cv2.LINE_AA)
     cv2.putText(canvas, label, (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2, cv2.LINE_AA)
     return canvas
+
+
+# ---------------------------------------------------------------- workflow entry
+def confs_from_dict(d: dict | None) -> list[MatchConf]:
+    """Matcher settings of one `matching.<matcher>` config section -> the MatchConfs to pool.
+
+    Keys: presets (names in CONFS, pooled; default ["aliked+lightglue"]), resolutions (long
+    side per scale, null = original; default: each preset's own), threads, dedup_px, and
+    `sift` / `learned` dicts overriding SiftConf / LearnedConf fields."""
+    d = dict(d or {})
+    out = []
+    for name in d.get("presets") or ["aliked+lightglue"]:
+        base = match_conf(name)
+        over = {}
+        if d.get("resolutions"):
+            over["resolutions"] = tuple(d["resolutions"])
+        for k in ("threads", "dedup_px"):
+            if k in d:
+                over[k] = d[k]
+        if d.get("sift"):
+            over["sift"] = replace(base.sift, **d["sift"])
+        if d.get("learned") and base.method == "learned":
+            over["learned"] = replace(base.learned, **d["learned"])
+        out.append(replace(base, **over))
+    return out
+
+
+def main(conf: dict, image_a: str | Path, image_b: str | Path, output: str | Path, info_output: str | Path,
+         extra_pairs: list[tuple[Array, Array]] | None = None) -> Path:
+    """Tentative matches of one pair: background images (paths) plus optional extra frame
+    pairs (arrays), every matcher of `conf` (see confs_from_dict) pooled. Writes the MATCHES
+    table (distorted original pixels) and an info JSON; returns the table path."""
+    from webcam3d import io
+
+    img_a, img_b = io.read_image(image_a), io.read_image(image_b)
+    confs = confs_from_dict(conf)
+    pairs = [(img_a, img_b)] + list(extra_pairs or [])
+    m, info = match_pooled([p[0] for p in pairs], [p[1] for p in pairs], confs,
+                           dedup_px=float(conf.get("dedup_px", 1.5)) if conf else 1.5)
+    info |= {"presets": list((conf or {}).get("presets") or ["aliked+lightglue"]), "n_frame_pairs": len(pairs),
+             "size_a": [img_a.shape[1], img_a.shape[0]], "size_b": [img_b.shape[1], img_b.shape[0]]}
+    log.info("%s x %s: %d tentative matches (%d/%d keypoints) in %.1f s", image_a, image_b, len(m),
+             info["n_keypoints_a"], info["n_keypoints_b"], info["seconds"])
+    io.write_json(info, info_output)
+    return io.write_table(m, output, MATCHES)

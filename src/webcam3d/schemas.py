@@ -75,4 +75,13 @@ CAMERAS = TableSchema(
 TRAJECTORIES = TableSchema("trajectories", {"object_id": "i", "t": "f", "x": "f", "y": "f", "z": "f"})
 """Reconstructed 3D trajectories, t in seconds on the reference clock."""
 
-ALL = {s.name: s for s in (FRAMES, TRACKS, OBJECTS, CONTROL_POINTS, MATCHES, CAMERAS, TRAJECTORIES)}
+MATCHING_SUMMARY = TableSchema(
+    "matching_summary",
+    {"pair": "U", "matcher": "U", "estimator": "U", "tentative": "i", "verified": "i", "status": "U",
+     "confidence": "f", "reason": "U"},
+)
+"""One row per camera pair, matcher and estimator (paper Table 2 layout): tentative and
+verified match counts, reliability status/confidence/reason of the verification."""
+
+ALL = {s.name: s for s in (FRAMES, TRACKS, OBJECTS, CONTROL_POINTS, MATCHES, CAMERAS, TRAJECTORIES,
+                           MATCHING_SUMMARY)}

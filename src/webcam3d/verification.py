@@ -27,6 +27,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -261,3 +262,76 @@ def verify_matches(m: pd.DataFrame, size_a: tuple[int, int], size_b: tuple[int, 
         "seconds": v.seconds,
     }
     return out, record
+
+
+# ---------------------------------------------------------------- workflow entry
+def conf_from_dict(d: dict | None, estimator: str) -> VerifyConf:
+    """`verification` config section (+ estimator wildcard) -> VerifyConf. Keys other than
+    the VerifyConf fields (e.g. use_calibration, draw_max) are ignored here."""
+    d = dict(d or {})
+    rel = ReliabilityConf(**(d.get("reliability") or {}))
+    fields = {k: d[k] for k in ("threshold_px", "confidence", "max_iters", "min_tentatives", "seed") if k in d}
+    return VerifyConf(estimator=estimator, reliability=rel, **fields)
+
+
+def intrinsics_from_calib(rec: dict | None, size: tuple[int, int]) -> Intrinsics | None:
+    """Intrinsics from a calib_single.json record (keys status, f, cx, cy, k) when its status
+    is "ok" and f is finite and positive; else None (verification then uses raw pixels)."""
+    if not rec or rec.get("status") != "ok":
+        return None
+    try:
+        f, cx, cy, k = (float(rec[key]) for key in ("f", "cx", "cy", "k"))
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not (np.isfinite([f, cx, cy, k]).all() and f > 0):
+        return None
+    return Intrinsics(int(size[0]), int(size[1]), f, cx, cy, k)
+
+
+def main(conf: dict, estimator: str, matches: str | Path, image_a: str | Path, image_b: str | Path,
+         output: str | Path, record_output: str | Path, figure_output: str | Path | None = None,
+         calib_a: str | Path | None = None, calib_b: str | Path | None = None) -> Path:
+    """Verify one pair's tentative matches. Writes the inlier matches (MATCHES + sampson_px,
+    distorted pixels), the JSON record (see verify_matches; plus calibration sources) and a
+    PNG of the verified matches. Calibration is used when both calib files are given, have
+    status "ok", and conf["use_calibration"] is true (default)."""
+    from webcam3d import io
+    from webcam3d.matching import draw_matches
+    from webcam3d.schemas import MATCHES
+
+    m = io.read_table(matches, MATCHES)
+    img_a, img_b = io.read_image(image_a), io.read_image(image_b)
+    size_a, size_b = (img_a.shape[1], img_a.shape[0]), (img_b.shape[1], img_b.shape[0])
+    intr_a = intr_b = None
+    if (conf or {}).get("use_calibration", True) and calib_a and calib_b:
+        intr_a = intrinsics_from_calib(io.read_json(calib_a), size_a)
+        intr_b = intrinsics_from_calib(io.read_json(calib_b), size_b)
+        if intr_a is None or intr_b is None:
+            intr_a = intr_b = None
+    vconf = conf_from_dict(conf, estimator)
+    out, rec = verify_matches(m, size_a, size_b, vconf, intr_a, intr_b)
+    rec |= {"matches": str(matches), "calibration": [str(calib_a), str(calib_b)] if intr_a else None}
+    log.info("%s %s: %s (%s), %d of %d verified, confidence %.2f, %.1f s", matches, estimator, rec["status"],
+             rec["reason"], rec["n_inliers"], rec["n_tentative"], rec["confidence"], rec["seconds"])
+    if figure_output:
+        title = f"{estimator}: {rec['n_inliers']}/{rec['n_tentative']} {rec['status']} conf {rec['confidence']:.2f}"
+        io.write_image(draw_matches(img_a, img_b, out, max_lines=int((conf or {}).get("draw_max", 300)),
+                                    title=title), figure_output)
+    io.write_json(rec, record_output)
+    return io.write_table(out, output, MATCHES)
+
+
+def summary_table(records: list[str | Path]) -> pd.DataFrame:
+    """MATCHING_SUMMARY rows from verified_{matcher}_{estimator}.json records (the pair is the
+    record's folder name, matcher and estimator come from the file name)."""
+    from webcam3d import io
+
+    rows = []
+    for p in map(Path, records):
+        rec = io.read_json(p)
+        _, matcher, estimator = p.stem.split("_", 2)
+        rows.append({"pair": p.parent.name, "matcher": matcher, "estimator": estimator,
+                     "tentative": int(rec["n_tentative"]), "verified": int(rec["n_inliers"]),
+                     "status": rec["status"], "confidence": float(rec["confidence"]), "reason": rec["reason"]})
+    cols = ["pair", "matcher", "estimator", "tentative", "verified", "status", "confidence", "reason"]
+    return pd.DataFrame(rows, columns=cols).astype({"tentative": "int64", "verified": "int64", "confidence": float})

@@ -59,6 +59,60 @@ properties:
     properties:
       n_samples: {type: integer, minimum: 3, default: 60}
       min_frames: {type: integer, minimum: 2, default: 10}
+  matching:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: per pair tentative matches (webcam3d.matching)
+    properties:
+      dedup_px: {type: number, minimum: 0, default: 1.5}
+      extra_frames: {type: integer, minimum: 0, default: 0, description: sampled video frames matched besides the background}
+      sift: &matcher_section
+        type: object
+        additionalProperties: false
+        default: {presets: [sift], resolutions: [null]}
+        properties:
+          presets:
+            type: array
+            minItems: 1
+            items: {type: string, enum: [sift, sift-plus, aliked+lightglue, disk+lightglue, aliked+lightglue-ms]}
+            description: matcher presets (webcam3d.matching.CONFS), their matches pooled
+          resolutions:
+            type: array
+            minItems: 1
+            items: {type: [integer, "null"], minimum: 64}
+            description: working resolution (long side, px; null = original) per scale, pooled
+          sift: {type: object, description: SiftConf overrides (n_features, ratio, contrast_threshold, root_sift, mutual)}
+          learned: {type: object, description: LearnedConf overrides (features, aliked_model, max_keypoints, ...)}
+      learned:
+        <<: *matcher_section
+        default: {presets: [aliked+lightglue], resolutions: [1024]}
+  verification:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: per pair fundamental matrix and reliability (webcam3d.verification)
+    properties:
+      threshold_px: {type: number, exclusiveMinimum: 0, default: 1.5}
+      confidence: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.9999}
+      max_iters: {type: integer, minimum: 1, default: 10000}
+      min_tentatives: {type: integer, minimum: 8, default: 15}
+      seed: {type: integer, default: 0}
+      use_calibration: {type: boolean, default: true, description: undistort with calib_single.json when its status is ok}
+      draw_max: {type: integer, minimum: 0, default: 300}
+      reliability:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          min_inliers: {type: integer, minimum: 8, default: 15}
+          max_log10_nfa: {type: number, default: -2.0}
+          min_hull_fraction: {type: number, minimum: 0, maximum: 1, default: 0.02}
+          grid: {type: integer, minimum: 1, default: 8}
+          min_grid_cells: {type: integer, minimum: 0, default: 6}
+          n_bootstrap: {type: integer, minimum: 0, default: 6}
+          bootstrap_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.7}
+          min_stability: {type: number, minimum: 0, maximum: 1, default: 0.6}
   datasets:
     type: object
     default: {}

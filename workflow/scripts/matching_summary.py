@@ -1,0 +1,8 @@
+"""Rule adapter: one dataset's matching table (paper Table 2 layout, per pair)."""
+import logging
+
+from webcam3d import io, schemas, verification
+
+logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
+table = verification.summary_table(snakemake.input.records)
+io.write_table(table, snakemake.output[0], schemas.MATCHING_SUMMARY)

@@ -1,0 +1,12 @@
+"""Rule adapter: verify one pair's tentative matches (F, inliers, reliability status)."""
+import logging
+
+from webcam3d import verification
+
+logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
+inp, out = snakemake.input, snakemake.output
+verification.main(
+    snakemake.params.conf, snakemake.wildcards.estimator, inp.matches, inp.a, inp.b,
+    out.verified, out.record, out.figure,
+    calib_a=inp.get("calib_a"), calib_b=inp.get("calib_b"),
+)
