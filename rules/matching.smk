@@ -7,63 +7,6 @@ wildcard_constraints:
     estimator="ransac|magsac",
 
 
-def pair_backgrounds(wc):
-    a, b = w3c.split_pair(wc.pair)
-    return {
-        "a": f"results/{wc.ds}/cams/{a}/background.png",
-        "b": f"results/{wc.ds}/cams/{b}/background.png",
-    }
-
-
-def pair_extra_frames(wc):
-    """Videos and sampled-frame tables of both cameras when matching.extra_frames > 0."""
-    if not config["matching"]["extra_frames"]:
-        return {}
-    a, b = w3c.split_pair(wc.pair)
-    cams = DATASETS[wc.ds]["cameras"]
-    if not (cams[a].get("video") and cams[b].get("video")):
-        return {}
-    return {
-        "video_a": cams[a]["video"],
-        "video_b": cams[b]["video"],
-        "frames_a": f"results/{wc.ds}/cams/{a}/frames.parquet",
-        "frames_b": f"results/{wc.ds}/cams/{b}/frames.parquet",
-    }
-
-
-def pair_calibration(wc):
-    """Single-view calibrations of both cameras, if enabled and a rule makes them."""
-    if not config["verification"]["use_calibration"]:
-        return {}
-    if "calib_single" not in {r.name for r in workflow.rules}:
-        return {}
-    a, b = w3c.split_pair(wc.pair)
-    return {
-        "calib_a": f"results/{wc.ds}/cams/{a}/calib_single.json",
-        "calib_b": f"results/{wc.ds}/cams/{b}/calib_single.json",
-    }
-
-
-def matcher_conf(wc):
-    """The `matching.<matcher>` settings plus the shared dedup radius."""
-    return config["matching"][wc.matcher] | {"dedup_px": config["matching"]["dedup_px"]}
-
-
-def pair_matching_outputs(ds):
-    """Every verified record of a dataset (all pairs, matchers, estimators)."""
-    return expand(
-        "results/{ds}/pairs/{pair}/verified_{matcher}_{estimator}.json",
-        ds=ds,
-        pair=pairs(ds),
-        matcher=["sift", "learned"],
-        estimator=["ransac", "magsac"],
-    )
-
-
-def matching_summary_inputs(wc):
-    return pair_matching_outputs(wc.ds)
-
-
 rule match_pair:
     input:
         unpack(pair_backgrounds),
