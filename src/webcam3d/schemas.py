@@ -75,7 +75,14 @@ CAMERAS = TableSchema(
 TRAJECTORIES = TableSchema("trajectories", {"object_id": "i", "t": "f", "x": "f", "y": "f", "z": "f"})
 """Reconstructed 3D trajectories, t in seconds on the reference clock."""
 
-ALL = {s.name: s for s in (FRAMES, TRACKS, OBJECTS, CONTROL_POINTS, MATCHES, CAMERAS, TRAJECTORIES)}
+MATCHING_SUMMARY = TableSchema(
+    "matching_summary",
+    {"pair": "U", "matcher": "U", "estimator": "U", "tentative": "i", "verified": "i", "status": "U",
+     "confidence": "f", "reason": "U"},
+)
+"""One row per camera pair, matcher and estimator (paper Table 2 layout): tentative and
+verified match counts, reliability status/confidence/reason of the verification."""
+
 
 VISIBILITY = TableSchema(
     "visibility",
@@ -100,4 +107,5 @@ no occluders (in-image part). Extra column `pixels`: visible area in pixels."""
 POINTS3D = TableSchema("points3d", {"point_id": "i", "x": "f", "y": "f", "z": "f"})
 """Synthetic ground truth: 3D positions (world, m) of the control points."""
 
-ALL.update({s.name: s for s in (VISIBILITY, POINTS3D)})
+# Every schema above, by name. Computed so that adding a schema is a one-place change.
+ALL = {v.name: v for v in list(globals().values()) if isinstance(v, TableSchema)}
