@@ -22,19 +22,21 @@ KIND_ORDER = tuple(SHAPES)
 VIS_COLUMNS = ("object_id", "x", "y", "x0", "y0", "x1", "y1", "visible_fraction", "pixels")
 
 
-def intersect_kind(kind: str, o: Array, d: Array) -> tuple[Array, Array, Array]:
-    """Rays o + t d against the size-1 shape of `kind` (object frame scaled by 1/size).
+def intersect_kind(kind: str, o: Array, d: Array, t_min: Array | float = 0.0) -> tuple[Array, Array, Array]:
+    """Rays o + t d, t > t_min, against the size-1 shape of `kind` (object frame scaled by
+    1/size).
 
     o, d: [N x 3] (d unit). Returns (t [N], inf where missed; normal [N x 3] object frame;
     primitive index [N] that was hit, -1 where missed)."""
     n = len(d)
-    t_best = np.full(n, np.inf)
-    nrm = np.zeros((n, 3))
+    dt = d.dtype
+    t_best = np.full(n, np.inf, dt)
+    nrm = np.zeros((n, 3), dt)
     prim = np.full(n, -1, np.int8)
     inv = None
     for j, (tp, c, h, _) in enumerate(SHAPES[kind]):
-        c = np.asarray(c, float)
-        h = np.asarray(h, float)
+        c = np.asarray(c, dt)
+        h = np.asarray(h, dt)
         oc = o - c
         if tp == "ell":
             os_, ds = oc / h, d / h
@@ -43,8 +45,8 @@ def intersect_kind(kind: str, o: Array, d: Array) -> tuple[Array, Array, Array]:
             cc = np.einsum("ij,ij->i", os_, os_) - 1.0
             disc = b * b - 4 * a * cc
             ok = disc >= 0
-            t = (-b - np.sqrt(np.where(ok, disc, 0))) / (2 * a)
-            better = np.flatnonzero(ok & (t > 0) & (t < t_best))
+            t = (-b - np.sqrt(np.where(ok, disc, 0))) / (2 * a)  # nearest root
+            better = np.flatnonzero(ok & (t > t_min) & (t < t_best))
             if len(better):
                 p = oc[better] + t[better, None] * d[better]
                 nn = p / h**2
@@ -60,11 +62,11 @@ def intersect_kind(kind: str, o: Array, d: Array) -> tuple[Array, Array, Array]:
             tn = tmin.max(axis=1)
             tf = np.fmax(t1, t2).min(axis=1)
             t = tn
-            better = np.flatnonzero((tn <= tf) & (tn > 0) & (tn < t_best))
+            better = np.flatnonzero((tn <= tf) & (tn > t_min) & (tn < t_best))
             if len(better):
                 ax = tmin[better].argmax(axis=1)
                 k = np.arange(len(ax))
-                nn = np.zeros((len(ax), 3))
+                nn = np.zeros((len(ax), 3), dt)
                 nn[k, ax] = -np.sign(d[better, ax])
                 nrm[better] = nn
         t_best[better] = t[better]
@@ -101,7 +103,10 @@ class CameraRenderer:
                 self.colours[i, j] = objects.colours[i][role]
         self.kind_id = np.array([KIND_ORDER.index(k) for k in objects.kind], np.int64)
         self.emissive = np.array([k == "marker" for k in objects.kind], bool)
-        self.buf = np.full(self.depth_flat.shape, -1, np.int64)
+        self.buf = np.full(self.depth_flat.shape, -1, np.int64)  # per sub-pixel sample
+        self.pbuf = np.full(self.W * self.H, -1, np.int64)  # per pixel
+        self.tpix = np.full(self.W * self.H, np.inf)
+        self.cnt = np.zeros(self.W * self.H, np.int64)
         S = ss * ss
         self.sub = np.array([a * self.W * ss + b for a in range(ss) for b in range(ss)], np.int64)  # [S]
         self.sun = scene.sun
@@ -183,47 +188,74 @@ class CameraRenderer:
         kid = self.kind_id[gid]
         bounds = np.flatnonzero(np.r_[True, kid[1:] != kid[:-1], True])
         for a, b in zip(bounds[:-1], bounds[1:]):
-            tk, nk, pk = intersect_kind(KIND_ORDER[kid[a]], o[a:b], d[a:b])
-            t_obj[a:b] = tk * ob.size[gid[a:b]]
+            # move ray origins to the point nearest the object (float64), then cast the
+            # short remaining problem in float32 without cancellation
+            oo, dd = o[a:b], d[a:b]
+            s0 = -np.einsum("ij,ij->i", oo, dd)
+            near = (oo + s0[:, None] * dd).astype(np.float32)
+            tk, nk, pk = intersect_kind(KIND_ORDER[kid[a]], near, dd.astype(np.float32), (-s0).astype(np.float32))
+            t_obj[a:b] = (tk + s0) * ob.size[gid[a:b]]
             nrm[a:b], prim[a:b] = nk, pk
         hit = np.flatnonzero(np.isfinite(t_obj))
-        # replicate the big objects' pixel rays to every sub-pixel sample
         hb, hs = hit[isbig[hit]], hit[~isbig[hit]]
-        r = np.concatenate([hs, np.repeat(hb, S)])
-        rkey = np.concatenate([key[hs], (key[hb][:, None] + self.sub[None, :]).ravel()])
-        n_alone = np.bincount(lobj[r], minlength=len(alive))
-        vis = t_obj[r] < self.depth_flat[rkey]
-        r, rkey = r[vis], rkey[vis]
-        # nearest object per sub-pixel sample: write far to near, the last write wins
-        order = np.argsort(-t_obj[r], kind="stable")
-        self.buf[rkey[order]] = order
-        win_m = self.buf[rkey] == np.arange(len(r))
-        self.buf[rkey] = -1
-        win, wkey = r[win_m], rkey[win_m]
-        # shade: albedo * (ambient + diffuse), hazed by distance (per ray, then per sample)
-        uw, inv_w = np.unique(win, return_inverse=True)
-        nw = np.einsum("nij,nj->ni", R[lobj[uw]], nrm[uw])
+        n = len(alive)
+        n_alone = np.bincount(lobj[hs], minlength=n) + S * np.bincount(lobj[hb], minlength=n)
+        # small objects: depth test per sub-pixel sample, nearest object per sample
+        # (written far to near, the last write wins)
+        vs = hs[t_obj[hs] < self.depth_flat[key[hs]]]
+        order = vs[np.argsort(-t_obj[vs], kind="stable")]
+        self.buf[key[order]] = order
+        ws = vs[self.buf[key[vs]] == vs]
+        self.buf[key[vs]] = -1
+        # big objects: one ray per pixel, depth-tested against the pixel's S static samples
+        kb = key[hb]
+        nvb = (t_obj[hb][:, None] < self.depth_flat[kb[:, None] + self.sub[None, :]]).sum(1)
+        sel = nvb > 0
+        vb, nvb = hb[sel], nvb[sel]
+        pb = (key[vb] // Wss // ss) * self.W + (key[vb] % Wss) // ss
+        order = np.argsort(-t_obj[vb], kind="stable")
+        self.pbuf[pb[order]] = order
+        wm = self.pbuf[pb] == np.arange(len(vb))
+        self.pbuf[pb] = -1
+        wb, wbn, wbp = vb[wm], nvb[wm], pb[wm]
+        # merge: small samples in front of a big object's pixel take their share of it
+        ps = (key[ws] // Wss // ss) * self.W + (key[ws] % Wss) // ss
+        self.tpix[wbp] = t_obj[wb]
+        keep = t_obj[ws] < self.tpix[ps]
+        self.tpix[wbp] = np.inf
+        ws, ps = ws[keep], ps[keep]
+        np.add.at(self.cnt, ps, 1)
+        wbw = np.maximum(0, np.minimum(wbn, S - self.cnt[wbp]))
+        self.cnt[ps] = 0
+        win = np.concatenate([ws, wb])
+        wpix = np.concatenate([ps, wbp])
+        wwt = np.concatenate([np.ones(len(ws), np.int64), wbw])
+        sel = wwt > 0
+        win, wpix, wwt = win[sel], wpix[sel], wwt[sel]
+        # shade: albedo * (ambient + diffuse), hazed by distance
+        nw = np.einsum("nij,nj->ni", R[lobj[win]], nrm[win])
         lam = np.clip(nw @ self.sun, 0, 1)
         amb = self.sky.ambient
-        shade = np.where(self.emissive[gid[uw]], 1.0, amb + (1 - amb) * lam)
-        c = self.colours[gid[uw], prim[uw]] * shade[:, None]
-        a = np.exp(-t_obj[uw] / self.sky.haze_distance)[:, None]
-        c = (c * a + np.asarray(self.sky.haze_rgb) * (1 - a))[:, ::-1][inv_w]  # BGR per sample
-        sy, sx = wkey // Wss, wkey % Wss
-        py, px = sy // ss, sx // ss
-        pix = py * self.W + px
-        upix, inv = np.unique(pix, return_inverse=True)
+        shade = np.where(self.emissive[gid[win]], 1.0, amb + (1 - amb) * lam)
+        c = self.colours[gid[win], prim[win]] * shade[:, None]
+        a = np.exp(-t_obj[win] / self.sky.haze_distance)[:, None]
+        c = (c * a + np.asarray(self.sky.haze_rgb) * (1 - a))[:, ::-1] * wwt[:, None]  # BGR
+        upix, inv = np.unique(wpix, return_inverse=True)
         acc = np.stack([np.bincount(inv, weights=c[:, ch], minlength=len(upix)) for ch in range(3)], 1)
-        cnt = np.bincount(inv, minlength=len(upix))
+        cnt = np.bincount(inv, weights=wwt, minlength=len(upix))
         newc = self.static_flat[upix] * (1 - cnt / S)[:, None] + acc / S
         out.reshape(-1, 3)[upix] = to_u8(newc)
         if owner is not None:
-            owner.reshape(-1)[wkey] = gid[win]
+            of = owner.reshape(-1)
+            of[key[ws]] = gid[ws]
+            big_w = wb[wbw > 0]
+            of[(key[big_w][:, None] + self.sub[None, :]).ravel()] = np.repeat(gid[big_w], S)
         # per-object records: visible mask bbox (pixel edges), visible fraction
         lw = lobj[win]
-        n_vis = np.bincount(lw, minlength=len(alive))
+        px, py = wpix % self.W, wpix // self.W
+        n_vis = np.bincount(lw, weights=wwt, minlength=n)
         drawn = np.flatnonzero(n_alone > 0)
-        x0 = np.full(len(alive), np.nan)
+        x0 = np.full(n, np.nan)
         y0, x1, y1 = x0.copy(), x0.copy(), x0.copy()
         if len(win):
             so = np.argsort(lw, kind="stable")
