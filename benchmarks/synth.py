@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 
@@ -39,17 +39,20 @@ def main() -> None:
 
     names = [n for n in TWINS if not a.only or n in a.only.split(",")]
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=a.jobs) as ex:
-        results = list(ex.map(_one, [(n, str(a.out), a.seed, a.duration) for n in names]))
-    total = time.perf_counter() - t0
     head = f"{'twin':9} {'cameras':9} {'resolution':21} {'fps':11} {'duration':>8} {'objects':>7} {'in both':>7} {'seconds':>8} {'cpu s':>7}"
     print(head)
-    print("-" * len(head))
-    for m in results:
-        cams = m["cameras"]
-        res = " / ".join(f"{c['width']}x{c['height']}" for c in cams.values())
-        fps = " / ".join(f"{c['fps']:g}" for c in cams.values())
-        print(f"{m['twin']:9} {len(cams):<9} {res:21} {fps:11} {m['duration']:8.0f} {m['objects']:7d} {m['objects_in_both']:7d} {m['wall']:8.1f} {m['timings']['cpu_total']:7.1f}")
+    print("-" * len(head), flush=True)
+    results = []
+    with ProcessPoolExecutor(max_workers=a.jobs) as ex:
+        futures = [ex.submit(_one, (n, str(a.out), a.seed, a.duration)) for n in names]
+        for fut in as_completed(futures):  # one row per twin as soon as it is done
+            m = fut.result()
+            results.append(m)
+            cams = m["cameras"]
+            res = " / ".join(f"{c['width']}x{c['height']}" for c in cams.values())
+            fps = " / ".join(f"{c['fps']:g}" for c in cams.values())
+            print(f"{m['twin']:9} {len(cams):<9} {res:21} {fps:11} {m['duration']:8.0f} {m['objects']:7d} {m['objects_in_both']:7d} {m['wall']:8.1f} {m['timings']['cpu_total']:7.1f}", flush=True)
+    total = time.perf_counter() - t0
     cpu = sum(m["timings"]["cpu_total"] for m in results)
     print(f"total wall time: {total:.1f} s for {len(results)} twins with {a.jobs} parallel jobs; CPU time {cpu:.1f} s "
           f"(CPU count {os.cpu_count()}, load average at the end {os.getloadavg()[0]:.1f})")

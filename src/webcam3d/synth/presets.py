@@ -204,7 +204,7 @@ def _aalshav() -> TwinSpec:
         surfaces=surf,
         objects=(ObjectGroup("ship", 32, (-400, 210, -1.0), (2000, 210, -1.0), (3.0, 7.0), spread=130, size=(0.5, 1.6), wiggle=4, wiggle_period=(60, 120), mid=(0.25, 0.6)),),
         sky=SkySpec(cloud_cover=0.15, haze_distance=3500.0, horizon_rgb=(0.8, 0.83, 0.86), haze_rgb=(0.8, 0.83, 0.86)),
-        duration=90.0,
+        duration=80.0,
     )
 
 
@@ -263,7 +263,7 @@ def _branpor() -> TwinSpec:
         surfaces=surf,
         objects=(ObjectGroup("ship", 30, (-900, 250, -1.5), (900, 250, -1.5), (2.0, 6.0), spread=110, size=(0.4, 1.5), wiggle=4, wiggle_period=(40, 100), mid=(0.36, 0.64)),),
         sky=SkySpec(cloud_cover=0.3, haze_distance=7000.0),
-        duration=90.0,
+        duration=80.0,
     )
 
 
@@ -294,7 +294,7 @@ def _rottpor() -> TwinSpec:
         surfaces=surf,
         objects=(ObjectGroup("ship", 32, (-2200, 900, -1.5), (2200, 900, -1.5), (3.0, 8.0), spread=450, size=(0.6, 2.5), wiggle=5, wiggle_period=(60, 120), mid=(0.38, 0.62)),),
         sky=SkySpec(cloud_cover=0.55, cloud_height=1800.0, cloud_scale=2500.0, haze_distance=9000.0, zenith_rgb=(0.4, 0.55, 0.8)),
-        duration=90.0,
+        duration=75.0,
     )
 
 
@@ -350,7 +350,7 @@ def _lauwhav() -> TwinSpec:
         surfaces=surf,
         objects=(ObjectGroup("ship", 30, (-1200, 520, -4.5), (1200, 520, -4.5), (2.5, 6.5), spread=220, size=(0.35, 1.2), wiggle=6, wiggle_period=(50, 100), mid=(0.43, 0.57)),),
         sky=SkySpec(cloud_cover=0.0, haze_distance=1300.0, haze_rgb=(0.75, 0.76, 0.77), horizon_rgb=(0.75, 0.76, 0.77), zenith_rgb=(0.66, 0.7, 0.75), ambient=0.75),
-        duration=90.0,
+        duration=75.0,
         noise_sigma=2.0,
     )
 
