@@ -1,0 +1,146 @@
+"""Evaluation of 2D tracks against ground-truth object centres projected into a camera.
+
+Ground truth: the `visibility.parquet` table of a synthetic twin (camera, frame, object_id,
+x, y, x0, y0, x1, y1, visible_fraction; centres and boxes in distorted pixels, COLMAP
+convention). For each frame, track points and ground-truth centres are matched one-to-one
+(Hungarian, distance cost, keeping the previous frame's pairs where they still fit, as in
+CLEAR-MOT) within a radius of max(`min_radius_px`, `radius_fraction` x the
+ground-truth box diagonal). Metrics:
+
+- recall: fraction of the ground-truth objects visible (visible_fraction >= `min_visible`)
+  for at least `min_visible_s` seconds that are matched in at least `covered_fraction` of
+  those visible frames;
+- precision: fraction of track points matched to any ground-truth object that is in view
+  (any visible_fraction > 0: points on half-occluded objects are not false positives);
+- track_precision: fraction of tracks whose points are matched, for the most part
+  (> 50 %), to one ground-truth object;
+- median_error_px: median centre distance of matched points (measured points only, bridged
+  points are scored separately as median_error_bridged_px);
+- id_switches_per_gt: identity switches (changes of the matched track id along a ground-truth
+  object's matched frames) summed over the evaluated objects, divided by their number.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import linear_sum_assignment
+
+
+@dataclass(frozen=True, kw_only=True)
+class EvalConf:
+    min_visible_s: float = 2.0
+    """Objects visible for less than this are not counted in recall or ID switches."""
+    min_visible: float = 0.5
+    """A frame counts as visible when at least this fraction of the object is unoccluded."""
+    covered_fraction: float = 0.5
+    """An object is recalled when matched in at least this fraction of its visible frames."""
+    min_radius_px: float = 5.0
+    """Smallest matching radius, pixels."""
+    radius_fraction: float = 0.5
+    """Matching radius as a fraction of the ground-truth box diagonal."""
+
+
+def match_frames(tracks: pd.DataFrame, gt: pd.DataFrame, conf: EvalConf = EvalConf()) -> pd.DataFrame:
+    """One row per track point: track_id, frame, score, object_id (-1 = unmatched), error (px)."""
+    out = tracks[["track_id", "frame", "x", "y", "score"]].copy()
+    out["object_id"] = -1
+    out["error"] = np.nan
+    if out.empty or gt.empty:
+        return out
+    gt = gt[gt.visible_fraction > 0]
+    diag = np.hypot(gt.x1 - gt.x0, gt.y1 - gt.y0)
+    gt = gt.assign(radius=np.maximum(conf.min_radius_px, conf.radius_fraction * diag))
+    gt_by_frame = {f: g for f, g in gt.groupby("frame")}
+    obj = out.object_id.to_numpy().copy()
+    err = out.error.to_numpy().copy()
+    xy = out[["x", "y"]].to_numpy()
+    tid = out.track_id.to_numpy()
+    last: dict[int, int] = {}  # track -> object it was last matched to (CLEAR-MOT continuity)
+    for f, idx in sorted(out.groupby("frame").indices.items()):
+        g = gt_by_frame.get(f)
+        if g is None:
+            continue
+        gp = g[["x", "y"]].to_numpy()
+        gid = g.object_id.to_numpy()
+        d = np.linalg.norm(xy[idx][:, None] - gp[None], axis=2)
+        ok_gate = d <= g.radius.to_numpy()[None]
+        prev = np.array([last.get(t, -2) for t in tid[idx]])
+        cost = np.where(ok_gate, d - 1e3 * (prev[:, None] == gid[None]), 1e6)
+        ti, gi = linear_sum_assignment(cost)
+        ok = cost[ti, gi] < 1e6
+        ti, gi = ti[ok], gi[ok]
+        obj[idx[ti]] = gid[gi]
+        err[idx[ti]] = d[ti, gi]
+        last.update(zip(tid[idx[ti]].tolist(), gid[gi].tolist()))
+    out["object_id"], out["error"] = obj, err
+    return out
+
+
+def evaluate(tracks: pd.DataFrame, gt: pd.DataFrame, fps: float, conf: EvalConf = EvalConf()) -> dict:
+    """Metrics (see module docstring) of one camera's tracks against its ground truth rows.
+
+    tracks: schemas.TRACKS table; gt: visibility rows of this camera; fps: camera frame rate.
+    """
+    m = match_frames(tracks, gt, conf)
+    vis = gt[gt.visible_fraction >= conf.min_visible]
+    n_vis = vis.groupby("object_id").frame.nunique()
+    evaluated = n_vis.index[n_vis >= conf.min_visible_s * fps]
+    matched = m[m.object_id >= 0]
+    # recall over visible frames of evaluated objects
+    vis_keys = vis[vis.object_id.isin(evaluated)][["object_id", "frame"]]
+    hit = vis_keys.merge(matched[["object_id", "frame"]].drop_duplicates(), how="left", indicator=True)
+    cover = (hit._merge == "both").groupby(hit.object_id).mean() if len(hit) else pd.Series(dtype=float)
+    recalled = int((cover >= conf.covered_fraction).sum())
+    # identity switches along each evaluated object's matched frames
+    sw = 0
+    for _, g in matched[matched.object_id.isin(evaluated)].sort_values("frame").groupby("object_id"):
+        ids = g.track_id.to_numpy()
+        sw += int((ids[1:] != ids[:-1]).sum())
+    # track-level precision: majority of a track's points on one object
+    tp_tracks = 0
+    for _, g in m.groupby("track_id"):
+        counts = g.object_id[g.object_id >= 0].value_counts()
+        tp_tracks += int(len(counts) and counts.iloc[0] > 0.5 * len(g))
+    measured = matched[matched.score > 0]
+    bridged = matched[matched.score <= 0]
+    n_eval = len(evaluated)
+    return {
+        "n_gt_objects": int(gt.object_id.nunique()),
+        "n_gt_evaluated": n_eval,
+        "n_recalled": recalled,
+        "recall": recalled / n_eval if n_eval else float("nan"),
+        "frame_recall": float(cover.mul(n_vis.reindex(cover.index)).sum() / n_vis.reindex(evaluated).sum())
+        if n_eval
+        else float("nan"),
+        "n_tracks": int(tracks.track_id.nunique()) if len(tracks) else 0,
+        "n_points": len(m),
+        "precision": len(matched) / len(m) if len(m) else float("nan"),
+        "track_precision": tp_tracks / m.track_id.nunique() if len(m) else float("nan"),
+        "median_error_px": float(measured.error.median()) if len(measured) else float("nan"),
+        "median_error_bridged_px": float(bridged.error.median()) if len(bridged) else float("nan"),
+        "id_switches": sw,
+        "id_switches_per_gt": sw / n_eval if n_eval else float("nan"),
+    }
+
+
+TARGETS = {"recall": 0.80, "precision": 0.90, "median_error_px": 2.0, "id_switches_per_gt": 0.2, "fps_ratio": 0.5}
+"""Acceptance targets of issue 3 (recall/precision at least, error/switches below, ratio at least)."""
+
+
+def meets_targets(metrics: dict) -> dict[str, bool]:
+    """Which targets a row of metrics meets (NaN never meets a target)."""
+    ok = {}
+    for k, v in TARGETS.items():
+        x = metrics.get(k, float("nan"))
+        if x is None or not np.isfinite(x):
+            ok[k] = False
+        elif k in ("median_error_px",):
+            ok[k] = x <= v
+        elif k == "id_switches_per_gt":
+            ok[k] = x < v
+        else:
+            ok[k] = x >= v
+    return ok

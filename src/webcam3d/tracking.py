@@ -1,0 +1,669 @@
+"""Per-camera tracking of moving objects into 2D trajectories.
+
+Default tracker (presets "mog2", "knn"): a background subtractor (OpenCV MOG2 or KNN) on a
+downscaled grey frame, morphology and connected components give blobs; each blob's centre
+is refined at full resolution against a slowly updated full-resolution background; blobs are
+associated over time by constant-velocity Kalman filters and Hungarian assignment with
+gating (scipy.optimize.linear_sum_assignment), with track birth (confirmation after a few
+hits), death (after `max_gap` missed frames) and bridging of the gaps that a track survives
+(linear interpolation, score 0). Stationary and too-short tracks are dropped at the end.
+
+Second tracker (preset "csrt"): OpenCV's CSRT correlation tracker, one per object,
+initialised from the same background-subtraction detections; meant for large slow objects
+(ships) that a blob detector splits or loses when they stop contrasting with the background.
+
+Output: a TRACKS table (webcam3d.schemas.TRACKS): track_id, frame (0-based video frame
+index), x, y (object centre, distorted pixels, COLMAP convention: the centre of the top-left
+pixel is (0.5, 0.5)), w, h (box size, pixels), score (1 = measured, 0 = bridged gap).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pandas as pd
+from scipy.optimize import linear_sum_assignment
+
+from webcam3d import io
+from webcam3d.schemas import TRACKS
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrackerConf:
+    """Tracker options. Pixel quantities are full-resolution pixels; times in seconds."""
+
+    method: str = "mog2"
+    """Detector/tracker: "mog2" or "knn" (background subtraction + Kalman/Hungarian) or "csrt"."""
+    scale: float = 0.25
+    """Background subtraction runs on frames resized by this factor (speed; centres are
+    refined at full resolution when `refine` is set)."""
+    history: int = 500
+    """Frames of history of the background model."""
+    var_threshold: float = 16.0
+    """MOG2 squared Mahalanobis threshold (KNN: `dist2_threshold` below)."""
+    dist2_threshold: float = 400.0
+    """KNN squared distance threshold."""
+    n_mixtures: int = 3
+    """MOG2 Gaussians per pixel."""
+    detect_shadows: bool = False
+    """Let MOG2/KNN mark shadows (then removed from the foreground); slower."""
+    warmup_frames: int = 60
+    """Frames (spread over the start of the video) used to learn the background first."""
+    open_px: int = 1
+    """Morphological opening radius on the low-res mask (removes noise specks); 0 = off."""
+    close_px: int = 1
+    """Morphological closing radius on the low-res mask (joins fragments); 0 = off."""
+    min_area: float = 12.0
+    """Smallest blob area, full-res pixels."""
+    max_area_fraction: float = 0.25
+    """Largest blob area as a fraction of the image (bigger = lighting change, ignored)."""
+    refine: bool = True
+    """Refine each blob's centre and box at full resolution (difference to background)."""
+    refine_sigma: float = 4.0
+    """Full-res refinement threshold in robust noise sigmas of the background difference."""
+    refine_min_diff: float = 10.0
+    """Lower bound of the refinement threshold, grey levels."""
+    bg_update_every: int = 5
+    """Update the full-res background every this many frames (masked running average)."""
+    bg_alpha: float = 0.05
+    """Running-average rate of the full-res background update."""
+    gate_px: float = 40.0
+    """Largest distance between a track's prediction and a detection it may take."""
+    gate_sigma: float = 4.0
+    """Gate in sigmas of the Kalman innovation (clipped to [min_gate_px, gate_px])."""
+    min_gate_px: float = 6.0
+    """Smallest gate radius."""
+    process_noise: float = 1.0
+    """Kalman acceleration noise, px / frame^2."""
+    measurement_noise: float = 1.0
+    """Kalman measurement noise, px."""
+    min_hits: int = 3
+    """Detections a new track needs before it is confirmed."""
+    max_gap: int = 10
+    """Missed frames a confirmed track survives (coasting); such gaps are bridged."""
+    min_duration_s: float = 1.0
+    """Tracks shorter than this are dropped."""
+    min_motion_px: float = 10.0
+    """Tracks whose centre never moves further than this from its median are dropped."""
+    csrt_detect_every: int = 5
+    """CSRT: run the detector every this many frames to start and check trackers."""
+    csrt_min_area: float = 200.0
+    """CSRT: smallest blob area that starts a tracker, full-res pixels."""
+    csrt_max_unsupported: int = 3
+    """CSRT: detection rounds without a supporting blob after which a tracker stops."""
+    csrt_max_trackers: int = 20
+    """CSRT: most simultaneous trackers (they are slow)."""
+    min_frames: int = 10
+    """Videos with fewer frames are refused (status failed)."""
+    decode_probe_frames: int = 300
+    """Frames decoded without processing to measure the decode-only frame rate (0 = off)."""
+
+    def __post_init__(self) -> None:
+        if self.method not in ("mog2", "knn", "csrt"):
+            raise ValueError(f"tracking method must be mog2, knn or csrt, not {self.method!r}")
+        if not 0 < self.scale <= 1:
+            raise ValueError(f"tracking scale must be in (0, 1], not {self.scale}")
+
+
+CONFS: dict[str, dict[str, Any]] = {
+    "mog2": {"method": "mog2"},
+    "knn": {"method": "knn"},
+    "csrt": {"method": "csrt", "min_area": 200.0, "min_motion_px": 5.0, "close_px": 3},
+}
+"""Named presets: overrides of the TrackerConf defaults."""
+
+
+def make_conf(conf: TrackerConf | dict | str | None = None) -> TrackerConf:
+    """TrackerConf from a preset name, a dict (optional key `preset`, other keys override
+    the preset; `method` alone also picks its preset) or a TrackerConf."""
+    if isinstance(conf, TrackerConf):
+        return conf
+    if conf is None:
+        conf = {}
+    if isinstance(conf, str):
+        conf = {"preset": conf}
+    conf = dict(conf)
+    preset = conf.pop("preset", None) or conf.get("method", "mog2")
+    if preset not in CONFS:
+        raise ValueError(f"unknown tracking preset {preset!r} (known: {', '.join(CONFS)})")
+    known = {f.name for f in fields(TrackerConf)}
+    unknown = sorted(set(conf) - known)
+    if unknown:
+        raise ValueError(f"unknown tracking options {unknown} (known: {sorted(known)})")
+    return TrackerConf(**(CONFS[preset] | conf))
+
+
+def empty_tracks() -> pd.DataFrame:
+    return pd.DataFrame(
+        {c: pd.Series(dtype=np.int64 if k == "i" else float) for c, k in TRACKS.columns.items()}
+    )
+
+
+# ---------------------------------------------------------------- detection
+def _kernel(r: int) -> np.ndarray | None:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)) if r > 0 else None
+
+
+class Detector:
+    """Background subtraction + morphology + blobs. detect(bgr) -> [N x 4] x, y, w, h
+    (full-res pixels, centre in COLMAP convention)."""
+
+    def __init__(self, conf: TrackerConf, width: int, height: int):
+        self.conf = conf
+        self.width, self.height = width, height
+        self.small = (max(8, round(width * conf.scale)), max(8, round(height * conf.scale)))
+        self.sx = width / self.small[0]
+        self.sy = height / self.small[1]
+        if conf.method == "knn":
+            self.bs = cv2.createBackgroundSubtractorKNN(conf.history, conf.dist2_threshold, conf.detect_shadows)
+        else:
+            self.bs = cv2.createBackgroundSubtractorMOG2(conf.history, conf.var_threshold, conf.detect_shadows)
+            self.bs.setNMixtures(conf.n_mixtures)
+        self.k_open, self.k_close = _kernel(conf.open_px), _kernel(conf.close_px)
+        self._k_refine = _kernel(max(1, round(0.5 / conf.scale))) if conf.scale < 1 else None
+        self.bg: np.ndarray | None = None  # full-res grey background, float32
+        self.noise = 2.0
+        self.n = 0
+        self.max_area = conf.max_area_fraction * width * height
+
+    def _small(self, gray: np.ndarray) -> np.ndarray:
+        return cv2.resize(gray, self.small, interpolation=cv2.INTER_AREA) if self.conf.scale < 1 else gray
+
+    def warmup(self, grays: list[np.ndarray]) -> None:
+        """Learn the background from full-res grey frames spread over the start of the video.
+        Their temporal median is the initial full-res background; the frames, with pixels far
+        from the median replaced by it (moving objects removed, sensor noise kept), train the
+        background subtractor, so slow objects present during warm-up are not learnt."""
+        if not grays:
+            return
+        self.bg = np.median(np.stack(grays), axis=0).astype(np.float32)
+        self._update_noise(grays[len(grays) // 2])
+        thr = max(self.conf.refine_min_diff, self.conf.refine_sigma * self.noise)
+        bg8 = np.clip(self.bg, 0, 255).astype(np.uint8)
+        rate = max(1.0 / len(grays), 0.02)
+        for g in grays:
+            clean = np.where(cv2.absdiff(g, bg8) > thr, bg8, g)
+            self.bs.apply(self._small(clean), learningRate=rate)
+
+    def _update_noise(self, gray: np.ndarray) -> None:
+        if self.bg is None:
+            return
+        d = np.abs(gray[::4, ::4].astype(np.float32) - self.bg[::4, ::4])
+        self.noise = max(0.5, 1.4826 * float(np.median(d)))
+
+    def detect(self, gray: np.ndarray, learn: bool = True) -> np.ndarray:
+        c = self.conf
+        self.n += 1
+        if self.bg is None:
+            self.bg = gray.astype(np.float32)
+        mask = self.bs.apply(self._small(gray), learningRate=-1 if learn else 0)
+        if c.detect_shadows:
+            mask = cv2.threshold(mask, 200, 255, cv2.THRESH_BINARY)[1]
+        if self.k_open is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self.k_open)
+        if self.k_close is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_close)
+        n, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        px_area = self.sx * self.sy
+        dets: list[tuple] = []
+        for i in range(1, n):
+            area = stats[i, cv2.CC_STAT_AREA] * px_area
+            if area < c.min_area or area > self.max_area:
+                continue
+            refined = self._refine(gray, labels, i, stats[i]) if c.refine else []
+            if refined:
+                dets.extend(refined)
+            else:
+                cx, cy = cents[i]
+                w, h = stats[i, 2:4]
+                dets.append(((cx + 0.5) * self.sx, (cy + 0.5) * self.sy, w * self.sx, h * self.sy))
+        if learn and c.bg_update_every > 0 and self.n % c.bg_update_every == 0:
+            fg = cv2.resize(cv2.dilate(mask, _kernel(2)), (self.width, self.height), interpolation=cv2.INTER_NEAREST)
+            cv2.accumulateWeighted(gray, self.bg, c.bg_alpha, mask=cv2.bitwise_not(fg))
+            if self.n % (10 * c.bg_update_every) == 0:
+                self._update_noise(gray)
+        return np.asarray(dets, dtype=float).reshape(-1, 4)
+
+    def _refine(self, gray: np.ndarray, labels: np.ndarray, i: int, st: np.ndarray) -> list[tuple]:
+        """Full-res foreground (difference to the background) inside low-res blob i, dilated
+        by one low-res pixel: its centre and box, or one per part when it falls apart into
+        several sizeable parts (objects the coarse mask merged)."""
+        lh, lw = labels.shape
+        lx0, ly0 = max(0, st[0] - 1), max(0, st[1] - 1)
+        lx1, ly1 = min(lw, st[0] + st[2] + 1), min(lh, st[1] + st[3] + 1)
+        x0, y0 = round(lx0 * self.sx), round(ly0 * self.sy)
+        x1, y1 = min(self.width, round(lx1 * self.sx)), min(self.height, round(ly1 * self.sy))
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            return []
+        blob = cv2.dilate((labels[ly0:ly1, lx0:lx1] == i).astype(np.uint8), _kernel(1))
+        blob = cv2.resize(blob, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
+        diff = cv2.absdiff(gray[y0:y1, x0:x1].astype(np.float32), self.bg[y0:y1, x0:x1])
+        thr = max(self.conf.refine_min_diff, self.conf.refine_sigma * self.noise)
+        fg = ((diff > thr) & (blob > 0)).astype(np.uint8)
+        k = self._k_refine
+        if k is not None:
+            fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, k)
+        n, lab, sts, cts = cv2.connectedComponentsWithStats(fg, connectivity=8)
+        if n <= 1:
+            return []
+        areas = sts[1:, cv2.CC_STAT_AREA]
+        total = areas.sum()
+        if total < 0.25 * self.conf.min_area:
+            return []
+        big = np.nonzero((areas >= max(self.conf.min_area, 0.15 * total)))[0] + 1
+        if len(big) >= 2:
+            return [
+                (cts[j][0] + 0.5 + x0, cts[j][1] + 0.5 + y0, float(sts[j, 2]), float(sts[j, 3])) for j in big
+            ]
+        mom = cv2.moments(fg, binaryImage=True)
+        ys, xs = np.nonzero(fg)
+        return [
+            (
+                mom["m10"] / mom["m00"] + 0.5 + x0,
+                mom["m01"] / mom["m00"] + 0.5 + y0,
+                float(xs.max() - xs.min() + 1),
+                float(ys.max() - ys.min() + 1),
+            )
+        ]
+
+    def background(self) -> np.ndarray | None:
+        return None if self.bg is None else np.clip(self.bg, 0, 255).astype(np.uint8)
+
+
+# ---------------------------------------------------------------- association
+class MultiTracker:
+    """Constant-velocity Kalman filters (state x, y, vx, vy per track, batched) with
+    Hungarian assignment and gating, birth after `min_hits`, death after `max_gap` misses."""
+
+    F = np.array([[1, 0, 1, 0], [0, 1, 0, 1], [0, 0, 1, 0], [0, 0, 0, 1]], float)
+    H = np.array([[1, 0, 0, 0], [0, 1, 0, 0]], float)
+
+    def __init__(self, conf: TrackerConf):
+        self.c = conf
+        q = conf.process_noise**2
+        G = np.array([[0.5, 0], [0, 0.5], [1, 0], [0, 1]])
+        self.Q = G @ G.T * q
+        self.R = np.eye(2) * conf.measurement_noise**2
+        self.x = np.zeros((0, 4))
+        self.P = np.zeros((0, 4, 4))
+        self.ids = np.zeros(0, int)
+        self.hits = np.zeros(0, int)
+        self.misses = np.zeros(0, int)
+        self.merged = np.zeros(0, int)
+        self.next_id = 0
+        self.rows: dict[int, list[tuple]] = {}  # id -> [(frame, x, y, w, h)]
+        self.done: list[int] = []
+
+    def step(self, frame: int, dets: np.ndarray) -> None:
+        c = self.c
+        # predict
+        self.x = self.x @ self.F.T
+        self.P = self.F @ self.P @ self.F.T + self.Q
+        n = len(self.x)
+        matched_t = np.zeros(n, bool)
+        matched_d = np.zeros(len(dets), bool)
+        if n and len(dets):
+            # merged blobs: a detection whose box holds the predictions of two or more
+            # confirmed tracks updates none of them (they coast through the merge)
+            confirmed = self.hits >= c.min_hits
+            inside = np.all(np.abs(self.x[:, None, :2] - dets[None, :, :2]) <= dets[None, :, 2:] / 2, axis=2)
+            inside &= confirmed[:, None]
+            merged_d = inside.sum(axis=0) >= 2
+            merged_t = inside[:, merged_d].any(axis=1)
+            matched_t |= merged_t
+            matched_d |= merged_d
+            self.merged[merged_t] += 1
+            S = self.P[:, :2, :2] + self.R
+            sig = np.sqrt(np.maximum(S[:, 0, 0], S[:, 1, 1]))
+            gate = np.clip(c.gate_sigma * sig, c.min_gate_px, c.gate_px)
+            d = np.linalg.norm(self.x[:, None, :2] - dets[None, :, :2], axis=2)
+            # confirmed tracks first: tentative ones pay a penalty larger than any gate
+            cost = d + np.where(confirmed, 0.0, 2 * c.gate_px)[:, None]
+            big = 1e6
+            cost = np.where((d <= gate[:, None]) & ~merged_t[:, None] & ~merged_d[None, :], cost, big)
+            ti, di = linear_sum_assignment(cost)
+            ok = cost[ti, di] < big
+            ti, di = ti[ok], di[ok]
+            if len(ti):
+                z = dets[di, :2]
+                P = self.P[ti]
+                S = P[:, :2, :2] + self.R
+                K = P[:, :, :2] @ np.linalg.inv(S)
+                y = z - self.x[ti, :2]
+                self.x[ti] = self.x[ti] + np.einsum("nij,nj->ni", K, y)
+                self.P[ti] = P - K @ P[:, :2, :]
+                for t, j in zip(ti, di):
+                    self.rows[self.ids[t]].append((frame, *dets[j]))
+                self.hits[ti] += 1
+                self.misses[ti] = 0
+                self.merged[ti] = 0
+                matched_t[ti] = True
+                matched_d[di] = True
+            # a track merged for too long counts as missing
+            self.misses[merged_t & (self.merged > 3 * c.max_gap)] += 1
+        self.misses[~matched_t] += 1
+        # death: tentative tracks die at their first miss, confirmed ones after max_gap
+        dead = (~matched_t) & ((self.hits < c.min_hits) | (self.misses > c.max_gap))
+        for t in np.nonzero(dead)[0]:
+            if self.hits[t] >= c.min_hits:
+                self.done.append(self.ids[t])
+            else:
+                del self.rows[self.ids[t]]
+        keep = ~dead
+        self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
+        self.hits, self.misses, self.merged = self.hits[keep], self.misses[keep], self.merged[keep]
+        # birth
+        new = dets[~matched_d]
+        if len(new):
+            m = len(new)
+            x = np.zeros((m, 4))
+            x[:, :2] = new[:, :2]
+            P = np.tile(np.diag([c.measurement_noise**2, c.measurement_noise**2, 25.0, 25.0]), (m, 1, 1))
+            ids = np.arange(self.next_id, self.next_id + m)
+            self.next_id += m
+            for i, det in zip(ids, new):
+                self.rows[int(i)] = [(frame, *det)]
+            self.x = np.vstack([self.x, x])
+            self.P = np.concatenate([self.P, P])
+            self.ids = np.concatenate([self.ids, ids])
+            self.hits = np.concatenate([self.hits, np.ones(m, int)])
+            self.misses = np.concatenate([self.misses, np.zeros(m, int)])
+            self.merged = np.concatenate([self.merged, np.zeros(m, int)])
+
+    def finish(self) -> pd.DataFrame:
+        """All confirmed tracks as a raw table (measured rows only, score 1)."""
+        ids = list(self.done) + [int(i) for i, h in zip(self.ids, self.hits) if h >= self.c.min_hits]
+        return rows_to_table({i: self.rows[i] for i in ids})
+
+
+def rows_to_table(rows: dict[int, list[tuple]], score: float = 1.0) -> pd.DataFrame:
+    recs = [(tid, *r) for tid, rr in rows.items() for r in rr]
+    if not recs:
+        return empty_tracks()
+    a = np.asarray(recs, float)
+    df = pd.DataFrame(
+        {
+            "track_id": a[:, 0].astype(np.int64),
+            "frame": a[:, 1].astype(np.int64),
+            "x": a[:, 2],
+            "y": a[:, 3],
+            "w": a[:, 4],
+            "h": a[:, 5],
+            "score": score,
+        }
+    )
+    return df.sort_values(["track_id", "frame"]).reset_index(drop=True)
+
+
+# ---------------------------------------------------------------- post-processing
+def bridge_gaps(tracks: pd.DataFrame) -> pd.DataFrame:
+    """Fill missing frames inside each track by linear interpolation (score 0)."""
+    out = []
+    for tid, g in tracks.groupby("track_id", sort=True):
+        g = g.sort_values("frame")
+        frames = np.arange(g.frame.iloc[0], g.frame.iloc[-1] + 1)
+        if len(frames) == len(g):
+            out.append(g)
+            continue
+        f = g.frame.to_numpy()
+        filled = pd.DataFrame({"track_id": np.int64(tid), "frame": frames.astype(np.int64)})
+        for col in ("x", "y", "w", "h"):
+            filled[col] = np.interp(frames, f, g[col].to_numpy())
+        score = np.zeros(len(frames))
+        score[f - frames[0]] = g.score.to_numpy()
+        filled["score"] = score
+        out.append(filled)
+    return pd.concat(out, ignore_index=True) if out else empty_tracks()
+
+
+def filter_tracks(tracks: pd.DataFrame, fps: float, conf: TrackerConf) -> tuple[pd.DataFrame, dict]:
+    """Drop too-short and stationary tracks, renumber ids 0..n-1 in order of first frame."""
+    if tracks.empty:
+        return empty_tracks(), {"short": 0, "stationary": 0}
+    g = tracks.groupby("track_id")
+    dur = (g.frame.max() - g.frame.min() + 1) / max(fps, 1e-6)
+    med = g[["x", "y"]].transform("median")
+    r = np.hypot(tracks.x - med.x, tracks.y - med.y).groupby(tracks.track_id).max()
+    short = dur < conf.min_duration_s
+    still = (~short) & (r < conf.min_motion_px)
+    keep = dur.index[~short & ~still]
+    out = tracks[tracks.track_id.isin(keep)].copy()
+    first = out.groupby("track_id").frame.min().sort_values(kind="stable")
+    out["track_id"] = out.track_id.map({t: i for i, t in enumerate(first.index)}).astype(np.int64)
+    out = out.sort_values(["track_id", "frame"]).reset_index(drop=True)
+    return out, {"short": int(short.sum()), "stationary": int(still.sum())}
+
+
+# ---------------------------------------------------------------- CSRT
+def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU of boxes [N x 4] and [M x 4] given as x, y (centre), w, h."""
+    a0, a1 = a[:, None, :2] - a[:, None, 2:] / 2, a[:, None, :2] + a[:, None, 2:] / 2
+    b0, b1 = b[None, :, :2] - b[None, :, 2:] / 2, b[None, :, :2] + b[None, :, 2:] / 2
+    inter = np.clip(np.minimum(a1, b1) - np.maximum(a0, b0), 0, None).prod(axis=2)
+    union = a[:, None, 2:].prod(axis=2) + b[None, :, 2:].prod(axis=2) - inter
+    return inter / np.maximum(union, 1e-9)
+
+
+class CsrtTracks:
+    """One cv2 CSRT tracker per object, started from detections, stopped on failure or
+    after `csrt_max_unsupported` detection rounds with no overlapping blob."""
+
+    def __init__(self, conf: TrackerConf):
+        self.c = conf
+        self.active: list[list] = []  # [tracker, id, unsupported, box]
+        self.rows: dict[int, list[tuple]] = {}
+        self.next_id = 0
+
+    def step(self, frame: int, bgr: np.ndarray, dets: np.ndarray | None) -> None:
+        c = self.c
+        alive = []
+        for tr in self.active:
+            ok, box = tr[0].update(bgr)
+            if not ok or box[2] <= 0 or box[3] <= 0:
+                continue
+            x, y, w, h = (float(v) for v in box)
+            tr[3] = np.array([x + w / 2, y + h / 2, w, h])
+            self.rows[tr[1]].append((frame, *tr[3]))
+            alive.append(tr)
+        self.active = alive
+        if dets is None:
+            return
+        dets = dets[dets[:, 2] * dets[:, 3] >= c.csrt_min_area] if len(dets) else dets
+        boxes = np.array([t[3] for t in self.active]).reshape(-1, 4)
+        ov = _iou(boxes, dets) if len(boxes) and len(dets) else np.zeros((len(boxes), len(dets)))
+        for i, tr in enumerate(self.active):
+            tr[2] = 0 if (ov.shape[1] and ov[i].max() > 0.1) else tr[2] + 1
+        self.active = [t for t in self.active if t[2] <= c.csrt_max_unsupported]
+        H, W = bgr.shape[:2]
+        for j in range(len(dets)):
+            if (ov.shape[0] and ov[:, j].max() > 0.1) or len(self.active) >= c.csrt_max_trackers:
+                continue
+            x, y, w, h = dets[j]
+            x0, y0 = int(max(0, x - w / 2)), int(max(0, y - h / 2))
+            w1, h1 = int(min(W - x0, np.ceil(w))), int(min(H - y0, np.ceil(h)))
+            if w1 < 4 or h1 < 4:
+                continue
+            t = cv2.TrackerCSRT_create()
+            t.init(bgr, (x0, y0, w1, h1))
+            tid = self.next_id
+            self.next_id += 1
+            self.rows[tid] = [(frame, *dets[j])]
+            self.active.append([t, tid, 0, dets[j].copy()])
+
+    def finish(self) -> pd.DataFrame:
+        return rows_to_table(self.rows)
+
+
+# ---------------------------------------------------------------- video driver
+def _failed(reason: str, **info) -> tuple[pd.DataFrame, dict]:
+    log.warning("tracking failed: %s", reason)
+    return empty_tracks(), {"status": "failed", "reason": reason, "n_tracks": 0} | info
+
+
+def _probe(video: Path, n_probe: int, n_warm: int, total: int) -> tuple[float, list[np.ndarray]]:
+    """Decode-only frame rate over the first frames (timing cap.read() alone) and grey
+    copies of `n_warm` frames spread over those frames (background warm-up)."""
+    n = max(n_probe, min(n_warm * 3, total))
+    n = min(n, total) if total > 0 else n
+    keep = set(np.linspace(0, max(n - 1, 0), max(n_warm, 1)).round().astype(int)) if n_warm else set()
+    cap = cv2.VideoCapture(str(video))
+    grays, t_dec, k = [], 0.0, 0
+    try:
+        for k in range(n):
+            t = time.perf_counter()
+            ok, img = cap.read()
+            t_dec += time.perf_counter() - t
+            if not ok:
+                break
+            if k in keep:
+                grays.append(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
+        else:
+            k = n
+    finally:
+        cap.release()
+    fps = (k / t_dec) if (n_probe and t_dec > 0) else float("nan")
+    return fps, grays
+
+
+def track_video(
+    video: str | Path, conf: TrackerConf | dict | str | None = None, progress: bool = True
+) -> tuple[pd.DataFrame, dict]:
+    """Track moving objects in one video.
+
+    Returns (tracks, info): tracks in schemas.TRACKS (empty on failure), info with status
+    ("ok"/"failed"), reason, frames_processed, seconds, fps (frames/s achieved, decode
+    included), decode_fps (decode-only frame rate measured in the same run), fps_ratio,
+    n_tracks, video fps/width/height and filter counts.
+    """
+    from tqdm import tqdm
+
+    conf = make_conf(conf)
+    video = Path(video)
+    base = {"video": str(video), "method": conf.method, "frames_processed": 0}
+    try:
+        vi = io.video_info(video)
+    except io.InputError as exc:
+        return _failed(str(exc), **base)
+    fps = vi["fps"] if vi["fps"] and vi["fps"] > 0 else 25.0
+    base |= {"video_fps": fps, "width": vi["width"], "height": vi["height"]}
+    if 0 < vi["frames"] < conf.min_frames:
+        return _failed(f"{video}: only {vi['frames']} frames; tracking needs at least {conf.min_frames}", **base)
+    t_start = time.perf_counter()
+    decode_fps, warm = _probe(video, conf.decode_probe_frames, conf.warmup_frames, vi["frames"])
+    t_probe = time.perf_counter() - t_start
+
+    det = Detector(conf, vi["width"], vi["height"])
+    det.warmup(warm)
+    mt = MultiTracker(conf) if conf.method != "csrt" else None
+    cs = CsrtTracks(conf) if conf.method == "csrt" else None
+    n_det = 0
+    t0 = time.perf_counter()
+    cap = cv2.VideoCapture(str(video))
+    bar = tqdm(total=vi["frames"] or None, disable=not progress, unit="frame", desc=f"track {video.name}")
+    j = 0
+    try:
+        while True:
+            ok, img = cap.read()
+            if not ok:
+                break
+            if img.shape[0] != vi["height"] or img.shape[1] != vi["width"]:
+                return _failed(f"{video}: frame {j} has size {img.shape[1]}x{img.shape[0]}", **base)
+            gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            if mt is not None:
+                dets = det.detect(gray)
+                mt.step(j, dets)
+            else:
+                dets = det.detect(gray) if j % conf.csrt_detect_every == 0 else None
+                cs.step(j, img, dets)
+            n_det += 0 if dets is None else len(dets)
+            j += 1
+            bar.update()
+    finally:
+        bar.close()
+        cap.release()
+    seconds = time.perf_counter() - t0
+    base |= {"frames_processed": j, "seconds": seconds, "probe_seconds": t_probe}
+    achieved = j / seconds if seconds > 0 else float("nan")
+    base |= {"fps": achieved, "decode_fps": decode_fps, "fps_ratio": achieved / decode_fps}
+    log.info(
+        "%s: %d frames in %.1f s (%.0f frames/s; decode only %.0f frames/s, ratio %.2f), %d detections",
+        video, j, seconds, achieved, decode_fps, achieved / decode_fps, n_det,
+    )
+    if j < conf.min_frames:
+        return _failed(f"{video}: only {j} frames decoded; tracking needs at least {conf.min_frames}", **base)
+    raw = mt.finish() if mt is not None else cs.finish()
+    tracks, dropped = filter_tracks(raw, fps, conf)
+    tracks = bridge_gaps(tracks)
+    base |= {"n_detections": n_det, "n_raw_tracks": int(raw.track_id.nunique()), "dropped": dropped}
+    base["background"] = det.background()
+    if tracks.empty:
+        why = "no detections (no motion)" if n_det == 0 else f"{n_det} detections but no track survived filtering"
+        return _failed(f"{video}: no moving objects found: {why}", **base)
+    n = int(tracks.track_id.nunique())
+    log.info("%s: %d tracks (%d raw; dropped %s)", video, n, base["n_raw_tracks"], dropped)
+    return TRACKS.validate(tracks), base | {"status": "ok", "reason": "", "n_tracks": n}
+
+
+# ---------------------------------------------------------------- drawing and entry point
+def draw_tracks(background: np.ndarray | None, tracks: pd.DataFrame, size: tuple[int, int] | None = None) -> np.ndarray:
+    """BGR image of the tracks (one colour per track, start marked) on the background
+    (grey or BGR; None gives a grey canvas of `size` = (width, height))."""
+    if background is None:
+        w, h = size or (int(tracks.x.max() + 10) if len(tracks) else 640, int(tracks.y.max() + 10) if len(tracks) else 480)
+        img = np.full((h, w, 3), 64, np.uint8)
+    else:
+        img = cv2.cvtColor(background, cv2.COLOR_GRAY2BGR) if background.ndim == 2 else background.copy()
+    rng = np.random.default_rng(0)
+    for tid, g in tracks.groupby("track_id"):
+        col = tuple(int(v) for v in rng.integers(60, 256, 3))
+        pts = np.round((g[["x", "y"]].to_numpy() - 0.5) * 4).astype(np.int32)
+        cv2.polylines(img, [pts.reshape(-1, 1, 2)], False, col, 1, cv2.LINE_AA, shift=2)
+        cv2.circle(img, tuple(int(v) for v in pts[0] // 4), 3, col, -1)
+        cv2.putText(img, str(tid), tuple(int(v) for v in pts[0] // 4 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, col, 1)
+    return img
+
+
+def main(
+    conf: TrackerConf | dict | str | None,
+    source: dict,
+    output_tracks: str | Path,
+    output_info: str | Path,
+    output_png: str | Path,
+    progress: bool = True,
+) -> Path:
+    """Rule entry: source is the camera's config entry ({video: path} or {tracks: path,
+    width, height, fps}); writes tracks.parquet, tracks.json (info) and tracks.png."""
+    if source.get("tracks"):
+        t0 = time.perf_counter()
+        try:
+            tracks = io.read_supplied_tracks(source["tracks"])
+            info = {"status": "ok", "reason": "", "method": "supplied", "n_tracks": int(tracks.track_id.nunique())}
+        except io.InputError as exc:
+            tracks, info = _failed(str(exc), method="supplied")
+        info |= {"source": str(source["tracks"]), "seconds": time.perf_counter() - t0, "frames_processed": 0}
+        size = (int(source["width"]), int(source["height"])) if source.get("width") and source.get("height") else None
+        background = None
+    else:
+        tracks, info = track_video(source["video"], conf, progress=progress)
+        background = info.pop("background", None)
+        size = (info.get("width", 640), info.get("height", 480))
+    if info.get("status") == "ok" and not tracks.empty:
+        durations = tracks.groupby("track_id").frame.agg(lambda f: f.max() - f.min() + 1)
+        fps = source.get("fps") or info.get("video_fps") or 25.0
+        info["n_tracks_over_2s"] = int((durations / fps >= 2.0).sum())
+    info["conf"] = asdict(make_conf(conf)) if info.get("method") != "supplied" else {}
+    io.write_table(tracks, output_tracks, TRACKS)
+    io.write_json(info, output_info)
+    io.write_image(draw_tracks(background, tracks, size), output_png)
+    return Path(output_tracks)
+
+
+__all__ = ["CONFS", "TrackerConf", "make_conf", "track_video", "draw_tracks", "main"]

@@ -1,0 +1,298 @@
+"""Tests of webcam3d.tracking and webcam3d.evaluation.tracking on small synthetic videos:
+moving discs on a textured static background with sensor noise, written as mp4v."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from webcam3d import io
+from webcam3d.evaluation.tracking import EvalConf, evaluate, match_frames, meets_targets
+from webcam3d.schemas import TRACKS
+from webcam3d.tracking import CONFS, TrackerConf, bridge_gaps, filter_tracks, main, make_conf, track_video
+
+REPO = Path(__file__).resolve().parents[2]
+# shared/ sits beside the repository (CI, /work/main); a git worktree is one level deeper
+REAL = next(
+    (p / "shared" / "data" / "real" for p in (REPO.parent, REPO.parent.parent) if (p / "shared" / "data" / "real").is_dir()),
+    REPO.parent / "shared" / "data" / "real",
+)
+
+
+def make_video(
+    path: Path,
+    *,
+    n_frames: int = 80,
+    size: tuple[int, int] = (240, 160),
+    fps: float = 20.0,
+    objects: list[dict] | None = None,
+    noise: float = 3.0,
+    seed: int = 0,
+    occluder: tuple[int, int, int, int] | None = None,
+    static_blob: tuple[int, int, int] | None = None,
+) -> pd.DataFrame:
+    """Write a video of discs moving on a textured background; return ground truth in the
+    twins' visibility.parquet layout (camera, frame, object_id, x, y, x0, y0, x1, y1,
+    visible_fraction), centres in COLMAP convention (pixel centres at +0.5).
+
+    objects: dicts with p0 (x, y at frame 0), v (px/frame), r (radius px), colour (grey
+    level), frames (first, last). occluder: x0, y0, x1, y1 of a static bar drawn over the
+    objects. static_blob: x, y, r of a disc that appears two thirds of the way in and stays
+    (a parked object)."""
+    rng = np.random.default_rng(seed)
+    w, h = size
+    tex = rng.integers(60, 200, (h // 8 + 1, w // 8 + 1), dtype=np.uint8)
+    bg = cv2.resize(tex, (w, h), interpolation=cv2.INTER_CUBIC)
+    bg = cv2.GaussianBlur(bg, (5, 5), 1.0)
+    if objects is None:
+        objects = [
+            {"p0": (20.0, 40.0), "v": (2.3, 0.4), "r": 7, "colour": 250, "frames": (0, n_frames - 1)},
+            {"p0": (220.0, 120.0), "v": (-2.0, -0.7), "r": 6, "colour": 10, "frames": (5, n_frames - 1)},
+        ]
+    gt = []
+    frames = []
+    S = 16  # cv2 shift=4
+    for j in range(n_frames):
+        img = bg.copy()
+        if static_blob is not None and j >= 2 * n_frames // 3:
+            cv2.circle(img, (static_blob[0], static_blob[1]), static_blob[2], 255, -1)
+        for oid, o in enumerate(objects):
+            if not o["frames"][0] <= j <= o["frames"][1]:
+                continue
+            x = o["p0"][0] + o["v"][0] * j
+            y = o["p0"][1] + o["v"][1] * j
+            r = o["r"]
+            if not (r < x < w - r and r < y < h - r):
+                continue
+            cv2.circle(img, (round((x - 0.5) * S), round((y - 0.5) * S)), r * S, int(o["colour"]), -1, cv2.LINE_AA, 4)
+            vis = 1.0
+            if occluder is not None:
+                ox0, oy0, ox1, oy1 = occluder
+                if ox0 - r < x < ox1 + r and oy0 - r < y < oy1 + r:
+                    vis = 0.0
+            gt.append((oid, j, x, y, x - r, y - r, x + r, y + r, vis))
+        if occluder is not None:
+            cv2.rectangle(img, occluder[:2], (occluder[2] - 1, occluder[3] - 1), 128, -1)
+        noisy = np.clip(img + rng.normal(0, noise, img.shape), 0, 255).astype(np.uint8)
+        frames.append(cv2.cvtColor(noisy, cv2.COLOR_GRAY2BGR))
+    io.write_video(path, frames, fps, size)
+    cols = ["object_id", "frame", "x", "y", "x0", "y0", "x1", "y1", "visible_fraction"]
+    df = pd.DataFrame(gt, columns=cols)
+    df.insert(0, "camera", "cam0")
+    return df
+
+
+FAST = {"warmup_frames": 30, "decode_probe_frames": 0}
+
+
+@pytest.fixture(scope="module")
+def two_discs(tmp_path_factory):
+    p = tmp_path_factory.mktemp("v") / "two.mp4"
+    gt = make_video(p)
+    return p, gt
+
+
+# ---------------------------------------------------------------- conf
+def test_presets_and_conf():
+    assert set(CONFS) == {"mog2", "knn", "csrt"}
+    assert make_conf("knn").method == "knn"
+    assert make_conf({"preset": "csrt", "max_gap": 3}).max_gap == 3
+    assert make_conf({"method": "csrt"}).min_area == CONFS["csrt"]["min_area"]
+    assert make_conf(None) == TrackerConf()
+    with pytest.raises(ValueError, match="unknown tracking options"):
+        make_conf({"bogus": 1})
+    with pytest.raises(ValueError, match="unknown tracking preset"):
+        make_conf("yolo")
+    with pytest.raises(ValueError, match="scale"):
+        TrackerConf(scale=0)
+    with pytest.raises(Exception):
+        TrackerConf().scale = 0.5  # frozen
+
+
+# ---------------------------------------------------------------- accuracy
+@pytest.mark.parametrize("method", ["mog2", "knn"])
+def test_two_discs_accuracy(two_discs, method):
+    path, gt = two_discs
+    tracks, info = track_video(path, {"method": method} | FAST, progress=False)
+    TRACKS.validate(tracks)
+    assert info["status"] == "ok", info["reason"]
+    assert info["n_tracks"] == 2
+    assert info["frames_processed"] == 80
+    m = evaluate(tracks, gt, fps=20.0)
+    assert m["recall"] == 1.0
+    assert m["precision"] >= 0.95
+    assert m["median_error_px"] < 1.0
+    assert m["id_switches"] == 0
+    assert all(meets_targets(m | {"fps_ratio": 1.0}).values())
+    # centres in COLMAP convention: no systematic half-pixel shift
+    mm = match_frames(tracks, gt)
+    mm = mm[mm.object_id >= 0].merge(gt, on=["object_id", "frame"], suffixes=("", "_gt"))
+    assert abs(np.median(mm.x - mm.x_gt)) < 0.3 and abs(np.median(mm.y - mm.y_gt)) < 0.3
+
+
+def test_gap_bridged_through_occluder(tmp_path):
+    p = tmp_path / "occ.mp4"
+    objs = [{"p0": (15.0, 80.0), "v": (2.5, 0.0), "r": 7, "colour": 240, "frames": (0, 79)}]
+    gt = make_video(p, objects=objs, occluder=(110, 50, 125, 110))
+    tracks, info = track_video(p, FAST, progress=False)
+    assert info["status"] == "ok"
+    assert tracks.track_id.nunique() == 1, "the object behind the bar keeps one identity"
+    bridged = tracks[tracks.score == 0]
+    assert len(bridged) >= 4
+    # bridged points lie on the straight path
+    assert np.abs(bridged.y - 80).max() < 1.5
+    m = evaluate(tracks, gt, 20.0)
+    assert m["recall"] == 1.0 and m["id_switches"] == 0
+
+
+def test_stationary_blob_filtered(tmp_path):
+    p = tmp_path / "still.mp4"
+    objs = [{"p0": (20.0, 30.0), "v": (2.0, 1.0), "r": 6, "colour": 250, "frames": (0, 79)}]
+    make_video(p, objects=objs, static_blob=(180, 120, 8), n_frames=150)
+    tracks, info = track_video(p, FAST, progress=False)
+    assert info["status"] == "ok"
+    assert info["n_tracks"] == 1
+    assert info["dropped"]["stationary"] + info["dropped"]["short"] >= 1
+    far = np.hypot(tracks.x - 180, tracks.y - 120).groupby(tracks.track_id).max()
+    assert (far > 30).all(), "no track sits on the parked disc"
+
+
+def test_crossing_discs_keep_identity(tmp_path):
+    p = tmp_path / "cross.mp4"
+    objs = [
+        {"p0": (20.0, 40.0), "v": (2.5, 1.0), "r": 6, "colour": 250, "frames": (0, 79)},
+        {"p0": (220.0, 40.0), "v": (-2.5, 1.0), "r": 6, "colour": 20, "frames": (0, 79)},
+    ]
+    gt = make_video(p, objects=objs)
+    tracks, _ = track_video(p, FAST, progress=False)
+    m = evaluate(tracks, gt, 20.0)
+    assert m["recall"] == 1.0
+    assert m["id_switches_per_gt"] < 0.2 * 2 + 1e-9  # at most one swap on the merge
+
+
+def test_csrt_tracks_large_slow_object(tmp_path):
+    p = tmp_path / "ship.mp4"
+    objs = [{"p0": (40.0, 80.0), "v": (1.2, 0.0), "r": 14, "colour": 230, "frames": (0, 79)}]
+    gt = make_video(p, objects=objs)
+    tracks, info = track_video(p, {"preset": "csrt"} | FAST, progress=False)
+    assert info["status"] == "ok", info["reason"]
+    m = evaluate(tracks, gt, 20.0)
+    assert m["recall"] == 1.0 and m["precision"] >= 0.9
+    assert m["median_error_px"] < 3.0
+
+
+def test_deterministic(two_discs):
+    path, _ = two_discs
+    a, _ = track_video(path, FAST, progress=False)
+    b, _ = track_video(path, FAST, progress=False)
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_throughput_info(two_discs):
+    path, _ = two_discs
+    _, info = track_video(path, {"warmup_frames": 30, "decode_probe_frames": 80}, progress=False)
+    assert info["decode_fps"] > 0 and info["fps"] > 0
+    assert info["fps_ratio"] == pytest.approx(info["fps"] / info["decode_fps"])
+    assert info["seconds"] > 0
+
+
+# ---------------------------------------------------------------- bad inputs
+def test_unreadable_video(tmp_path):
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(b"not a video at all")
+    for p in (bad, tmp_path / "missing.mp4"):
+        tracks, info = track_video(p, FAST, progress=False)
+        assert info["status"] == "failed" and str(p) in info["reason"]
+        assert tracks.empty and list(tracks.columns) == list(TRACKS.columns)
+        TRACKS.validate(tracks)
+
+
+def test_too_few_frames(tmp_path):
+    p = tmp_path / "short.mp4"
+    make_video(p, n_frames=4)
+    tracks, info = track_video(p, FAST, progress=False)
+    assert info["status"] == "failed" and "frames" in info["reason"]
+    assert tracks.empty
+
+
+def test_no_motion(tmp_path):
+    p = tmp_path / "static.mp4"
+    make_video(p, objects=[], n_frames=40)
+    tracks, info = track_video(p, FAST, progress=False)
+    assert info["status"] == "failed" and "no moving objects" in info["reason"]
+    assert tracks.empty
+
+
+# ---------------------------------------------------------------- post-processing helpers
+def test_bridge_and_filter_units():
+    t = pd.DataFrame(
+        {"track_id": [5, 5, 5, 9, 9], "frame": [0, 1, 4, 0, 30], "x": [0.0, 1, 4, 50, 50.5],
+         "y": [0.0, 0, 0, 50, 50], "w": 3.0, "h": 3.0, "score": 1.0}
+    )
+    b = bridge_gaps(t[t.track_id == 5])
+    assert b.frame.tolist() == [0, 1, 2, 3, 4] and b.score.tolist() == [1, 1, 0, 0, 1]
+    assert b.x.tolist() == pytest.approx([0, 1, 2, 3, 4])
+    kept, dropped = filter_tracks(t, fps=10.0, conf=TrackerConf(min_duration_s=0.4, min_motion_px=1.0))
+    assert dropped == {"short": 0, "stationary": 1}
+    assert kept.track_id.unique().tolist() == [0]
+
+
+def test_evaluation_convention():
+    gt = pd.DataFrame(
+        {"camera": "c", "frame": np.repeat(np.arange(50), 1), "object_id": 0, "x": np.arange(50.0),
+         "y": 10.0, "x0": np.arange(50.0) - 5, "y0": 5.0, "x1": np.arange(50.0) + 5, "y1": 15.0,
+         "visible_fraction": 1.0}
+    )
+    tr = pd.DataFrame({"track_id": 0, "frame": np.arange(50), "x": np.arange(50.0) + 1.0, "y": 10.0,
+                       "w": 10.0, "h": 10.0, "score": 1.0})
+    m = evaluate(tr, gt, fps=20.0)
+    assert m["recall"] == 1 and m["precision"] == 1 and m["median_error_px"] == pytest.approx(1.0)
+    # identity switch half-way, and a false track far away
+    tr2 = tr.assign(track_id=np.where(tr.frame < 25, 0, 1))
+    far = tr.assign(track_id=7, y=150.0)
+    m2 = evaluate(pd.concat([tr2, far]), gt, fps=20.0)
+    assert m2["id_switches"] == 1 and m2["precision"] == pytest.approx(0.5)
+    assert m2["track_precision"] == pytest.approx(2 / 3)
+    # objects visible < 2 s are not evaluated
+    m3 = evaluate(tr, gt, fps=40.0, conf=EvalConf(min_visible_s=2.0))
+    assert m3["n_gt_evaluated"] == 0 and np.isnan(m3["recall"])
+
+
+# ---------------------------------------------------------------- entry point and supplied tracks
+def test_main_writes_outputs(two_discs, tmp_path):
+    path, _ = two_discs
+    out = tmp_path / "cams" / "cam0"
+    main(FAST, {"video": str(path)}, out / "tracks.parquet", out / "tracks.json", out / "tracks.png", progress=False)
+    t = io.read_table(out / "tracks.parquet", TRACKS)
+    info = json.loads((out / "tracks.json").read_text())
+    assert info["status"] == "ok" and info["n_tracks"] == t.track_id.nunique() == 2
+    assert info["conf"]["method"] == "mog2"
+    img = cv2.imread(str(out / "tracks.png"))
+    assert img.shape == (160, 240, 3)
+
+
+def test_main_failed_video_still_writes_valid_outputs(tmp_path):
+    out = tmp_path / "o"
+    main(FAST, {"video": str(tmp_path / "nope.mp4")}, out / "t.parquet", out / "t.json", out / "t.png", progress=False)
+    assert io.read_table(out / "t.parquet", TRACKS).empty
+    assert json.loads((out / "t.json").read_text())["status"] == "failed"
+    assert (out / "t.png").is_file()
+
+
+@pytest.mark.real
+def test_supplied_drone_tracks(tmp_path):
+    src = REAL / "drone" / "dataset1" / "detections" / "cam0.txt"
+    if not src.is_file():
+        pytest.skip(f"real data absent: {src} (needs ../shared next to the repo)")
+    out = tmp_path / "d"
+    main(None, {"tracks": str(src), "width": 1920, "height": 1080, "fps": 30},
+         out / "t.parquet", out / "t.json", out / "t.png", progress=False)
+    t = io.read_table(out / "t.parquet", TRACKS)
+    info = json.loads((out / "t.json").read_text())
+    assert info["status"] == "ok" and info["method"] == "supplied" and len(t) > 100
+    assert not ((t.x == 0) & (t.y == 0)).any()
