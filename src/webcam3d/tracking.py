@@ -20,6 +20,8 @@ pixel is (0.5, 0.5)), w, h (box size, pixels), score (1 = measured, 0 = bridged 
 from __future__ import annotations
 
 import logging
+import queue
+import threading
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -101,6 +103,13 @@ class TrackerConf:
     """CSRT: detection rounds without a supporting blob after which a tracker stops."""
     csrt_max_trackers: int = 20
     """CSRT: most simultaneous trackers (they are slow)."""
+    csrt_template_size: int = 100
+    """CSRT: template size (OpenCV default 200; smaller is faster)."""
+    decode_gray: bool = True
+    """Take the decoder's luma plane directly (FFmpeg, planar YUV; checked against the
+    BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."""
+    reader_thread: bool = True
+    """Decode in a second thread while the first one tracks (overlaps decode and work)."""
     min_frames: int = 10
     """Videos with fewer frames are refused (status failed)."""
     decode_probe_frames: int = 300
@@ -168,9 +177,11 @@ class Detector:
             self.bs = cv2.createBackgroundSubtractorMOG2(conf.history, conf.var_threshold, conf.detect_shadows)
             self.bs.setNMixtures(conf.n_mixtures)
         self.k_open, self.k_close = _kernel(conf.open_px), _kernel(conf.close_px)
-        self._k_refine = _kernel(max(1, round(0.5 / conf.scale))) if conf.scale < 1 else None
+        self._k3 = _kernel(1)
         self.bg: np.ndarray | None = None  # full-res grey background, float32
+        self.bg8: np.ndarray | None = None  # the same, uint8
         self.noise = 2.0
+        self.thr = max(conf.refine_min_diff, conf.refine_sigma * self.noise)
         self.n = 0
         self.max_area = conf.max_area_fraction * width * height
 
@@ -184,26 +195,31 @@ class Detector:
         background subtractor, so slow objects present during warm-up are not learnt."""
         if not grays:
             return
-        self.bg = np.median(np.stack(grays), axis=0).astype(np.float32)
+        self._set_bg(np.median(np.stack(grays), axis=0))
         self._update_noise(grays[len(grays) // 2])
-        thr = max(self.conf.refine_min_diff, self.conf.refine_sigma * self.noise)
-        bg8 = np.clip(self.bg, 0, 255).astype(np.uint8)
+        thr, bg8 = self.thr, self.bg8
         rate = max(1.0 / len(grays), 0.02)
         for g in grays:
             clean = np.where(cv2.absdiff(g, bg8) > thr, bg8, g)
             self.bs.apply(self._small(clean), learningRate=rate)
 
     def _update_noise(self, gray: np.ndarray) -> None:
+        """Robust noise sigma of the difference to the background, and the refinement threshold."""
         if self.bg is None:
             return
         d = np.abs(gray[::4, ::4].astype(np.float32) - self.bg[::4, ::4])
         self.noise = max(0.5, 1.4826 * float(np.median(d)))
+        self.thr = max(self.conf.refine_min_diff, self.conf.refine_sigma * self.noise)
+
+    def _set_bg(self, bg: np.ndarray) -> None:
+        self.bg = bg.astype(np.float32)
+        self.bg8 = np.clip(self.bg + 0.5, 0, 255).astype(np.uint8)
 
     def detect(self, gray: np.ndarray, learn: bool = True) -> np.ndarray:
         c = self.conf
         self.n += 1
         if self.bg is None:
-            self.bg = gray.astype(np.float32)
+            self._set_bg(gray)
         mask = self.bs.apply(self._small(gray), learningRate=-1 if learn else 0)
         if c.detect_shadows:
             mask = cv2.threshold(mask, 200, 255, cv2.THRESH_BINARY)[1]
@@ -218,9 +234,9 @@ class Detector:
             area = stats[i, cv2.CC_STAT_AREA] * px_area
             if area < c.min_area or area > self.max_area:
                 continue
-            refined = self._refine(gray, labels, i, stats[i]) if c.refine else []
-            if refined:
-                dets.extend(refined)
+            refined = self._refine(gray, labels, i, stats[i]) if c.refine else None
+            if refined is not None:
+                dets.append(refined)
             else:
                 cx, cy = cents[i]
                 w, h = stats[i, 2:4]
@@ -228,51 +244,31 @@ class Detector:
         if learn and c.bg_update_every > 0 and self.n % c.bg_update_every == 0:
             fg = cv2.resize(cv2.dilate(mask, _kernel(2)), (self.width, self.height), interpolation=cv2.INTER_NEAREST)
             cv2.accumulateWeighted(gray, self.bg, c.bg_alpha, mask=cv2.bitwise_not(fg))
+            self.bg8 = cv2.convertScaleAbs(self.bg)
             if self.n % (10 * c.bg_update_every) == 0:
                 self._update_noise(gray)
         return np.asarray(dets, dtype=float).reshape(-1, 4)
 
-    def _refine(self, gray: np.ndarray, labels: np.ndarray, i: int, st: np.ndarray) -> list[tuple]:
-        """Full-res foreground (difference to the background) inside low-res blob i, dilated
-        by one low-res pixel: its centre and box, or one per part when it falls apart into
-        several sizeable parts (objects the coarse mask merged)."""
+    def _refine(self, gray: np.ndarray, labels: np.ndarray, i: int, st: np.ndarray) -> tuple | None:
+        """Centre (moments) and box of the full-res foreground (difference to the full-res
+        background above threshold) inside low-res blob i dilated by one low-res pixel."""
         lh, lw = labels.shape
         lx0, ly0 = max(0, st[0] - 1), max(0, st[1] - 1)
         lx1, ly1 = min(lw, st[0] + st[2] + 1), min(lh, st[1] + st[3] + 1)
         x0, y0 = round(lx0 * self.sx), round(ly0 * self.sy)
         x1, y1 = min(self.width, round(lx1 * self.sx)), min(self.height, round(ly1 * self.sy))
         if x1 - x0 < 2 or y1 - y0 < 2:
-            return []
-        blob = cv2.dilate((labels[ly0:ly1, lx0:lx1] == i).astype(np.uint8), _kernel(1))
+            return None
+        blob = cv2.dilate((labels[ly0:ly1, lx0:lx1] == i).view(np.uint8), self._k3)
         blob = cv2.resize(blob, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
-        diff = cv2.absdiff(gray[y0:y1, x0:x1].astype(np.float32), self.bg[y0:y1, x0:x1])
-        thr = max(self.conf.refine_min_diff, self.conf.refine_sigma * self.noise)
-        fg = ((diff > thr) & (blob > 0)).astype(np.uint8)
-        k = self._k_refine
-        if k is not None:
-            fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, k)
-        n, lab, sts, cts = cv2.connectedComponentsWithStats(fg, connectivity=8)
-        if n <= 1:
-            return []
-        areas = sts[1:, cv2.CC_STAT_AREA]
-        total = areas.sum()
-        if total < 0.25 * self.conf.min_area:
-            return []
-        big = np.nonzero((areas >= max(self.conf.min_area, 0.15 * total)))[0] + 1
-        if len(big) >= 2:
-            return [
-                (cts[j][0] + 0.5 + x0, cts[j][1] + 0.5 + y0, float(sts[j, 2]), float(sts[j, 3])) for j in big
-            ]
+        diff = cv2.absdiff(gray[y0:y1, x0:x1], self.bg8[y0:y1, x0:x1])
+        fg = cv2.threshold(diff, self.thr, 1, cv2.THRESH_BINARY)[1]
+        fg = cv2.bitwise_and(fg, blob)
         mom = cv2.moments(fg, binaryImage=True)
-        ys, xs = np.nonzero(fg)
-        return [
-            (
-                mom["m10"] / mom["m00"] + 0.5 + x0,
-                mom["m01"] / mom["m00"] + 0.5 + y0,
-                float(xs.max() - xs.min() + 1),
-                float(ys.max() - ys.min() + 1),
-            )
-        ]
+        if mom["m00"] < 0.25 * self.conf.min_area:
+            return None
+        bx, by, bw, bh = cv2.boundingRect(fg)
+        return (mom["m10"] / mom["m00"] + 0.5 + x0, mom["m01"] / mom["m00"] + 0.5 + y0, float(bw), float(bh))
 
     def background(self) -> np.ndarray | None:
         return None if self.bg is None else np.clip(self.bg, 0, 255).astype(np.uint8)
@@ -491,7 +487,9 @@ class CsrtTracks:
             w1, h1 = int(min(W - x0, np.ceil(w))), int(min(H - y0, np.ceil(h)))
             if w1 < 4 or h1 < 4:
                 continue
-            t = cv2.TrackerCSRT_create()
+            params = cv2.TrackerCSRT_Params()
+            params.template_size = c.csrt_template_size
+            t = cv2.TrackerCSRT_create(params)
             t.init(bgr, (x0, y0, w1, h1))
             tid = self.next_id
             self.next_id += 1
@@ -533,6 +531,64 @@ def _probe(video: Path, n_probe: int, n_warm: int, total: int) -> tuple[float, l
     return fps, grays
 
 
+def _gray_decode_ok(video: Path) -> bool:
+    """Whether the decoder's raw single-channel output is the luma of the BGR frame."""
+    raw, bgr = cv2.VideoCapture(str(video)), cv2.VideoCapture(str(video))
+    try:
+        raw.set(cv2.CAP_PROP_CONVERT_RGB, 0)
+        ok1, y = raw.read()
+        ok2, x = bgr.read()
+    finally:
+        raw.release()
+        bgr.release()
+    if not (ok1 and ok2) or y is None or y.ndim != 2 or y.dtype != np.uint8 or y.shape != x.shape[:2]:
+        return False
+    g = cv2.cvtColor(x, cv2.COLOR_BGR2GRAY)
+    if g.std() < 1 or y.std() < 1:
+        return bool(np.abs(g.astype(int) - y).mean() < 10)
+    return bool(np.corrcoef(g[::4, ::4].ravel(), y[::4, ::4].ravel())[0, 1] > 0.98)
+
+
+def read_frames(video: Path, gray: bool, threaded: bool):
+    """Yield decoded frames in order (grey if `gray`, else BGR); with `threaded`, a second
+    thread decodes ahead into a bounded queue (OpenCV releases the GIL while decoding)."""
+    cap = cv2.VideoCapture(str(video))
+    if gray:
+        cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)
+    if not threaded:
+        try:
+            while True:
+                ok, img = cap.read()
+                if not ok:
+                    return
+                yield img
+        finally:
+            cap.release()
+    q: queue.Queue = queue.Queue(maxsize=32)
+    stop = threading.Event()
+
+    def work() -> None:
+        while not stop.is_set():
+            ok, img = cap.read()
+            q.put(img if ok else None)
+            if not ok:
+                return
+
+    th = threading.Thread(target=work, name="decode", daemon=True)
+    th.start()
+    try:
+        while (img := q.get()) is not None:
+            yield img
+    finally:
+        stop.set()
+        while th.is_alive():
+            try:
+                q.get(timeout=0.05)
+            except queue.Empty:
+                pass
+        cap.release()
+
+
 def track_video(
     video: str | Path, conf: TrackerConf | dict | str | None = None, progress: bool = True
 ) -> tuple[pd.DataFrame, dict]:
@@ -560,23 +616,22 @@ def track_video(
     decode_fps, warm = _probe(video, conf.decode_probe_frames, conf.warmup_frames, vi["frames"])
     t_probe = time.perf_counter() - t_start
 
+    t0 = time.perf_counter()  # tracking time: warm-up and the pass over all frames
     det = Detector(conf, vi["width"], vi["height"])
     det.warmup(warm)
     mt = MultiTracker(conf) if conf.method != "csrt" else None
     cs = CsrtTracks(conf) if conf.method == "csrt" else None
     n_det = 0
-    t0 = time.perf_counter()
-    cap = cv2.VideoCapture(str(video))
+    use_gray = conf.decode_gray and conf.method != "csrt" and _gray_decode_ok(video)
+    base["decoded_as"] = "luma" if use_gray else "bgr"
     bar = tqdm(total=vi["frames"] or None, disable=not progress, unit="frame", desc=f"track {video.name}")
     j = 0
+    frames = read_frames(video, use_gray, conf.reader_thread)
     try:
-        while True:
-            ok, img = cap.read()
-            if not ok:
-                break
+        for img in frames:
             if img.shape[0] != vi["height"] or img.shape[1] != vi["width"]:
                 return _failed(f"{video}: frame {j} has size {img.shape[1]}x{img.shape[0]}", **base)
-            gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            gray = img if use_gray else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             if mt is not None:
                 dets = det.detect(gray)
                 mt.step(j, dets)
@@ -587,8 +642,8 @@ def track_video(
             j += 1
             bar.update()
     finally:
+        frames.close()
         bar.close()
-        cap.release()
     seconds = time.perf_counter() - t0
     base |= {"frames_processed": j, "seconds": seconds, "probe_seconds": t_probe}
     achieved = j / seconds if seconds > 0 else float("nan")
