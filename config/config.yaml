@@ -7,3 +7,8 @@ twins_dir: results/twins     # where synthetic twins are generated
 frames:
   n_samples: 60              # frames sampled evenly over each video (background, matching)
   min_frames: 10             # a video with fewer frames is rejected with a clear error
+
+tracking:                    # per camera 2D tracks (webcam3d.tracking); override per dataset
+  preset: mog2               # with datasets.<ds>.tracking or per camera with
+                             # datasets.<ds>.cameras.<cam>.tracking; presets mog2 | knn | csrt,
+                             # any webcam3d.tracking.TrackerConf key may be set (e.g. max_gap: 10)

@@ -44,6 +44,15 @@ def camera_source(wc):
     return c.get("video") or c["tracks"]
 
 
+def camera_stage_conf(stage):
+    """Param function: the `stage` settings of one camera (global, then dataset, then camera)."""
+
+    def fn(wc):
+        return w3c.stage_conf(config, DATASETS, wc.ds, wc.cam, stage)
+
+    return fn
+
+
 def dataset_entry(wc):
     return DATASETS[wc.ds]
 

@@ -590,9 +590,13 @@ def read_frames(video: Path, gray: bool, threaded: bool):
 
 
 def track_video(
-    video: str | Path, conf: TrackerConf | dict | str | None = None, progress: bool = True
+    video: str | Path,
+    conf: TrackerConf | dict | str | None = None,
+    progress: bool = True,
+    fps: float | None = None,
 ) -> tuple[pd.DataFrame, dict]:
-    """Track moving objects in one video.
+    """Track moving objects in one video (fps: overrides the container's frame rate, used
+    for the duration filter).
 
     Returns (tracks, info): tracks in schemas.TRACKS (empty on failure), info with status
     ("ok"/"failed"), reason, frames_processed, seconds, fps (frames/s achieved, decode
@@ -608,7 +612,7 @@ def track_video(
         vi = io.video_info(video)
     except io.InputError as exc:
         return _failed(str(exc), **base)
-    fps = vi["fps"] if vi["fps"] and vi["fps"] > 0 else 25.0
+    fps = fps or (vi["fps"] if vi["fps"] and vi["fps"] > 0 else 25.0)
     base |= {"video_fps": fps, "width": vi["width"], "height": vi["height"]}
     if 0 < vi["frames"] < conf.min_frames:
         return _failed(f"{video}: only {vi['frames']} frames; tracking needs at least {conf.min_frames}", **base)
@@ -707,7 +711,7 @@ def main(
         size = (int(source["width"]), int(source["height"])) if source.get("width") and source.get("height") else None
         background = None
     else:
-        tracks, info = track_video(source["video"], conf, progress=progress)
+        tracks, info = track_video(source["video"], conf, progress=progress, fps=source.get("fps"))
         background = info.pop("background", None)
         size = (info.get("width", 640), info.get("height", 480))
     if info.get("status") == "ok" and not tracks.empty:

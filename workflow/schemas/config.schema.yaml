@@ -3,6 +3,47 @@ description: webcam3d workflow configuration (config/config.yaml, config/dataset
 type: object
 additionalProperties: false
 definitions:
+  tracking:
+    type: object
+    additionalProperties: false
+    description: tracker settings (webcam3d.tracking.TrackerConf; unset keys take the preset's values)
+    properties:
+      preset: {type: string, enum: [mog2, knn, csrt], description: "named preset (webcam3d.tracking.CONFS)"}
+      method: {type: string, enum: [mog2, knn, csrt], description: "Detector/tracker: 'mog2' or 'knn' (background subtraction + Kalman/Hungarian) or 'csrt'."}
+      scale: {type: number, description: "Background subtraction runs on frames resized by this factor (speed; centres are refined at full resolution when `refine` is set)."}
+      history: {type: integer, description: "Frames of history of the background model."}
+      var_threshold: {type: number, description: "MOG2 squared Mahalanobis threshold (KNN: `dist2_threshold` below)."}
+      dist2_threshold: {type: number, description: "KNN squared distance threshold."}
+      n_mixtures: {type: integer, description: "MOG2 Gaussians per pixel."}
+      detect_shadows: {type: boolean, description: "Let MOG2/KNN mark shadows (then removed from the foreground); slower."}
+      warmup_frames: {type: integer, description: "Frames (spread over the start of the video) used to learn the background first."}
+      open_px: {type: integer, description: "Morphological opening radius on the low-res mask (removes noise specks); 0 = off."}
+      close_px: {type: integer, description: "Morphological closing radius on the low-res mask (joins fragments); 0 = off."}
+      min_area: {type: number, description: "Smallest blob area, full-res pixels."}
+      max_area_fraction: {type: number, description: "Largest blob area as a fraction of the image (bigger = lighting change, ignored)."}
+      refine: {type: boolean, description: "Refine each blob's centre and box at full resolution (difference to background)."}
+      refine_sigma: {type: number, description: "Full-res refinement threshold in robust noise sigmas of the background difference."}
+      refine_min_diff: {type: number, description: "Lower bound of the refinement threshold, grey levels."}
+      bg_update_every: {type: integer, description: "Update the full-res background every this many frames (masked running average)."}
+      bg_alpha: {type: number, description: "Running-average rate of the full-res background update."}
+      gate_px: {type: number, description: "Largest distance between a track's prediction and a detection it may take."}
+      gate_sigma: {type: number, description: "Gate in sigmas of the Kalman innovation (clipped to [min_gate_px, gate_px])."}
+      min_gate_px: {type: number, description: "Smallest gate radius."}
+      process_noise: {type: number, description: "Kalman acceleration noise, px / frame^2."}
+      measurement_noise: {type: number, description: "Kalman measurement noise, px."}
+      min_hits: {type: integer, description: "Detections a new track needs before it is confirmed."}
+      max_gap: {type: integer, description: "Missed frames a confirmed track survives (coasting); such gaps are bridged."}
+      min_duration_s: {type: number, description: "Tracks shorter than this are dropped."}
+      min_motion_px: {type: number, description: "Tracks whose centre never moves further than this from its median are dropped."}
+      csrt_detect_every: {type: integer, description: "CSRT: run the detector every this many frames to start and check trackers."}
+      csrt_min_area: {type: number, description: "CSRT: smallest blob area that starts a tracker, full-res pixels."}
+      csrt_max_unsupported: {type: integer, description: "CSRT: detection rounds without a supporting blob after which a tracker stops."}
+      csrt_max_trackers: {type: integer, description: "CSRT: most simultaneous trackers (they are slow)."}
+      csrt_template_size: {type: integer, description: "CSRT: template size (OpenCV default 200; smaller is faster)."}
+      decode_gray: {type: boolean, description: "Take the decoder's luma plane directly (FFmpeg, planar YUV; checked against the BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."}
+      reader_thread: {type: boolean, description: "Decode in a second thread while the first one tracks (overlaps decode and work)."}
+      min_frames: {type: integer, description: "Videos with fewer frames are refused (status failed)."}
+      decode_probe_frames: {type: integer, description: "Frames decoded without processing to measure the decode-only frame rate (0 = off)."}
   camera:
     type: object
     additionalProperties: false
@@ -22,7 +63,7 @@ definitions:
           cy: {type: number}
           k: {type: number}
         required: [f]
-      tracking: {type: object, description: per-camera override of the `tracking` section}
+      tracking: {$ref: "#/definitions/tracking", description: per-camera override of the `tracking` section}
   dataset:
     type: object
     additionalProperties: false
@@ -44,7 +85,7 @@ definitions:
         type: array
         items: {type: string, pattern: "^[A-Za-z0-9-]+__[A-Za-z0-9-]+$"}
         description: restrict the camera pairs (default all pairs)
-      tracking: {type: object, description: per-dataset override of the `tracking` section}
+      tracking: {$ref: "#/definitions/tracking", description: per-dataset override of the `tracking` section}
     oneOf:
       - required: [twin]
       - required: [cameras]
@@ -59,6 +100,10 @@ properties:
     properties:
       n_samples: {type: integer, minimum: 3, default: 60}
       min_frames: {type: integer, minimum: 2, default: 10}
+  tracking:
+    $ref: "#/definitions/tracking"
+    default: {}
+    description: global tracker settings (overridden by datasets.<ds>.tracking, then datasets.<ds>.cameras.<cam>.tracking)
   datasets:
     type: object
     default: {}

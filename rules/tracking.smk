@@ -1,0 +1,29 @@
+# Per camera: 2D trajectories of moving objects (or the camera's supplied tracks).
+# Settings: config `tracking:`, overridden by datasets.<ds>.tracking and by
+# datasets.<ds>.cameras.<cam>.tracking; the resolved per-camera dict is a param, so changing
+# one camera's tracker reruns only that camera's tracking and what depends on it.
+
+
+rule tracking:
+    input:
+        source=camera_source,
+    output:
+        tracks="results/{ds}/cams/{cam}/tracks.parquet",
+        info="results/{ds}/cams/{cam}/tracks.json",
+        png=report(
+            "results/{ds}/cams/{cam}/tracks.png",
+            caption="../workflow/report/tracks.rst",
+            category="Tracking",
+            subcategory="{ds}",
+        ),
+    log:
+        "logs/{ds}/tracking/{cam}.log",
+    benchmark:
+        "logs/benchmark/{ds}/tracking/{cam}.tsv"
+    threads: 2
+    params:
+        camera=camera_entry,
+        conf=camera_stage_conf("tracking"),
+        code=code_version("tracking", "io", "schemas"),
+    script:
+        "../workflow/scripts/track.py"
