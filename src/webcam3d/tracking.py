@@ -60,7 +60,9 @@ class TrackerConf:
     warmup_frames: int = 60
     """Frames (spread over the start of the video) used to learn the background first."""
     open_px: int = 1
-    """Morphological opening radius on the low-res mask (removes noise specks); 0 = off."""
+    """Morphological opening radius on the low-res mask (removes noise specks and satellite
+    fragments; at scale 0.25 radius 1 also removes objects under ~12 px: use 0 for tiny
+    objects); 0 = off."""
     close_px: int = 1
     """Morphological closing radius on the low-res mask (joins fragments); 0 = off."""
     min_area: float = 12.0
@@ -184,24 +186,39 @@ class Detector:
         self.thr = max(conf.refine_min_diff, conf.refine_sigma * self.noise)
         self.n = 0
         self.max_area = conf.max_area_fraction * width * height
+        self.lut: np.ndarray | None = None  # input grey levels -> full-range grey (luma input)
+        self.gain = 1.0
+
+    def set_input_mapping(self, a: float, b: float) -> None:
+        """Frames come as decoder luma y with grey = a * y + b (limited-range video): the
+        background subtractor sees full-range grey; refinement thresholds scale by 1 / a."""
+        if abs(a - 1) < 0.02 and abs(b) < 2:
+            return
+        self.lut = np.clip(np.round(a * np.arange(256) + b), 0, 255).astype(np.uint8)
+        self.gain = a
+        self.thr = max(self.conf.refine_min_diff / a, self.conf.refine_sigma * self.noise)
 
     def _small(self, gray: np.ndarray) -> np.ndarray:
-        return cv2.resize(gray, self.small, interpolation=cv2.INTER_AREA) if self.conf.scale < 1 else gray
+        small = cv2.resize(gray, self.small, interpolation=cv2.INTER_AREA) if self.conf.scale < 1 else gray
+        return small if self.lut is None else cv2.LUT(small, self.lut)
 
     def warmup(self, grays: list[np.ndarray]) -> None:
         """Learn the background from full-res grey frames spread over the start of the video.
-        Their temporal median is the initial full-res background; the frames, with pixels far
-        from the median replaced by it (moving objects removed, sensor noise kept), train the
-        background subtractor, so slow objects present during warm-up are not learnt."""
+        The temporal median of (at most 15 of) them is the initial full-res background; all of
+        them, downscaled, with pixels far from the downscaled median replaced by it (moving
+        objects removed, sensor noise kept), train the background subtractor, so slow objects
+        present during warm-up are not learnt."""
         if not grays:
             return
-        self._set_bg(np.median(np.stack(grays), axis=0))
+        sub = grays[:: max(1, -(-len(grays) // 15))]
+        self._set_bg(np.median(np.stack(sub), axis=0))
         self._update_noise(grays[len(grays) // 2])
-        thr, bg8 = self.thr, self.bg8
+        small_bg = self._small(self.bg8)
+        thr = self.thr * self.gain
         rate = max(1.0 / len(grays), 0.02)
         for g in grays:
-            clean = np.where(cv2.absdiff(g, bg8) > thr, bg8, g)
-            self.bs.apply(self._small(clean), learningRate=rate)
+            sg = self._small(g)
+            self.bs.apply(np.where(cv2.absdiff(sg, small_bg) > thr, small_bg, sg), learningRate=rate)
 
     def _update_noise(self, gray: np.ndarray) -> None:
         """Robust noise sigma of the difference to the background, and the refinement threshold."""
@@ -209,7 +226,7 @@ class Detector:
             return
         d = np.abs(gray[::4, ::4].astype(np.float32) - self.bg[::4, ::4])
         self.noise = max(0.5, 1.4826 * float(np.median(d)))
-        self.thr = max(self.conf.refine_min_diff, self.conf.refine_sigma * self.noise)
+        self.thr = max(self.conf.refine_min_diff / self.gain, self.conf.refine_sigma * self.noise)
 
     def _set_bg(self, bg: np.ndarray) -> None:
         self.bg = bg.astype(np.float32)
@@ -228,50 +245,63 @@ class Detector:
         if self.k_close is not None:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_close)
         n, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        px_area = self.sx * self.sy
-        dets: list[tuple] = []
-        for i in range(1, n):
-            area = stats[i, cv2.CC_STAT_AREA] * px_area
-            if area < c.min_area or area > self.max_area:
-                continue
-            refined = self._refine(gray, labels, i, stats[i]) if c.refine else None
-            if refined is not None:
-                dets.append(refined)
-            else:
-                cx, cy = cents[i]
-                w, h = stats[i, 2:4]
-                dets.append(((cx + 0.5) * self.sx, (cy + 0.5) * self.sy, w * self.sx, h * self.sy))
+        area = stats[1:, cv2.CC_STAT_AREA] * (self.sx * self.sy)
+        idx = np.nonzero((area >= c.min_area) & (area <= self.max_area))[0] + 1
+        st, ce = stats[idx], cents[idx]
+        dets = np.empty((len(idx), 4))
+        dets[:, 0] = (ce[:, 0] + 0.5) * self.sx
+        dets[:, 1] = (ce[:, 1] + 0.5) * self.sy
+        dets[:, 2] = st[:, 2] * self.sx
+        dets[:, 3] = st[:, 3] * self.sy
+        if c.refine and len(idx):
+            self._refine(gray, labels, idx, st, dets)
         if learn and c.bg_update_every > 0 and self.n % c.bg_update_every == 0:
             fg = cv2.resize(cv2.dilate(mask, _kernel(2)), (self.width, self.height), interpolation=cv2.INTER_NEAREST)
             cv2.accumulateWeighted(gray, self.bg, c.bg_alpha, mask=cv2.bitwise_not(fg))
             self.bg8 = cv2.convertScaleAbs(self.bg)
             if self.n % (10 * c.bg_update_every) == 0:
                 self._update_noise(gray)
-        return np.asarray(dets, dtype=float).reshape(-1, 4)
+        return dets
 
-    def _refine(self, gray: np.ndarray, labels: np.ndarray, i: int, st: np.ndarray) -> tuple | None:
-        """Centre (moments) and box of the full-res foreground (difference to the full-res
-        background above threshold) inside low-res blob i dilated by one low-res pixel."""
+    def _refine(self, gray: np.ndarray, labels: np.ndarray, idx: np.ndarray, st: np.ndarray, dets: np.ndarray) -> None:
+        """Replace the low-res centres/boxes in `dets` by those of the full-res foreground
+        (difference to the full-res background above threshold) inside each blob's box grown
+        by one low-res pixel; where two such boxes overlap, only the blob's own (dilated)
+        low-res pixels count. Blobs with too little full-res foreground keep their values."""
         lh, lw = labels.shape
-        lx0, ly0 = max(0, st[0] - 1), max(0, st[1] - 1)
-        lx1, ly1 = min(lw, st[0] + st[2] + 1), min(lh, st[1] + st[3] + 1)
-        x0, y0 = round(lx0 * self.sx), round(ly0 * self.sy)
-        x1, y1 = min(self.width, round(lx1 * self.sx)), min(self.height, round(ly1 * self.sy))
-        if x1 - x0 < 2 or y1 - y0 < 2:
-            return None
-        blob = cv2.dilate((labels[ly0:ly1, lx0:lx1] == i).view(np.uint8), self._k3)
-        blob = cv2.resize(blob, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
-        diff = cv2.absdiff(gray[y0:y1, x0:x1], self.bg8[y0:y1, x0:x1])
-        fg = cv2.threshold(diff, self.thr, 1, cv2.THRESH_BINARY)[1]
-        fg = cv2.bitwise_and(fg, blob)
-        mom = cv2.moments(fg, binaryImage=True)
-        if mom["m00"] < 0.25 * self.conf.min_area:
-            return None
-        bx, by, bw, bh = cv2.boundingRect(fg)
-        return (mom["m10"] / mom["m00"] + 0.5 + x0, mom["m01"] / mom["m00"] + 0.5 + y0, float(bw), float(bh))
+        fg = cv2.threshold(cv2.absdiff(gray, self.bg8), self.thr, 1, cv2.THRESH_BINARY)[1]
+        lb = np.stack(
+            [np.maximum(st[:, 0] - 1, 0), np.maximum(st[:, 1] - 1, 0),
+             np.minimum(st[:, 0] + st[:, 2] + 1, lw), np.minimum(st[:, 1] + st[:, 3] + 1, lh)], axis=1
+        )
+        fb = np.round(lb * np.array([self.sx, self.sy, self.sx, self.sy])).astype(int)
+        fb[:, 2] = np.minimum(fb[:, 2], self.width)
+        fb[:, 3] = np.minimum(fb[:, 3], self.height)
+        over = (
+            (lb[:, None, 0] < lb[None, :, 2]) & (lb[None, :, 0] < lb[:, None, 2])
+            & (lb[:, None, 1] < lb[None, :, 3]) & (lb[None, :, 1] < lb[:, None, 3])
+        )
+        np.fill_diagonal(over, False)
+        shared = over.any(axis=1)
+        min_m00 = 0.25 * self.conf.min_area
+        for k in range(len(idx)):
+            x0, y0, x1, y1 = fb[k]
+            roi = fg[y0:y1, x0:x1]
+            if shared[k]:
+                lx0, ly0, lx1, ly1 = lb[k]
+                blob = cv2.dilate((labels[ly0:ly1, lx0:lx1] == idx[k]).view(np.uint8), self._k3)
+                roi = cv2.bitwise_and(roi, cv2.resize(blob, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST))
+            mom = cv2.moments(roi, binaryImage=True)
+            if mom["m00"] < min_m00:
+                continue
+            _, _, bw, bh = cv2.boundingRect(roi)
+            dets[k] = (mom["m10"] / mom["m00"] + 0.5 + x0, mom["m01"] / mom["m00"] + 0.5 + y0, bw, bh)
 
     def background(self) -> np.ndarray | None:
-        return None if self.bg is None else np.clip(self.bg, 0, 255).astype(np.uint8)
+        """The full-res background, full-range grey (uint8), or None before any frame."""
+        if self.bg8 is None:
+            return None
+        return self.bg8 if self.lut is None else cv2.LUT(self.bg8, self.lut)
 
 
 # ---------------------------------------------------------------- association
@@ -531,8 +561,10 @@ def _probe(video: Path, n_probe: int, n_warm: int, total: int) -> tuple[float, l
     return fps, grays
 
 
-def _gray_decode_ok(video: Path) -> bool:
-    """Whether the decoder's raw single-channel output is the luma of the BGR frame."""
+def luma_mapping(video: Path) -> tuple[float, float] | None:
+    """(a, b) with BGR-converted grey = a * y + b for the decoder's raw single-channel output y
+    (the luma plane of planar YUV with FFmpeg), fitted on the first frame; None when raw
+    output is not a usable luma plane (then frames are decoded to BGR)."""
     raw, bgr = cv2.VideoCapture(str(video)), cv2.VideoCapture(str(video))
     try:
         raw.set(cv2.CAP_PROP_CONVERT_RGB, 0)
@@ -542,11 +574,15 @@ def _gray_decode_ok(video: Path) -> bool:
         raw.release()
         bgr.release()
     if not (ok1 and ok2) or y is None or y.ndim != 2 or y.dtype != np.uint8 or y.shape != x.shape[:2]:
-        return False
-    g = cv2.cvtColor(x, cv2.COLOR_BGR2GRAY)
-    if g.std() < 1 or y.std() < 1:
-        return bool(np.abs(g.astype(int) - y).mean() < 10)
-    return bool(np.corrcoef(g[::4, ::4].ravel(), y[::4, ::4].ravel())[0, 1] > 0.98)
+        return None
+    g = cv2.cvtColor(x, cv2.COLOR_BGR2GRAY)[::2, ::2].ravel().astype(float)
+    yy = y[::2, ::2].ravel().astype(float)
+    if yy.std() < 2 or g.std() < 2:
+        return (1.0, 0.0) if np.abs(g - yy).mean() < 3 else None
+    if np.corrcoef(g, yy)[0, 1] < 0.98:
+        return None
+    a, b = np.polyfit(yy, g, 1)
+    return (float(a), float(b)) if 0.8 < a < 1.4 else None
 
 
 def read_frames(video: Path, gray: bool, threaded: bool):
@@ -622,12 +658,17 @@ def track_video(
 
     t0 = time.perf_counter()  # tracking time: warm-up and the pass over all frames
     det = Detector(conf, vi["width"], vi["height"])
+    mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" else None
+    use_gray = mapping is not None
+    if use_gray:
+        a, b = mapping
+        warm = [cv2.convertScaleAbs(g, alpha=1 / a, beta=-b / a) for g in warm]  # grey -> luma units
+        det.set_input_mapping(a, b)
+    base["decoded_as"] = "luma" if use_gray else "bgr"
     det.warmup(warm)
     mt = MultiTracker(conf) if conf.method != "csrt" else None
     cs = CsrtTracks(conf) if conf.method == "csrt" else None
     n_det = 0
-    use_gray = conf.decode_gray and conf.method != "csrt" and _gray_decode_ok(video)
-    base["decoded_as"] = "luma" if use_gray else "bgr"
     bar = tqdm(total=vi["frames"] or None, disable=not progress, unit="frame", desc=f"track {video.name}")
     j = 0
     frames = read_frames(video, use_gray, conf.reader_thread)
