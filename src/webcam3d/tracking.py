@@ -47,6 +47,9 @@ class TrackerConf:
     scale: float = 0.25
     """Background subtraction runs on frames resized by this factor (speed; centres are
     refined at full resolution when `refine` is set)."""
+    downscale: str = "linear"
+    """Interpolation of the downscaling: "area" (averages, least noise, slowest), "linear",
+    "nearest" (fastest, full-res noise)."""
     history: int = 500
     """Frames of history of the background model."""
     var_threshold: float = 16.0
@@ -71,6 +74,9 @@ class TrackerConf:
     """Largest blob area as a fraction of the image (bigger = lighting change, ignored)."""
     refine: bool = True
     """Refine each blob's centre and box at full resolution (difference to background)."""
+    centre: str = "moments"
+    """Object centre: "moments" (centroid of the refined foreground) or "box" (middle of its
+    bounding box; less biased by the mass distribution, more by noise at the edges)."""
     refine_sigma: float = 4.0
     """Full-res refinement threshold in robust noise sigmas of the background difference."""
     refine_min_diff: float = 10.0
@@ -120,6 +126,10 @@ class TrackerConf:
     def __post_init__(self) -> None:
         if self.method not in ("mog2", "knn", "csrt"):
             raise ValueError(f"tracking method must be mog2, knn or csrt, not {self.method!r}")
+        if self.centre not in ("box", "moments"):
+            raise ValueError(f"tracking centre must be box or moments, not {self.centre!r}")
+        if self.downscale not in ("area", "linear", "nearest"):
+            raise ValueError(f"tracking downscale must be area, linear or nearest, not {self.downscale!r}")
         if not 0 < self.scale <= 1:
             raise ValueError(f"tracking scale must be in (0, 1], not {self.scale}")
 
@@ -187,6 +197,8 @@ class Detector:
         self.n = 0
         self.max_area = conf.max_area_fraction * width * height
         self.lut: np.ndarray | None = None  # input grey levels -> full-range grey (luma input)
+        self.box_centre = conf.centre == "box"
+        self.interp = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR, "nearest": cv2.INTER_NEAREST}[conf.downscale]
         self.gain = 1.0
 
     def set_input_mapping(self, a: float, b: float) -> None:
@@ -199,7 +211,7 @@ class Detector:
         self.thr = max(self.conf.refine_min_diff / a, self.conf.refine_sigma * self.noise)
 
     def _small(self, gray: np.ndarray) -> np.ndarray:
-        small = cv2.resize(gray, self.small, interpolation=cv2.INTER_AREA) if self.conf.scale < 1 else gray
+        small = cv2.resize(gray, self.small, interpolation=self.interp) if self.conf.scale < 1 else gray
         return small if self.lut is None else cv2.LUT(small, self.lut)
 
     def warmup(self, grays: list[np.ndarray]) -> None:
@@ -269,7 +281,6 @@ class Detector:
         by one low-res pixel; where two such boxes overlap, only the blob's own (dilated)
         low-res pixels count. Blobs with too little full-res foreground keep their values."""
         lh, lw = labels.shape
-        fg = cv2.threshold(cv2.absdiff(gray, self.bg8), self.thr, 1, cv2.THRESH_BINARY)[1]
         lb = np.stack(
             [np.maximum(st[:, 0] - 1, 0), np.maximum(st[:, 1] - 1, 0),
              np.minimum(st[:, 0] + st[:, 2] + 1, lw), np.minimum(st[:, 1] + st[:, 3] + 1, lh)], axis=1
@@ -286,7 +297,7 @@ class Detector:
         min_m00 = 0.25 * self.conf.min_area
         for k in range(len(idx)):
             x0, y0, x1, y1 = fb[k]
-            roi = fg[y0:y1, x0:x1]
+            roi = cv2.threshold(cv2.absdiff(gray[y0:y1, x0:x1], self.bg8[y0:y1, x0:x1]), self.thr, 1, cv2.THRESH_BINARY)[1]
             if shared[k]:
                 lx0, ly0, lx1, ly1 = lb[k]
                 blob = cv2.dilate((labels[ly0:ly1, lx0:lx1] == idx[k]).view(np.uint8), self._k3)
@@ -294,8 +305,11 @@ class Detector:
             mom = cv2.moments(roi, binaryImage=True)
             if mom["m00"] < min_m00:
                 continue
-            _, _, bw, bh = cv2.boundingRect(roi)
-            dets[k] = (mom["m10"] / mom["m00"] + 0.5 + x0, mom["m01"] / mom["m00"] + 0.5 + y0, bw, bh)
+            bx, by, bw, bh = cv2.boundingRect(roi)
+            if self.box_centre:
+                dets[k] = (x0 + bx + bw / 2, y0 + by + bh / 2, bw, bh)
+            else:
+                dets[k] = (mom["m10"] / mom["m00"] + 0.5 + x0, mom["m01"] / mom["m00"] + 0.5 + y0, bw, bh)
 
     def background(self) -> np.ndarray | None:
         """The full-res background, full-range grey (uint8), or None before any frame."""
@@ -328,7 +342,21 @@ class MultiTracker:
         self.rows: dict[int, list[tuple]] = {}  # id -> [(frame, x, y, w, h)]
         self.done: list[int] = []
 
+    def _update(self, frame: int, ti: np.ndarray, meas: np.ndarray, r_scale: float = 1.0) -> None:
+        """Kalman update of tracks ti with measurements meas [k x 4] (x, y, w, h)."""
+        P = self.P[ti]
+        S = P[:, :2, :2] + self.R * r_scale
+        K = P[:, :, :2] @ np.linalg.inv(S)
+        y = meas[:, :2] - self.x[ti, :2]
+        self.x[ti] = self.x[ti] + np.einsum("nij,nj->ni", K, y)
+        self.P[ti] = P - K @ P[:, :2, :]
+        for t, row in zip(ti, meas):
+            self.rows[self.ids[t]].append((frame, *row))
+        self.hits[ti] += 1
+        self.misses[ti] = 0
+
     def step(self, frame: int, dets: np.ndarray) -> None:
+        """One frame: dets [N x 4] x, y (centre), w, h, full-res pixels."""
         c = self.c
         # predict
         self.x = self.x @ self.F.T
@@ -338,15 +366,16 @@ class MultiTracker:
         matched_d = np.zeros(len(dets), bool)
         if n and len(dets):
             # merged blobs: a detection whose box holds the predictions of two or more
-            # confirmed tracks updates none of them (they coast through the merge)
+            # confirmed tracks updates none of them (they coast through the merge; splitting
+            # the blob's pixels among them was tried and kept duplicate tracks alive)
             confirmed = self.hits >= c.min_hits
             inside = np.all(np.abs(self.x[:, None, :2] - dets[None, :, :2]) <= dets[None, :, 2:] / 2, axis=2)
             inside &= confirmed[:, None]
             merged_d = inside.sum(axis=0) >= 2
             merged_t = inside[:, merged_d].any(axis=1)
+            self.merged[merged_t] += 1
             matched_t |= merged_t
             matched_d |= merged_d
-            self.merged[merged_t] += 1
             S = self.P[:, :2, :2] + self.R
             sig = np.sqrt(np.maximum(S[:, 0, 0], S[:, 1, 1]))
             gate = np.clip(c.gate_sigma * sig, c.min_gate_px, c.gate_px)
@@ -359,17 +388,7 @@ class MultiTracker:
             ok = cost[ti, di] < big
             ti, di = ti[ok], di[ok]
             if len(ti):
-                z = dets[di, :2]
-                P = self.P[ti]
-                S = P[:, :2, :2] + self.R
-                K = P[:, :, :2] @ np.linalg.inv(S)
-                y = z - self.x[ti, :2]
-                self.x[ti] = self.x[ti] + np.einsum("nij,nj->ni", K, y)
-                self.P[ti] = P - K @ P[:, :2, :]
-                for t, j in zip(ti, di):
-                    self.rows[self.ids[t]].append((frame, *dets[j]))
-                self.hits[ti] += 1
-                self.misses[ti] = 0
+                self._update(frame, ti, dets[di])
                 self.merged[ti] = 0
                 matched_t[ti] = True
                 matched_d[di] = True
