@@ -62,12 +62,18 @@ class TrackerConf:
     """Let MOG2/KNN mark shadows (then removed from the foreground); slower."""
     warmup_frames: int = 60
     """Frames (spread over the start of the video) used to learn the background first."""
-    open_px: int = 1
+    open_px: int = -1
     """Morphological opening radius on the low-res mask (removes noise specks and satellite
-    fragments; at scale 0.25 radius 1 also removes objects under ~12 px: use 0 for tiny
-    objects); 0 = off."""
-    close_px: int = 1
+    fragments; at scale 0.25 radius 1 also removes objects under ~12 px); 0 = off; -1 = auto:
+    radius 1 when specks dominate the foreground of the warm-up frames (more than
+    `speck_fraction` of the blobs have at most 2 low-res pixels), else off."""
+    speck_fraction: float = 0.5
+    """Auto opening: fraction of tiny blobs above which the mask is opened."""
+    close_px: int = 0
     """Morphological closing radius on the low-res mask (joins fragments); 0 = off."""
+    close_vertical_px: int = 1
+    """Vertical-only closing radius on the low-res mask: joins the stacked parts of upright
+    objects (a person's top and legs) without joining side-by-side neighbours; 0 = off."""
     min_area: float = 12.0
     """Smallest blob area, full-res pixels."""
     max_area_fraction: float = 0.25
@@ -85,13 +91,13 @@ class TrackerConf:
     """Update the full-res background every this many frames (masked running average)."""
     bg_alpha: float = 0.05
     """Running-average rate of the full-res background update."""
-    gate_px: float = 40.0
+    gate_px: float = 20.0
     """Largest distance between a track's prediction and a detection it may take."""
-    gate_sigma: float = 4.0
+    gate_sigma: float = 3.0
     """Gate in sigmas of the Kalman innovation (clipped to [min_gate_px, gate_px])."""
     min_gate_px: float = 6.0
     """Smallest gate radius."""
-    process_noise: float = 1.0
+    process_noise: float = 0.3
     """Kalman acceleration noise, px / frame^2."""
     measurement_noise: float = 1.0
     """Kalman measurement noise, px."""
@@ -99,6 +105,16 @@ class TrackerConf:
     """Detections a new track needs before it is confirmed."""
     max_gap: int = 10
     """Missed frames a confirmed track survives (coasting); such gaps are bridged."""
+    link_gap: int = 30
+    """Track pieces separated by up to this many frames may be joined (0 = off)."""
+    link_px: float = 6.0
+    """Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."""
+    link_px_per_frame: float = 0.5
+    """Joining tolerance growth per frame of gap, pixels."""
+    dup_px: float = 4.0
+    """A track within this distance of a longer one over most of its frames is a duplicate."""
+    dup_fraction: float = 0.7
+    """Fraction of a track's frames that must be close to a longer track to drop it."""
     min_duration_s: float = 1.0
     """Tracks shorter than this are dropped."""
     min_motion_px: float = 10.0
@@ -188,7 +204,11 @@ class Detector:
         else:
             self.bs = cv2.createBackgroundSubtractorMOG2(conf.history, conf.var_threshold, conf.detect_shadows)
             self.bs.setNMixtures(conf.n_mixtures)
-        self.k_open, self.k_close = _kernel(conf.open_px), _kernel(conf.close_px)
+        self.k_open, self.k_close = _kernel(max(conf.open_px, 0)), _kernel(conf.close_px)
+        self.open_px = conf.open_px  # resolved by warmup() when auto (-1)
+        self.speck_fraction = float("nan")
+        r = conf.close_vertical_px
+        self.k_vclose = np.ones((2 * r + 1, 1), np.uint8) if r > 0 else None
         self._k3 = _kernel(1)
         self.bg: np.ndarray | None = None  # full-res grey background, float32
         self.bg8: np.ndarray | None = None  # the same, uint8
@@ -231,6 +251,16 @@ class Detector:
         for g in grays:
             sg = self._small(g)
             self.bs.apply(np.where(cv2.absdiff(sg, small_bg) > thr, small_bg, sg), learningRate=rate)
+        # speckle statistics of the raw warm-up frames against the learnt model
+        areas = []
+        for g in grays[:: max(1, len(grays) // 20)]:
+            st = cv2.connectedComponentsWithStats(self.bs.apply(self._small(g), learningRate=0))[2]
+            areas.append(st[1:, cv2.CC_STAT_AREA])
+        areas = np.concatenate(areas) if areas else np.zeros(0)
+        self.speck_fraction = float((areas <= 2).mean()) if len(areas) else 0.0
+        if self.conf.open_px < 0:
+            self.open_px = 1 if self.speck_fraction > self.conf.speck_fraction else 0
+            self.k_open = _kernel(self.open_px)
 
     def _update_noise(self, gray: np.ndarray) -> None:
         """Robust noise sigma of the difference to the background, and the refinement threshold."""
@@ -256,6 +286,8 @@ class Detector:
             mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self.k_open)
         if self.k_close is not None:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_close)
+        if self.k_vclose is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_vclose)
         n, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
         area = stats[1:, cv2.CC_STAT_AREA] * (self.sx * self.sy)
         idx = np.nonzero((area >= c.min_area) & (area <= self.max_area))[0] + 1
@@ -467,6 +499,97 @@ def bridge_gaps(tracks: pd.DataFrame) -> pd.DataFrame:
         filled["score"] = score
         out.append(filled)
     return pd.concat(out, ignore_index=True) if out else empty_tracks()
+
+
+def _ends(tracks: pd.DataFrame, k: int = 8) -> pd.DataFrame:
+    """Per track: first/last frame, typical size, and at each end an anchor (frame and
+    position of the first/last full-size point: a partly hidden object's centre is biased)
+    with the velocity of a line fit over the k full-size points there."""
+    recs = []
+    for tid, g in tracks.groupby("track_id", sort=True):
+        f = g.frame.to_numpy(float)
+        xy = g[["x", "y"]].to_numpy()
+        area = (g.w * g.h).to_numpy()
+        full = area >= 0.7 * np.median(area)
+        ff_all, pp_all = (f[full], xy[full]) if full.sum() >= 2 else (f, xy)
+        rec = [tid, f[0], f[-1], float(np.median(np.minimum(g.w, g.h)))]
+        for head in (True, False):
+            ff, pp = (ff_all[:k], pp_all[:k]) if head else (ff_all[-k:], pp_all[-k:])
+            v = np.polyfit(ff - ff.mean(), pp, 1)[0] if len(ff) >= 2 and np.ptp(ff) > 0 else np.zeros(2)
+            i = 0 if head else -1
+            rec += [ff[i], *pp[i], *v]
+        recs.append(rec)
+    cols = ["track_id", "start", "end", "size", "sf", "sx", "sy", "svx", "svy", "ef", "ex", "ey", "evx", "evy"]
+    return pd.DataFrame(recs, columns=cols)
+
+
+def link_tracklets(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFrame, int]:
+    """Join track pieces: track B continues track A when B starts 1..link_gap frames after A
+    ends and each end, extrapolated at constant velocity across the gap, lands within
+    link_px + link_px_per_frame * gap + half the object size (min of w, h) of the other (Hungarian on the mean of both misses).
+    Returns the relabelled tracks and the number of links."""
+    if tracks.empty or conf.link_gap <= 0:
+        return tracks, 0
+    e = _ends(tracks)
+    n = len(e)
+    gap = e.start.to_numpy()[None, :] - e.end.to_numpy()[:, None]  # [A x B]
+    ok = (gap >= 1) & (gap <= conf.link_gap)
+    if not ok.any():
+        return tracks, 0
+    span = e.sf.to_numpy()[None, :] - e.ef.to_numpy()[:, None]  # between the anchors
+    fwd = np.hypot(
+        e.ex.to_numpy()[:, None] + e.evx.to_numpy()[:, None] * span - e.sx.to_numpy()[None, :],
+        e.ey.to_numpy()[:, None] + e.evy.to_numpy()[:, None] * span - e.sy.to_numpy()[None, :],
+    )
+    bwd = np.hypot(
+        e.sx.to_numpy()[None, :] - e.svx.to_numpy()[None, :] * span - e.ex.to_numpy()[:, None],
+        e.sy.to_numpy()[None, :] - e.svy.to_numpy()[None, :] * span - e.ey.to_numpy()[:, None],
+    )
+    cost = 0.5 * (fwd + bwd)
+    # a partly hidden object's centre shifts by up to half its size
+    size = np.maximum(e["size"].to_numpy()[:, None], e["size"].to_numpy()[None, :])
+    lim = conf.link_px + conf.link_px_per_frame * gap + 0.5 * size
+    cost = np.where(ok & (fwd <= lim) & (bwd <= lim), cost, 1e6)
+    ai, bi = linear_sum_assignment(cost)
+    keep = cost[ai, bi] < 1e6
+    nxt = dict(zip(ai[keep].tolist(), bi[keep].tolist()))
+    root = np.arange(n)
+    for a in sorted(nxt, key=lambda a: e.start.iloc[a]):
+        root[nxt[a]] = root[a]
+    # follow chains to their first piece
+    for i in range(n):
+        r = i
+        while root[r] != r:
+            r = root[r]
+        root[i] = r
+    mapping = dict(zip(e.track_id.tolist(), e.track_id.to_numpy()[root].tolist()))
+    out = tracks.assign(track_id=tracks.track_id.map(mapping).astype(np.int64))
+    out = out.sort_values(["track_id", "frame"]).drop_duplicates(["track_id", "frame"]).reset_index(drop=True)
+    return out, int(keep.sum())
+
+
+def drop_duplicates(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFrame, int]:
+    """Drop a track that, over most (dup_fraction) of its frames, runs within dup_px of a
+    longer track (one object followed twice, e.g. two fragments of one blob)."""
+    if tracks.empty or conf.dup_px <= 0:
+        return tracks, 0
+    length = tracks.groupby("track_id").size().sort_values(ascending=False, kind="stable")
+    by_frame = tracks.set_index(["frame", "track_id"])[["x", "y"]]
+    dropped: set[int] = set()
+    pairs = tracks[["frame", "track_id", "x", "y"]].merge(tracks[["frame", "track_id", "x", "y"]], on="frame", suffixes=("", "_o"))
+    pairs = pairs[pairs.track_id != pairs.track_id_o]
+    close = np.hypot(pairs.x - pairs.x_o, pairs.y - pairs.y_o) <= conf.dup_px
+    frac = close.groupby([pairs.track_id, pairs.track_id_o]).sum() / length.reindex(
+        close.groupby([pairs.track_id, pairs.track_id_o]).sum().index.get_level_values(0)
+    ).to_numpy()
+    del by_frame
+    for tid in length.index[::-1]:  # shortest first
+        partners = frac.loc[tid] if tid in frac.index.get_level_values(0) else pd.Series(dtype=float)
+        partners = partners[(partners >= conf.dup_fraction) & ~partners.index.isin(list(dropped))]
+        partners = partners[length.reindex(partners.index).to_numpy() >= length[tid]]
+        if len(partners):
+            dropped.add(int(tid))
+    return tracks[~tracks.track_id.isin(dropped)].reset_index(drop=True), len(dropped)
 
 
 def filter_tracks(tracks: pd.DataFrame, fps: float, conf: TrackerConf) -> tuple[pd.DataFrame, dict]:
@@ -685,6 +808,7 @@ def track_video(
         det.set_input_mapping(a, b)
     base["decoded_as"] = "luma" if use_gray else "bgr"
     det.warmup(warm)
+    base |= {"open_px_used": det.open_px, "speck_fraction": det.speck_fraction}
     mt = MultiTracker(conf) if conf.method != "csrt" else None
     cs = CsrtTracks(conf) if conf.method == "csrt" else None
     n_det = 0
@@ -719,7 +843,10 @@ def track_video(
     if j < conf.min_frames:
         return _failed(f"{video}: only {j} frames decoded; tracking needs at least {conf.min_frames}", **base)
     raw = mt.finish() if mt is not None else cs.finish()
-    tracks, dropped = filter_tracks(raw, fps, conf)
+    linked, n_links = link_tracklets(raw, conf)
+    linked, n_dups = drop_duplicates(linked, conf)
+    tracks, dropped = filter_tracks(linked, fps, conf)
+    dropped |= {"links": n_links, "duplicates": n_dups}
     tracks = bridge_gaps(tracks)
     base |= {"n_detections": n_det, "n_raw_tracks": int(raw.track_id.nunique()), "dropped": dropped}
     base["background"] = det.background()

@@ -138,7 +138,7 @@ def test_two_discs_accuracy(two_discs, method):
 def test_gap_bridged_through_occluder(tmp_path):
     p = tmp_path / "occ.mp4"
     objs = [{"p0": (15.0, 80.0), "v": (2.5, 0.0), "r": 7, "colour": 240, "frames": (0, 79)}]
-    gt = make_video(p, objects=objs, occluder=(110, 50, 125, 110))
+    gt = make_video(p, objects=objs, occluder=(110, 50, 145, 110))
     tracks, info = track_video(p, FAST, progress=False)
     assert info["status"] == "ok"
     assert tracks.track_id.nunique() == 1, "the object behind the bar keeps one identity"
