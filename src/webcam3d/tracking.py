@@ -220,6 +220,7 @@ class Detector:
         self.box_centre = conf.centre == "box"
         self.interp = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR, "nearest": cv2.INTER_NEAREST}[conf.downscale]
         self.gain = 1.0
+        self.mapping = (1.0, 0.0)  # grey = a * input + b
 
     def set_input_mapping(self, a: float, b: float) -> None:
         """Frames come as decoder luma y with grey = a * y + b (limited-range video): the
@@ -228,34 +229,42 @@ class Detector:
             return
         self.lut = np.clip(np.round(a * np.arange(256) + b), 0, 255).astype(np.uint8)
         self.gain = a
+        self.mapping = (a, b)
         self.thr = max(self.conf.refine_min_diff / a, self.conf.refine_sigma * self.noise)
 
-    def _small(self, gray: np.ndarray) -> np.ndarray:
+    def _small(self, gray: np.ndarray, full_range: bool = False) -> np.ndarray:
+        """Downscaled full-range grey of an input frame (or of a full-range grey frame)."""
         small = cv2.resize(gray, self.small, interpolation=self.interp) if self.conf.scale < 1 else gray
-        return small if self.lut is None else cv2.LUT(small, self.lut)
+        return small if (self.lut is None or full_range) else cv2.LUT(small, self.lut)
 
     def warmup(self, grays: list[np.ndarray]) -> None:
-        """Learn the background from full-res grey frames spread over the start of the video.
-        The temporal median of (at most 15 of) them is the initial full-res background; all of
-        them, downscaled, with pixels far from the downscaled median replaced by it (moving
-        objects removed, sensor noise kept), train the background subtractor, so slow objects
-        present during warm-up are not learnt."""
+        """Learn the background from full-range grey frames (BGR converted) spread over the
+        start of the video. The temporal median of (at most 9 of) them is the initial full-res
+        background (converted to the input's grey levels); all of them, downscaled, with
+        pixels far from the downscaled median replaced by it (moving objects removed, sensor
+        noise kept), train the background subtractor, so slow objects present during warm-up
+        are not learnt. Also decides the automatic opening from their speckle statistics."""
         if not grays:
             return
-        sub = grays[:: max(1, -(-len(grays) // 15))]
-        self._set_bg(np.median(np.stack(sub), axis=0))
-        self._update_noise(grays[len(grays) // 2])
-        small_bg = self._small(self.bg8)
+        sub = np.stack(grays[:: max(1, -(-len(grays) // 9))], axis=-1)
+        med = np.partition(sub, sub.shape[-1] // 2, axis=-1)[..., sub.shape[-1] // 2]
+        a, b = self.mapping
+        self._set_bg(med if self.lut is None else (med.astype(np.float32) - b) / a)
+        mid = grays[len(grays) // 2]
+        d = np.abs(mid[::4, ::4].astype(np.float32) - med[::4, ::4])
+        self.noise = max(0.5, 1.4826 * float(np.median(d))) / self.gain
+        self.thr = max(self.conf.refine_min_diff / self.gain, self.conf.refine_sigma * self.noise)
+        smalls = [self._small(g, full_range=True) for g in grays]
+        small_bg = self._small(med, full_range=True)
         thr = self.thr * self.gain
         rate = max(1.0 / len(grays), 0.02)
-        for g in grays:
-            sg = self._small(g)
+        for sg in smalls:
             self.bs.apply(np.where(cv2.absdiff(sg, small_bg) > thr, small_bg, sg), learningRate=rate)
         # speckle statistics of the raw warm-up frames against the learnt model
-        areas = []
-        for g in grays[:: max(1, len(grays) // 20)]:
-            st = cv2.connectedComponentsWithStats(self.bs.apply(self._small(g), learningRate=0))[2]
-            areas.append(st[1:, cv2.CC_STAT_AREA])
+        areas = [
+            cv2.connectedComponentsWithStats(self.bs.apply(sg, learningRate=0))[2][1:, cv2.CC_STAT_AREA]
+            for sg in smalls[:: max(1, len(smalls) // 20)]
+        ]
         areas = np.concatenate(areas) if areas else np.zeros(0)
         self.speck_fraction = float((areas <= 2).mean()) if len(areas) else 0.0
         if self.conf.open_px < 0:
@@ -462,10 +471,10 @@ class MultiTracker:
 
 
 def rows_to_table(rows: dict[int, list[tuple]], score: float = 1.0) -> pd.DataFrame:
-    recs = [(tid, *r) for tid, rr in rows.items() for r in rr]
-    if not recs:
+    parts = [np.column_stack([np.full(len(rr), tid, float), np.asarray(rr, float)]) for tid, rr in rows.items() if rr]
+    if not parts:
         return empty_tracks()
-    a = np.asarray(recs, float)
+    a = np.concatenate(parts)
     df = pd.DataFrame(
         {
             "track_id": a[:, 0].astype(np.int64),
@@ -481,41 +490,60 @@ def rows_to_table(rows: dict[int, list[tuple]], score: float = 1.0) -> pd.DataFr
 
 
 # ---------------------------------------------------------------- post-processing
+def _groups(tracks: pd.DataFrame) -> tuple[pd.DataFrame, np.ndarray, np.ndarray]:
+    """Tracks sorted by (track_id, frame) and the start/stop row of each track."""
+    t = tracks.sort_values(["track_id", "frame"], kind="stable").reset_index(drop=True)
+    ids = t.track_id.to_numpy()
+    starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
+    stops = np.r_[starts[1:], len(ids)]
+    return t, starts, stops
+
+
 def bridge_gaps(tracks: pd.DataFrame) -> pd.DataFrame:
     """Fill missing frames inside each track by linear interpolation (score 0)."""
-    out = []
-    for tid, g in tracks.groupby("track_id", sort=True):
-        g = g.sort_values("frame")
-        frames = np.arange(g.frame.iloc[0], g.frame.iloc[-1] + 1)
-        if len(frames) == len(g):
-            out.append(g)
-            continue
-        f = g.frame.to_numpy()
-        filled = pd.DataFrame({"track_id": np.int64(tid), "frame": frames.astype(np.int64)})
-        for col in ("x", "y", "w", "h"):
-            filled[col] = np.interp(frames, f, g[col].to_numpy())
-        score = np.zeros(len(frames))
-        score[f - frames[0]] = g.score.to_numpy()
-        filled["score"] = score
-        out.append(filled)
-    return pd.concat(out, ignore_index=True) if out else empty_tracks()
+    if tracks.empty:
+        return empty_tracks()
+    t, starts, stops = _groups(tracks)
+    f = t.frame.to_numpy()
+    ids = t.track_id.to_numpy()
+    cols = {c: t[c].to_numpy(float) for c in ("x", "y", "w", "h", "score")}
+    out = {k: [] for k in ("track_id", "frame", "x", "y", "w", "h", "score")}
+    for a, b in zip(starts, stops):
+        ff = f[a:b]
+        frames = np.arange(ff[0], ff[-1] + 1)
+        out["track_id"].append(np.full(len(frames), ids[a]))
+        out["frame"].append(frames)
+        for c in ("x", "y", "w", "h"):
+            out[c].append(np.interp(frames, ff, cols[c][a:b]) if len(frames) != len(ff) else cols[c][a:b])
+        sc = np.zeros(len(frames))
+        sc[ff - ff[0]] = cols["score"][a:b]
+        out["score"].append(sc)
+    df = pd.DataFrame({k: np.concatenate(v) for k, v in out.items()})
+    return df.astype({"track_id": np.int64, "frame": np.int64})
 
 
 def _ends(tracks: pd.DataFrame, k: int = 8) -> pd.DataFrame:
     """Per track: first/last frame, typical size, and at each end an anchor (frame and
     position of the first/last full-size point: a partly hidden object's centre is biased)
     with the velocity of a line fit over the k full-size points there."""
+    t, starts, stops = _groups(tracks)
+    f = t.frame.to_numpy(float)
+    xy = t[["x", "y"]].to_numpy()
+    w, h = t.w.to_numpy(), t.h.to_numpy()
+    area = w * h
+    ids = t.track_id.to_numpy()
     recs = []
-    for tid, g in tracks.groupby("track_id", sort=True):
-        f = g.frame.to_numpy(float)
-        xy = g[["x", "y"]].to_numpy()
-        area = (g.w * g.h).to_numpy()
-        full = area >= 0.7 * np.median(area)
-        ff_all, pp_all = (f[full], xy[full]) if full.sum() >= 2 else (f, xy)
-        rec = [tid, f[0], f[-1], float(np.median(np.minimum(g.w, g.h)))]
+    for a, b in zip(starts, stops):
+        full = area[a:b] >= 0.7 * np.median(area[a:b])
+        ff_all, pp_all = (f[a:b][full], xy[a:b][full]) if full.sum() >= 2 else (f[a:b], xy[a:b])
+        rec = [ids[a], f[a], f[b - 1], float(np.median(np.minimum(w[a:b], h[a:b])))]
         for head in (True, False):
             ff, pp = (ff_all[:k], pp_all[:k]) if head else (ff_all[-k:], pp_all[-k:])
-            v = np.polyfit(ff - ff.mean(), pp, 1)[0] if len(ff) >= 2 and np.ptp(ff) > 0 else np.zeros(2)
+            if len(ff) >= 2 and ff[-1] > ff[0]:
+                fc = ff - ff.mean()
+                v = (fc[:, None] * (pp - pp.mean(axis=0))).sum(axis=0) / (fc**2).sum()
+            else:
+                v = np.zeros(2)
             i = 0 if head else -1
             rec += [ff[i], *pp[i], *v]
         recs.append(rec)
@@ -571,23 +599,29 @@ def link_tracklets(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFram
 def drop_duplicates(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFrame, int]:
     """Drop a track that, over most (dup_fraction) of its frames, runs within dup_px of a
     longer track (one object followed twice, e.g. two fragments of one blob)."""
+    from scipy.spatial import cKDTree
+
     if tracks.empty or conf.dup_px <= 0:
         return tracks, 0
-    length = tracks.groupby("track_id").size().sort_values(ascending=False, kind="stable")
-    by_frame = tracks.set_index(["frame", "track_id"])[["x", "y"]]
+    t = tracks.reset_index(drop=True)
+    # same-frame pairs only: frames spread far apart along a third axis
+    pts = np.column_stack([t.x.to_numpy(), t.y.to_numpy(), t.frame.to_numpy() * (10 * conf.dup_px + 1e3)])
+    pairs = cKDTree(pts).query_pairs(conf.dup_px, output_type="ndarray")
+    if not len(pairs):
+        return tracks, 0
+    ids = t.track_id.to_numpy()
+    a, b = ids[pairs[:, 0]], ids[pairs[:, 1]]
+    keep = a != b
+    a, b = a[keep], b[keep]
+    length = t.groupby("track_id").size()
+    cnt = pd.Series(1, index=pd.MultiIndex.from_arrays([np.r_[a, b], np.r_[b, a]])).groupby(level=[0, 1]).sum()
     dropped: set[int] = set()
-    pairs = tracks[["frame", "track_id", "x", "y"]].merge(tracks[["frame", "track_id", "x", "y"]], on="frame", suffixes=("", "_o"))
-    pairs = pairs[pairs.track_id != pairs.track_id_o]
-    close = np.hypot(pairs.x - pairs.x_o, pairs.y - pairs.y_o) <= conf.dup_px
-    frac = close.groupby([pairs.track_id, pairs.track_id_o]).sum() / length.reindex(
-        close.groupby([pairs.track_id, pairs.track_id_o]).sum().index.get_level_values(0)
-    ).to_numpy()
-    del by_frame
-    for tid in length.index[::-1]:  # shortest first
-        partners = frac.loc[tid] if tid in frac.index.get_level_values(0) else pd.Series(dtype=float)
-        partners = partners[(partners >= conf.dup_fraction) & ~partners.index.isin(list(dropped))]
-        partners = partners[length.reindex(partners.index).to_numpy() >= length[tid]]
-        if len(partners):
+    for tid in length.sort_values(kind="stable").index:  # shortest first
+        if tid not in cnt.index.get_level_values(0):
+            continue
+        partners = cnt.loc[tid]
+        partners = partners[(partners >= conf.dup_fraction * length[tid]) & ~partners.index.isin(list(dropped))]
+        if len(partners) and (length.reindex(partners.index).to_numpy() >= length[tid]).any():
             dropped.add(int(tid))
     return tracks[~tracks.track_id.isin(dropped)].reset_index(drop=True), len(dropped)
 
@@ -803,9 +837,7 @@ def track_video(
     mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" else None
     use_gray = mapping is not None
     if use_gray:
-        a, b = mapping
-        warm = [cv2.convertScaleAbs(g, alpha=1 / a, beta=-b / a) for g in warm]  # grey -> luma units
-        det.set_input_mapping(a, b)
+        det.set_input_mapping(*mapping)
     base["decoded_as"] = "luma" if use_gray else "bgr"
     det.warmup(warm)
     base |= {"open_px_used": det.open_px, "speck_fraction": det.speck_fraction}
@@ -832,14 +864,7 @@ def track_video(
     finally:
         frames.close()
         bar.close()
-    seconds = time.perf_counter() - t0
-    base |= {"frames_processed": j, "seconds": seconds, "probe_seconds": t_probe}
-    achieved = j / seconds if seconds > 0 else float("nan")
-    base |= {"fps": achieved, "decode_fps": decode_fps, "fps_ratio": achieved / decode_fps}
-    log.info(
-        "%s: %d frames in %.1f s (%.0f frames/s; decode only %.0f frames/s, ratio %.2f), %d detections",
-        video, j, seconds, achieved, decode_fps, achieved / decode_fps, n_det,
-    )
+    base["frames_processed"] = j
     if j < conf.min_frames:
         return _failed(f"{video}: only {j} frames decoded; tracking needs at least {conf.min_frames}", **base)
     raw = mt.finish() if mt is not None else cs.finish()
@@ -848,6 +873,15 @@ def track_video(
     tracks, dropped = filter_tracks(linked, fps, conf)
     dropped |= {"links": n_links, "duplicates": n_dups}
     tracks = bridge_gaps(tracks)
+    # throughput: warm-up, the pass over all frames and post-processing (not the probe)
+    seconds = time.perf_counter() - t0
+    achieved = j / seconds if seconds > 0 else float("nan")
+    base |= {"seconds": seconds, "probe_seconds": t_probe, "fps": achieved, "decode_fps": decode_fps,
+             "fps_ratio": achieved / decode_fps}
+    log.info(
+        "%s: %d frames in %.1f s (%.0f frames/s; decode only %.0f frames/s, ratio %.2f), %d detections",
+        video, j, seconds, achieved, decode_fps, achieved / decode_fps, n_det,
+    )
     base |= {"n_detections": n_det, "n_raw_tracks": int(raw.track_id.nunique()), "dropped": dropped}
     base["background"] = det.background()
     if tracks.empty:
