@@ -101,6 +101,9 @@ class TrackerConf:
     """Kalman acceleration noise, px / frame^2."""
     measurement_noise: float = 1.0
     """Kalman measurement noise, px."""
+    appearance_weight: float = 0.3
+    """Association cost per grey level of difference between a detection's mean foreground
+    grey and the track's running mean, added to the distance (px); 0 = position only."""
     min_hits: int = 3
     """Detections a new track needs before it is confirmed."""
     max_gap: int = 10
@@ -301,7 +304,7 @@ class Detector:
         area = stats[1:, cv2.CC_STAT_AREA] * (self.sx * self.sy)
         idx = np.nonzero((area >= c.min_area) & (area <= self.max_area))[0] + 1
         st, ce = stats[idx], cents[idx]
-        dets = np.empty((len(idx), 4))
+        dets = np.full((len(idx), 5), np.nan)  # x, y, w, h, mean grey of the foreground
         dets[:, 0] = (ce[:, 0] + 0.5) * self.sx
         dets[:, 1] = (ce[:, 1] + 0.5) * self.sy
         dets[:, 2] = st[:, 2] * self.sx
@@ -347,10 +350,11 @@ class Detector:
             if mom["m00"] < min_m00:
                 continue
             bx, by, bw, bh = cv2.boundingRect(roi)
+            grey = cv2.mean(gray[y0:y1, x0:x1], mask=roi)[0] * self.mapping[0] + self.mapping[1]
             if self.box_centre:
-                dets[k] = (x0 + bx + bw / 2, y0 + by + bh / 2, bw, bh)
+                dets[k] = (x0 + bx + bw / 2, y0 + by + bh / 2, bw, bh, grey)
             else:
-                dets[k] = (mom["m10"] / mom["m00"] + 0.5 + x0, mom["m01"] / mom["m00"] + 0.5 + y0, bw, bh)
+                dets[k] = (mom["m10"] / mom["m00"] + 0.5 + x0, mom["m01"] / mom["m00"] + 0.5 + y0, bw, bh, grey)
 
     def background(self) -> np.ndarray | None:
         """The full-res background, full-range grey (uint8), or None before any frame."""
@@ -379,6 +383,7 @@ class MultiTracker:
         self.hits = np.zeros(0, int)
         self.misses = np.zeros(0, int)
         self.merged = np.zeros(0, int)
+        self.app = np.zeros(0)  # running mean grey of each track's foreground
         self.next_id = 0
         self.rows: dict[int, list[tuple]] = {}  # id -> [(frame, x, y, w, h)]
         self.done: list[int] = []
@@ -392,7 +397,11 @@ class MultiTracker:
         self.x[ti] = self.x[ti] + np.einsum("nij,nj->ni", K, y)
         self.P[ti] = P - K @ P[:, :2, :]
         for t, row in zip(ti, meas):
-            self.rows[self.ids[t]].append((frame, *row))
+            self.rows[self.ids[t]].append((frame, *row[:4]))
+        if meas.shape[1] > 4:
+            g = meas[:, 4]
+            old = self.app[ti]
+            self.app[ti] = np.where(np.isfinite(old), 0.8 * old + 0.2 * g, g)
         self.hits[ti] += 1
         self.misses[ti] = 0
 
@@ -410,7 +419,7 @@ class MultiTracker:
             # confirmed tracks updates none of them (they coast through the merge; splitting
             # the blob's pixels among them was tried and kept duplicate tracks alive)
             confirmed = self.hits >= c.min_hits
-            inside = np.all(np.abs(self.x[:, None, :2] - dets[None, :, :2]) <= dets[None, :, 2:] / 2, axis=2)
+            inside = np.all(np.abs(self.x[:, None, :2] - dets[None, :, :2]) <= dets[None, :, 2:4] / 2, axis=2)
             inside &= confirmed[:, None]
             merged_d = inside.sum(axis=0) >= 2
             merged_t = inside[:, merged_d].any(axis=1)
@@ -423,6 +432,9 @@ class MultiTracker:
             d = np.linalg.norm(self.x[:, None, :2] - dets[None, :, :2], axis=2)
             # confirmed tracks first: tentative ones pay a penalty larger than any gate
             cost = d + np.where(confirmed, 0.0, 2 * c.gate_px)[:, None]
+            if c.appearance_weight > 0 and dets.shape[1] > 4:
+                dg = np.abs(self.app[:, None] - dets[None, :, 4])
+                cost = cost + c.appearance_weight * np.nan_to_num(dg, nan=0.0)
             big = 1e6
             cost = np.where((d <= gate[:, None]) & ~merged_t[:, None] & ~merged_d[None, :], cost, big)
             ti, di = linear_sum_assignment(cost)
@@ -446,6 +458,7 @@ class MultiTracker:
         keep = ~dead
         self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
         self.hits, self.misses, self.merged = self.hits[keep], self.misses[keep], self.merged[keep]
+        self.app = self.app[keep]
         # birth
         new = dets[~matched_d]
         if len(new):
@@ -456,13 +469,14 @@ class MultiTracker:
             ids = np.arange(self.next_id, self.next_id + m)
             self.next_id += m
             for i, det in zip(ids, new):
-                self.rows[int(i)] = [(frame, *det)]
+                self.rows[int(i)] = [(frame, *det[:4])]
             self.x = np.vstack([self.x, x])
             self.P = np.concatenate([self.P, P])
             self.ids = np.concatenate([self.ids, ids])
             self.hits = np.concatenate([self.hits, np.ones(m, int)])
             self.misses = np.concatenate([self.misses, np.zeros(m, int)])
             self.merged = np.concatenate([self.merged, np.zeros(m, int)])
+            self.app = np.concatenate([self.app, new[:, 4] if new.shape[1] > 4 else np.full(m, np.nan)])
 
     def finish(self) -> pd.DataFrame:
         """All confirmed tracks as a raw table (measured rows only, score 1)."""
@@ -856,7 +870,7 @@ def track_video(
                 dets = det.detect(gray)
                 mt.step(j, dets)
             else:
-                dets = det.detect(gray) if j % conf.csrt_detect_every == 0 else None
+                dets = det.detect(gray)[:, :4] if j % conf.csrt_detect_every == 0 else None
                 cs.step(j, img, dets)
             n_det += 0 if dets is None else len(dets)
             j += 1
