@@ -135,12 +135,13 @@ class TrackerConf:
     decode_gray: bool = True
     """Take the decoder's luma plane directly (FFmpeg, planar YUV; checked against the
     BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."""
-    reader_thread: bool = True
+    reader_thread: bool = False
     """Decode in a second thread while the first one tracks (overlaps decode and work)."""
     min_frames: int = 10
     """Videos with fewer frames are refused (status failed)."""
     decode_probe_frames: int = 300
-    """Frames decoded without processing to measure the decode-only frame rate (0 = off)."""
+    """Frames decoded without processing, in chunks of 25 interleaved with the tracking, to
+    measure the decode-only frame rate under the same load (0 = off)."""
 
     def __post_init__(self) -> None:
         if self.method not in ("mog2", "knn", "csrt"):
@@ -726,29 +727,55 @@ def _failed(reason: str, **info) -> tuple[pd.DataFrame, dict]:
     return empty_tracks(), {"status": "failed", "reason": reason, "n_tracks": 0} | info
 
 
-def _probe(video: Path, n_probe: int, n_warm: int, total: int) -> tuple[float, list[np.ndarray]]:
-    """Decode-only frame rate over the first frames (timing cap.read() alone) and grey
-    copies of `n_warm` frames spread over those frames (background warm-up)."""
-    n = max(n_probe, min(n_warm * 3, total))
-    n = min(n, total) if total > 0 else n
+def _warm_frames(video: Path, n_warm: int, total: int) -> list[np.ndarray]:
+    """Grey copies of `n_warm` frames spread over the first 3 * n_warm frames."""
+    n = min(3 * n_warm, total) if total > 0 else 3 * n_warm
     keep = set(np.linspace(0, max(n - 1, 0), max(n_warm, 1)).round().astype(int)) if n_warm else set()
     cap = cv2.VideoCapture(str(video))
-    grays, t_dec, k = [], 0.0, 0
+    grays = []
     try:
         for k in range(n):
-            t = time.perf_counter()
-            ok, img = cap.read()
-            t_dec += time.perf_counter() - t
+            ok, img = cap.read() if k in keep else (cap.grab(), None)
             if not ok:
                 break
-            if k in keep:
+            if img is not None:
                 grays.append(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
-        else:
-            k = n
     finally:
         cap.release()
-    fps = (k / t_dec) if (n_probe and t_dec > 0) else float("nan")
-    return fps, grays
+    return grays
+
+
+class DecodeProbe:
+    """Decode-only timing of the same video on a second capture (plain BGR decoding, as
+    any OpenCV user reads it), run in chunks interleaved with the tracking so that both
+    see the same machine load; at most `budget` frames."""
+
+    def __init__(self, video: Path, budget: int):
+        self.cap = cv2.VideoCapture(str(video)) if budget > 0 else None
+        self.left = budget
+        self.frames, self.seconds = 0, 0.0
+
+    def run(self, n: int) -> None:
+        if self.cap is None or self.left <= 0:
+            return
+        t = time.perf_counter()
+        k = 0
+        for k in range(1, min(n, self.left) + 1):
+            if not self.cap.read()[0]:
+                self.left = 0
+                k -= 1
+                break
+        self.seconds += time.perf_counter() - t
+        self.frames += k
+        self.left -= k
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.seconds if self.seconds > 0 else float("nan")
+
+    def close(self) -> None:
+        if self.cap is not None:
+            self.cap.release()
 
 
 def luma_mapping(video: Path) -> tuple[float, float] | None:
@@ -842,11 +869,8 @@ def track_video(
     base |= {"video_fps": fps, "width": vi["width"], "height": vi["height"]}
     if 0 < vi["frames"] < conf.min_frames:
         return _failed(f"{video}: only {vi['frames']} frames; tracking needs at least {conf.min_frames}", **base)
-    t_start = time.perf_counter()
-    decode_fps, warm = _probe(video, conf.decode_probe_frames, conf.warmup_frames, vi["frames"])
-    t_probe = time.perf_counter() - t_start
-
-    t0 = time.perf_counter()  # tracking time: warm-up and the pass over all frames
+    t0 = time.perf_counter()  # tracking time: everything but the decode-only probe
+    warm = _warm_frames(video, conf.warmup_frames, vi["frames"])
     det = Detector(conf, vi["width"], vi["height"])
     mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" else None
     use_gray = mapping is not None
@@ -861,8 +885,12 @@ def track_video(
     bar = tqdm(total=vi["frames"] or None, disable=not progress, unit="frame", desc=f"track {video.name}")
     j = 0
     frames = read_frames(video, use_gray, conf.reader_thread)
+    probe = DecodeProbe(video, conf.decode_probe_frames)
+    chunk = 25
     try:
         for img in frames:
+            if j % chunk == 0:
+                probe.run(chunk)
             if img.shape[0] != vi["height"] or img.shape[1] != vi["width"]:
                 return _failed(f"{video}: frame {j} has size {img.shape[1]}x{img.shape[0]}", **base)
             gray = img if use_gray else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
@@ -877,6 +905,7 @@ def track_video(
             bar.update()
     finally:
         frames.close()
+        probe.close()
         bar.close()
     base["frames_processed"] = j
     if j < conf.min_frames:
@@ -888,10 +917,11 @@ def track_video(
     dropped |= {"links": n_links, "duplicates": n_dups}
     tracks = bridge_gaps(tracks)
     # throughput: warm-up, the pass over all frames and post-processing (not the probe)
-    seconds = time.perf_counter() - t0
+    seconds = time.perf_counter() - t0 - probe.seconds
     achieved = j / seconds if seconds > 0 else float("nan")
-    base |= {"seconds": seconds, "probe_seconds": t_probe, "fps": achieved, "decode_fps": decode_fps,
-             "fps_ratio": achieved / decode_fps}
+    decode_fps = probe.fps
+    base |= {"seconds": seconds, "probe_seconds": probe.seconds, "probe_frames": probe.frames, "fps": achieved,
+             "decode_fps": decode_fps, "fps_ratio": achieved / decode_fps}
     log.info(
         "%s: %d frames in %.1f s (%.0f frames/s; decode only %.0f frames/s, ratio %.2f), %d detections",
         video, j, seconds, achieved, decode_fps, achieved / decode_fps, n_det,

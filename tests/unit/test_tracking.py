@@ -14,7 +14,18 @@ import pytest
 from webcam3d import io
 from webcam3d.evaluation.tracking import EvalConf, evaluate, match_frames, meets_targets
 from webcam3d.schemas import TRACKS
-from webcam3d.tracking import CONFS, TrackerConf, bridge_gaps, filter_tracks, main, make_conf, track_video
+from webcam3d.tracking import (
+    CONFS,
+    TrackerConf,
+    bridge_gaps,
+    drop_duplicates,
+    filter_tracks,
+    link_tracklets,
+    luma_mapping,
+    main,
+    make_conf,
+    track_video,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 # shared/ sits beside the repository (CI, /work/main); a git worktree is one level deeper
@@ -240,6 +251,43 @@ def test_bridge_and_filter_units():
     kept, dropped = filter_tracks(t, fps=10.0, conf=TrackerConf(min_duration_s=0.4, min_motion_px=1.0))
     assert dropped == {"short": 0, "stationary": 1}
     assert kept.track_id.unique().tolist() == [0]
+
+
+def _line(tid, frames, x0, vx, y=50.0, size=10.0):
+    f = np.asarray(frames)
+    return pd.DataFrame({"track_id": tid, "frame": f, "x": x0 + vx * f, "y": y, "w": size, "h": size, "score": 1.0})
+
+
+def test_link_tracklets_joins_pieces_of_one_path():
+    conf = TrackerConf()
+    a = _line(3, range(0, 20), 10.0, 2.0)
+    b = _line(8, range(32, 50), 10.0, 2.0)  # same path after a 12-frame gap
+    c = _line(9, range(32, 50), 10.0, 2.0, y=90.0)  # another object, 40 px away
+    out, n = link_tracklets(pd.concat([a, b, c]), conf)
+    assert n == 1
+    assert out.groupby("track_id").size().sort_values().tolist() == [18, 38]
+    assert set(out[out.y == 50].track_id) == {3}
+    # too long a gap: not joined
+    far = _line(8, range(20 + conf.link_gap + 5, 80), 10.0, 2.0)
+    assert link_tracklets(pd.concat([a, far]), conf)[1] == 0
+
+
+def test_drop_duplicates_keeps_the_longer_track():
+    main_t = _line(0, range(0, 40), 10.0, 1.5)
+    dup = _line(1, range(5, 30), 11.0, 1.5)  # 1 px beside it
+    other = _line(2, range(0, 40), 10.0, 1.5, y=70.0)
+    out, n = drop_duplicates(pd.concat([main_t, dup, other]), TrackerConf())
+    assert n == 1 and sorted(out.track_id.unique()) == [0, 2]
+
+
+def test_luma_mapping_and_auto_opening(two_discs):
+    path, _ = two_discs
+    m = luma_mapping(path)
+    assert m is not None and 0.8 < m[0] < 1.4  # mp4v: limited-range luma
+    _, info = track_video(path, FAST, progress=False)
+    assert info["decoded_as"] == "luma" and info["open_px_used"] in (0, 1)
+    _, info_bgr = track_video(path, FAST | {"decode_gray": False}, progress=False)
+    assert info_bgr["decoded_as"] == "bgr" and info_bgr["n_tracks"] == info["n_tracks"]
 
 
 def test_evaluation_convention():
