@@ -1,12 +1,20 @@
 """Per-camera tracking of moving objects into 2D trajectories.
 
-Default tracker (presets "mog2", "knn"): a background subtractor (OpenCV MOG2 or KNN) on a
-downscaled grey frame, morphology and connected components give blobs; each blob's centre
-is refined at full resolution against a slowly updated full-resolution background; blobs are
-associated over time by constant-velocity Kalman filters and Hungarian assignment with
-gating (scipy.optimize.linear_sum_assignment), with track birth (confirmation after a few
-hits), death (after `max_gap` missed frames) and bridging of the gaps that a track survives
-(linear interpolation, score 0). Stationary and too-short tracks are dropped at the end.
+Default tracker (presets "mog2", "knn"), per frame:
+1. decode (the luma plane straight from FFmpeg when it is one, else BGR -> grey);
+2. background subtraction (OpenCV MOG2 or KNN) on the frame downscaled by `scale`, after a
+   warm-up on median-cleaned frames (slow objects are not learnt as background);
+3. morphology (vertical-only closing joins a person's stacked parts but not neighbours;
+   opening only where the warm-up shows speckle noise) and connected components -> blobs;
+4. each blob's centre and box refined at full resolution against a slowly updated
+   full-resolution background;
+5. association: constant-velocity Kalman filters, Hungarian assignment
+   (scipy.optimize.linear_sum_assignment) on distance plus a grey-level appearance term,
+   gated by the innovation; births confirmed after `min_hits`; deaths after `max_gap`
+   missed frames; a blob holding two tracks' predictions (a merge) updates neither.
+After the last frame: track pieces are joined across gaps (constant-velocity
+extrapolation from full-size anchors), duplicate tracks dropped, stationary and too-short
+tracks dropped, gaps bridged by linear interpolation (score 0).
 
 Second tracker (preset "csrt"): OpenCV's CSRT correlation tracker, one per object,
 initialised from the same background-subtraction detections; meant for large slow objects
@@ -15,6 +23,8 @@ initialised from the same background-subtraction detections; meant for large slo
 Output: a TRACKS table (webcam3d.schemas.TRACKS): track_id, frame (0-based video frame
 index), x, y (object centre, distorted pixels, COLMAP convention: the centre of the top-left
 pixel is (0.5, 0.5)), w, h (box size, pixels), score (1 = measured, 0 = bridged gap).
+Throughput (info["fps"]) counts everything but the decode-only probe, which runs in chunks
+interleaved with the tracking so that info["fps_ratio"] compares like with like.
 """
 
 from __future__ import annotations
@@ -61,7 +71,7 @@ class TrackerConf:
     detect_shadows: bool = False
     """Let MOG2/KNN mark shadows (then removed from the foreground); slower."""
     warmup_frames: int = 60
-    """Frames (spread over the start of the video) used to learn the background first."""
+    """Frames (every third of the first 3 x this many) used to learn the background first."""
     open_px: int = -1
     """Morphological opening radius on the low-res mask (removes noise specks and satellite
     fragments; at scale 0.25 radius 1 also removes objects under ~12 px); 0 = off; -1 = auto:
@@ -292,7 +302,8 @@ class Detector:
         self.n += 1
         if self.bg is None:
             self._set_bg(gray)
-        mask = self.bs.apply(self._small(gray), learningRate=-1 if learn else 0)
+        small = self._small(gray)
+        mask = self.bs.apply(small, learningRate=-1 if learn else 0)
         if c.detect_shadows:
             mask = cv2.threshold(mask, 200, 255, cv2.THRESH_BINARY)[1]
         if self.k_open is not None:
@@ -310,6 +321,9 @@ class Detector:
         dets[:, 1] = (ce[:, 1] + 0.5) * self.sy
         dets[:, 2] = st[:, 2] * self.sx
         dets[:, 3] = st[:, 3] * self.sy
+        if len(idx):  # appearance: mean full-range grey over each blob's low-res pixels
+            lab = labels.ravel()
+            dets[:, 4] = (np.bincount(lab, weights=small.ravel(), minlength=n) / np.maximum(stats[:, 4], 1))[idx]
         if c.refine and len(idx):
             self._refine(gray, labels, idx, st, dets)
         if learn and c.bg_update_every > 0 and self.n % c.bg_update_every == 0:
@@ -321,7 +335,7 @@ class Detector:
         return dets
 
     def _refine(self, gray: np.ndarray, labels: np.ndarray, idx: np.ndarray, st: np.ndarray, dets: np.ndarray) -> None:
-        """Replace the low-res centres/boxes in `dets` by those of the full-res foreground
+        """Replace the low-res centres (and boxes with centre="box") in `dets` by those of the full-res foreground
         (difference to the full-res background above threshold) inside each blob's box grown
         by one low-res pixel; where two such boxes overlap, only the blob's own (dilated)
         low-res pixels count. Blobs with too little full-res foreground keep their values."""
@@ -340,9 +354,14 @@ class Detector:
         np.fill_diagonal(over, False)
         shared = over.any(axis=1)
         min_m00 = 0.25 * self.conf.min_area
+        # many blobs: one full-frame difference is cheaper than one per blob
+        full = cv2.threshold(cv2.absdiff(gray, self.bg8), self.thr, 1, cv2.THRESH_BINARY)[1] if len(idx) > 16 else None
         for k in range(len(idx)):
             x0, y0, x1, y1 = fb[k]
-            roi = cv2.threshold(cv2.absdiff(gray[y0:y1, x0:x1], self.bg8[y0:y1, x0:x1]), self.thr, 1, cv2.THRESH_BINARY)[1]
+            if full is not None:
+                roi = full[y0:y1, x0:x1]
+            else:
+                roi = cv2.threshold(cv2.absdiff(gray[y0:y1, x0:x1], self.bg8[y0:y1, x0:x1]), self.thr, 1, cv2.THRESH_BINARY)[1]
             if shared[k]:
                 lx0, ly0, lx1, ly1 = lb[k]
                 blob = cv2.dilate((labels[ly0:ly1, lx0:lx1] == idx[k]).view(np.uint8), self._k3)
@@ -350,12 +369,11 @@ class Detector:
             mom = cv2.moments(roi, binaryImage=True)
             if mom["m00"] < min_m00:
                 continue
-            bx, by, bw, bh = cv2.boundingRect(roi)
-            grey = cv2.mean(gray[y0:y1, x0:x1], mask=roi)[0] * self.mapping[0] + self.mapping[1]
             if self.box_centre:
-                dets[k] = (x0 + bx + bw / 2, y0 + by + bh / 2, bw, bh, grey)
+                bx, by, bw, bh = cv2.boundingRect(roi)
+                dets[k, :4] = (x0 + bx + bw / 2, y0 + by + bh / 2, bw, bh)
             else:
-                dets[k] = (mom["m10"] / mom["m00"] + 0.5 + x0, mom["m01"] / mom["m00"] + 0.5 + y0, bw, bh, grey)
+                dets[k, :2] = (mom["m10"] / mom["m00"] + 0.5 + x0, mom["m01"] / mom["m00"] + 0.5 + y0)
 
     def background(self) -> np.ndarray | None:
         """The full-res background, full-range grey (uint8), or None before any frame."""
@@ -386,8 +404,8 @@ class MultiTracker:
         self.merged = np.zeros(0, int)
         self.app = np.zeros(0)  # running mean grey of each track's foreground
         self.next_id = 0
-        self.rows: dict[int, list[tuple]] = {}  # id -> [(frame, x, y, w, h)]
-        self.done: list[int] = []
+        self.out: list[np.ndarray] = []  # per step: [k x 6] track id, frame, x, y, w, h
+        self.confirmed: set[int] = set()
 
     def _update(self, frame: int, ti: np.ndarray, meas: np.ndarray, r_scale: float = 1.0) -> None:
         """Kalman update of tracks ti with measurements meas [k x 4] (x, y, w, h)."""
@@ -397,8 +415,7 @@ class MultiTracker:
         y = meas[:, :2] - self.x[ti, :2]
         self.x[ti] = self.x[ti] + np.einsum("nij,nj->ni", K, y)
         self.P[ti] = P - K @ P[:, :2, :]
-        for t, row in zip(ti, meas):
-            self.rows[self.ids[t]].append((frame, *row[:4]))
+        self.out.append(np.column_stack([self.ids[ti], np.full(len(ti), frame), meas[:, :4]]))
         if meas.shape[1] > 4:
             g = meas[:, 4]
             old = self.app[ti]
@@ -451,11 +468,7 @@ class MultiTracker:
         self.misses[~matched_t] += 1
         # death: tentative tracks die at their first miss, confirmed ones after max_gap
         dead = (~matched_t) & ((self.hits < c.min_hits) | (self.misses > c.max_gap))
-        for t in np.nonzero(dead)[0]:
-            if self.hits[t] >= c.min_hits:
-                self.done.append(self.ids[t])
-            else:
-                del self.rows[self.ids[t]]
+        self.confirmed.update(self.ids[self.hits >= c.min_hits].tolist())
         keep = ~dead
         self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
         self.hits, self.misses, self.merged = self.hits[keep], self.misses[keep], self.merged[keep]
@@ -469,8 +482,7 @@ class MultiTracker:
             P = np.tile(np.diag([c.measurement_noise**2, c.measurement_noise**2, 25.0, 25.0]), (m, 1, 1))
             ids = np.arange(self.next_id, self.next_id + m)
             self.next_id += m
-            for i, det in zip(ids, new):
-                self.rows[int(i)] = [(frame, *det[:4])]
+            self.out.append(np.column_stack([ids, np.full(m, frame), new[:, :4]]))
             self.x = np.vstack([self.x, x])
             self.P = np.concatenate([self.P, P])
             self.ids = np.concatenate([self.ids, ids])
@@ -481,15 +493,22 @@ class MultiTracker:
 
     def finish(self) -> pd.DataFrame:
         """All confirmed tracks as a raw table (measured rows only, score 1)."""
-        ids = list(self.done) + [int(i) for i, h in zip(self.ids, self.hits) if h >= self.c.min_hits]
-        return rows_to_table({i: self.rows[i] for i in ids})
+        self.confirmed.update(self.ids[self.hits >= self.c.min_hits].tolist())
+        if not self.out:
+            return empty_tracks()
+        a = np.concatenate(self.out)
+        a = a[np.isin(a[:, 0], np.fromiter(self.confirmed, float, len(self.confirmed)))]
+        return _table(a)
 
 
 def rows_to_table(rows: dict[int, list[tuple]], score: float = 1.0) -> pd.DataFrame:
+    """Table from {track id: [(frame, x, y, w, h)]}."""
     parts = [np.column_stack([np.full(len(rr), tid, float), np.asarray(rr, float)]) for tid, rr in rows.items() if rr]
-    if not parts:
-        return empty_tracks()
-    a = np.concatenate(parts)
+    return _table(np.concatenate(parts), score) if parts else empty_tracks()
+
+
+def _table(a: np.ndarray, score: float = 1.0) -> pd.DataFrame:
+    """Table from rows [N x 6] track id, frame, x, y, w, h."""
     df = pd.DataFrame(
         {
             "track_id": a[:, 0].astype(np.int64),
