@@ -20,7 +20,9 @@ rule tracking:
         "logs/{ds}/tracking/{cam}.log",
     benchmark:
         "logs/benchmark/{ds}/tracking/{cam}.tsv"
-    threads: 2
+    threads: 1
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         camera=camera_entry,
         conf=camera_stage_conf("tracking"),
