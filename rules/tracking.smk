@@ -20,9 +20,9 @@ rule tracking:
         "logs/{ds}/tracking/{cam}.log",
     benchmark:
         "logs/benchmark/{ds}/tracking/{cam}.tsv"
-    threads: 1
     conda:
         "../envs/webcam3d.yaml"
+    threads: 1
     params:
         camera=camera_entry,
         conf=camera_stage_conf("tracking"),
