@@ -103,6 +103,8 @@ class TrackerConf:
     """Running-average rate of the full-res background update."""
     gate_px: float = 20.0
     """Largest distance between a track's prediction and a detection it may take."""
+    birth_gate_px: float = 35.0
+    """Gate of tracks not yet confirmed (unknown velocity), pixels."""
     gate_sigma: float = 3.0
     """Gate in sigmas of the Kalman innovation (clipped to [min_gate_px, gate_px])."""
     min_gate_px: float = 6.0
@@ -447,6 +449,8 @@ class MultiTracker:
             S = self.P[:, :2, :2] + self.R
             sig = np.sqrt(np.maximum(S[:, 0, 0], S[:, 1, 1]))
             gate = np.clip(c.gate_sigma * sig, c.min_gate_px, c.gate_px)
+            # a young track does not know its velocity yet: fast objects need a wider gate
+            gate = np.where(confirmed, gate, np.maximum(gate, c.birth_gate_px))
             d = np.linalg.norm(self.x[:, None, :2] - dets[None, :, :2], axis=2)
             # confirmed tracks first: tentative ones pay a penalty larger than any gate
             cost = d + np.where(confirmed, 0.0, 2 * c.gate_px)[:, None]

@@ -186,6 +186,16 @@ def test_crossing_discs_keep_identity(tmp_path):
     assert m["id_switches_per_gt"] < 0.2 * 2 + 1e-9  # at most one swap on the merge
 
 
+def test_fast_objects_are_picked_up(tmp_path):
+    p = tmp_path / "fast.mp4"
+    objs = [{"p0": (5.0, 60.0), "v": (22.0, 0.5), "r": 6, "colour": 240, "frames": (0, 79)},
+            {"p0": (635.0, 120.0), "v": (-9.0, -0.3), "r": 5, "colour": 20, "frames": (0, 79)}]
+    gt = make_video(p, objects=objs, size=(640, 160))
+    tracks, info = track_video(p, FAST | {"min_duration_s": 0.5}, progress=False)
+    m = evaluate(tracks, gt, 20.0, EvalConf(min_visible_s=1.0))
+    assert m["n_gt_evaluated"] == 2 and m["recall"] == 1.0 and m["id_switches"] == 0
+
+
 def test_csrt_tracks_large_slow_object(tmp_path):
     p = tmp_path / "ship.mp4"
     objs = [{"p0": (40.0, 80.0), "v": (1.2, 0.0), "r": 14, "colour": 230, "frames": (0, 79)}]
