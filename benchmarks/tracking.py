@@ -60,7 +60,7 @@ def bench_twin(tdir: Path, conf: dict) -> list[dict]:
         tracks, info = track_video(video, conf, progress=False, fps=fps)
         m = evaluate(tracks, vis[vis.camera == cam], fps)
         row = {"twin": tdir.name, "camera": cam, "status": info["status"]} | m
-        row |= {k: info.get(k, float("nan")) for k in ("fps", "decode_fps", "fps_ratio", "frames_processed")}
+        row |= {k: info.get(k, float("nan")) for k in ("fps", "decode_fps", "fps_ratio", "cpu_ratio", "frames_processed")}
         row["width"], row["height"] = cams[cam]["width"], cams[cam]["height"]
         row["reason"] = info.get("reason", "")
         rows.append(row)
@@ -87,12 +87,13 @@ def bench_vtest(conf: dict, out: Path) -> dict:
         "fps": info.get("fps"),
         "decode_fps": info.get("decode_fps"),
         "fps_ratio": info.get("fps_ratio"),
+        "cpu_ratio": info.get("cpu_ratio"),
         "png": str(out / "vtest_tracks.png"),
     }
 
 
 COLS = ["twin", "camera", "width", "height", "n_gt_evaluated", "recall", "precision", "track_precision",
-        "median_error_px", "id_switches_per_gt", "fps", "decode_fps", "fps_ratio", "pass"]
+        "median_error_px", "id_switches_per_gt", "fps", "decode_fps", "fps_ratio", "cpu_ratio", "pass"]
 
 
 def markdown(df: pd.DataFrame) -> str:

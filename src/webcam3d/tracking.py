@@ -413,7 +413,9 @@ class MultiTracker:
         """Kalman update of tracks ti with measurements meas [k x 4] (x, y, w, h)."""
         P = self.P[ti]
         S = P[:, :2, :2] + self.R * r_scale
-        K = P[:, :, :2] @ np.linalg.inv(S)
+        det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
+        Si = np.stack([S[:, 1, 1], -S[:, 0, 1], -S[:, 1, 0], S[:, 0, 0]], axis=1).reshape(-1, 2, 2) / det[:, None, None]
+        K = P[:, :, :2] @ Si
         y = meas[:, :2] - self.x[ti, :2]
         self.x[ti] = self.x[ti] + np.einsum("nij,nj->ni", K, y)
         self.P[ti] = P - K @ P[:, :2, :]
@@ -776,12 +778,12 @@ class DecodeProbe:
     def __init__(self, video: Path, budget: int):
         self.cap = cv2.VideoCapture(str(video)) if budget > 0 else None
         self.left = budget
-        self.frames, self.seconds = 0, 0.0
+        self.frames, self.seconds, self.cpu = 0, 0.0, 0.0
 
     def run(self, n: int) -> None:
         if self.cap is None or self.left <= 0:
             return
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         k = 0
         for k in range(1, min(n, self.left) + 1):
             if not self.cap.read()[0]:
@@ -789,6 +791,7 @@ class DecodeProbe:
                 k -= 1
                 break
         self.seconds += time.perf_counter() - t
+        self.cpu += time.process_time() - c
         self.frames += k
         self.left -= k
 
@@ -892,7 +895,7 @@ def track_video(
     base |= {"video_fps": fps, "width": vi["width"], "height": vi["height"]}
     if 0 < vi["frames"] < conf.min_frames:
         return _failed(f"{video}: only {vi['frames']} frames; tracking needs at least {conf.min_frames}", **base)
-    t0 = time.perf_counter()  # tracking time: everything but the decode-only probe
+    t0, c0 = time.perf_counter(), time.process_time()  # tracking: all but the decode-only probe
     warm = _warm_frames(video, conf.warmup_frames, vi["frames"])
     det = Detector(conf, vi["width"], vi["height"])
     mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" else None
@@ -941,10 +944,14 @@ def track_video(
     tracks = bridge_gaps(tracks)
     # throughput: warm-up, the pass over all frames and post-processing (not the probe)
     seconds = time.perf_counter() - t0 - probe.seconds
+    cpu = time.process_time() - c0 - probe.cpu
     achieved = j / seconds if seconds > 0 else float("nan")
     decode_fps = probe.fps
+    # CPU time (all threads of this process) per frame: less sensitive to machine load
+    cpu_ratio = (probe.cpu / probe.frames) / (cpu / j) if probe.frames and cpu > 0 and probe.cpu > 0 else float("nan")
     base |= {"seconds": seconds, "probe_seconds": probe.seconds, "probe_frames": probe.frames, "fps": achieved,
-             "decode_fps": decode_fps, "fps_ratio": achieved / decode_fps}
+             "decode_fps": decode_fps, "fps_ratio": achieved / decode_fps, "cpu_seconds": cpu,
+             "cpu_ratio": cpu_ratio}
     log.info(
         "%s: %d frames in %.1f s (%.0f frames/s; decode only %.0f frames/s, ratio %.2f), %d detections",
         video, j, seconds, achieved, decode_fps, achieved / decode_fps, n_det,
