@@ -49,7 +49,29 @@ def _value(v: str):
     return {"true": True, "false": False}.get(v.lower(), v)
 
 
-def bench_twin(tdir: Path, conf: dict) -> list[dict]:
+def load_config(extra: list[str]) -> dict:
+    """The workflow's validated configuration (config.yaml + datasets.yaml + --configfile)."""
+    import yaml
+
+    from webcam3d import config as w3c
+
+    cfg: dict = {}
+    for f in [REPO / "config/config.yaml", REPO / "config/datasets.yaml", *map(Path, extra)]:
+        cfg = w3c.deep_merge(cfg, yaml.safe_load(Path(f).read_text()) or {})
+    cfg = w3c.validate(cfg, w3c.load_schema(REPO / "workflow/schemas/config.schema.yaml"))
+    return cfg
+
+
+def camera_conf(cfg: dict, ds: str, cam: str, overrides: dict) -> dict:
+    """Tracker settings of one camera exactly as the workflow resolves them, plus overrides."""
+    from webcam3d import config as w3c
+
+    entry = cfg["datasets"].get(ds, {"twin": ds})
+    cams = {cam: (entry.get("cameras") or {}).get(cam, {})}
+    return w3c.stage_conf(cfg, {ds: entry | {"cameras": cams}}, ds, cam, "tracking") | overrides
+
+
+def bench_twin(tdir: Path, cfg: dict, overrides: dict) -> list[dict]:
     gt_dir = tdir / "ground_truth"
     vis = pd.read_parquet(gt_dir / "visibility.parquet")
     cams = json.loads((gt_dir / "cameras.json").read_text())
@@ -57,12 +79,14 @@ def bench_twin(tdir: Path, conf: dict) -> list[dict]:
     for cam in sorted(cams):
         video = tdir / f"{cam}.mp4"
         fps = float(cams[cam]["fps"])
+        conf = camera_conf(cfg, tdir.name, cam, overrides)
         tracks, info = track_video(video, conf, progress=False, fps=fps)
         m = evaluate(tracks, vis[vis.camera == cam], fps)
         row = {"twin": tdir.name, "camera": cam, "status": info["status"]} | m
         row |= {k: info.get(k, float("nan")) for k in ("fps", "decode_fps", "fps_ratio", "cpu_ratio", "frames_processed")}
         row["width"], row["height"] = cams[cam]["width"], cams[cam]["height"]
         row["reason"] = info.get("reason", "")
+        row["conf"] = json.dumps({k: v for k, v in conf.items() if k != "decode_probe_frames"})
         rows.append(row)
         print(f"  {tdir.name}/{cam}: {m['n_recalled']}/{m['n_gt_evaluated']} recalled, "
               f"precision {m['precision']:.3f}, error {m['median_error_px']:.2f} px, "
@@ -115,25 +139,28 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--twins-dir", type=Path, default=REPO / "results/twins")
     ap.add_argument("--only", nargs="*", default=None, help="twin names (default all nine)")
-    ap.add_argument("--preset", default="mog2")
+    ap.add_argument("--preset", default=None, help="override every camera's preset")
+    ap.add_argument("--configfile", nargs="*", default=[], help="extra workflow config files")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="TrackerConf overrides")
     ap.add_argument("--out", type=Path, default=REPO / "results/benchmarks/tracking")
     ap.add_argument("--no-vtest", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
-    conf = {"preset": args.preset, "decode_probe_frames": 10**9} | {
-        k: _value(v) for k, v in (s.split("=", 1) for s in args.set)
-    }
-    make_conf(conf)  # fail early on a bad option
+    overrides = {"decode_probe_frames": 10**9} | ({"preset": args.preset} if args.preset else {})
+    overrides |= {k: _value(v) for k, v in (s.split("=", 1) for s in args.set)}
+    make_conf(overrides)  # fail early on a bad option
+    cfg = load_config(args.configfile)
+    conf = camera_conf(cfg, "vtest", "cam0", overrides)
     args.out.mkdir(parents=True, exist_ok=True)
-    print(f"tracking benchmark, conf {conf}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}", flush=True)
+    print(f"tracking benchmark: workflow config per camera, overrides {overrides}, {os.cpu_count()} CPUs, "
+          f"load {os.getloadavg()[0]:.1f}", flush=True)
     rows, missing = [], []
     for name in args.only or TWINS:
         tdir = args.twins_dir / name
         if not (tdir / "ground_truth" / "visibility.parquet").is_file():
             missing.append(name)
             continue
-        rows += bench_twin(tdir, conf)
+        rows += bench_twin(tdir, cfg, overrides)
     if rows:
         df = pd.DataFrame(rows)
         df["pass"] = [

@@ -354,3 +354,12 @@ def test_supplied_drone_tracks(tmp_path):
     info = json.loads((out / "t.json").read_text())
     assert info["status"] == "ok" and info["method"] == "supplied" and len(t) > 100
     assert not ((t.x == 0) & (t.y == 0)).any()
+
+
+def test_config_schema_lists_every_option():
+    import yaml
+    from dataclasses import fields
+
+    schema = yaml.safe_load((REPO / "workflow/schemas/config.schema.yaml").read_text())
+    keys = set(schema["definitions"]["tracking"]["properties"])
+    assert keys == {f.name for f in fields(TrackerConf)} | {"preset"}

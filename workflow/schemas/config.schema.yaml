@@ -11,28 +11,39 @@ definitions:
       preset: {type: string, enum: [mog2, knn, csrt], description: "named preset (webcam3d.tracking.CONFS)"}
       method: {type: string, enum: [mog2, knn, csrt], description: "Detector/tracker: 'mog2' or 'knn' (background subtraction + Kalman/Hungarian) or 'csrt'."}
       scale: {type: number, description: "Background subtraction runs on frames resized by this factor (speed; centres are refined at full resolution when `refine` is set)."}
+      downscale: {type: string, enum: [area, linear, nearest], description: "Interpolation of the downscaling: 'area' (averages, least noise, slowest), 'linear', 'nearest' (fastest, full-res noise)."}
       history: {type: integer, description: "Frames of history of the background model."}
       var_threshold: {type: number, description: "MOG2 squared Mahalanobis threshold (KNN: `dist2_threshold` below)."}
       dist2_threshold: {type: number, description: "KNN squared distance threshold."}
       n_mixtures: {type: integer, description: "MOG2 Gaussians per pixel."}
       detect_shadows: {type: boolean, description: "Let MOG2/KNN mark shadows (then removed from the foreground); slower."}
-      warmup_frames: {type: integer, description: "Frames (spread over the start of the video) used to learn the background first."}
-      open_px: {type: integer, description: "Morphological opening radius on the low-res mask (removes noise specks); 0 = off."}
+      warmup_frames: {type: integer, description: "Frames (every third of the first 3 x this many) used to learn the background first."}
+      open_px: {type: integer, description: "Morphological opening radius on the low-res mask (removes noise specks and satellite fragments; at scale 0.25 radius 1 also removes objects under ~12 px); 0 = off; -1 = auto: radius 1 when specks dominate the foreground of the warm-up frames (more than `speck_fraction` of the blobs have at most 2 low-res pixels), else off."}
+      speck_fraction: {type: number, description: "Auto opening: fraction of tiny blobs above which the mask is opened."}
       close_px: {type: integer, description: "Morphological closing radius on the low-res mask (joins fragments); 0 = off."}
+      close_vertical_px: {type: integer, description: "Vertical-only closing radius on the low-res mask: joins the stacked parts of upright objects (a person's top and legs) without joining side-by-side neighbours; 0 = off."}
       min_area: {type: number, description: "Smallest blob area, full-res pixels."}
       max_area_fraction: {type: number, description: "Largest blob area as a fraction of the image (bigger = lighting change, ignored)."}
       refine: {type: boolean, description: "Refine each blob's centre and box at full resolution (difference to background)."}
+      centre: {type: string, enum: [moments, box], description: "Object centre: 'moments' (centroid of the refined foreground) or 'box' (middle of its bounding box; less biased by the mass distribution, more by noise at the edges)."}
       refine_sigma: {type: number, description: "Full-res refinement threshold in robust noise sigmas of the background difference."}
       refine_min_diff: {type: number, description: "Lower bound of the refinement threshold, grey levels."}
       bg_update_every: {type: integer, description: "Update the full-res background every this many frames (masked running average)."}
       bg_alpha: {type: number, description: "Running-average rate of the full-res background update."}
       gate_px: {type: number, description: "Largest distance between a track's prediction and a detection it may take."}
+      birth_gate_px: {type: number, description: "Gate of tracks not yet confirmed (unknown velocity), pixels."}
       gate_sigma: {type: number, description: "Gate in sigmas of the Kalman innovation (clipped to [min_gate_px, gate_px])."}
       min_gate_px: {type: number, description: "Smallest gate radius."}
       process_noise: {type: number, description: "Kalman acceleration noise, px / frame^2."}
       measurement_noise: {type: number, description: "Kalman measurement noise, px."}
+      appearance_weight: {type: number, description: "Association cost per grey level of difference between a detection's mean foreground grey and the track's running mean, added to the distance (px); 0 = position only."}
       min_hits: {type: integer, description: "Detections a new track needs before it is confirmed."}
       max_gap: {type: integer, description: "Missed frames a confirmed track survives (coasting); such gaps are bridged."}
+      link_gap: {type: integer, description: "Track pieces separated by up to this many frames may be joined (0 = off)."}
+      link_px: {type: number, description: "Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."}
+      link_px_per_frame: {type: number, description: "Joining tolerance growth per frame of gap, pixels."}
+      dup_px: {type: number, description: "A track within this distance of a longer one over most of its frames is a duplicate."}
+      dup_fraction: {type: number, description: "Fraction of a track's frames that must be close to a longer track to drop it."}
       min_duration_s: {type: number, description: "Tracks shorter than this are dropped."}
       min_motion_px: {type: number, description: "Tracks whose centre never moves further than this from its median are dropped."}
       csrt_detect_every: {type: integer, description: "CSRT: run the detector every this many frames to start and check trackers."}
@@ -43,7 +54,7 @@ definitions:
       decode_gray: {type: boolean, description: "Take the decoder's luma plane directly (FFmpeg, planar YUV; checked against the BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."}
       reader_thread: {type: boolean, description: "Decode in a second thread while the first one tracks (overlaps decode and work)."}
       min_frames: {type: integer, description: "Videos with fewer frames are refused (status failed)."}
-      decode_probe_frames: {type: integer, description: "Frames decoded without processing to measure the decode-only frame rate (0 = off)."}
+      decode_probe_frames: {type: integer, description: "Frames decoded without processing, in chunks of 25 interleaved with the tracking, to measure the decode-only frame rate under the same load (0 = off)."}
   camera:
     type: object
     additionalProperties: false
