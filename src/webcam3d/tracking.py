@@ -84,6 +84,9 @@ class TrackerConf:
     close_vertical_px: int = 1
     """Vertical-only closing radius on the low-res mask: joins the stacked parts of upright
     objects (a person's top and legs) without joining side-by-side neighbours; 0 = off."""
+    close_horizontal_px: int = 0
+    """Horizontal-only closing radius on the low-res mask: joins the parts of long, low
+    objects (a ship's bow, superstructure and stern); 0 = off."""
     min_area: float = 12.0
     """Smallest blob area, full-res pixels."""
     max_area_fraction: float = 0.25
@@ -225,6 +228,8 @@ class Detector:
         self.speck_fraction = float("nan")
         r = conf.close_vertical_px
         self.k_vclose = np.ones((2 * r + 1, 1), np.uint8) if r > 0 else None
+        r = conf.close_horizontal_px
+        self.k_hclose = np.ones((1, 2 * r + 1), np.uint8) if r > 0 else None
         self._k3 = _kernel(1)
         self.bg: np.ndarray | None = None  # full-res grey background, float32
         self.bg8: np.ndarray | None = None  # the same, uint8
@@ -314,6 +319,8 @@ class Detector:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_close)
         if self.k_vclose is not None:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_vclose)
+        if self.k_hclose is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_hclose)
         n, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
         area = stats[1:, cv2.CC_STAT_AREA] * (self.sx * self.sy)
         idx = np.nonzero((area >= c.min_area) & (area <= self.max_area))[0] + 1

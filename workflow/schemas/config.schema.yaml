@@ -22,6 +22,7 @@ definitions:
       speck_fraction: {type: number, description: "Auto opening: fraction of tiny blobs above which the mask is opened."}
       close_px: {type: integer, description: "Morphological closing radius on the low-res mask (joins fragments); 0 = off."}
       close_vertical_px: {type: integer, description: "Vertical-only closing radius on the low-res mask: joins the stacked parts of upright objects (a person's top and legs) without joining side-by-side neighbours; 0 = off."}
+      close_horizontal_px: {type: integer, description: "Horizontal-only closing radius on the low-res mask: joins the parts of long, low objects (a ship's bow, superstructure and stern); 0 = off."}
       min_area: {type: number, description: "Smallest blob area, full-res pixels."}
       max_area_fraction: {type: number, description: "Largest blob area as a fraction of the image (bigger = lighting change, ignored)."}
       refine: {type: boolean, description: "Refine each blob's centre and box at full resolution (difference to background)."}
