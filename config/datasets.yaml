@@ -2,7 +2,10 @@
 # generated with exact ground truth by `webcam3d.synth` (rules/synth.smk).
 datasets:
   croatia: {twin: croatia}
-  newyork: {twin: newyork}
+  newyork:
+    twin: newyork
+    cameras:                 # distant planes of a few pixels in the wide cam1: finer detection
+      cam1: {tracking: {scale: 0.5, open_px: 0, min_area: 4}}
   timesq: {twin: timesq}
   aalshav: {twin: aalshav}
   branhot: {twin: branhot}
