@@ -44,6 +44,15 @@ def camera_source(wc):
     return c.get("video") or c["tracks"]
 
 
+STAGE_SECTIONS = ("tracking",)
+
+
+def camera_input(wc):
+    """The camera's input entry (video or tracks, fps, size, intrinsics) without per-stage
+    settings, so that changing e.g. its tracker does not rerun its other rules."""
+    return {k: v for k, v in camera_entry(wc).items() if k not in STAGE_SECTIONS}
+
+
 def camera_stage_conf(stage):
     """Param function: the `stage` settings of one camera (global, then dataset, then camera)."""
 

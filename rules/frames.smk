@@ -11,7 +11,7 @@ rule frames:
     log:
         "logs/{ds}/frames/{cam}.log",
     params:
-        camera=camera_entry,
+        camera=camera_input,
         conf=config["frames"],
         code=code_version("frames", "io", "schemas"),
     script:

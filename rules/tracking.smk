@@ -24,7 +24,7 @@ rule tracking:
         "../envs/webcam3d.yaml"
     threads: 1
     params:
-        camera=camera_entry,
+        camera=camera_input,
         conf=camera_stage_conf("tracking"),
         code=code_version("tracking", "io", "schemas"),
     script:

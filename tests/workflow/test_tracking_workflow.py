@@ -31,18 +31,23 @@ def _config(tmp_path: Path, videos, cam1_tracking: str = "") -> Path:
     return cfg
 
 
-def _tracking_jobs(dry_run: str) -> list[str]:
-    """Cameras of the tracking jobs a dry run would execute."""
-    cams = []
+def _jobs(dry_run: str) -> list[tuple[str, str]]:
+    """(rule, camera) of the jobs a dry run would execute."""
+    jobs = []
     for block in re.split(r"\n(?=(?:local)?rule )", dry_run):
-        if re.match(r"(local)?rule tracking:", block.strip()):
-            m = re.search(r"wildcards: .*cam=([A-Za-z0-9-]+)", block)
-            cams.append(m.group(1))
-    return sorted(cams)
+        m = re.match(r"(?:local)?rule (\w+):", block.strip())
+        if m:
+            c = re.search(r"wildcards: .*cam=([A-Za-z0-9-]+)", block)
+            jobs.append((m.group(1), c.group(1) if c else ""))
+    return sorted(jobs)
+
+
+def _tracking_jobs(dry_run: str) -> list[str]:
+    return [cam for rule, cam in _jobs(dry_run) if rule == "tracking"]
 
 
 def test_tracking_rule_and_per_camera_rerun(tmp_path, tiny_videos):
-    targets = [f"results/tiny/cams/{c}/tracks.parquet" for c in ("cam0", "cam1")]
+    targets = [f"results/tiny/cams/{c}/{f}" for c in ("cam0", "cam1") for f in ("tracks.parquet", "frames.parquet")]
     cfg = _config(tmp_path, tiny_videos)
     _smk(tmp_path, "--cores", "2", *targets, "--configfile", str(cfg))
     for cam in ("cam0", "cam1"):
@@ -54,9 +59,9 @@ def test_tracking_rule_and_per_camera_rerun(tmp_path, tiny_videos):
         assert (d / "tracks.png").is_file()
         assert "frames/s" in (tmp_path / f"logs/tiny/tracking/{cam}.log").read_text()
     assert _tracking_jobs(_smk(tmp_path, "-n", *targets, "--configfile", str(cfg))) == []
-    # switch cam1 to CSRT: only cam1's tracking is out of date
+    # switch cam1 to CSRT: only cam1's tracking is out of date (not its frames, not cam0)
     cfg = _config(tmp_path, tiny_videos, cam1_tracking=", tracking: {preset: csrt}")
-    assert _tracking_jobs(_smk(tmp_path, "-n", *targets, "--configfile", str(cfg))) == ["cam1"]
+    assert _jobs(_smk(tmp_path, "-n", *targets, "--configfile", str(cfg))) == [("tracking", "cam1")]
     summary = _smk(tmp_path, "--summary", *targets, "--configfile", str(cfg))
     rows = {ln.split("\t")[0]: ln for ln in summary.splitlines() if "tracks.parquet" in ln}
     assert "params" in rows["results/tiny/cams/cam1/tracks.parquet"].lower()
