@@ -886,8 +886,11 @@ def track_video(
 
     Returns (tracks, info): tracks in schemas.TRACKS (empty on failure), info with status
     ("ok"/"failed"), reason, frames_processed, seconds, fps (frames/s achieved, decode
-    included), decode_fps (decode-only frame rate measured in the same run), fps_ratio,
-    n_tracks, video fps/width/height and filter counts.
+    included), decode_fps (decode-only frame rate measured in the same run, interleaved),
+    fps_ratio, cpu_ratio (the same with process CPU time), n_tracks, video fps/width/height,
+    filter counts, and background (the tracker's full-res grey background, uint8, for
+    drawing; not JSON: main() drops it). Never raises on bad input: an unopenable video, too
+    few frames or no motion give an empty table with status "failed" and the reason.
     """
     from tqdm import tqdm
 
