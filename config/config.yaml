@@ -8,6 +8,11 @@ frames:
   n_samples: 60              # frames sampled evenly over each video (background, matching)
   min_frames: 10             # a video with fewer frames is rejected with a clear error
 
+tracking:                    # per camera 2D tracks (webcam3d.tracking); override per dataset
+  preset: mog2               # with datasets.<ds>.tracking or per camera with
+                             # datasets.<ds>.cameras.<cam>.tracking; presets mog2 | knn | csrt,
+                             # any webcam3d.tracking.TrackerConf key may be set (e.g. max_gap: 10)
+
 matching:                    # per pair tentative matches (rules/matching.smk, webcam3d.matching)
   dedup_px: 1.5              # pooled matches closer than this in both images count once
   extra_frames: 0            # also match this many sampled video frames per pair (pooled)
