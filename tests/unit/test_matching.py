@@ -140,3 +140,18 @@ def test_draw_matches():
     m, _ = mt.match_images(a, b, mt.CONFS["sift"])
     img = mt.draw_matches(a, b, m, height=200)
     assert img.shape[0] == 200 and img.shape[2] == 3 and img.shape[1] == 2 * round(320 * 200 / 240)
+
+
+def test_main_and_confs_from_dict(tmp_path):
+    from webcam3d import io
+
+    a, b = _pair()
+    cv2.imwrite(str(tmp_path / "a.png"), a)
+    cv2.imwrite(str(tmp_path / "b.png"), b)
+    confs = mt.confs_from_dict({"presets": ["sift", "sift-plus"], "resolutions": [None], "sift": {"ratio": 0.7}})
+    assert [c.sift.ratio for c in confs] == [0.7, 0.7] and confs[1].sift.root_sift
+    out = mt.main({"presets": ["sift"]}, tmp_path / "a.png", tmp_path / "b.png", tmp_path / "m.parquet", tmp_path / "m.json",
+                  extra_pairs=[(a, b)])
+    m = io.read_table(out, MATCHES)
+    info = io.read_json(tmp_path / "m.json")
+    assert info["n_matches"] == len(m) > 50 and info["n_frame_pairs"] == 2 and info["size_a"] == [320, 240]

@@ -159,3 +159,40 @@ def test_deterministic():
     conf = VerifyConf(reliability=ReliabilityConf(n_bootstrap=3))
     v1, v2 = verify_points(xa, xb, (W, H), (W, H), conf), verify_points(xa, xb, (W, H), (W, H), conf)
     assert np.array_equal(v1.inliers, v2.inliers) and np.allclose(v1.F, v2.F)
+
+
+def test_main_writes_valid_outputs_and_uses_calibration(tmp_path):
+    import cv2
+
+    from webcam3d import io, schemas
+    from webcam3d.verification import conf_from_dict, intrinsics_from_calib, main, summary_table
+
+    k = -0.2
+    xa, xb, truth, _, (a, b) = _scene(k=k, seed=7, noise=0.3)
+    m = _table(xa, xb)
+    io.write_table(m, tmp_path / "matches.parquet", schemas.MATCHES)
+    img = np.full((H, W, 3), 100, np.uint8)
+    cv2.imwrite(str(tmp_path / "a.png"), img)
+    cv2.imwrite(str(tmp_path / "b.png"), img)
+    for cam, name in ((a, "ca"), (b, "cb")):
+        io.write_json({"status": "ok", "f": cam.intrinsics.f, "cx": cam.intrinsics.cx, "cy": cam.intrinsics.cy, "k": k},
+                      tmp_path / f"{name}.json")
+    pair = tmp_path / "pairs" / "a__b"
+    out = main({"threshold_px": 1.5}, "magsac", tmp_path / "matches.parquet", tmp_path / "a.png", tmp_path / "b.png",
+               pair / "verified_learned_magsac.parquet", pair / "verified_learned_magsac.json",
+               pair / "verified_learned_magsac.png", tmp_path / "ca.json", tmp_path / "cb.json")
+    rec = io.read_json(pair / "verified_learned_magsac.json")
+    assert rec["frame"] == "undistorted" and rec["status"] == "ok" and rec["calibration"]
+    assert len(io.read_table(out, schemas.MATCHES)) == rec["n_inliers"]
+    assert (pair / "verified_learned_magsac.png").is_file()
+    # calibration switched off, or a failed calibration -> raw pixels
+    main({"use_calibration": False}, "ransac", tmp_path / "matches.parquet", tmp_path / "a.png", tmp_path / "b.png",
+         pair / "verified_learned_ransac.parquet", pair / "verified_learned_ransac.json", None,
+         tmp_path / "ca.json", tmp_path / "cb.json")
+    assert io.read_json(pair / "verified_learned_ransac.json")["frame"] == "distorted"
+    assert intrinsics_from_calib({"status": "failed", "f": 1.0, "cx": 0, "cy": 0, "k": 0}, (W, H)) is None
+    assert intrinsics_from_calib({"status": "ok", "f": None, "cx": 0, "cy": 0, "k": 0}, (W, H)) is None
+    assert conf_from_dict({"threshold_px": 2.0, "reliability": {"min_inliers": 30}}, "ransac").reliability.min_inliers == 30
+    table = summary_table(sorted(pair.glob("verified_*.json")))
+    schemas.MATCHING_SUMMARY.validate(table)
+    assert set(table["estimator"]) == {"ransac", "magsac"} and set(table["pair"]) == {"a__b"}
