@@ -104,6 +104,16 @@ def _conf_id(conf: mt.MatchConf) -> str:
     return hashlib.sha1(repr(conf).encode()).hexdigest()[:10]
 
 
+def _feature_id(conf: mt.MatchConf) -> str:
+    """Cache key of the features alone (matcher thresholds do not change them)."""
+    import hashlib
+
+    lc = conf.learned
+    key = (conf.method, conf.resolutions, repr(conf.sift) if conf.method == "sift" else
+           (lc.features, lc.aliked_model, lc.max_keypoints, lc.detection_threshold))
+    return "f" + hashlib.sha1(repr(key).encode()).hexdigest()[:9]
+
+
 def _match_all(name, confs, imgs, pairs):
     out = {}
     for conf in confs:
@@ -111,7 +121,7 @@ def _match_all(name, confs, imgs, pairs):
         feats = {}
         t0 = time.perf_counter()
         for c in sorted({c for p in pairs for c in p}):
-            feats[c] = _cached_features(f"wt-{cid}-{c}", imgs[c], conf)
+            feats[c] = _cached_features(f"wt-{_feature_id(conf)}-{c}", imgs[c], conf)
         t_ext = time.perf_counter() - t0
         for a, b in pairs:
             t1 = time.perf_counter()
@@ -126,7 +136,13 @@ def _match_all(name, confs, imgs, pairs):
     return {p: mt.dedup(pd.concat(v, ignore_index=True), 1.5) for p, v in out.items()}
 
 
-def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | None = None) -> pd.DataFrame:
+def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | None = None,
+                    calib_modes=(False, True)) -> pd.DataFrame:
+    """All 21 pairs per matcher; verification on raw pixels (calib False: the workflow without a
+    calibration estimate) and on pixels undistorted with the given calibration (calib True:
+    the workflow with a good calibration estimate). correct = Sampson < 3 px against the
+    given calibration after cv2.undistortPoints. Truth for the reliability check: a pair is
+    truly reliable when most of its verified matches are correct (precision >= 0.5)."""
     root = REAL / "wildtrack"
     cal = wildtrack_calib(root)
     imgs = {c: cv2.imread(str(root / "images_or" / f"{c}.jpg")) for c in WT_CAMS}
@@ -140,20 +156,35 @@ def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | N
             m = ms[(a, b)]
             F_true = wt_fundamental(cal[a], cal[b])
             xa, xb = mt.matches_array(m)
-            d_all = sampson_distance(F_true, wt_undistort(xa, cal[a]), wt_undistort(xb, cal[b])) if len(m) else np.zeros(0)
-            ver, rec = vf.verify_matches(m, size, size, vconf)
-            ya, yb = mt.matches_array(ver)
-            d = sampson_distance(F_true, wt_undistort(ya, cal[a]), wt_undistort(yb, cal[b])) if len(ver) else np.zeros(0)
-            corr = int(np.sum(d < 3.0))
-            rows.append({"matcher": name, "pair": f"{a}-{b}", "tentative": len(m), "tent_correct": int(np.sum(d_all < 3)),
-                         "verified": len(ver), "correct": corr,
-                         "precision": corr / len(ver) if len(ver) else np.nan, "status": rec["status"],
-                         "conf": rec["confidence"], "nfa": rec["checks"].get("log10_nfa"),
-                         "hull": min(rec["checks"].get("hull_fraction_a", 0), rec["checks"].get("hull_fraction_b", 0)),
-                         "cells": min(rec["checks"].get("grid_cells_a", 0), rec["checks"].get("grid_cells_b", 0)),
-                         "stab": rec["checks"].get("stability"), "reason": rec["reason"]})
+            ua, ub = wt_undistort(xa, cal[a]), wt_undistort(xb, cal[b])
+            d_all = sampson_distance(F_true, ua, ub) if len(m) else np.zeros(0)
+            for calib in calib_modes:
+                v = vf.verify_points(ua, ub, size, size, vconf) if calib else vf.verify_points(xa, xb, size, size, vconf)
+                d = d_all[v.inliers]
+                corr = int(np.sum(d < 3.0))
+                c = v.checks
+                rows.append({"matcher": name, "calib": calib, "pair": f"{a}-{b}", "tentative": len(m),
+                             "tent_correct": int(np.sum(d_all < 3)), "verified": v.n_inliers, "correct": corr,
+                             "precision": corr / v.n_inliers if v.n_inliers else np.nan, "status": v.status,
+                             "conf": v.confidence, "log10_nfa": c.get("log10_nfa"),
+                             "hull": min(c.get("hull_fraction_a", 0), c.get("hull_fraction_b", 0)),
+                             "cells": min(c.get("grid_cells_a", 0), c.get("grid_cells_b", 0)),
+                             "stab": c.get("stability"), "reason": v.reason})
     return pd.DataFrame(rows)
 
+
+def wildtrack_summary(df: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for (name, calib), g in df.groupby(["matcher", "calib"], sort=False):
+        truly = g["precision"].fillna(0) >= 0.5
+        ok = g["status"] == "ok"
+        rows.append({"matcher": name, "verify on": "undistorted (given K, dist)" if calib else "raw pixels",
+                     "pairs >= 30 correct": int((g["correct"] >= 30).sum()),
+                     "which": " ".join(g.loc[g["correct"] >= 30, "pair"]),
+                     "status ok": int(ok.sum()), "ok but wrong (prec < 0.5)": int((ok & ~truly).sum()),
+                     "wrong passed": " ".join(g.loc[ok & ~truly, "pair"]),
+                     "correct & reliable missed": int((~ok & truly & (g["correct"] >= 30)).sum())})
+    return pd.DataFrame(rows)
 
 # ---------------------------------------------------------------- twins
 TWINS = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
@@ -295,8 +326,10 @@ def main() -> None:
     pd.set_option("display.width", 250, "display.max_rows", 500, "display.max_columns", 30, "display.max_colwidth", 70)
     if args.what in ("wildtrack", "all"):
         df = bench_wildtrack()
-        print(df.drop(columns=["reason"]).to_string(index=False))
         df.to_csv(CACHE / "wildtrack.csv", index=False)
+        print("\n## WILDTRACK, 21 pairs, MAGSAC++ 1.5 px: correct = Sampson < 3 px (given calibration)")
+        print(df.drop(columns=["reason"]).round(3).to_string(index=False))
+        print(wildtrack_summary(df).to_string(index=False))
     if args.what in ("twins", "all"):
         df = bench_twins(Path(args.twins_dir), use_true_calibration=args.true_calib)
         print("\n## twins: tentative / verified / correct (Sampson < 2 px, true cameras)")

@@ -52,8 +52,8 @@ class LearnedConf:
     max_keypoints: int = 4096  # per image and scale
     detection_threshold: float = 0.01  # ALIKED score threshold (with top-k when > 0 is small)
     filter_threshold: float = 0.1  # LightGlue match confidence threshold
-    depth_confidence: float = -1.0  # early stopping off: full 9 layers (more matches on CPU)
-    width_confidence: float = -1.0  # point pruning off
+    depth_confidence: float = 0.95  # LightGlue early stopping (-1: off, all 9 layers)
+    width_confidence: float = 0.99  # LightGlue point pruning (-1: off); both make CPU runs fast
 
 
 @dataclass(frozen=True, kw_only=True)
