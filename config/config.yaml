@@ -31,7 +31,7 @@ verification:                # per pair F + reliability (webcam3d.verification)
     max_log10_nfa: -2.0      # a-contrario: expected false alarms of the inlier count
     min_hull_fraction: 0.02  # robust convex hull of inliers / image area, each image
     grid: 8
-    min_grid_cells: 6        # grid cells holding >= 2 inliers, each image
+    min_grid_cells: 4        # grid cells holding >= 2 inliers, each image
     n_bootstrap: 6
     bootstrap_fraction: 0.7
     min_stability: 0.6       # mean Jaccard of bootstrap inlier sets

@@ -50,7 +50,7 @@ class ReliabilityConf:
     max_log10_nfa: float = -2.0  # expected false alarms <= 0.01
     min_hull_fraction: float = 0.02  # convex hull of the inliers / image area, each image
     grid: int = 8
-    min_grid_cells: int = 6  # occupied cells of the grid x grid partition, each image
+    min_grid_cells: int = 4  # occupied cells of the grid x grid partition, each image
     n_bootstrap: int = 6
     bootstrap_fraction: float = 0.7
     min_stability: float = 0.6  # mean Jaccard of bootstrap inlier sets with the full one

@@ -109,7 +109,7 @@ properties:
           max_log10_nfa: {type: number, default: -2.0}
           min_hull_fraction: {type: number, minimum: 0, maximum: 1, default: 0.02}
           grid: {type: integer, minimum: 1, default: 8}
-          min_grid_cells: {type: integer, minimum: 0, default: 6}
+          min_grid_cells: {type: integer, minimum: 0, default: 4}
           n_bootstrap: {type: integer, minimum: 0, default: 6}
           bootstrap_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.7}
           min_stability: {type: number, minimum: 0, maximum: 1, default: 0.6}
