@@ -88,12 +88,11 @@ def wt_fundamental(ca: dict, cb: dict) -> np.ndarray:
 
 WT_MATCHERS = {
     "sift (baseline)": [mt.CONFS["sift"]],
-    "aliked 1024 (baseline)": [mt.match_conf("aliked+lightglue", learned=mt.LearnedConf(
+    "aliked 1024 (baseline)": [mt.match_conf("aliked+lightglue", resolutions=(1024,), learned=mt.LearnedConf(
         detection_threshold=0.2, max_keypoints=-1, depth_confidence=0.95, width_confidence=0.99))],
     "sift-plus": [mt.CONFS["sift-plus"]],
-    "aliked full": [mt.match_conf("aliked+lightglue", resolutions=(None,))],
-    "aliked 1024": [mt.CONFS["aliked+lightglue"]],
-    "disk 1024": [mt.CONFS["disk+lightglue"]],
+    "aliked full (default)": [mt.CONFS["aliked+lightglue"]],
+    "aliked full + sift": [mt.CONFS["aliked+lightglue"], mt.CONFS["sift"]],
 }
 """Matchers compared on WILDTRACK; a list pools its members (cached per member)."""
 

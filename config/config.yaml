@@ -16,7 +16,7 @@ matching:                    # per pair tentative matches (rules/matching.smk, w
     resolutions: [null]      # long image side per scale (null = original size), pooled
   learned:                   # the `learned` matcher (ALIKED+LightGlue default, weights offline)
     presets: [aliked+lightglue]
-    resolutions: [1024]
+    resolutions: [null]      # original size: 1024 px loses small overlaps (benchmarks/matching.py)
 
 verification:                # per pair F + reliability (webcam3d.verification)
   threshold_px: 1.5          # RANSAC inlier threshold / MAGSAC++ max sigma, original pixels

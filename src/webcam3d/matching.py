@@ -82,12 +82,14 @@ class MatchConf:
 
 
 CONFS: dict[str, MatchConf] = {
-    # baseline of the issue: plain SIFT, 8000 features, ratio 0.8, 1024 px
-    "sift": MatchConf(method="sift", resolutions=(None,),
+    "sift": MatchConf(method="sift", resolutions=(None,),  # issue baseline: 8000, ratio 0.8
                       sift=SiftConf(contrast_threshold=0.04, root_sift=False)),
     "sift-plus": MatchConf(method="sift", resolutions=(None,), sift=SiftConf()),
-    "aliked+lightglue": MatchConf(method="learned", resolutions=(1024,)),
-    "disk+lightglue": MatchConf(method="learned", resolutions=(1024,),
+    # default: ALIKED-n16 at the original resolution (webcam frames are <= 1920 px wide),
+    # 4096 keypoints; 1024 px loses most matches of small overlaps (WILDTRACK, benchmark)
+    "aliked+lightglue": MatchConf(method="learned", resolutions=(None,)),
+    "aliked+lightglue-1024": MatchConf(method="learned", resolutions=(1024,)),
+    "disk+lightglue": MatchConf(method="learned", resolutions=(None,),
                                 learned=LearnedConf(features="disk", max_keypoints=4096)),
     # several scales pooled (wide baselines with scale differences, e.g. WILDTRACK)
     "aliked+lightglue-ms": MatchConf(method="learned", resolutions=(1024, None)),

@@ -75,7 +75,7 @@ properties:
           presets:
             type: array
             minItems: 1
-            items: {type: string, enum: [sift, sift-plus, aliked+lightglue, disk+lightglue, aliked+lightglue-ms]}
+            items: {type: string, enum: [sift, sift-plus, aliked+lightglue, aliked+lightglue-1024, disk+lightglue, aliked+lightglue-ms]}
             description: matcher presets (webcam3d.matching.CONFS), their matches pooled
           resolutions:
             type: array
@@ -86,7 +86,7 @@ properties:
           learned: {type: object, description: LearnedConf overrides (features, aliked_model, max_keypoints, ...)}
       learned:
         <<: *matcher_section
-        default: {presets: [aliked+lightglue], resolutions: [1024]}
+        default: {presets: [aliked+lightglue], resolutions: [null]}
   verification:
     type: object
     additionalProperties: false
