@@ -189,6 +189,11 @@ def wildtrack_summary(df: pd.DataFrame) -> pd.DataFrame:
 TWINS = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
 
 
+def _twin_background(twin_dir: Path, twin: str, cam: str) -> Path:
+    wf = twin_dir.parent.parent / twin / "cams" / cam / "background.png"
+    return wf if wf.is_file() else twin_dir / f"background_{cam}.png"
+
+
 def bench_twins(twins_dir: Path, sift_confs=None, learned_confs=None, vconf: dict | None = None,
                 use_true_calibration: bool = False) -> pd.DataFrame:
     """Paper Table 2 layout per twin: tentative, verified and correct (Sampson < 2 px with the
@@ -198,18 +203,25 @@ def bench_twins(twins_dir: Path, sift_confs=None, learned_confs=None, vconf: dic
     from webcam3d.camera import fundamental_from_cameras
 
     sift_confs = sift_confs or mt.confs_from_dict({"presets": ["sift"], "resolutions": [None]})
-    learned_confs = learned_confs or mt.confs_from_dict({"presets": ["aliked+lightglue"], "resolutions": [1024]})
+    learned_confs = learned_confs or mt.confs_from_dict({"presets": ["aliked+lightglue"]})
     rows = []
     for twin in TWINS:
         d = twins_dir / twin
-        if not (d / "ground_truth" / "cameras.json").is_file():
-            print(f"  twin {twin}: not generated under {d}, skipped", file=sys.stderr)
+        if not (d / "manifest.json").is_file():
+            print(f"  twin {twin}: not (yet) generated under {d}, skipped", file=sys.stderr)
             continue
+        done = CACHE / f"twin-{twin}-{_conf_id(sift_confs[0])}-{_conf_id(learned_confs[0])}-{use_true_calibration}.csv"
+        if done.is_file():
+            rows.extend(pd.read_csv(done).to_dict("records"))
+            continue
+        n_before = len(rows)
         gt = io.read_gt_cameras(d / "ground_truth")
         names = sorted(gt)
         for a, b in itertools.combinations(names, 2):
             ca, cb = gt[a][0], gt[b][0]
-            img_a, img_b = (io.read_image(next(iter(sorted(d.glob(f"background_{c}.png"))), d / f"{c}.png")) for c in (a, b))
+            # the workflow's background (median of sampled video frames) when it exists, else
+            # the twin's rendered static background
+            img_a, img_b = (io.read_image(_twin_background(d, twin, c)) for c in (a, b))
             F_true = fundamental_from_cameras(ca, cb)
             size_a, size_b = (img_a.shape[1], img_a.shape[0]), (img_b.shape[1], img_b.shape[0])
             row = {"twin": twin, "pair": f"{a}-{b}"}
@@ -231,6 +243,8 @@ def bench_twins(twins_dir: Path, sift_confs=None, learned_confs=None, vconf: dic
                     row[f"{mname} {est} status"] = rec["status"]
             rows.append(row)
             print(f"  twin {twin} {a}-{b} done", file=sys.stderr)
+        CACHE.mkdir(parents=True, exist_ok=True)
+        pd.DataFrame(rows[n_before:]).to_csv(done, index=False)
     return pd.DataFrame(rows)
 
 
@@ -294,7 +308,7 @@ def bench_magsac(thresholds=(1.5, 3.0)) -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------- timing
-def bench_timing(repeats: int = 2) -> pd.DataFrame:
+def bench_timing(repeats: int = 1) -> pd.DataFrame:
     """Seconds per pair (extraction of both images + matching; models loaded beforehand) on a
     1280x720 pair (WILDTRACK C1, C4 resized), per matcher preset at its working resolution.
     Threads: torch/OpenCV get 2 (the cores given); the machine is shared, see the load column."""
@@ -302,17 +316,18 @@ def bench_timing(repeats: int = 2) -> pd.DataFrame:
     a, b = (cv2.resize(cv2.imread(str(root / f"{c}.jpg")), (1280, 720), interpolation=cv2.INTER_AREA) for c in ("C1", "C4"))
     cv2.setNumThreads(2)
     rows = []
-    for name in ["sift", "sift-plus", "aliked+lightglue", "disk+lightglue", "aliked+lightglue-ms"]:
+    for name in ["sift", "aliked+lightglue", "aliked+lightglue-1024"]:
         conf = mt.match_conf(name, threads=2)
         mt.match_images(a[:64, :64], b[:64, :64], conf) if conf.method == "learned" else None  # load models
-        ts, n = [], 0
+        ts, cpu, n = [], [], 0
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             m, info = mt.match_images(a, b, conf)
             ts.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             n = len(m)
-        rows.append({"matcher": name, "resolutions": str(conf.resolutions), "matches": n, "seconds (min)": min(ts),
-                     "seconds (max)": max(ts), "load1": os.getloadavg()[0]})
+        rows.append({"matcher": name, "resolutions": str(conf.resolutions), "matches": n, "wall s (min)": min(ts),
+                     "wall s (max)": max(ts), "cpu s (both threads)": min(cpu), "load1": os.getloadavg()[0]})
     return pd.DataFrame(rows)
 
 
