@@ -4,11 +4,13 @@ from __future__ import annotations
 import json
 
 import pandas as pd
+import pytest
 
 from tests.workflow.test_workflow import run_snakemake, tiny_config
 from tests.conftest import write_moving_square_video
 
 
+@pytest.mark.slow
 def test_no_overlap_pair_gives_valid_failed_records(tmp_path):
     videos = [write_moving_square_video(tmp_path / f"cam{i}.mp4", seed=i) for i in range(2)]  # unrelated textures
     cfg = tiny_config(tmp_path, videos)
