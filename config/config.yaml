@@ -21,7 +21,7 @@ matching:                    # per pair tentative matches (rules/matching.smk, w
     resolutions: [null]      # long image side per scale (null = original size), pooled
   learned:                   # the `learned` matcher (ALIKED+LightGlue default, weights offline)
     presets: [aliked+lightglue]
-    resolutions: [1024]
+    resolutions: [null]      # original size: 1024 px loses small overlaps (benchmarks/matching.py)
 
 verification:                # per pair F + reliability (webcam3d.verification)
   threshold_px: 1.5          # RANSAC inlier threshold / MAGSAC++ max sigma, original pixels
@@ -36,7 +36,7 @@ verification:                # per pair F + reliability (webcam3d.verification)
     max_log10_nfa: -2.0      # a-contrario: expected false alarms of the inlier count
     min_hull_fraction: 0.02  # robust convex hull of inliers / image area, each image
     grid: 8
-    min_grid_cells: 6        # grid cells holding >= 2 inliers, each image
+    min_grid_cells: 4        # grid cells holding >= 2 inliers, each image
     n_bootstrap: 6
     bootstrap_fraction: 0.7
     min_stability: 0.6       # mean Jaccard of bootstrap inlier sets

@@ -132,7 +132,7 @@ properties:
           presets:
             type: array
             minItems: 1
-            items: {type: string, enum: [sift, sift-plus, aliked+lightglue, disk+lightglue, aliked+lightglue-ms]}
+            items: {type: string, enum: [sift, sift-plus, aliked+lightglue, aliked+lightglue-1024, disk+lightglue, aliked+lightglue-ms]}
             description: matcher presets (webcam3d.matching.CONFS), their matches pooled
           resolutions:
             type: array
@@ -143,7 +143,7 @@ properties:
           learned: {type: object, description: LearnedConf overrides (features, aliked_model, max_keypoints, ...)}
       learned:
         <<: *matcher_section
-        default: {presets: [aliked+lightglue], resolutions: [1024]}
+        default: {presets: [aliked+lightglue], resolutions: [null]}
   verification:
     type: object
     additionalProperties: false
@@ -166,7 +166,7 @@ properties:
           max_log10_nfa: {type: number, default: -2.0}
           min_hull_fraction: {type: number, minimum: 0, maximum: 1, default: 0.02}
           grid: {type: integer, minimum: 1, default: 8}
-          min_grid_cells: {type: integer, minimum: 0, default: 6}
+          min_grid_cells: {type: integer, minimum: 0, default: 4}
           n_bootstrap: {type: integer, minimum: 0, default: 6}
           bootstrap_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.7}
           min_stability: {type: number, minimum: 0, maximum: 1, default: 0.6}
