@@ -1,0 +1,410 @@
+"""Two-view self-calibration: F together with one division distortion per camera, then both
+focal lengths from F (principal points at the image centres).
+
+Model (per camera, distortion centre = image centre c, scale s = max(width, height) / 2):
+    q = (p - c) / s                       distorted, centred, scaled coordinates   [N x 2]
+    (q_u, 1) ~ (q, 1 + lam * |q|^2)       undistorted (division model, lam dimensionless)
+    (q_u_b, 1)^T F_n (q_u_a, 1) = 0       epipolar constraint, F_n in scaled coordinates
+
+In pixels, lam / s^2 = k_pix (division parameter per squared pixel) and, once f is known,
+the COLMAP SIMPLE_DIVISION parameter is k = k_pix * f^2 = lam * (f / s)^2.
+The reported `F` acts on *undistorted pinhole pixels* (same f, cx, cy), i.e. the convention of
+`webcam3d.camera.fundamental_from_cameras`: x_b^T F x_a = 0 with
+x = c + (p - c) / (1 + k_pix |p - c|^2), homogeneous.
+
+Solver: the 12-point linearisation (D1 + lam_a D2) v = 0 with
+v = (F11..F33, lam_b F31, lam_b F32, lam_b F33); D2 has four non-zero columns, so the
+generalised eigenproblem reduces to a 4 x 4 eigenproblem (vectorised over RANSAC samples).
+It is exact for noise-free data. LO-RANSAC on the distorted Sampson error, then a robust
+nonlinear refinement of F (rank 2: U diag(1, sigma, 0) V^T), lam_a, lam_b, then the focal
+lengths by Bougnoux's formula, with their sensitivity propagated from the refinement.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict, dataclass
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+
+Array = np.ndarray
+log = logging.getLogger(__name__)
+
+SAMPLE_SIZE = 12
+_S = np.array([2, 5, 8, 11])  # columns of D2 that are not zero: F13, F23, F33, lam_b F33
+
+
+@dataclass(frozen=True)
+class TwoViewConf:
+    """Options of `calibrate_two_view` (defaults in config/config.yaml, section calibration)."""
+
+    threshold_px: float = 2.0  # inlier threshold on the distorted Sampson error (pixels)
+    max_iters: int = 20000  # RANSAC samples at most
+    confidence: float = 0.999
+    lo_samples: int = 30  # local optimisation: inner 12-point samples from the inliers
+    min_inliers: int = 30
+    min_coverage: float = 0.05  # inliers' convex hull / image area, per camera
+    lam_min: float = -0.7  # bounds of lam (dimensionless, scaled coordinates)
+    lam_max: float = 1.0
+    max_rel_focal_std: float = 0.15  # focal 1-sigma / focal above this -> unreliable
+    min_axes_distance: float = 0.02  # principal-point epipolar distance (scaled units)
+    seed: int = 0
+
+
+# ---------------------------------------------------------------- coordinates
+def centre_scale(width: int, height: int) -> tuple[Array, float]:
+    """Distortion centre (image centre, COLMAP pixel convention) and scale s (px)."""
+    return np.array([width / 2.0, height / 2.0]), max(width, height) / 2.0
+
+
+def _lift(q: Array, lam: float | Array) -> Array:
+    """q [..., N x 2] -> homogeneous undistorted (q, 1 + lam |q|^2) [..., N x 3].
+    lam must broadcast against q[..., 0]."""
+    r2 = np.sum(q**2, axis=-1)
+    w = 1.0 + np.asarray(lam) * r2
+    q = np.broadcast_to(q, w.shape + (2,))
+    return np.concatenate([q, w[..., None]], axis=-1)
+
+
+# ---------------------------------------------------------------- minimal-ish solver
+def _design(qa: Array, qb: Array) -> tuple[Array, Array]:
+    """Rows of D1 [..., N x 12] and the four non-zero columns of D2 [..., N x 4]."""
+    xa, ya = qa[..., 0], qa[..., 1]
+    xb, yb = qb[..., 0], qb[..., 1]
+    ra2, rb2 = xa**2 + ya**2, xb**2 + yb**2
+    one = np.ones_like(xa)
+    ha = np.stack([xa, ya, one], -1)
+    hb = np.stack([xb, yb, one], -1)
+    kron = (hb[..., :, None] * ha[..., None, :]).reshape(*xa.shape, 9)
+    d1 = np.concatenate([kron, np.stack([rb2 * xa, rb2 * ya, rb2], -1)], -1)
+    d2 = np.stack([ra2 * xb, ra2 * yb, ra2, ra2 * rb2], -1)
+    return d1, d2
+
+
+def solve_12pt(qa: Array, qb: Array) -> tuple[Array, Array, Array, Array]:
+    """All real solutions of the 12-point problem for a batch of samples.
+
+    qa, qb: [B x 12 x 2] scaled distorted coordinates (see module docstring).
+    Returns F_n [M x 3 x 3] (unit Frobenius norm), lam_a [M], lam_b [M], sample index [M].
+    """
+    qa, qb = np.asarray(qa, float), np.asarray(qb, float)
+    if qa.ndim == 2:
+        qa, qb = qa[None], qb[None]
+    if qa.shape != qb.shape or qa.shape[-2:] != (SAMPLE_SIZE, 2):
+        raise ValueError(f"solve_12pt: expected [B x 12 x 2] pairs, got {qa.shape} and {qb.shape}")
+    d1, d2 = _design(qa, qb)
+    cond = np.linalg.cond(d1)
+    good = np.isfinite(cond) & (cond < 1e12)
+    if not good.any():
+        return np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0), np.zeros(0, int)
+    idx_b = np.flatnonzero(good)
+    C = np.linalg.solve(d1[good], d2[good])  # [B x 12 x 4]; v = C v_S / mu, mu = -1 / lam_a
+    mu, w = np.linalg.eig(C[:, _S, :])  # [B x 4], [B x 4 x 4]
+    real = (np.abs(mu.imag) <= 1e-8 * np.maximum(np.abs(mu), 1e-300)) & (np.abs(mu.real) > 1e-12)
+    bi, ei = np.nonzero(real)
+    if len(bi) == 0:
+        return np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0), np.zeros(0, int)
+    mu_r = mu[bi, ei].real
+    vS = w[bi, :, ei].real  # [M x 4]
+    v = np.einsum("mij,mj->mi", C[bi], vS) / mu_r[:, None]
+    lam_a = -1.0 / mu_r
+    F = v[:, :9].reshape(-1, 3, 3)
+    f3 = F[:, 2, :]
+    lam_b = np.sum(v[:, 9:] * f3, axis=1) / np.maximum(np.sum(f3**2, axis=1), 1e-300)
+    F = F / np.linalg.norm(F, axis=(1, 2), keepdims=True)
+    return F, lam_a, lam_b, idx_b[bi]
+
+
+# ---------------------------------------------------------------- errors
+def sampson_distorted(F: Array, lam_a: Array, lam_b: Array, qa: Array, qb: Array, sa: float = 1.0, sb: float = 1.0) -> Array:
+    """Sampson error (in pixels if sa, sb are the scales) w.r.t. the *distorted* coordinates.
+
+    F: [3 x 3] or [M x 3 x 3]; lam_a, lam_b: scalars or [M]; qa, qb: [N x 2].
+    Returns [N] or [M x N].
+    """
+    F = np.asarray(F, float)
+    batch = F.ndim == 3
+    if not batch:
+        F, lam_a, lam_b = F[None], np.atleast_1d(lam_a), np.atleast_1d(lam_b)
+    lam_a = np.asarray(lam_a, float)[:, None]
+    lam_b = np.asarray(lam_b, float)[:, None]
+    ua = _lift(qa[None], lam_a)  # [M x N x 3]
+    ub = _lift(qb[None], lam_b)
+    Fua = np.einsum("mij,mnj->mni", F, ua)
+    Ftub = np.einsum("mji,mnj->mni", F, ub)
+    g = np.sum(ub * Fua, axis=-1)
+    # d g / d q_a = (F^T u_b)_{1,2} + (F^T u_b)_3 * 2 lam_a q_a  (per scaled unit -> / s for px)
+    ga = (Ftub[..., :2] + Ftub[..., 2:3] * 2.0 * lam_a[..., None] * qa[None]) / sa
+    gb = (Fua[..., :2] + Fua[..., 2:3] * 2.0 * lam_b[..., None] * qb[None]) / sb
+    den = np.sqrt(np.sum(ga**2, -1) + np.sum(gb**2, -1))
+    err = np.abs(g) / np.maximum(den, 1e-300)
+    return err if batch else err[0]
+
+
+# ---------------------------------------------------------------- RANSAC
+def _valid_lam(lam: Array, r2max: float, conf: TwoViewConf) -> Array:
+    return (lam >= conf.lam_min) & (lam <= conf.lam_max) & (1.0 + lam * r2max > 0.1)
+
+
+def ransac_12pt(qa: Array, qb: Array, sa: float, sb: float, r2max: tuple[float, float], conf: TwoViewConf) -> dict | None:
+    """LO-RANSAC with the 12-point solver. Returns dict(F, lam_a, lam_b, inliers, iters) or None."""
+    n = len(qa)
+    if n < SAMPLE_SIZE:
+        return None
+    rng = np.random.default_rng(conf.seed)
+    thr = conf.threshold_px
+    best: dict | None = None
+    needed, it, batch = conf.max_iters, 0, 64
+
+    def score(F, la, lb, pts=None):
+        err = sampson_distorted(F, la, lb, qa, qb, sa, sb)
+        return err, np.sum(np.minimum(err, thr) ** 2 - thr**2, axis=-1)  # MSAC, lower is better
+
+    while it < min(needed, conf.max_iters):
+        samples = np.array([rng.choice(n, SAMPLE_SIZE, replace=False) for _ in range(batch)])
+        it += batch
+        F, la, lb, si = solve_12pt(qa[samples], qb[samples])
+        ok = _valid_lam(la, r2max[0], conf) & _valid_lam(lb, r2max[1], conf)
+        if not ok.any():
+            continue
+        F, la, lb = F[ok], la[ok], lb[ok]
+        err, cost = score(F, la, lb)
+        j = int(np.argmin(cost))
+        if best is None or cost[j] < best["cost"]:
+            cand = {"F": F[j], "lam_a": la[j], "lam_b": lb[j], "cost": cost[j], "inliers": err[j] < thr}
+            cand = _local_opt(cand, qa, qb, rng, score, conf)
+            best = cand
+            w = best["inliers"].mean()
+            if w > 0:
+                needed = int(np.ceil(np.log(1 - conf.confidence) / np.log(max(1 - w**SAMPLE_SIZE, 1e-12))))
+    if best is not None:
+        best["iters"] = it
+    return best
+
+
+def _local_opt(cand: dict, qa: Array, qb: Array, rng, score, conf: TwoViewConf) -> dict:
+    """Inner RANSAC: 12-point samples drawn from the current inliers (LO-RANSAC)."""
+    inl = np.flatnonzero(cand["inliers"])
+    if len(inl) < 2 * SAMPLE_SIZE or conf.lo_samples <= 0:
+        return cand
+    for _ in range(2):
+        samples = np.array([rng.choice(inl, SAMPLE_SIZE, replace=False) for _ in range(conf.lo_samples)])
+        F, la, lb, _si = solve_12pt(qa[samples], qb[samples])
+        if len(F) == 0:
+            break
+        err, cost = score(F, la, lb)
+        j = int(np.argmin(cost))
+        if cost[j] >= cand["cost"]:
+            break
+        cand = {"F": F[j], "lam_a": la[j], "lam_b": lb[j], "cost": cost[j], "inliers": err[j] < conf.threshold_px}
+        inl = np.flatnonzero(cand["inliers"])
+    return cand
+
+
+# ---------------------------------------------------------------- refinement
+def _rank2_params(F: Array) -> tuple[Array, Array, float]:
+    U, S, Vt = np.linalg.svd(F)
+    if np.linalg.det(U) < 0:
+        U = -U
+    if np.linalg.det(Vt) < 0:
+        Vt = -Vt
+    return U, Vt.T, S[1] / S[0]
+
+
+def _rank2_F(U0: Array, V0: Array, x: Array) -> Array:
+    U = U0 @ Rotation.from_rotvec(x[0:3]).as_matrix()
+    V = V0 @ Rotation.from_rotvec(x[3:6]).as_matrix()
+    return U @ np.diag([1.0, x[6], 0.0]) @ V.T
+
+
+def refine(F: Array, lam_a: float, lam_b: float, qa: Array, qb: Array, sa: float, sb: float, thr: float) -> dict:
+    """Robust nonlinear refinement (soft-L1 on the distorted Sampson error, px) of a rank-2 F
+    and both lam. Returns dict(F, lam_a, lam_b, x, U0, V0, jac, sigma, cost)."""
+    U0, V0, s2 = _rank2_params(F)
+    x0 = np.array([0, 0, 0, 0, 0, 0, s2, lam_a, lam_b], float)
+
+    def fun(x):
+        return sampson_distorted(_rank2_F(U0, V0, x), x[7], x[8], qa, qb, sa, sb)
+
+    res = least_squares(fun, x0, loss="soft_l1", f_scale=thr, method="trf", x_scale="jac", max_nfev=200)
+    Fr = _rank2_F(U0, V0, res.x)
+    return {"F": Fr / np.linalg.norm(Fr), "lam_a": float(res.x[7]), "lam_b": float(res.x[8]), "x": res.x, "U0": U0, "V0": V0, "jac": res.jac, "resid": res.fun}
+
+
+# ---------------------------------------------------------------- focal lengths
+def _skew(v: Array) -> Array:
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def bougnoux_f2(F: Array) -> tuple[float, float]:
+    """Squared focal lengths (f_a^2, f_b^2) from F with x_b^T F x_a = 0, principal points at
+    the origin of both coordinate systems (Bougnoux 1998; Hartley & Zisserman). Units are those
+    of the coordinates F acts on. NaN when a denominator vanishes."""
+
+    def f2_first(G: Array) -> float:
+        # G with x2^T G x1 = 0, returns f1^2
+        p = np.array([0.0, 0.0, 1.0])
+        II = np.diag([1.0, 1.0, 0.0])
+        _, _, Vt = np.linalg.svd(G.T)
+        e2 = Vt[-1]  # G^T e2 = 0: epipole in image 2
+        num = -(p @ _skew(e2) @ II @ G @ p) * (p @ G.T @ p)
+        den = p @ _skew(e2) @ II @ G @ II @ G.T @ p
+        return float(num / den) if abs(den) > 1e-300 else float("nan")
+
+    return f2_first(F), f2_first(F.T)
+
+
+def principal_axes_distance(F: Array) -> float:
+    """Sampson distance of the principal-point pair (0,0)<->(0,0) under F (scaled units).
+    Zero when the optical axes are coplanar: then the focal lengths are not determined."""
+    p = np.array([0.0, 0.0, 1.0])
+    Fp, Ftp = F @ p, F.T @ p
+    return float(abs(p @ F @ p) / np.sqrt(Fp[0] ** 2 + Fp[1] ** 2 + Ftp[0] ** 2 + Ftp[1] ** 2))
+
+
+def _focal_sensitivity(ref: dict, sa: float, sb: float) -> tuple[Array, Array]:
+    """1-sigma of (f_a, f_b) in scaled units, propagated from the refinement's Gauss-Newton
+    covariance (robust noise estimate). Returns (std [2], f [2])."""
+    J = ref["jac"]
+    r = ref["resid"]
+    dof = max(len(r) - 8, 1)
+    sigma2 = (1.4826 * np.median(np.abs(r))) ** 2 if len(r) else np.nan
+    sigma2 = max(sigma2, np.sum(r**2) / dof * 1e-6)
+    try:
+        cov = np.linalg.pinv(J.T @ J) * sigma2
+    except np.linalg.LinAlgError:
+        return np.full(2, np.inf), np.full(2, np.nan)
+
+    def focals(x):
+        f2 = np.array(bougnoux_f2(_rank2_F(ref["U0"], ref["V0"], x)))
+        return np.sqrt(np.where(f2 > 0, f2, np.nan))
+
+    f0 = focals(ref["x"])
+    G = np.zeros((2, len(ref["x"])))
+    for i in range(len(ref["x"])):
+        h = 1e-6 * max(1.0, abs(ref["x"][i]))
+        xp, xm = ref["x"].copy(), ref["x"].copy()
+        xp[i] += h
+        xm[i] -= h
+        G[:, i] = (focals(xp) - focals(xm)) / (2 * h)
+    std = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", G, cov, G), 0))
+    return std, f0
+
+
+# ---------------------------------------------------------------- the whole thing
+def _coverage(p: Array, width: int, height: int) -> float:
+    if len(p) < 3:
+        return 0.0
+    hull = cv2.convexHull(np.asarray(p, np.float32))
+    return float(cv2.contourArea(hull) / (width * height))
+
+
+def calibrate_two_view(
+    xa: Array, xb: Array, size_a: tuple[int, int], size_b: tuple[int, int], conf: TwoViewConf = TwoViewConf()
+) -> dict:
+    """F with two division distortions and both focal lengths from correspondences.
+
+    xa, xb: [N x 2] distorted pixels (COLMAP convention) in images a and b;
+    size_a, size_b: (width, height). Returns the record described in the module docstring:
+    F (undistorted-pinhole-pixel convention, x_b^T F x_a = 0), k_a, k_b (SIMPLE_DIVISION),
+    k_pix_a, k_pix_b (1/px^2), f_a, f_b, cx/cy, params_a/params_b (f, cx, cy, k), inliers
+    (bool list), n_inliers, rms_sampson_px, coverage, focal std, status, reason, seconds.
+    """
+    t0 = time.perf_counter()
+    xa, xb = np.asarray(xa, float), np.asarray(xb, float)
+    if xa.ndim != 2 or xa.shape[1] != 2 or xa.shape != xb.shape:
+        raise ValueError(f"calibrate_two_view: expected two [N x 2] arrays, got {xa.shape} and {xb.shape}")
+    (wa, ha), (wb, hb) = size_a, size_b
+    ca, sa = centre_scale(wa, ha)
+    cb, sb = centre_scale(wb, hb)
+    rec: dict = {
+        "n_matches": int(len(xa)),
+        "width_a": wa, "height_a": ha, "width_b": wb, "height_b": hb,
+        "cx_a": ca[0], "cy_a": ca[1], "cx_b": cb[0], "cy_b": cb[1],
+        "scale_a": sa, "scale_b": sb,
+        "F": None, "k_a": np.nan, "k_b": np.nan, "k_pix_a": np.nan, "k_pix_b": np.nan,
+        "f_a": np.nan, "f_b": np.nan, "f_a_std": np.nan, "f_b_std": np.nan,
+        "params_a": None, "params_b": None,
+        "n_inliers": 0, "inliers": [], "rms_sampson_px": np.nan,
+        "coverage_a": 0.0, "coverage_b": 0.0, "axes_distance": np.nan,
+        "conf": asdict(conf),
+    }
+
+    def done(status: str, reason: str) -> dict:
+        rec["status"], rec["reason"] = status, reason
+        rec["seconds"] = time.perf_counter() - t0
+        log.info("two-view calibration: %s (%s) in %.2f s", status, reason, rec["seconds"])
+        return rec
+
+    ok = np.isfinite(xa).all(1) & np.isfinite(xb).all(1)
+    if ok.sum() < max(conf.min_inliers, SAMPLE_SIZE):
+        return done("failed", f"too few matches ({int(ok.sum())} < {max(conf.min_inliers, SAMPLE_SIZE)})")
+    qa_all, qb_all = (xa - ca) / sa, (xb - cb) / sb
+    qa, qb = qa_all[ok], qb_all[ok]
+    r2max = (float(np.sum((np.array([wa, ha]) / 2 / sa) ** 2)), float(np.sum((np.array([wb, hb]) / 2 / sb) ** 2)))
+    best = ransac_12pt(qa, qb, sa, sb, r2max, conf)
+    if best is None:
+        return done("failed", "RANSAC found no valid hypothesis")
+    rec["ransac_iters"] = best["iters"]
+    inl = best["inliers"]
+    if inl.sum() < conf.min_inliers:
+        return done("failed", f"too few inliers ({int(inl.sum())} < {conf.min_inliers})")
+    # refine on inliers, re-select inliers, refine again
+    ref = None
+    F, la, lb = best["F"], best["lam_a"], best["lam_b"]
+    for _ in range(2):
+        ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px)
+        F, la, lb = ref["F"], ref["lam_a"], ref["lam_b"]
+        err = sampson_distorted(F, la, lb, qa, qb, sa, sb)
+        inl = err < conf.threshold_px
+        if inl.sum() < conf.min_inliers:
+            return done("failed", f"too few inliers after refinement ({int(inl.sum())})")
+    ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px)
+    F, la, lb = ref["F"], ref["lam_a"], ref["lam_b"]
+    err = sampson_distorted(F, la, lb, qa, qb, sa, sb)
+    inl = err < conf.threshold_px
+    full_inl = np.zeros(len(xa), bool)
+    full_inl[np.flatnonzero(ok)[inl]] = True
+    rec["inliers"] = full_inl.tolist()
+    rec["n_inliers"] = int(inl.sum())
+    rec["rms_sampson_px"] = float(np.sqrt(np.mean(err[inl] ** 2)))
+    rec["lam_a"], rec["lam_b"] = la, lb
+    rec["k_pix_a"], rec["k_pix_b"] = la / sa**2, lb / sb**2
+    Ta = np.array([[1 / sa, 0, -ca[0] / sa], [0, 1 / sa, -ca[1] / sa], [0, 0, 1]])
+    Tb = np.array([[1 / sb, 0, -cb[0] / sb], [0, 1 / sb, -cb[1] / sb], [0, 0, 1]])
+    Fp = Tb.T @ F @ Ta
+    rec["F"] = Fp / np.linalg.norm(Fp)
+    rec["F_scaled"] = F
+    rec["coverage_a"] = _coverage(xa[full_inl], wa, ha)
+    rec["coverage_b"] = _coverage(xb[full_inl], wb, hb)
+    rec["axes_distance"] = principal_axes_distance(F)
+
+    if rec["n_inliers"] < conf.min_inliers:
+        return done("failed", f"too few inliers ({rec['n_inliers']} < {conf.min_inliers})")
+    f2a, f2b = bougnoux_f2(F)
+    std, fq = _focal_sensitivity(ref, sa, sb)
+    problems = []
+    if min(rec["coverage_a"], rec["coverage_b"]) < conf.min_coverage:
+        problems.append(f"inliers cover only {min(rec['coverage_a'], rec['coverage_b']):.1%} of an image")
+    if not (f2a > 0 and f2b > 0):
+        return done("failed", f"focal from F impossible (f_a^2={f2a:.3g}, f_b^2={f2b:.3g} in scaled units): "
+                    "degenerate geometry or wrong F; F and distortions are kept")
+    fa, fb = np.sqrt(f2a) * sa, np.sqrt(f2b) * sb
+    rec["f_a"], rec["f_b"] = fa, fb
+    rec["f_a_std"], rec["f_b_std"] = std[0] * sa, std[1] * sb
+    rec["k_a"], rec["k_b"] = la * (fa / sa) ** 2, lb * (fb / sb) ** 2
+    rec["params_a"] = [fa, ca[0], ca[1], rec["k_a"]]
+    rec["params_b"] = [fb, cb[0], cb[1], rec["k_b"]]
+    rel = max(std[0] / np.sqrt(f2a), std[1] / np.sqrt(f2b))
+    rec["focal_rel_std"] = rel
+    if rec["axes_distance"] < conf.min_axes_distance:
+        problems.append(f"optical axes nearly coplanar (principal-point epipolar distance {rec['axes_distance']:.3g})")
+    if not np.isfinite(rel) or rel > conf.max_rel_focal_std:
+        problems.append(f"focal from F unstable (relative 1-sigma {rel:.2f} > {conf.max_rel_focal_std})")
+    if problems:
+        return done("unreliable", "; ".join(problems))
+    return done("ok", f"{rec['n_inliers']}/{len(xa)} inliers, rms {rec['rms_sampson_px']:.2f} px")

@@ -1,0 +1,125 @@
+"""Two-view calibration: 12-point solver, LO-RANSAC + refinement, focal lengths from F."""
+
+import numpy as np
+import pytest
+
+from webcam3d.calib import two_view as tv
+from webcam3d.camera import Camera, Intrinsics, Pose, fundamental_from_cameras, ray_angle_error_deg
+
+
+def _scene(n=400, seed=0, target_b=(1.0, 0.0, 1.0), ka=-0.25, kb=-0.1):
+    rng = np.random.default_rng(seed)
+    ia = Intrinsics.centred(1280, 720, 900.0, ka)
+    ib = Intrinsics.centred(1920, 1080, 1500.0, kb)
+    a = Camera("a", ia, Pose.look_at([0, -20, 5], [0, 0, 0]))
+    b = Camera("b", ib, Pose.look_at([15, -12, 8], target_b))
+    X = rng.uniform([-8, -8, -2], [8, 8, 6], (4 * n, 3))
+    ua, _ = a.project(X)
+    ub, _ = b.project(X)
+    m = a.in_image(ua) & b.in_image(ub)
+    return a, b, ua[m][:n], ub[m][:n]
+
+
+def _rel(x, y):
+    return abs(x - y) / abs(y)
+
+
+def test_solve_12pt_exact():
+    a, b, ua, ub = _scene(12)
+    ca, sa = tv.centre_scale(1280, 720)
+    cb, sb = tv.centre_scale(1920, 1080)
+    F, la, lb, idx = tv.solve_12pt((ua - ca) / sa, (ub - cb) / sb)
+    assert F.shape[1:] == (3, 3) and len(la) == len(lb) == len(idx) >= 1
+    true_la = a.intrinsics.k * (sa / a.intrinsics.f) ** 2
+    true_lb = b.intrinsics.k * (sb / b.intrinsics.f) ** 2
+    j = np.argmin(np.abs(la - true_la))
+    assert _rel(la[j], true_la) < 1e-6 and _rel(lb[j], true_lb) < 1e-6
+    err = tv.sampson_distorted(F[j], la[j], lb[j], (ua - ca) / sa, (ub - cb) / sb, sa, sb)
+    assert err.max() < 1e-6
+
+
+def test_solve_12pt_shape_error():
+    with pytest.raises(ValueError):
+        tv.solve_12pt(np.zeros((3, 11, 2)), np.zeros((3, 11, 2)))
+
+
+def test_calibrate_exact():
+    a, b, ua, ub = _scene(300)
+    rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
+    assert rec["status"] == "ok", rec["reason"]
+    assert _rel(rec["f_a"], 900.0) < 1e-6 and _rel(rec["f_b"], 1500.0) < 1e-6
+    assert _rel(rec["k_a"], -0.25) < 1e-6 and _rel(rec["k_b"], -0.1) < 1e-6
+    assert rec["params_a"] == pytest.approx([900.0, 640.0, 360.0, -0.25], rel=1e-6)
+    Fg = fundamental_from_cameras(a, b)
+    F = rec["F"] * np.sign(rec["F"][2, 2] * Fg[2, 2])
+    assert np.abs(F - Fg).max() < 1e-6  # F acts on undistorted pinhole pixels
+    assert rec["n_inliers"] == 300 and rec["seconds"] < 5
+
+
+def test_calibrate_noise_outliers():
+    a, b, ua, ub = _scene(400, seed=3)
+    rng = np.random.default_rng(7)
+    ua = ua + rng.normal(0, 0.5, ua.shape)
+    ub = ub + rng.normal(0, 0.5, ub.shape)
+    out = rng.random(len(ua)) < 0.25
+    ub[out] = rng.uniform([0, 0], [1920, 1080], (out.sum(), 2))
+    rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
+    assert rec["status"] == "ok", rec["reason"]
+    assert _rel(rec["f_a"], 900.0) < 0.05 and _rel(rec["f_b"], 1500.0) < 0.05
+    # distortion quality: estimated k_pix with the true focal (k = k_pix f^2)
+    est_a = Intrinsics.centred(1280, 720, 900.0, rec["k_pix_a"] * 900.0**2)
+    est_b = Intrinsics.centred(1920, 1080, 1500.0, rec["k_pix_b"] * 1500.0**2)
+    assert ray_angle_error_deg(est_a, a.intrinsics) < 0.2
+    assert ray_angle_error_deg(est_b, b.intrinsics) < 0.2
+    inl = np.array(rec["inliers"])
+    assert (inl & out).sum() < 0.05 * out.sum() and (inl & ~out).sum() > 0.9 * (~out).sum()
+    assert 0.3 < rec["rms_sampson_px"] < 0.8
+
+
+def test_swap_convention():
+    a, b, ua, ub = _scene(200, seed=5)
+    r1 = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
+    r2 = tv.calibrate_two_view(ub, ua, (1920, 1080), (1280, 720))
+    assert r2["k_a"] == pytest.approx(r1["k_b"], rel=1e-6) and r2["k_b"] == pytest.approx(r1["k_a"], rel=1e-6)
+    assert r2["f_a"] == pytest.approx(r1["f_b"], rel=1e-6) and r2["f_b"] == pytest.approx(r1["f_a"], rel=1e-6)
+    F1, F2 = r1["F"], r2["F"].T
+    assert np.abs(F1 - F2 * np.sign(F1[2, 2] * F2[2, 2])).max() < 1e-6
+
+
+def test_degenerate_coplanar_axes():
+    # both optical axes pass through the origin: coplanar, focal lengths not determined by F
+    rng = np.random.default_rng(2)
+    ia, ib = Intrinsics.centred(1280, 720, 900.0, -0.2), Intrinsics.centred(1280, 720, 1100.0, -0.1)
+    a = Camera("a", ia, Pose.look_at([0, -20, 5], [0, 0, 0]))
+    b = Camera("b", ib, Pose.look_at([15, -12, 8], [0, 0, 0]))
+    X = rng.uniform([-8, -8, -2], [8, 8, 6], (2000, 3))
+    ua, ub = a.project(X)[0], b.project(X)[0]
+    m = a.in_image(ua) & b.in_image(ub)
+    ua, ub = ua[m][:300] + rng.normal(0, 0.3, (300, 2)), ub[m][:300] + rng.normal(0, 0.3, (300, 2))
+    rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1280, 720))
+    assert rec["status"] in ("unreliable", "failed")
+    assert "coplanar" in rec["reason"] or "unstable" in rec["reason"] or "impossible" in rec["reason"]
+
+
+def test_too_few_and_small_coverage():
+    a, b, ua, ub = _scene(20)
+    rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
+    assert rec["status"] == "failed" and "too few" in rec["reason"]
+    a, b, ua, ub = _scene(2000, seed=1)
+    small = (np.abs(ua - [640, 360]) < [60, 40]).all(1)
+    rec = tv.calibrate_two_view(ua[small], ub[small], (1280, 720), (1920, 1080))
+    assert rec["status"] in ("unreliable", "failed")
+
+
+def test_input_errors():
+    with pytest.raises(ValueError):
+        tv.calibrate_two_view(np.zeros((20, 2)), np.zeros((19, 2)), (10, 10), (10, 10))
+
+
+def test_bougnoux_known():
+    a, b, _, _ = _scene(12)
+    F = fundamental_from_cameras(a, b)
+    T = lambda c: np.array([[1, 0, c[0]], [0, 1, c[1]], [0, 0, 1.0]])  # centred -> pixels
+    Fc = T([960, 540]).T @ F @ T([640, 360])
+    f2a, f2b = tv.bougnoux_f2(Fc)
+    assert np.sqrt(f2a) == pytest.approx(900.0, rel=1e-9) and np.sqrt(f2b) == pytest.approx(1500.0, rel=1e-9)
