@@ -59,6 +59,45 @@ properties:
     properties:
       n_samples: {type: integer, minimum: 3, default: 60}
       min_frames: {type: integer, minimum: 2, default: 10}
+  calibration:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: self-calibration (webcam3d.calib), single view and two views
+    properties:
+      matcher: {type: string, enum: [sift, learned], default: learned, description: matches feeding two-view calibration}
+      estimator: {type: string, enum: [ransac, magsac], default: magsac}
+      two_view:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          threshold_px: {type: number, exclusiveMinimum: 0, default: 2.0}
+          max_iters: {type: integer, minimum: 12, default: 20000}
+          confidence: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.999}
+          lo_samples: {type: integer, minimum: 0, default: 30}
+          min_inliers: {type: integer, minimum: 12, default: 30}
+          min_coverage: {type: number, minimum: 0, maximum: 1, default: 0.05}
+          lam_min: {type: number, default: -0.7}
+          lam_max: {type: number, default: 1.0}
+          max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.15}
+          min_axes_distance: {type: number, minimum: 0, default: 0.02}
+      single:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          canny_low: {type: number, minimum: 0, default: 40.0}
+          canny_high: {type: number, minimum: 0, default: 120.0}
+          blur_sigma: {type: number, minimum: 0, default: 1.2}
+          min_arc_px: {type: number, minimum: 5, default: 40.0}
+          line_rms_px: {type: number, exclusiveMinimum: 0, default: 1.0}
+          lam_min: {type: number, default: -0.7}
+          lam_max: {type: number, default: 0.5}
+          min_arcs: {type: integer, minimum: 2, default: 8}
+          vp_angle_deg: {type: number, exclusiveMinimum: 0, default: 1.5}
+          ortho_tol_deg: {type: number, exclusiveMinimum: 0, default: 4.0}
+          max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.1}
   datasets:
     type: object
     default: {}

@@ -1,0 +1,82 @@
+# Self-calibration: single view per camera (lines, vanishing points) and two views per pair
+# (F with two division distortions, then both focals). Logic in webcam3d.calib.
+
+
+def calib_matches(kind):
+    """Input function: the pair's matches that feed two-view calibration (config matcher,
+    estimator); kind is verified, verified_json or tentative."""
+
+    def fn(wc):
+        m, e = config["calibration"]["matcher"], config["calibration"]["estimator"]
+        base = f"results/{wc.ds}/pairs/{wc.pair}"
+        return {
+            "verified": f"{base}/verified_{m}_{e}.parquet",
+            "verified_json": f"{base}/verified_{m}_{e}.json",
+            "tentative": f"{base}/tentative_{m}.parquet",
+        }[kind]
+
+    return fn
+
+
+def pair_camera(side, what):
+    """Input function: camera.json or background.png of camera a or b of the pair."""
+
+    def fn(wc):
+        cam = wc.pair.split("__")[0 if side == "a" else 1]
+        return f"results/{wc.ds}/cams/{cam}/{what}"
+
+    return fn
+
+
+rule calib_single:
+    input:
+        background="results/{ds}/cams/{cam}/background.png",
+        camera="results/{ds}/cams/{cam}/camera.json",
+    output:
+        calib="results/{ds}/cams/{cam}/calib_single.json",
+        undistorted=report(
+            "results/{ds}/cams/{cam}/undistorted_single.png",
+            caption="../workflow/report/calib_undistorted.rst",
+            category="Calibration",
+        ),
+    log:
+        "logs/{ds}/calib_single/{cam}.log",
+    benchmark:
+        "logs/benchmark/{ds}/calib_single/{cam}.tsv"
+    params:
+        conf=config["calibration"] | {"seed": config["seed"]},
+        code=code_version("calib", "camera", "io"),
+    script:
+        "../workflow/scripts/calib_single.py"
+
+
+rule calib_two_view:
+    input:
+        verified=calib_matches("verified"),
+        verified_json=calib_matches("verified_json"),
+        tentative=calib_matches("tentative"),
+        camera_a=pair_camera("a", "camera.json"),
+        camera_b=pair_camera("b", "camera.json"),
+        background_a=pair_camera("a", "background.png"),
+        background_b=pair_camera("b", "background.png"),
+    output:
+        calib="results/{ds}/pairs/{pair}/calib_two_view.json",
+        undistorted_a=report(
+            "results/{ds}/pairs/{pair}/undistorted_two_view_a.png",
+            caption="../workflow/report/calib_undistorted.rst",
+            category="Calibration",
+        ),
+        undistorted_b=report(
+            "results/{ds}/pairs/{pair}/undistorted_two_view_b.png",
+            caption="../workflow/report/calib_undistorted.rst",
+            category="Calibration",
+        ),
+    log:
+        "logs/{ds}/calib_two_view/{pair}.log",
+    benchmark:
+        "logs/benchmark/{ds}/calib_two_view/{pair}.tsv"
+    params:
+        conf=config["calibration"] | {"seed": config["seed"]},
+        code=code_version("calib", "camera", "io", "schemas"),
+    script:
+        "../workflow/scripts/calib_two_view.py"

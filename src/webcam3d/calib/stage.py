@@ -1,0 +1,132 @@
+"""Calibration stage entry points (file in, file out) for the rules in rules/calibration.smk.
+
+- `main_single`: background.png (+ camera.json) -> calib_single.json, undistorted_single.png
+- `main_two_view`: verified matches of a pair (falling back to tentative matches with our own
+  robust estimation when verification failed) -> calib_two_view.json, undistorted PNGs.
+Records are in the COLMAP SIMPLE_DIVISION convention: params = [f, cx, cy, k].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from webcam3d import io
+from webcam3d.calib.single_view import SingleViewConf, calibrate_single_view, undistort_image
+from webcam3d.calib.two_view import TwoViewConf, calibrate_two_view, centre_scale
+from webcam3d.schemas import MATCHES
+
+log = logging.getLogger(__name__)
+
+
+def _conf(cls, d: dict | None, seed: int | None = None):
+    d = dict(d or {})
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(d) - names
+    if unknown:
+        raise ValueError(f"calibration config: unknown keys {sorted(unknown)} for {cls.__name__}")
+    if seed is not None and "seed" not in d:
+        d["seed"] = seed
+    return cls(**d)
+
+
+def single_conf(conf: dict | None) -> SingleViewConf:
+    conf = conf or {}
+    return _conf(SingleViewConf, conf.get("single"), conf.get("seed"))
+
+
+def two_view_conf(conf: dict | None) -> TwoViewConf:
+    conf = conf or {}
+    return _conf(TwoViewConf, conf.get("two_view"), conf.get("seed"))
+
+
+def _size(camera_json: str | Path | None, image: np.ndarray) -> tuple[int, int]:
+    h, w = image.shape[:2]
+    if camera_json:
+        info = io.read_json(camera_json)
+        if (int(info.get("width", w)), int(info.get("height", h))) != (w, h):
+            raise io.InputError(f"{camera_json}: size {info.get('width')}x{info.get('height')} differs from the background {w}x{h}")
+    return w, h
+
+
+def main_single(conf: dict | None, background: str | Path, camera_json: str | Path | None,
+                output: str | Path, undistorted: str | Path | None = None) -> Path:
+    """Single-view calibration of one camera's background image."""
+    img = io.read_image(background)
+    _size(camera_json, img)
+    rec = calibrate_single_view(img, single_conf(conf))
+    rec["camera"] = Path(background).parent.name
+    io.write_json(rec, output)
+    if undistorted:
+        lam = rec["lam"] if np.isfinite(rec["lam"]) else 0.0
+        io.write_image(_annotate(undistort_image(img, lam), f"single-view: {rec['status']}"), undistorted)
+    return Path(output)
+
+
+def prefilter(xa: np.ndarray, xb: np.ndarray, size_a: tuple[int, int], size_b: tuple[int, int],
+              threshold_frac: float = 0.006, seed: int = 0) -> np.ndarray:
+    """Loose distortion-free MAGSAC++ F on raw matches (threshold a fraction of the image
+    diagonal, loose enough for strong radial distortion): a mask of plausible matches [N]."""
+    if len(xa) < 8:
+        return np.zeros(len(xa), bool)
+    thr = threshold_frac * float(np.hypot(*size_a) + np.hypot(*size_b)) / 2
+    cv2.setRNGSeed(seed)
+    _F, mask = cv2.findFundamentalMat(xa.astype(np.float64), xb.astype(np.float64), cv2.USAC_MAGSAC, thr, 0.9999, 20000)
+    return np.zeros(len(xa), bool) if mask is None else mask.ravel().astype(bool)
+
+
+def load_matches(verified: str | Path, verified_json: str | Path | None, tentative: str | Path | None) -> tuple[np.ndarray, np.ndarray, str]:
+    """(xa [N x 2], xb [N x 2], source) from the verified matches, or the tentative ones when
+    the verification record says status != ok. source is 'verified' or 'tentative'."""
+    status = "ok"
+    if verified_json and Path(verified_json).is_file():
+        status = io.read_json(verified_json).get("status", "ok")
+    if status != "ok" and tentative and Path(tentative).is_file():
+        df = io.read_table(tentative, MATCHES)
+        src = "tentative"
+    else:
+        df = io.read_table(verified, MATCHES)
+        src = "verified" if status == "ok" else f"verified (status {status}, no tentative matches)"
+    return df[["xa", "ya"]].to_numpy(float), df[["xb", "yb"]].to_numpy(float), src
+
+
+def main_two_view(conf: dict | None, verified: str | Path, verified_json: str | Path | None,
+                  tentative: str | Path | None, camera_a: str | Path, camera_b: str | Path, output: str | Path,
+                  background_a: str | Path | None = None, background_b: str | Path | None = None,
+                  undistorted_a: str | Path | None = None, undistorted_b: str | Path | None = None) -> Path:
+    """Two-view calibration of a pair from its matches (distorted pixels)."""
+    ia, ib = io.read_json(camera_a), io.read_json(camera_b)
+    size_a = (int(ia["width"]), int(ia["height"]))
+    size_b = (int(ib["width"]), int(ib["height"]))
+    xa, xb, source = load_matches(verified, verified_json, tentative)
+    tv_conf = two_view_conf(conf)
+    note = f"matches: {source} ({len(xa)})"
+    if source == "tentative":
+        keep = prefilter(xa, xb, size_a, size_b, seed=tv_conf.seed)
+        note += f", verification failed: own prefilter kept {int(keep.sum())}, then own LO-RANSAC"
+        xa, xb = xa[keep], xb[keep]
+    rec = calibrate_two_view(xa, xb, size_a, size_b, tv_conf)
+    rec["matches_source"] = source
+    rec["reason"] = f"{rec['reason']} [{note}]"
+    rec["camera_a"], rec["camera_b"] = ia.get("camera"), ib.get("camera")
+    io.write_json(rec, output)
+    for bg, out, lam, tag in ((background_a, undistorted_a, rec.get("lam_a"), "a"), (background_b, undistorted_b, rec.get("lam_b"), "b")):
+        if bg and out:
+            img = io.read_image(bg)
+            lam = lam if lam is not None and np.isfinite(lam) else 0.0
+            io.write_image(_annotate(undistort_image(img, lam), f"two-view ({tag}): {rec['status']}"), out)
+    return Path(output)
+
+
+def _annotate(img: np.ndarray, text: str) -> np.ndarray:
+    out = img.copy() if img.ndim == 3 else cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    scale = max(out.shape[1] / 1600, 0.5)
+    cv2.putText(out, text, (10, int(30 * scale) + 5), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 255, 255), max(1, int(2 * scale)), cv2.LINE_AA)
+    return out
+
+
+__all__ = ["main_single", "main_two_view", "load_matches", "prefilter", "single_conf", "two_view_conf", "centre_scale"]

@@ -1,0 +1,8 @@
+"""Rule adapter: single-view calibration of one camera (calib_single.json, undistorted PNG)."""
+import logging
+
+from webcam3d.calib import stage
+
+logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
+conf = {k: v for k, v in snakemake.params.conf.items() if k in ("single", "seed")}
+stage.main_single(conf, snakemake.input.background, snakemake.input.camera, snakemake.output.calib, snakemake.output.undistorted)
