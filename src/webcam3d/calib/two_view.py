@@ -52,6 +52,7 @@ class TwoViewConf:
     lam_max: float = 1.0
     max_rel_focal_std: float = 0.15  # focal 1-sigma / focal above this -> unreliable
     min_axes_distance: float = 0.02  # principal-point epipolar distance (scaled units)
+    max_homography_fraction: float = 0.85  # inliers explained by one homography -> unreliable
     seed: int = 0
 
 
@@ -295,6 +296,19 @@ def _focal_sensitivity(ref: dict, sa: float, sb: float) -> tuple[Array, Array]:
     return std, f0
 
 
+def homography_fraction(qa: Array, qb: Array, lam_a: float, lam_b: float, sa: float, sb: float, thr_px: float, seed: int = 0) -> float:
+    """Fraction of the correspondences (scaled distorted coordinates) that one homography
+    between the undistorted images explains within thr_px (MAGSAC++). Near 1: a dominant
+    plane or a distant scene, where F (and so the focal lengths) is poorly determined."""
+    if len(qa) < 8:
+        return float("nan")
+    ua = qa / (1.0 + lam_a * np.sum(qa**2, 1))[:, None] * sa
+    ub = qb / (1.0 + lam_b * np.sum(qb**2, 1))[:, None] * sb
+    cv2.setRNGSeed(seed)
+    _H, mask = cv2.findHomography(ua, ub, cv2.USAC_MAGSAC, thr_px, maxIters=5000, confidence=0.999)
+    return 0.0 if mask is None else float(mask.mean())
+
+
 # ---------------------------------------------------------------- the whole thing
 def _coverage(p: Array, width: int, height: int) -> float:
     if len(p) < 3:
@@ -382,6 +396,7 @@ def calibrate_two_view(
     rec["coverage_a"] = _coverage(xa[full_inl], wa, ha)
     rec["coverage_b"] = _coverage(xb[full_inl], wb, hb)
     rec["axes_distance"] = principal_axes_distance(F)
+    rec["homography_fraction"] = homography_fraction(qa[inl], qb[inl], la, lb, sa, sb, 2 * conf.threshold_px, conf.seed)
 
     if rec["n_inliers"] < conf.min_inliers:
         return done("failed", f"too few inliers ({rec['n_inliers']} < {conf.min_inliers})")
@@ -390,9 +405,13 @@ def calibrate_two_view(
     problems = []
     if min(rec["coverage_a"], rec["coverage_b"]) < conf.min_coverage:
         problems.append(f"inliers cover only {min(rec['coverage_a'], rec['coverage_b']):.1%} of an image")
+    if rec["homography_fraction"] > conf.max_homography_fraction:
+        problems.append(f"scene nearly planar or distant: one homography explains {rec['homography_fraction']:.0%} "
+                        "of the inliers, F and focal lengths are ill-conditioned")
     if not (f2a > 0 and f2b > 0):
-        return done("failed", f"focal from F impossible (f_a^2={f2a:.3g}, f_b^2={f2b:.3g} in scaled units): "
-                    "degenerate geometry or wrong F; F and distortions are kept")
+        problems.insert(0, f"focal from F impossible (f_a^2={f2a:.3g}, f_b^2={f2b:.3g} in scaled units; "
+                        "F and distortions kept)")
+        return done("failed", "; ".join(problems))
     fa, fb = np.sqrt(f2a) * sa, np.sqrt(f2b) * sb
     rec["f_a"], rec["f_b"] = fa, fb
     rec["f_a_std"], rec["f_b_std"] = std[0] * sa, std[1] * sb

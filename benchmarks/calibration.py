@@ -1,0 +1,299 @@
+"""Calibration benchmark (issue 5): single-view and two-view self-calibration against ground truth.
+
+    nice -n 10 env OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/calibration.py [--twins] [--wildtrack] [--speed]
+
+(no flag: all three). Prints
+- twins: per camera of every generated twin (results/twins/<name>), single-view and two-view
+  focal error (%) and ray-angle errors (deg) against ground truth; matches are the workflow's
+  verified matches when they exist, else our own SIFT matches on the twin backgrounds;
+- WILDTRACK (../shared/data/real/wildtrack): two-view calibration per pair with enough
+  matches (our SIFT matches) and single-view per camera, against the OpenCV intrinsics;
+  distortion compared through the angle between undistorted rays over the image (OpenCV rays
+  via cv2.undistortPoints);
+- speed: one two-view calibration (median of 3) on a typical pair.
+
+Ray angles: `ray_all` compares the estimated camera (f, centre, k) with the true one;
+`ray_dist` isolates the distortion: estimated k_pix with the true focal (k = k_pix f_true^2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import xml.etree.ElementTree as ET
+from itertools import combinations
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "src"))
+
+from webcam3d import io  # noqa: E402
+from webcam3d.calib import single_view as sv  # noqa: E402
+from webcam3d.calib import stage  # noqa: E402
+from webcam3d.calib import two_view as tv  # noqa: E402
+from webcam3d.camera import Intrinsics, ray_angle_error_deg  # noqa: E402
+
+SHARED = next((p for p in (REPO.parent / "shared", REPO.parent.parent / "shared") if p.is_dir()), REPO.parent / "shared")
+WILDTRACK = SHARED / "data" / "real" / "wildtrack"
+TWINS_DIR = REPO / "results" / "twins"
+TWIN_NAMES = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
+MEANT_TO_FAIL_SINGLE = {"lauwhav"}
+
+
+# ---------------------------------------------------------------- matching (benchmark-only)
+_FEATURES: dict[int, tuple] = {}
+
+
+def _sift(img: np.ndarray, n: int) -> tuple:
+    key = id(img)
+    if key not in _FEATURES:
+        g = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        _FEATURES[key] = (img, *cv2.SIFT_create(nfeatures=n).detectAndCompute(g, None))
+    return _FEATURES[key][1:]
+
+
+def sift_matches(img_a: np.ndarray, img_b: np.ndarray, n: int = 8000, ratio: float = 0.8) -> tuple[np.ndarray, np.ndarray]:
+    """Mutual-nearest SIFT matches with Lowe's ratio test; COLMAP pixel convention.
+    Features are cached per image object."""
+    ka, da = _sift(img_a, n)
+    kb, db = _sift(img_b, n)
+    if da is None or db is None or len(ka) < 2 or len(kb) < 2:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    bf = cv2.BFMatcher(cv2.NORM_L2)
+    ab = bf.knnMatch(da, db, k=2)
+    ba = {m[0].queryIdx: m[0].trainIdx for m in bf.knnMatch(db, da, k=1) if m}
+    pa, pb = [], []
+    for m in ab:
+        if len(m) == 2 and m[0].distance < ratio * m[1].distance and ba.get(m[0].trainIdx) == m[0].queryIdx:
+            pa.append(ka[m[0].queryIdx].pt)
+            pb.append(kb[m[0].trainIdx].pt)
+    # OpenCV keypoints: pixel centre at integer coordinates -> COLMAP convention +0.5
+    return np.asarray(pa, float).reshape(-1, 2) + 0.5, np.asarray(pb, float).reshape(-1, 2) + 0.5
+
+
+# ---------------------------------------------------------------- errors
+def focal_err(f_est: float, f_true: float) -> float:
+    return 100.0 * abs(f_est - f_true) / f_true if np.isfinite(f_est) else float("nan")
+
+
+def rays_opencv(K: np.ndarray, dist: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Unit rays [N x 3] of the OpenCV camera for COLMAP-convention pixels uv [N x 2]."""
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)  # default 5 iterations are too few here
+    xn = cv2.undistortPoints((uv - 0.5).reshape(-1, 1, 2).astype(np.float64), K, dist, None, None, None, crit).reshape(-1, 2)
+    back = cv2.projectPoints(np.column_stack([xn, np.ones(len(xn))]), np.zeros(3), np.zeros(3), K, dist)[0].reshape(-1, 2)
+    xn[np.linalg.norm(back - (uv - 0.5), axis=1) > 0.01] = np.nan  # no convergence: no ray
+    r = np.column_stack([xn, np.ones(len(xn))])
+    return r / np.linalg.norm(r, axis=1, keepdims=True)
+
+
+def ray_angle_opencv(est: Intrinsics, K: np.ndarray, dist: np.ndarray, grid: int = 32) -> float:
+    u = np.linspace(0.5, est.width - 0.5, grid)
+    v = np.linspace(0.5, est.height - 0.5, grid)
+    uv = np.stack(np.meshgrid(u, v), -1).reshape(-1, 2)
+    ra, rb = est.rays(uv), rays_opencv(K, dist, uv)
+    ok = np.isfinite(ra).all(1) & np.isfinite(rb).all(1)
+    return float(np.degrees(np.arccos(np.clip(np.sum(ra[ok] * rb[ok], 1), -1, 1))).mean()) if ok.any() else float("nan")
+
+
+def distortion_angles(k_pix: float, K: np.ndarray, dist: np.ndarray, w: int, h: int) -> tuple[float, float]:
+    """(ray_dist, floor): ray angle of the estimated division k_pix with the true focal and
+    principal point; and the best any one-parameter division model reaches there (grid)."""
+    ft = (K[0, 0] + K[1, 1]) / 2
+    cx, cy = K[0, 2] + 0.5, K[1, 2] + 0.5
+    ang = lambda kp: ray_angle_opencv(Intrinsics(w, h, ft, cx, cy, kp * ft**2), K, dist)  # noqa: E731
+    grid = np.linspace(-0.8, 0.2, 101) / ft**2
+    floor = min(ang(k) for k in grid)
+    return (ang(k_pix) if np.isfinite(k_pix) else float("nan")), floor
+
+
+def _fmt(x, p=2):
+    return "-" if x is None or not np.isfinite(x) else f"{x:.{p}f}"
+
+
+# ---------------------------------------------------------------- WILDTRACK
+def _read_opencv_intrinsics(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    root = ET.parse(path).getroot()
+    K = np.array(root.find("camera_matrix/data").text.split(), float).reshape(3, 3)
+    d = np.array(root.find("distortion_coefficients/data").text.split(), float)
+    return K, d
+
+
+def wildtrack(min_matches: int = 40) -> list[dict]:
+    if not WILDTRACK.is_dir():
+        print(f"WILDTRACK: skipped, {WILDTRACK} not found")
+        return []
+    names = {f"C{i}": n for i, n in enumerate(["CVLab1", "CVLab2", "CVLab3", "CVLab4", "IDIAP1", "IDIAP2", "IDIAP3"], 1)}
+    imgs, gts = {}, {}
+    for c, n in names.items():
+        img = cv2.imread(str(WILDTRACK / "images_or" / f"{c}.jpg"), cv2.IMREAD_COLOR)
+        imgs[c] = img
+        gts[c] = _read_opencv_intrinsics(WILDTRACK / "intrinsic" / f"intr_{n}.xml")
+    w, h = 1920, 1080
+    rows = []
+    print("\nWILDTRACK single-view (per camera; GT = OpenCV intrinsics, f_true = (fx + fy) / 2)")
+    print("  ray_all: estimated camera vs OpenCV rays; ray_dist: estimated k with true f and principal point;")
+    print("  floor: best one-parameter division model there (the OpenCV k1..k3 model is not a division model)")
+    print(f"{'cam':4} {'status':10} {'f_est':>6} {'f_true':>6} {'f_err%':>6} {'k':>7} {'ray_all':>7} {'ray_dist':>8} {'floor':>5} {'lines':>5} {'conf':>5}  reason")
+    floors = {}
+    for c in names:
+        K, d = gts[c]
+        ft = (K[0, 0] + K[1, 1]) / 2
+        t0 = time.perf_counter()
+        rec = sv.calibrate_single_view(imgs[c])
+        dt = time.perf_counter() - t0
+        ra = ray_angle_opencv(Intrinsics(w, h, *rec["params"]), K, d) if rec["params"] else float("nan")
+        rd, floors[c] = distortion_angles(rec["k_pix"], K, d, w, h)
+        print(f"{c:4} {rec['status']:10} {_fmt(rec['f'], 0):>6} {ft:6.0f} {_fmt(focal_err(rec['f'], ft), 1):>6} {_fmt(rec['k'], 3):>7} "
+              f"{_fmt(ra):>7} {_fmt(rd):>8} {floors[c]:5.2f} {rec['n_lines']:5d} {rec['confidence']:5.2f}  {rec['reason']} ({dt:.1f} s)")
+        rows.append({"set": "wildtrack", "kind": "single", "cam": c, "status": rec["status"], "f_err": focal_err(rec["f"], ft), "ray_all": ra, "ray_dist": rd})
+    print(f"\nWILDTRACK two-view (our SIFT matches, loose MAGSAC++ prefilter; pairs with >= {min_matches} prefiltered matches)")
+    print(f"{'pair':6} {'match':>5} {'inl':>5} {'status':10} {'f_a':>6} {'f_b':>6} {'err_a%':>6} {'err_b%':>6} {'rdist_a':>7} {'rdist_b':>7} {'ray_a':>6} {'ray_b':>6} {'rms':>5} {'s':>5}  reason")
+    for a, b in combinations(names, 2):
+        xa, xb = sift_matches(imgs[a], imgs[b])
+        keep = stage.prefilter(xa, xb, (w, h), (w, h))
+        if keep.sum() < min_matches:
+            print(f"{a}-{b:3} {int(keep.sum()):5d}  skipped: fewer than {min_matches} prefiltered SIFT matches")
+            continue
+        rec = tv.calibrate_two_view(xa[keep], xb[keep], (w, h), (w, h))
+        (Ka, da), (Kb, db) = gts[a], gts[b]
+        fta, ftb = (Ka[0, 0] + Ka[1, 1]) / 2, (Kb[0, 0] + Kb[1, 1]) / 2
+        rda = distortion_angles(rec["k_pix_a"], Ka, da, w, h)[0]
+        rdb = distortion_angles(rec["k_pix_b"], Kb, db, w, h)[0]
+        raa = ray_angle_opencv(Intrinsics(w, h, *rec["params_a"]), Ka, da) if rec["params_a"] else float("nan")
+        rab = ray_angle_opencv(Intrinsics(w, h, *rec["params_b"]), Kb, db) if rec["params_b"] else float("nan")
+        print(f"{a}-{b:3} {int(keep.sum()):5d} {rec['n_inliers']:5d} {rec['status']:10} {_fmt(rec['f_a'], 0):>6} {_fmt(rec['f_b'], 0):>6} "
+              f"{_fmt(focal_err(rec['f_a'], fta), 1):>6} {_fmt(focal_err(rec['f_b'], ftb), 1):>6} {_fmt(rda):>7} {_fmt(rdb):>7} "
+              f"{_fmt(raa):>6} {_fmt(rab):>6} {_fmt(rec['rms_sampson_px']):>5} {rec['seconds']:5.1f}  {rec['reason']}")
+        rows.append({"set": "wildtrack", "kind": "two", "pair": f"{a}-{b}", "status": rec["status"],
+                     "f_err": [focal_err(rec["f_a"], fta), focal_err(rec["f_b"], ftb)], "ray_dist": [rda, rdb]})
+    return rows
+
+
+# ---------------------------------------------------------------- twins
+def _twin_matches(name: str, a: str, b: str, img_a, img_b) -> tuple[np.ndarray, np.ndarray, str]:
+    pair = REPO / "results" / name / "pairs" / f"{a}__{b}"
+    for m in ("learned", "sift"):
+        p = pair / f"verified_{m}_magsac.parquet"
+        if p.is_file():
+            try:
+                xa, xb, src = stage.load_matches(p, p.with_suffix(".json"), pair / f"tentative_{m}.parquet")
+                return xa, xb, f"workflow {m} {src}"
+            except io.InputError:
+                pass
+    xa, xb = sift_matches(img_a, img_b)
+    keep = stage.prefilter(xa, xb, img_a.shape[1::-1], img_b.shape[1::-1])
+    return xa[keep], xb[keep], "own SIFT"
+
+
+def twins() -> list[dict]:
+    rows = []
+    present = [n for n in TWIN_NAMES if (TWINS_DIR / n / "ground_truth" / "cameras.json").is_file()]
+    missing = [n for n in TWIN_NAMES if n not in present]
+    if missing:
+        print(f"twins not generated (run the synth rules first): {', '.join(missing)}")
+    if not present:
+        return rows
+    print("\nTwins single-view (background of each camera)")
+    print(f"{'twin':8} {'cam':5} {'status':10} {'f_est':>7} {'f_true':>7} {'f_err%':>6} {'k_est':>7} {'k_true':>7} {'ray_dist':>8} {'ray_all':>7}  reason")
+    for name in present:
+        gt = io.read_gt_cameras(TWINS_DIR / name / "ground_truth")
+        for cam, (c, _fps, _t0) in sorted(gt.items()):
+            bg = _background(name, cam)
+            if bg is None:
+                print(f"{name:8} {cam:5} no background image")
+                continue
+            rec = sv.calibrate_single_view(bg)
+            ti = c.intrinsics
+            rd = ray_angle_error_deg(Intrinsics(ti.width, ti.height, ti.f, ti.width / 2, ti.height / 2, rec["k_pix"] * ti.f**2), ti) if np.isfinite(rec["k_pix"]) else float("nan")
+            ra = ray_angle_error_deg(Intrinsics(ti.width, ti.height, *rec["params"]), ti) if rec["params"] else float("nan")
+            print(f"{name:8} {cam:5} {rec['status']:10} {_fmt(rec['f'], 0):>7} {ti.f:7.0f} {_fmt(focal_err(rec['f'], ti.f), 1):>6} "
+                  f"{_fmt(rec['k'], 3):>7} {ti.k:7.3f} {_fmt(rd):>8} {_fmt(ra):>7}  {rec['reason']}")
+            rows.append({"set": name, "kind": "single", "cam": cam, "status": rec["status"], "f_err": focal_err(rec["f"], ti.f), "ray_dist": rd, "ray_all": ra})
+    print("\nTwins two-view")
+    print(f"{'twin':8} {'pair':10} {'matches':>7} {'inl':>5} {'status':10} {'err_a%':>6} {'err_b%':>6} {'ray_d_a':>7} {'ray_d_b':>7} {'ray_a':>6} {'ray_b':>6} {'s':>4}  source / reason")
+    for name in present:
+        gt = io.read_gt_cameras(TWINS_DIR / name / "ground_truth")
+        for a, b in combinations(sorted(gt), 2):
+            ia, ib = gt[a][0].intrinsics, gt[b][0].intrinsics
+            ba, bb = _background(name, a), _background(name, b)
+            if ba is None or bb is None:
+                continue
+            xa, xb, src = _twin_matches(name, a, b, ba, bb)
+            rec = tv.calibrate_two_view(xa, xb, (ia.width, ia.height), (ib.width, ib.height))
+            ea, eb = focal_err(rec["f_a"], ia.f), focal_err(rec["f_b"], ib.f)
+            rda = ray_angle_error_deg(Intrinsics.centred(ia.width, ia.height, ia.f, rec["k_pix_a"] * ia.f**2), ia) if np.isfinite(rec["k_pix_a"]) else float("nan")
+            rdb = ray_angle_error_deg(Intrinsics.centred(ib.width, ib.height, ib.f, rec["k_pix_b"] * ib.f**2), ib) if np.isfinite(rec["k_pix_b"]) else float("nan")
+            raa = ray_angle_error_deg(Intrinsics(ia.width, ia.height, *rec["params_a"]), ia) if rec["params_a"] else float("nan")
+            rab = ray_angle_error_deg(Intrinsics(ib.width, ib.height, *rec["params_b"]), ib) if rec["params_b"] else float("nan")
+            print(f"{name:8} {a + '-' + b:10} {len(xa):7d} {rec['n_inliers']:5d} {rec['status']:10} {_fmt(ea, 1):>6} {_fmt(eb, 1):>6} "
+                  f"{_fmt(rda):>7} {_fmt(rdb):>7} {_fmt(raa):>6} {_fmt(rab):>6} {rec['seconds']:4.1f}  {src} / {rec['reason']}")
+            rows.append({"set": name, "kind": "two", "pair": f"{a}-{b}", "status": rec["status"], "f_err": [ea, eb], "ray_dist": [rda, rdb], "ray_all": [raa, rab]})
+    _twin_summary(rows)
+    return rows
+
+
+def _background(name: str, cam: str) -> np.ndarray | None:
+    for p in (REPO / "results" / name / "cams" / cam / "background.png", TWINS_DIR / name / f"background_{cam}.png"):
+        if p.is_file():
+            return io.read_image(p)
+    return None
+
+
+def _twin_summary(rows: list[dict]) -> None:
+    two = [r for r in rows if r["kind"] == "two"]
+    ferr = [e for r in two for e in r["f_err"]]
+    rays = [e for r in two for e in r["ray_dist"]]
+    ok = [e for r in two if r["status"] == "ok" for e in r["f_err"]]
+    single = [r for r in rows if r["kind"] == "single" and r["status"] == "ok"]
+    print("\nTwins summary")
+    print(f"  two-view focal error, median over all cameras (failures count as missing): {_fmt(np.nanmedian(ferr) if ferr else np.nan, 1)} %  (target <= 5 %)")
+    print(f"  two-view focal error, median over cameras of status-ok pairs: {_fmt(np.nanmedian(ok) if ok else np.nan, 1)} %")
+    print(f"  two-view distortion ray angle (true f), mean over cameras: {_fmt(np.nanmean(rays) if rays else np.nan, 3)} deg  (target <= 0.2)")
+    if single:
+        print(f"  single-view focal error where status ok: median {_fmt(np.nanmedian([r['f_err'] for r in single]), 1)} %, "
+              f"max {_fmt(np.nanmax([r['f_err'] for r in single]), 1)} %  (target <= 10 %), {len(single)} cameras")
+
+
+# ---------------------------------------------------------------- speed
+def speed() -> None:
+    from webcam3d.camera import Camera, Pose
+
+    rng = np.random.default_rng(0)
+    a = Camera("a", Intrinsics.centred(1920, 1080, 1400.0, -0.3), Pose.look_at([0, -20, 5], [0, 0, 0]))
+    b = Camera("b", Intrinsics.centred(1280, 720, 900.0, -0.15), Pose.look_at([15, -12, 8], [1, 0, 1]))
+    X = rng.uniform([-8, -8, -2], [8, 8, 6], (8000, 3))
+    ua, ub = a.project(X)[0], b.project(X)[0]
+    m = a.in_image(ua) & b.in_image(ub)
+    ua, ub = ua[m][:2000] + rng.normal(0, 0.5, (2000, 2)), ub[m][:2000] + rng.normal(0, 0.5, (2000, 2))
+    out = rng.random(2000) < 0.3
+    ub[out] = rng.uniform([0, 0], [1280, 720], (out.sum(), 2))
+    times = []
+    for seed in range(3):
+        rec = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720), tv.TwoViewConf(seed=seed))
+        times.append(rec["seconds"])
+    print(f"\nSpeed: two-view calibration, 2000 matches (30 % outliers, 0.5 px noise): median {np.median(times):.2f} s "
+          f"(runs {', '.join(f'{t:.2f}' for t in times)}; target <= 5 s on 2 shared cores; status {rec['status']}, "
+          f"f_a err {focal_err(rec['f_a'], 1400):.1f} %, f_b err {focal_err(rec['f_b'], 900):.1f} %)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--twins", action="store_true")
+    ap.add_argument("--wildtrack", action="store_true")
+    ap.add_argument("--speed", action="store_true")
+    args = ap.parse_args()
+    every = not (args.twins or args.wildtrack or args.speed)
+    if every or args.speed:
+        speed()
+    if every or args.twins:
+        twins()
+    if every or args.wildtrack:
+        wildtrack()
+
+
+if __name__ == "__main__":
+    main()
