@@ -122,7 +122,7 @@ def _read_opencv_intrinsics(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return K, d
 
 
-def wildtrack(min_matches: int = 40) -> list[dict]:
+def wildtrack(min_matches: int = 40, two_view: bool = True) -> list[dict]:
     if not WILDTRACK.is_dir():
         print(f"WILDTRACK: skipped, {WILDTRACK} not found")
         return []
@@ -137,7 +137,7 @@ def wildtrack(min_matches: int = 40) -> list[dict]:
     print("\nWILDTRACK single-view (per camera; GT = OpenCV intrinsics, f_true = (fx + fy) / 2)")
     print("  ray_all: estimated camera vs OpenCV rays; ray_dist: estimated k with true f and principal point;")
     print("  floor: best one-parameter division model there (the OpenCV k1..k3 model is not a division model)")
-    print(f"{'cam':4} {'status':10} {'f_est':>6} {'f_true':>6} {'f_err%':>6} {'k':>7} {'ray_all':>7} {'ray_dist':>8} {'floor':>5} {'lines':>5} {'conf':>5}  reason")
+    print(f"{'cam':4} {'status':10} {'f_est':>6} {'f_true':>6} {'f_err%':>6} {'k':>7} {'ray_all':>7} {'ray_dist':>8} {'floor':>5} {'lines':>5} {'conf':>5} {'sd%':>5}  reason")
     floors = {}
     for c in names:
         K, d = gts[c]
@@ -148,8 +148,10 @@ def wildtrack(min_matches: int = 40) -> list[dict]:
         ra = ray_angle_opencv(Intrinsics(w, h, *rec["params"]), K, d) if rec["params"] else float("nan")
         rd, floors[c] = distortion_angles(rec["k_pix"], K, d, w, h)
         print(f"{c:4} {rec['status']:10} {_fmt(rec['f'], 0):>6} {ft:6.0f} {_fmt(focal_err(rec['f'], ft), 1):>6} {_fmt(rec['k'], 3):>7} "
-              f"{_fmt(ra):>7} {_fmt(rd):>8} {floors[c]:5.2f} {rec['n_lines']:5d} {rec['confidence']:5.2f}  {rec['reason']} ({dt:.1f} s)")
+              f"{_fmt(ra):>7} {_fmt(rd):>8} {floors[c]:5.2f} {rec['n_lines']:5d} {rec['confidence']:5.2f} {_fmt(100 * rec['f_std'] / rec['f'], 1):>5}  {rec['reason']} ({dt:.1f} s)")
         rows.append({"set": "wildtrack", "kind": "single", "cam": c, "status": rec["status"], "f_err": focal_err(rec["f"], ft), "ray_all": ra, "ray_dist": rd})
+    if not two_view:
+        return rows
     print(f"\nWILDTRACK two-view (our SIFT matches, loose MAGSAC++ prefilter; pairs with >= {min_matches} prefiltered matches)")
     print(f"{'pair':6} {'match':>5} {'inl':>5} {'status':10} {'f_a':>6} {'f_b':>6} {'err_a%':>6} {'err_b%':>6} {'rdist_a':>7} {'rdist_b':>7} {'ray_a':>6} {'ray_b':>6} {'rms':>5} {'s':>5}  reason")
     for a, b in combinations(names, 2):
@@ -285,6 +287,7 @@ def main() -> None:
     ap.add_argument("--twins", action="store_true")
     ap.add_argument("--wildtrack", action="store_true")
     ap.add_argument("--speed", action="store_true")
+    ap.add_argument("--single-only", action="store_true", help="WILDTRACK: skip the two-view part")
     args = ap.parse_args()
     every = not (args.twins or args.wildtrack or args.speed)
     if every or args.speed:
@@ -292,7 +295,7 @@ def main() -> None:
     if every or args.twins:
         twins()
     if every or args.wildtrack:
-        wildtrack()
+        wildtrack(two_view=not args.single_only)
 
 
 if __name__ == "__main__":

@@ -19,4 +19,4 @@ calibration:
   single:                    # webcam3d.calib.single_view.SingleViewConf (all keys optional)
     line_rms_px: 1.0         # an arc is straight when its rms residual is below this (px)
     vp_angle_deg: 1.5        # line to vanishing point consistency (degrees)
-    max_rel_focal_std: 0.1   # focal 1-sigma / focal above this -> unreliable
+    max_rel_focal_std: 0.05  # focal 1-sigma / focal above this -> unreliable

@@ -97,7 +97,7 @@ properties:
           min_arcs: {type: integer, minimum: 2, default: 8}
           vp_angle_deg: {type: number, exclusiveMinimum: 0, default: 1.5}
           ortho_tol_deg: {type: number, exclusiveMinimum: 0, default: 4.0}
-          max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.1}
+          max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.05}
   datasets:
     type: object
     default: {}

@@ -51,7 +51,7 @@ class SingleViewConf:
     ortho_tol_deg: float = 4.0  # third VP must be this close to orthogonal to the other two
     f_min_scaled: float = 0.25  # plausible focal range in units of s (FOV about 150 .. 19 deg)
     f_max_scaled: float = 6.0
-    max_rel_focal_std: float = 0.1
+    max_rel_focal_std: float = 0.05
     seed: int = 0
 
 
