@@ -182,7 +182,7 @@ def _twin_matches(name: str, a: str, b: str, img_a, img_b) -> tuple[np.ndarray, 
         p = pair / f"verified_{m}_magsac.parquet"
         if p.is_file():
             try:
-                xa, xb, src = stage.load_matches(p, p.with_suffix(".json"), pair / f"tentative_{m}.parquet")
+                xa, xb, src = stage.load_matches(p, p.with_suffix(".json"), pair / f"matches_{m}.parquet")
                 return xa, xb, f"workflow {m} {src}"
             except io.InputError:
                 pass

@@ -2,32 +2,6 @@
 # (F with two division distortions, then both focals). Logic in webcam3d.calib.
 
 
-def calib_matches(kind):
-    """Input function: the pair's matches that feed two-view calibration (config matcher,
-    estimator); kind is verified, verified_json or tentative."""
-
-    def fn(wc):
-        m, e = config["calibration"]["matcher"], config["calibration"]["estimator"]
-        base = f"results/{wc.ds}/pairs/{wc.pair}"
-        return {
-            "verified": f"{base}/verified_{m}_{e}.parquet",
-            "verified_json": f"{base}/verified_{m}_{e}.json",
-            "tentative": f"{base}/tentative_{m}.parquet",
-        }[kind]
-
-    return fn
-
-
-def pair_camera(side, what):
-    """Input function: camera.json or background.png of camera a or b of the pair."""
-
-    def fn(wc):
-        cam = wc.pair.split("__")[0 if side == "a" else 1]
-        return f"results/{wc.ds}/cams/{cam}/{what}"
-
-    return fn
-
-
 rule calib_single:
     input:
         background="results/{ds}/cams/{cam}/background.png",
