@@ -54,3 +54,16 @@ rule calib_two_view:
         code=code_version("calib", "camera", "io", "schemas"),
     script:
         "../workflow/scripts/calib_two_view.py"
+
+
+rule calibration_table:
+    input:
+        unpack(calibration_table_inputs),
+    output:
+        "results/{ds}/calibration.csv",
+    log:
+        "logs/{ds}/calibration_table.log",
+    params:
+        code=code_version("calib", "camera", "io"),
+    script:
+        "../workflow/scripts/calibration_table.py"

@@ -150,3 +150,15 @@ def pair_camera(side, what):
         return f"results/{wc.ds}/cams/{cam}/{what}"
 
     return fn
+
+
+def calibration_table_inputs(wc):
+    """Every calibration record of a dataset, plus its ground-truth cameras when known."""
+    gt = DATASETS[wc.ds].get("ground_truth")
+    return {
+        "single": [
+            f"results/{wc.ds}/cams/{c}/calib_single.json" for c in cameras(wc.ds)
+        ],
+        "two": [f"results/{wc.ds}/pairs/{p}/calib_two_view.json" for p in pairs(wc.ds)],
+        "gt": [f"{gt}/cameras.json"] if gt else [],
+    }

@@ -1,0 +1,74 @@
+"""Per-dataset calibration table (paper Tables 4 and 5 layout, plus ground-truth columns):
+one row per camera with the single-view and two-view focal length and distortion, their
+status, and errors against ground truth when it exists. Every number comes from the
+calib_single.json / calib_two_view.json records."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from webcam3d import io
+from webcam3d.camera import Intrinsics, ray_angle_error_deg
+
+
+def _two_view_for(cam: str, two: dict[str, dict]) -> dict | None:
+    """The best two-view record in which `cam` takes part (ok before unreliable, most inliers)."""
+    rank = {"ok": 0, "unreliable": 1, "failed": 2}
+    cands = []
+    for pair, rec in two.items():
+        a, b = pair.split("__")
+        if cam not in (a, b):
+            continue
+        side = "a" if cam == a else "b"
+        cands.append((rank.get(rec.get("status"), 3), -int(rec.get("n_inliers") or 0), pair, side, rec))
+    if not cands:
+        return None
+    _, _, pair, side, rec = min(cands)
+    return {"pair": pair, "status": rec.get("status"), "reason": rec.get("reason"), "f": rec.get(f"f_{side}"),
+            "k": rec.get(f"k_{side}"), "k_pix": rec.get(f"k_pix_{side}"), "params": rec.get(f"params_{side}")}
+
+
+def _num(x) -> float:
+    return float(x) if x is not None else float("nan")
+
+
+def calibration_rows(ds: str, single: dict[str, dict], two: dict[str, dict], gt: dict[str, Intrinsics] | None = None) -> pd.DataFrame:
+    """single: {camera: calib_single record}; two: {pair: calib_two_view record};
+    gt: {camera: true Intrinsics} (optional). Returns one row per camera."""
+    rows = []
+    for cam in sorted(single):
+        s = single[cam]
+        t = _two_view_for(cam, two) or {}
+        row = {
+            "dataset": ds, "camera": cam,
+            "f_single": _num(s.get("f")), "k_single": _num(s.get("k")), "status_single": s.get("status"),
+            "f_two": _num(t.get("f")), "k_two": _num(t.get("k")), "status_two": t.get("status", "missing"),
+            "pair_two": t.get("pair"),
+        }
+        g = (gt or {}).get(cam)
+        if g is not None:
+            row |= {"f_gt": g.f, "k_gt": g.k}
+            for tag, params, k_pix in (("single", s.get("params"), s.get("k_pix")), ("two", t.get("params"), t.get("k_pix"))):
+                f_est = params[0] if params else np.nan
+                row[f"f_err_{tag}_pct"] = 100 * abs(f_est - g.f) / g.f if np.isfinite(f_est) else np.nan
+                kp = _num(k_pix)
+                row[f"ray_dist_{tag}_deg"] = (ray_angle_error_deg(Intrinsics.centred(g.width, g.height, g.f, kp * g.f**2), g)
+                                              if np.isfinite(kp) else np.nan)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def main(single_jsons: list[str | Path], two_jsons: list[str | Path], gt_dir: str | Path | None, ds: str, output: str | Path) -> Path:
+    """results/{ds}/calibration.csv from the dataset's calibration records."""
+    single = {Path(p).parent.name: io.read_json(p) for p in single_jsons}
+    two = {Path(p).parent.name: io.read_json(p) for p in two_jsons}
+    gt = None
+    if gt_dir and (Path(gt_dir) / "cameras.json").is_file():
+        gt = {name: cam.intrinsics for name, (cam, _fps, _t0) in io.read_gt_cameras(gt_dir).items()}
+    df = calibration_rows(ds, single, two, gt)
+    Path(output).parent.mkdir(parents=True, exist_ok=True)
+    df.to_csv(output, index=False)
+    return Path(output)

@@ -1,0 +1,10 @@
+"""Rule adapter: one dataset's calibration table (results/{ds}/calibration.csv)."""
+import logging
+from pathlib import Path
+
+from webcam3d.calib import tables
+
+logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
+i = snakemake.input
+gt_dir = Path(i.gt[0]).parent if i.gt else None
+tables.main(i.single, i.two, gt_dir, snakemake.wildcards.ds, snakemake.output[0])
