@@ -75,6 +75,21 @@ def sift_matches(img_a: np.ndarray, img_b: np.ndarray, n: int = 8000, ratio: flo
     return np.asarray(pa, float).reshape(-1, 2) + 0.5, np.asarray(pb, float).reshape(-1, 2) + 0.5
 
 
+_LEARNED: dict[int, list] = {}
+
+
+def learned_matches(img_a: np.ndarray, img_b: np.ndarray, preset: str = "aliked+lightglue") -> tuple[np.ndarray, np.ndarray]:
+    """ALIKED+LightGlue matches through webcam3d.matching (features cached per image)."""
+    from webcam3d import matching
+
+    conf = matching.CONFS[preset]
+    for img in (img_a, img_b):
+        if id(img) not in _LEARNED:
+            _LEARNED[id(img)] = [img, matching.extract(img, conf)]
+    m = matching.match_features(_LEARNED[id(img_a)][1], _LEARNED[id(img_b)][1], conf)
+    return matching.matches_array(m)
+
+
 # ---------------------------------------------------------------- errors
 def focal_err(f_est: float, f_true: float) -> float:
     return 100.0 * abs(f_est - f_true) / f_true if np.isfinite(f_est) else float("nan")
@@ -122,7 +137,7 @@ def _read_opencv_intrinsics(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return K, d
 
 
-def wildtrack(min_matches: int = 40, two_view: bool = True) -> list[dict]:
+def wildtrack(min_matches: int = 40, two_view: bool = True, matcher: str = "sift") -> list[dict]:
     if not WILDTRACK.is_dir():
         print(f"WILDTRACK: skipped, {WILDTRACK} not found")
         return []
@@ -152,13 +167,13 @@ def wildtrack(min_matches: int = 40, two_view: bool = True) -> list[dict]:
         rows.append({"set": "wildtrack", "kind": "single", "cam": c, "status": rec["status"], "f_err": focal_err(rec["f"], ft), "ray_all": ra, "ray_dist": rd})
     if not two_view:
         return rows
-    print(f"\nWILDTRACK two-view (our SIFT matches, loose MAGSAC++ prefilter; pairs with >= {min_matches} prefiltered matches)")
+    print(f"\nWILDTRACK two-view ({matcher} matches, loose MAGSAC++ prefilter; pairs with >= {min_matches} prefiltered matches)")
     print(f"{'pair':6} {'match':>5} {'inl':>5} {'status':10} {'f_a':>6} {'f_b':>6} {'err_a%':>6} {'err_b%':>6} {'rdist_a':>7} {'rdist_b':>7} {'ray_a':>6} {'ray_b':>6} {'rms':>5} {'s':>5}  reason")
     for a, b in combinations(names, 2):
-        xa, xb = sift_matches(imgs[a], imgs[b])
+        xa, xb = sift_matches(imgs[a], imgs[b]) if matcher == "sift" else learned_matches(imgs[a], imgs[b])
         keep = stage.prefilter(xa, xb, (w, h), (w, h))
         if keep.sum() < min_matches:
-            print(f"{a}-{b:3} {int(keep.sum()):5d}  skipped: fewer than {min_matches} prefiltered SIFT matches")
+            print(f"{a}-{b:3} {int(keep.sum()):5d}  skipped: fewer than {min_matches} prefiltered {matcher} matches")
             continue
         rec = tv.calibrate_two_view(xa[keep], xb[keep], (w, h), (w, h))
         (Ka, da), (Kb, db) = gts[a], gts[b]
@@ -288,6 +303,7 @@ def main() -> None:
     ap.add_argument("--wildtrack", action="store_true")
     ap.add_argument("--speed", action="store_true")
     ap.add_argument("--single-only", action="store_true", help="WILDTRACK: skip the two-view part")
+    ap.add_argument("--matcher", choices=["sift", "learned"], default="sift", help="WILDTRACK two-view matches")
     args = ap.parse_args()
     every = not (args.twins or args.wildtrack or args.speed)
     if every or args.speed:
@@ -295,7 +311,7 @@ def main() -> None:
     if every or args.twins:
         twins()
     if every or args.wildtrack:
-        wildtrack(two_view=not args.single_only)
+        wildtrack(two_view=not args.single_only, matcher=args.matcher)
 
 
 if __name__ == "__main__":

@@ -39,6 +39,8 @@ verification:                # per pair F + reliability (webcam3d.verification)
 calibration:                 # self-calibration (rules/calibration.smk, webcam3d.calib)
   matcher: learned           # verified matches that feed two-view calibration: matcher ...
   estimator: magsac          # ... and estimator (falls back to the tentative matches when not ok)
+  anchor_single: true        # two-view: when F gives no stable pair of focals, keep a camera's
+                             # single-view focal (status ok) and take the other one from F
   two_view:                  # webcam3d.calib.two_view.TwoViewConf (all keys optional)
     threshold_px: 2.0        # inlier threshold, distorted Sampson error (px)
     min_inliers: 30

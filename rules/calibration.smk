@@ -26,6 +26,7 @@ rule calib_single:
 
 rule calib_two_view:
     input:
+        unpack(calib_anchors),
         verified=calib_matches("verified"),
         verified_json=calib_matches("verified_json"),
         tentative=calib_matches("tentative"),

@@ -162,3 +162,14 @@ def calibration_table_inputs(wc):
         "two": [f"results/{wc.ds}/pairs/{p}/calib_two_view.json" for p in pairs(wc.ds)],
         "gt": [f"{gt}/cameras.json"] if gt else [],
     }
+
+
+def calib_anchors(wc):
+    """Single-view calibrations of both cameras when calibration.anchor_single is on."""
+    if not config["calibration"]["anchor_single"]:
+        return {}
+    a, b = w3c.split_pair(wc.pair)
+    return {
+        "calib_single_a": f"results/{wc.ds}/cams/{a}/calib_single.json",
+        "calib_single_b": f"results/{wc.ds}/cams/{b}/calib_single.json",
+    }

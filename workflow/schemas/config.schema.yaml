@@ -121,6 +121,7 @@ properties:
     properties:
       matcher: {type: string, enum: [sift, learned], default: learned, description: matches feeding two-view calibration}
       estimator: {type: string, enum: [ransac, magsac], default: magsac}
+      anchor_single: {type: boolean, default: true, description: anchor two-view focals on reliable single-view focals when F alone is unstable}
       two_view:
         type: object
         additionalProperties: false
@@ -137,6 +138,7 @@ properties:
           max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.15}
           min_axes_distance: {type: number, minimum: 0, default: 0.02}
           max_homography_fraction: {type: number, minimum: 0, maximum: 1, default: 0.85}
+          max_anchor_residual: {type: number, exclusiveMinimum: 0, default: 0.05}
       single:
         type: object
         additionalProperties: false

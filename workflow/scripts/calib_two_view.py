@@ -9,4 +9,5 @@ conf = {k: v for k, v in snakemake.params.conf.items() if k in ("two_view", "see
 stage.main_two_view(
     conf, i.verified, i.verified_json, i.tentative, i.camera_a, i.camera_b, o.calib,
     i.background_a, i.background_b, o.undistorted_a, o.undistorted_b,
+    i.get("calib_single_a"), i.get("calib_single_b"),
 )

@@ -40,6 +40,7 @@ def single_conf(conf: dict | None) -> SingleViewConf:
 
 
 def two_view_conf(conf: dict | None) -> TwoViewConf:
+    """TwoViewConf from the `calibration` section (its `two_view` keys, plus the global seed)."""
     conf = conf or {}
     return _conf(TwoViewConf, conf.get("two_view"), conf.get("seed"))
 
@@ -97,8 +98,11 @@ def load_matches(verified: str | Path, verified_json: str | Path | None, tentati
 def main_two_view(conf: dict | None, verified: str | Path, verified_json: str | Path | None,
                   tentative: str | Path | None, camera_a: str | Path, camera_b: str | Path, output: str | Path,
                   background_a: str | Path | None = None, background_b: str | Path | None = None,
-                  undistorted_a: str | Path | None = None, undistorted_b: str | Path | None = None) -> Path:
-    """Two-view calibration of a pair from its matches (distorted pixels)."""
+                  undistorted_a: str | Path | None = None, undistorted_b: str | Path | None = None,
+                  calib_single_a: str | Path | None = None, calib_single_b: str | Path | None = None) -> Path:
+    """Two-view calibration of a pair from its matches (distorted pixels). With the cameras'
+    calib_single.json given (status ok), their focal lengths anchor the pair when the
+    two-focal solution from F is unstable (see calibrate_two_view)."""
     ia, ib = io.read_json(camera_a), io.read_json(camera_b)
     size_a = (int(ia["width"]), int(ia["height"]))
     size_b = (int(ib["width"]), int(ib["height"]))
@@ -109,7 +113,8 @@ def main_two_view(conf: dict | None, verified: str | Path, verified_json: str | 
         keep = prefilter(xa, xb, size_a, size_b, seed=tv_conf.seed)
         note += f", verification failed: own prefilter kept {int(keep.sum())}, then own LO-RANSAC"
         xa, xb = xa[keep], xb[keep]
-    rec = calibrate_two_view(xa, xb, size_a, size_b, tv_conf)
+    anchors = [_single_focal(p) for p in (calib_single_a, calib_single_b)]
+    rec = calibrate_two_view(xa, xb, size_a, size_b, tv_conf, f_known_a=anchors[0], f_known_b=anchors[1])
     rec["matches_source"] = source
     rec["reason"] = f"{rec['reason']} [{note}]"
     rec["camera_a"], rec["camera_b"] = ia.get("camera"), ib.get("camera")
@@ -120,6 +125,17 @@ def main_two_view(conf: dict | None, verified: str | Path, verified_json: str | 
             lam = lam if lam is not None and np.isfinite(lam) else 0.0
             io.write_image(_annotate(undistort_image(img, lam), f"two-view ({tag}): {rec['status']}"), out)
     return Path(output)
+
+
+def _single_focal(path: str | Path | None) -> tuple[float, float] | None:
+    """(f, 1-sigma) of a calib_single.json with status ok, else None."""
+    if not path:
+        return None
+    rec = io.read_json(path)
+    f, sd = rec.get("f"), rec.get("f_std")
+    if rec.get("status") != "ok" or f is None or not np.isfinite(f) or f <= 0:
+        return None
+    return float(f), float(sd) if sd is not None and np.isfinite(sd) else 0.05 * float(f)
 
 
 def _annotate(img: np.ndarray, text: str) -> np.ndarray:

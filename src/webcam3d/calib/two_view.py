@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, minimize_scalar
 from scipy.spatial.transform import Rotation
 
 Array = np.ndarray
@@ -53,6 +53,7 @@ class TwoViewConf:
     max_rel_focal_std: float = 0.15  # focal 1-sigma / focal above this -> unreliable
     min_axes_distance: float = 0.02  # principal-point epipolar distance (scaled units)
     max_homography_fraction: float = 0.85  # inliers explained by one homography -> unreliable
+    max_anchor_residual: float = 0.05  # singular-value gap of E with a known focal (anchored mode)
     seed: int = 0
 
 
@@ -267,33 +268,55 @@ def principal_axes_distance(F: Array) -> float:
     return float(abs(p @ F @ p) / np.sqrt(Fp[0] ** 2 + Fp[1] ** 2 + Ftp[0] ** 2 + Ftp[1] ** 2))
 
 
-def _focal_sensitivity(ref: dict, sa: float, sb: float) -> tuple[Array, Array]:
-    """1-sigma of (f_a, f_b) in scaled units, propagated from the refinement's Gauss-Newton
-    covariance (robust noise estimate). Returns (std [2], f [2])."""
+def focal_given_other(F: Array, f_known: float, known: str = "a") -> tuple[float, float]:
+    """Focal of the other camera from F (scaled coordinates, principal points at the origin)
+    when one focal is known (scaled units): the f that makes E = K_b^T F K_a have two equal
+    singular values. Returns (f_other, residual (s1 - s2) / s1 at the optimum); well
+    conditioned in many configurations where Bougnoux's two-focal formula is not."""
+    if not (np.isfinite(f_known) and f_known > 0):
+        return float("nan"), float("nan")
+
+    def cost(log_f: float) -> float:
+        f = np.exp(log_f)
+        fa, fb = (f_known, f) if known == "a" else (f, f_known)
+        sv = np.linalg.svd(np.diag([fb, fb, 1.0]) @ F @ np.diag([fa, fa, 1.0]), compute_uv=False)
+        return float((sv[0] - sv[1]) / sv[0])
+
+    grid = np.linspace(np.log(0.1), np.log(20.0), 120)
+    j = int(np.argmin([cost(g) for g in grid]))
+    lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, len(grid) - 1)]
+    res = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10})
+    return float(np.exp(res.x)), float(res.fun)
+
+
+def _sensitivity(ref: dict, focals) -> tuple[Array, Array]:
+    """1-sigma of focals(x) [2] (scaled units), propagated from the refinement's Gauss-Newton
+    covariance with a robust noise estimate. Returns (std [2], value [2])."""
     J = ref["jac"]
     r = ref["resid"]
-    dof = max(len(r) - 8, 1)
     sigma2 = (1.4826 * np.median(np.abs(r))) ** 2 if len(r) else np.nan
-    sigma2 = max(sigma2, np.sum(r**2) / dof * 1e-6)
-    try:
-        cov = np.linalg.pinv(J.T @ J) * sigma2
-    except np.linalg.LinAlgError:
-        return np.full(2, np.inf), np.full(2, np.nan)
-
-    def focals(x):
-        f2 = np.array(bougnoux_f2(_rank2_F(ref["U0"], ref["V0"], x)))
-        return np.sqrt(np.where(f2 > 0, f2, np.nan))
-
-    f0 = focals(ref["x"])
-    G = np.zeros((2, len(ref["x"])))
+    sigma2 = max(sigma2, 1e-24)
+    cov = np.linalg.pinv(J.T @ J) * sigma2
+    f0 = np.asarray(focals(ref["x"]), float)
+    G = np.zeros((len(f0), len(ref["x"])))
     for i in range(len(ref["x"])):
         h = 1e-6 * max(1.0, abs(ref["x"][i]))
         xp, xm = ref["x"].copy(), ref["x"].copy()
         xp[i] += h
         xm[i] -= h
-        G[:, i] = (focals(xp) - focals(xm)) / (2 * h)
+        G[:, i] = (np.asarray(focals(xp)) - np.asarray(focals(xm))) / (2 * h)
     std = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", G, cov, G), 0))
-    return std, f0
+    return np.where(np.isfinite(f0), std, np.inf), f0
+
+
+def _focal_sensitivity(ref: dict, sa: float, sb: float) -> tuple[Array, Array]:
+    """Bougnoux focals (scaled units) and their 1-sigma: (std [2], f [2])."""
+
+    def focals(x):
+        f2 = np.array(bougnoux_f2(_rank2_F(ref["U0"], ref["V0"], x)))
+        return np.sqrt(np.where(f2 > 0, f2, np.nan))
+
+    return _sensitivity(ref, focals)
 
 
 def homography_fraction(qa: Array, qb: Array, lam_a: float, lam_b: float, sa: float, sb: float, thr_px: float, seed: int = 0) -> float:
@@ -318,7 +341,8 @@ def _coverage(p: Array, width: int, height: int) -> float:
 
 
 def calibrate_two_view(
-    xa: Array, xb: Array, size_a: tuple[int, int], size_b: tuple[int, int], conf: TwoViewConf = TwoViewConf()
+    xa: Array, xb: Array, size_a: tuple[int, int], size_b: tuple[int, int], conf: TwoViewConf = TwoViewConf(),
+    f_known_a: tuple[float, float] | None = None, f_known_b: tuple[float, float] | None = None,
 ) -> dict:
     """F with two division distortions and both focal lengths from correspondences.
 
@@ -327,6 +351,11 @@ def calibrate_two_view(
     F (undistorted-pinhole-pixel convention, x_b^T F x_a = 0), k_a, k_b (SIMPLE_DIVISION),
     k_pix_a, k_pix_b (1/px^2), f_a, f_b, cx/cy, params_a/params_b (f, cx, cy, k), inliers
     (bool list), n_inliers, rms_sampson_px, coverage, focal std, status, reason, seconds.
+
+    f_known_a / f_known_b: optional (f, 1-sigma) in pixels, e.g. a reliable single-view
+    focal. They are used only when the two-focal solution from F is impossible or unstable:
+    then the anchor's focal is kept and the other camera's focal comes from F given it
+    (`focal_source` says which; `f_a_two_view`, `f_b_two_view` keep the pure two-view values).
     """
     t0 = time.perf_counter()
     xa, xb = np.asarray(xa, float), np.asarray(xb, float)
@@ -344,7 +373,8 @@ def calibrate_two_view(
         "f_a": np.nan, "f_b": np.nan, "f_a_std": np.nan, "f_b_std": np.nan,
         "params_a": None, "params_b": None,
         "n_inliers": 0, "inliers": [], "rms_sampson_px": np.nan,
-        "coverage_a": 0.0, "coverage_b": 0.0, "axes_distance": np.nan,
+        "coverage_a": 0.0, "coverage_b": 0.0, "axes_distance": np.nan, "homography_fraction": np.nan,
+        "f_a_two_view": np.nan, "f_b_two_view": np.nan, "focal_rel_std": np.nan, "focal_source": None, "anchored": None,
         "conf": asdict(conf),
     }
 
@@ -401,29 +431,88 @@ def calibrate_two_view(
     if rec["n_inliers"] < conf.min_inliers:
         return done("failed", f"too few inliers ({rec['n_inliers']} < {conf.min_inliers})")
     f2a, f2b = bougnoux_f2(F)
-    std, fq = _focal_sensitivity(ref, sa, sb)
-    problems = []
+    std, _fq = _focal_sensitivity(ref, sa, sb)
+    geometry = []  # problems of the pair's geometry, whatever gives the focal lengths
     if min(rec["coverage_a"], rec["coverage_b"]) < conf.min_coverage:
-        problems.append(f"inliers cover only {min(rec['coverage_a'], rec['coverage_b']):.1%} of an image")
+        geometry.append(f"inliers cover only {min(rec['coverage_a'], rec['coverage_b']):.1%} of an image")
     if rec["homography_fraction"] > conf.max_homography_fraction:
-        problems.append(f"scene nearly planar or distant: one homography explains {rec['homography_fraction']:.0%} "
+        geometry.append(f"scene nearly planar or distant: one homography explains {rec['homography_fraction']:.0%} "
                         "of the inliers, F and focal lengths are ill-conditioned")
+    focal = []  # problems of the two-focal (Bougnoux) solution
+    fa = np.sqrt(f2a) * sa if f2a > 0 else np.nan
+    fb = np.sqrt(f2b) * sb if f2b > 0 else np.nan
+    rec["f_a_two_view"], rec["f_b_two_view"] = fa, fb
     if not (f2a > 0 and f2b > 0):
-        problems.insert(0, f"focal from F impossible (f_a^2={f2a:.3g}, f_b^2={f2b:.3g} in scaled units; "
-                        "F and distortions kept)")
-        return done("failed", "; ".join(problems))
-    fa, fb = np.sqrt(f2a) * sa, np.sqrt(f2b) * sb
-    rec["f_a"], rec["f_b"] = fa, fb
-    rec["f_a_std"], rec["f_b_std"] = std[0] * sa, std[1] * sb
-    rec["k_a"], rec["k_b"] = la * (fa / sa) ** 2, lb * (fb / sb) ** 2
-    rec["params_a"] = [fa, ca[0], ca[1], rec["k_a"]]
-    rec["params_b"] = [fb, cb[0], cb[1], rec["k_b"]]
-    rel = max(std[0] / np.sqrt(f2a), std[1] / np.sqrt(f2b))
+        focal.append(f"focal from F impossible (f_a^2={f2a:.3g}, f_b^2={f2b:.3g} in scaled units)")
+        rel = np.inf
+    else:
+        rec["f_a_two_view_std"], rec["f_b_two_view_std"] = std[0] * sa, std[1] * sb
+        rel = float(max(std[0] / np.sqrt(f2a), std[1] / np.sqrt(f2b)))
+        if rec["axes_distance"] < conf.min_axes_distance:
+            focal.append(f"optical axes nearly coplanar (principal-point epipolar distance {rec['axes_distance']:.3g})")
+        if not np.isfinite(rel) or rel > conf.max_rel_focal_std:
+            focal.append(f"focal from F unstable (relative 1-sigma {rel:.2f} > {conf.max_rel_focal_std})")
     rec["focal_rel_std"] = rel
-    if rec["axes_distance"] < conf.min_axes_distance:
-        problems.append(f"optical axes nearly coplanar (principal-point epipolar distance {rec['axes_distance']:.3g})")
-    if not np.isfinite(rel) or rel > conf.max_rel_focal_std:
-        problems.append(f"focal from F unstable (relative 1-sigma {rel:.2f} > {conf.max_rel_focal_std})")
-    if problems:
+    rec["focal_source"] = "two-view"
+    if focal and (f_known_a is not None or f_known_b is not None):
+        anch = _anchored(ref, F, sa, sb, f_known_a, f_known_b, conf)
+        rec["anchored"] = anch
+        if anch["ok"]:
+            fa, fb, rel = anch["f_a"], anch["f_b"], anch["rel_std"]
+            rec["focal_source"] = anch["source"]
+            geometry.append(f"two-view focal not used ({'; '.join(focal)}); {anch['source']}")
+            focal = []
+        else:
+            focal.append(f"anchored focal not usable either ({anch['reason']})")
+    if np.isfinite(fa) and np.isfinite(fb):
+        rec["f_a"], rec["f_b"] = fa, fb
+        rec["f_a_std"], rec["f_b_std"] = (std[0] * sa, std[1] * sb) if rec["focal_source"] == "two-view" else (
+            rec["anchored"]["f_a_std"], rec["anchored"]["f_b_std"])
+        rec["k_a"], rec["k_b"] = la * (fa / sa) ** 2, lb * (fb / sb) ** 2
+        rec["params_a"] = [fa, ca[0], ca[1], rec["k_a"]]
+        rec["params_b"] = [fb, cb[0], cb[1], rec["k_b"]]
+    problems = focal + geometry
+    if not (np.isfinite(fa) and np.isfinite(fb)):
+        return done("failed", "; ".join(problems + ["F and distortions kept, no focal lengths"]))
+    if focal or any(not g.startswith("two-view focal not used") for g in geometry):
         return done("unreliable", "; ".join(problems))
-    return done("ok", f"{rec['n_inliers']}/{len(xa)} inliers, rms {rec['rms_sampson_px']:.2f} px")
+    note = f" ({geometry[0]})" if geometry else ""
+    return done("ok", f"{rec['n_inliers']}/{len(xa)} inliers, rms {rec['rms_sampson_px']:.2f} px{note}")
+
+
+def _anchored(ref: dict, F: Array, sa: float, sb: float, f_known_a, f_known_b, conf: TwoViewConf) -> dict:
+    """The other focal from F given one known focal (pixels, with 1-sigma): the known one
+    with the smaller relative uncertainty anchors. Returns a dict with ok, f_a, f_b (px),
+    their 1-sigma, rel_std, residual, source, reason."""
+    cands = [(fk[1] / fk[0], side, fk) for side, fk in (("a", f_known_a), ("b", f_known_b))
+             if fk is not None and np.isfinite(fk[0]) and fk[0] > 0]
+    if not cands:
+        return {"ok": False, "reason": "no usable known focal"}
+    _, side, (fk, fk_std) = min(cands)
+    s_known, s_other = (sa, sb) if side == "a" else (sb, sa)
+    other = "b" if side == "a" else "a"
+    f_o, resid = focal_given_other(F, fk / s_known, side)
+
+    def focals(x):
+        return [focal_given_other(_rank2_F(ref["U0"], ref["V0"], x), fk / s_known, side)[0]]
+
+    std_F, _ = _sensitivity(ref, focals)
+    h = 1e-4 * fk / s_known
+    df = (focal_given_other(F, fk / s_known + h, side)[0] - focal_given_other(F, fk / s_known - h, side)[0]) / (2 * h)
+    std_o = float(np.hypot(std_F[0], df * (fk_std if np.isfinite(fk_std) else 0.0) / s_known)) * s_other
+    f_o *= s_other
+    rel = std_o / f_o if np.isfinite(f_o) else np.inf
+    out = {"known": side, "f_known": fk, "f_known_std": fk_std, f"f_{other}_from_F": f_o, "residual": resid,
+           "rel_std": max(rel, fk_std / fk if np.isfinite(fk_std) else 0.0),
+           f"f_{side}": fk, f"f_{other}": f_o, f"f_{side}_std": fk_std, f"f_{other}_std": std_o,
+           "source": f"f_{side} from single view, f_{other} from F given f_{side}"}
+    problems = []
+    if not np.isfinite(f_o):
+        problems.append("no solution")
+    if resid > conf.max_anchor_residual:
+        problems.append(f"E not essential with the known focal (singular-value gap {resid:.2f})")
+    if rel > conf.max_rel_focal_std:
+        problems.append(f"focal from F given f_{side} unstable (relative 1-sigma {rel:.2f})")
+    out["ok"] = not problems
+    out["reason"] = "; ".join(problems) or "ok"
+    return out

@@ -81,3 +81,19 @@ def test_conf_errors():
     with pytest.raises(ValueError, match="unknown keys"):
         stage.two_view_conf({"two_view": {"nope": 1}})
     assert stage.single_conf({"seed": 3}).seed == 3
+
+
+def test_main_two_view_anchor(tmp_path):
+    from test_two_view import _webcam_pair
+
+    ua, ub = _webcam_pair(0)
+    io.write_json({"width": 1920, "height": 1080}, tmp_path / "a.json")
+    io.write_json({"width": 1280, "height": 720}, tmp_path / "b.json")
+    _write_matches(tmp_path / "v.parquet", ua, ub)
+    io.write_json({"status": "ok", "f": 1500.0, "f_std": 15.0}, tmp_path / "sa.json")
+    io.write_json({"status": "failed", "f": None}, tmp_path / "sb.json")
+    rec = io.read_json(stage.main_two_view({}, tmp_path / "v.parquet", None, None, tmp_path / "a.json", tmp_path / "b.json",
+                                           tmp_path / "c.json", calib_single_a=tmp_path / "sa.json",
+                                           calib_single_b=tmp_path / "sb.json"))
+    assert rec["status"] == "ok" and rec["focal_source"].startswith("f_a from single view")
+    assert rec["f_b"] == pytest.approx(1000.0, rel=0.03)

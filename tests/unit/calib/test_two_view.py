@@ -123,3 +123,42 @@ def test_bougnoux_known():
     Fc = T([960, 540]).T @ F @ T([640, 360])
     f2a, f2b = tv.bougnoux_f2(Fc)
     assert np.sqrt(f2a) == pytest.approx(900.0, rel=1e-9) and np.sqrt(f2b) == pytest.approx(1500.0, rel=1e-9)
+
+
+def _webcam_pair(seed):
+    """Webcam-like pair: high cameras looking at roughly the same far area (ill-posed for two focals)."""
+    rng = np.random.default_rng(seed)
+    ia = Intrinsics.centred(1920, 1080, 1500.0, -0.2)
+    ib = Intrinsics.centred(1280, 720, 1000.0, -0.1)
+    a = Camera("a", ia, Pose.look_at([0, 0, 15], [0, 60, 2]))
+    b = Camera("b", ib, Pose.look_at([35, 10, 12], [3, 55, 2]))
+    X = np.r_[np.c_[rng.uniform(-40, 40, 3000), rng.uniform(20, 150, 3000), np.zeros(3000)],
+              np.c_[rng.uniform(-40, 40, 3000), rng.choice([90, 120, 150], 3000), rng.uniform(0, 25, 3000)]]
+    ua, ub = a.project(X)[0], b.project(X)[0]
+    m = a.in_image(ua) & b.in_image(ub)
+    sel = rng.choice(m.sum(), 500, replace=False)
+    return ua[m][sel] + rng.normal(0, 0.7, (500, 2)), ub[m][sel] + rng.normal(0, 0.7, (500, 2))
+
+
+def test_anchored_focal():
+    ua, ub = _webcam_pair(0)
+    pure = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720))
+    assert pure["status"] in ("unreliable", "failed") and pure["focal_source"] == "two-view"
+    rec = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720), f_known_a=(1500.0, 15.0))
+    assert rec["status"] == "ok", rec["reason"]
+    assert rec["focal_source"].startswith("f_a from single view") and rec["f_a"] == 1500.0
+    assert _rel(rec["f_b"], 1000.0) < 0.03 and rec["params_b"][3] == pytest.approx(rec["lam_b"] * (rec["f_b"] / 640) ** 2)
+    # the pure values stay in the record
+    assert rec["f_a_two_view"] == pure["f_a_two_view"] or np.isnan(pure["f_a_two_view"])
+
+
+def test_focal_given_other_exact():
+    a, b, _, _ = _scene(12)
+    F = fundamental_from_cameras(a, b)
+    T = lambda c: np.array([[1, 0, c[0]], [0, 1, c[1]], [0, 0, 1.0]])  # noqa: E731
+    sa, sb = 640.0, 960.0  # scaled coordinates as in calibrate_two_view
+    Fs = np.diag([sb, sb, 1.0]) @ T([960, 540]).T @ F @ T([640, 360]) @ np.diag([sa, sa, 1.0])
+    fb, resid = tv.focal_given_other(Fs, 900.0 / sa, "a")
+    assert fb * sb == pytest.approx(1500.0, rel=1e-6) and resid < 1e-8
+    fa, _ = tv.focal_given_other(Fs, 1500.0 / sb, "b")
+    assert fa * sa == pytest.approx(900.0, rel=1e-6)
