@@ -214,8 +214,9 @@ def twins() -> list[dict]:
         print(f"twins not generated (run the synth rules first): {', '.join(missing)}")
     if not present:
         return rows
-    print("\nTwins single-view (background of each camera)")
+    print("\nTwins single-view (background of each camera); ray_dist: estimated k_pix with the true focal")
     print(f"{'twin':8} {'cam':5} {'status':10} {'f_est':>7} {'f_true':>7} {'f_err%':>6} {'k_est':>7} {'k_true':>7} {'ray_dist':>8} {'ray_all':>7}  reason")
+    singles: dict[tuple[str, str], dict] = {}
     for name in present:
         gt = io.read_gt_cameras(TWINS_DIR / name / "ground_truth")
         for cam, (c, _fps, _t0) in sorted(gt.items()):
@@ -224,14 +225,15 @@ def twins() -> list[dict]:
                 print(f"{name:8} {cam:5} no background image")
                 continue
             rec = sv.calibrate_single_view(bg)
+            singles[(name, cam)] = rec
             ti = c.intrinsics
             rd = ray_angle_error_deg(Intrinsics(ti.width, ti.height, ti.f, ti.width / 2, ti.height / 2, rec["k_pix"] * ti.f**2), ti) if np.isfinite(rec["k_pix"]) else float("nan")
             ra = ray_angle_error_deg(Intrinsics(ti.width, ti.height, *rec["params"]), ti) if rec["params"] else float("nan")
             print(f"{name:8} {cam:5} {rec['status']:10} {_fmt(rec['f'], 0):>7} {ti.f:7.0f} {_fmt(focal_err(rec['f'], ti.f), 1):>6} "
                   f"{_fmt(rec['k'], 3):>7} {ti.k:7.3f} {_fmt(rd):>8} {_fmt(ra):>7}  {rec['reason']}")
             rows.append({"set": name, "kind": "single", "cam": cam, "status": rec["status"], "f_err": focal_err(rec["f"], ti.f), "ray_dist": rd, "ray_all": ra})
-    print("\nTwins two-view")
-    print(f"{'twin':8} {'pair':10} {'matches':>7} {'inl':>5} {'status':10} {'err_a%':>6} {'err_b%':>6} {'ray_d_a':>7} {'ray_d_b':>7} {'ray_a':>6} {'ray_b':>6} {'s':>4}  source / reason")
+    print("\nTwins two-view (pure: focals from F only; anchored: single-view focal of a camera with status ok + the other from F)")
+    print(f"{'twin':8} {'pair':10} {'mode':8} {'matches':>7} {'inl':>5} {'status':10} {'err_a%':>6} {'err_b%':>6} {'ray_d_a':>7} {'ray_d_b':>7} {'ray_a':>6} {'ray_b':>6} {'s':>4}  source / reason")
     for name in present:
         gt = io.read_gt_cameras(TWINS_DIR / name / "ground_truth")
         for a, b in combinations(sorted(gt), 2):
@@ -240,17 +242,29 @@ def twins() -> list[dict]:
             if ba is None or bb is None:
                 continue
             xa, xb, src = _twin_matches(name, a, b, ba, bb)
-            rec = tv.calibrate_two_view(xa, xb, (ia.width, ia.height), (ib.width, ib.height))
-            ea, eb = focal_err(rec["f_a"], ia.f), focal_err(rec["f_b"], ib.f)
-            rda = ray_angle_error_deg(Intrinsics.centred(ia.width, ia.height, ia.f, rec["k_pix_a"] * ia.f**2), ia) if np.isfinite(rec["k_pix_a"]) else float("nan")
-            rdb = ray_angle_error_deg(Intrinsics.centred(ib.width, ib.height, ib.f, rec["k_pix_b"] * ib.f**2), ib) if np.isfinite(rec["k_pix_b"]) else float("nan")
-            raa = ray_angle_error_deg(Intrinsics(ia.width, ia.height, *rec["params_a"]), ia) if rec["params_a"] else float("nan")
-            rab = ray_angle_error_deg(Intrinsics(ib.width, ib.height, *rec["params_b"]), ib) if rec["params_b"] else float("nan")
-            print(f"{name:8} {a + '-' + b:10} {len(xa):7d} {rec['n_inliers']:5d} {rec['status']:10} {_fmt(ea, 1):>6} {_fmt(eb, 1):>6} "
-                  f"{_fmt(rda):>7} {_fmt(rdb):>7} {_fmt(raa):>6} {_fmt(rab):>6} {rec['seconds']:4.1f}  {src} / {rec['reason']}")
-            rows.append({"set": name, "kind": "two", "pair": f"{a}-{b}", "status": rec["status"], "f_err": [ea, eb], "ray_dist": [rda, rdb], "ray_all": [raa, rab]})
+            anchors = [_anchor(singles.get((name, c))) for c in (a, b)]
+            for mode in ("pure", "anchored"):
+                if mode == "anchored" and not any(anchors):
+                    continue
+                kw = {"f_known_a": anchors[0], "f_known_b": anchors[1]} if mode == "anchored" else {}
+                rec = tv.calibrate_two_view(xa, xb, (ia.width, ia.height), (ib.width, ib.height), **kw)
+                ea, eb = focal_err(rec["f_a"], ia.f), focal_err(rec["f_b"], ib.f)
+                rda = ray_angle_error_deg(Intrinsics.centred(ia.width, ia.height, ia.f, rec["k_pix_a"] * ia.f**2), ia) if np.isfinite(rec["k_pix_a"]) else float("nan")
+                rdb = ray_angle_error_deg(Intrinsics.centred(ib.width, ib.height, ib.f, rec["k_pix_b"] * ib.f**2), ib) if np.isfinite(rec["k_pix_b"]) else float("nan")
+                raa = ray_angle_error_deg(Intrinsics(ia.width, ia.height, *rec["params_a"]), ia) if rec["params_a"] else float("nan")
+                rab = ray_angle_error_deg(Intrinsics(ib.width, ib.height, *rec["params_b"]), ib) if rec["params_b"] else float("nan")
+                print(f"{name:8} {a + '-' + b:10} {mode:8} {len(xa):7d} {rec['n_inliers']:5d} {rec['status']:10} {_fmt(ea, 1):>6} {_fmt(eb, 1):>6} "
+                      f"{_fmt(rda):>7} {_fmt(rdb):>7} {_fmt(raa):>6} {_fmt(rab):>6} {rec['seconds']:4.1f}  {src} / {rec['reason']}")
+                rows.append({"set": name, "kind": "two" if mode == "pure" else "anchored", "pair": f"{a}-{b}", "status": rec["status"],
+                             "f_err": [ea, eb], "ray_dist": [rda, rdb], "ray_all": [raa, rab]})
     _twin_summary(rows)
     return rows
+
+
+def _anchor(rec: dict | None) -> tuple[float, float] | None:
+    if not rec or rec["status"] != "ok" or not np.isfinite(rec["f"]):
+        return None
+    return rec["f"], rec["f_std"] if np.isfinite(rec["f_std"]) else 0.05 * rec["f"]
 
 
 def _background(name: str, cam: str) -> np.ndarray | None:
@@ -261,18 +275,25 @@ def _background(name: str, cam: str) -> np.ndarray | None:
 
 
 def _twin_summary(rows: list[dict]) -> None:
-    two = [r for r in rows if r["kind"] == "two"]
-    ferr = [e for r in two for e in r["f_err"]]
-    rays = [e for r in two for e in r["ray_dist"]]
-    ok = [e for r in two if r["status"] == "ok" for e in r["f_err"]]
-    single = [r for r in rows if r["kind"] == "single" and r["status"] == "ok"]
-    print("\nTwins summary")
-    print(f"  two-view focal error, median over all cameras (failures count as missing): {_fmt(np.nanmedian(ferr) if ferr else np.nan, 1)} %  (target <= 5 %)")
-    print(f"  two-view focal error, median over cameras of status-ok pairs: {_fmt(np.nanmedian(ok) if ok else np.nan, 1)} %")
-    print(f"  two-view distortion ray angle (true f), mean over cameras: {_fmt(np.nanmean(rays) if rays else np.nan, 3)} deg  (target <= 0.2)")
+    print("\nTwins summary (cameras of all generated twins; a failed calibration counts as missing, see the tables)")
+    for kind, label in (("two", "two-view (pure)"), ("anchored", "two-view anchored on single-view")):
+        sel = [r for r in rows if r["kind"] == kind]
+        if not sel:
+            continue
+        ferr = [e for r in sel for e in r["f_err"]]
+        ok = [e for r in sel if r["status"] == "ok" for e in r["f_err"]]
+        rays = [e for r in sel for e in r["ray_dist"]]
+        n_ok = sum(r["status"] == "ok" for r in sel)
+        print(f"  {label}: focal error median over all cameras with a value {_fmt(np.nanmedian(ferr) if np.isfinite(ferr).any() else np.nan, 1)} % "
+              f"(target <= 5 %); over status-ok pairs {_fmt(np.nanmedian(ok) if ok else np.nan, 1)} % ({n_ok}/{len(sel)} pairs ok); "
+              f"distortion ray angle (true f) mean {_fmt(np.nanmean(rays) if np.isfinite(rays).any() else np.nan, 3)} deg, "
+              f"max {_fmt(np.nanmax(rays) if np.isfinite(rays).any() else np.nan, 3)} deg (target <= 0.2)")
+    single = [r for r in rows if r["kind"] == "single"]
+    ok = [r for r in single if r["status"] == "ok"]
     if single:
-        print(f"  single-view focal error where status ok: median {_fmt(np.nanmedian([r['f_err'] for r in single]), 1)} %, "
-              f"max {_fmt(np.nanmax([r['f_err'] for r in single]), 1)} %  (target <= 10 %), {len(single)} cameras")
+        print(f"  single-view: {len(ok)}/{len(single)} cameras ok; focal error where ok: median "
+              f"{_fmt(np.nanmedian([r['f_err'] for r in ok]) if ok else np.nan, 1)} %, max {_fmt(np.nanmax([r['f_err'] for r in ok]) if ok else np.nan, 1)} % "
+              f"(target <= 10 %); distortion ray angle where k found: mean {_fmt(np.nanmean([r['ray_dist'] for r in single]), 3)} deg")
 
 
 # ---------------------------------------------------------------- speed

@@ -72,3 +72,28 @@ def main(single_jsons: list[str | Path], two_jsons: list[str | Path], gt_dir: st
     Path(output).parent.mkdir(parents=True, exist_ok=True)
     df.to_csv(output, index=False)
     return Path(output)
+
+
+def write_all(calibration_csvs: list[str | Path], out_dir: str | Path) -> tuple[Path, Path]:
+    """Concatenate per-dataset calibration.csv files into out_dir/calibration.csv and a
+    Markdown table (focal lengths and distortions side by side, paper Tables 4 and 5 plus
+    ground truth) out_dir/calibration.md. For the all_datasets rule."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    frames = [pd.read_csv(p) for p in calibration_csvs]
+    df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+    df.to_csv(out / "calibration.csv", index=False)
+    cols = [c for c in ("dataset", "camera", "f_single", "f_two", "f_gt", "f_err_single_pct", "f_err_two_pct",
+                        "k_single", "k_two", "k_gt", "ray_dist_single_deg", "ray_dist_two_deg",
+                        "status_single", "status_two") if c in df.columns]
+
+    def cell(v):
+        if isinstance(v, float):
+            return "" if not np.isfinite(v) else (f"{v:.0f}" if abs(v) >= 100 else f"{v:.3g}")
+        return "" if v is None else str(v)
+
+    lines = ["# Calibration (single view, two views, ground truth)", "",
+             "| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in df[cols].itertuples(index=False)]
+    (out / "calibration.md").write_text("\n".join(lines) + "\n")
+    return out / "calibration.csv", out / "calibration.md"

@@ -29,3 +29,12 @@ def test_rows_and_errors(tmp_path):
     out = tables.main([tmp_path / c / "calib_single.json" for c in single], [tmp_path / "cam0__cam1" / "calib_two_view.json"],
                       tmp_path / "gt", "d", tmp_path / "calibration.csv")
     assert "f_err_two_pct" in out.read_text().splitlines()[0]
+
+
+def test_write_all(tmp_path):
+    import pandas as pd
+
+    pd.DataFrame({"dataset": ["d"], "camera": ["c0"], "f_single": [1000.0], "f_two": [np.nan], "status_single": ["ok"],
+                  "status_two": ["failed"]}).to_csv(tmp_path / "a.csv", index=False)
+    csv, md = tables.write_all([tmp_path / "a.csv"], tmp_path / "all")
+    assert "| d | c0 | 1000 |" in md.read_text() and len(pd.read_csv(csv)) == 1
