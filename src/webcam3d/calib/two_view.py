@@ -409,6 +409,9 @@ def calibrate_two_view(
             return done("failed", f"too few inliers after refinement ({int(inl.sum())})")
     ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px)
     F, la, lb = ref["F"], ref["lam_a"], ref["lam_b"]
+    if not (_valid_lam(np.array([la]), r2max[0], conf)[0] and _valid_lam(np.array([lb]), r2max[1], conf)[0]):
+        rec["lam_a"], rec["lam_b"] = la, lb
+        return done("failed", f"refined distortion out of the physical range (lam_a={la:.3g}, lam_b={lb:.3g})")
     err = sampson_distorted(F, la, lb, qa, qb, sa, sb)
     inl = err < conf.threshold_px
     full_inl = np.zeros(len(xa), bool)
