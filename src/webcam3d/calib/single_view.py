@@ -512,11 +512,13 @@ def calibrate_single_view(image: Array, conf: SingleViewConf = SingleViewConf())
 def undistort_image(image: Array, lam: float, out_scale: float | None = None) -> Array:
     """Undistorted image (same size, principal point at the centre) of a division-model image.
 
-    lam in scaled coordinates (s = max(w, h) / 2); out_scale (px per scaled unit, default s)
-    sets the zoom of the pinhole output. Pixels without a preimage are black."""
+    lam in scaled coordinates (s = max(w, h) / 2); out_scale (px per scaled unit) sets the
+    zoom of the pinhole output; the default keeps the full long-side extent at the image's
+    middle line visible (s * (1 + lam) for barrel distortion, s otherwise). Pixels without a
+    preimage are black."""
     h, w = image.shape[:2]
     c, s = centre_scale(w, h)
-    o = s if out_scale is None else out_scale
+    o = (s * (1.0 + lam) if lam < 0 else s) if out_scale is None else out_scale
     u, v = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
     qu = np.column_stack([(u.ravel() - c[0]) / o, (v.ravel() - c[1]) / o])
     qd = distort_normalized(qu, lam)

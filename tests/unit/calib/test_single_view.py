@@ -98,7 +98,7 @@ def test_focal_from_vps():
 
 def test_undistort_image_straightens(cam, image):
     lam = -0.2 * (320 / 420.0) ** 2
-    und = sv.undistort_image(image, lam)
+    und = sv.undistort_image(image, lam, out_scale=320.0)  # zoomed in: no black border arcs
     assert und.shape == image.shape and und.dtype == image.dtype
     rec = sv.calibrate_single_view(und)
     assert abs(rec["lam"]) < 0.15 * abs(lam)
