@@ -40,6 +40,7 @@ from webcam3d.camera import Intrinsics, ray_angle_error_deg  # noqa: E402
 SHARED = next((p for p in (REPO.parent / "shared", REPO.parent.parent / "shared") if p.is_dir()), REPO.parent / "shared")
 WILDTRACK = SHARED / "data" / "real" / "wildtrack"
 TWINS_DIR = REPO / "results" / "twins"
+STATIC_TWINS_DIR = REPO / "results" / "calib_twins"  # backgrounds + cameras only (--make-twins)
 TWIN_NAMES = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
 MEANT_TO_FAIL_SINGLE = {"lauwhav"}
 
@@ -191,6 +192,33 @@ def wildtrack(min_matches: int = 40, two_view: bool = True, matcher: str = "sift
 
 
 # ---------------------------------------------------------------- twins
+def make_static_twins(names: list[str], seed: int = 0) -> None:
+    """Render only what calibration needs of each twin (noise-free background per camera and
+    ground_truth/cameras.json) into results/calib_twins/<name>, much faster than full twins."""
+    from webcam3d.synth import generate as g
+    from webcam3d.synth.render import to_u8
+    from webcam3d.synth.scene import render_static
+
+    for name in names:
+        t0 = time.perf_counter()
+        spec = g.resolve_spec(name)
+        world = g.build_world(spec, seed)
+        out = STATIC_TWINS_DIR / name
+        io.write_json({cam.name: io.camera_record(cam, fps, t) for cam, fps, t in world.cams}, out / "ground_truth" / "cameras.json")
+        for cam, _fps, _t in world.cams:
+            img, _depth, _rays = render_static(world.scene, cam, spec.supersample)
+            io.write_image(to_u8(img[..., ::-1]), out / f"background_{cam.name}.png")
+        print(f"rendered {name} backgrounds in {time.perf_counter() - t0:.0f} s")
+
+
+def _twin_dir(name: str) -> Path | None:
+    for d in (TWINS_DIR / name, STATIC_TWINS_DIR / name):
+        if (d / "ground_truth" / "cameras.json").is_file():
+            return d
+    return None
+
+
+
 def _twin_matches(name: str, a: str, b: str, img_a, img_b) -> tuple[np.ndarray, np.ndarray, str]:
     pair = REPO / "results" / name / "pairs" / f"{a}__{b}"
     for m in ("learned", "sift"):
@@ -208,7 +236,7 @@ def _twin_matches(name: str, a: str, b: str, img_a, img_b) -> tuple[np.ndarray, 
 
 def twins() -> list[dict]:
     rows = []
-    present = [n for n in TWIN_NAMES if (TWINS_DIR / n / "ground_truth" / "cameras.json").is_file()]
+    present = [n for n in TWIN_NAMES if _twin_dir(n) is not None]
     missing = [n for n in TWIN_NAMES if n not in present]
     if missing:
         print(f"twins not generated (run the synth rules first): {', '.join(missing)}")
@@ -218,7 +246,7 @@ def twins() -> list[dict]:
     print(f"{'twin':8} {'cam':5} {'status':10} {'f_est':>7} {'f_true':>7} {'f_err%':>6} {'k_est':>7} {'k_true':>7} {'ray_dist':>8} {'ray_all':>7}  reason")
     singles: dict[tuple[str, str], dict] = {}
     for name in present:
-        gt = io.read_gt_cameras(TWINS_DIR / name / "ground_truth")
+        gt = io.read_gt_cameras(_twin_dir(name) / "ground_truth")
         for cam, (c, _fps, _t0) in sorted(gt.items()):
             bg = _background(name, cam)
             if bg is None:
@@ -235,7 +263,7 @@ def twins() -> list[dict]:
     print("\nTwins two-view (pure: focals from F only; anchored: single-view focal of a camera with status ok + the other from F)")
     print(f"{'twin':8} {'pair':10} {'mode':8} {'matches':>7} {'inl':>5} {'status':10} {'err_a%':>6} {'err_b%':>6} {'ray_d_a':>7} {'ray_d_b':>7} {'ray_a':>6} {'ray_b':>6} {'s':>4}  source / reason")
     for name in present:
-        gt = io.read_gt_cameras(TWINS_DIR / name / "ground_truth")
+        gt = io.read_gt_cameras(_twin_dir(name) / "ground_truth")
         for a, b in combinations(sorted(gt), 2):
             ia, ib = gt[a][0].intrinsics, gt[b][0].intrinsics
             ba, bb = _background(name, a), _background(name, b)
@@ -268,7 +296,8 @@ def _anchor(rec: dict | None) -> tuple[float, float] | None:
 
 
 def _background(name: str, cam: str) -> np.ndarray | None:
-    for p in (REPO / "results" / name / "cams" / cam / "background.png", TWINS_DIR / name / f"background_{cam}.png"):
+    for p in (REPO / "results" / name / "cams" / cam / "background.png", TWINS_DIR / name / f"background_{cam}.png",
+              STATIC_TWINS_DIR / name / f"background_{cam}.png"):
         if p.is_file():
             return io.read_image(p)
     return None
@@ -324,8 +353,11 @@ def main() -> None:
     ap.add_argument("--wildtrack", action="store_true")
     ap.add_argument("--speed", action="store_true")
     ap.add_argument("--single-only", action="store_true", help="WILDTRACK: skip the two-view part")
+    ap.add_argument("--make-twins", default="", help="comma list (or 'all'): render twin backgrounds + cameras first")
     ap.add_argument("--matcher", choices=["sift", "learned"], default="sift", help="WILDTRACK two-view matches")
     args = ap.parse_args()
+    if args.make_twins:
+        make_static_twins(TWIN_NAMES if args.make_twins == "all" else args.make_twins.split(","))
     every = not (args.twins or args.wildtrack or args.speed)
     if every or args.speed:
         speed()

@@ -38,6 +38,7 @@ class SingleViewConf:
     orientation_bins: int = 8  # tangent-angle bins for edge-chain splitting (two offset sets)
     min_arc_px: float = 40.0  # arcs with fewer edge pixels are dropped (scaled with image size / 1000)
     trim_px: float = 4.0  # pixels dropped at both ends of each chain
+    bridge_px: int = 1  # gaps up to about 2 * bridge_px pixels inside a chain are bridged (0: off)
     max_arc_rms_px: float = 0.8  # arc must be a clean circle in the distorted image
     line_rms_px: float = 1.0  # arc counts as straightened when its rms residual is below this
     lam_min: float = -0.7
@@ -79,7 +80,13 @@ def detect_arcs(gray: Array, conf: SingleViewConf = SingleViewConf()) -> list[Ar
         comps = []
         for b in range(nb):
             m = (edges & (binned == b)).astype(np.uint8)
-            n, lb, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+            if conf.bridge_px > 0:  # bridge small gaps (junctions) along a chain, label only edge pixels
+                k = 2 * int(conf.bridge_px) + 1
+                mc = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+                n, lb, stats, _ = cv2.connectedComponentsWithStats(mc, connectivity=8)
+                lb = lb * m
+            else:
+                n, lb, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
             big = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] >= min_px)
             big = big[big > 0]
             if len(big) == 0:

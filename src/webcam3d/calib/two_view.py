@@ -223,16 +223,19 @@ def _rank2_F(U0: Array, V0: Array, x: Array) -> Array:
     return U @ np.diag([1.0, x[6], 0.0]) @ V.T
 
 
-def refine(F: Array, lam_a: float, lam_b: float, qa: Array, qb: Array, sa: float, sb: float, thr: float) -> dict:
+def refine(F: Array, lam_a: float, lam_b: float, qa: Array, qb: Array, sa: float, sb: float, thr: float,
+           lam_bounds: tuple[float, float] = (-np.inf, np.inf)) -> dict:
     """Robust nonlinear refinement (soft-L1 on the distorted Sampson error, px) of a rank-2 F
-    and both lam. Returns dict(F, lam_a, lam_b, x, U0, V0, jac, sigma, cost)."""
+    and both lam (bounded by lam_bounds). Returns dict(F, lam_a, lam_b, x, U0, V0, jac, resid)."""
     U0, V0, s2 = _rank2_params(F)
-    x0 = np.array([0, 0, 0, 0, 0, 0, s2, lam_a, lam_b], float)
+    lo, hi = lam_bounds
+    x0 = np.array([0, 0, 0, 0, 0, 0, s2, np.clip(lam_a, lo, hi), np.clip(lam_b, lo, hi)], float)
+    bounds = ([-np.inf] * 6 + [0.0, lo, lo], [np.inf] * 6 + [1.0, hi, hi])
 
     def fun(x):
         return sampson_distorted(_rank2_F(U0, V0, x), x[7], x[8], qa, qb, sa, sb)
 
-    res = least_squares(fun, x0, loss="soft_l1", f_scale=thr, method="trf", x_scale="jac", max_nfev=200)
+    res = least_squares(fun, x0, loss="soft_l1", f_scale=thr, method="trf", x_scale="jac", max_nfev=200, bounds=bounds)
     Fr = _rank2_F(U0, V0, res.x)
     return {"F": Fr / np.linalg.norm(Fr), "lam_a": float(res.x[7]), "lam_b": float(res.x[8]), "x": res.x, "U0": U0, "V0": V0, "jac": res.jac, "resid": res.fun}
 
@@ -397,17 +400,18 @@ def calibrate_two_view(
     inl = best["inliers"]
     if inl.sum() < conf.min_inliers:
         return done("failed", f"too few inliers ({int(inl.sum())} < {conf.min_inliers})")
-    # refine on inliers, re-select inliers, refine again
+    # refine on inliers, re-select inliers, refine again (lam within the physical range)
+    lam_bounds = (max(conf.lam_min, -0.9 / max(r2max)), conf.lam_max)
     ref = None
     F, la, lb = best["F"], best["lam_a"], best["lam_b"]
     for _ in range(2):
-        ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px)
+        ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px, lam_bounds)
         F, la, lb = ref["F"], ref["lam_a"], ref["lam_b"]
         err = sampson_distorted(F, la, lb, qa, qb, sa, sb)
         inl = err < conf.threshold_px
         if inl.sum() < conf.min_inliers:
             return done("failed", f"too few inliers after refinement ({int(inl.sum())})")
-    ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px)
+    ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px, lam_bounds)
     F, la, lb = ref["F"], ref["lam_a"], ref["lam_b"]
     if not (_valid_lam(np.array([la]), r2max[0], conf)[0] and _valid_lam(np.array([lb]), r2max[1], conf)[0]):
         rec["lam_a"], rec["lam_b"] = la, lb
