@@ -270,6 +270,9 @@ def twins() -> list[dict]:
             if ba is None or bb is None:
                 continue
             xa, xb, src = _twin_matches(name, a, b, ba, bb)
+            ax, ea0, eb0 = _exact_f_check(gt[a][0], gt[b][0])
+            print(f"{name:8} {a + '-' + b:10} {'exact F':8}  true-F check: principal-axes distance {ax:.4f}, Bougnoux focal error "
+                  f"with the exact F and centred principal points {_fmt(ea0, 1)} % / {_fmt(eb0, 1)} %")
             anchors = [_anchor(singles.get((name, c))) for c in (a, b)]
             for mode in ("pure", "anchored"):
                 if mode == "anchored" and not any(anchors):
@@ -287,6 +290,25 @@ def twins() -> list[dict]:
                              "f_err": [ea, eb], "ray_dist": [rda, rdb], "ray_all": [raa, rab]})
     _twin_summary(rows)
     return rows
+
+
+def _exact_f_check(ca, cb) -> tuple[float, float, float]:
+    """Is the pair's geometry good for focals from F at all? Principal-axes distance (scaled
+    units) and Bougnoux focal errors (%) from the exact F under the centred-principal-point
+    assumption."""
+    from webcam3d.camera import fundamental_from_cameras
+
+    F = fundamental_from_cameras(ca, cb)
+    out = []
+    (w_a, h_a), (w_b, h_b) = (ca.intrinsics.width, ca.intrinsics.height), (cb.intrinsics.width, cb.intrinsics.height)
+    (c_a, s_a), (c_b, s_b) = tv.centre_scale(w_a, h_a), tv.centre_scale(w_b, h_b)
+    Ta = np.array([[s_a, 0, c_a[0]], [0, s_a, c_a[1]], [0, 0, 1.0]])
+    Tb = np.array([[s_b, 0, c_b[0]], [0, s_b, c_b[1]], [0, 0, 1.0]])
+    Fs = Tb.T @ F @ Ta
+    f2a, f2b = tv.bougnoux_f2(Fs / np.linalg.norm(Fs))
+    for f2, s, c in ((f2a, s_a, ca), (f2b, s_b, cb)):
+        out.append(focal_err(np.sqrt(f2) * s, c.intrinsics.f) if f2 > 0 else float("nan"))
+    return tv.principal_axes_distance(Fs / np.linalg.norm(Fs)), out[0], out[1]
 
 
 def _anchor(rec: dict | None) -> tuple[float, float] | None:

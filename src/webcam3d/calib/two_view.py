@@ -462,10 +462,16 @@ def calibrate_two_view(
     rec["focal_rel_std"] = rel
     rec["focal_source"] = "two-view"
     if focal and (f_known_a is not None or f_known_b is not None):
-        anch = _anchored(ref, F, sa, sb, f_known_a, f_known_b, conf)
+        anch = _anchored(ref, F, sa, sb, f_known_a, f_known_b, conf, (qa[inl], qb[inl], conf.threshold_px, lam_bounds))
         rec["anchored"] = anch
         if anch["ok"]:
             fa, fb, rel = anch["f_a"], anch["f_b"], anch["rel_std"]
+            if anch.get("refined"):
+                la, lb = anch["lam_a"], anch["lam_b"]
+                rec["lam_a"], rec["lam_b"] = la, lb
+                rec["k_pix_a"], rec["k_pix_b"] = la / sa**2, lb / sb**2
+                Fp = Tb.T @ anch.pop("F_scaled") @ Ta
+                rec["F_two_view"], rec["F"] = rec["F"], Fp / np.linalg.norm(Fp)
             rec["focal_source"] = anch["source"]
             geometry.append(f"two-view focal not used ({'; '.join(focal)}); {anch['source']}")
             focal = []
@@ -487,7 +493,55 @@ def calibrate_two_view(
     return done("ok", f"{rec['n_inliers']}/{len(xa)} inliers, rms {rec['rms_sampson_px']:.2f} px{note}")
 
 
-def _anchored(ref: dict, F: Array, sa: float, sb: float, f_known_a, f_known_b, conf: TwoViewConf) -> dict:
+def refine_known_focal(F: Array, lam_a: float, lam_b: float, f_known: float, f_other0: float, known: str,
+                       qa: Array, qb: Array, sa: float, sb: float, thr: float, lam_bounds: tuple[float, float]) -> dict:
+    """Robust refinement with one focal fixed (scaled units): F = K_b^-T [t]x R K_a^-1 with
+    R, unit t, the other focal and both lam free (8 parameters), distorted Sampson error.
+    Returns dict(f_other, lam_a, lam_b, F, x, jac, resid, rms)."""
+    fa0, fb0 = (f_known, f_other0) if known == "a" else (f_other0, f_known)
+    E = np.diag([fb0, fb0, 1.0]) @ F @ np.diag([fa0, fa0, 1.0])
+    U, _S, Vt = np.linalg.svd(E)
+    if np.linalg.det(U) < 0:
+        U = -U
+    if np.linalg.det(Vt) < 0:
+        Vt = -Vt
+    W = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])
+    R0, t0 = U @ W @ Vt, U[:, 2]
+    B = np.linalg.svd(t0[None])[2][1:].T  # tangent basis of the unit sphere at t0 [3 x 2]
+    lo, hi = lam_bounds
+
+    def model(x):
+        R = R0 @ Rotation.from_rotvec(x[:3]).as_matrix()
+        t = t0 + B @ x[3:5]
+        t = t / np.linalg.norm(t)
+        fo = np.exp(x[5])
+        fa, fb = (f_known, fo) if known == "a" else (fo, f_known)
+        tx = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+        Fm = np.diag([1 / fb, 1 / fb, 1.0]) @ tx @ R @ np.diag([1 / fa, 1 / fa, 1.0])
+        return Fm / np.linalg.norm(Fm)
+
+    def fun(x):
+        return sampson_distorted(model(x), x[6], x[7], qa, qb, sa, sb)
+
+    x0 = np.array([0, 0, 0, 0, 0, np.log(f_other0), np.clip(lam_a, lo, hi), np.clip(lam_b, lo, hi)], float)
+    bounds = ([-np.inf] * 5 + [np.log(0.05), lo, lo], [np.inf] * 5 + [np.log(50.0), hi, hi])
+    res = least_squares(fun, x0, loss="soft_l1", f_scale=thr, method="trf", x_scale="jac", max_nfev=200, bounds=bounds)
+    r = res.fun
+    sigma2 = max((1.4826 * np.median(np.abs(r))) ** 2, 1e-24)
+    cov = np.linalg.pinv(res.jac.T @ res.jac) * sigma2
+    return {"f_other": float(np.exp(res.x[5])), "f_other_std": float(np.exp(res.x[5]) * np.sqrt(max(cov[5, 5], 0))),
+            "lam_a": float(res.x[6]), "lam_b": float(res.x[7]), "F": model(res.x), "resid": r,
+            "rms": float(np.sqrt(np.mean(r**2)))}
+
+
+def _dfo_dfk(kr: dict, fk: float, side: str, F: Array) -> float:
+    """d f_other / d f_known of the singular-value-gap solution (for the anchor's uncertainty)."""
+    h = 1e-4 * fk
+    return (focal_given_other(F, fk + h, side)[0] - focal_given_other(F, fk - h, side)[0]) / (2 * h)
+
+
+def _anchored(ref: dict, F: Array, sa: float, sb: float, f_known_a, f_known_b, conf: TwoViewConf,
+              data: tuple | None = None) -> dict:
     """The other focal from F given one known focal (pixels, with 1-sigma): the known one
     with the smaller relative uncertainty anchors. Returns a dict with ok, f_a, f_b (px),
     their 1-sigma, rel_std, residual, source, reason."""
@@ -499,6 +553,27 @@ def _anchored(ref: dict, F: Array, sa: float, sb: float, f_known_a, f_known_b, c
     s_known, s_other = (sa, sb) if side == "a" else (sb, sa)
     other = "b" if side == "a" else "a"
     f_o, resid = focal_given_other(F, fk / s_known, side)
+    if data is not None and np.isfinite(f_o):
+        qa, qb, thr, lam_bounds = data
+        kr = refine_known_focal(F, ref["lam_a"], ref["lam_b"], fk / s_known, f_o, side, qa, qb, sa, sb, thr, lam_bounds)
+        f_k = kr["f_other"]
+        std_o = float(np.hypot(kr["f_other_std"], _dfo_dfk(kr, fk / s_known, side, F) * (fk_std if np.isfinite(fk_std) else 0.0) / s_known)) * s_other
+        rel = std_o / (f_k * s_other)
+        resid_k = kr["rms"]
+        out = {"known": side, "f_known": fk, "f_known_std": fk_std, "refined": True, "rms_sampson_px": resid_k,
+               "residual": resid, "rel_std": max(rel, fk_std / fk if np.isfinite(fk_std) else 0.0),
+               f"f_{side}": fk, f"f_{other}": f_k * s_other, f"f_{side}_std": fk_std, f"f_{other}_std": std_o,
+               "lam_a": kr["lam_a"], "lam_b": kr["lam_b"],
+               "source": f"f_{side} from single view, f_{other} from the pair refined with f_{side} fixed"}
+        problems = []
+        if resid_k > 1.5 * float(np.sqrt(np.mean(ref["resid"] ** 2))) + 0.1:
+            problems.append(f"fixed focal does not fit the matches (rms {resid_k:.2f} px)")
+        if rel > conf.max_rel_focal_std:
+            problems.append(f"focal given f_{side} unstable (relative 1-sigma {rel:.2f})")
+        out["ok"] = not problems
+        out["reason"] = "; ".join(problems) or "ok"
+        out["F_scaled"] = kr["F"]
+        return out
 
     def focals(x):
         return [focal_given_other(_rank2_F(ref["U0"], ref["V0"], x), fk / s_known, side)[0]]
