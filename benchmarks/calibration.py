@@ -138,7 +138,7 @@ def _read_opencv_intrinsics(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return K, d
 
 
-def wildtrack(min_matches: int = 40, two_view: bool = True, matcher: str = "sift") -> list[dict]:
+def wildtrack(min_matches: int = 40, two_view: bool = True, matcher: str = "sift", only_pairs: set[str] | None = None) -> list[dict]:
     if not WILDTRACK.is_dir():
         print(f"WILDTRACK: skipped, {WILDTRACK} not found")
         return []
@@ -171,6 +171,8 @@ def wildtrack(min_matches: int = 40, two_view: bool = True, matcher: str = "sift
     print(f"\nWILDTRACK two-view ({matcher} matches, loose MAGSAC++ prefilter; pairs with >= {min_matches} prefiltered matches)")
     print(f"{'pair':6} {'match':>5} {'inl':>5} {'status':10} {'f_a':>6} {'f_b':>6} {'err_a%':>6} {'err_b%':>6} {'rdist_a':>7} {'rdist_b':>7} {'ray_a':>6} {'ray_b':>6} {'rms':>5} {'s':>5}  reason")
     for a, b in combinations(names, 2):
+        if only_pairs and f"{a}-{b}" not in only_pairs:
+            continue
         xa, xb = sift_matches(imgs[a], imgs[b]) if matcher == "sift" else learned_matches(imgs[a], imgs[b])
         keep = stage.prefilter(xa, xb, (w, h), (w, h))
         if keep.sum() < min_matches:
@@ -377,6 +379,7 @@ def main() -> None:
     ap.add_argument("--single-only", action="store_true", help="WILDTRACK: skip the two-view part")
     ap.add_argument("--make-twins", default="", help="comma list (or 'all'): render twin backgrounds + cameras first")
     ap.add_argument("--matcher", choices=["sift", "learned"], default="sift", help="WILDTRACK two-view matches")
+    ap.add_argument("--pairs", default="", help="WILDTRACK: only these pairs, e.g. C1-C4,C1-C7")
     args = ap.parse_args()
     if args.make_twins:
         make_static_twins(TWIN_NAMES if args.make_twins == "all" else args.make_twins.split(","))
@@ -386,7 +389,7 @@ def main() -> None:
     if every or args.twins:
         twins()
     if every or args.wildtrack:
-        wildtrack(two_view=not args.single_only, matcher=args.matcher)
+        wildtrack(two_view=not args.single_only, matcher=args.matcher, only_pairs=set(args.pairs.split(",")) if args.pairs else None)
 
 
 if __name__ == "__main__":
