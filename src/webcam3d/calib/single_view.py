@@ -145,9 +145,15 @@ def _subpixel(xs: Array, ys: Array, gx: Array, gy: Array) -> Array:
     ny = gy[ys, xs] / np.maximum(g0, 1e-6)
 
     def sample(dx, dy):
-        mx = (xs + dx).astype(np.float32).reshape(-1, 1)
-        my = (ys + dy).astype(np.float32).reshape(-1, 1)
-        return cv2.remap(mag, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).ravel()
+        # cv2.remap needs maps below 32767 per side: lay the N samples out as [ceil(N/1024) x 1024]
+        n = len(xs)
+        cols = 1024
+        rows = (n + cols - 1) // cols
+        mx = np.zeros(rows * cols, np.float32)
+        my = np.zeros(rows * cols, np.float32)
+        mx[:n], my[:n] = xs + dx, ys + dy
+        out = cv2.remap(mag, mx.reshape(rows, cols), my.reshape(rows, cols), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return out.ravel()[:n]
 
     if len(xs) == 0:
         return np.zeros((0, 2))

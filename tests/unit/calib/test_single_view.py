@@ -102,3 +102,11 @@ def test_undistort_image_straightens(cam, image):
     assert und.shape == image.shape and und.dtype == image.dtype
     rec = sv.calibrate_single_view(und)
     assert abs(rec["lam"]) < 0.15 * abs(lam)
+
+
+def test_many_edge_pixels():
+    # more than 32767 edge pixels (cv2.remap map-size limit) must work
+    img = np.zeros((400, 1200), np.uint8)
+    img[(np.arange(400) // 5) % 2 == 1] = 255  # 80 stripes: about 80 x 1200 edge pixels
+    arcs = sv.detect_arcs(img)
+    assert sum(len(a) for a in arcs) > 40000
