@@ -38,7 +38,7 @@ class SingleViewConf:
     orientation_bins: int = 8  # tangent-angle bins for edge-chain splitting (two offset sets)
     min_arc_px: float = 40.0  # arcs with fewer edge pixels are dropped (scaled with image size / 1000)
     trim_px: float = 4.0  # pixels dropped at both ends of each chain
-    bridge_px: int = 1  # gaps up to about 2 * bridge_px pixels inside a chain are bridged (0: off)
+    bridge_px: int = 0  # gaps up to about 2 * bridge_px pixels inside a chain are bridged (0: off)
     max_arc_rms_px: float = 0.8  # arc must be a clean circle in the distorted image
     line_rms_px: float = 1.0  # arc counts as straightened when its rms residual is below this
     lam_min: float = -0.7
