@@ -221,6 +221,9 @@ def _twin_dir(name: str) -> Path | None:
 
 
 
+TWIN_MATCHER = "sift"
+
+
 def _twin_matches(name: str, a: str, b: str, img_a, img_b) -> tuple[np.ndarray, np.ndarray, str]:
     pair = REPO / "results" / name / "pairs" / f"{a}__{b}"
     for m in ("learned", "sift"):
@@ -231,9 +234,9 @@ def _twin_matches(name: str, a: str, b: str, img_a, img_b) -> tuple[np.ndarray, 
                 return xa, xb, f"workflow {m} {src}"
             except io.InputError:
                 pass
-    xa, xb = sift_matches(img_a, img_b)
+    xa, xb = sift_matches(img_a, img_b) if TWIN_MATCHER == "sift" else learned_matches(img_a, img_b)
     keep = stage.prefilter(xa, xb, img_a.shape[1::-1], img_b.shape[1::-1])
-    return xa[keep], xb[keep], "own SIFT"
+    return xa[keep], xb[keep], f"own {TWIN_MATCHER}"
 
 
 def twins() -> list[dict]:
@@ -380,7 +383,11 @@ def main() -> None:
     ap.add_argument("--make-twins", default="", help="comma list (or 'all'): render twin backgrounds + cameras first")
     ap.add_argument("--matcher", choices=["sift", "learned"], default="sift", help="WILDTRACK two-view matches")
     ap.add_argument("--pairs", default="", help="WILDTRACK: only these pairs, e.g. C1-C4,C1-C7")
+    ap.add_argument("--twin-matcher", choices=["sift", "learned"], default="sift",
+                    help="twins: matches when the workflow has none (own SIFT or ALIKED+LightGlue)")
     args = ap.parse_args()
+    global TWIN_MATCHER
+    TWIN_MATCHER = args.twin_matcher
     if args.make_twins:
         make_static_twins(TWIN_NAMES if args.make_twins == "all" else args.make_twins.split(","))
     every = not (args.twins or args.wildtrack or args.speed)
