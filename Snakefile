@@ -14,6 +14,7 @@ include: "rules/synth.smk"
 include: "rules/frames.smk"
 include: "rules/tracking.smk"
 include: "rules/matching.smk"
+include: "rules/calibration.smk"
 include: "rules/summary.smk"
 
 

@@ -40,3 +40,18 @@ verification:                # per pair F + reliability (webcam3d.verification)
     n_bootstrap: 6
     bootstrap_fraction: 0.7
     min_stability: 0.6       # mean Jaccard of bootstrap inlier sets
+
+calibration:                 # self-calibration (rules/calibration.smk, webcam3d.calib)
+  matcher: learned           # verified matches that feed two-view calibration: matcher ...
+  estimator: magsac          # ... and estimator (falls back to the tentative matches when not ok)
+  anchor_single: true        # two-view: when F gives no stable pair of focals, keep a camera's
+                             # single-view focal (status ok) and take the other one from F
+  two_view:                  # webcam3d.calib.two_view.TwoViewConf (all keys optional)
+    threshold_px: 2.0        # inlier threshold, distorted Sampson error (px)
+    min_inliers: 30
+    min_coverage: 0.05       # inliers' convex hull / image area below this -> unreliable
+    max_rel_focal_std: 0.15  # focal 1-sigma / focal above this -> unreliable (degenerate geometry)
+  single:                    # webcam3d.calib.single_view.SingleViewConf (all keys optional)
+    line_rms_px: 1.0         # an arc is straight when its rms residual is below this (px)
+    vp_angle_deg: 1.5        # line to vanishing point consistency (degrees)
+    max_rel_focal_std: 0.05  # focal 1-sigma / focal above this -> unreliable

@@ -141,3 +141,53 @@ def pair_matching_outputs(ds):
 
 def matching_summary_inputs(wc):
     return pair_matching_outputs(wc.ds)
+
+
+# ---- calibration stage (rules/calibration.smk)
+def calib_matches(kind):
+    """Input function: the pair's matches that feed two-view calibration (config matcher,
+    estimator); kind is verified, verified_json or tentative."""
+
+    def fn(wc):
+        m, e = config["calibration"]["matcher"], config["calibration"]["estimator"]
+        base = f"results/{wc.ds}/pairs/{wc.pair}"
+        return {
+            "verified": f"{base}/verified_{m}_{e}.parquet",
+            "verified_json": f"{base}/verified_{m}_{e}.json",
+            "tentative": f"{base}/matches_{m}.parquet",
+        }[kind]
+
+    return fn
+
+
+def pair_camera(side, what):
+    """Input function: camera.json or background.png of camera a or b of the pair."""
+
+    def fn(wc):
+        cam = w3c.split_pair(wc.pair)[0 if side == "a" else 1]
+        return f"results/{wc.ds}/cams/{cam}/{what}"
+
+    return fn
+
+
+def calibration_table_inputs(wc):
+    """Every calibration record of a dataset, plus its ground-truth cameras when known."""
+    gt = DATASETS[wc.ds].get("ground_truth")
+    return {
+        "single": [
+            f"results/{wc.ds}/cams/{c}/calib_single.json" for c in cameras(wc.ds)
+        ],
+        "two": [f"results/{wc.ds}/pairs/{p}/calib_two_view.json" for p in pairs(wc.ds)],
+        "gt": [f"{gt}/cameras.json"] if gt else [],
+    }
+
+
+def calib_anchors(wc):
+    """Single-view calibrations of both cameras when calibration.anchor_single is on."""
+    if not config["calibration"]["anchor_single"]:
+        return {}
+    a, b = w3c.split_pair(wc.pair)
+    return {
+        "calib_single_a": f"results/{wc.ds}/cams/{a}/calib_single.json",
+        "calib_single_b": f"results/{wc.ds}/cams/{b}/calib_single.json",
+    }
