@@ -1,0 +1,758 @@
+"""Synchronise cameras from object trajectories (time offset and frame-rate ratio per pair).
+
+Method (after Albl et al. 2017 / Li et al. 2020, extended to many objects, automatic
+cross-camera track association and sub-frame accuracy):
+
+1. Each 2D track is split at gaps and fitted with a smoothing spline x(tau), y(tau) on the
+   camera's own nominal clock tau = frame / fps (seconds).
+2. Clock model of a pair: tau_b = rate * tau_a + offset (rate ~ 1 from the nominal fps).
+   Tracks of a are sampled at fixed times; every (sample, track of b) that exists at the mapped
+   time is a tentative correspondence. For each offset of a coarse grid covering the whole
+   search range, the epipolar consistency of these correspondences is scored: with the static
+   fundamental matrix when a reliable one is given (vectorised over all offsets), otherwise with
+   an F estimated by MAGSAC++ from the pooled trajectory correspondences themselves. The score
+   is the number of distinct image cells (in both views) covered by inliers, which is immune to
+   a hovering or stopped object piling up inliers. The result is a score curve over the offset.
+3. The best peaks of the curve are searched again on a fine grid; the best must beat the second
+   by `min_peak_ratio` (an obvious peak), else the pair fails as ambiguous.
+4. rate, offset (and F when it is not given) are refined jointly by robust least squares on the
+   spline-interpolated correspondences (continuous, sub-frame), alternating with re-association
+   of each sample of a to its best track of b. Uncertainty from the Gauss-Newton covariance.
+5. Track pairs whose correspondences are mostly epipolar inliers are reported as associated.
+
+Conventions: pair mapping frame_b = a * frame_a + b (a = rate * fps_b / fps_a, b = offset * fps_b);
+in DESIGN.md form with camera a as reference: alpha_a = 1 / fps_a, beta_a = 0,
+alpha_b = 1 / (a fps_a), beta_b = -b / (a fps_a) (frame j of camera i at t = alpha_i j + beta_i).
+All pixel coordinates are distorted pixels of the track tables unless an `undistort` callable
+is given per camera, in which case the given F applies to the undistorted pixels.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import cv2  # noqa: F401  (import before pycolmap, see HELPERS)
+import numpy as np
+import pandas as pd
+from scipy.interpolate import make_smoothing_spline
+from scipy.optimize import least_squares
+
+log = logging.getLogger(__name__)
+Array = np.ndarray
+
+
+@dataclass(frozen=True)
+class SyncConf:
+    """Synchronisation settings (config section `sync:`)."""
+
+    search_range_s: float = 180.0  # offsets searched: |offset| <= this (s)
+    coarse_step_s: float = 0.2  # grid step of the coarse offset search (s)
+    fine_step_s: float = 0.02  # grid step around each peak (s)
+    sample_hz: float = 10.0  # samples per second of camera a's tracks
+    smooth_s: float = 0.1  # time scale of the smoothing splines (s)
+    max_gap_s: float = 1.0  # split tracks at gaps longer than this (s)
+    min_track_s: float = 1.0  # drop track segments shorter than this (s)
+    inlier_px: float = 3.0  # epipolar inlier threshold (Sampson, px) for fine search and refinement
+    coarse_inlier_px: float = 8.0  # threshold on the coarse grid (misalignment up to step/2)
+    cell_px: float = 10.0  # size of the cells counted by the support score (px)
+    max_points: int = 600  # correspondences per MAGSAC++ run (random subset beyond)
+    ransac_iters: int = 400
+    n_peaks: int = 5
+    peak_nms_s: float = 1.0  # peaks closer than this are one peak
+    min_peak_ratio: float = 1.3  # best peak / second peak (fine scores), else ambiguous
+    models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
+    min_support: int = 20  # distinct cells with inliers at the best offset, else failed
+    refine_iters: int = 4
+    refine_rate: bool = True  # refine the rate (alpha ratio) jointly with the offset
+    min_pair_inliers: int = 10  # samples for a track pair to be reported as associated
+    min_pair_ratio: float = 0.6  # inlier fraction of a track pair's overlapping samples
+    seed: int = 0
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "SyncConf":
+        d = dict(d or {})
+        known = {k: v for k, v in d.items() if k in cls.__dataclass_fields__}
+        if "models" in known:
+            known["models"] = tuple(known["models"])
+        return cls(**known)
+
+
+@dataclass
+class Segment:
+    """One gap-free piece of a 2D track: spline tau (s, own clock) -> (x, y) px on [t0, t1]."""
+
+    track_id: int
+    t0: float
+    t1: float
+    spline: Callable[[Array], Array]
+    n: int
+
+
+@dataclass
+class Samples:
+    """Points of camera a's segments at fixed times: t [M] (s), xy [M x 2], seg [M], track [M]."""
+
+    t: Array
+    xy: Array
+    seg: Array
+    track: Array
+
+
+# ---------------------------------------------------------------- splines
+def fit_segments(
+    tracks: pd.DataFrame,
+    fps: float,
+    conf: SyncConf = SyncConf(),
+    undistort: Callable[[Array], Array] | None = None,
+) -> list[Segment]:
+    """Split each track (schemas.TRACKS rows) at gaps > max_gap_s and fit a smoothing spline.
+
+    tracks: columns track_id, frame, x, y (px); fps: nominal frame rate. Returns the segments
+    longer than min_track_s, ordered by (track_id, t0). undistort maps [N x 2] px -> [N x 2] px.
+    """
+    if fps <= 0 or not np.isfinite(fps):
+        raise ValueError(f"fit_segments: fps must be positive, got {fps}")
+    segs: list[Segment] = []
+    if len(tracks) == 0:
+        return segs
+    df = tracks[["track_id", "frame", "x", "y"]].dropna()
+    df = df.sort_values(["track_id", "frame"]).drop_duplicates(["track_id", "frame"])
+    for tid, g in df.groupby("track_id", sort=True):
+        t = g.frame.to_numpy(float) / fps
+        xy = g[["x", "y"]].to_numpy(float)
+        if undistort is not None:
+            xy = np.asarray(undistort(xy), float)
+        ok = np.isfinite(xy).all(1)
+        t, xy = t[ok], xy[ok]
+        if len(t) < 4:
+            continue
+        cuts = np.flatnonzero(np.diff(t) > conf.max_gap_s) + 1
+        for ts, ps in zip(np.split(t, cuts), np.split(xy, cuts)):
+            if len(ts) < 6 or ts[-1] - ts[0] < conf.min_track_s:
+                continue
+            rho = (len(ts) - 1) / (ts[-1] - ts[0])  # samples per second
+            lam = rho * conf.smooth_s**4
+            spl = make_smoothing_spline(ts, ps, lam=lam)
+            segs.append(Segment(int(tid), float(ts[0]), float(ts[-1]), spl, len(ts)))
+    return segs
+
+
+def sample_segments(segs: list[Segment], hz: float) -> Samples:
+    """Evaluate the segments at times k / hz (own clock) inside each segment."""
+    ts, xs, ks, tr = [], [], [], []
+    for k, s in enumerate(segs):
+        t = np.arange(np.ceil(s.t0 * hz), np.floor(s.t1 * hz) + 1) / hz
+        if len(t) == 0:
+            continue
+        ts.append(t)
+        xs.append(s.spline(t))
+        ks.append(np.full(len(t), k))
+        tr.append(np.full(len(t), s.track_id))
+    if not ts:
+        return Samples(np.zeros(0), np.zeros((0, 2)), np.zeros(0, int), np.zeros(0, int))
+    return Samples(np.concatenate(ts), np.concatenate(xs), np.concatenate(ks), np.concatenate(tr))
+
+
+# ---------------------------------------------------------------- correspondences and scores
+def sampson_signed(F: Array, xa: Array, xb: Array) -> Array:
+    """Signed Sampson distance (px) of xa [N x 2] -> xb [N x 2] under x_b^T F x_a = 0."""
+    Fa = xa @ F[:, :2].T + F[:, 2]
+    Ftb = xb @ F[:2, :] + F[2, :]
+    num = np.sum(xb * Fa[:, :2], axis=1) + Fa[:, 2]
+    den = Fa[:, 0] ** 2 + Fa[:, 1] ** 2 + Ftb[:, 0] ** 2 + Ftb[:, 1] ** 2
+    return num / np.sqrt(np.maximum(den, 1e-300))
+
+
+def correspondences(sa: Samples, segs_b: list[Segment], rate: float, offset: float) -> tuple[Array, Array, Array]:
+    """All (sample of a, segment of b) pairs where segment b exists at rate * t + offset.
+
+    Returns (i [N] sample index, k [N] segment index of b, xb [N x 2] px of b)."""
+    tb = rate * sa.t + offset
+    ii, kk, xx = [], [], []
+    for k, s in enumerate(segs_b):
+        m = np.flatnonzero((tb >= s.t0) & (tb <= s.t1))
+        if len(m):
+            ii.append(m)
+            kk.append(np.full(len(m), k))
+            xx.append(s.spline(tb[m]))
+    if not ii:
+        return np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2))
+    return np.concatenate(ii), np.concatenate(kk), np.concatenate(xx)
+
+
+def _support(xa: Array, xb: Array, cell: float) -> int:
+    """Distinct occupied cells, the smaller of the two views (degeneracy-proof inlier count)."""
+    if len(xa) == 0:
+        return 0
+    ca = np.unique(np.floor(xa / cell).astype(np.int64), axis=0)
+    cb = np.unique(np.floor(xb / cell).astype(np.int64), axis=0)
+    return int(min(len(ca), len(cb)))
+
+
+def _support_grouped(group: Array, xa: Array, xb: Array, cell: float, n_groups: int) -> Array:
+    """_support per group id (vectorised over the offsets of a grid)."""
+    out = np.zeros(n_groups, int)
+    if len(group) == 0:
+        return out
+    counts = []
+    for x in (xa, xb):
+        c = np.floor(x / cell).astype(np.int64)
+        key = (group.astype(np.int64) << 40) + ((c[:, 0] + (1 << 19)) << 20) + (c[:, 1] + (1 << 19))
+        u = np.unique(key)
+        counts.append(np.bincount((u >> 40).astype(np.int64), minlength=n_groups))
+    return np.minimum(*counts)
+
+
+def transfer_error(H: Array, xa: Array, xb: Array) -> Array:
+    """Transfer residual x_b - H(x_a) [N x 2] (px of b)."""
+    h = xa @ H[:, :2].T + H[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return xb - h[:, :2] / h[:, 2:3]
+
+
+def model_distance(kind: str, M: Array, xa: Array, xb: Array) -> Array:
+    """|Sampson| (kind "F") or transfer distance (kind "H") in px, [N]."""
+    if kind == "F":
+        return np.abs(sampson_signed(M, xa, xb))
+    d = np.linalg.norm(transfer_error(M, xa, xb), axis=1)
+    return np.where(np.isfinite(d), d, np.inf)
+
+
+def _fit_model(kind: str, xa: Array, xb: Array, thr: float, iters: int, rng: np.random.Generator, max_points: int):
+    """MAGSAC++ F or H on a (seeded) subset; returns (model or None, inlier mask over all points)."""
+    n = len(xa)
+    if n < (8 if kind == "F" else 6):
+        return None, np.zeros(n, bool)
+    idx = np.arange(n) if n <= max_points else np.sort(rng.choice(n, max_points, replace=False))
+    cv2.setRNGSeed(int(rng.integers(1 << 30)))
+    pa, pb = xa[idx].astype(np.float64), xb[idx].astype(np.float64)
+    if kind == "F":
+        M, _ = cv2.findFundamentalMat(pa, pb, cv2.USAC_MAGSAC, thr, 0.999, iters)
+    else:
+        M, _ = cv2.findHomography(pa, pb, cv2.USAC_MAGSAC, thr, maxIters=iters, confidence=0.999)
+    if M is None or M.shape != (3, 3) or not np.all(np.isfinite(M)):
+        return None, np.zeros(n, bool)
+    return M, model_distance(kind, M, xa, xb) < thr
+
+
+def score_offsets(
+    sa: Samples,
+    segs_b: list[Segment],
+    offsets: Array,
+    rate: float,
+    thr: float,
+    conf: SyncConf,
+    F: Array | None = None,
+    rng: np.random.Generator | None = None,
+    kind: str = "F",
+) -> tuple[Array, list]:
+    """Support score for each offset (s). With a static F given, vectorised over the offsets;
+    else a model of `kind` ("F" or "H", planar motion) is fitted by MAGSAC++ per offset.
+
+    Returns (scores [len(offsets)], models per offset (the given F, or estimated / None))."""
+    rng = rng or np.random.default_rng(conf.seed)
+    offsets = np.asarray(offsets, float)
+    n = len(offsets)
+    if F is not None:
+        groups, xas, xbs = [], [], []
+        step = offsets[1] - offsets[0] if n > 1 else 1.0
+        for s in segs_b:
+            # offsets for which sample i maps into s: t0 <= rate t_i + o <= t1
+            lo = np.ceil((s.t0 - rate * sa.t - offsets[0]) / step - 1e-9).astype(int)
+            hi = np.floor((s.t1 - rate * sa.t - offsets[0]) / step + 1e-9).astype(int)
+            lo, hi = np.clip(lo, 0, n), np.clip(hi, -1, n - 1)
+            cnt = np.maximum(hi - lo + 1, 0)
+            if cnt.sum() == 0:
+                continue
+            i = np.repeat(np.arange(len(sa.t)), cnt)
+            j = np.repeat(lo, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+            xb = s.spline(rate * sa.t[i] + offsets[j])
+            d = np.abs(sampson_signed(F, sa.xy[i], xb))
+            ok = d < thr
+            groups.append(j[ok])
+            xas.append(sa.xy[i[ok]])
+            xbs.append(xb[ok])
+        if not groups:
+            return np.zeros(n), [F] * n
+        sc = _support_grouped(np.concatenate(groups), np.concatenate(xas), np.concatenate(xbs), conf.cell_px, n)
+        return sc.astype(float), [F] * n
+    scores = np.zeros(n)
+    Ms: list = [None] * n
+    for j, o in enumerate(offsets):
+        i, _, xb = correspondences(sa, segs_b, rate, o)
+        if len(i) < 15:
+            continue
+        M, inl = _fit_model(kind, sa.xy[i], xb, thr, conf.ransac_iters, rng, conf.max_points)
+        if M is None:
+            continue
+        scores[j] = _support(sa.xy[i][inl], xb[inl], conf.cell_px)
+        Ms[j] = M
+    return scores, Ms
+
+
+def _peaks(offsets: Array, scores: Array, n: int, nms: float) -> list[int]:
+    order = np.argsort(-scores, kind="stable")
+    keep: list[int] = []
+    for j in order:
+        if scores[j] <= 0 or len(keep) >= n:
+            break
+        if all(abs(offsets[j] - offsets[k]) > nms for k in keep):
+            keep.append(int(j))
+    return keep
+
+
+# ---------------------------------------------------------------- refinement
+def _hartley(x: Array) -> Array:
+    c = x.mean(0)
+    s = np.sqrt(2) / max(np.mean(np.linalg.norm(x - c, axis=1)), 1e-9)
+    return np.array([[s, 0, -s * c[0]], [0, s, -s * c[1]], [0, 0, 1.0]])
+
+
+def _rank2(F: Array) -> Array:
+    U, S, Vt = np.linalg.svd(F)
+    F = U @ np.diag([S[0], S[1], 0.0]) @ Vt
+    return F / np.linalg.norm(F)
+
+
+def _associate(sa: Samples, segs_b: list[Segment], rate: float, offset: float, M: Array, kind: str = "F",
+               allowed: set[tuple[int, int]] | None = None):
+    """Best segment of b per sample of a (smallest model distance): (i, k, xb, d), one row per sample.
+
+    allowed: optional set of (track_a, track_b) pairs to which the association is restricted."""
+    i, k, xb = correspondences(sa, segs_b, rate, offset)
+    if allowed is not None and len(i):
+        tb = np.array([s.track_id for s in segs_b])[k]
+        keep = np.array([(int(x), int(y)) in allowed for x, y in zip(sa.track[i], tb)], bool)
+        i, k, xb = i[keep], k[keep], xb[keep]
+    if len(i) == 0:
+        return i, k, xb, np.zeros(0)
+    d = model_distance(kind, M, sa.xy[i], xb)
+    order = np.lexsort((d, i))
+    first = np.r_[True, np.diff(i[order]) != 0]
+    sel = order[first]
+    return i[sel], k[sel], xb[sel], d[sel]
+
+
+def refine(
+    sa: Samples,
+    segs_b: list[Segment],
+    rate: float,
+    offset: float,
+    M: Array,
+    conf: SyncConf,
+    fix_model: bool,
+    kind: str = "F",
+    allowed: set[tuple[int, int]] | None = None,
+) -> dict:
+    """Robust joint refinement of (rate, offset[, model]) on spline-interpolated correspondences.
+
+    kind "F": signed Sampson residuals; kind "H": 2D transfer residuals (planar motion).
+    Alternates re-association (best segment of b per sample of a) with soft-L1 least squares.
+    Returns dict rate, offset, model, cov ([2 x 2] of rate, offset), sigma_px, n_inliers and
+    per associated sample i, k, d."""
+    thr = conf.inlier_px
+    M = M / np.linalg.norm(M)
+    cov = np.full((2, 2), np.nan)
+    sigma = np.nan
+    gate = 2.0 * thr
+    for _ in range(conf.refine_iters):
+        i, k, xb, d = _associate(sa, segs_b, rate, offset, M, kind, allowed)
+        inl = d < gate
+        if inl.sum() < 8:
+            break
+        i, k = i[inl], k[inl]
+        xa = sa.xy[i]
+        ta = sa.t[i]
+        Ta, Tb = _hartley(xa), _hartley(xb[inl])
+        Mn = np.linalg.inv(Tb).T @ M @ np.linalg.inv(Ta) if kind == "F" else Tb @ M @ np.linalg.inv(Ta)
+        Mn /= np.linalg.norm(Mn)
+        uk, inv = np.unique(k, return_inverse=True)
+
+        def xb_at(p, ta=ta, uk=uk, inv=inv):
+            tb = p[0] * ta + p[1]
+            out = np.empty((len(ta), 2))
+            for n_, kk in enumerate(uk):
+                m = inv == n_
+                sg = segs_b[kk]
+                out[m] = sg.spline(np.clip(tb[m], sg.t0, sg.t1))
+            return out
+
+        def Mof(p, Ta=Ta, Tb=Tb):
+            if fix_model:
+                return M
+            if kind == "F":
+                return Tb.T @ p[2:].reshape(3, 3) @ Ta
+            return np.linalg.inv(Tb) @ p[2:].reshape(3, 3) @ Ta
+
+        def res(p, xa=xa):
+            if kind == "F":
+                r = sampson_signed(Mof(p), xa, xb_at(p))
+            else:
+                r = transfer_error(Mof(p), xa, xb_at(p)).ravel()
+            r = np.where(np.isfinite(r), r, 1e3)
+            if fix_model:
+                return r
+            return np.r_[r, 1e3 * (np.sum(p[2:] ** 2) - 1.0)]
+
+        p0 = np.r_[rate, offset] if fix_model else np.r_[rate, offset, Mn.ravel()]
+        if conf.refine_rate:
+            sol = least_squares(res, p0, loss="cauchy", f_scale=gate / 4, x_scale="jac")
+            p, J = sol.x, sol.jac
+        else:
+            sol = least_squares(lambda q: res(np.r_[rate, q]), p0[1:], loss="cauchy", f_scale=gate / 4, x_scale="jac")
+            p = np.r_[rate, sol.x]
+            J = np.column_stack([np.zeros(len(sol.fun)), sol.jac])
+        nres = len(xa) * (1 if kind == "F" else 2)
+        r = res(p)[:nres]
+        good = np.abs(r) < thr
+        sigma = 1.4826 * np.median(np.abs(r[good])) if good.sum() > 8 else np.nan
+        Jg = J[:nres][good]
+        C = np.linalg.pinv(Jg.T @ Jg) * sigma**2
+        cov = C[:2, :2]
+        moved = abs(p[1] - offset) + abs(p[0] - rate) * max(float(np.abs(sa.t).max()), 1.0)
+        rate, offset = float(p[0]), float(p[1])
+        if not fix_model:
+            M = Mof(p)
+            M = _rank2(M) if kind == "F" else M / np.linalg.norm(M)
+        if np.isfinite(sigma):
+            gate = float(np.clip(4.0 * sigma, 0.5, 2.0 * thr))
+        if moved < 1e-5:
+            break
+    i, k, xb, d = _associate(sa, segs_b, rate, offset, M, kind, allowed)
+    return dict(rate=rate, offset=offset, model=M, cov=cov, sigma_px=sigma, i=i, k=k, d=d,
+                n_inliers=int((d < thr).sum()))
+
+
+def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array, conf: SyncConf) -> list[dict]:
+    """Track pairs (track_a, track_b) from per-sample associations: counts, inlier ratio, residual."""
+    if len(i) == 0:
+        return []
+    ta, tb = sa.track[i], np.array([segs_b[kk].track_id for kk in k])
+    df = pd.DataFrame({"a": ta, "b": tb, "d": d, "inl": d < conf.inlier_px})
+    # samples of a track of a that exist while the track of b exists (any association)
+    rows = []
+    for (a, b), g in df.groupby(["a", "b"], sort=True):
+        n_inl = int(g.inl.sum())
+        n_a = int((df.a == a).sum())  # samples of track a that have some candidate in b
+        ratio = n_inl / max(len(g), 1)
+        if n_inl >= conf.min_pair_inliers and ratio >= conf.min_pair_ratio:
+            rows.append(
+                dict(
+                    track_a=int(a),
+                    track_b=int(b),
+                    n_samples=int(len(g)),
+                    n_inliers=n_inl,
+                    inlier_ratio=float(ratio),
+                    share_of_track_a=float(n_inl / max(n_a, 1)),
+                    median_px=float(np.median(g.d[g.inl])) if n_inl else float("nan"),
+                )
+            )
+    rows.sort(key=lambda r: (-r["n_inliers"], r["track_a"], r["track_b"]))
+    return rows
+
+
+def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate: float, conf: SyncConf,
+            F: Array | None, rng: np.random.Generator, kind: str) -> dict:
+    """Coarse score curve over offs, then a fine search around the best peaks."""
+    sc, _ = score_offsets(sa_c, segs_b, offs, rate, conf.coarse_inlier_px, conf, F, rng, kind)
+    peaks = _peaks(offs, sc, conf.n_peaks, conf.peak_nms_s)
+    fine = []
+    for j in peaks:
+        o = offs[j] + np.arange(-1.5 * conf.coarse_step_s, 1.5 * conf.coarse_step_s + 1e-9, conf.fine_step_s)
+        s2, Ms = score_offsets(sa, segs_b, o, rate, conf.inlier_px, conf, F, rng, kind)
+        b = int(np.argmax(s2))
+        fine.append((float(s2[b]), float(o[b]), Ms[b]))
+    fine.sort(key=lambda x: -x[0])
+    if not fine:
+        fine = [(0.0, float("nan"), None)]
+    second = fine[1] if len(fine) > 1 else (0.0, float("nan"), None)
+    return dict(
+        coarse=sc,
+        peak_score=fine[0][0],
+        offset_s=fine[0][1],
+        M=fine[0][2],
+        second_peak_score=second[0],
+        second_offset_s=second[1],
+        peak_ratio=fine[0][0] / max(second[0], 1.0),
+        coarse_peaks_s=[float(offs[j]) for j in peaks],
+    )
+
+
+# ---------------------------------------------------------------- one pair
+def _failed(reason: str, base: dict) -> dict:
+    log.warning("sync %s__%s failed: %s", base.get("camera_a"), base.get("camera_b"), reason)
+    return base | {"status": "failed", "reason": reason}
+
+
+def sync_pair(
+    tracks_a: pd.DataFrame,
+    tracks_b: pd.DataFrame,
+    fps_a: float,
+    fps_b: float,
+    conf: SyncConf = SyncConf(),
+    F: Array | None = None,
+    undistort_a: Callable[[Array], Array] | None = None,
+    undistort_b: Callable[[Array], Array] | None = None,
+    names: tuple[str, str] = ("a", "b"),
+) -> dict:
+    """Synchronise camera b to camera a from their 2D tracks (schemas.TRACKS tables).
+
+    fps_*: nominal frame rates; F: static fundamental matrix (x_b^T F x_a = 0 on the track
+    pixels, after undistort_* when given) or None to estimate it from the trajectories.
+    Returns the sync record (see module docstring; keys a, b, alpha_*, beta_*, sigma_*,
+    track_pairs, score_curve, status, reason). Deterministic for a given conf.seed.
+    """
+    t_start = time.perf_counter()
+    rng = np.random.default_rng(conf.seed)
+    base = dict(
+        camera_a=names[0],
+        camera_b=names[1],
+        fps_a=float(fps_a),
+        fps_b=float(fps_b),
+        convention=(
+            "pair mapping frame_b = a * frame_a + b; with camera a as reference "
+            "t = alpha * frame + beta (alpha_a = 1/fps_a, beta_a = 0)"
+        ),
+        F_source="static" if F is not None else "trajectories",
+        conf=asdict(conf),
+        track_pairs=[],
+        score_curve={"offset_s": [], "score": []},
+    )
+    segs_a = fit_segments(tracks_a, fps_a, conf, undistort_a)
+    segs_b = fit_segments(tracks_b, fps_b, conf, undistort_b)
+    dur_a = sum(s.t1 - s.t0 for s in segs_a)
+    dur_b = sum(s.t1 - s.t0 for s in segs_b)
+    base |= dict(n_segments_a=len(segs_a), n_segments_b=len(segs_b), track_s_a=dur_a, track_s_b=dur_b)
+    if not segs_a or not segs_b:
+        which = names[0] if not segs_a else names[1]
+        return _failed(f"no usable track (>= {conf.min_track_s} s) in camera {which}", base)
+    sa_c = sample_segments(segs_a, conf.sample_hz / 2.0)
+    sa = sample_segments(segs_a, conf.sample_hz)
+    rate0 = 1.0
+    # coarse grid, restricted to offsets for which any track overlaps at all
+    lo = max(-conf.search_range_s, min(s.t0 for s in segs_b) - max(s.t1 for s in segs_a))
+    hi = min(conf.search_range_s, max(s.t1 for s in segs_b) - min(s.t0 for s in segs_a))
+    if hi <= lo:
+        return _failed("no overlapping motion: the tracks cannot overlap in time within the search range", base)
+    offs = np.arange(np.floor(lo / conf.coarse_step_s), np.ceil(hi / conf.coarse_step_s) + 1) * conf.coarse_step_s
+    kinds = ["F"] if F is not None else [k for k in conf.models]
+    searches = {kind: _search(sa_c, sa, segs_b, offs, rate0, conf, F, rng, kind) for kind in kinds}
+    # the model with the most distinct peak wins (planar motion: H; general 3D motion: F)
+    kind = max(kinds, key=lambda kk: (searches[kk]["peak_ratio"] >= conf.min_peak_ratio, searches[kk]["peak_score"]
+                                      * min(searches[kk]["peak_ratio"], 3.0)))
+    srch = searches[kind]
+    base["score_curve"] = {"offset_s": offs, "score": srch["coarse"]}
+    base["model"] = kind
+    base["searches"] = {kk: {x: v for x, v in sv.items() if x not in ("coarse", "M")} for kk, sv in searches.items()}
+    base |= {x: srch[x] for x in ("peak_score", "second_peak_score", "peak_ratio", "coarse_peaks_s")}
+    if srch["peak_score"] <= 0:
+        return _failed("no overlapping motion: no epipolar-consistent trajectory correspondences at any offset", base)
+    best, second, ratio = srch["peak_score"], srch["second_peak_score"], srch["peak_ratio"]
+    if best < conf.min_support:
+        return _failed(
+            f"too little trajectory support: {best:.0f} distinct inlier cells < {conf.min_support} "
+            "(single short track or no common motion)",
+            base,
+        )
+    if ratio < conf.min_peak_ratio:
+        return _failed(
+            f"ambiguous offset ({kind}): best peak {best:.0f} at {srch['offset_s']:.2f} s vs {second:.0f} at "
+            f"{srch['second_offset_s']:.2f} s (ratio {ratio:.2f} < {conf.min_peak_ratio})",
+            base,
+        )
+    offset0, M0 = srch["offset_s"], srch["M"]
+    if M0 is None:
+        return _failed("no model could be estimated at the best offset", base)
+    ref = refine(sa, segs_b, rate0, offset0, np.asarray(M0, float), conf, fix_model=F is not None, kind=kind)
+    pairs = track_pairs(sa, segs_b, ref["i"], ref["k"], ref["d"], conf)
+    if pairs:  # second pass restricted to the associated track pairs (no cross-object outliers)
+        allowed = {(p["track_a"], p["track_b"]) for p in pairs}
+        ref = refine(sa, segs_b, ref["rate"], ref["offset"], ref["model"], conf, F is not None, kind, allowed)
+        i_all, k_all, _, d_all = _associate(sa, segs_b, ref["rate"], ref["offset"], ref["model"], kind)
+        pairs = track_pairs(sa, segs_b, i_all, k_all, d_all, conf)
+    rate, offset = ref["rate"], ref["offset"]
+    a = rate * fps_b / fps_a
+    b = offset * fps_b
+    cov = ref["cov"]
+    sd_rate, sd_off = (float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1]))) if np.all(np.isfinite(cov)) else (np.nan, np.nan)
+    alpha_b = 1.0 / (a * fps_a)
+    out = base | dict(
+        status="ok",
+        reason="",
+        a=a,
+        b=b,
+        sigma_a=sd_rate * fps_b / fps_a,
+        sigma_b=sd_off * fps_b,
+        rate=rate,
+        offset_s=offset,
+        tau_mid_a=float(np.median(sa.t[ref["i"]])) if len(ref["i"]) else 0.0,
+        sigma_rate=sd_rate,
+        sigma_offset_s=sd_off,
+        alpha_a=1.0 / fps_a,
+        beta_a=0.0,
+        alpha_b=alpha_b,
+        beta_b=-b * alpha_b,
+        sigma_beta_b_s=sd_off / rate,
+        F=ref["model"] if kind == "F" else None,
+        H=ref["model"] if kind == "H" else None,
+        n_inliers=ref["n_inliers"],
+        n_associated_samples=int(len(ref["d"])),
+        residual_px=ref["sigma_px"],
+        track_pairs=pairs,
+    )
+    out["time_s"] = time.perf_counter() - t_start
+    if ref["n_inliers"] < conf.min_support:
+        return _failed(f"refinement kept only {ref['n_inliers']} inliers", out)
+    log.info(
+        "sync %s__%s: frame_b = %.6f frame_a + %.3f (+-%.3f frames), %d inliers, %d track pairs, %.1f s",
+        names[0], names[1], a, b, out["sigma_b"], ref["n_inliers"], len(pairs), out["time_s"],
+    )
+    return out
+
+
+def invert_pair(rec: dict) -> tuple[float, float]:
+    """(a', b') of the inverse mapping frame_a = a' frame_b + b' for a pair record."""
+    return 1.0 / rec["a"], -rec["b"] / rec["a"]
+
+
+# ---------------------------------------------------------------- many cameras
+def solve_cameras(
+    cameras: list[str],
+    fps: dict[str, float],
+    pairs: dict[tuple[str, str], dict],
+    max_residual_frames: float = 2.0,
+) -> dict:
+    """One clock mapping per camera from the pairwise results (reference = cameras[0]).
+
+    Camera clocks tau_i = frame / fps_i; reference time T = A_i tau_i + B_i (A_ref = 1, B_ref = 0).
+    A pair (i, j) with tau_j = rate tau_i + offset gives A_i = A_j rate and B_i = A_j offset + B_j.
+    log A and then B are solved by weighted linear least squares over the "ok" pairs; pairs whose
+    residual exceeds max_residual_frames (frames of the faster camera) are dropped one at a time.
+    Returns per camera alpha (= A_i / fps_i), beta (= B_i), sigma_beta, status, reason, plus the
+    pairs used and rejected, per-pair residuals and the cycle residuals of every triangle.
+    """
+    idx = {c: n for n, c in enumerate(cameras)}
+    ok = {k: v for k, v in pairs.items() if v.get("status") == "ok" and k[0] in idx and k[1] in idx}
+    used = dict(ok)
+    rejected: dict[str, str] = {}
+
+    def solve(use):
+        n = len(cameras)
+        rows_a, rhs_a, w_a, rows_b = [], [], [], []
+        for (ci, cj), r in use.items():
+            i, j = idx[ci], idx[cj]
+            row = np.zeros(n)
+            row[i], row[j] = 1.0, -1.0
+            rows_a.append(row)
+            rhs_a.append(np.log(r["rate"]))
+            sr = r.get("sigma_rate") or 1e-4
+            w_a.append(1.0 / max(sr, 1e-7))
+            rows_b.append((i, j, r))
+        # reference gauge
+        g = np.zeros(n)
+        g[0] = 1.0
+        Aa = np.vstack(rows_a + [g]) if rows_a else g[None]
+        wa = np.r_[w_a, 1e6] if rows_a else np.array([1e6])
+        la = np.linalg.lstsq(Aa * wa[:, None], np.r_[rhs_a, 0.0] * wa, rcond=None)[0]
+        A = np.exp(la)
+        Ab, rb, wb = [], [], []
+        for i, j, r in rows_b:
+            row = np.zeros(n)
+            row[i], row[j] = 1.0, -1.0  # B_i - B_j = A_j offset
+            Ab.append(row)
+            rb.append(A[j] * r["offset_s"])
+            so = r.get("sigma_offset_s") or 1e-3
+            wb.append(1.0 / max(so * A[j], 1e-6))
+        Bm = np.vstack(Ab + [g]) if Ab else g[None]
+        wbb = np.r_[wb, 1e6] if Ab else np.array([1e6])
+        sol = np.linalg.lstsq(Bm * wbb[:, None], np.r_[rb, 0.0] * wbb, rcond=None)
+        B = sol[0]
+        return A, B
+
+    def connected(use):
+        seen, stack = {cameras[0]}, [cameras[0]]
+        while stack:
+            c = stack.pop()
+            for a, b in use:
+                for x, y in ((a, b), (b, a)):
+                    if x == c and y not in seen:
+                        seen.add(y)
+                        stack.append(y)
+        return seen
+
+    def pair_residuals(A, B, use):
+        out = {}
+        for (ci, cj), r in use.items():
+            i, j = idx[ci], idx[cj]
+            # predicted tau_j at the middle of the overlap of tau_i: from T = A_i tau_i + B_i = A_j tau_j + B_j
+            tau_i = r.get("tau_mid_a", 0.0)
+            pred = (A[i] * tau_i + B[i] - B[j]) / A[j]
+            meas = r["rate"] * tau_i + r["offset_s"]
+            fmax = max(fps[ci], fps[cj])
+            out[(ci, cj)] = dict(
+                offset_residual_s=float(pred - meas),
+                offset_residual_frames=float((pred - meas) * fmax),
+                rate_residual=float(A[i] / A[j] - r["rate"]),
+            )
+        return out
+
+    while True:
+        A, B = solve(used)
+        res = pair_residuals(A, B, used)
+        worst = max(res, key=lambda k: abs(res[k]["offset_residual_frames"]), default=None)
+        if worst is None or abs(res[worst]["offset_residual_frames"]) <= max_residual_frames:
+            break
+        trial = {k: v for k, v in used.items() if k != worst}
+        if connected(trial) != connected(used):
+            break  # cannot drop the only link of a camera
+        rejected["__".join(worst)] = f"residual {res[worst]['offset_residual_frames']:.2f} frames in the joint solve"
+        used = trial
+    reach = connected(used)
+    per_cam = {}
+    for c in cameras:
+        i = idx[c]
+        if c in reach:
+            per_cam[c] = dict(alpha=A[i] / fps[c], beta=B[i], fps=fps[c], status="ok", reason="")
+        else:
+            per_cam[c] = dict(alpha=None, beta=None, fps=fps[c], status="failed",
+                              reason=f"no successful sync chain to the reference camera {cameras[0]}")
+    # cycle residuals over triangles of used pairs (i -> j -> k vs i -> k), at tau_i = 0
+    def mapping(ci, cj):
+        if (ci, cj) in used:
+            r = used[(ci, cj)]
+            return r["rate"], r["offset_s"]
+        if (cj, ci) in used:
+            r = used[(cj, ci)]
+            return 1.0 / r["rate"], -r["offset_s"] / r["rate"]
+        return None
+
+    cycles = []
+    for n1 in range(len(cameras)):
+        for n2 in range(n1 + 1, len(cameras)):
+            for n3 in range(n2 + 1, len(cameras)):
+                ci, cj, ck = cameras[n1], cameras[n2], cameras[n3]
+                m_ij, m_jk, m_ik = mapping(ci, cj), mapping(cj, ck), mapping(ci, ck)
+                if None in (m_ij, m_jk, m_ik):
+                    continue
+                rate = m_jk[0] * m_ij[0]
+                off = m_jk[0] * m_ij[1] + m_jk[1]
+                cycles.append(dict(
+                    cameras=[ci, cj, ck],
+                    offset_residual_s=float(off - m_ik[1]),
+                    offset_residual_frames=float((off - m_ik[1]) * fps[ck]),
+                    rate_residual=float(rate - m_ik[0]),
+                ))
+    return dict(
+        reference=cameras[0],
+        cameras=per_cam,
+        pairs_used=sorted("__".join(k) for k in used),
+        pairs_rejected=rejected,
+        pairs_failed={"__".join(k): v.get("reason", "") for k, v in pairs.items() if v.get("status") != "ok"},
+        pair_residuals={"__".join(k): v for k, v in pair_residuals(A, B, used).items()},
+        cycle_residuals=cycles,
+        status="ok" if all(v["status"] == "ok" for v in per_cam.values()) else ("failed" if len(reach) == 1 else "unreliable"),
+        convention="frame j of camera i is at t = alpha_i * j + beta_i seconds on the reference clock",
+    )
