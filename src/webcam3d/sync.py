@@ -58,8 +58,10 @@ class SyncConf:
     inlier_px: float = 3.0  # epipolar inlier threshold (Sampson, px) for fine search and refinement
     coarse_inlier_px: float = 8.0  # threshold on the coarse grid (misalignment up to step/2)
     cell_px: float = 10.0  # size of the cells counted by the support score (px)
-    max_points: int = 600  # correspondences per MAGSAC++ run (random subset beyond)
+    max_points: int = 600  # correspondences per MAGSAC++ run (random subset beyond), fine search
     ransac_iters: int = 400
+    coarse_max_points: int = 250  # the same on the coarse grid
+    coarse_ransac_iters: int = 150
     n_peaks: int = 5
     peak_nms_s: float = 1.0  # peaks closer than this are one peak
     min_peak_ratio: float = 1.3  # best peak / second peak (fine scores), else ambiguous
@@ -248,6 +250,7 @@ def score_offsets(
     F: Array | None = None,
     rng: np.random.Generator | None = None,
     kind: str = "F",
+    coarse: bool = False,
 ) -> tuple[Array, list]:
     """Support score for each offset (s). With a static F given, vectorised over the offsets;
     else a model of `kind` ("F" or "H", planar motion) is fitted by MAGSAC++ per offset.
@@ -285,7 +288,8 @@ def score_offsets(
         i, _, xb = correspondences(sa, segs_b, rate, o)
         if len(i) < 15:
             continue
-        M, inl = _fit_model(kind, sa.xy[i], xb, thr, conf.ransac_iters, rng, conf.max_points)
+        its, npts = (conf.coarse_ransac_iters, conf.coarse_max_points) if coarse else (conf.ransac_iters, conf.max_points)
+        M, inl = _fit_model(kind, sa.xy[i], xb, thr, its, rng, npts)
         if M is None:
             continue
         scores[j] = _support(sa.xy[i][inl], xb[inl], conf.cell_px)
@@ -457,7 +461,7 @@ def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array
 def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate: float, conf: SyncConf,
             F: Array | None, rng: np.random.Generator, kind: str) -> dict:
     """Coarse score curve over offs, then a fine search around the best peaks."""
-    sc, _ = score_offsets(sa_c, segs_b, offs, rate, conf.coarse_inlier_px, conf, F, rng, kind)
+    sc, _ = score_offsets(sa_c, segs_b, offs, rate, conf.coarse_inlier_px, conf, F, rng, kind, coarse=True)
     peaks = _peaks(offs, sc, conf.n_peaks, conf.peak_nms_s)
     fine = []
     for j in peaks:
@@ -719,13 +723,13 @@ def solve_cameras(
         else:
             per_cam[c] = dict(alpha=None, beta=None, fps=fps[c], status="failed",
                               reason=f"no successful sync chain to the reference camera {cameras[0]}")
-    # cycle residuals over triangles of used pairs (i -> j -> k vs i -> k), at tau_i = 0
-    def mapping(ci, cj):
-        if (ci, cj) in used:
-            r = used[(ci, cj)]
+    # cycle residuals over triangles of successful pairs (i -> j -> k vs i -> k), at tau_i = 0
+    def mapping(ci, cj):  # over all successful pairs, rejected ones included
+        if (ci, cj) in ok:
+            r = ok[(ci, cj)]
             return r["rate"], r["offset_s"]
-        if (cj, ci) in used:
-            r = used[(cj, ci)]
+        if (cj, ci) in ok:
+            r = ok[(cj, ci)]
             return 1.0 / r["rate"], -r["offset_s"] / r["rate"]
         return None
 

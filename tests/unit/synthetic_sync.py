@@ -14,12 +14,12 @@ def two_cameras() -> tuple[Camera, Camera]:
     return a, b
 
 
-def object_paths(n: int, duration: float, rng: np.random.Generator, kind: str = "walk"):
-    """n smooth 3D paths X(t) with time span [s, e] inside [0, duration] (world clock)."""
+def object_paths(n: int, t_lo: float, t_hi: float, rng: np.random.Generator, kind: str = "walk"):
+    """n smooth 3D paths X(t) with time span [s, e] inside [t_lo, t_hi] (world clock)."""
     objs = []
     for o in range(n):
-        s = rng.uniform(0, duration * 0.6)
-        e = min(duration, s + rng.uniform(8, 25))
+        s = rng.uniform(t_lo, t_lo + (t_hi - t_lo) * 0.6)
+        e = min(t_hi, s + rng.uniform(8, 25))
         p0 = rng.uniform(-12, 12, 2)
         v = rng.normal(0, 1.5, 2)
         freq = rng.uniform(0.1, 0.5, 2)
@@ -61,17 +61,20 @@ def scene(seed: int = 0, n_common: int = 8, n_extra: int = 3, fps_a: float = 25.
           offset_s: float = 37.37, duration: float = 60.0, noise_px: float = 0.5):
     """Two cameras, n_common objects seen by both, n_extra seen by one only.
 
-    Camera a starts at world time 0, camera b at -offset_s... returns (tracks_a, tracks_b,
+    Both record `duration` s; camera a starts at world time 0, camera b at -offset_s. Returns (tracks_a, tracks_b,
     fps_a, fps_b, truth) with truth a, b of frame_b = a frame_a + b."""
     rng = np.random.default_rng(seed)
     ca, cb = two_cameras()
-    objs = object_paths(n_common + 2 * n_extra, duration, rng)
     t0_a, t0_b = 0.0, -offset_s
+    lo, hi = max(t0_a, t0_b), min(t0_a + duration, t0_b + duration)  # both cameras record
+    if hi - lo < 10:
+        lo, hi = t0_a, t0_a + duration  # no common time: objects only while a records
+    objs = object_paths(n_common + 2 * n_extra, lo, hi, rng)
     only_a = objs[n_common:n_common + n_extra]
     only_b = objs[n_common + n_extra:]
     common = objs[:n_common]
     na = int(duration * fps_a)
-    nb = int((duration + offset_s) * fps_b) if offset_s > 0 else int(duration * fps_b)
+    nb = int(duration * fps_b)
     ta = project_tracks(ca, fps_a, t0_a, na, common + only_a, rng, noise_px)
     tb = project_tracks(cb, fps_b, t0_b, nb, common + only_b, rng, noise_px, id_offset=100)
     truth = dict(a=fps_b / fps_a, b=fps_b * (t0_a - t0_b), common=[(o, o + 100) for o, *_ in common])

@@ -1,0 +1,208 @@
+"""Tests of webcam3d.sync on synthetic 3D trajectories projected through camera.py."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from synthetic_sync import scene, two_cameras  # noqa: E402
+
+from webcam3d.camera import fundamental_from_cameras  # noqa: E402
+from webcam3d.sync import (  # noqa: E402
+    SyncConf,
+    fit_segments,
+    invert_pair,
+    sample_segments,
+    sampson_signed,
+    solve_cameras,
+    sync_pair,
+)
+
+CONF = SyncConf(search_range_s=130.0)
+
+
+@pytest.fixture(scope="module")
+def data():
+    return scene(seed=0, offset_s=37.37)
+
+
+@pytest.fixture(scope="module")
+def result_static(data):
+    ta, tb, fa, fb, _ = data
+    ca, cb = two_cameras()
+    return sync_pair(ta, tb, fa, fb, CONF, F=fundamental_from_cameras(ca, cb), names=("cam0", "cam1"))
+
+
+@pytest.fixture(scope="module")
+def data_few():
+    """Few simultaneous objects: the trajectory-only mode (no static F) needs a correct-pair
+    fraction of the pooled correspondences of roughly 1 / (tracks of b visible at once) >= 0.2."""
+    return scene(seed=0, n_common=4, n_extra=1, offset_s=-23.71)
+
+
+@pytest.fixture(scope="module")
+def result_free(data_few):
+    ta, tb, fa, fb, _ = data_few
+    return sync_pair(ta, tb, fa, fb, CONF, names=("cam0", "cam1"))
+
+
+def _check_accuracy(r, truth, tol_frames=0.5):
+    """Mapping error over the sequence below tol_frames (frames of b, 15 fps; 0.5 px noise)."""
+    assert r["status"] == "ok", r["reason"]
+    assert abs(r["a"] / truth["a"] - 1) < 1e-3
+    # error of the mapping over the whole sequence, frames of camera b (the slower one here)
+    fa = np.arange(0, 1500)
+    err = np.abs(r["a"] * fa + r["b"] - (truth["a"] * fa + truth["b"]))
+    assert err.max() < tol_frames
+
+
+def test_smoke_and_record(result_static, data):
+    r = result_static
+    for key in ("a", "b", "alpha_a", "beta_a", "alpha_b", "beta_b", "sigma_b", "track_pairs", "score_curve", "F"):
+        assert key in r
+    assert len(r["score_curve"]["offset_s"]) == len(r["score_curve"]["score"]) > 100
+    assert r["F_source"] == "static"
+
+
+def test_accuracy_static_F(result_static, data):
+    _check_accuracy(result_static, data[4])
+
+
+def test_accuracy_trajectory_only(result_free, data_few):
+    """No static F: the model (F or H) is estimated from the trajectories themselves."""
+    _check_accuracy(result_free, data_few[4])
+    assert result_free["F_source"] == "trajectories"
+
+
+@pytest.mark.parametrize("which", ["static", "free"])
+def test_association(which, result_static, result_free, data, data_few):
+    r = result_static if which == "static" else result_free
+    truth = set((data if which == "static" else data_few)[4]["common"])
+    got = {(p["track_a"], p["track_b"]) for p in r["track_pairs"]}
+    assert len(got) >= 0.75 * len(truth)
+    assert len(got & truth) / len(got) >= 0.9  # unmatched extra tracks are not associated
+
+
+def test_exact_without_noise():
+    """Without pixel noise the method is exact to a few hundredths of a frame."""
+    ta, tb, fa, fb, truth = scene(seed=0, noise_px=0.0)
+    ca, cb = two_cameras()
+    r = sync_pair(ta, tb, fa, fb, CONF, F=fundamental_from_cameras(ca, cb))
+    _check_accuracy(r, truth, tol_frames=0.02)
+
+
+def test_convention_design(result_static):
+    """t = alpha * frame + beta gives the same instant for corresponding frames."""
+    r = result_static
+    fa = 300.0
+    fb = r["a"] * fa + r["b"]
+    assert r["alpha_a"] * fa + r["beta_a"] == pytest.approx(r["alpha_b"] * fb + r["beta_b"], abs=1e-9)
+    assert r["alpha_a"] == pytest.approx(1 / r["fps_a"])
+
+
+def test_swap_inverts(data, result_static):
+    ta, tb, fa, fb, _ = data
+    ca, cb = two_cameras()
+    r2 = sync_pair(tb, ta, fb, fa, CONF, F=fundamental_from_cameras(cb, ca))
+    a_inv, b_inv = invert_pair(result_static)
+    assert r2["status"] == "ok"
+    assert r2["a"] == pytest.approx(a_inv, rel=5e-4)
+    # compare the mapping at the middle of the sequence, frames of camera a
+    fb_mid = 900.0
+    assert abs((r2["a"] * fb_mid + r2["b"]) - (a_inv * fb_mid + b_inv)) < 0.3
+
+
+def test_large_offset():
+    """An offset beyond 2 minutes is found with the same accuracy (search range ±130 s)."""
+    ta, tb, fa, fb, truth = scene(seed=3, offset_s=-121.3, duration=180.0)
+    ca, cb = two_cameras()
+    r = sync_pair(ta, tb, fa, fb, CONF, F=fundamental_from_cameras(ca, cb))
+    _check_accuracy(r, truth)
+
+
+def test_no_overlap_fails():
+    ta, _, fa, fb, _ = scene(seed=1, offset_s=0.0, duration=40.0)
+    _, tb, _, _, _ = scene(seed=1, offset_s=0.0, duration=40.0)
+    tb = tb.assign(frame=tb.frame + int(400 * fb))  # b's motion happens 400 s later: beyond the range
+    r = sync_pair(ta, tb, fa, fb, CONF)
+    assert r["status"] == "failed"
+    assert "overlap" in r["reason"]
+
+
+def test_single_short_track_fails(data_few):
+    ta, tb, fa, fb, _ = data_few
+    tid = ta.track_id.iloc[0]
+    short = ta[ta.track_id == tid].head(int(1.5 * fa))  # 1.5 s of one object
+    r = sync_pair(short, tb, fa, fb, CONF)
+    assert r["status"] == "failed"
+    assert r["reason"]
+
+
+def test_empty_tracks_fail(data):
+    ta, tb, fa, fb, _ = data
+    r = sync_pair(ta.iloc[:0], tb, fa, fb, CONF)
+    assert r["status"] == "failed" and "no usable track" in r["reason"]
+
+
+def test_deterministic(data_few, result_free):
+    ta, tb, fa, fb, _ = data_few
+    r2 = sync_pair(ta, tb, fa, fb, CONF, names=("cam0", "cam1"))
+    assert r2["b"] == result_free["b"] and r2["a"] == result_free["a"]
+
+
+def test_fit_segments_shapes_and_errors(data):
+    ta, _, fa, _, _ = data
+    segs = fit_segments(ta, fa, CONF)
+    assert len(segs) >= ta.track_id.nunique() - 1
+    s = sample_segments(segs, 5.0)
+    assert s.xy.shape == (len(s.t), 2) and len(s.seg) == len(s.t)
+    with pytest.raises(ValueError):
+        fit_segments(ta, 0.0, CONF)
+    # gaps split tracks
+    one = ta[ta.track_id == ta.track_id.iloc[0]]
+    gap = pd.concat([one.iloc[: len(one) // 3], one.iloc[2 * len(one) // 3:]])
+    assert len(fit_segments(gap, fa, SyncConf(max_gap_s=0.5, min_track_s=0.5))) == 2
+
+
+def test_sampson_signed_matches_camera():
+    from webcam3d.camera import sampson_distance
+
+    rng = np.random.default_rng(0)
+    F = rng.normal(size=(3, 3))
+    xa, xb = rng.uniform(0, 500, (20, 2)), rng.uniform(0, 500, (20, 2))
+    np.testing.assert_allclose(np.abs(sampson_signed(F, xa, xb)), sampson_distance(F, xa, xb), rtol=1e-10)
+
+
+def _pair(rate, offset, s_rate=1e-6, s_off=1e-3):
+    return dict(status="ok", rate=rate, offset_s=offset, sigma_rate=s_rate, sigma_offset_s=s_off, tau_mid_a=10.0)
+
+
+def test_solve_cameras_chain_and_cycles():
+    # true clocks: T = A_i tau_i + B_i
+    A = {"c0": 1.0, "c1": 1.001, "c2": 0.999}
+    B = {"c0": 0.0, "c1": 12.5, "c2": -40.0}
+    fps = {"c0": 30.0, "c1": 25.0, "c2": 15.0}
+
+    def rel(i, j):  # tau_j = rate tau_i + offset
+        return _pair(A[i] / A[j], (B[i] - B[j]) / A[j])
+
+    pairs = {("c0", "c1"): rel("c0", "c1"), ("c0", "c2"): rel("c0", "c2"), ("c1", "c2"): rel("c1", "c2")}
+    out = solve_cameras(["c0", "c1", "c2"], fps, pairs)
+    assert out["status"] == "ok"
+    for c in A:
+        assert out["cameras"][c]["alpha"] == pytest.approx(A[c] / fps[c], rel=1e-9)
+        assert out["cameras"][c]["beta"] == pytest.approx(B[c], abs=1e-6)
+    assert len(out["cycle_residuals"]) == 1 and abs(out["cycle_residuals"][0]["offset_residual_s"]) < 1e-9
+    # a wrong pair is detected by the cycle and dropped
+    bad = dict(pairs)
+    bad[("c1", "c2")] = _pair(pairs[("c1", "c2")]["rate"], pairs[("c1", "c2")]["offset_s"] + 3.0)
+    out = solve_cameras(["c0", "c1", "c2"], fps, bad)
+    assert abs(out["cycle_residuals"][0]["offset_residual_s"]) == pytest.approx(3.0, abs=1e-6) or out["pairs_rejected"]
+    # missing link: camera fails, not invented
+    out = solve_cameras(["c0", "c1", "c2"], fps, {("c0", "c1"): pairs[("c0", "c1")]})
+    assert out["cameras"]["c2"]["status"] == "failed" and out["status"] == "unreliable"
