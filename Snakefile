@@ -12,6 +12,7 @@ configfile: "config/datasets.yaml"
 include: "rules/common.smk"
 include: "rules/synth.smk"
 include: "rules/frames.smk"
+include: "rules/sync.smk"
 include: "rules/summary.smk"
 
 

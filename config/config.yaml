@@ -7,3 +7,30 @@ twins_dir: results/twins     # where synthetic twins are generated
 frames:
   n_samples: 60              # frames sampled evenly over each video (background, matching)
   min_frames: 10             # a video with fewer frames is rejected with a clear error
+
+sync:                        # webcam3d.sync (trajectory-based synchronisation)
+  static_F: null             # {matcher: ..., estimator: ...}: use that verified static F when its status is ok; null = trajectories only
+  max_residual_frames: 2.0   # joint solve: drop pairs whose residual exceeds this (frames of the faster camera)
+  search_range_s: 180.0      # offsets searched: |offset| <= this (s)
+  coarse_step_s: 0.2         # grid step of the coarse offset search (s)
+  fine_step_s: 0.02          # grid step around each peak (s)
+  sample_hz: 10.0            # samples per second of camera a's tracks
+  smooth_s: 0.1              # time scale of the smoothing splines (s)
+  max_gap_s: 1.0             # split tracks at gaps longer than this (s)
+  min_track_s: 1.0           # drop track segments shorter than this (s)
+  inlier_px: 3.0             # epipolar inlier threshold (Sampson, px) for fine search and refinement
+  coarse_inlier_px: 8.0      # threshold on the coarse grid (misalignment up to step/2)
+  cell_px: 10.0              # size of the cells counted by the support score (px)
+  max_points: 600            # correspondences per MAGSAC++ run (random subset beyond), fine search
+  ransac_iters: 400
+  coarse_max_points: 250     # the same on the coarse grid
+  coarse_ransac_iters: 150
+  n_peaks: 5
+  peak_nms_s: 1.0            # peaks closer than this are one peak
+  min_peak_ratio: 1.3        # best peak / second peak (fine scores), else ambiguous
+  models: [F, H]             # trajectory-only models tried when no static F (H: planar motion)
+  min_support: 20            # distinct cells with inliers at the best offset, else failed
+  refine_iters: 4
+  refine_rate: true          # refine the rate (alpha ratio) jointly with the offset
+  min_pair_inliers: 10       # samples for a track pair to be reported as associated
+  min_pair_ratio: 0.6        # inlier fraction of a track pair's overlapping samples

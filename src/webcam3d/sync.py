@@ -760,3 +760,97 @@ def solve_cameras(
         status="ok" if all(v["status"] == "ok" for v in per_cam.values()) else ("failed" if len(reach) == 1 else "unreliable"),
         convention="frame j of camera i is at t = alpha_i * j + beta_i seconds on the reference clock",
     )
+
+
+# ---------------------------------------------------------------- plots and file-level entries
+def plot_pair(rec: dict, tracks_a: pd.DataFrame, tracks_b: pd.DataFrame, path) -> None:
+    """PNG: score against offset (the peak should be obvious) and associated tracks after sync.
+
+    Bottom panels: x and y (px, each track standardised) of the associated tracks on camera a's
+    clock (seconds), camera b mapped with the estimated mapping; events must line up."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(3, 1, figsize=(10, 9), constrained_layout=True)
+    sc = rec.get("score_curve") or {}
+    o, s = np.asarray(sc.get("offset_s", []), float), np.asarray(sc.get("score", []), float)
+    ax = axs[0]
+    if len(o):
+        ax.plot(o, s, lw=0.8, color="k")
+    if rec.get("status") == "ok":
+        ax.axvline(rec["offset_s"], color="r", lw=0.8, ls="--", label=f"offset {rec['offset_s']:.3f} s")
+        ax.legend(loc="upper right")
+    ax.set_xlabel(f"offset (s): tau_{rec.get('camera_b')} = rate * tau_{rec.get('camera_a')} + offset")
+    ax.set_ylabel(f"support ({rec.get('model', 'F')})")
+    title = f"{rec.get('camera_a')}__{rec.get('camera_b')}: {rec.get('status')}"
+    if rec.get("status") == "ok":
+        title += f"  frame_b = {rec['a']:.6f} frame_a + {rec['b']:.3f} (±{rec.get('sigma_b', float('nan')):.3f})"
+    else:
+        title += f"  ({rec.get('reason', '')[:90]})"
+    ax.set_title(title, fontsize=9)
+    if rec.get("status") == "ok" and rec.get("track_pairs"):
+        cmap = plt.get_cmap("tab10")
+        for n, p in enumerate(rec["track_pairs"][:10]):
+            ga = tracks_a[tracks_a.track_id == p["track_a"]]
+            gb = tracks_b[tracks_b.track_id == p["track_b"]]
+            ta = ga.frame.to_numpy(float) / rec["fps_a"]
+            # frame_b -> frame_a -> seconds of camera a
+            tb = (gb.frame.to_numpy(float) - rec["b"]) / rec["a"] / rec["fps_a"]
+            for ax, col in ((axs[1], "x"), (axs[2], "y")):
+                va, vb = ga[col].to_numpy(float), gb[col].to_numpy(float)
+                za = (va - va.mean()) / (va.std() + 1e-9)
+                zb = (vb - vb.mean()) / (vb.std() + 1e-9)
+                ax.plot(ta, za, "-", color=cmap(n % 10), lw=1.2)
+                ax.plot(tb, zb, ":", color=cmap(n % 10), lw=1.2)
+        for ax, col in ((axs[1], "x"), (axs[2], "y")):
+            ax.set_ylabel(f"{col} (standardised)")
+            ax.set_xlabel(f"time on {rec.get('camera_a')}'s clock (s); solid {rec.get('camera_a')}, dotted {rec.get('camera_b')}")
+    else:
+        for ax in axs[1:]:
+            ax.text(0.5, 0.5, "no associated tracks", ha="center", va="center", transform=ax.transAxes)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, verified, out_json, out_png,
+              names: tuple[str, str]) -> dict:
+    """File-level entry of one pair: TRACKS tables, camera.json (fps), optional verified-match
+    JSON with F and status ("ok" = reliable) -> sync.json and sync.png."""
+    from webcam3d import io, schemas
+
+    conf = conf if isinstance(conf, SyncConf) else SyncConf.from_dict(conf)
+    ta = io.read_table(tracks_a, schemas.TRACKS)
+    tb = io.read_table(tracks_b, schemas.TRACKS)
+    fa, fb = (float(io.read_json(p)["fps"]) for p in (camera_a, camera_b))
+    F = None
+    static_note = "no static F given"
+    if verified:
+        v = io.read_json(verified)
+        if v.get("status") == "ok" and v.get("F") is not None and not v.get("undistorted", False):
+            F = np.asarray(v["F"], float).reshape(3, 3)
+            static_note = f"static F from {verified}"
+        else:
+            static_note = f"static F of {verified} not used (status {v.get('status')}, undistorted={v.get('undistorted')})"
+    log.info("sync %s__%s: %d + %d track rows, fps %.3f / %.3f, %s", *names, len(ta), len(tb), fa, fb, static_note)
+    rec = sync_pair(ta, tb, fa, fb, conf, F=F, names=names)
+    rec["static_F_note"] = static_note
+    io.write_json(rec, out_json)
+    plot_pair(rec, ta, tb, out_png)
+    return rec
+
+
+def main_dataset(pair_jsons: list, camera_jsons: dict, cameras: list[str], out_json,
+                 max_residual_frames: float = 2.0) -> dict:
+    """File-level entry of a dataset: pair sync.json files -> one mapping per camera."""
+    from webcam3d import io
+
+    fps = {c: float(io.read_json(camera_jsons[c])["fps"]) for c in cameras}
+    pairs = {}
+    for p in pair_jsons:
+        r = io.read_json(p)
+        pairs[(r["camera_a"], r["camera_b"])] = r
+    out = solve_cameras(cameras, fps, pairs, max_residual_frames)
+    io.write_json(out, out_json)
+    return out

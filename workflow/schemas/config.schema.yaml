@@ -59,6 +59,42 @@ properties:
     properties:
       n_samples: {type: integer, minimum: 3, default: 60}
       min_frames: {type: integer, minimum: 2, default: 10}
+  sync:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      static_F:
+        type: [object, "null"]
+        default: null
+        description: verified static F to use (results/{ds}/pairs/{a}__{b}/verified_{matcher}_{estimator}.json); null = trajectories only
+        additionalProperties: false
+        properties: {matcher: {type: string}, estimator: {type: string}}
+        required: [matcher, estimator]
+      max_residual_frames: {type: number, exclusiveMinimum: 0, default: 2.0, description: joint solve pair rejection (frames of the faster camera)}
+      search_range_s: {type: number, exclusiveMinimum: 0, default: 180.0, description: "offsets searched: |offset| <= this (s)"}
+      coarse_step_s: {type: number, exclusiveMinimum: 0, default: 0.2, description: "grid step of the coarse offset search (s)"}
+      fine_step_s: {type: number, exclusiveMinimum: 0, default: 0.02, description: "grid step around each peak (s)"}
+      sample_hz: {type: number, exclusiveMinimum: 0, default: 10.0, description: "samples per second of camera a's tracks"}
+      smooth_s: {type: number, exclusiveMinimum: 0, default: 0.1, description: "time scale of the smoothing splines (s)"}
+      max_gap_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "split tracks at gaps longer than this (s)"}
+      min_track_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "drop track segments shorter than this (s)"}
+      inlier_px: {type: number, exclusiveMinimum: 0, default: 3.0, description: "epipolar inlier threshold (Sampson, px) for fine search and refinement"}
+      coarse_inlier_px: {type: number, exclusiveMinimum: 0, default: 8.0, description: "threshold on the coarse grid (misalignment up to step/2)"}
+      cell_px: {type: number, exclusiveMinimum: 0, default: 10.0, description: "size of the cells counted by the support score (px)"}
+      max_points: {type: integer, exclusiveMinimum: 0, default: 600, description: "correspondences per MAGSAC++ run (random subset beyond), fine search"}
+      ransac_iters: {type: integer, exclusiveMinimum: 0, default: 400, description: ""}
+      coarse_max_points: {type: integer, exclusiveMinimum: 0, default: 250, description: "the same on the coarse grid"}
+      coarse_ransac_iters: {type: integer, exclusiveMinimum: 0, default: 150, description: ""}
+      n_peaks: {type: integer, exclusiveMinimum: 0, default: 5, description: ""}
+      peak_nms_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "peaks closer than this are one peak"}
+      min_peak_ratio: {type: number, exclusiveMinimum: 0, default: 1.3, description: "best peak / second peak (fine scores), else ambiguous"}
+      models: {type: array, items: {enum: [F, H]}, minItems: 1, default: [F, H], description: "trajectory-only models tried when no static F (H: planar motion)"}
+      min_support: {type: integer, exclusiveMinimum: 0, default: 20, description: "distinct cells with inliers at the best offset, else failed"}
+      refine_iters: {type: integer, exclusiveMinimum: 0, default: 4, description: ""}
+      refine_rate: {type: boolean, default: true, description: "refine the rate (alpha ratio) jointly with the offset"}
+      min_pair_inliers: {type: integer, exclusiveMinimum: 0, default: 10, description: "samples for a track pair to be reported as associated"}
+      min_pair_ratio: {type: number, exclusiveMinimum: 0, default: 0.6, description: "inlier fraction of a track pair's overlapping samples"}
   datasets:
     type: object
     default: {}
