@@ -231,10 +231,13 @@ def _fit_model(kind: str, xa: Array, xb: Array, thr: float, iters: int, rng: np.
     idx = np.arange(n) if n <= max_points else np.sort(rng.choice(n, max_points, replace=False))
     cv2.setRNGSeed(int(rng.integers(1 << 30)))
     pa, pb = xa[idx].astype(np.float64), xb[idx].astype(np.float64)
-    if kind == "F":
-        M, _ = cv2.findFundamentalMat(pa, pb, cv2.USAC_MAGSAC, thr, 0.999, iters)
-    else:
-        M, _ = cv2.findHomography(pa, pb, cv2.USAC_MAGSAC, thr, maxIters=iters, confidence=0.999)
+    try:
+        if kind == "F":
+            M, _ = cv2.findFundamentalMat(pa, pb, cv2.USAC_MAGSAC, thr, 0.999, iters)
+        else:
+            M, _ = cv2.findHomography(pa, pb, cv2.USAC_MAGSAC, thr, maxIters=iters, confidence=0.999)
+    except cv2.error:  # USAC asserts on some degenerate samples: no model at this offset
+        return None, np.zeros(n, bool)
     if M is None or M.shape != (3, 3) or not np.all(np.isfinite(M)):
         return None, np.zeros(n, bool)
     return M, model_distance(kind, M, xa, xb) < thr
