@@ -104,6 +104,7 @@ def main() -> None:
     ap.add_argument("--drone", type=int, nargs="*", default=[])
     ap.add_argument("--twins", nargs="*", default=None)
     ap.add_argument("--pairs", default="all", choices=["all", "ref"])
+    ap.add_argument("--proxies", action="store_true", help="synthetic stand-ins at the twins' fps pairs")
     ap.add_argument("-v", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO if args.v else logging.WARNING, stream=sys.stderr)
@@ -113,10 +114,141 @@ def main() -> None:
         run_drone(n, conf, args.pairs)
     if args.twins is not None:
         run_twins(args.twins, conf)
+    if args.proxies:
+        run_proxies(conf)
 
 
-def run_twins(names, conf):  # filled below
-    raise SystemExit("twins: not yet")
+TWIN_NAMES = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
+
+
+def _twin_tracks(name: str, cam: str, vis: pd.DataFrame, rng: np.random.Generator, noise_px: float):
+    """The tracking stage's tracks when they exist, else ground-truth projections + noise."""
+    path = REPO / "results" / name / "cams" / cam / "tracks.parquet"
+    if path.is_file():
+        from webcam3d import io, schemas
+
+        return io.read_table(path, schemas.TRACKS), "tracking"
+    v = vis[vis.camera == cam]
+    for col in ("visible", "in_image"):
+        if col in v:
+            v = v[v[col].astype(bool)]
+    if "occluded" in v:
+        v = v[~v.occluded.astype(bool)]
+    xy = v[["x", "y"]].to_numpy(float) + rng.normal(0, noise_px, (len(v), 2))
+    t = pd.DataFrame({"track_id": v.object_id.astype(np.int64).to_numpy(), "frame": v.frame.astype(np.int64).to_numpy(),
+                      "x": xy[:, 0], "y": xy[:, 1], "w": 0.0, "h": 0.0, "score": 1.0})
+    return t, f"ground-truth projections + {noise_px} px noise"
+
+
+def _track_objects(tracks: pd.DataFrame, vis: pd.DataFrame, cam: str) -> dict[int, int]:
+    """track_id -> object_id by majority of the nearest visible object (within 15 px) per frame."""
+    v = vis[vis.camera == cam]
+    m = tracks.merge(v[["frame", "object_id", "x", "y"]], on="frame", suffixes=("", "_gt"))
+    m["d"] = np.hypot(m.x - m.x_gt, m.y - m.y_gt)
+    m = m.sort_values("d").drop_duplicates(["track_id", "frame"])
+    m = m[m.d < 15]
+    if m.empty:
+        return {}
+    return m.groupby("track_id").object_id.agg(lambda s: int(s.mode().iloc[0])).to_dict()
+
+
+def run_twins(names, conf: SyncConf, noise_px: float = 0.5) -> None:
+    from webcam3d.camera import fundamental_from_cameras
+    from webcam3d.io import read_gt_cameras, read_json
+
+    names = names or TWIN_NAMES
+    print("\n## twins (ground truth): beta error in frames of the faster camera (max over the overlap), alpha error")
+    print("modes: `traj` = trajectory-only on the distorted track pixels (no static F, no calibration); "
+          "`oracle-F` = tracks undistorted with the true intrinsics and the true F (upper bound); "
+          "`static` = the matching stage's verified F when it exists")
+    print("| twin | fps a/b | tracks | mode | status | model | beta err (frames fast) | alpha err % | pairs true/assoc | "
+          "peak ratio | time s | reason |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for name in names:
+        tdir = REPO / "results" / "twins" / name
+        gt_dir = tdir / "ground_truth"
+        if not (gt_dir / "cameras.json").is_file():
+            print(f"| {name} | - | - | - | missing | | | | | | | {gt_dir} not generated |")
+            continue
+        gt = read_gt_cameras(gt_dir)
+        vis = pd.read_parquet(gt_dir / "visibility.parquet")
+        cams = sorted(gt)
+        for i, ca in enumerate(cams):
+            for cb in cams[i + 1:]:
+                (cam_a, fps_a, t0_a), (cam_b, fps_b, t0_b) = gt[ca], gt[cb]
+                rng = np.random.default_rng(conf.seed)
+                ta, src = _twin_tracks(name, ca, vis, rng, noise_px)
+                tb, _ = _twin_tracks(name, cb, vis, rng, noise_px)
+                a_true, b_true = fps_b / fps_a, fps_b * (t0_a - t0_b)
+                obj_a = _track_objects(ta, vis, ca) if src == "tracking" else {t: t for t in ta.track_id.unique()}
+                obj_b = _track_objects(tb, vis, cb) if src == "tracking" else {t: t for t in tb.track_id.unique()}
+                modes = [("traj", None, None, None)]
+                ua = cam_a.intrinsics.undistort_pixels
+                ub = cam_b.intrinsics.undistort_pixels
+                modes.append(("oracle-F", fundamental_from_cameras(cam_a, cam_b), ua, ub))
+                ver = sorted((REPO / "results" / name / "pairs" / f"{ca}__{cb}").glob("verified_*.json"))
+                for vf in ver:
+                    v = read_json(vf)
+                    if v.get("status") == "ok" and v.get("F") is not None:
+                        modes.append((f"static {vf.stem}", np.asarray(v["F"], float), None, None))
+                for mode, F, u_a, u_b in modes:
+                    t = time.perf_counter()
+                    r = sync_pair(ta, tb, fps_a, fps_b, conf, F, u_a, u_b, names=(ca, cb))
+                    dt = time.perf_counter() - t
+                    fast = max(fps_a, fps_b)
+                    if r["status"] == "ok":
+                        fa = ta.frame.to_numpy(float)
+                        fa = fa[(a_true * fa + b_true >= tb.frame.min()) & (a_true * fa + b_true <= tb.frame.max())]
+                        fa = fa if len(fa) else ta.frame.to_numpy(float)
+                        err = np.abs((r["a"] - a_true) * fa + r["b"] - b_true).max() * fast / fps_b
+                        aerr = abs(r["a"] / a_true - 1) * 100
+                        pairs = r["track_pairs"]
+                        true = sum(1 for p in pairs if obj_a.get(p["track_a"], -1) == obj_b.get(p["track_b"], -2))
+                        ok = "✓" if err <= 0.25 and aerr <= 0.1 and (not pairs or true / len(pairs) >= 0.9) else "✗"
+                        print(f"| {name} | {fps_a:g}/{fps_b:g} | {src} | {mode} | ok {ok} | {r['model']} | {err:.3f} | "
+                              f"{aerr:.4f} | {true}/{len(pairs)} | {r['peak_ratio']:.2f} | {dt:.1f} | |")
+                    else:
+                        print(f"| {name} | {fps_a:g}/{fps_b:g} | {src} | {mode} | failed | {r.get('model', '')} | - | - | - | "
+                              f"{r.get('peak_ratio', float('nan')):.2f} | {dt:.1f} | {r['reason']} |")
+                    sys.stdout.flush()
+
+
+TWIN_FPS = [(15, 10), (30, 25), (29, 29), (20, 18), (15, 15), (20, 15), (25, 15), (10, 10), (20, 20)]
+
+
+def run_proxies(conf: SyncConf) -> None:
+    """Stand-ins for the twins while they are not generated: tests/unit/synthetic_sync scenes
+    (walkers on a ground plane, 0.5 px noise) at the twins' fps pairs, offsets up to ±125 s."""
+    sys.path.insert(0, str(REPO / "tests" / "unit"))
+    from synthetic_sync import scene, two_cameras
+
+    from webcam3d.camera import fundamental_from_cameras
+
+    ca, cb = two_cameras()
+    F = fundamental_from_cameras(ca, cb)
+    print("\n## synthetic proxies (not the twins): twin fps pairs, 180 s, 0.5 px noise, offsets up to ±125 s")
+    print("| fps a/b | offset s | objects (common+extra) | mode | status | model | beta err (frames fast) | alpha err % | "
+          "pairs true/assoc | time s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    offs = [-124.6, 87.31, 3.77, -45.5, 118.9, -0.41, 61.2, -101.7, 124.2]
+    for n, ((fa, fb), off) in enumerate(zip(TWIN_FPS, offs)):
+        for mode, nc, ne in (("static-F", 12, 4), ("traj", 4, 1)):
+            ta, tb, _, _, truth = scene(seed=n, n_common=nc, n_extra=ne, fps_a=fa, fps_b=fb, offset_s=off, duration=180.0)
+            t = time.perf_counter()
+            r = sync_pair(ta, tb, fa, fb, conf, F if mode == "static-F" else None)
+            dt = time.perf_counter() - t
+            if r["status"] != "ok":
+                print(f"| {fa}/{fb} | {off} | {nc}+{ne} | {mode} | failed | | | | | {dt:.1f} | {r['reason']}")
+                continue
+            f = ta.frame.to_numpy(float)
+            err = np.abs((r["a"] - truth["a"]) * f + r["b"] - truth["b"])
+            m = (truth["a"] * f + truth["b"] >= tb.frame.min()) & (truth["a"] * f + truth["b"] <= tb.frame.max())
+            err = err[m].max() * max(fa, fb) / fb
+            got = {(p["track_a"], p["track_b"]) for p in r["track_pairs"]}
+            true = len(got & set(truth["common"]))
+            print(f"| {fa}/{fb} | {off} | {nc}+{ne} | {mode} | ok | {r['model']} | {err:.3f} | "
+                  f"{abs(r['a'] / truth['a'] - 1) * 100:.4f} | {true}/{len(got)} | {dt:.1f} |")
+            sys.stdout.flush()
 
 
 if __name__ == "__main__":
