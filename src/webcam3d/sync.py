@@ -39,6 +39,7 @@ import numpy as np
 import pandas as pd
 from scipy.interpolate import make_smoothing_spline
 from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
 
 log = logging.getLogger(__name__)
 Array = np.ndarray
@@ -387,11 +388,20 @@ def refine(
                 out[m] = sg.spline(np.clip(tb[m], sg.t0, sg.t1))
             return out
 
-        def Mof(p, Ta=Ta, Tb=Tb):
+        U0, S0, V0t = np.linalg.svd(Mn)
+        U0 = U0 * np.sign(np.linalg.det(U0))
+        V0t = V0t * np.sign(np.linalg.det(V0t))
+        s0 = np.log(max(S0[1] / S0[0], 1e-9))
+
+        def Mof(p, Ta=Ta, Tb=Tb, U0=U0, V0t=V0t):
             if fix_model:
                 return M
-            if kind == "F":
-                return Tb.T @ p[2:].reshape(3, 3) @ Ta
+            if kind == "F":  # rank 2 by construction: (R_u U0) diag(1, e^s, 0) (R_v V0)^T
+                Fn_ = (
+                    Rotation.from_rotvec(p[2:5]).as_matrix() @ U0 @ np.diag([1.0, np.exp(p[8]), 0.0])
+                    @ V0t @ Rotation.from_rotvec(p[5:8]).as_matrix().T
+                )
+                return Tb.T @ Fn_ @ Ta
             return np.linalg.inv(Tb) @ p[2:].reshape(3, 3) @ Ta
 
         def res(p, xa=xa):
@@ -400,11 +410,16 @@ def refine(
             else:
                 r = transfer_error(Mof(p), xa, xb_at(p)).ravel()
             r = np.where(np.isfinite(r), r, 1e3)
-            if fix_model:
+            if fix_model or kind == "F":
                 return r
             return np.r_[r, 1e3 * (np.sum(p[2:] ** 2) - 1.0)]
 
-        p0 = np.r_[rate, offset] if fix_model else np.r_[rate, offset, Mn.ravel()]
+        if fix_model:
+            p0 = np.r_[rate, offset]
+        elif kind == "F":
+            p0 = np.r_[rate, offset, np.zeros(6), s0]
+        else:
+            p0 = np.r_[rate, offset, Mn.ravel()]
         if conf.refine_rate:
             sol = least_squares(res, p0, loss="cauchy", f_scale=gate / 4, x_scale="jac")
             p, J = sol.x, sol.jac
