@@ -33,4 +33,5 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   refine_iters: 4
   refine_rate: true          # refine the rate (alpha ratio) jointly with the offset
   min_pair_inliers: 10       # samples for a track pair to be reported as associated
-  min_pair_ratio: 0.6        # inlier fraction of a track pair's overlapping samples
+  min_pair_ratio: 0.8        # inlier fraction of a track pair's overlapping samples
+  pair_median_sigmas: 3.0    # a pair's median residual must be below this many fit sigmas

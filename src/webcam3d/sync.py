@@ -71,7 +71,8 @@ class SyncConf:
     refine_iters: int = 4
     refine_rate: bool = True  # refine the rate (alpha ratio) jointly with the offset
     min_pair_inliers: int = 10  # samples for a track pair to be reported as associated
-    min_pair_ratio: float = 0.6  # inlier fraction of a track pair's overlapping samples
+    min_pair_ratio: float = 0.8  # inlier fraction of a track pair's overlapping samples
+    pair_median_sigmas: float = 3.0  # a pair's median residual must be below this many fit sigmas
     seed: int = 0
 
     @classmethod
@@ -448,31 +449,51 @@ def refine(
                 n_inliers=int((d < thr).sum()))
 
 
-def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array, conf: SyncConf) -> list[dict]:
-    """Track pairs (track_a, track_b) from per-sample associations: counts, inlier ratio, residual."""
+def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array, conf: SyncConf,
+                sigma_px: float = float("nan")) -> list[dict]:
+    """Associated track pairs (track_a, track_b) from per-sample associations (best b per sample).
+
+    A pair is kept when it has >= min_pair_inliers inlier samples, an inlier fraction >=
+    min_pair_ratio over its samples, a median residual <= max(pair_median_sigmas * sigma_px,
+    0.5 px) (sigma_px: residual scale of the fit), and, greedily by inlier count, neither of its
+    tracks is already paired with another track over an overlapping time interval (one object
+    per track at any time; sequential fragments of one object are allowed).
+    Returns rows sorted by inlier count: track_a, track_b, n_samples, n_inliers, inlier_ratio,
+    share_of_track_a, median_px, t_a (interval on a's clock, s)."""
     if len(i) == 0:
         return []
     ta, tb = sa.track[i], np.array([segs_b[kk].track_id for kk in k])
-    df = pd.DataFrame({"a": ta, "b": tb, "d": d, "inl": d < conf.inlier_px})
-    # samples of a track of a that exist while the track of b exists (any association)
-    rows = []
+    df = pd.DataFrame({"a": ta, "b": tb, "d": d, "t": sa.t[i], "inl": d < conf.inlier_px})
+    med_max = max(conf.pair_median_sigmas * sigma_px, 0.5) if np.isfinite(sigma_px) else conf.inlier_px
+    cand = []
     for (a, b), g in df.groupby(["a", "b"], sort=True):
         n_inl = int(g.inl.sum())
-        n_a = int((df.a == a).sum())  # samples of track a that have some candidate in b
         ratio = n_inl / max(len(g), 1)
-        if n_inl >= conf.min_pair_inliers and ratio >= conf.min_pair_ratio:
-            rows.append(
+        med = float(np.median(g.d[g.inl])) if n_inl else float("nan")
+        if n_inl >= conf.min_pair_inliers and ratio >= conf.min_pair_ratio and med <= med_max:
+            gi = g[g.inl]
+            cand.append(
                 dict(
                     track_a=int(a),
                     track_b=int(b),
                     n_samples=int(len(g)),
                     n_inliers=n_inl,
                     inlier_ratio=float(ratio),
-                    share_of_track_a=float(n_inl / max(n_a, 1)),
-                    median_px=float(np.median(g.d[g.inl])) if n_inl else float("nan"),
+                    share_of_track_a=float(n_inl / max(int((df.a == a).sum()), 1)),
+                    median_px=med,
+                    t_a=[float(gi.t.min()), float(gi.t.max())],
                 )
             )
-    rows.sort(key=lambda r: (-r["n_inliers"], r["track_a"], r["track_b"]))
+    cand.sort(key=lambda r: (-r["n_inliers"], r["track_a"], r["track_b"]))
+    rows: list[dict] = []
+    for c in cand:
+        lo, hi = c["t_a"]
+        clash = any(
+            (r["track_a"] == c["track_a"]) != (r["track_b"] == c["track_b"]) and r["t_a"][0] < hi and lo < r["t_a"][1]
+            for r in rows
+        )
+        if not clash:
+            rows.append(c)
     return rows
 
 
@@ -589,12 +610,12 @@ def sync_pair(
     if M0 is None:
         return _failed("no model could be estimated at the best offset", base)
     ref = refine(sa, segs_b, rate0, offset0, np.asarray(M0, float), conf, fix_model=F is not None, kind=kind)
-    pairs = track_pairs(sa, segs_b, ref["i"], ref["k"], ref["d"], conf)
+    pairs = track_pairs(sa, segs_b, ref["i"], ref["k"], ref["d"], conf, ref["sigma_px"])
     if pairs:  # second pass restricted to the associated track pairs (no cross-object outliers)
         allowed = {(p["track_a"], p["track_b"]) for p in pairs}
         ref = refine(sa, segs_b, ref["rate"], ref["offset"], ref["model"], conf, F is not None, kind, allowed)
         i_all, k_all, _, d_all = _associate(sa, segs_b, ref["rate"], ref["offset"], ref["model"], kind)
-        pairs = track_pairs(sa, segs_b, i_all, k_all, d_all, conf)
+        pairs = track_pairs(sa, segs_b, i_all, k_all, d_all, conf, ref["sigma_px"])
     rate, offset = ref["rate"], ref["offset"]
     a = rate * fps_b / fps_a
     b = offset * fps_b

@@ -94,7 +94,8 @@ properties:
       refine_iters: {type: integer, exclusiveMinimum: 0, default: 4, description: ""}
       refine_rate: {type: boolean, default: true, description: "refine the rate (alpha ratio) jointly with the offset"}
       min_pair_inliers: {type: integer, exclusiveMinimum: 0, default: 10, description: "samples for a track pair to be reported as associated"}
-      min_pair_ratio: {type: number, exclusiveMinimum: 0, default: 0.6, description: "inlier fraction of a track pair's overlapping samples"}
+      min_pair_ratio: {type: number, exclusiveMinimum: 0, default: 0.8, description: "inlier fraction of a track pair's overlapping samples"}
+      pair_median_sigmas: {type: number, exclusiveMinimum: 0, default: 3.0, description: "a pair's median residual must be below this many fit sigmas"}
   datasets:
     type: object
     default: {}
