@@ -210,11 +210,16 @@ def _support_grouped(group: Array, xa: Array, xb: Array, cell: float, n_groups: 
     return np.minimum(*counts)
 
 
+def apply_homography(H: Array, x: Array) -> Array:
+    """H applied to points x [N x 2] -> [N x 2] (NaN/inf at the line at infinity)."""
+    h = x @ H[:, :2].T + H[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return h[:, :2] / h[:, 2:3]
+
+
 def transfer_error(H: Array, xa: Array, xb: Array) -> Array:
     """Transfer residual x_b - H(x_a) [N x 2] (px of b)."""
-    h = xa @ H[:, :2].T + H[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return xb - h[:, :2] / h[:, 2:3]
+    return xb - apply_homography(H, xa)
 
 
 def model_distance(kind: str, M: Array, xa: Array, xb: Array) -> Array:
@@ -805,14 +810,15 @@ def solve_cameras(
 def plot_pair(rec: dict, tracks_a: pd.DataFrame, tracks_b: pd.DataFrame, path) -> None:
     """PNG: score against offset (the peak should be obvious) and associated tracks after sync.
 
-    Bottom panels: x and y (px, each track standardised) of the associated tracks on camera a's
-    clock (seconds), camera b mapped with the estimated mapping; events must line up."""
+    Middle: associated tracks in a's image (with b's tracks transferred by H when the model is
+    H). Bottom: residual of the raw track points after sync (b's frames mapped to a's clock, a's
+    track interpolated there) against time."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axs = plt.subplots(3, 1, figsize=(10, 9), constrained_layout=True)
+    fig, axs = plt.subplots(3, 1, figsize=(10, 11), constrained_layout=True, height_ratios=[1, 1.6, 1])
     sc = rec.get("score_curve") or {}
     o, s = np.asarray(sc.get("offset_s", []), float), np.asarray(sc.get("score", []), float)
     ax = axs[0]
@@ -831,21 +837,36 @@ def plot_pair(rec: dict, tracks_a: pd.DataFrame, tracks_b: pd.DataFrame, path) -
     ax.set_title(title, fontsize=9)
     if rec.get("status") == "ok" and rec.get("track_pairs"):
         cmap = plt.get_cmap("tab10")
+        H = np.asarray(rec["H"], float) if rec.get("H") is not None else None
+        F = np.asarray(rec["F"], float) if rec.get("F") is not None else None
         for n, p in enumerate(rec["track_pairs"][:10]):
-            ga = tracks_a[tracks_a.track_id == p["track_a"]]
-            gb = tracks_b[tracks_b.track_id == p["track_b"]]
-            ta = ga.frame.to_numpy(float) / rec["fps_a"]
-            # frame_b -> frame_a -> seconds of camera a
-            tb = (gb.frame.to_numpy(float) - rec["b"]) / rec["a"] / rec["fps_a"]
-            for ax, col in ((axs[1], "x"), (axs[2], "y")):
-                va, vb = ga[col].to_numpy(float), gb[col].to_numpy(float)
-                za = (va - va.mean()) / (va.std() + 1e-9)
-                zb = (vb - vb.mean()) / (vb.std() + 1e-9)
-                ax.plot(ta, za, "-", color=cmap(n % 10), lw=1.2)
-                ax.plot(tb, zb, ":", color=cmap(n % 10), lw=1.2)
-        for ax, col in ((axs[1], "x"), (axs[2], "y")):
-            ax.set_ylabel(f"{col} (standardised)")
-            ax.set_xlabel(f"time on {rec.get('camera_a')}'s clock (s); solid {rec.get('camera_a')}, dotted {rec.get('camera_b')}")
+            ga = tracks_a[tracks_a.track_id == p["track_a"]].sort_values("frame")
+            gb = tracks_b[tracks_b.track_id == p["track_b"]].sort_values("frame")
+            fa_of_b = (gb.frame.to_numpy(float) - rec["b"]) / rec["a"]  # b's frames on a's frame axis
+            m = (fa_of_b >= ga.frame.min()) & (fa_of_b <= ga.frame.max())
+            if m.sum() < 2:
+                continue
+            xa = np.column_stack([np.interp(fa_of_b[m], ga.frame, ga[c]) for c in ("x", "y")])
+            xb = gb[["x", "y"]].to_numpy(float)[m]
+            col = cmap(n % 10)
+            axs[1].plot(ga.x, ga.y, "-", color=col, lw=1.5)
+            if H is not None:  # b's track transferred into a's image: must lie on a's track
+                xt = apply_homography(np.linalg.inv(H), gb[["x", "y"]].to_numpy(float))
+                axs[1].plot(xt[:, 0], xt[:, 1], ":", color="k", lw=1.0)
+            # residual after sync: a's track interpolated at b's mapped times (raw, unsmoothed points)
+            d = model_distance("H", H, xa, xb) if H is not None else np.abs(sampson_signed(F, xa, xb))
+            axs[2].plot(fa_of_b[m] / rec["fps_a"], d, ".", ms=2, color=col)
+        axs[1].invert_yaxis()
+        axs[1].set_aspect("equal", adjustable="datalim")
+        axs[1].set_title(
+            f"associated tracks in {rec.get('camera_a')} (colour)"
+            + (f"; {rec.get('camera_b')} transferred by H (black dotted)" if H is not None else ""),
+            fontsize=9,
+        )
+        axs[2].set_ylim(0, 3 * rec["conf"]["inlier_px"])
+        axs[2].set_ylabel("residual after sync (px)")
+        axs[2].set_xlabel(f"time on {rec.get('camera_a')}'s clock (s)")
+        axs[2].set_title("epipolar (Sampson) or transfer residual of the raw track points", fontsize=9)
     else:
         for ax in axs[1:]:
             ax.text(0.5, 0.5, "no associated tracks", ha="center", va="center", transform=ax.transAxes)
