@@ -65,3 +65,111 @@ def per_camera(pattern):
 
 def all_datasets_inputs(wc):
     return [f"results/{ds}/dataset.json" for ds in DATASETS]
+
+
+# ---- matching stage (rules/matching.smk)
+def pair_backgrounds(wc):
+    a, b = w3c.split_pair(wc.pair)
+    return {
+        "a": f"results/{wc.ds}/cams/{a}/background.png",
+        "b": f"results/{wc.ds}/cams/{b}/background.png",
+    }
+
+
+def pair_extra_frames(wc):
+    """Videos and sampled-frame tables of both cameras when matching.extra_frames > 0."""
+    if not config["matching"]["extra_frames"]:
+        return {}
+    a, b = w3c.split_pair(wc.pair)
+    cams = DATASETS[wc.ds]["cameras"]
+    if not (cams[a].get("video") and cams[b].get("video")):
+        return {}
+    return {
+        "video_a": cams[a]["video"],
+        "video_b": cams[b]["video"],
+        "frames_a": f"results/{wc.ds}/cams/{a}/frames.parquet",
+        "frames_b": f"results/{wc.ds}/cams/{b}/frames.parquet",
+    }
+
+
+def pair_calibration(wc):
+    """Single-view calibrations of both cameras, if enabled and a rule makes them."""
+    if not config["verification"]["use_calibration"]:
+        return {}
+    if "calib_single" not in {r.name for r in workflow.rules}:
+        return {}
+    a, b = w3c.split_pair(wc.pair)
+    return {
+        "calib_a": f"results/{wc.ds}/cams/{a}/calib_single.json",
+        "calib_b": f"results/{wc.ds}/cams/{b}/calib_single.json",
+    }
+
+
+def matcher_conf(wc):
+    """The `matching.<matcher>` settings plus the shared dedup radius."""
+    return config["matching"][wc.matcher] | {"dedup_px": config["matching"]["dedup_px"]}
+
+
+def pair_matching_outputs(ds):
+    """Every verified record of a dataset (all pairs, matchers, estimators)."""
+    return expand(
+        "results/{ds}/pairs/{pair}/verified_{matcher}_{estimator}.json",
+        ds=ds,
+        pair=pairs(ds),
+        matcher=["sift", "learned"],
+        estimator=["ransac", "magsac"],
+    )
+
+
+def matching_summary_inputs(wc):
+    return pair_matching_outputs(wc.ds)
+
+
+# ---- synchronisation (rules/sync.smk)
+def sync_pair_cams(wc):
+    return list(w3c.split_pair(wc.pair))
+
+
+def sync_conf(wc):
+    """The `sync` settings with the global seed (webcam3d.sync.SyncConf fields)."""
+    return {
+        k: v
+        for k, v in config["sync"].items()
+        if k not in ("static_F", "max_residual_frames", "use_calibration")
+    } | {"seed": config["seed"]}
+
+
+def sync_pair_inputs(wc):
+    """Tracks and camera facts of both cameras, the verified static F (sync.static_F) and the
+    single-view calibrations (sync.use_calibration) when a rule makes them."""
+    a, b = sync_pair_cams(wc)
+    out = {
+        "tracks_a": f"results/{wc.ds}/cams/{a}/tracks.parquet",
+        "tracks_b": f"results/{wc.ds}/cams/{b}/tracks.parquet",
+        "camera_a": f"results/{wc.ds}/cams/{a}/camera.json",
+        "camera_b": f"results/{wc.ds}/cams/{b}/camera.json",
+    }
+    sf = config["sync"].get("static_F")
+    if sf and "verify_pair" in {r.name for r in workflow.rules}:
+        out["verified"] = (
+            f"results/{wc.ds}/pairs/{wc.pair}/verified_{sf['matcher']}_{sf['estimator']}.json"
+        )
+    if config["sync"]["use_calibration"] and "calib_single" in {
+        r.name for r in workflow.rules
+    }:
+        out["calib_a"] = f"results/{wc.ds}/cams/{a}/calib_single.json"
+        out["calib_b"] = f"results/{wc.ds}/cams/{b}/calib_single.json"
+    return out
+
+
+def sync_dataset_inputs(wc):
+    return {
+        "pairs": [f"results/{wc.ds}/pairs/{p}/sync.json" for p in pairs(wc.ds)],
+        "cameras": [f"results/{wc.ds}/cams/{c}/camera.json" for c in cameras(wc.ds)],
+    }
+
+
+def sync_camera_order(wc):
+    """Reference camera first (DESIGN.md: reference alpha = 1/fps, beta = 0)."""
+    ref = DATASETS[wc.ds]["reference"]
+    return [ref] + [c for c in cameras(wc.ds) if c != ref]

@@ -565,6 +565,7 @@ def sync_pair(
             "t = alpha * frame + beta (alpha_a = 1/fps_a, beta_a = 0)"
         ),
         F_source="static" if F is not None else "trajectories",
+        static_F_given=F is not None,
         conf=asdict(conf),
         track_pairs=[],
         score_curve={"offset_s": [], "score": []},
@@ -586,12 +587,22 @@ def sync_pair(
     if hi <= lo:
         return _failed("no overlapping motion: the tracks cannot overlap in time within the search range", base)
     offs = np.arange(np.floor(lo / conf.coarse_step_s), np.ceil(hi / conf.coarse_step_s) + 1) * conf.coarse_step_s
-    kinds = ["F"] if F is not None else [k for k in conf.models]
-    searches = {kind: _search(sa_c, sa, segs_b, offs, rate0, conf, F, rng, kind) for kind in kinds}
-    # the model with the most distinct peak wins (planar motion: H; general 3D motion: F)
-    kind = max(kinds, key=lambda kk: (searches[kk]["peak_ratio"] >= conf.min_peak_ratio, searches[kk]["peak_score"]
-                                      * min(searches[kk]["peak_ratio"], 3.0)))
-    srch = searches[kind]
+    def good(sv):
+        return sv["peak_ratio"] >= conf.min_peak_ratio and sv["peak_score"] >= conf.min_support
+
+    searches = {}
+    if F is not None:
+        searches["static"] = _search(sa_c, sa, segs_b, offs, rate0, conf, F, rng, "F")
+    if F is None or not good(searches["static"]):  # no static F, or it does not explain the tracks
+        for kk in conf.models:
+            searches[kk] = _search(sa_c, sa, segs_b, offs, rate0, conf, None, rng, kk)
+    # the model with the most distinct peak wins (static F first; planar motion: H; 3D motion: F)
+    key = max(searches, key=lambda kk: (good(searches[kk]), kk == "static",
+                                        searches[kk]["peak_score"] * min(searches[kk]["peak_ratio"], 3.0)))
+    srch = searches[key]
+    kind = "F" if key == "static" else key
+    static = key == "static"
+    base["F_source"] = "static" if static else "trajectories"
     base["score_curve"] = {"offset_s": offs, "score": srch["coarse"]}
     base["model"] = kind
     base["searches"] = {kk: {x: v for x, v in sv.items() if x not in ("coarse", "M")} for kk, sv in searches.items()}
@@ -614,11 +625,11 @@ def sync_pair(
     offset0, M0 = srch["offset_s"], srch["M"]
     if M0 is None:
         return _failed("no model could be estimated at the best offset", base)
-    ref = refine(sa, segs_b, rate0, offset0, np.asarray(M0, float), conf, fix_model=F is not None, kind=kind)
+    ref = refine(sa, segs_b, rate0, offset0, np.asarray(M0, float), conf, fix_model=static, kind=kind)
     pairs = track_pairs(sa, segs_b, ref["i"], ref["k"], ref["d"], conf, ref["sigma_px"])
     if pairs:  # second pass restricted to the associated track pairs (no cross-object outliers)
         allowed = {(p["track_a"], p["track_b"]) for p in pairs}
-        ref = refine(sa, segs_b, ref["rate"], ref["offset"], ref["model"], conf, F is not None, kind, allowed)
+        ref = refine(sa, segs_b, ref["rate"], ref["offset"], ref["model"], conf, static, kind, allowed)
         i_all, k_all, _, d_all = _associate(sa, segs_b, ref["rate"], ref["offset"], ref["model"], kind)
         pairs = track_pairs(sa, segs_b, i_all, k_all, d_all, conf, ref["sigma_px"])
     rate, offset = ref["rate"], ref["offset"]
@@ -874,28 +885,55 @@ def plot_pair(rec: dict, tracks_a: pd.DataFrame, tracks_b: pd.DataFrame, path) -
     plt.close(fig)
 
 
+def _intrinsics_from_calib(path, camera_json: dict):
+    """Intrinsics of a calib_single.json (status ok) via webcam3d.verification, else None."""
+    from webcam3d import io
+    from webcam3d.verification import intrinsics_from_calib
+
+    if not path:
+        return None
+    return intrinsics_from_calib(io.read_json(path), (int(camera_json["width"]), int(camera_json["height"])))
+
+
 def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, verified, out_json, out_png,
-              names: tuple[str, str]) -> dict:
-    """File-level entry of one pair: TRACKS tables, camera.json (fps), optional verified-match
-    JSON with F and status ("ok" = reliable) -> sync.json and sync.png."""
+              names: tuple[str, str], calib_a=None, calib_b=None, use_calibration: bool = True) -> dict:
+    """File-level entry of one pair: TRACKS tables, camera.json (fps, width, height), optional
+    verified-match JSON (F, status "ok" = reliable, frame "distorted"/"undistorted") and optional
+    calib_single.json per camera -> sync.json and sync.png.
+
+    Pixels: a static F in "undistorted" pixels is used with tracks undistorted by the same
+    calibrations (the verification stage's); without a usable static F, tracks are undistorted
+    when both calibrations are ok and use_calibration is set, else raw distorted pixels are used."""
     from webcam3d import io, schemas
 
     conf = conf if isinstance(conf, SyncConf) else SyncConf.from_dict(conf)
     ta = io.read_table(tracks_a, schemas.TRACKS)
     tb = io.read_table(tracks_b, schemas.TRACKS)
-    fa, fb = (float(io.read_json(p)["fps"]) for p in (camera_a, camera_b))
-    F = None
-    static_note = "no static F given"
+    ja, jb = io.read_json(camera_a), io.read_json(camera_b)
+    fa, fb = float(ja["fps"]), float(jb["fps"])
+    ia = _intrinsics_from_calib(calib_a, ja) if use_calibration else None
+    ib = _intrinsics_from_calib(calib_b, jb) if use_calibration else None
+    have_calib = ia is not None and ib is not None
+    F, undistort = None, have_calib
+    note = "no static F given"
     if verified:
         v = io.read_json(verified)
-        if v.get("status") == "ok" and v.get("F") is not None and not v.get("undistorted", False):
-            F = np.asarray(v["F"], float).reshape(3, 3)
-            static_note = f"static F from {verified}"
+        frame = v.get("frame", "distorted")
+        if v.get("status") != "ok" or v.get("F") is None:
+            note = f"static F of {verified} not used: status {v.get('status')} ({v.get('reason', '')})"
+        elif frame == "undistorted" and not have_calib:
+            note = f"static F of {verified} not used: it is in undistorted pixels and no calibration is available"
         else:
-            static_note = f"static F of {verified} not used (status {v.get('status')}, undistorted={v.get('undistorted')})"
-    log.info("sync %s__%s: %d + %d track rows, fps %.3f / %.3f, %s", *names, len(ta), len(tb), fa, fb, static_note)
+            F = np.asarray(v["F"], float).reshape(3, 3)
+            undistort = frame == "undistorted"
+            note = f"static F from {verified} ({frame} pixels)"
+    if undistort:
+        ta = ta.assign(**dict(zip("xy", ia.undistort_pixels(ta[["x", "y"]].to_numpy(float)).T)))
+        tb = tb.assign(**dict(zip("xy", ib.undistort_pixels(tb[["x", "y"]].to_numpy(float)).T)))
+    log.info("sync %s__%s: %d + %d track rows, fps %.3f / %.3f, %s, %s pixels", *names, len(ta), len(tb), fa, fb,
+             note, "undistorted" if undistort else "distorted")
     rec = sync_pair(ta, tb, fa, fb, conf, F=F, names=names)
-    rec["static_F_note"] = static_note
+    rec |= {"static_F_note": note, "pixels": "undistorted" if undistort else "distorted"}
     io.write_json(rec, out_json)
     plot_pair(rec, ta, tb, out_png)
     return rec

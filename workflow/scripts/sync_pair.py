@@ -5,8 +5,8 @@ from webcam3d import sync
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
 i, o = snakemake.input, snakemake.output
-conf = {k: v for k, v in snakemake.params.conf.items() if k not in ("static_F", "max_residual_frames")}
 sync.main_pair(
-    conf, i.tracks_a, i.tracks_b, i.camera_a, i.camera_b, i.get("verified"), o.json, o.png,
-    names=tuple(snakemake.params.cams),
+    snakemake.params.conf, i.tracks_a, i.tracks_b, i.camera_a, i.camera_b, i.get("verified"), o.json, o.png,
+    names=tuple(snakemake.params.cams), calib_a=i.get("calib_a"), calib_b=i.get("calib_b"),
+    use_calibration=snakemake.params.use_calibration,
 )
