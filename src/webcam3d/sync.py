@@ -67,6 +67,8 @@ class SyncConf:
     peak_nms_s: float = 1.0  # peaks closer than this are one peak
     min_peak_ratio: float = 1.3  # best peak / second peak (fine scores), else ambiguous
     models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
+    check_static: bool = True  # also run the trajectory models when a static F is given, to vet it
+    static_min_share: float = 0.5  # static F support must reach this share of the trajectory model's
     min_support: int = 20  # distinct cells with inliers at the best offset, else failed
     refine_iters: int = 4
     refine_rate: bool = True  # refine the rate (alpha ratio) jointly with the offset
@@ -593,11 +595,16 @@ def sync_pair(
     searches = {}
     if F is not None:
         searches["static"] = _search(sa_c, sa, segs_b, offs, rate0, conf, F, rng, "F")
-    if F is None or not good(searches["static"]):  # no static F, or it does not explain the tracks
+    if F is None or conf.check_static or not good(searches["static"]):
         for kk in conf.models:
             searches[kk] = _search(sa_c, sa, segs_b, offs, rate0, conf, None, rng, kk)
-    # the model with the most distinct peak wins (static F first; planar motion: H; 3D motion: F)
-    key = max(searches, key=lambda kk: (good(searches[kk]), kk == "static",
+    # the model with the most distinct peak wins (planar motion: H; 3D motion: F); a good static F
+    # is preferred unless the trajectories' own model explains far more (then the static F is wrong)
+    traj_best = max([searches[k]["peak_score"] for k in conf.models if k in searches and good(searches[k])], default=0.0)
+    static_ok = "static" in searches and good(searches["static"]) and (
+        searches["static"]["peak_score"] >= conf.static_min_share * traj_best
+    )
+    key = max(searches, key=lambda kk: (kk == "static" and static_ok, good(searches[kk]) and kk != "static",
                                         searches[kk]["peak_score"] * min(searches[kk]["peak_ratio"], 3.0)))
     srch = searches[key]
     kind = "F" if key == "static" else key

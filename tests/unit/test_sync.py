@@ -23,7 +23,7 @@ from webcam3d.sync import (  # noqa: E402
     sync_pair,
 )
 
-CONF = SyncConf(search_range_s=130.0)
+CONF = SyncConf(search_range_s=130.0, check_static=False)  # the static-F vetting has its own test
 
 
 @pytest.fixture(scope="module")
@@ -206,3 +206,38 @@ def test_solve_cameras_chain_and_cycles():
     # missing link: camera fails, not invented
     out = solve_cameras(["c0", "c1", "c2"], fps, {("c0", "c1"): pairs[("c0", "c1")]})
     assert out["cameras"]["c2"]["status"] == "failed" and out["status"] == "unreliable"
+
+
+def test_wrong_static_F_falls_back_to_trajectories(data_few):
+    """A static F that does not explain the tracks is not trusted: trajectory models take over."""
+    ta, tb, fa, fb, truth = data_few
+    rng = np.random.default_rng(1)
+    F_bad = rng.normal(size=(3, 3))
+    r = sync_pair(ta, tb, fa, fb, SyncConf(search_range_s=130.0, check_static=True), F=F_bad)
+    assert r["static_F_given"] and r["F_source"] == "trajectories"
+    _check_accuracy(r, truth)
+
+
+def test_main_pair_and_dataset_files(tmp_path, data):
+    from webcam3d import io, schemas
+    from webcam3d.sync import main_dataset, main_pair
+
+    ta, tb, fa, fb, truth = data
+    paths = {}
+    for cam, t, fps in (("cam0", ta, fa), ("cam1", tb, fb)):
+        paths[cam] = (io.write_table(t, tmp_path / cam / "tracks.parquet", schemas.TRACKS),
+                      io.write_json({"width": 1280, "height": 720, "fps": fps, "frames": 9000}, tmp_path / cam / "camera.json"))
+    ca, cb = two_cameras()
+    ver = io.write_json({"status": "ok", "F": fundamental_from_cameras(ca, cb), "frame": "distorted"}, tmp_path / "v.json")
+    out = tmp_path / "pairs" / "cam0__cam1"
+    rec = main_pair({"search_range_s": 130.0, "check_static": True}, paths["cam0"][0], paths["cam1"][0], paths["cam0"][1], paths["cam1"][1],
+                    ver, out / "sync.json", out / "sync.png", names=("cam0", "cam1"))
+    assert rec["status"] == "ok" and rec["F_source"] == "static"
+    assert (out / "sync.png").stat().st_size > 1000
+    assert io.read_json(out / "sync.json")["b"] == pytest.approx(rec["b"])
+    ds = main_dataset([out / "sync.json"], {"cam0": paths["cam0"][1], "cam1": paths["cam1"][1]}, ["cam0", "cam1"],
+                      tmp_path / "sync.json")
+    c1 = ds["cameras"]["cam1"]
+    # frame j of cam1 at t = alpha j + beta on cam0's clock: truth t0_b = -offset
+    assert c1["alpha"] == pytest.approx(1 / fb, rel=1e-3)
+    assert c1["beta"] == pytest.approx(-37.37, abs=0.5 / fb)

@@ -144,6 +144,8 @@ properties:
       n_peaks: {type: integer, exclusiveMinimum: 0, default: 5, description: ""}
       peak_nms_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "peaks closer than this are one peak"}
       min_peak_ratio: {type: number, exclusiveMinimum: 0, default: 1.3, description: "best peak / second peak (fine scores), else ambiguous"}
+      check_static: {type: boolean, default: true, description: "also run the trajectory models when a static F is given, to vet it"}
+      static_min_share: {type: number, exclusiveMinimum: 0, default: 0.5, description: "static F support must reach this share of the trajectory model's"}
       models: {type: array, items: {enum: [F, H]}, minItems: 1, default: [F, H], description: "trajectory-only models tried when no static F (H: planar motion)"}
       min_support: {type: integer, exclusiveMinimum: 0, default: 20, description: "distinct cells with inliers at the best offset, else failed"}
       refine_iters: {type: integer, exclusiveMinimum: 0, default: 4, description: ""}
