@@ -61,6 +61,9 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   static_min_share: 0.5      # static F support must reach this share of the trajectory model's
   min_support: 20            # distinct cells with inliers at the best offset, else failed
   refine_iters: 4
+  refine_max_samples: 2000    # correspondences used per refinement step (even subset)
+  pair_hyp_multiplicity: 2.0  # candidates per sample of a above which track-pair H hypotheses replace MAGSAC++
+  pair_hyp_max: 30           # track-pair hypotheses per offset (half on the coarse grid)
   refine_rate: true          # refine the rate (alpha ratio) jointly with the offset
   min_pair_inliers: 10       # samples for a track pair to be reported as associated
   min_pair_ratio: 0.8        # inlier fraction of a track pair's overlapping samples

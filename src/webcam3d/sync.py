@@ -67,10 +67,13 @@ class SyncConf:
     peak_nms_s: float = 1.0  # peaks closer than this are one peak
     min_peak_ratio: float = 1.3  # best peak / second peak (fine scores), else ambiguous
     models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
+    pair_hyp_multiplicity: float = 2.0  # candidates per sample of a above which track-pair H hypotheses are added
+    pair_hyp_max: int = 30  # track-pair hypotheses per offset
     check_static: bool = True  # also run the trajectory models when a static F is given, to vet it
     static_min_share: float = 0.5  # static F support must reach this share of the trajectory model's
     min_support: int = 20  # distinct cells with inliers at the best offset, else failed
     refine_iters: int = 4
+    refine_max_samples: int = 2000  # correspondences used per refinement step (even subset)
     refine_rate: bool = True  # refine the rate (alpha ratio) jointly with the offset
     min_pair_inliers: int = 10  # samples for a track pair to be reported as associated
     min_pair_ratio: float = 0.8  # inlier fraction of a track pair's overlapping samples
@@ -297,16 +300,82 @@ def score_offsets(
     scores = np.zeros(n)
     Ms: list = [None] * n
     for j, o in enumerate(offsets):
-        i, _, xb = correspondences(sa, segs_b, rate, o)
+        i, k, xb = correspondences(sa, segs_b, rate, o)
         if len(i) < 15:
             continue
+        xa = sa.xy[i]
         its, npts = (conf.coarse_ransac_iters, conf.coarse_max_points) if coarse else (conf.ransac_iters, conf.max_points)
-        M, inl = _fit_model(kind, sa.xy[i], xb, thr, its, rng, npts)
+        if kind == "H" and len(i) > conf.pair_hyp_multiplicity * len(np.unique(i)):
+            # many tracks of b per sample of a: point-level RANSAC starves; track-pair hypotheses
+            nh = conf.pair_hyp_max // 2 if coarse else conf.pair_hyp_max
+            M, inl = _pair_hypotheses_H(xa, xb, sa.seg[i] * (len(segs_b) + 1) + k, thr, rng, nh,
+                                        npts * 4)
+        else:
+            M, inl = _fit_model(kind, xa, xb, thr, its, rng, npts)
         if M is None:
             continue
-        scores[j] = _support(sa.xy[i][inl], xb[inl], conf.cell_px)
+        scores[j] = _support(xa[inl], xb[inl], conf.cell_px)
         Ms[j] = M
     return scores, Ms
+
+
+def _pair_hypotheses_H(xa: Array, xb: Array, pair_id: Array, thr: float, rng: np.random.Generator, max_hyp: int,
+                       max_eval: int = 2000):
+    """Homographies from one or two candidate track pairs (least squares on their points), the one
+    with the most inliers over all correspondences; (H or None, inlier mask). Robust when each
+    sample of a has many candidate tracks in b (inlier fraction ~ 1 / candidates)."""
+    ids, inv, counts = np.unique(pair_id, return_inverse=True, return_counts=True)
+    big = np.flatnonzero(counts >= 8)
+    if len(big) == 0:
+        return None, np.zeros(len(xa), bool)
+    order = big[np.argsort(-counts[big], kind="stable")]
+    hyps = [(g,) for g in order[: max_hyp // 2]]
+    if len(order) > 1:
+        for _ in range(max_hyp - len(hyps)):
+            g1, g2 = rng.choice(order, 2, replace=False)
+            hyps.append((g1, g2))
+    members = [np.flatnonzero(inv == g) for g in range(len(ids))]
+    ev = np.arange(len(xa)) if len(xa) <= max_eval else np.sort(rng.choice(len(xa), max_eval, replace=False))
+    xa_e, xb_e = xa[ev], xb[ev]
+    best, best_n = None, 0
+    for h in hyps:
+        idx = np.concatenate([members[g][:: max(1, len(members[g]) // 25)] for g in h])
+        if len(idx) < 8:
+            continue
+        H = homography_dlt(xa[idx], xb[idx])
+        if H is None:
+            continue
+        nin = int((model_distance("H", H, xa_e, xb_e) < thr).sum())
+        if nin > best_n:
+            best, best_n = H, nin
+    if best is None:
+        return None, np.zeros(len(xa), bool)
+    inl = model_distance("H", best, xa, xb) < thr
+    H2 = homography_dlt(xa[inl], xb[inl])  # polish on all inliers
+    if H2 is not None:
+        inl2 = model_distance("H", H2, xa, xb) < thr
+        if inl2.sum() >= inl.sum():
+            best, inl = H2, inl2
+    return best, inl
+
+
+def homography_dlt(xa: Array, xb: Array) -> Array | None:
+    """Normalised DLT homography x_b ~ H x_a from >= 4 points [N x 2]; None if degenerate."""
+    if len(xa) < 4:
+        return None
+    Ta, Tb = _hartley(xa), _hartley(xb)
+    a = xa @ Ta[:2, :2].T + Ta[:2, 2]
+    b = xb @ Tb[:2, :2].T + Tb[:2, 2]
+    z, o = np.zeros(len(a)), np.ones(len(a))
+    A = np.concatenate([
+        np.column_stack([-a[:, 0], -a[:, 1], -o, z, z, z, b[:, 0] * a[:, 0], b[:, 0] * a[:, 1], b[:, 0]]),
+        np.column_stack([z, z, z, -a[:, 0], -a[:, 1], -o, b[:, 1] * a[:, 0], b[:, 1] * a[:, 1], b[:, 1]]),
+    ])
+    _, S, Vt = np.linalg.svd(A, full_matrices=False)
+    if S[-2] < 1e-9 * S[0]:
+        return None
+    H = np.linalg.inv(Tb) @ Vt[-1].reshape(3, 3) @ Ta
+    return H / H[2, 2] if abs(H[2, 2]) > 1e-12 and np.all(np.isfinite(H)) else None
 
 
 def _peaks(offsets: Array, scores: Array, n: int, nms: float) -> list[int]:
@@ -379,10 +448,13 @@ def refine(
         inl = d < gate
         if inl.sum() < 8:
             break
-        i, k = i[inl], k[inl]
+        i, k, xbi = i[inl], k[inl], xb[inl]
+        if len(i) > conf.refine_max_samples:  # even subset: the fit's cost grows with the samples
+            sub = np.linspace(0, len(i) - 1, conf.refine_max_samples).astype(int)
+            i, k, xbi = i[sub], k[sub], xbi[sub]
         xa = sa.xy[i]
         ta = sa.t[i]
-        Ta, Tb = _hartley(xa), _hartley(xb[inl])
+        Ta, Tb = _hartley(xa), _hartley(xbi)
         Mn = np.linalg.inv(Tb).T @ M @ np.linalg.inv(Ta) if kind == "F" else Tb @ M @ np.linalg.inv(Ta)
         Mn /= np.linalg.norm(Mn)
         uk, inv = np.unique(k, return_inverse=True)

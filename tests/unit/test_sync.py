@@ -241,3 +241,13 @@ def test_main_pair_and_dataset_files(tmp_path, data):
     # frame j of cam1 at t = alpha j + beta on cam0's clock: truth t0_b = -offset
     assert c1["alpha"] == pytest.approx(1 / fb, rel=1e-3)
     assert c1["beta"] == pytest.approx(-37.37, abs=0.5 / fb)
+
+
+@pytest.mark.slow
+def test_trajectory_only_many_objects():
+    """12 objects at once plus 4 unmatched per camera, no static F: track-pair H hypotheses."""
+    ta, tb, fa, fb, truth = scene(seed=4, n_common=12, n_extra=4, duration=120.0)
+    r = sync_pair(ta, tb, fa, fb, CONF)
+    _check_accuracy(r, truth)
+    got = {(p["track_a"], p["track_b"]) for p in r["track_pairs"]}
+    assert len(got) >= 8 and len(got & set(truth["common"])) / len(got) >= 0.9
