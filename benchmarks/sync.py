@@ -152,64 +152,94 @@ def _track_objects(tracks: pd.DataFrame, vis: pd.DataFrame, cam: str) -> dict[in
     return m.groupby("track_id").object_id.agg(lambda s: int(s.mode().iloc[0])).to_dict()
 
 
-def run_twins(names, conf: SyncConf, noise_px: float = 0.5) -> None:
+def _analytic_twin(name: str, seed: int, noise_px: float, rng: np.random.Generator):
+    """Ground truth of a twin without rendering: webcam3d.synth's world (same seed as the
+    workflow), analytic visibility (in image, big enough, not hidden by the static scene) and
+    projected object centres + noise, per camera: {cam: (Camera, fps, t0, tracks)}."""
+    from webcam3d.synth.generate import build_world, n_frames, resolve_spec, visible_samples
+
+    spec = resolve_spec(name)
+    world = build_world(spec, seed)
+    out = {}
+    for c, (cam, fps, t0) in enumerate(world.cams):
+        j = np.arange(n_frames(spec, fps))
+        vis = visible_samples(world, t0 + j / fps)[c]  # [objects x frames]
+        oi, fi = np.nonzero(vis)
+        P = world.objects.position(t0 + j[fi] / fps, oi)
+        uv, _ = cam.project(P)
+        uv = uv + rng.normal(0, noise_px, uv.shape)
+        t = pd.DataFrame({"track_id": oi.astype(np.int64), "frame": j[fi].astype(np.int64), "x": uv[:, 0], "y": uv[:, 1],
+                          "w": 0.0, "h": 0.0, "score": 1.0}).sort_values(["track_id", "frame"])
+        out[cam.name] = (cam, fps, t0, t.reset_index(drop=True))
+    return out
+
+
+def run_twins(names, conf: SyncConf, noise_px: float = 0.5, seed: int = 0) -> None:
     from webcam3d.camera import fundamental_from_cameras
-    from webcam3d.io import read_gt_cameras, read_json
 
     names = names or TWIN_NAMES
-    print("\n## twins (ground truth): beta error in frames of the faster camera (max over the overlap), alpha error")
-    print("modes: `traj` = trajectory-only on the distorted track pixels (no static F, no calibration); "
-          "`oracle-F` = tracks undistorted with the true intrinsics and the true F (upper bound); "
-          "`static` = the matching stage's verified F when it exists")
-    print("| twin | fps a/b | tracks | mode | status | model | beta err (frames fast) | alpha err % | pairs true/assoc | "
-          "peak ratio | time s | reason |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("\n## twins: beta error = max over the overlap of the mapping error, frames of the faster camera; alpha error")
+    print(f"tracks: the tracking stage's results/<twin>/cams/<cam>/tracks.parquet when present, else ground-truth "
+          f"object centres (webcam3d.synth world, seed {seed}, analytic visibility) + {noise_px} px noise. Modes: "
+          "`traj-raw` trajectory-only on distorted pixels (no calibration, no static F); `traj-calib` trajectory-only "
+          "on tracks undistorted with the true intrinsics (stand-in for calib_single); `oracle-F` undistorted + the "
+          "true F (upper bound); `static <file>` the matching stage's verified F when it exists")
+    print("| twin | fps a/b | offset s | tracks | mode | status | model | beta err (frames fast) | alpha err % | "
+          "pairs true/assoc | peak ratio | time s | reason |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in names:
-        tdir = REPO / "results" / "twins" / name
-        gt_dir = tdir / "ground_truth"
-        if not (gt_dir / "cameras.json").is_file():
-            print(f"| {name} | - | - | - | missing | | | | | | | {gt_dir} not generated |")
-            continue
-        gt = read_gt_cameras(gt_dir)
-        vis = pd.read_parquet(gt_dir / "visibility.parquet")
-        cams = sorted(gt)
+        rng = np.random.default_rng(seed)
+        tw = _analytic_twin(name, seed, noise_px, rng)
+        cams = sorted(tw)
         for i, ca in enumerate(cams):
             for cb in cams[i + 1:]:
-                (cam_a, fps_a, t0_a), (cam_b, fps_b, t0_b) = gt[ca], gt[cb]
-                rng = np.random.default_rng(conf.seed)
-                ta, src = _twin_tracks(name, ca, vis, rng, noise_px)
-                tb, _ = _twin_tracks(name, cb, vis, rng, noise_px)
+                cam_a, fps_a, t0_a, ta = tw[ca]
+                cam_b, fps_b, t0_b, tb = tw[cb]
+                src = f"GT centres + {noise_px} px"
+                obj_a = {t: t for t in ta.track_id.unique()}
+                obj_b = {t: t for t in tb.track_id.unique()}
+                trk_a = REPO / "results" / name / "cams" / ca / "tracks.parquet"
+                trk_b = REPO / "results" / name / "cams" / cb / "tracks.parquet"
+                if trk_a.is_file() and trk_b.is_file():
+                    from webcam3d import io, schemas
+
+                    vis = pd.concat([tw[c][3].assign(camera=c, object_id=tw[c][3].track_id) for c in (ca, cb)])
+                    ta, tb = io.read_table(trk_a, schemas.TRACKS), io.read_table(trk_b, schemas.TRACKS)
+                    obj_a, obj_b = _track_objects(ta, vis, ca), _track_objects(tb, vis, cb)
+                    src = "tracking"
                 a_true, b_true = fps_b / fps_a, fps_b * (t0_a - t0_b)
-                obj_a = _track_objects(ta, vis, ca) if src == "tracking" else {t: t for t in ta.track_id.unique()}
-                obj_b = _track_objects(tb, vis, cb) if src == "tracking" else {t: t for t in tb.track_id.unique()}
-                modes = [("traj", None, None, None)]
-                ua = cam_a.intrinsics.undistort_pixels
-                ub = cam_b.intrinsics.undistort_pixels
-                modes.append(("oracle-F", fundamental_from_cameras(cam_a, cam_b), ua, ub))
-                ver = sorted((REPO / "results" / name / "pairs" / f"{ca}__{cb}").glob("verified_*.json"))
-                for vf in ver:
+                ua, ub = cam_a.intrinsics.undistort_pixels, cam_b.intrinsics.undistort_pixels
+                modes = [("traj-raw", None, None, None), ("traj-calib", None, ua, ub),
+                         ("oracle-F", fundamental_from_cameras(cam_a, cam_b), ua, ub)]
+                for vf in sorted((REPO / "results" / name / "pairs" / f"{ca}__{cb}").glob("verified_*.json")):
+                    from webcam3d.io import read_json
+
                     v = read_json(vf)
                     if v.get("status") == "ok" and v.get("F") is not None:
-                        modes.append((f"static {vf.stem}", np.asarray(v["F"], float), None, None))
+                        und = v.get("frame") == "undistorted"
+                        modes.append((f"static {vf.stem}" + (" (GT undist.)" if und else ""), np.asarray(v["F"], float),
+                                      ua if und else None, ub if und else None))
                 for mode, F, u_a, u_b in modes:
                     t = time.perf_counter()
                     r = sync_pair(ta, tb, fps_a, fps_b, conf, F, u_a, u_b, names=(ca, cb))
                     dt = time.perf_counter() - t
                     fast = max(fps_a, fps_b)
+                    head = f"| {name} | {fps_a:g}/{fps_b:g} | {t0_b - t0_a:+.2f} | {src} | {mode} |"
                     if r["status"] == "ok":
                         fa = ta.frame.to_numpy(float)
-                        fa = fa[(a_true * fa + b_true >= tb.frame.min()) & (a_true * fa + b_true <= tb.frame.max())]
+                        fb_true = a_true * fa + b_true
+                        fa = fa[(fb_true >= tb.frame.min()) & (fb_true <= tb.frame.max())]
                         fa = fa if len(fa) else ta.frame.to_numpy(float)
                         err = np.abs((r["a"] - a_true) * fa + r["b"] - b_true).max() * fast / fps_b
                         aerr = abs(r["a"] / a_true - 1) * 100
                         pairs = r["track_pairs"]
                         true = sum(1 for p in pairs if obj_a.get(p["track_a"], -1) == obj_b.get(p["track_b"], -2))
-                        ok = "✓" if err <= 0.25 and aerr <= 0.1 and (not pairs or true / len(pairs) >= 0.9) else "✗"
-                        print(f"| {name} | {fps_a:g}/{fps_b:g} | {src} | {mode} | ok {ok} | {r['model']} | {err:.3f} | "
-                              f"{aerr:.4f} | {true}/{len(pairs)} | {r['peak_ratio']:.2f} | {dt:.1f} | |")
+                        ok = err <= 0.25 and aerr <= 0.1 and (not pairs or true / len(pairs) >= 0.9)
+                        print(f"{head} ok {'✓' if ok else '✗'} | {r['model']}{' static' if r['F_source'] == 'static' else ''} | "
+                              f"{err:.3f} | {aerr:.4f} | {true}/{len(pairs)} | {r['peak_ratio']:.2f} | {dt:.1f} | |")
                     else:
-                        print(f"| {name} | {fps_a:g}/{fps_b:g} | {src} | {mode} | failed | {r.get('model', '')} | - | - | - | "
-                              f"{r.get('peak_ratio', float('nan')):.2f} | {dt:.1f} | {r['reason']} |")
+                        print(f"{head} failed | {r.get('model', '')} | - | - | - | {r.get('peak_ratio', float('nan')):.2f} | "
+                              f"{dt:.1f} | {r['reason']} |")
                     sys.stdout.flush()
 
 
