@@ -57,18 +57,18 @@ def run_drone(n: int, conf: SyncConf, pair_mode: str) -> None:
         pairs = [p for p in pairs if p[0] == cams[0]]
     results = {}
     print(f"\n## drone dataset{n}: {len(cams)} cameras ({', '.join(models)}), {len(pairs)} pairs, no offsets given")
-    print("| pair | status | a | b (frames) | sigma b | model | peak ratio | inliers | time s | reason |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| pair | status | a | b (frames) | sigma b | model | peak ratio | inliers | wall s | cpu s | reason |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for a, b in pairs:
         ta, fa, ua = data[a]
         tb, fb, ub = data[b]
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         r = sync_pair(ta, tb, fa, fb, conf, None, ua, ub, names=(a, b))
-        dt = time.perf_counter() - t
+        dt, dc = time.perf_counter() - t, time.process_time() - c
         results[(a, b)] = r
         print(f"| {a}__{b} | {r['status']} | {r.get('a', float('nan')):.6f} | {r.get('b', float('nan')):.2f} | "
               f"{r.get('sigma_b', float('nan')):.3f} | {r.get('model', '')} | {r.get('peak_ratio', float('nan')):.2f} | "
-              f"{r.get('n_inliers', 0)} | {dt:.1f} | {r.get('reason', '')} |")
+              f"{r.get('n_inliers', 0)} | {dt:.1f} | {dc:.1f} | {r.get('reason', '')} |")
     fps = {c: data[c][1] for c in cams}
     glob = solve_cameras(cams, fps, results)
     print(f"\njoint solve: status {glob['status']}, pairs used {len(glob['pairs_used'])}, rejected {glob['pairs_rejected']}")
@@ -105,6 +105,7 @@ def main() -> None:
     ap.add_argument("--twins", nargs="*", default=None)
     ap.add_argument("--pairs", default="all", choices=["all", "ref"])
     ap.add_argument("--proxies", action="store_true", help="synthetic stand-ins at the twins' fps pairs")
+    ap.add_argument("--modes", nargs="*", default=None, help="twin modes to run (traj-raw traj-calib oracle-F static)")
     ap.add_argument("-v", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO if args.v else logging.WARNING, stream=sys.stderr)
@@ -113,7 +114,7 @@ def main() -> None:
     for n in args.drone:
         run_drone(n, conf, args.pairs)
     if args.twins is not None:
-        run_twins(args.twins, conf)
+        run_twins(args.twins, conf, modes_wanted=args.modes)
     if args.proxies:
         run_proxies(conf)
 
@@ -174,7 +175,7 @@ def _analytic_twin(name: str, seed: int, noise_px: float, rng: np.random.Generat
     return out
 
 
-def run_twins(names, conf: SyncConf, noise_px: float = 0.5, seed: int = 0) -> None:
+def run_twins(names, conf: SyncConf, noise_px: float = 0.5, seed: int = 0, modes_wanted=None) -> None:
     from webcam3d.camera import fundamental_from_cameras
 
     names = names or TWIN_NAMES
@@ -185,7 +186,7 @@ def run_twins(names, conf: SyncConf, noise_px: float = 0.5, seed: int = 0) -> No
           "on tracks undistorted with the true intrinsics (stand-in for calib_single); `oracle-F` undistorted + the "
           "true F (upper bound); `static <file>` the matching stage's verified F when it exists")
     print("| twin | fps a/b | offset s | tracks | mode | status | model | beta err (frames fast) | alpha err % | "
-          "pairs true/assoc | peak ratio | time s | reason |")
+          "pairs true/assoc | peak ratio | wall / cpu s | reason |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in names:
         rng = np.random.default_rng(seed)
@@ -220,9 +221,11 @@ def run_twins(names, conf: SyncConf, noise_px: float = 0.5, seed: int = 0) -> No
                         modes.append((f"static {vf.stem}" + (" (GT undist.)" if und else ""), np.asarray(v["F"], float),
                                       ua if und else None, ub if und else None))
                 for mode, F, u_a, u_b in modes:
-                    t = time.perf_counter()
+                    if modes_wanted and mode.split()[0] not in modes_wanted:
+                        continue
+                    t, c = time.perf_counter(), time.process_time()
                     r = sync_pair(ta, tb, fps_a, fps_b, conf, F, u_a, u_b, names=(ca, cb))
-                    dt = time.perf_counter() - t
+                    dt = f"{time.perf_counter() - t:.0f} / {time.process_time() - c:.0f}"
                     fast = max(fps_a, fps_b)
                     head = f"| {name} | {fps_a:g}/{fps_b:g} | {t0_b - t0_a:+.2f} | {src} | {mode} |"
                     if r["status"] == "ok":
@@ -236,10 +239,10 @@ def run_twins(names, conf: SyncConf, noise_px: float = 0.5, seed: int = 0) -> No
                         true = sum(1 for p in pairs if obj_a.get(p["track_a"], -1) == obj_b.get(p["track_b"], -2))
                         ok = err <= 0.25 and aerr <= 0.1 and (not pairs or true / len(pairs) >= 0.9)
                         print(f"{head} ok {'✓' if ok else '✗'} | {r['model']}{' static' if r['F_source'] == 'static' else ''} | "
-                              f"{err:.3f} | {aerr:.4f} | {true}/{len(pairs)} | {r['peak_ratio']:.2f} | {dt:.1f} | |")
+                              f"{err:.3f} | {aerr:.4f} | {true}/{len(pairs)} | {r['peak_ratio']:.2f} | {dt} | |")
                     else:
                         print(f"{head} failed | {r.get('model', '')} | - | - | - | {r.get('peak_ratio', float('nan')):.2f} | "
-                              f"{dt:.1f} | {r['reason']} |")
+                              f"{dt} | {r['reason']} |")
                     sys.stdout.flush()
 
 

@@ -43,6 +43,8 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   coarse_step_s: 0.2         # grid step of the coarse offset search (s)
   fine_step_s: 0.02          # grid step around each peak (s)
   sample_hz: 10.0            # samples per second of camera a's tracks
+  coarse_max_samples: 500    # samples of a used on the coarse grid (even subset)
+  fine_max_samples: 2500     # samples of a used by the fine search (even subset)
   smooth_s: 0.1              # time scale of the smoothing splines (s)
   max_gap_s: 1.0             # split tracks at gaps longer than this (s)
   min_track_s: 1.0           # drop track segments shorter than this (s)
@@ -63,7 +65,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   refine_iters: 4
   refine_max_samples: 2000    # correspondences used per refinement step (even subset)
   pair_hyp_multiplicity: 2.0  # candidates per sample of a above which track-pair H hypotheses replace MAGSAC++
-  pair_hyp_max: 30           # track-pair hypotheses per offset (half on the coarse grid)
+  pair_hyp_max: 20           # track-pair hypotheses per offset (half on the coarse grid)
   refine_rate: true          # refine the rate (alpha ratio) jointly with the offset
   min_pair_inliers: 10       # samples for a track pair to be reported as associated
   min_pair_ratio: 0.8        # inlier fraction of a track pair's overlapping samples

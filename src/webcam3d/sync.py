@@ -53,6 +53,8 @@ class SyncConf:
     coarse_step_s: float = 0.2  # grid step of the coarse offset search (s)
     fine_step_s: float = 0.02  # grid step around each peak (s)
     sample_hz: float = 10.0  # samples per second of camera a's tracks
+    coarse_max_samples: int = 500  # samples of a used on the coarse grid (even subset)
+    fine_max_samples: int = 2500  # samples of a used by the fine search (even subset)
     smooth_s: float = 0.1  # time scale of the smoothing splines (s)
     max_gap_s: float = 1.0  # split tracks at gaps longer than this (s)
     min_track_s: float = 1.0  # drop track segments shorter than this (s)
@@ -68,7 +70,7 @@ class SyncConf:
     min_peak_ratio: float = 1.3  # best peak / second peak (fine scores), else ambiguous
     models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
     pair_hyp_multiplicity: float = 2.0  # candidates per sample of a above which track-pair H hypotheses are added
-    pair_hyp_max: int = 30  # track-pair hypotheses per offset
+    pair_hyp_max: int = 20  # track-pair hypotheses per offset
     check_static: bool = True  # also run the trajectory models when a static F is given, to vet it
     static_min_share: float = 0.5  # static F support must reach this share of the trajectory model's
     min_support: int = 20  # distinct cells with inliers at the best offset, else failed
@@ -147,6 +149,14 @@ def fit_segments(
             spl = make_smoothing_spline(ts, ps, lam=lam)
             segs.append(Segment(int(tid), float(ts[0]), float(ts[-1]), spl, len(ts)))
     return segs
+
+
+def subsample(sa: Samples, n: int) -> Samples:
+    """An evenly spaced subset of at most n samples (all when there are fewer)."""
+    if len(sa.t) <= n:
+        return sa
+    idx = np.unique(np.linspace(0, len(sa.t) - 1, n).round().astype(int))
+    return Samples(sa.t[idx], sa.xy[idx], sa.seg[idx], sa.track[idx])
 
 
 def sample_segments(segs: list[Segment], hz: float) -> Samples:
@@ -652,8 +662,9 @@ def sync_pair(
     if not segs_a or not segs_b:
         which = names[0] if not segs_a else names[1]
         return _failed(f"no usable track (>= {conf.min_track_s} s) in camera {which}", base)
-    sa_c = sample_segments(segs_a, conf.sample_hz / 2.0)
     sa = sample_segments(segs_a, conf.sample_hz)
+    sa_c = subsample(sa, conf.coarse_max_samples)  # the coarse grid sees an even subset
+    sa_f = subsample(sa, conf.fine_max_samples)
     rate0 = 1.0
     # coarse grid, restricted to offsets for which any track overlaps at all
     lo = max(-conf.search_range_s, min(s.t0 for s in segs_b) - max(s.t1 for s in segs_a))
@@ -666,10 +677,10 @@ def sync_pair(
 
     searches = {}
     if F is not None:
-        searches["static"] = _search(sa_c, sa, segs_b, offs, rate0, conf, F, rng, "F")
+        searches["static"] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, F, rng, "F")
     if F is None or conf.check_static or not good(searches["static"]):
         for kk in conf.models:
-            searches[kk] = _search(sa_c, sa, segs_b, offs, rate0, conf, None, rng, kk)
+            searches[kk] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, kk)
     # the model with the most distinct peak wins (planar motion: H; 3D motion: F); a good static F
     # is preferred unless the trajectories' own model explains far more (then the static F is wrong)
     traj_best = max([searches[k]["peak_score"] for k in conf.models if k in searches and good(searches[k])], default=0.0)
