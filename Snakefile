@@ -15,6 +15,7 @@ include: "rules/frames.smk"
 include: "rules/tracking.smk"
 include: "rules/matching.smk"
 include: "rules/calibration.smk"
+include: "rules/sync.smk"
 include: "rules/summary.smk"
 
 

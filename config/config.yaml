@@ -55,3 +55,39 @@ calibration:                 # self-calibration (rules/calibration.smk, webcam3d
     line_rms_px: 1.0         # an arc is straight when its rms residual is below this (px)
     vp_angle_deg: 1.5        # line to vanishing point consistency (degrees)
     max_rel_focal_std: 0.05  # focal 1-sigma / focal above this -> unreliable
+
+sync:                        # webcam3d.sync (trajectory-based synchronisation)
+  static_F: {matcher: learned, estimator: magsac}  # verified static F used when its status is ok (null: trajectories only)
+  use_calibration: true      # undistort tracks with calib_single.json when present and ok
+  max_residual_frames: 2.0   # joint solve: drop pairs whose residual exceeds this (frames of the faster camera)
+  search_range_s: 180.0      # offsets searched: |offset| <= this (s)
+  coarse_step_s: 0.2         # grid step of the coarse offset search (s)
+  fine_step_s: 0.02          # grid step around each peak (s)
+  sample_hz: 10.0            # samples per second of camera a's tracks
+  coarse_max_samples: 500    # samples of a used on the coarse grid (even subset)
+  fine_max_samples: 2500     # samples of a used by the fine search (even subset)
+  smooth_s: 0.1              # time scale of the smoothing splines (s)
+  max_gap_s: 1.0             # split tracks at gaps longer than this (s)
+  min_track_s: 1.0           # drop track segments shorter than this (s)
+  inlier_px: 3.0             # epipolar inlier threshold (Sampson, px) for fine search and refinement
+  coarse_inlier_px: 8.0      # threshold on the coarse grid (misalignment up to step/2)
+  cell_px: 10.0              # size of the cells counted by the support score (px)
+  max_points: 600            # correspondences per MAGSAC++ run (random subset beyond), fine search
+  ransac_iters: 400
+  coarse_max_points: 250     # the same on the coarse grid
+  coarse_ransac_iters: 150
+  n_peaks: 5
+  peak_nms_s: 1.0            # peaks closer than this are one peak
+  min_peak_ratio: 1.3        # best peak / second peak (fine scores), else ambiguous
+  models: [F, H]             # trajectory-only models tried when no static F (H: planar motion)
+  check_static: true         # also run the trajectory models when a static F is given, to vet it
+  static_min_share: 0.5      # static F support must reach this share of the trajectory model's
+  min_support: 20            # distinct cells with inliers at the best offset, else failed
+  refine_iters: 4
+  refine_max_samples: 2000    # correspondences used per refinement step (even subset)
+  pair_hyp_multiplicity: 2.0  # candidates per sample of a above which track-pair H hypotheses replace MAGSAC++
+  pair_hyp_max: 20           # track-pair hypotheses per offset (half on the coarse grid)
+  refine_rate: true          # refine the rate (alpha ratio) jointly with the offset
+  min_pair_inliers: 10       # samples for a track pair to be reported as associated
+  min_pair_ratio: 0.8        # inlier fraction of a track pair's overlapping samples
+  pair_median_sigmas: 3.0    # a pair's median residual must be below this many fit sigmas

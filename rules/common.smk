@@ -191,3 +191,53 @@ def calib_anchors(wc):
         "calib_single_a": f"results/{wc.ds}/cams/{a}/calib_single.json",
         "calib_single_b": f"results/{wc.ds}/cams/{b}/calib_single.json",
     }
+
+
+# ---- synchronisation (rules/sync.smk)
+def sync_pair_cams(wc):
+    return list(w3c.split_pair(wc.pair))
+
+
+def sync_conf(wc):
+    """The `sync` settings with the global seed (webcam3d.sync.SyncConf fields)."""
+    return {
+        k: v
+        for k, v in config["sync"].items()
+        if k not in ("static_F", "max_residual_frames", "use_calibration")
+    } | {"seed": config["seed"]}
+
+
+def sync_pair_inputs(wc):
+    """Tracks and camera facts of both cameras, the verified static F (sync.static_F) and the
+    single-view calibrations (sync.use_calibration) when a rule makes them."""
+    a, b = sync_pair_cams(wc)
+    out = {
+        "tracks_a": f"results/{wc.ds}/cams/{a}/tracks.parquet",
+        "tracks_b": f"results/{wc.ds}/cams/{b}/tracks.parquet",
+        "camera_a": f"results/{wc.ds}/cams/{a}/camera.json",
+        "camera_b": f"results/{wc.ds}/cams/{b}/camera.json",
+    }
+    sf = config["sync"].get("static_F")
+    if sf and "verify_pair" in {r.name for r in workflow.rules}:
+        out["verified"] = (
+            f"results/{wc.ds}/pairs/{wc.pair}/verified_{sf['matcher']}_{sf['estimator']}.json"
+        )
+    if config["sync"]["use_calibration"] and "calib_single" in {
+        r.name for r in workflow.rules
+    }:
+        out["calib_a"] = f"results/{wc.ds}/cams/{a}/calib_single.json"
+        out["calib_b"] = f"results/{wc.ds}/cams/{b}/calib_single.json"
+    return out
+
+
+def sync_dataset_inputs(wc):
+    return {
+        "pairs": [f"results/{wc.ds}/pairs/{p}/sync.json" for p in pairs(wc.ds)],
+        "cameras": [f"results/{wc.ds}/cams/{c}/camera.json" for c in cameras(wc.ds)],
+    }
+
+
+def sync_camera_order(wc):
+    """Reference camera first (DESIGN.md: reference alpha = 1/fps, beta = 0)."""
+    ref = DATASETS[wc.ds]["reference"]
+    return [ref] + [c for c in cameras(wc.ds) if c != ref]

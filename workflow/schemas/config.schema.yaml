@@ -212,6 +212,52 @@ properties:
           vp_angle_deg: {type: number, exclusiveMinimum: 0, default: 1.5}
           ortho_tol_deg: {type: number, exclusiveMinimum: 0, default: 4.0}
           max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.05}
+
+  sync:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      static_F:
+        type: [object, "null"]
+        default: {matcher: learned, estimator: magsac}
+        description: verified static F to use (results/{ds}/pairs/{a}__{b}/verified_{matcher}_{estimator}.json); null = trajectories only
+        additionalProperties: false
+        properties: {matcher: {type: string}, estimator: {type: string}}
+        required: [matcher, estimator]
+      use_calibration: {type: boolean, default: true, description: undistort tracks with calib_single.json when present and ok}
+      max_residual_frames: {type: number, exclusiveMinimum: 0, default: 2.0, description: joint solve pair rejection (frames of the faster camera)}
+      search_range_s: {type: number, exclusiveMinimum: 0, default: 180.0, description: "offsets searched: |offset| <= this (s)"}
+      coarse_step_s: {type: number, exclusiveMinimum: 0, default: 0.2, description: "grid step of the coarse offset search (s)"}
+      fine_step_s: {type: number, exclusiveMinimum: 0, default: 0.02, description: "grid step around each peak (s)"}
+      sample_hz: {type: number, exclusiveMinimum: 0, default: 10.0, description: "samples per second of camera a's tracks"}
+      smooth_s: {type: number, exclusiveMinimum: 0, default: 0.1, description: "time scale of the smoothing splines (s)"}
+      max_gap_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "split tracks at gaps longer than this (s)"}
+      min_track_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "drop track segments shorter than this (s)"}
+      inlier_px: {type: number, exclusiveMinimum: 0, default: 3.0, description: "epipolar inlier threshold (Sampson, px) for fine search and refinement"}
+      coarse_inlier_px: {type: number, exclusiveMinimum: 0, default: 8.0, description: "threshold on the coarse grid (misalignment up to step/2)"}
+      cell_px: {type: number, exclusiveMinimum: 0, default: 10.0, description: "size of the cells counted by the support score (px)"}
+      max_points: {type: integer, exclusiveMinimum: 0, default: 600, description: "correspondences per MAGSAC++ run (random subset beyond), fine search"}
+      ransac_iters: {type: integer, exclusiveMinimum: 0, default: 400, description: ""}
+      coarse_max_points: {type: integer, exclusiveMinimum: 0, default: 250, description: "the same on the coarse grid"}
+      coarse_ransac_iters: {type: integer, exclusiveMinimum: 0, default: 150, description: ""}
+      n_peaks: {type: integer, exclusiveMinimum: 0, default: 5, description: ""}
+      peak_nms_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "peaks closer than this are one peak"}
+      min_peak_ratio: {type: number, exclusiveMinimum: 0, default: 1.3, description: "best peak / second peak (fine scores), else ambiguous"}
+      refine_max_samples: {type: integer, exclusiveMinimum: 0, default: 2000, description: "correspondences used per refinement step (even subset)"}
+      pair_hyp_multiplicity: {type: number, exclusiveMinimum: 0, default: 2.0, description: "candidates per sample of a above which track-pair H hypotheses replace MAGSAC++"}
+      pair_hyp_max: {type: integer, exclusiveMinimum: 0, default: 20, description: "track-pair hypotheses per offset (half on the coarse grid)"}
+      coarse_max_samples: {type: integer, exclusiveMinimum: 0, default: 500, description: "samples of a used on the coarse grid (even subset)"}
+      fine_max_samples: {type: integer, exclusiveMinimum: 0, default: 2500, description: "samples of a used by the fine search (even subset)"}
+      check_static: {type: boolean, default: true, description: "also run the trajectory models when a static F is given, to vet it"}
+      static_min_share: {type: number, exclusiveMinimum: 0, default: 0.5, description: "static F support must reach this share of the trajectory model's"}
+      models: {type: array, items: {enum: [F, H]}, minItems: 1, default: [F, H], description: "trajectory-only models tried when no static F (H: planar motion)"}
+      min_support: {type: integer, exclusiveMinimum: 0, default: 20, description: "distinct cells with inliers at the best offset, else failed"}
+      refine_iters: {type: integer, exclusiveMinimum: 0, default: 4, description: ""}
+      refine_rate: {type: boolean, default: true, description: "refine the rate (alpha ratio) jointly with the offset"}
+      min_pair_inliers: {type: integer, exclusiveMinimum: 0, default: 10, description: "samples for a track pair to be reported as associated"}
+      min_pair_ratio: {type: number, exclusiveMinimum: 0, default: 0.8, description: "inlier fraction of a track pair's overlapping samples"}
+      pair_median_sigmas: {type: number, exclusiveMinimum: 0, default: 3.0, description: "a pair's median residual must be below this many fit sigmas"}
   datasets:
     type: object
     default: {}

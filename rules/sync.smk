@@ -1,0 +1,40 @@
+# Per pair and per dataset: synchronisation from object trajectories (webcam3d.sync).
+# Input functions are in common.smk.
+
+
+rule sync_pair:
+    input:
+        unpack(sync_pair_inputs),
+    output:
+        json="results/{ds}/pairs/{pair}/sync.json",
+        png=report(
+            "results/{ds}/pairs/{pair}/sync.png",
+            caption="../workflow/report/sync.rst",
+            category="Synchronisation",
+        ),
+    log:
+        "logs/{ds}/sync/{pair}.log",
+    benchmark:
+        "logs/benchmark/{ds}/sync/{pair}.tsv"
+    params:
+        conf=sync_conf,
+        use_calibration=config["sync"]["use_calibration"],
+        cams=sync_pair_cams,
+        code=code_version("sync", "io", "schemas"),
+    script:
+        "../workflow/scripts/sync_pair.py"
+
+
+rule sync_dataset:
+    input:
+        unpack(sync_dataset_inputs),
+    output:
+        json="results/{ds}/sync.json",
+    log:
+        "logs/{ds}/sync/dataset.log",
+    params:
+        cameras=sync_camera_order,
+        max_residual_frames=config["sync"]["max_residual_frames"],
+        code=code_version("sync", "io"),
+    script:
+        "../workflow/scripts/sync_dataset.py"
