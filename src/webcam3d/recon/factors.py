@@ -1,0 +1,287 @@
+"""Vectorised GTSAM factors with analytic Jacobians: static and spline reprojection.
+
+Variables (GTSAM keys, see `keys`):
+- Pose3 `cam_from_world` per camera (tangent [omega, v], right perturbation T * Exp(xi));
+- Vector4 intrinsics per camera [f, cx, cy, k] (COLMAP SIMPLE_DIVISION order);
+- Vector2 sync per non-reference camera [alpha, beta]: t = alpha * frame + beta (s);
+- Point3 per static point; Point3 per spline control point.
+
+Every factor is a `gtsam.CustomFactor` whose error function is a pure function bound with
+functools.partial; it fills Jacobians only when asked. Residuals are in pixels divided by
+`sigma_px` and carry a per-observation robust (Huber or Cauchy) weight computed inside the
+factor (iteratively reweighted, as gtsam.noiseModel.Robust does for a whole factor), so one
+factor can hold many observations without one outlier down-weighting all of them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
+
+import gtsam
+import numpy as np
+
+from webcam3d.recon.spline import basis
+
+Array = np.ndarray
+
+
+# ---------------------------------------------------------------- keys
+def pose_key(i: int) -> int:
+    return gtsam.symbol("x", i)
+
+
+def intr_key(i: int) -> int:
+    return gtsam.symbol("k", i)
+
+
+def sync_key(i: int) -> int:
+    return gtsam.symbol("s", i)
+
+
+def point_key(j: int) -> int:
+    return gtsam.symbol("p", j)
+
+
+def ctrl_key(spline: int, j: int) -> int:
+    """Control point j of spline `spline` (up to 100000 control points per spline)."""
+    return gtsam.symbol("c", spline * 100000 + j)
+
+
+# ---------------------------------------------------------------- projection
+def _skew(X: Array) -> Array:
+    """[N x 3] -> [N x 3 x 3] cross-product matrices."""
+    Z = np.zeros((len(X), 3, 3))
+    Z[:, 0, 1], Z[:, 0, 2] = -X[:, 2], X[:, 1]
+    Z[:, 1, 0], Z[:, 1, 2] = X[:, 2], -X[:, 0]
+    Z[:, 2, 0], Z[:, 2, 1] = -X[:, 1], X[:, 0]
+    return Z
+
+
+def project(R: Array, t: Array, intr: Array, X: Array, jac: bool = False):
+    """Project world points X [N x 3] with cam_from_world (R, t) and intrinsics [f, cx, cy, k].
+
+    Returns uv [N x 2] distorted pixels and, if jac, (J_pose [N x 2 x 6] w.r.t. the Pose3
+    tangent [omega, v], J_intr [N x 2 x 4], J_X [N x 2 x 3]). Points behind the camera are
+    clamped to a small positive depth (their residuals are large and get rejected).
+    """
+    f, cx, cy, k = intr
+    Xc = X @ R.T + t
+    z = np.maximum(Xc[:, 2], 1e-6)
+    xu = Xc[:, :2] / z[:, None]
+    ru2 = np.sum(xu * xu, axis=1)
+    D = np.sqrt(np.maximum(1.0 - 4.0 * k * ru2, 1e-12))
+    s = 2.0 / (1.0 + D)
+    xd = xu * s[:, None]
+    uv = f * xd + np.array([cx, cy])
+    if not jac:
+        return uv
+    n = len(X)
+    ds_dru2 = 4.0 * k / (D * (1.0 + D) ** 2)
+    ds_dk = 4.0 * ru2 / (D * (1.0 + D) ** 2)
+    dxd_dxu = s[:, None, None] * np.eye(2)[None] + 2.0 * ds_dru2[:, None, None] * xu[:, :, None] * xu[:, None, :]
+    dxu_dXc = np.zeros((n, 2, 3))
+    dxu_dXc[:, 0, 0] = 1.0 / z
+    dxu_dXc[:, 1, 1] = 1.0 / z
+    dxu_dXc[:, :, 2] = -xu / z[:, None]
+    duv_dXc = f * np.einsum("nij,njk->nik", dxd_dxu, dxu_dXc)
+    J_X = duv_dXc @ R
+    J_pose = np.concatenate([-J_X @ _skew(X), duv_dXc @ R], axis=2)
+    J_intr = np.zeros((n, 2, 4))
+    J_intr[:, :, 0] = xd
+    J_intr[:, 0, 1] = 1.0
+    J_intr[:, 1, 2] = 1.0
+    J_intr[:, :, 3] = f * xu * ds_dk[:, None]
+    return uv, (J_pose, J_intr, J_X)
+
+
+def robust_weights(r: Array, loss: str, scale: float) -> Array:
+    """Per-observation IRLS weights for residual vectors r [N x 2] (already in sigmas)."""
+    e = np.linalg.norm(r, axis=1)
+    if loss == "huber":
+        return np.where(e <= scale, 1.0, scale / np.maximum(e, 1e-12))
+    if loss == "cauchy":
+        return 1.0 / (1.0 + (e / scale) ** 2)
+    if loss in ("none", "l2"):
+        return np.ones(len(e))
+    raise ValueError(f"unknown robust loss {loss!r} (huber, cauchy, none)")
+
+
+@dataclass(frozen=True)
+class Robust:
+    sigma_px: float = 1.0
+    loss: str = "huber"
+    scale: float = 2.0  # in sigmas
+
+
+def _whiten(res: Array, rob: Robust) -> Array:
+    """Per-row multipliers sqrt(w)/sigma for residuals res [N x 2] in pixels."""
+    r = res / rob.sigma_px
+    return np.sqrt(robust_weights(r, rob.loss, rob.scale)) / rob.sigma_px
+
+
+# ---------------------------------------------------------------- static reprojection
+def _static_error(cams: list[int], obs: Array, rob: Robust, this, values, H):
+    """Error of a chunk of P points seen by the same C cameras.
+
+    Keys: pose_0, intr_0, ..., pose_{C-1}, intr_{C-1}, point_0 .. point_{P-1}.
+    obs [C x P x 2] distorted pixels. Error [C * P * 2] ordered camera, point, (u, v).
+    """
+    keys = this.keys()
+    C, P = obs.shape[:2]
+    X = np.array([values.atPoint3(keys[2 * C + p]) for p in range(P)]).reshape(P, 3)
+    err = np.zeros((C, P, 2))
+    if H is not None:
+        JX = np.zeros((P, C, P, 2, 3))
+    for c in range(C):
+        T = values.atPose3(keys[2 * c])
+        R, t = T.rotation().matrix(), T.translation()
+        intr = values.atVector(keys[2 * c + 1])
+        if H is None:
+            uv = project(R, t, intr, X)
+        else:
+            uv, (Jp, Ji, Jx) = project(R, t, intr, X, jac=True)
+        wsc = _whiten(uv - obs[c], rob)
+        err[c] = (uv - obs[c]) * wsc[:, None]
+        if H is not None:
+            Hp = np.zeros((C, P, 2, 6))
+            Hp[c] = Jp * wsc[:, None, None]
+            Hi = np.zeros((C, P, 2, 4))
+            Hi[c] = Ji * wsc[:, None, None]
+            H[2 * c] = Hp.reshape(-1, 6)
+            H[2 * c + 1] = Hi.reshape(-1, 4)
+            JX[np.arange(P), c, np.arange(P)] = Jx * wsc[:, None, None]
+    if H is not None:
+        for p in range(P):
+            H[2 * C + p] = JX[p].reshape(-1, 3)
+    return err.ravel()
+
+
+def static_factor(cams: list[int], point_ids: list[int], obs: Array, rob: Robust) -> gtsam.CustomFactor:
+    """One factor for points `point_ids` (P) all observed in cameras `cams` (C); obs [C x P x 2]."""
+    obs = np.asarray(obs, float)
+    if obs.shape != (len(cams), len(point_ids), 2):
+        raise ValueError(f"static_factor: obs shape {obs.shape} != {(len(cams), len(point_ids), 2)}")
+    keys = [k for c in cams for k in (pose_key(c), intr_key(c))] + [point_key(p) for p in point_ids]
+    noise = gtsam.noiseModel.Unit.Create(obs.size)
+    return gtsam.CustomFactor(noise, keys, partial(_static_error, list(cams), obs, rob))
+
+
+# ---------------------------------------------------------------- spline reprojection
+@dataclass(frozen=True)
+class SplineSegment:
+    """Observations of one spline in one camera, covering control points first .. first+m-1."""
+
+    cam: int
+    spline: int
+    first: int  # first control point index in this factor
+    m: int  # number of control points in this factor
+    t0: float  # spline start time
+    h: float  # knot spacing
+    n: int  # number of control points of the whole spline
+    frames: Array  # [N] frame indices (float)
+    obs: Array  # [N x 2] distorted pixels
+    sync: tuple[float, float] | None  # fixed (alpha, beta), or None when sync is a variable
+
+
+def _spline_times(seg: SplineSegment, alpha: float, beta: float) -> Array:
+    t = alpha * seg.frames + beta
+    # keep inside the part of the spline this factor holds
+    lo = seg.t0 + seg.first * seg.h
+    hi = seg.t0 + (seg.first + seg.m - 3) * seg.h
+    return np.clip(t, lo, hi - 1e-9 * seg.h)
+
+
+def _spline_error(seg: SplineSegment, rob: Robust, this, values, H):
+    """Keys: pose, intr, [sync], ctrl first .. first+m-1. Error [N * 2]."""
+    keys = this.keys()
+    T = values.atPose3(keys[0])
+    R, tr = T.rotation().matrix(), T.translation()
+    intr = values.atVector(keys[1])
+    off = 2
+    if seg.sync is None:
+        alpha, beta = values.atVector(keys[2])
+        off = 3
+    else:
+        alpha, beta = seg.sync
+    ctrl = np.array([values.atPoint3(keys[off + i]) for i in range(seg.m)]).reshape(seg.m, 3)
+    t = _spline_times(seg, alpha, beta)
+    idx, B, dB = basis(t, seg.t0, seg.h, seg.n)
+    loc = idx - seg.first
+    X = np.einsum("nk,nkd->nd", B, ctrl[loc])
+    if H is None:
+        uv = project(R, tr, intr, X)
+    else:
+        uv, (Jp, Ji, Jx) = project(R, tr, intr, X, jac=True)
+    wsc = _whiten(uv - seg.obs, rob)
+    err = (uv - seg.obs) * wsc[:, None]
+    if H is not None:
+        Jx = Jx * wsc[:, None, None]
+        H[0] = (Jp * wsc[:, None, None]).reshape(-1, 6)
+        H[1] = (Ji * wsc[:, None, None]).reshape(-1, 4)
+        if seg.sync is None:
+            V = np.einsum("nk,nkd->nd", dB, ctrl[loc])  # dX/dt
+            dt = np.einsum("nij,nj->ni", Jx, V)  # [N x 2]
+            Js = np.stack([dt * seg.frames[:, None], dt], axis=2)
+            # clamped times do not move
+            lo = seg.t0 + seg.first * seg.h
+            hi = seg.t0 + (seg.first + seg.m - 3) * seg.h
+            traw = alpha * seg.frames + beta
+            Js[(traw < lo) | (traw > hi - 1e-9 * seg.h)] = 0.0
+            H[2] = Js.reshape(-1, 2)
+        N = len(t)
+        for i in range(seg.m):
+            w = np.where(loc == i, B, 0.0).sum(axis=1)  # [N]
+            H[off + i] = (Jx * w[:, None, None]).reshape(2 * N, 3)
+    return err.ravel()
+
+
+def spline_factor(seg: SplineSegment, rob: Robust) -> gtsam.CustomFactor:
+    keys = [pose_key(seg.cam), intr_key(seg.cam)]
+    if seg.sync is None:
+        keys.append(sync_key(seg.cam))
+    keys += [ctrl_key(seg.spline, seg.first + i) for i in range(seg.m)]
+    noise = gtsam.noiseModel.Unit.Create(2 * len(seg.frames))
+    return gtsam.CustomFactor(noise, keys, partial(_spline_error, seg, rob))
+
+
+# ---------------------------------------------------------------- priors
+def _motion_error(weight: float, m: int, this, values, H):
+    """Second differences of m consecutive control points, times weight. Error [(m-2) * 3]."""
+    keys = this.keys()
+    c = np.array([values.atPoint3(keys[i]) for i in range(m)]).reshape(m, 3)
+    d = (c[:-2] - 2 * c[1:-1] + c[2:]) * weight
+    if H is not None:
+        for i in range(m):
+            J = np.zeros((m - 2, 3, 3))
+            for r, coef in ((i, 1.0), (i - 1, -2.0), (i - 2, 1.0)):
+                if 0 <= r < m - 2:
+                    J[r] = coef * weight * np.eye(3)
+            H[i] = J.reshape(-1, 3)
+    return d.ravel()
+
+
+def motion_prior_factor(spline: int, first: int, m: int, weight: float) -> gtsam.CustomFactor:
+    """Second-difference prior on control points first .. first+m-1 (weight = 1 / sigma, 1/m)."""
+    keys = [ctrl_key(spline, first + i) for i in range(m)]
+    return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(3 * (m - 2)), keys, partial(_motion_error, weight, m))
+
+
+def _scale_error(d0: float, origin: Array, sigma: float, this, values, H):
+    """Distance of camera centre from `origin` minus d0, over sigma. Error [1]."""
+    T = values.atPose3(this.keys()[0])
+    R, t = T.rotation().matrix(), T.translation()
+    C = -R.T @ t
+    v = C - origin
+    d = np.linalg.norm(v)
+    if H is not None:
+        # T * Exp([omega, v]): C' = C + [C]x omega - v (first order)
+        dC = np.hstack([_skew(C[None])[0], -np.eye(3)])
+        H[0] = (v / max(d, 1e-12) @ dC / sigma).reshape(1, 6)
+    return np.array([(d - d0) / sigma])
+
+
+def scale_factor(cam: int, origin: Array, d0: float, sigma: float) -> gtsam.CustomFactor:
+    """Gauge: fixes the distance of camera `cam`'s centre from `origin` to d0."""
+    return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(1), [pose_key(cam)],
+                              partial(_scale_error, float(d0), np.asarray(origin, float), float(sigma)))

@@ -1,0 +1,144 @@
+"""Analytic Jacobians of the vectorised factors against numerical ones."""
+
+import gtsam
+import numpy as np
+import pytest
+
+from webcam3d.recon import factors as F
+from webcam3d.recon.spline import Spline, basis, fit_spline
+
+
+def numerical_jacobians(factor, values, eps=1e-6):
+    """Central differences in the tangent space of every key of `factor`."""
+    keys = factor.keys()
+    e0 = factor.unwhitenedError(values)
+    out = []
+    for key in keys:
+        if values.exists(key) is False:
+            raise KeyError(key)
+        dim = values.atPose3(key).Logmap(values.atPose3(key)).size if gtsam.Symbol(key).chr() == ord("x") else None
+        dim = 6 if gtsam.Symbol(key).chr() == ord("x") else len(np.atleast_1d(_vec(values, key)))
+        J = np.zeros((len(e0), dim))
+        for d in range(dim):
+            delta = np.zeros(dim)
+            delta[d] = eps
+            vp, vm = gtsam.Values(values), gtsam.Values(values)
+            _retract(vp, key, delta)
+            _retract(vm, key, -delta)
+            J[:, d] = (factor.unwhitenedError(vp) - factor.unwhitenedError(vm)) / (2 * eps)
+        out.append(J)
+    return out
+
+
+def _vec(values, key):
+    c = chr(gtsam.Symbol(key).chr())
+    return values.atPoint3(key) if c in "pc" else values.atVector(key)
+
+
+def _retract(values, key, delta):
+    c = chr(gtsam.Symbol(key).chr())
+    if c == "x":
+        values.update(key, values.atPose3(key).retract(delta))
+    elif c in "pc":
+        values.update(key, values.atPoint3(key) + delta)
+    else:
+        values.update(key, values.atVector(key) + delta)
+
+
+def analytic_jacobians(factor, values):
+    lin = factor.linearize(values)
+    A, _ = lin.jacobian()
+    dims = [6 if chr(gtsam.Symbol(k).chr()) == "x" else len(np.atleast_1d(_vec(values, k))) for k in factor.keys()]
+    cols = np.cumsum([0] + dims)
+    return [A[:, cols[i] : cols[i + 1]] for i in range(len(dims))]
+
+
+def _values(rng, ncam=2, npts=5, nctrl=0):
+    v = gtsam.Values()
+    for c in range(ncam):
+        R = gtsam.Rot3.Expmap(rng.normal(0, 0.2, 3))
+        v.insert(F.pose_key(c), gtsam.Pose3(R, rng.normal(0, 0.3, 3) + [0, 0, 0.5]))
+        v.insert(F.intr_key(c), np.array([800.0 + 50 * c, 320.0, 240.0, 0.15 - 0.3 * c]))
+        v.insert(F.sync_key(c), np.array([1 / 25.0, 0.3]))
+    for p in range(npts):
+        v.insert(F.point_key(p), rng.normal(0, 1, 3) + [0, 0, 8])
+    for j in range(nctrl):
+        v.insert(F.ctrl_key(0, j), np.array([np.sin(j), np.cos(j), 8 + 0.1 * j]))
+    return v
+
+
+def test_projection_matches_camera_module():
+    from webcam3d.camera import Camera, Intrinsics, Pose
+
+    rng = np.random.default_rng(0)
+    pose = Pose.look_at([0, -10, 2], [0, 0, 0])
+    cam = Camera("a", Intrinsics(640, 480, 700, 330, 250, 0.2), pose)
+    X = rng.normal(0, 1, (20, 3))
+    uv_ref, _ = cam.project(X)
+    uv = F.project(pose.R, pose.t, np.array(cam.intrinsics.params), X)
+    np.testing.assert_allclose(uv, uv_ref, atol=1e-9)
+
+
+def test_static_factor_jacobians():
+    rng = np.random.default_rng(1)
+    v = _values(rng)
+    obs = rng.normal([320, 240], 60, (2, 5, 2))
+    fac = F.static_factor([0, 1], list(range(5)), obs, F.Robust(1.5, "none"))
+    for Ja, Jn in zip(analytic_jacobians(fac, v), numerical_jacobians(fac, v)):
+        np.testing.assert_allclose(Ja, Jn, rtol=1e-4, atol=1e-5 * np.abs(Jn).max())
+
+
+def test_robust_weights_scale_rows():
+    """IRLS: the robust factor's residual and Jacobian rows are sqrt(w) times the plain ones."""
+    rng = np.random.default_rng(4)
+    v = _values(rng)
+    X = np.array([v.atPoint3(F.point_key(p)) for p in range(5)])
+    obs = np.stack([F.project(v.atPose3(F.pose_key(c)).rotation().matrix(), v.atPose3(F.pose_key(c)).translation(),
+                              v.atVector(F.intr_key(c)), X) for c in range(2)])
+    obs += rng.normal(0, 1, obs.shape) * np.array([0.5, 20])[rng.integers(0, 2, (2, 5))][..., None]
+    plain = F.static_factor([0, 1], list(range(5)), obs, F.Robust(1.5, "none"))
+    rob = F.static_factor([0, 1], list(range(5)), obs, F.Robust(1.5, "huber", 2.0))
+    e0, e1 = plain.unwhitenedError(v), rob.unwhitenedError(v)
+    r = e0.reshape(-1, 2)
+    e0 = e0 * 1.5
+    w = F.robust_weights(r, "huber", 2.0)
+    assert (w < 1).any() and (w == 1).any()
+    np.testing.assert_allclose(e1, (r * np.sqrt(w)[:, None]).ravel())
+    for a, b in zip(analytic_jacobians(rob, v), analytic_jacobians(plain, v)):
+        np.testing.assert_allclose(a, b * np.repeat(np.sqrt(w), 2)[:, None], atol=1e-9)
+
+
+@pytest.mark.parametrize("sync", [None, (1 / 25.0, 0.3)])
+def test_spline_factor_jacobians(sync):
+    rng = np.random.default_rng(2)
+    v = _values(rng, nctrl=12)
+    frames = np.arange(10, 50, 3.0)
+    obs = rng.normal([320, 240], 30, (len(frames), 2))
+    seg = F.SplineSegment(cam=1, spline=0, first=2, m=8, t0=0.0, h=0.5, n=12, frames=frames, obs=obs, sync=sync)
+    fac = F.spline_factor(seg, F.Robust(1.0, "none"))
+    Ja, Jn = analytic_jacobians(fac, v), numerical_jacobians(fac, v)
+    assert len(Ja) == 2 + (sync is None) + 8
+    for a, n in zip(Ja, Jn):
+        np.testing.assert_allclose(a, n, rtol=1e-4, atol=1e-5 * max(np.abs(n).max(), 1))
+
+
+def test_motion_and_scale_jacobians():
+    rng = np.random.default_rng(3)
+    v = _values(rng, nctrl=6)
+    for fac in (F.motion_prior_factor(0, 0, 6, 2.0), F.scale_factor(1, np.zeros(3), 2.0, 0.01)):
+        for a, n in zip(analytic_jacobians(fac, v), numerical_jacobians(fac, v)):
+            np.testing.assert_allclose(a, n, rtol=1e-5, atol=1e-6)
+
+
+def test_spline_basis_and_fit():
+    t = np.linspace(0, 10, 400)
+    X = np.column_stack([np.sin(t), np.cos(0.5 * t), 0.1 * t**2])
+    sp = fit_spline(t, X, h=0.25, smooth=1e-6)
+    assert np.abs(sp.evaluate(t) - X).max() < 1e-3
+    V = np.column_stack([np.cos(t), -0.5 * np.sin(0.5 * t), 0.2 * t])
+    assert np.abs(sp.velocity(t[5:-5]) - V[5:-5]).max() < 1e-2
+    idx, B, dB = basis(np.array([0.0, 0.3, 9.99]), 0.0, 0.25, sp.n)
+    np.testing.assert_allclose(B.sum(1), 1.0)
+    np.testing.assert_allclose(dB.sum(1), 0.0, atol=1e-12)
+    with pytest.raises(ValueError):
+        fit_spline(t[:1], X[:1], h=0.25)
