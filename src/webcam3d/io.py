@@ -235,3 +235,44 @@ def read_supplied_tracks(path: str | Path) -> pd.DataFrame:
         }
     )
     return out.sort_values(["track_id", "frame"]).reset_index(drop=True)
+
+
+# ---------------------------------------------------------------- reconstructions (COLMAP text model)
+def write_colmap_text(out_dir: str | Path, cameras: list[dict], points: np.ndarray | None = None,
+                      observations: list[list[tuple[int, np.ndarray]]] | None = None) -> Path:
+    """COLMAP text model via pycolmap: one image `<name>.png` per camera.
+
+    cameras: dicts with name, model, width, height, params, R (cam_from_world [3 x 3]), t [3].
+    points [P x 3] (world); observations[p]: list of (camera index, distorted uv [2]).
+    """
+    import pycolmap  # after numpy/cv2 (module import order matters for cv2's PNG writer)
+    from scipy.spatial.transform import Rotation
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rec = pycolmap.Reconstruction()
+    kps: list[list[np.ndarray]] = [[] for _ in cameras]
+    elems: list[list[tuple[int, int]]] = []
+    if points is not None and observations is not None:
+        for obs in observations:
+            el = []
+            for ci, uv in obs:
+                el.append((ci, len(kps[ci])))
+                kps[ci].append(np.asarray(uv, float))
+            elems.append(el)
+    for i, c in enumerate(cameras):
+        cam = pycolmap.Camera(model=c["model"], width=int(c["width"]), height=int(c["height"]),
+                              params=list(map(float, c["params"])), camera_id=i + 1)
+        rec.add_camera_with_trivial_rig(cam)
+        kp = np.array(kps[i]).reshape(-1, 2)
+        img = pycolmap.Image(name=f"{c['name']}.png", camera_id=i + 1, image_id=i + 1, keypoints=kp)
+        q = Rotation.from_matrix(np.asarray(c["R"], float)).as_quat()  # x y z w
+        rec.add_image_with_trivial_frame(img, pycolmap.Rigid3d(pycolmap.Rotation3d(q), np.asarray(c["t"], float)))
+    if points is not None and observations is not None:
+        for X, el in zip(points, elems):
+            tr = pycolmap.Track()
+            for ci, k in el:
+                tr.add_element(ci + 1, k)
+            rec.add_point3D(np.asarray(X, float), tr, np.array([200, 200, 200], np.uint8))
+    rec.write_text(str(out_dir))
+    return out_dir

@@ -1,0 +1,230 @@
+"""Evaluation of a reconstruction: e_cp (control points) and e_traj (trajectory observations)
+as in the paper, plus ground-truth errors (rotation, translation direction, focal, sync, 3D
+after a similarity alignment)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares
+
+from webcam3d.camera import Camera
+from webcam3d.recon import geometry as geo
+from webcam3d.recon.ba import residuals
+from webcam3d.recon.factors import project
+from webcam3d.recon.problem import Problem, State
+
+Array = np.ndarray
+
+
+def _stats(e: Array) -> dict:
+    e = np.asarray(e, float)
+    e = e[np.isfinite(e)]
+    if not len(e):
+        return {"mean": None, "median": None, "n": 0}
+    return {"mean": float(e.mean()), "median": float(np.median(e)), "n": int(len(e))}
+
+
+def triangulate_refined(state: State, cams: list[int], uv: Array) -> Array:
+    """Point seen at distorted pixels uv [V x 2] by registered cameras `cams` [V]: DLT then
+    least-squares refinement of the pixel reprojection error."""
+    R = np.array([state.poses[c].R for c in cams])
+    t = np.array([state.poses[c].t for c in cams])
+    xu = np.array([geo.to_normalized(state.intr[c], uv[i][None])[0] for i, c in enumerate(cams)])
+    X, _ = geo.triangulate(np.zeros(len(cams), np.int64), R, t, xu, 1)
+    X = X[0]
+    if not np.isfinite(X).all():
+        return X
+
+    def fun(x):
+        return np.concatenate([project(state.poses[c].R, state.poses[c].t, state.intr[c], x[None])[0] - uv[i]
+                               for i, c in enumerate(cams)])
+
+    return least_squares(fun, X, method="lm").x
+
+
+def e_cp(problem: Problem, state: State, control_points: pd.DataFrame) -> dict:
+    """Control-point reprojection error per camera (px): each point triangulated from all
+    registered cameras that see it, reprojected into each of them."""
+    idx = {n: i for i, n in enumerate(problem.names)}
+    errs: dict[str, list[float]] = {n: [] for n in problem.names}
+    for _, grp in control_points.groupby("point_id"):
+        cams = [idx[c] for c in grp.camera if c in idx and idx[c] in state.poses]
+        if len(cams) < 2:
+            continue
+        uv = grp[grp.camera.isin([problem.names[c] for c in cams])][["x", "y"]].to_numpy(float)
+        X = triangulate_refined(state, cams, uv)
+        for i, c in enumerate(cams):
+            e = np.linalg.norm(project(state.poses[c].R, state.poses[c].t, state.intr[c], X[None])[0] - uv[i])
+            errs[problem.names[c]].append(float(e) if np.isfinite(e) else np.inf)
+    out = {n: _stats(v) for n, v in errs.items()}
+    allv = [x for v in errs.values() for x in v]
+    out["all"] = _stats(allv)
+    return out
+
+
+def e_traj(problem: Problem, state: State) -> dict:
+    """Reprojection error (px) of the trajectory observations per camera, against the splines.
+    Observations whose time no spline covers are counted as `uncovered`."""
+    _, ed = residuals(problem, state)
+    out = {}
+    dyn = problem.dynamic
+    for i, n in enumerate(problem.names):
+        m = dyn.cam == i
+        rec = _stats(ed[m])
+        rec["uncovered"] = int((m & np.isnan(ed)).sum())
+        out[n] = rec
+    out["all"] = _stats(ed)
+    return out
+
+
+def e_static(problem: Problem, state: State) -> dict:
+    es, _ = residuals(problem, state)
+    st = problem.static
+    out = {n: _stats(es[(st.cam == i) & state.static_inlier]) if state.static_inlier is not None else _stats(es[st.cam == i])
+           for i, n in enumerate(problem.names)}
+    out["all"] = _stats(es)
+    return out
+
+
+# ---------------------------------------------------------------- ground truth
+def umeyama(src: Array, dst: Array, with_scale: bool = True) -> tuple[float, Array, Array]:
+    """Similarity (s, R, t) minimising || dst - (s R src + t) ||^2; src, dst [N x 3]."""
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    xs, xd = src - mu_s, dst - mu_d
+    S = xd.T @ xs / len(src)
+    U, D, Vt = np.linalg.svd(S)
+    E = np.eye(3)
+    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
+        E[2, 2] = -1
+    R = U @ E @ Vt
+    var = (xs**2).sum() / len(src)
+    s = float(np.trace(np.diag(D) @ E) / var) if with_scale else 1.0
+    return s, R, mu_d - s * R @ mu_s
+
+
+def align_by_cameras(est: dict[int, tuple[Array, Array]], gt: dict[int, tuple[Array, Array]]) -> tuple[float, Array, Array]:
+    """Similarity gt_from_est from camera poses {cam: (R cam_from_world, centre)} of both."""
+    cams = sorted(set(est) & set(gt))
+    M = sum(gt[c][0].T @ est[c][0] for c in cams)
+    U, _, Vt = np.linalg.svd(M)
+    Ra = U @ np.diag([1, 1, np.linalg.det(U @ Vt)]) @ Vt
+    Ce = np.array([est[c][1] for c in cams])
+    Cg = np.array([gt[c][1] for c in cams])
+    if len(cams) >= 2:
+        de = np.linalg.norm(Ce[:, None] - Ce[None], axis=2).sum()
+        dg = np.linalg.norm(Cg[:, None] - Cg[None], axis=2).sum()
+        s = dg / max(de, 1e-12)
+    else:
+        s = 1.0
+    t = (Cg - s * Ce @ Ra.T).mean(0)
+    return s, Ra, t
+
+
+def _angle(Ra: Array, Rb: Array) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(Ra.T @ Rb) - 1) / 2, -1, 1))))
+
+
+def _dir_angle(a: Array, b: Array) -> float:
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    return float(np.degrees(np.arccos(np.clip(a @ b, -1, 1))))
+
+
+def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, float, float]],
+              gt_objects: pd.DataFrame | None = None, gt_points: Array | None = None,
+              trajectories: pd.DataFrame | None = None) -> dict:
+    """Ground-truth errors. gt_cams: {name: (Camera, fps, t0)} (io.read_gt_cameras);
+    gt_objects: object_id, t (world clock), x, y, z; trajectories: object_id, t (reference
+    clock), x, y, z of this reconstruction."""
+    names = problem.names
+    reg = [c for c in sorted(state.poses) if names[c] in gt_cams]
+    out: dict = {"cameras": {}, "pairs": {}}
+    for c in reg:
+        cam_gt, fps, t0 = gt_cams[names[c]]
+        rec = {"focal_error_pct": 100 * abs(state.intr[c][0] - cam_gt.intrinsics.f) / cam_gt.intrinsics.f,
+               "k_error": float(state.intr[c][3] - cam_gt.intrinsics.k)}
+        ref_name = names[problem.ref]
+        if ref_name in gt_cams:
+            t0_ref = gt_cams[ref_name][2]
+            a, b = state.sync[c]
+            # frame j of camera c: true ref-clock time t0_c - t0_ref + j / fps
+            dyn = problem.dynamic
+            frames = dyn.frame[dyn.cam == c]
+            j = np.array([frames.min(), frames.max()]) if len(frames) else np.array([0.0, 100.0])
+            err = (a * j + b) - (t0 - t0_ref + j / fps)
+            rec["sync_error_s"] = float(np.abs(err).max())
+            rec["sync_error_frames"] = float(np.abs(err).max() * fps)
+            rec["alpha_error_rel"] = float(abs(a * fps - 1.0))
+        out["cameras"][names[c]] = rec
+    rot, tdir = [], []
+    for i in reg:
+        for j in reg:
+            if j <= i:
+                continue
+            gi, gj = gt_cams[names[i]][0].pose, gt_cams[names[j]][0].pose
+            ei, ej = state.poses[i], state.poses[j]
+            r = _angle(gj.R @ gi.R.T, ej.R @ ei.R.T)
+            d = _dir_angle(gi.R @ (gj.centre - gi.centre), ei.R @ (ej.centre - ei.centre))
+            out["pairs"][f"{names[i]}__{names[j]}"] = {"rotation_error_deg": r, "translation_direction_error_deg": d}
+            rot.append(r)
+            tdir.append(d)
+    out["rotation_error_deg"] = max(rot) if rot else None
+    out["translation_direction_error_deg"] = max(tdir) if tdir else None
+    foc = [v["focal_error_pct"] for v in out["cameras"].values()]
+    out["focal_error_pct"] = max(foc) if foc else None
+    se = [v["sync_error_s"] for v in out["cameras"].values() if "sync_error_s" in v]
+    out["sync_error_s"] = max(se) if se else None
+    if len(reg) < 2:
+        return out
+    est_p = {c: (state.poses[c].R, state.poses[c].centre) for c in reg}
+    gt_p = {c: (gt_cams[names[c]][0].pose.R, gt_cams[names[c]][0].pose.centre) for c in reg}
+    s, Ra, ta = align_by_cameras(est_p, gt_p)
+    Cg = np.array([gt_p[c][1] for c in reg])
+    scene = []
+    if gt_objects is not None and len(gt_objects):
+        scene.append(gt_objects[["x", "y", "z"]].to_numpy(float))
+    if gt_points is not None and len(gt_points):
+        scene.append(np.asarray(gt_points, float))
+    if scene:
+        S = np.concatenate(scene)
+        dist = float(np.linalg.norm(S[None, ::max(1, len(S) // 2000)] - Cg[:, None], axis=2).mean())
+        out["mean_camera_scene_distance"] = dist
+    else:
+        dist = None
+    if trajectories is not None and len(trajectories) and gt_objects is not None and len(gt_objects):
+        t0_ref = gt_cams[names[problem.ref]][2] if names[problem.ref] in gt_cams else 0.0
+        src, dst = [], []
+        for oid, tr in trajectories.groupby("object_id"):
+            Xe = tr[["x", "y", "z"]].to_numpy(float)
+            tw = tr.t.to_numpy(float) + t0_ref
+            best = None
+            for gid, g in gt_objects.groupby("object_id"):
+                g = g.sort_values("t")
+                inside = (tw >= g.t.iloc[0]) & (tw <= g.t.iloc[-1])
+                if inside.sum() < max(3, 0.5 * len(tw)):
+                    continue
+                Xg = np.column_stack([np.interp(tw[inside], g.t, g[k]) for k in "xyz"])
+                d = np.median(np.linalg.norm(s * Xe[inside] @ Ra.T + ta - Xg, axis=1))
+                if best is None or d < best[0]:
+                    best = (d, Xe[inside], Xg)
+            if best is not None:
+                src.append(best[1])
+                dst.append(best[2])
+        if src:
+            src, dst = np.concatenate(src), np.concatenate(dst)
+            Ce = np.array([est_p[c][1] for c in reg])
+            s2, R2, t2 = umeyama(np.concatenate([src, Ce]), np.concatenate([dst, Cg]))
+            e3 = np.linalg.norm(s2 * src @ R2.T + t2 - dst, axis=1)
+            out["trajectory_3d_error"] = {"median": float(np.median(e3)), "mean": float(e3.mean()), "n": int(len(e3))}
+            if dist:
+                out["trajectory_3d_error_pct"] = 100 * float(np.median(e3)) / dist
+            s, Ra, ta = s2, R2, t2
+    if gt_points is not None and len(gt_points) and state.points:
+        P = np.array(list(state.points.values()))
+        Pa = s * P @ Ra.T + ta
+        d = np.linalg.norm(Pa[:, None] - np.asarray(gt_points)[None], axis=2).min(1)
+        out["static_3d_error"] = {"median": float(np.median(d)), "mean": float(d.mean()), "n": int(len(d)),
+                                  "note": "distance to the nearest ground-truth point after alignment"}
+        if dist:
+            out["static_3d_error_pct"] = 100 * float(np.median(d)) / dist
+    return out

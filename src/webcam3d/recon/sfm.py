@@ -1,0 +1,408 @@
+"""Incremental reconstruction: initial pair, essential matrix, triangulation, spline fits,
+PnP registration of further cameras, repeated bundle adjustment with outlier rejection."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from webcam3d.camera import Pose
+from webcam3d.recon import geometry as geo
+from webcam3d.recon.ba import BAOptions, marginal_covariances, optimise, reject_outliers
+from webcam3d.recon.factors import Robust
+from webcam3d.recon.problem import Problem, State
+from webcam3d.recon.spline import fit_spline
+
+log = logging.getLogger(__name__)
+Array = np.ndarray
+
+SETTINGS = {
+    # name: (use static, use dynamic, optimise sync)
+    "SO": (True, False, False),
+    "DO": (False, True, True),
+    "SD_un": (True, True, False),
+    "SD_sc": (True, True, True),
+}
+
+
+class InitError(RuntimeError):
+    """Nothing could be initialised; the message is the reason."""
+
+
+@dataclass(frozen=True)
+class ReconOptions:
+    setting: str = "SD_sc"
+    estimator: str = "magsac"
+    knot_spacing_s: float = 0.5
+    gap_split_s: float = 3.0  # split a trajectory where no two cameras see it for this long
+    interp_max_gap_s: float = 0.25  # interpolate 2D tracks only across gaps this short
+    motion_sigma_rel: float = 0.02  # motion prior sigma, fraction of the mean camera-scene distance
+    init_thr_px: float = 2.0  # essential / PnP inlier threshold
+    outlier_px: float = 4.0  # observations above this after BA are rejected
+    min_init_corr: int = 15
+    min_register: int = 12
+    ba_rounds: int = 3
+    max_iterations: int = 60
+    sigma_px: float = 1.0
+    loss: str = "huber"
+    loss_scale: float = 2.0
+    f_prior_rel: float = 0.2
+    k_prior: float = 0.2
+    pp_prior_px: float = 0.0
+    optimise_sync: bool | None = None  # None: as the setting says
+    seed: int = 0
+
+    @property
+    def flags(self) -> tuple[bool, bool, bool]:
+        if self.setting not in SETTINGS:
+            raise ValueError(f"unknown setting {self.setting!r} (one of {list(SETTINGS)})")
+        s, d, y = SETTINGS[self.setting]
+        return s, d, y if self.optimise_sync is None else self.optimise_sync
+
+    def ba(self, **kw) -> BAOptions:
+        s, d, y = self.flags
+        base = dict(use_static=s, use_dynamic=d, optimise_sync=y, robust=Robust(self.sigma_px, self.loss, self.loss_scale),
+                    f_prior_rel=self.f_prior_rel, k_prior=self.k_prior, pp_prior_px=self.pp_prior_px,
+                    max_iterations=self.max_iterations)
+        base.update(kw)
+        return BAOptions(**base)
+
+
+@dataclass
+class Result:
+    state: State
+    info: dict = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------- correspondences
+class Tracks2D:
+    """Per (object, camera) sorted 2D tracks of the dynamic observations, for interpolation."""
+
+    def __init__(self, problem: Problem, max_gap_s: float):
+        dyn = problem.dynamic
+        self.tracks: dict[tuple[int, int], tuple[Array, Array, Array]] = {}
+        self.gap = {c: max(1.01, max_gap_s * problem.cams[c].fps) for c in range(len(problem.cams))}
+        for key in set(zip(dyn.object_id.tolist(), dyn.cam.tolist())):
+            rows = np.flatnonzero((dyn.object_id == key[0]) & (dyn.cam == key[1]))
+            rows = rows[np.argsort(dyn.frame[rows])]
+            self.tracks[key] = (dyn.frame[rows].astype(float), dyn.uv[rows], rows)
+
+    def at_times(self, obj: int, cam: int, t: Array, sync: tuple[float, float], inlier: Array | None = None) -> Array:
+        """Interpolated distorted pixels [Q x 2] of object `obj` in camera `cam` at reference times t."""
+        if (obj, cam) not in self.tracks:
+            return np.full((len(t), 2), np.nan)
+        fr, uv, rows = self.tracks[(obj, cam)]
+        if inlier is not None:
+            keep = inlier[rows]
+            fr, uv = fr[keep], uv[keep]
+        a, b = sync
+        return geo.interpolate_track(fr, uv, (np.asarray(t) - b) / a, self.gap[cam])
+
+
+def dynamic_pair_correspondences(problem: Problem, tracks: Tracks2D, a: int, b: int,
+                                 sync: dict[int, tuple[float, float]]) -> tuple[Array, Array]:
+    """Synchronised correspondences: observations of a with b's track interpolated at their times."""
+    dyn = problem.dynamic
+    xa, xb = [], []
+    for obj in np.unique(dyn.object_id[dyn.cam == a]):
+        if (obj, b) not in tracks.tracks:
+            continue
+        fr, uv, _ = tracks.tracks[(int(obj), a)]
+        t = sync[a][0] * fr + sync[a][1]
+        ub = tracks.at_times(int(obj), b, t, sync[b])
+        ok = np.isfinite(ub).all(1)
+        xa.append(uv[ok])
+        xb.append(ub[ok])
+    if not xa:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    return np.concatenate(xa), np.concatenate(xb)
+
+
+def static_pair_correspondences(problem: Problem, a: int, b: int) -> tuple[Array, Array, Array]:
+    """(point ids, uv in a, uv in b) of static tracks seen by both cameras."""
+    st = problem.static
+    ma, mb = st.cam == a, st.cam == b
+    pa = dict(zip(st.point_id[ma].tolist(), st.uv[ma]))
+    pb = dict(zip(st.point_id[mb].tolist(), st.uv[mb]))
+    common = sorted(set(pa) & set(pb))
+    if not common:
+        return np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2))
+    return np.array(common), np.array([pa[p] for p in common]), np.array([pb[p] for p in common])
+
+
+# ---------------------------------------------------------------- structure
+def triangulate_static(problem: Problem, state: State, thr_px: float, only_new: bool = True) -> int:
+    """Triangulate static tracks seen by >= 2 registered cameras; returns how many were added."""
+    st = problem.static
+    if not len(st):
+        return 0
+    inl = state.static_inlier if state.static_inlier is not None else np.ones(len(st), bool)
+    use = inl & np.isin(st.cam, list(state.poses))
+    if only_new:
+        use &= ~np.isin(st.point_id, list(state.points))
+    rows = np.flatnonzero(use)
+    if not len(rows):
+        return 0
+    pids, group = np.unique(st.point_id[rows], return_inverse=True)
+    R = np.array([state.poses[int(c)].R for c in st.cam[rows]])
+    t = np.array([state.poses[int(c)].t for c in st.cam[rows]])
+    xu = np.array([geo.to_normalized(state.intr[int(c)], st.uv[r][None])[0] for c, r in zip(st.cam[rows], rows)])
+    X, count = geo.triangulate(group, R, t, xu, len(pids))
+    ok = count >= 2
+    err = np.zeros(len(rows))
+    for c in np.unique(st.cam[rows]):
+        m = st.cam[rows] == c
+        Xi = X[group[m]]
+        e, _ = geo.reprojection_errors(state.poses[int(c)].R, state.poses[int(c)].t, state.intr[int(c)],
+                                       np.nan_to_num(Xi), st.uv[rows[m]])
+        err[m] = np.where(np.isfinite(Xi).all(1), e, np.inf)
+    worst = np.zeros(len(pids))
+    np.maximum.at(worst, group, err)
+    ok &= worst < thr_px
+    # triangulation angle >= 1 degree between some pair of rays (use the max over views)
+    n = 0
+    for i in np.flatnonzero(ok):
+        cams_i = st.cam[rows[group == i]]
+        C = np.array([state.poses[int(c)].centre for c in cams_i])
+        d = C - X[i]
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        if np.degrees(np.arccos(np.clip((d @ d.T).min(), -1, 1))) < 1.0:
+            continue
+        state.points[int(pids[i])] = X[i]
+        n += 1
+    return n
+
+
+def triangulate_trajectories(problem: Problem, state: State, tracks: Tracks2D, opts: ReconOptions,
+                             thr_px: float) -> dict[int, tuple[Array, Array]]:
+    """Multi-view DLT of every object at sample times where >= 2 registered cameras see it.
+
+    Returns {object_id: (times [N], X [N x 3])}.
+    """
+    dyn = problem.dynamic
+    out = {}
+    cams = sorted(state.poses)
+    t_all = state.times(dyn)
+    dt = opts.knot_spacing_s / 4.0
+    for obj in np.unique(dyn.object_id):
+        m = (dyn.object_id == obj) & np.isin(dyn.cam, cams)
+        if len(np.unique(dyn.cam[m])) < 2:
+            continue
+        tq = np.unique(np.round(t_all[m] / dt)) * dt
+        views = []
+        for c in cams:
+            uv = tracks.at_times(int(obj), c, tq, state.sync[c], state.dynamic_inlier)
+            ok = np.isfinite(uv).all(1)
+            if ok.any():
+                views.append((c, np.flatnonzero(ok), uv[ok]))
+        if len(views) < 2:
+            continue
+        keep = np.ones(sum(len(v[1]) for v in views), bool)
+        for _ in range(2):
+            group = np.concatenate([v[1] for v in views])
+            R = np.concatenate([np.repeat(state.poses[c].R[None], len(ix), 0) for c, ix, _ in views])
+            t = np.concatenate([np.repeat(state.poses[c].t[None], len(ix), 0) for c, ix, _ in views])
+            xu = np.concatenate([geo.to_normalized(state.intr[c], uv) for c, _, uv in views])
+            X, count = geo.triangulate(group[keep], R[keep], t[keep], xu[keep], len(tq))
+            err = np.concatenate([geo.reprojection_errors(state.poses[c].R, state.poses[c].t, state.intr[c],
+                                                          np.nan_to_num(X[ix]), uv)[0] for c, ix, uv in views])
+            err[~np.isfinite(X[group]).all(1)] = np.inf
+            keep = err < thr_px
+        cnt = np.bincount(group[keep], minlength=len(tq))
+        good = (cnt >= 2) & np.isfinite(X).all(1)
+        if good.sum() >= 4:
+            out[int(obj)] = (tq[good], X[good])
+    return out
+
+
+def fit_trajectory_splines(samples: dict[int, tuple[Array, Array]], opts: ReconOptions,
+                           scene_scale: float) -> tuple[dict, dict]:
+    """Spline pieces per object, split where samples are more than gap_split_s apart."""
+    splines, owner = {}, {}
+    h = opts.knot_spacing_s
+    for obj, (t, X) in sorted(samples.items()):
+        order = np.argsort(t)
+        t, X = t[order], X[order]
+        cuts = np.flatnonzero(np.diff(t) > opts.gap_split_s) + 1
+        for ts, Xs in zip(np.split(t, cuts), np.split(X, cuts)):
+            if len(ts) < 6 or ts[-1] - ts[0] < h:
+                continue
+            smooth = (0.002 / max(opts.motion_sigma_rel, 1e-9)) ** 2
+            sp = fit_spline(ts, Xs, h, smooth=smooth, t0=ts[0] - 1e-6,
+                            t_end=ts[-1] + 1e-6)
+            s = len(splines)
+            splines[s], owner[s] = sp, obj
+    return splines, owner
+
+
+def scene_scale(state: State) -> float:
+    """Mean distance from registered camera centres to the structure (static points + splines)."""
+    pts = [np.array(list(state.points.values())).reshape(-1, 3)]
+    pts += [sp.ctrl for sp in state.splines.values()]
+    P = np.concatenate(pts) if pts else np.zeros((0, 3))
+    if not len(P):
+        C = np.array([p.centre for p in state.poses.values()])
+        return float(np.linalg.norm(C - C.mean(0), axis=1).mean() + 1e-9)
+    C = np.array([p.centre for p in state.poses.values()])
+    return float(np.median(np.linalg.norm(P[None] - C[:, None], axis=2)))
+
+
+# ---------------------------------------------------------------- main loop
+def choose_initial_pair(problem: Problem, tracks: Tracks2D, opts: ReconOptions) -> tuple[int, int, str, int]:
+    use_s, use_d, _ = opts.flags
+    sync0 = {i: (c.alpha, c.beta) for i, c in enumerate(problem.cams)}
+    best = (-1, -1, "", 0)
+    C = len(problem.cams)
+    for a in range(C):
+        for b in range(a + 1, C):
+            ns = len(static_pair_correspondences(problem, a, b)[0]) if use_s else 0
+            nd = len(dynamic_pair_correspondences(problem, tracks, a, b, sync0)[0]) if use_d else 0
+            # static-only: most matches; dynamic settings: largest temporal overlap
+            score = ns if not use_d else (nd if nd >= opts.min_init_corr else ns * 1e-6)
+            if score > best[3] and ns + nd >= opts.min_init_corr:
+                best = (a, b, "static" if not use_d else ("dynamic" if nd >= opts.min_init_corr else "static"), score)
+    return best
+
+
+def initialise(problem: Problem, tracks: Tracks2D, opts: ReconOptions) -> tuple[State, tuple[int, int, float], dict]:
+    use_s, use_d, _ = opts.flags
+    if use_s and not len(problem.static) and not use_d:
+        raise InitError("no static correspondences (verified matches) for a static-only reconstruction")
+    if use_d and not use_s and not len(problem.dynamic):
+        raise InitError("no associated trajectories for a dynamic-only reconstruction")
+    a, b, kind, score = choose_initial_pair(problem, tracks, opts)
+    if a < 0:
+        raise InitError(f"no camera pair has {opts.min_init_corr} correspondences for setting {opts.setting}")
+    sync0 = {i: (c.alpha, c.beta) for i, c in enumerate(problem.cams)}
+    intr = {i: np.array(c.intrinsics.params, float) for i, c in enumerate(problem.cams)}
+    xa_l, xb_l = [], []
+    if use_s:
+        _, ua, ub = static_pair_correspondences(problem, a, b)
+        xa_l.append(ua)
+        xb_l.append(ub)
+    if use_d:
+        ua, ub = dynamic_pair_correspondences(problem, tracks, a, b, sync0)
+        xa_l.append(ua)
+        xb_l.append(ub)
+    ua, ub = np.concatenate(xa_l), np.concatenate(xb_l)
+    xa, xb = geo.to_normalized(intr[a], ua), geo.to_normalized(intr[b], ub)
+    ok = np.isfinite(xa).all(1) & np.isfinite(xb).all(1)
+    fmean = 0.5 * (intr[a][0] + intr[b][0])
+    try:
+        b_from_a, inl = geo.relative_pose(xa[ok], xb[ok], opts.init_thr_px / fmean, opts.estimator, opts.seed)
+    except ValueError as exc:
+        raise InitError(f"initial pair {problem.names[a]}-{problem.names[b]}: {exc}") from exc
+    if inl.sum() < opts.min_init_corr:
+        raise InitError(f"initial pair {problem.names[a]}-{problem.names[b]}: only {int(inl.sum())} essential-matrix "
+                        f"inliers (need {opts.min_init_corr})")
+    state = State(poses={a: Pose(), b: b_from_a}, intr=intr, sync=sync0,
+                  static_inlier=np.ones(len(problem.static), bool), dynamic_inlier=np.ones(len(problem.dynamic), bool))
+    info = {"initial_pair": [problem.names[a], problem.names[b]], "initial_kind": kind,
+            "initial_correspondences": int(ok.sum()), "initial_inliers": int(inl.sum())}
+    return state, (a, b, 1.0), info
+
+
+def _refresh_structure(problem: Problem, state: State, tracks: Tracks2D, opts: ReconOptions, thr: float) -> None:
+    use_s, use_d, _ = opts.flags
+    if use_s:
+        triangulate_static(problem, state, thr)
+    if use_d or True:
+        samples = triangulate_trajectories(problem, state, tracks, opts, thr)
+        state.splines, state.spline_object = fit_trajectory_splines(samples, opts, scene_scale(state))
+
+
+def _ba_rounds(problem: Problem, state: State, opts: ReconOptions, gauge, rounds: int, infos: list) -> State:
+    scale = scene_scale(state)
+    bo = opts.ba(motion_sigma=opts.motion_sigma_rel * scale)
+    for r in range(rounds):
+        state, info = optimise(problem, state, bo, gauge)
+        # loose first, then tight
+        thr = opts.outlier_px * (2.0 if r == 0 and rounds > 1 else 1.0)
+        state, n = reject_outliers(problem, state, thr, bo)
+        info["rejected"] = n
+        infos.append(info)
+        if n == 0 and r > 0:
+            break
+    return state
+
+
+def register_next(problem: Problem, state: State, opts: ReconOptions) -> int | None:
+    """PnP-register the unregistered camera with the most 2D-3D inliers; None if none can be."""
+    use_s, use_d, _ = opts.flags
+    best = (None, 0, None)
+    for c in range(len(problem.cams)):
+        if c in state.poses:
+            continue
+        X_l, uv_l = [], []
+        if use_s and len(problem.static):
+            st = problem.static
+            m = np.flatnonzero((st.cam == c) & np.isin(st.point_id, list(state.points)))
+            if len(m):
+                X_l.append(np.array([state.points[int(p)] for p in st.point_id[m]]))
+                uv_l.append(st.uv[m])
+        if use_d and state.splines:
+            dyn = problem.dynamic
+            t = state.sync[c][0] * dyn.frame + state.sync[c][1]
+            for s, sp in state.splines.items():
+                m = (dyn.cam == c) & (dyn.object_id == state.spline_object[s]) & sp.contains(t)
+                if m.any():
+                    X_l.append(sp.evaluate(t[m]))
+                    uv_l.append(dyn.uv[m])
+        if not X_l:
+            continue
+        X, uv = np.concatenate(X_l), np.concatenate(uv_l)
+        xu = geo.to_normalized(state.intr[c], uv)
+        res = geo.pnp(X, xu, opts.init_thr_px * 2 / state.intr[c][0], opts.seed)
+        if res is not None and res[1].sum() > best[1]:
+            best = (c, int(res[1].sum()), res[0])
+    if best[0] is None or best[1] < opts.min_register:
+        return None
+    state.poses[best[0]] = best[2]
+    log.info("registered %s with %d PnP inliers", problem.names[best[0]], best[1])
+    return best[0]
+
+
+def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
+    """Run the incremental reconstruction for one setting; raises InitError if it cannot start."""
+    t0 = time.perf_counter()
+    opts.flags  # validates the setting
+    tracks = Tracks2D(problem, opts.interp_max_gap_s)
+    state, gauge, info = initialise(problem, tracks, opts)
+    thr = opts.outlier_px * 2
+    _refresh_structure(problem, state, tracks, opts, thr)
+    use_s, use_d, _ = opts.flags
+    if (use_s and len(state.points) < 8 and not use_d) or (use_d and not use_s and not state.splines):
+        raise InitError(f"initial pair {info['initial_pair']}: too little structure triangulated "
+                        f"({len(state.points)} points, {len(state.splines)} trajectories)")
+    ba_infos: list = []
+    state = _ba_rounds(problem, state, opts, gauge, 2, ba_infos)
+    order = [problem.names[c] for c in state.poses]
+    while len(state.poses) < len(problem.cams):
+        c = register_next(problem, state, opts)
+        if c is None:
+            break
+        order.append(problem.names[c])
+        _refresh_structure(problem, state, tracks, opts, thr)
+        state = _ba_rounds(problem, state, opts, gauge, 2, ba_infos)
+    # final: re-triangulate with all cameras, then full BA rounds
+    state.dynamic_inlier = np.ones(len(problem.dynamic), bool)
+    _refresh_structure(problem, state, tracks, opts, thr)
+    state = _ba_rounds(problem, state, opts, gauge, opts.ba_rounds, ba_infos)
+    if not use_d:
+        # static-only: trajectories triangulated and refined with the cameras held fixed
+        state.dynamic_inlier = np.ones(len(problem.dynamic), bool)
+        samples = triangulate_trajectories(problem, state, tracks, opts, thr)
+        state.splines, state.spline_object = fit_trajectory_splines(samples, opts, scene_scale(state))
+        if state.splines:
+            bo = opts.ba(use_static=False, use_dynamic=True, optimise_sync=False, fix_cameras=True,
+                         motion_sigma=opts.motion_sigma_rel * scene_scale(state))
+            state, _ = optimise(problem, state, bo, gauge)
+            state, _ = reject_outliers(problem, state, opts.outlier_px, bo)
+    state.covariances = marginal_covariances(state)
+    info.update({"registration_order": order, "registered": [problem.names[c] for c in sorted(state.poses)],
+                 "ba": ba_infos, "seconds": time.perf_counter() - t0, "static_points": len(state.points),
+                 "splines": len(state.splines)})
+    return Result(state, info)
