@@ -1,0 +1,189 @@
+"""Stage entry points: one variant `{init}-{estimator}-{setting}` of a dataset, and the
+choice of the recommended variant.
+
+Output of a variant directory (DESIGN.md contract): sparse/ (COLMAP text model),
+cameras.parquet, trajectories.parquet, metrics.json.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import time
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from webcam3d import io
+from webcam3d.recon import evaluate as ev
+from webcam3d.recon.output import cameras_table, colmap_description, trajectories_table
+from webcam3d.recon.problem import Problem
+from webcam3d.recon.sfm import SETTINGS, InitError, ReconOptions, Result, reconstruct
+from webcam3d.schemas import CAMERAS, TRAJECTORIES
+
+log = logging.getLogger(__name__)
+
+INITS = ("single", "two")
+ESTIMATORS = ("ransac", "magsac")
+
+
+def parse_variant(variant: str) -> tuple[str, str, str]:
+    """'two-magsac-SD_sc' -> ('two', 'magsac', 'SD_sc'), checked."""
+    parts = variant.split("-", 2)
+    if len(parts) != 3 or parts[0] not in INITS or parts[1] not in ESTIMATORS or parts[2] not in SETTINGS:
+        raise ValueError(f"variant {variant!r} is not {{single|two}}-{{ransac|magsac}}-{{{'|'.join(SETTINGS)}}}")
+    return parts[0], parts[1], parts[2]
+
+
+def options_from_conf(conf: dict, setting: str, estimator: str) -> ReconOptions:
+    """ReconOptions from the `reconstruction:` config section (unknown keys are ignored)."""
+    names = {f.name for f in fields(ReconOptions)}
+    kw = {k: v for k, v in (conf or {}).items() if k in names and k not in ("setting", "estimator")}
+    return ReconOptions(setting=setting, estimator=estimator, **kw)
+
+
+def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFrame | None = None,
+                gt: dict | None = None) -> tuple[Result | None, dict]:
+    """Reconstruct and evaluate. Returns (result or None, metrics record with status)."""
+    t0 = time.perf_counter()
+    try:
+        res = reconstruct(problem, opts)
+    except InitError as exc:
+        log.warning("reconstruction failed: %s", exc)
+        return None, {"status": "failed", "reason": str(exc), "setting": opts.setting,
+                      "seconds": time.perf_counter() - t0}
+    st = res.state
+    metrics = {
+        "status": "ok", "reason": "", "setting": opts.setting, "estimator": opts.estimator,
+        "registered": res.info["registered"], "n_cameras": len(problem.cams),
+        "e_cp": ev.e_cp(problem, st, control_points) if control_points is not None else None,
+        "e_traj": ev.e_traj(problem, st) if len(problem.dynamic) else None,
+        "e_static": ev.e_static(problem, st) if len(problem.static) else None,
+        "sync": {problem.names[c]: {"alpha": st.sync[c][0], "beta": st.sync[c][1]} for c in st.poses},
+        "intrinsics": {problem.names[c]: list(st.intr[c]) for c in st.poses},
+        "reconstruction": {k: v for k, v in res.info.items() if k != "ba"},
+        "ba": res.info["ba"],
+    }
+    if len(res.info["registered"]) < len(problem.cams):
+        missing = sorted(set(problem.names) - set(res.info["registered"]))
+        metrics["reason"] = f"cameras not registered: {missing}"
+    if gt is not None:
+        traj = trajectories_table(problem, st)
+        metrics["ground_truth"] = ev.gt_errors(problem, st, gt["cameras"], gt.get("objects"), gt.get("points"), traj)
+    metrics["seconds"] = time.perf_counter() - t0
+    return res, metrics
+
+
+def write_variant(out_dir: str | Path, problem: Problem, res: Result | None, metrics: dict) -> Path:
+    """Write the reconstruction directory; a failed variant still gets every file (empty tables,
+    an empty COLMAP model) so downstream summaries build."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if res is None:
+        io.write_colmap_text(out_dir / "sparse", [])
+        empty = pd.DataFrame({c: pd.Series(dtype={"i": "int64", "f": float, "U": object}[k]) for c, k in CAMERAS.columns.items()})
+        io.write_table(empty, out_dir / "cameras.parquet", CAMERAS)
+        io.write_table(trajectories_table(problem, _EmptyState()), out_dir / "trajectories.parquet", TRAJECTORIES)
+    else:
+        cams, pts, obs = colmap_description(problem, res.state)
+        io.write_colmap_text(out_dir / "sparse", cams, pts, obs)
+        io.write_table(cameras_table(problem, res.state), out_dir / "cameras.parquet", CAMERAS)
+        io.write_table(trajectories_table(problem, res.state), out_dir / "trajectories.parquet", TRAJECTORIES)
+    io.write_json(metrics, out_dir / "metrics.json")
+    return out_dir
+
+
+class _EmptyState:
+    splines: dict = {}
+    spline_object: dict = {}
+    poses: dict = {}
+    sync: dict = {}
+
+    def times(self, dyn):
+        return np.full(len(dyn), np.nan)
+
+
+def variant_score(metrics: dict) -> tuple:
+    """Ranking key of a variant without ground truth (smaller is better): first the number of
+    unregistered cameras, then e_cp mean (px, if control points exist) plus median e_traj (px,
+    if trajectories exist), then the median static reprojection error."""
+    if metrics.get("status") != "ok":
+        return (np.inf,)
+    missing = metrics.get("n_cameras", 0) - len(metrics.get("registered", []))
+
+    def get(rec, key):
+        v = (rec or {}).get("all", {}).get(key)
+        return v if v is not None else np.nan
+
+    parts = [get(metrics.get("e_cp"), "mean"), get(metrics.get("e_traj"), "median")]
+    parts = [p for p in parts if np.isfinite(p)]
+    score = sum(parts) if parts else get(metrics.get("e_static"), "median")
+    return (missing, score if np.isfinite(score) else np.inf)
+
+
+def choose_recommended(variant_dirs: list[str | Path], out_dir: str | Path) -> Path:
+    """Copy the best variant (variant_score) to out_dir, adding `recommended` and the ranking
+    to its metrics.json. If none succeeded, out_dir gets the first variant's failed record."""
+    recs = [(Path(d), io.read_json(Path(d) / "metrics.json")) for d in variant_dirs]
+    ranked = sorted(recs, key=lambda r: variant_score(r[1]))
+    best_dir, best = ranked[0]
+    out_dir = Path(out_dir)
+    if out_dir.exists():
+        shutil.rmtree(out_dir)
+    shutil.copytree(best_dir, out_dir)
+    best = dict(best)
+    best["recommended"] = best_dir.name
+    best["ranking"] = [{"variant": d.name, "status": m.get("status"), "score": list(variant_score(m))} for d, m in ranked]
+    best["rule"] = "fewest unregistered cameras, then smallest mean e_cp + median e_traj (px); no ground truth used"
+    io.write_json(best, out_dir / "metrics.json")
+    return out_dir
+
+
+def camera_meta(ds_conf: dict) -> dict[str, dict]:
+    """width, height, fps per camera from the dataset config (video container or given keys)."""
+    meta = {}
+    for name, c in ds_conf["cameras"].items():
+        rec = {k: c[k] for k in ("width", "height", "fps") if k in c}
+        if c.get("video") and not {"width", "height", "fps"} <= set(rec):
+            info = io.video_info(c["video"])
+            rec = {"width": info["width"], "height": info["height"], "fps": info["fps"]} | rec
+        if not {"width", "height", "fps"} <= set(rec):
+            raise io.InputError(f"camera {name}: needs a video or width, height and fps in the dataset config")
+        meta[name] = rec
+    return meta
+
+
+def read_ground_truth(gt_dir: str | Path | None) -> dict | None:
+    if not gt_dir or not (Path(gt_dir) / "cameras.json").is_file():
+        return None
+    from webcam3d.schemas import OBJECTS
+
+    gt_dir = Path(gt_dir)
+    gt = {"cameras": io.read_gt_cameras(gt_dir)}
+    if (gt_dir / "objects.parquet").is_file():
+        gt["objects"] = io.read_table(gt_dir / "objects.parquet", OBJECTS)
+    if (gt_dir / "points3d.parquet").is_file():
+        P = pd.read_parquet(gt_dir / "points3d.parquet")
+        gt["points"] = P[["x", "y", "z"]].to_numpy(float)
+    return gt
+
+
+def main(conf: dict, ds_conf: dict, ds_dir: str | Path, variant: str, output: str | Path) -> Path:
+    """Rule entry: reconstruct variant `variant` of the dataset whose stage outputs are in
+    ds_dir (results/{ds}) and write the reconstruction directory `output`."""
+    from webcam3d.recon.inputs import load_problem
+
+    init, estimator, setting = parse_variant(variant)
+    meta = camera_meta(ds_conf)
+    prior = {n: c.get("intrinsics_prior", "weak") for n, c in ds_conf["cameras"].items()}
+    problem, notes = load_problem(ds_dir, meta, init, estimator, list(conf.get("matchers", ["sift", "learned"])), prior)
+    log.info("%s: %d static observations, %d dynamic observations; %s", variant, len(problem.static),
+             len(problem.dynamic), "; ".join(notes) or "all inputs present")
+    cp = io.read_control_points(ds_conf["control_points"]) if ds_conf.get("control_points") else None
+    gt = read_ground_truth(ds_conf.get("ground_truth"))
+    res, metrics = run_variant(problem, options_from_conf(conf, setting, estimator), cp, gt)
+    metrics["variant"] = variant
+    metrics["input_notes"] = notes
+    return write_variant(output, problem, res, metrics)
