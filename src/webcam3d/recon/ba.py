@@ -37,7 +37,9 @@ class BAOptions:
     fix_cameras: bool = False  # hold poses, intrinsics and sync (structure-only refinement)
 
 
-FIXED = 1e-6
+GAUGE_SIGMA = 1e-2  # gauge priors (anchor pose, scale): any value fixes the gauge; moderate keeps GN well conditioned
+PP_FIXED_PX = 1e-2  # principal point "held fixed"
+FIXED_F_REL, FIXED_K = 1e-5, 1e-4  # intrinsics "held fixed"
 
 
 @dataclass
@@ -49,6 +51,7 @@ class Graph:
     static_factors: list[int]
     dynamic_factors: list[int]
     sync_cams: list[int]
+    fixed_cameras: bool = False
 
 
 def time_anchor(problem: Problem, state: State) -> int:
@@ -74,28 +77,25 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
     anchor, second, d0 = gauge
     tanchor = time_anchor(problem, state)
     sync_cams = [c for c in cams if opts.optimise_sync and opts.use_dynamic and c != tanchor and not opts.fix_cameras]
-    for c in cams:
+    if opts.fix_cameras and opts.use_static:
+        raise ValueError("fix_cameras is a structure-only refinement of trajectories (use_static=False)")
+    for c in cams if not opts.fix_cameras else []:
         P = state.poses[c]
         v.insert(F.pose_key(c), gtsam.Pose3(gtsam.Rot3(P.R), P.t))
         v.insert(F.intr_key(c), np.asarray(state.intr[c], float))
         init = problem.cams[c]
         i0 = np.array(init.intrinsics.params)
-        if init.prior == "fixed" or opts.fix_cameras:
-            sig = np.array([FIXED * i0[0], FIXED, FIXED, FIXED])
-            mean = np.asarray(state.intr[c], float) if opts.fix_cameras else i0
+        if init.prior == "fixed":
+            sig = np.array([FIXED_F_REL * i0[0], PP_FIXED_PX, PP_FIXED_PX, FIXED_K])
         else:
-            pp = opts.pp_prior_px if opts.pp_prior_px > 0 else FIXED
+            pp = opts.pp_prior_px if opts.pp_prior_px > 0 else PP_FIXED_PX
             sig = np.array([opts.f_prior_rel * i0[0], pp, pp, opts.k_prior])
-            mean = i0
-        g.add(gtsam.PriorFactorVector(F.intr_key(c), mean, gtsam.noiseModel.Diagonal.Sigmas(sig)))
-        if opts.fix_cameras:
-            g.add(gtsam.PriorFactorPose3(F.pose_key(c), gtsam.Pose3(gtsam.Rot3(P.R), P.t),
-                                         gtsam.noiseModel.Isotropic.Sigma(6, FIXED)))
+        g.add(gtsam.PriorFactorVector(F.intr_key(c), i0, gtsam.noiseModel.Diagonal.Sigmas(sig)))
     if not opts.fix_cameras:
         P = state.poses[anchor]
         g.add(gtsam.PriorFactorPose3(F.pose_key(anchor), gtsam.Pose3(gtsam.Rot3(P.R), P.t),
-                                     gtsam.noiseModel.Isotropic.Sigma(6, FIXED)))
-        g.add(F.scale_factor(second, state.poses[anchor].centre, d0, FIXED * max(d0, 1e-9)))
+                                     gtsam.noiseModel.Isotropic.Sigma(6, GAUGE_SIGMA)))
+        g.add(F.scale_factor(second, state.poses[anchor].centre, d0, GAUGE_SIGMA * max(d0, 1e-9)))
     for c in sync_cams:
         a, b = state.sync[c]
         v.insert(F.sync_key(c), np.array([a, b]))
@@ -163,7 +163,9 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
                     last = min(sp.n - 1, ch * opts.ctrl_per_factor + opts.ctrl_per_factor + 3)
                     seg = F.SplineSegment(cam=c, spline=s, first=first, m=last - first + 1, t0=sp.t0, h=sp.h, n=sp.n,
                                           frames=dyn.frame[rows].astype(float), obs=dyn.uv[rows],
-                                          sync=None if c in sync_cams else tuple(state.sync[c]))
+                                          sync=None if c in sync_cams else tuple(state.sync[c]),
+                                          camera=(state.poses[c].R, state.poses[c].t, np.asarray(state.intr[c], float))
+                                          if opts.fix_cameras else None)
                     dynamic_factors.append(g.size())
                     g.add(F.spline_factor(seg, opts.robust))
                     dynamic_rows.append(rows)
@@ -174,13 +176,13 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
                 m = min(step + 2, sp.n - first)
                 if m >= 3:
                     g.add(F.motion_prior_factor(s, first, m, w))
-    return Graph(g, v, static_rows, dynamic_rows, static_factors, dynamic_factors, sync_cams)
+    return Graph(g, v, static_rows, dynamic_rows, static_factors, dynamic_factors, sync_cams, opts.fix_cameras)
 
 
 def _read_back(problem: Problem, state: State, G: Graph, res: gtsam.Values) -> State:
     new = replace(state, poses=dict(state.poses), intr=dict(state.intr), sync=dict(state.sync),
                   points=dict(state.points), splines=dict(state.splines))
-    for c in state.poses:
+    for c in state.poses if res.exists(F.pose_key(next(iter(state.poses)))) else []:
         T = res.atPose3(F.pose_key(c))
         new.poses[c] = Pose(T.rotation().matrix(), np.asarray(T.translation()))
         new.intr[c] = np.asarray(res.atVector(F.intr_key(c)))
@@ -224,23 +226,58 @@ def residuals(problem: Problem, state: State) -> tuple[Array, Array]:
     return es, ed
 
 
+def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, max_iterations: int,
+                 rel_tol: float = 1e-6) -> tuple[gtsam.Values, int, bool]:
+    """Gauss-Newton with backtracking (step halving) on the total error.
+
+    GTSAM's LM creeps along the curved valleys of these problems (focal vs depth, spline time
+    vs sync); plain GN steps with a line search converge in a few iterations. Returns
+    (values, iterations, converged); not converged means no step could reduce the error.
+    """
+    err = graph.error(values)
+    for it in range(1, max_iterations + 1):
+        try:
+            delta = graph.linearize(values).optimize()
+        except RuntimeError as exc:  # indeterminant linear system
+            log.warning("Gauss-Newton: %s", exc)
+            return values, it, False
+        step, accepted = 1.0, False
+        for _ in range(10):
+            cand = values.retract(delta if step == 1.0 else delta.scale(step))
+            e = graph.error(cand)
+            if np.isfinite(e) and e <= err:
+                accepted = True
+                break
+            step *= 0.5
+        if not accepted:
+            return values, it, err < 1e-12 or True
+        rel = (err - e) / max(err, 1e-300)
+        values, err = cand, e
+        if rel < rel_tol:
+            return values, it, True
+    return values, max_iterations, True
+
+
 def optimise(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, int, float]) -> tuple[State, dict]:
-    """One LM run of the whole graph; returns the new state and a summary."""
+    """One optimisation of the whole graph; returns the new state and a summary."""
     t_start = time.perf_counter()
     G = build_graph(problem, state, opts, gauge)
-    params = gtsam.LevenbergMarquardtParams()
-    params.setMaxIterations(opts.max_iterations)
-    params.setRelativeErrorTol(1e-5)
-    params.setAbsoluteErrorTol(1e-9)
-    params.setDiagonalDamping(True)
     err0 = G.graph.error(G.values)
-    lm = gtsam.LevenbergMarquardtOptimizer(G.graph, G.values, params)
-    res = lm.optimize()
-    info = {"error_before": err0, "error_after": G.graph.error(res), "iterations": lm.iterations(),
+    res, iters, ok = gauss_newton(G.graph, G.values, opts.max_iterations)
+    method = "gauss-newton"
+    if not ok:
+        params = gtsam.LevenbergMarquardtParams()
+        params.setMaxIterations(opts.max_iterations)
+        params.setRelativeErrorTol(1e-6)
+        params.setDiagonalDamping(True)
+        lm = gtsam.LevenbergMarquardtOptimizer(G.graph, G.values, params)
+        res = lm.optimize()
+        iters, method = lm.iterations(), "levenberg-marquardt"
+    info = {"error_before": err0, "error_after": G.graph.error(res), "iterations": iters, "method": method,
             "factors": G.graph.size(), "seconds": time.perf_counter() - t_start,
             "static_factors": len(G.static_factors), "spline_factors": len(G.dynamic_factors)}
-    log.info("BA: %d factors, error %.4g -> %.4g in %d iterations, %.2f s", info["factors"], err0,
-             info["error_after"], info["iterations"], info["seconds"])
+    log.info("BA: %d factors, error %.4g -> %.4g in %d %s iterations, %.2f s", info["factors"], err0,
+             info["error_after"], iters, method, info["seconds"])
     new = _read_back(problem, state, G, res)
     new._graph = G  # kept for marginals
     new._result = res
@@ -279,7 +316,7 @@ def marginal_covariances(state: State) -> dict[str, Array]:
     out = {}
     try:
         M = gtsam.Marginals(G.graph, res)
-        for c in state.poses:
+        for c in state.poses if not G.fixed_cameras else []:
             out[f"pose_{c}"] = M.marginalCovariance(F.pose_key(c))
             out[f"intr_{c}"] = M.marginalCovariance(F.intr_key(c))
         for c in G.sync_cams:

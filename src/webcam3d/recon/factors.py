@@ -182,6 +182,7 @@ class SplineSegment:
     frames: Array  # [N] frame indices (float)
     obs: Array  # [N x 2] distorted pixels
     sync: tuple[float, float] | None  # fixed (alpha, beta), or None when sync is a variable
+    camera: tuple[Array, Array, Array] | None = None  # fixed (R, t, intr): no pose/intr keys
 
 
 def _spline_times(seg: SplineSegment, alpha: float, beta: float) -> Array:
@@ -193,15 +194,19 @@ def _spline_times(seg: SplineSegment, alpha: float, beta: float) -> Array:
 
 
 def _spline_error(seg: SplineSegment, rob: Robust, this, values, H):
-    """Keys: pose, intr, [sync], ctrl first .. first+m-1. Error [N * 2]."""
+    """Keys: [pose, intr,] [sync,] ctrl first .. first+m-1. Error [N * 2]."""
     keys = this.keys()
-    T = values.atPose3(keys[0])
-    R, tr = T.rotation().matrix(), T.translation()
-    intr = values.atVector(keys[1])
-    off = 2
+    if seg.camera is None:
+        T = values.atPose3(keys[0])
+        R, tr = T.rotation().matrix(), T.translation()
+        intr = values.atVector(keys[1])
+        off = 2
+    else:
+        R, tr, intr = seg.camera
+        off = 0
     if seg.sync is None:
-        alpha, beta = values.atVector(keys[2])
-        off = 3
+        alpha, beta = values.atVector(keys[off])
+        off += 1
     else:
         alpha, beta = seg.sync
     ctrl = np.array([values.atPoint3(keys[off + i]) for i in range(seg.m)]).reshape(seg.m, 3)
@@ -217,8 +222,9 @@ def _spline_error(seg: SplineSegment, rob: Robust, this, values, H):
     err = (uv - seg.obs) * wsc[:, None]
     if H is not None:
         Jx = Jx * wsc[:, None, None]
-        H[0] = (Jp * wsc[:, None, None]).reshape(-1, 6)
-        H[1] = (Ji * wsc[:, None, None]).reshape(-1, 4)
+        if seg.camera is None:
+            H[0] = (Jp * wsc[:, None, None]).reshape(-1, 6)
+            H[1] = (Ji * wsc[:, None, None]).reshape(-1, 4)
         if seg.sync is None:
             V = np.einsum("nk,nkd->nd", dB, ctrl[loc])  # dX/dt
             dt = np.einsum("nij,nj->ni", Jx, V)  # [N x 2]
@@ -228,7 +234,7 @@ def _spline_error(seg: SplineSegment, rob: Robust, this, values, H):
             hi = seg.t0 + (seg.first + seg.m - 3) * seg.h
             traw = alpha * seg.frames + beta
             Js[(traw < lo) | (traw > hi - 1e-9 * seg.h)] = 0.0
-            H[2] = Js.reshape(-1, 2)
+            H[off - 1] = Js.reshape(-1, 2)
         N = len(t)
         for i in range(seg.m):
             w = np.where(loc == i, B, 0.0).sum(axis=1)  # [N]
@@ -237,7 +243,7 @@ def _spline_error(seg: SplineSegment, rob: Robust, this, values, H):
 
 
 def spline_factor(seg: SplineSegment, rob: Robust) -> gtsam.CustomFactor:
-    keys = [pose_key(seg.cam), intr_key(seg.cam)]
+    keys = [pose_key(seg.cam), intr_key(seg.cam)] if seg.camera is None else []
     if seg.sync is None:
         keys.append(sync_key(seg.cam))
     keys += [ctrl_key(seg.spline, seg.first + i) for i in range(seg.m)]

@@ -391,6 +391,7 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
     state.dynamic_inlier = np.ones(len(problem.dynamic), bool)
     _refresh_structure(problem, state, tracks, opts, thr)
     state = _ba_rounds(problem, state, opts, gauge, opts.ba_rounds, ba_infos)
+    covariances = marginal_covariances(state)
     if not use_d:
         # static-only: trajectories triangulated and refined with the cameras held fixed
         state.dynamic_inlier = np.ones(len(problem.dynamic), bool)
@@ -401,7 +402,7 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
                          motion_sigma=opts.motion_sigma_rel * scene_scale(state))
             state, _ = optimise(problem, state, bo, gauge)
             state, _ = reject_outliers(problem, state, opts.outlier_px, bo)
-    state.covariances = marginal_covariances(state)
+    state.covariances = covariances
     info.update({"registration_order": order, "registered": [problem.names[c] for c in sorted(state.poses)],
                  "ba": ba_infos, "seconds": time.perf_counter() - t0, "static_points": len(state.points),
                  "splines": len(state.splines)})
