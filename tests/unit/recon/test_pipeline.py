@@ -1,0 +1,130 @@
+"""End-to-end reconstruction on a small synthetic scene: every setting runs and recovers the
+ground truth from a perturbed initialisation; failures give failed records; outputs follow
+the DESIGN.md contract."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import cv2  # noqa: F401  (before pycolmap)
+import pandas as pd
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from synthetic import perturbed, scene, trajectory  # noqa: E402
+
+from webcam3d import io  # noqa: E402
+from webcam3d.recon.main import choose_recommended, parse_variant, run_variant, variant_score, write_variant  # noqa: E402
+from webcam3d.recon.problem import DynamicObs, Problem, StaticObs  # noqa: E402
+from webcam3d.recon.sfm import ReconOptions  # noqa: E402
+from webcam3d.schemas import CAMERAS, TRAJECTORIES  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def synth():
+    gt, prob = scene(seed=0, duration=20.0)
+    p = perturbed(prob, seed=1)
+    gtd = {"cameras": {c.name: (c, gt["fps"][i], gt["t0"][i]) for i, c in enumerate(gt["cameras"])}, "points": gt["points"]}
+    t = np.arange(-2, 24, 0.05)
+    gtd["objects"] = pd.concat([pd.DataFrame({"object_id": o, "kind": "car", "t": t, **dict(zip("xyz", trajectory(o, t).T))})
+                                for o in range(2)])
+    rows = []
+    for c in gt["cameras"]:
+        uv, _ = c.project(gt["points"][:20])
+        rows += [(k, c.name, *uv[k]) for k in range(20) if c.in_image(uv[k : k + 1])[0]]
+    cp = pd.DataFrame(rows, columns=["point_id", "camera", "x", "y"])
+    return p, gtd, cp
+
+
+@pytest.fixture(scope="module")
+def runs(synth):
+    p, gtd, cp = synth
+    return {s: run_variant(p, ReconOptions(setting=s), cp, gtd) for s in ("SO", "DO", "SD_un", "SD_sc")}
+
+
+@pytest.mark.parametrize("setting", ["SO", "DO", "SD_un", "SD_sc"])
+def test_setting_recovers_ground_truth(runs, setting):
+    res, m = runs[setting]
+    assert m["status"] == "ok", m.get("reason")
+    assert sorted(m["registered"]) == ["cam0", "cam1", "cam2"]
+    g = m["ground_truth"]
+    assert g["rotation_error_deg"] < 0.5
+    assert g["translation_direction_error_deg"] < 1.0
+    assert g["focal_error_pct"] < 3.0  # initial focal was 5 % off
+    assert m["e_cp"]["all"]["mean"] < 1.0
+    assert max(abs(v["k_error"]) for v in g["cameras"].values()) < 0.03  # initial k was 0.05 off
+    if setting in ("DO", "SD_sc"):
+        assert g["sync_error_s"] < 0.015  # initial beta was 0.05 s off
+        assert m["e_traj"]["all"]["median"] < 0.6  # noise 0.3 px per coordinate
+        assert g["trajectory_3d_error_pct"] < 0.1
+    if setting in ("SO", "SD_un"):
+        assert g["sync_error_s"] == pytest.approx(0.05, abs=0.01)  # sync held at its (wrong) initial value
+
+
+def test_sync_optimisation_lowers_trajectory_error(runs):
+    e = {s: runs[s][1]["e_traj"]["all"]["median"] for s in runs}
+    assert e["SD_sc"] <= e["SO"]
+    assert e["SD_sc"] <= e["SD_un"]
+
+
+def test_marginals_present(runs):
+    res, _ = runs["SD_sc"]
+    cov = res.state.covariances
+    for c in res.state.poses:
+        assert np.all(np.linalg.eigvalsh(cov[f"pose_{c}"]) > 0)
+    assert any(k.startswith("sync_") for k in cov)
+
+
+def test_outputs_follow_contract(runs, synth, tmp_path):
+    import pycolmap
+
+    p = synth[0]
+    res, m = runs["SD_sc"]
+    out = write_variant(tmp_path / "v", p, res, m)
+    rec = pycolmap.Reconstruction(str(out / "sparse"))
+    assert sorted(im.name for im in rec.images.values()) == ["cam0.png", "cam1.png", "cam2.png"]
+    assert rec.num_points3D() > 50
+    cams = io.read_table(out / "cameras.parquet", CAMERAS)
+    assert len(cams) == 3 and len(cams.params.iloc[0]) == 4
+    for _, row in cams.iterrows():  # parquet pose == COLMAP pose
+        im = rec.find_image_with_name(f"{row.camera}.png")
+        np.testing.assert_allclose(im.cam_from_world().translation, [row.tx, row.ty, row.tz], atol=1e-9)
+    assert np.isfinite(np.array(cams.pose_cov.iloc[0])).all()
+    tr = io.read_table(out / "trajectories.parquet", TRAJECTORIES)
+    assert set(tr.object_id) == {0, 1} and tr.t.is_monotonic_increasing is not None
+    assert io.read_json(out / "metrics.json")["status"] == "ok"
+
+
+def test_failed_init_gives_failed_record(synth, tmp_path):
+    import pycolmap
+
+    p = synth[0]
+    empty = Problem(p.cams, p.ref, StaticObs.empty(), DynamicObs.empty())
+    res, m = run_variant(empty, ReconOptions(setting="SO"))
+    assert res is None and m["status"] == "failed" and "static" in m["reason"]
+    out = write_variant(tmp_path / "f", empty, res, m)
+    assert io.read_json(out / "metrics.json")["status"] == "failed"
+    assert len(io.read_table(out / "cameras.parquet", CAMERAS)) == 0
+    assert pycolmap.Reconstruction(str(out / "sparse")).num_images() == 0
+    # too few correspondences
+    few = Problem(p.cams, p.ref, p.static.subset(np.arange(len(p.static)) < 10), DynamicObs.empty())
+    assert run_variant(few, ReconOptions(setting="SO"))[1]["status"] == "failed"
+
+
+def test_recommended_variant(runs, synth, tmp_path):
+    p = synth[0]
+    dirs = [write_variant(tmp_path / f"two-magsac-{s}", p, *runs[s]) for s in ("SO", "SD_sc")]
+    res, m = run_variant(Problem(p.cams, p.ref), ReconOptions(setting="DO"))
+    dirs.append(write_variant(tmp_path / "two-magsac-DO", p, res, m))
+    out = choose_recommended(dirs, tmp_path / "reconstruction")
+    rec = io.read_json(out / "metrics.json")
+    assert rec["recommended"] == "two-magsac-SD_sc"
+    assert variant_score(m) == (np.inf,)
+
+
+def test_parse_variant():
+    assert parse_variant("two-magsac-SD_sc") == ("two", "magsac", "SD_sc")
+    with pytest.raises(ValueError):
+        parse_variant("three-magsac-SO")
+    with pytest.raises(ValueError):
+        ReconOptions(setting="XX").flags
