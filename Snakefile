@@ -13,6 +13,7 @@ include: "rules/common.smk"
 include: "rules/synth.smk"
 include: "rules/frames.smk"
 include: "rules/matching.smk"
+include: "rules/reconstruction.smk"
 include: "rules/summary.smk"
 
 

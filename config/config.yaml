@@ -35,3 +35,26 @@ verification:                # per pair F + reliability (webcam3d.verification)
     n_bootstrap: 6
     bootstrap_fraction: 0.7
     min_stability: 0.6       # mean Jaccard of bootstrap inlier sets
+
+reconstruction:              # per dataset and variant: GTSAM factor graph (rules/reconstruction.smk, webcam3d.recon)
+  variants: [single-ransac-SO, single-ransac-DO, single-ransac-SD_un, single-ransac-SD_sc,
+             single-magsac-SO, single-magsac-DO, single-magsac-SD_un, single-magsac-SD_sc,
+             two-ransac-SO, two-ransac-DO, two-ransac-SD_un, two-ransac-SD_sc,
+             two-magsac-SO, two-magsac-DO, two-magsac-SD_un, two-magsac-SD_sc]
+  matchers: [sift, learned]  # verified matches of these matchers are chained into static tracks
+  knot_spacing_s: 0.5        # cubic B-spline knot spacing of trajectories (s, reference clock)
+  gap_split_s: 3.0           # a trajectory unseen by two cameras this long is split into pieces
+  interp_max_gap_s: 0.25     # 2D tracks are interpolated only across gaps this short
+  motion_sigma_rel: 0.02     # sigma of control-point second differences / mean camera-scene distance
+  init_thr_px: 2.0           # essential-matrix / PnP inlier threshold
+  outlier_px: 4.0            # observations above this reprojection error after BA are rejected
+  min_init_corr: 15          # fewest correspondences of an initial pair
+  min_register: 12           # fewest PnP inliers to register a camera
+  ba_rounds: 3               # final BA + outlier rejection rounds
+  max_iterations: 60         # Gauss-Newton iterations per BA
+  sigma_px: 1.0              # observation noise
+  loss: huber                # robust loss per observation: huber, cauchy, none
+  loss_scale: 2.0            # robust loss scale (in sigmas)
+  f_prior_rel: 0.2           # focal prior sigma, fraction of the initial focal
+  k_prior: 0.2               # distortion prior sigma (division k, focal-normalised)
+  pp_prior_px: 0.0           # principal point prior sigma (px); 0 = held at the image centre

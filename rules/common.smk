@@ -123,3 +123,33 @@ def pair_matching_outputs(ds):
 
 def matching_summary_inputs(wc):
     return pair_matching_outputs(wc.ds)
+
+
+# ---- reconstruction stage (rules/reconstruction.smk)
+def _has_rule(name):
+    return name in {r.name for r in workflow.rules}
+
+
+def recon_inputs(wc):
+    """Everything a variant reads, limited to the stages that exist in this workflow."""
+    init = wc.variant.split("-")[0]
+    estimator = wc.variant.split("-")[1]
+    ds, cams, prs = wc.ds, cameras(wc.ds), pairs(wc.ds)
+    out = {"cameras": [f"results/{ds}/cams/{c}/camera.json" for c in cams]}
+    out["verified"] = expand(
+        "results/{ds}/pairs/{pair}/verified_{matcher}_{estimator}.json",
+        ds=ds, pair=prs, matcher=config["reconstruction"]["matchers"], estimator=estimator,
+    )
+    if _has_rule("calib_single"):
+        out["calib_single"] = [f"results/{ds}/cams/{c}/calib_single.json" for c in cams]
+    if init == "two" and _has_rule("calib_two_view"):
+        out["calib_two"] = [f"results/{ds}/pairs/{p}/calib_two_view.json" for p in prs]
+    if _has_rule("tracks"):
+        out["tracks"] = [f"results/{ds}/cams/{c}/tracks.parquet" for c in cams]
+    if _has_rule("sync"):
+        out["sync"] = f"results/{ds}/sync.json"
+    return out
+
+
+def recon_variants(wc):
+    return [f"results/{wc.ds}/variants/{v}" for v in config["reconstruction"]["variants"]]

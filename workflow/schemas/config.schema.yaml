@@ -87,6 +87,37 @@ properties:
       learned:
         <<: *matcher_section
         default: {presets: [aliked+lightglue], resolutions: [1024]}
+  reconstruction:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: per dataset and variant factor-graph reconstruction (webcam3d.recon)
+    properties:
+      variants:
+        type: array
+        minItems: 1
+        items: {type: string, pattern: "^(single|two)-(ransac|magsac)-(SO|DO|SD_un|SD_sc)$"}
+        default: [single-ransac-SO, single-ransac-DO, single-ransac-SD_un, single-ransac-SD_sc, single-magsac-SO, single-magsac-DO, single-magsac-SD_un, single-magsac-SD_sc, two-ransac-SO, two-ransac-DO, two-ransac-SD_un, two-ransac-SD_sc, two-magsac-SO, two-magsac-DO, two-magsac-SD_un, two-magsac-SD_sc]
+      matchers:
+        type: array
+        items: {type: string, enum: [sift, learned]}
+        default: [sift, learned]
+      knot_spacing_s: {type: number, exclusiveMinimum: 0, default: 0.5}
+      gap_split_s: {type: number, exclusiveMinimum: 0, default: 3.0}
+      interp_max_gap_s: {type: number, exclusiveMinimum: 0, default: 0.25}
+      motion_sigma_rel: {type: number, exclusiveMinimum: 0, default: 0.02}
+      init_thr_px: {type: number, exclusiveMinimum: 0, default: 2.0}
+      outlier_px: {type: number, exclusiveMinimum: 0, default: 4.0}
+      min_init_corr: {type: integer, minimum: 8, default: 15}
+      min_register: {type: integer, minimum: 6, default: 12}
+      ba_rounds: {type: integer, minimum: 1, default: 3}
+      max_iterations: {type: integer, minimum: 1, default: 60}
+      sigma_px: {type: number, exclusiveMinimum: 0, default: 1.0}
+      loss: {type: string, enum: [huber, cauchy, none], default: huber}
+      loss_scale: {type: number, exclusiveMinimum: 0, default: 2.0}
+      f_prior_rel: {type: number, exclusiveMinimum: 0, default: 0.2}
+      k_prior: {type: number, exclusiveMinimum: 0, default: 0.2}
+      pp_prior_px: {type: number, minimum: 0, default: 0.0}
   verification:
     type: object
     additionalProperties: false

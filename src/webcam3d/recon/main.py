@@ -172,13 +172,36 @@ def read_ground_truth(gt_dir: str | Path | None) -> dict | None:
 
 def main(conf: dict, ds_conf: dict, ds_dir: str | Path, variant: str, output: str | Path) -> Path:
     """Rule entry: reconstruct variant `variant` of the dataset whose stage outputs are in
-    ds_dir (results/{ds}) and write the reconstruction directory `output`."""
+    ds_dir (results/{ds}) and write the reconstruction directory `output`.
+
+    ds_conf: the resolved dataset entry (cameras, control_points, ground_truth, reference).
+    Camera facts come from ds_dir/cams/{cam}/camera.json (frames stage) or the entry; known
+    intrinsics given in the entry (`intrinsics: {f, cx, cy, k}`) replace the calibration as
+    the initial value and prior centre."""
+    from dataclasses import replace as dc_replace
+
+    from webcam3d.camera import Intrinsics
     from webcam3d.recon.inputs import load_problem
 
+    ds_dir = Path(ds_dir)
     init, estimator, setting = parse_variant(variant)
-    meta = camera_meta(ds_conf)
-    prior = {n: c.get("intrinsics_prior", "weak") for n, c in ds_conf["cameras"].items()}
-    problem, notes = load_problem(ds_dir, meta, init, estimator, list(conf.get("matchers", ["sift", "learned"])), prior)
+    meta = {}
+    for name, c in ds_conf["cameras"].items():
+        rec = ds_dir / "cams" / name / "camera.json"
+        meta[name] = io.read_json(rec) if rec.is_file() else camera_meta({"cameras": {name: c}})[name]
+    problem, notes = load_problem(ds_dir, meta, init, estimator, list(conf.get("matchers", ["sift", "learned"])))
+    for i, cam in enumerate(problem.cams):
+        given = ds_conf["cameras"][cam.name].get("intrinsics")
+        if given:
+            I = cam.intrinsics
+            problem.cams[i] = dc_replace(cam, intrinsics=Intrinsics(I.width, I.height, float(given["f"]),
+                                                                    float(given.get("cx", I.width / 2)),
+                                                                    float(given.get("cy", I.height / 2)),
+                                                                    float(given.get("k", 0.0))))
+            notes.append(f"{cam.name}: intrinsics given in the config used as the prior")
+    ref = ds_conf.get("reference")
+    if ref in problem.names and problem.names.index(ref) != problem.ref:
+        notes.append(f"sync reference is {problem.names[problem.ref]}, config reference {ref}")
     log.info("%s: %d static observations, %d dynamic observations; %s", variant, len(problem.static),
              len(problem.dynamic), "; ".join(notes) or "all inputs present")
     cp = io.read_control_points(ds_conf["control_points"]) if ds_conf.get("control_points") else None
@@ -186,4 +209,5 @@ def main(conf: dict, ds_conf: dict, ds_dir: str | Path, variant: str, output: st
     res, metrics = run_variant(problem, options_from_conf(conf, setting, estimator), cp, gt)
     metrics["variant"] = variant
     metrics["input_notes"] = notes
+    log.info("%s: %s %s in %.1f s", variant, metrics["status"], metrics.get("reason", ""), metrics["seconds"])
     return write_variant(output, problem, res, metrics)

@@ -1,0 +1,257 @@
+"""Reconstruction benchmark (issue 7).
+
+    PYTHONPATH=src nice -n 10 python benchmarks/reconstruction.py [twins|drone|all] [--sync gt|estimated]
+
+(1) twins: every variant of every twin from results/<twin>/variants/*/metrics.json (run the
+    workflow first: snakemake --cores 2 results/<twin>/reconstruction), with the acceptance
+    checks; (2) drone dataset3 (6 cameras, real detections), dynamic only (DO), once with the
+    given intrinsics held fixed and once with them as a prior: registered cameras, median 3D
+    error against RTK after a similarity alignment, camera centres against the surveyed ones,
+    sync error, runtime.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+from scipy.spatial import cKDTree
+
+from webcam3d import io
+from webcam3d.camera import Intrinsics
+from webcam3d.recon.evaluate import umeyama
+from webcam3d.recon.main import run_variant
+from webcam3d.recon.output import trajectories_table
+from webcam3d.recon.problem import CameraInit, DynamicObs, Problem
+from webcam3d.recon.sfm import ReconOptions
+
+REPO = Path(__file__).resolve().parents[1]
+REAL = REPO.parent / "shared" / "data" / "real"
+if not REAL.is_dir():
+    REAL = Path("/work/shared/data/real")
+DRONE = REAL / "drone"
+
+# dataset3/README.md, row "Ref. camera 0": frame i of cam0 <-> frame alpha * i + beta of cam k
+GT_ALPHA = [1.0000, 0.5005, 0.4960, 0.4171, 0.5000, 0.8341]
+GT_BETA = [0.00, 1013.95, 546.98, 251.16, 961.02, 137.51]
+CALIB = {"gopro3": "gopro3/gopro3.json", "mate7": "mate7/mate7.json", "mate10": "mate10/mate10_2.json",
+         "sony5n_1440x1080": "sony5n_1440x1080/sony5n_1440x1080.json", "sony5100": "sony5100/sony5100.json",
+         "sonyG": "sonyG/sonyG_2.json"}
+CAMPOS_ROWS = [0, 3, 2, 4, 1, 5]  # README note: campos.txt rows are cams 0, 3, 2, 4, 1, 5
+
+
+# ---------------------------------------------------------------- drone data
+def drone_cameras(ds: Path) -> list[tuple[str, dict]]:
+    out = []
+    for line in (ds / "cameras.txt").read_text().splitlines():
+        if "-" in line:
+            cam, model = (s.strip() for s in line.split("-", 1))
+            out.append((cam, json.loads((DRONE / "calibration" / CALIB[model]).read_text())))
+    return out
+
+
+def gt_sync(fps0: float) -> list[tuple[float, float]]:
+    """(alpha, beta) per camera on cam0's clock (s): t = (j - b) / (a fps0)."""
+    return [(1.0 / (a * fps0), -b / (a * fps0)) for a, b in zip(GT_ALPHA, GT_BETA)]
+
+
+def drone_problem(ds: Path, prior: str, sync: list[tuple[float, float]]) -> Problem:
+    """Detections undistorted with the OpenCV calibration into a pinhole camera with
+    f = (fx + fy) / 2 and the calibrated principal point; k = 0."""
+    cams, o, c_, fr, uv = [], [], [], [], []
+    for i, (name, cal) in enumerate(drone_cameras(ds)):
+        K = np.array(cal["K-matrix"], float)
+        dist = np.array(cal["distCoeff"], float)
+        w, h = cal["resolution"]
+        f = 0.5 * (K[0, 0] + K[1, 1])
+        tr = io.read_supplied_tracks(ds / "detections" / f"{name}.txt")
+        pts = tr[["x", "y"]].to_numpy(float).reshape(-1, 1, 2)
+        xn = cv2.undistortPoints(pts, K, dist).reshape(-1, 2)
+        # COLMAP pixel convention: the OpenCV principal point is in 0-based pixel centres
+        px = xn * f + [K[0, 2] + 0.5, K[1, 2] + 0.5]
+        intr = Intrinsics(int(w), int(h), f, K[0, 2] + 0.5, K[1, 2] + 0.5, 0.0)
+        cams.append(CameraInit(name, intr, float(cal["fps"]), sync[i][0], sync[i][1], prior))
+        o.append(np.zeros(len(tr), np.int64))
+        c_.append(np.full(len(tr), i))
+        fr.append(tr.frame.to_numpy(float))
+        uv.append(px)
+    return Problem(cams, 0, dynamic=DynamicObs(np.concatenate(o), np.concatenate(c_), np.concatenate(fr), np.concatenate(uv)))
+
+
+def icp_similarity(src: np.ndarray, dst: np.ndarray, iters: int = 60) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Similarity aligning point set src to point set dst (no correspondences): multi-start
+    ICP over rotations about the principal axes. Returns (s, R, t, nearest distances)."""
+    tree = cKDTree(dst)
+    best = None
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    scale0 = np.sqrt(((dst - mu_d) ** 2).sum(1).mean() / ((src - mu_s) ** 2).sum(1).mean())
+    _, _, Vs = np.linalg.svd(src - mu_s, full_matrices=False)
+    _, _, Vd = np.linalg.svd(dst - mu_d, full_matrices=False)
+    for signs in itertools.product([1, -1], repeat=3):
+        R0 = Vd.T @ np.diag(signs) @ Vs
+        if np.linalg.det(R0) < 0:
+            continue
+        s, R, t = scale0, R0, mu_d - scale0 * R0 @ mu_s
+        for _ in range(iters):
+            Y = s * src @ R.T + t
+            d, j = tree.query(Y)
+            keep = d <= np.percentile(d, 90)
+            s, R, t = umeyama(src[keep], dst[j[keep]])
+        d, _ = tree.query(s * src @ R.T + t)
+        if best is None or np.median(d) < np.median(best[3]):
+            best = (s, R, t, d)
+    return best
+
+
+def polyline_distance(P: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Distance of points P [N x 3] to the polyline through `line` [M x 3] (nearest segments)."""
+    tree = cKDTree(line)
+    _, j = tree.query(P, k=4)
+    best = np.full(len(P), np.inf)
+    for jj in j.T:
+        for a, b in ((np.maximum(jj - 1, 0), jj), (jj, np.minimum(jj + 1, len(line) - 1))):
+            A, B = line[a], line[b]
+            AB = B - A
+            L = np.maximum((AB**2).sum(1), 1e-12)
+            u = np.clip(((P - A) * AB).sum(1) / L, 0, 1)
+            best = np.minimum(best, np.linalg.norm(P - (A + u[:, None] * AB), axis=1))
+    return best
+
+
+def drone_eval(problem: Problem, res, ds: Path) -> dict:
+    st = res.state
+    traj = trajectories_table(problem, st)
+    X = traj[["x", "y", "z"]].to_numpy(float)
+    rtk = np.loadtxt(ds / "trajectory" / "rtk.txt", comments="#")
+    s, R, t, _ = icp_similarity(X, rtk)
+    d = polyline_distance(s * X @ R.T + t, rtk)
+    out = {"traj_samples": len(X), "rtk_median_m": float(np.median(d)), "rtk_mean_m": float(d.mean()),
+           "rtk_p90_m": float(np.percentile(d, 90))}
+    campos = np.loadtxt(ds / "camera-locations" / "campos.txt")
+    names = problem.names
+    reg = sorted(st.poses)
+    C = np.array([st.poses[c].centre for c in reg])
+    # camera centres: rows per the README note, checked against every ordering
+    def fit(rows):
+        G = campos[rows]
+        s2, R2, t2 = umeyama(C, G)
+        return np.linalg.norm(s2 * C @ R2.T + t2 - G, axis=1)
+    order = {cam: row for row, cam in enumerate(CAMPOS_ROWS)}
+    rows = [order[c] for c in reg]
+    e = fit(rows)
+    perms = sorted(itertools.permutations(range(len(campos)), len(reg)), key=lambda p: fit(list(p)).mean())
+    out["camera_centre_error_m"] = {names[c]: float(v) for c, v in zip(reg, e)}
+    out["camera_centre_mean_m"] = float(e.mean())
+    out["campos_best_order_matches_readme"] = list(perms[0]) == rows
+    fps0 = problem.cams[0].fps
+    gs = gt_sync(fps0)
+    se = {}
+    for c in reg:
+        fr = problem.dynamic.frame[problem.dynamic.cam == c]
+        j = np.array([fr.min(), fr.max()])
+        a, b = st.sync[c]
+        se[names[c]] = float(np.abs((a * j + b) - (gs[c][0] * j + gs[c][1])).max() * problem.cams[c].fps)
+    out["sync_error_frames_vs_readme"] = se
+    return out
+
+
+def drone(sync_mode: str, knot: float) -> pd.DataFrame:
+    ds = DRONE / "dataset3"
+    cams = drone_cameras(ds)
+    fps0 = float(cams[0][1]["fps"])
+    if sync_mode == "gt":
+        sync = gt_sync(fps0)
+    else:
+        raise SystemExit("estimated sync needs webcam3d.sync (branch sync), not merged yet: run with --sync gt")
+    rows = []
+    for prior in ("fixed", "weak"):
+        p = drone_problem(ds, prior, sync)
+        opts = ReconOptions(setting="DO", knot_spacing_s=knot, f_prior_rel=0.05, k_prior=0.05,
+                            gap_split_s=1.0, motion_sigma_rel=0.002, outlier_px=5.0, init_thr_px=3.0)
+        t0 = time.perf_counter()
+        res, m = run_variant(p, opts)
+        wall = time.perf_counter() - t0
+        if res is None:
+            rows.append({"intrinsics": prior, "status": m["status"], "reason": m["reason"], "seconds": wall})
+            continue
+        ev = drone_eval(p, res, ds)
+        rows.append({"intrinsics": prior, "status": m["status"], "registered": len(m["registered"]),
+                     "median_3d_m": ev["rtk_median_m"], "mean_3d_m": ev["rtk_mean_m"],
+                     "cam_centre_mean_m": ev["camera_centre_mean_m"],
+                     "max_sync_err_frames": max(ev["sync_error_frames_vs_readme"].values()),
+                     "e_traj_median_px": m["e_traj"]["all"]["median"], "seconds": wall,
+                     "detail": ev, "focal": {k: v[0] for k, v in m["intrinsics"].items()}})
+        print(json.dumps(rows[-1], indent=1, default=float), flush=True)
+    return pd.DataFrame(rows)
+
+
+# ---------------------------------------------------------------- twins
+TWINS = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
+
+
+def twins(results: Path) -> pd.DataFrame:
+    rows = []
+    for ds in TWINS:
+        vdir = results / ds / "variants"
+        rec_dir = results / ds / "reconstruction"
+        recommended = io.read_json(rec_dir / "metrics.json").get("recommended") if (rec_dir / "metrics.json").is_file() else None
+        for m_path in sorted(vdir.glob("*/metrics.json")):
+            m = io.read_json(m_path)
+            g = m.get("ground_truth") or {}
+            et = (m.get("e_traj") or {}).get("all", {})
+            ec = (m.get("e_cp") or {}).get("all", {})
+            rows.append({"dataset": ds, "variant": m_path.parent.name, "rec": m_path.parent.name == recommended,
+                         "status": m["status"], "reg": len(m.get("registered", [])),
+                         "e_cp": ec.get("mean"), "e_traj_med": et.get("median"),
+                         "rot_deg": g.get("rotation_error_deg"), "tdir_deg": g.get("translation_direction_error_deg"),
+                         "focal_pct": g.get("focal_error_pct"), "sync_s": g.get("sync_error_s"),
+                         "traj3d_pct": g.get("trajectory_3d_error_pct"), "static3d_pct": g.get("static_3d_error_pct"),
+                         "seconds": m.get("seconds"), "reason": m.get("reason", "")[:60]})
+    df = pd.DataFrame(rows)
+    if not len(df):
+        print("no twin results under", results, "- run the workflow first")
+        return df
+    ok = df.status == "ok"
+    df["pass"] = ok & (df.rot_deg <= 0.5) & (df.tdir_deg <= 2) & (df.focal_pct <= 3) & (df.e_cp <= 2) & \
+        (df.e_traj_med <= 1) & (df.traj3d_pct <= 1) & (df.seconds <= 60)
+    return df
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("what", nargs="?", default="all", choices=["twins", "drone", "all"])
+    ap.add_argument("--sync", default="gt", choices=["gt", "estimated"])
+    ap.add_argument("--knot", type=float, default=0.1)
+    ap.add_argument("--results", default=str(REPO / "results"))
+    ap.add_argument("-v", action="store_true")
+    a = ap.parse_args()
+    logging.basicConfig(level=logging.INFO if a.v else logging.WARNING, stream=sys.stderr)
+    pd.set_option("display.width", 250)
+    pd.set_option("display.max_columns", 30)
+    if a.what in ("twins", "all"):
+        df = twins(Path(a.results))
+        if len(df):
+            print(df.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+            rec = df[df.rec]
+            print(f"\nrecommended variants passing every check: {int(rec['pass'].sum())} / {len(rec)}")
+            for ds, g in df[df.status == "ok"].groupby(["dataset", df.variant.str.rsplit("-", n=1).str[0]]):
+                e = dict(zip(g.variant.str.rsplit("-", n=1).str[1], g.e_traj_med))
+                if "SD_sc" in e and "SO" in e:
+                    print(ds, "e_traj SD_sc <= SO:", e["SD_sc"] <= e["SO"])
+    if a.what in ("drone", "all"):
+        df = drone(a.sync, a.knot)
+        print(df.drop(columns=["detail", "focal"], errors="ignore").to_string(index=False))
+        print(f"(sync: {'ground truth from dataset3/README.md' if a.sync == 'gt' else 'estimated'}; "
+              "peer mvus: 0.19 m median, 22.5 min)")
+
+
+if __name__ == "__main__":
+    main()

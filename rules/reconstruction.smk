@@ -1,0 +1,37 @@
+# Per dataset: one factor-graph reconstruction per variant {init}-{estimator}-{setting}, and the
+# recommended one. Logic in webcam3d.recon (sfm, ba, factors, evaluate, main).
+
+
+wildcard_constraints:
+    variant="(single|two)-(ransac|magsac)-(SO|DO|SD_un|SD_sc)",
+
+
+rule reconstruct_variant:
+    input:
+        unpack(recon_inputs),
+    output:
+        directory("results/{ds}/variants/{variant}"),
+    log:
+        "logs/{ds}/reconstruction/{variant}.log",
+    benchmark:
+        "logs/benchmark/{ds}/reconstruction/{variant}.tsv"
+    params:
+        conf=config["reconstruction"],
+        entry=dataset_entry,
+        ds_dir="results/{ds}",
+        code=code_version("recon", "camera", "io", "schemas"),
+    script:
+        "../workflow/scripts/reconstruct_variant.py"
+
+
+rule recommended_reconstruction:
+    input:
+        variants=recon_variants,
+    output:
+        directory("results/{ds}/reconstruction"),
+    log:
+        "logs/{ds}/reconstruction/recommended.log",
+    params:
+        code=code_version("recon", "io"),
+    script:
+        "../workflow/scripts/recommended_reconstruction.py"
