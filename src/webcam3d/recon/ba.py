@@ -34,6 +34,7 @@ class BAOptions:
     static_chunk: int = 48
     ctrl_per_factor: int = 12
     max_iterations: int = 60
+    rel_tol: float = 1e-5  # stop when the error falls by less than this fraction
     fix_cameras: bool = False  # hold poses, intrinsics and sync (structure-only refinement)
 
 
@@ -252,6 +253,7 @@ def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, max_it
         if not accepted:
             return values, it, err < 1e-12 or True
         rel = (err - e) / max(err, 1e-300)
+        log.debug("GN %d: error %.6g -> %.6g (step %.3g)", it, err, e, step)
         values, err = cand, e
         if rel < rel_tol:
             return values, it, True
@@ -263,7 +265,7 @@ def optimise(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, 
     t_start = time.perf_counter()
     G = build_graph(problem, state, opts, gauge)
     err0 = G.graph.error(G.values)
-    res, iters, ok = gauss_newton(G.graph, G.values, opts.max_iterations)
+    res, iters, ok = gauss_newton(G.graph, G.values, opts.max_iterations, opts.rel_tol)
     method = "gauss-newton"
     if not ok:
         params = gtsam.LevenbergMarquardtParams()

@@ -236,9 +236,11 @@ def _spline_error(seg: SplineSegment, rob: Robust, this, values, H):
             Js[(traw < lo) | (traw > hi - 1e-9 * seg.h)] = 0.0
             H[off - 1] = Js.reshape(-1, 2)
         N = len(t)
+        W = np.zeros((N, seg.m))
+        W[np.arange(N)[:, None], loc] = B  # basis weight of each local control point
+        Hc = np.ascontiguousarray((W.T[:, :, None, None] * Jx[None]).reshape(seg.m, 2 * N, 3))
         for i in range(seg.m):
-            w = np.where(loc == i, B, 0.0).sum(axis=1)  # [N]
-            H[off + i] = (Jx * w[:, None, None]).reshape(2 * N, 3)
+            H[off + i] = Hc[i]
     return err.ravel()
 
 

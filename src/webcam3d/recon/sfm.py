@@ -46,6 +46,8 @@ class ReconOptions:
     min_register: int = 12
     ba_rounds: int = 3
     max_iterations: int = 60
+    rel_tol: float = 1e-5
+    ctrl_per_factor: int = 12
     sigma_px: float = 1.0
     loss: str = "huber"
     loss_scale: float = 2.0
@@ -66,7 +68,7 @@ class ReconOptions:
         s, d, y = self.flags
         base = dict(use_static=s, use_dynamic=d, optimise_sync=y, robust=Robust(self.sigma_px, self.loss, self.loss_scale),
                     f_prior_rel=self.f_prior_rel, k_prior=self.k_prior, pp_prior_px=self.pp_prior_px,
-                    max_iterations=self.max_iterations)
+                    max_iterations=self.max_iterations, rel_tol=self.rel_tol, ctrl_per_factor=self.ctrl_per_factor)
         base.update(kw)
         return BAOptions(**base)
 
@@ -314,9 +316,14 @@ def _refresh_structure(problem: Problem, state: State, tracks: Tracks2D, opts: R
         state.splines, state.spline_object = fit_trajectory_splines(samples, opts, scene_scale(state))
 
 
-def _ba_rounds(problem: Problem, state: State, opts: ReconOptions, gauge, rounds: int, infos: list) -> State:
+def _ba_rounds(problem: Problem, state: State, opts: ReconOptions, gauge, rounds: int, infos: list,
+               final: bool = False) -> State:
+    """BA + outlier rejection rounds; intermediate ones (final=False) stop early (as local BA
+    in incremental SfM does), the final ones converge to opts' tolerance."""
     scale = scene_scale(state)
     bo = opts.ba(motion_sigma=opts.motion_sigma_rel * scale)
+    if not final:
+        bo = replace(bo, max_iterations=min(bo.max_iterations, 10), rel_tol=max(bo.rel_tol, 1e-3))
     for r in range(rounds):
         state, info = optimise(problem, state, bo, gauge)
         # loose first, then tight
@@ -387,10 +394,9 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
         order.append(problem.names[c])
         _refresh_structure(problem, state, tracks, opts, thr)
         state = _ba_rounds(problem, state, opts, gauge, 2, ba_infos)
-    # final: re-triangulate with all cameras, then full BA rounds
+    # final BA rounds over everything (structure was last triangulated with all cameras)
     state.dynamic_inlier = np.ones(len(problem.dynamic), bool)
-    _refresh_structure(problem, state, tracks, opts, thr)
-    state = _ba_rounds(problem, state, opts, gauge, opts.ba_rounds, ba_infos)
+    state = _ba_rounds(problem, state, opts, gauge, opts.ba_rounds, ba_infos, final=True)
     covariances = marginal_covariances(state)
     if not use_d:
         # static-only: trajectories triangulated and refined with the cameras held fixed
