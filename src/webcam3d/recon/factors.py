@@ -9,8 +9,9 @@ Variables (GTSAM keys, see `keys`):
 Every factor is a `gtsam.CustomFactor` whose error function is a pure function bound with
 functools.partial; it fills Jacobians only when asked. Residuals are in pixels divided by
 `sigma_px` and carry a per-observation robust (Huber or Cauchy) weight computed inside the
-factor (iteratively reweighted, as gtsam.noiseModel.Robust does for a whole factor), so one
-factor can hold many observations without one outlier down-weighting all of them.
+factor as a square-root robust residual (0.5 |e|^2 = rho(|r|), with its exact Jacobian; see
+`robustify`), so one factor can hold many observations without one outlier down-weighting
+all of them, and Gauss-Newton minimises the true robust cost.
 """
 
 from __future__ import annotations
@@ -96,7 +97,7 @@ def project(R: Array, t: Array, intr: Array, X: Array, jac: bool = False):
 
 
 def robust_weights(r: Array, loss: str, scale: float) -> Array:
-    """Per-observation IRLS weights for residual vectors r [N x 2] (already in sigmas)."""
+    """IRLS weights rho'(s)/s of residual vectors r [N x 2] (in sigmas), for diagnostics."""
     e = np.linalg.norm(r, axis=1)
     if loss == "huber":
         return np.where(e <= scale, 1.0, scale / np.maximum(e, 1e-12))
@@ -114,10 +115,36 @@ class Robust:
     scale: float = 2.0  # in sigmas
 
 
-def _whiten(res: Array, rob: Robust) -> Array:
-    """Per-row multipliers sqrt(w)/sigma for residuals res [N x 2] in pixels."""
+def robustify(res: Array, rob: Robust) -> tuple[Array, Array]:
+    """Square-root robust residuals: e_i = g(|r_i|) r_i / |r_i| with g = sqrt(2 rho), so that
+    0.5 |e_i|^2 = rho(|r_i|) exactly, r = res / sigma. res [N x 2] pixels.
+
+    Returns e [N x 2] and M [N x 2 x 2] = de/dres, so a factor's Jacobian is M @ J(res) and
+    Gauss-Newton minimises the true robust cost (no IRLS weight lag, no cost mismatch).
+    """
     r = res / rob.sigma_px
-    return np.sqrt(robust_weights(r, rob.loss, rob.scale)) / rob.sigma_px
+    s = np.linalg.norm(r, axis=1)
+    eye = np.eye(2)[None]
+    if rob.loss in ("none", "l2"):
+        return r, np.broadcast_to(eye / rob.sigma_px, (len(r), 2, 2))
+    k = rob.scale
+    if rob.loss == "huber":
+        out = s > k
+        g = np.where(out, np.sqrt(np.maximum(2 * k * s - k * k, 0.0)), s)
+        dg = np.where(out, k / np.maximum(g, 1e-12), 1.0)
+    elif rob.loss == "cauchy":
+        rho = 0.5 * k * k * np.log1p((s / k) ** 2)
+        small = s < 1e-6 * k
+        g = np.where(small, s, np.sqrt(2 * rho))
+        dg = np.where(small, 1.0, (s / (1 + (s / k) ** 2)) / np.maximum(g, 1e-300))
+    else:
+        raise ValueError(f"unknown robust loss {rob.loss!r} (huber, cauchy, none)")
+    pos = s > 1e-12
+    ratio = np.where(pos, g / np.where(pos, s, 1.0), 1.0)
+    rhat = np.where(pos[:, None], r / np.where(pos, s, 1.0)[:, None], 0.0)
+    P = rhat[:, :, None] * rhat[:, None, :]
+    M = (dg[:, None, None] * P + ratio[:, None, None] * (eye - P)) / rob.sigma_px
+    return r * ratio[:, None], M
 
 
 # ---------------------------------------------------------------- static reprojection
@@ -141,16 +168,16 @@ def _static_error(cams: list[int], obs: Array, rob: Robust, this, values, H):
             uv = project(R, t, intr, X)
         else:
             uv, (Jp, Ji, Jx) = project(R, t, intr, X, jac=True)
-        wsc = _whiten(uv - obs[c], rob)
-        err[c] = (uv - obs[c]) * wsc[:, None]
+        e, M = robustify(uv - obs[c], rob)
+        err[c] = e
         if H is not None:
             Hp = np.zeros((C, P, 2, 6))
-            Hp[c] = Jp * wsc[:, None, None]
+            Hp[c] = M @ Jp
             Hi = np.zeros((C, P, 2, 4))
-            Hi[c] = Ji * wsc[:, None, None]
+            Hi[c] = M @ Ji
             H[2 * c] = Hp.reshape(-1, 6)
             H[2 * c + 1] = Hi.reshape(-1, 4)
-            JX[np.arange(P), c, np.arange(P)] = Jx * wsc[:, None, None]
+            JX[np.arange(P), c, np.arange(P)] = M @ Jx
     if H is not None:
         for p in range(P):
             H[2 * C + p] = JX[p].reshape(-1, 3)
@@ -218,13 +245,12 @@ def _spline_error(seg: SplineSegment, rob: Robust, this, values, H):
         uv = project(R, tr, intr, X)
     else:
         uv, (Jp, Ji, Jx) = project(R, tr, intr, X, jac=True)
-    wsc = _whiten(uv - seg.obs, rob)
-    err = (uv - seg.obs) * wsc[:, None]
+    err, M = robustify(uv - seg.obs, rob)
     if H is not None:
-        Jx = Jx * wsc[:, None, None]
+        Jx = M @ Jx
         if seg.camera is None:
-            H[0] = (Jp * wsc[:, None, None]).reshape(-1, 6)
-            H[1] = (Ji * wsc[:, None, None]).reshape(-1, 4)
+            H[0] = (M @ Jp).reshape(-1, 6)
+            H[1] = (M @ Ji).reshape(-1, 4)
         if seg.sync is None:
             V = np.einsum("nk,nkd->nd", dB, ctrl[loc])  # dX/dt
             dt = np.einsum("nij,nj->ni", Jx, V)  # [N x 2]

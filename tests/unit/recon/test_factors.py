@@ -88,24 +88,23 @@ def test_static_factor_jacobians():
         np.testing.assert_allclose(Ja, Jn, rtol=1e-4, atol=1e-5 * np.abs(Jn).max())
 
 
-def test_robust_weights_scale_rows():
-    """IRLS: the robust factor's residual and Jacobian rows are sqrt(w) times the plain ones."""
+@pytest.mark.parametrize("loss", ["huber", "cauchy"])
+def test_robust_factor_jacobians_and_cost(loss):
+    """Robust residuals: exact Jacobians (numerical check) and 0.5 |e|^2 = rho per observation."""
     rng = np.random.default_rng(4)
     v = _values(rng)
     X = np.array([v.atPoint3(F.point_key(p)) for p in range(5)])
     obs = np.stack([F.project(v.atPose3(F.pose_key(c)).rotation().matrix(), v.atPose3(F.pose_key(c)).translation(),
                               v.atVector(F.intr_key(c)), X) for c in range(2)])
     obs += rng.normal(0, 1, obs.shape) * np.array([0.5, 20])[rng.integers(0, 2, (2, 5))][..., None]
+    fac = F.static_factor([0, 1], list(range(5)), obs, F.Robust(1.5, loss, 2.0))
     plain = F.static_factor([0, 1], list(range(5)), obs, F.Robust(1.5, "none"))
-    rob = F.static_factor([0, 1], list(range(5)), obs, F.Robust(1.5, "huber", 2.0))
-    e0, e1 = plain.unwhitenedError(v), rob.unwhitenedError(v)
-    r = e0.reshape(-1, 2)
-    e0 = e0 * 1.5
-    w = F.robust_weights(r, "huber", 2.0)
-    assert (w < 1).any() and (w == 1).any()
-    np.testing.assert_allclose(e1, (r * np.sqrt(w)[:, None]).ravel())
-    for a, b in zip(analytic_jacobians(rob, v), analytic_jacobians(plain, v)):
-        np.testing.assert_allclose(a, b * np.repeat(np.sqrt(w), 2)[:, None], atol=1e-9)
+    s = np.linalg.norm(plain.unwhitenedError(v).reshape(-1, 2), axis=1)
+    assert (s > 2).any() and (s < 2).any()
+    rho = np.where(s <= 2, 0.5 * s**2, 2 * s - 2) if loss == "huber" else 2.0 * np.log1p((s / 2) ** 2)
+    np.testing.assert_allclose(0.5 * np.sum(fac.unwhitenedError(v).reshape(-1, 2) ** 2, axis=1), rho, rtol=1e-9)
+    for a, n in zip(analytic_jacobians(fac, v), numerical_jacobians(fac, v)):
+        np.testing.assert_allclose(a, n, rtol=1e-4, atol=1e-5 * max(np.abs(n).max(), 1))
 
 
 @pytest.mark.parametrize("sync", [None, (1 / 25.0, 0.3)])
@@ -115,7 +114,7 @@ def test_spline_factor_jacobians(sync):
     frames = np.arange(10, 50, 3.0)
     obs = rng.normal([320, 240], 30, (len(frames), 2))
     seg = F.SplineSegment(cam=1, spline=0, first=2, m=8, t0=0.0, h=0.5, n=12, frames=frames, obs=obs, sync=sync)
-    fac = F.spline_factor(seg, F.Robust(1.0, "none"))
+    fac = F.spline_factor(seg, F.Robust(1.0, "huber", 5.0))
     Ja, Jn = analytic_jacobians(fac, v), numerical_jacobians(fac, v)
     assert len(Ja) == 2 + (sync is None) + 8
     for a, n in zip(Ja, Jn):
