@@ -1,6 +1,10 @@
 """Reconstruction benchmark (issue 7).
 
-    PYTHONPATH=src nice -n 10 python benchmarks/reconstruction.py [twins|drone|all] [--sync gt|estimated]
+    PYTHONPATH=src nice -n 10 python benchmarks/reconstruction.py [twins|oracle|drone|all] [--sync gt|estimated]
+
+`oracle` runs the twins with perturbed ground truth standing in for tracking, sync and
+calibration (see oracle_inputs) while the matching stage is real; `twins` reads the
+workflow's own results.
 
 (1) twins: every variant of every twin from results/<twin>/variants/*/metrics.json (run the
     workflow first: snakemake --cores 2 results/<twin>/reconstruction), with the acceptance
@@ -225,9 +229,83 @@ def twins(results: Path) -> pd.DataFrame:
     return df
 
 
+# ---------------------------------------------------------------- twins with oracle upstream
+def oracle_inputs(twin_dir: Path, out: Path, seed: int = 0, f_rel: float = 0.05, dk: float = 0.05,
+                  dbeta: float = 0.1, dalpha_rel: float = 1e-3, noise_px: float = 0.5) -> dict:
+    """Stage outputs for a twin where tracking, sync and calibration are replaced by perturbed
+    ground truth (stated, not hidden): tracks = true projected object centres + noise, every
+    object associated, sync = truth with beta +- dbeta and alpha * (1 +- dalpha_rel),
+    intrinsics = truth with f * (1 +- f_rel) and k +- dk. Static matches come from the real
+    matching and verification modules (SIFT, MAGSAC++) on the twin's backgrounds."""
+    from webcam3d import matching, verification
+    from webcam3d.schemas import TRACKS
+
+    rng = np.random.default_rng(seed)
+    gt = io.read_gt_cameras(twin_dir / "ground_truth")
+    names = sorted(gt)
+    ref = names[0]
+    vis = pd.read_parquet(twin_dir / "ground_truth" / "visibility.parquet")
+    sync = {}
+    for n in names:
+        cam, fps, t0 = gt[n]
+        I = cam.intrinsics
+        io.write_json({"width": I.width, "height": I.height, "fps": fps}, out / "cams" / n / "camera.json")
+        rec = {"status": "ok", "f": I.f * (1 + rng.choice([-1, 1]) * f_rel), "cx": I.width / 2, "cy": I.height / 2,
+               "k": I.k + rng.choice([-1, 1]) * dk, "note": "oracle: ground truth perturbed"}
+        io.write_json(rec, out / "cams" / n / "calib_single.json")
+        v = vis[vis.camera == n]
+        tr = pd.DataFrame({"track_id": v.object_id.astype(np.int64), "frame": v.frame.astype(np.int64),
+                           "x": v.x + rng.normal(0, noise_px, len(v)), "y": v.y + rng.normal(0, noise_px, len(v)),
+                           "w": 0.0, "h": 0.0, "score": 1.0})
+        io.write_table(tr, out / "cams" / n / "tracks.parquet", TRACKS)
+        a, b = 1.0 / fps, t0 - gt[ref][2]
+        if n != ref:
+            a *= 1 + rng.choice([-1, 1]) * dalpha_rel
+            b += rng.choice([-1, 1]) * dbeta
+        sync[n] = {"alpha": a, "beta": b}
+    io.write_json({"reference": ref, "cameras": sync, "note": "oracle: ground truth perturbed"}, out / "sync.json")
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            pd_ = out / "pairs" / f"{a}__{b}"
+            common = sorted(set(vis[vis.camera == a].object_id) & set(vis[vis.camera == b].object_id))
+            io.write_json({"status": "ok", "associations": [[int(o), int(o)] for o in common]}, pd_ / "sync.json")
+            ia, ib = twin_dir / f"background_{a}.png", twin_dir / f"background_{b}.png"
+            if not (pd_ / "matches_sift.parquet").is_file():
+                matching.main({"presets": ["sift"], "resolutions": [None], "dedup_px": 1.5}, ia, ib,
+                              pd_ / "matches_sift.parquet", pd_ / "matches_sift.json")
+            for est in ("ransac", "magsac"):
+                verification.main({"threshold_px": 1.5}, est, pd_ / "matches_sift.parquet", ia, ib,
+                                  pd_ / f"verified_sift_{est}.parquet", pd_ / f"verified_sift_{est}.json", None,
+                                  out / "cams" / a / "calib_single.json", out / "cams" / b / "calib_single.json")
+    return {"cameras": {n: {} for n in names}, "control_points": str(twin_dir / "control_points.csv"),
+            "ground_truth": str(twin_dir / "ground_truth"), "reference": ref}
+
+
+def twins_oracle(twins_dir: Path, work: Path, names: list[str], settings: list[str]) -> pd.DataFrame:
+    from webcam3d.recon import main as recon
+
+    conf = {"matchers": ["sift"]}
+    for name in names:
+        tdir = twins_dir / name
+        if not (tdir / "ground_truth" / "visibility.parquet").is_file():
+            print(f"{name}: twin not generated under {twins_dir}, skipped", flush=True)
+            continue
+        entry = oracle_inputs(tdir, work / name)
+        for s in settings:
+            t0 = time.perf_counter()
+            recon.main(conf, entry, work / name, f"single-magsac-{s}", work / name / "variants" / f"single-magsac-{s}")
+            print(f"{name} {s}: {time.perf_counter() - t0:.1f} s", flush=True)
+        recon.choose_recommended(sorted((work / name / "variants").glob("*")), work / name / "reconstruction")
+    return twins(work)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", nargs="?", default="all", choices=["twins", "drone", "all"])
+    ap.add_argument("what", nargs="?", default="all", choices=["twins", "oracle", "drone", "all"])
+    ap.add_argument("--twins-dir", default=str(REPO / "results" / "twins"))
+    ap.add_argument("--work", default="/tmp/webcam3d_recon_oracle")
+    ap.add_argument("--names", default=",".join(TWINS))
+    ap.add_argument("--settings", default="SO,DO,SD_un,SD_sc")
     ap.add_argument("--sync", default="gt", choices=["gt", "estimated"])
     ap.add_argument("--knot", type=float, default=0.1)
     ap.add_argument("--results", default=str(REPO / "results"))
@@ -236,8 +314,11 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO if a.v else logging.WARNING, stream=sys.stderr)
     pd.set_option("display.width", 250)
     pd.set_option("display.max_columns", 30)
-    if a.what in ("twins", "all"):
-        df = twins(Path(a.results))
+    if a.what in ("twins", "oracle", "all"):
+        if a.what == "oracle":
+            df = twins_oracle(Path(a.twins_dir), Path(a.work), a.names.split(","), a.settings.split(","))
+        else:
+            df = twins(Path(a.results))
         if len(df):
             print(df.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
             rec = df[df.rec]

@@ -43,17 +43,20 @@ def triangulate_refined(state: State, cams: list[int], uv: Array) -> Array:
     return least_squares(fun, X, method="lm").x
 
 
-def e_cp(problem: Problem, state: State, control_points: pd.DataFrame) -> dict:
+def e_cp(problem: Problem, state: State, control_points: pd.DataFrame, points_out: dict | None = None) -> dict:
     """Control-point reprojection error per camera (px): each point triangulated from all
-    registered cameras that see it, reprojected into each of them."""
+    registered cameras that see it, reprojected into each of them. points_out, if given,
+    receives {point_id: X [3]} of the triangulated control points."""
     idx = {n: i for i, n in enumerate(problem.names)}
     errs: dict[str, list[float]] = {n: [] for n in problem.names}
-    for _, grp in control_points.groupby("point_id"):
+    for pid, grp in control_points.groupby("point_id"):
         cams = [idx[c] for c in grp.camera if c in idx and idx[c] in state.poses]
         if len(cams) < 2:
             continue
         uv = grp[grp.camera.isin([problem.names[c] for c in cams])][["x", "y"]].to_numpy(float)
         X = triangulate_refined(state, cams, uv)
+        if points_out is not None:
+            points_out[int(pid)] = X
         for i, c in enumerate(cams):
             e = np.linalg.norm(project(state.poses[c].R, state.poses[c].t, state.intr[c], X[None])[0] - uv[i])
             errs[problem.names[c]].append(float(e) if np.isfinite(e) else np.inf)
@@ -131,11 +134,16 @@ def _dir_angle(a: Array, b: Array) -> float:
 
 
 def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, float, float]],
-              gt_objects: pd.DataFrame | None = None, gt_points: Array | None = None,
-              trajectories: pd.DataFrame | None = None) -> dict:
+              gt_objects: pd.DataFrame | None = None, gt_points: pd.DataFrame | None = None,
+              trajectories: pd.DataFrame | None = None, cp_points: dict | None = None) -> dict:
     """Ground-truth errors. gt_cams: {name: (Camera, fps, t0)} (io.read_gt_cameras);
-    gt_objects: object_id, t (world clock), x, y, z; trajectories: object_id, t (reference
-    clock), x, y, z of this reconstruction."""
+    gt_objects: object_id, t (world clock), x, y, z; gt_points: point_id, x, y, z (true 3D
+    control points); trajectories: object_id, t (reference clock), x, y, z of this
+    reconstruction; cp_points: {point_id: X} control points triangulated by it (e_cp).
+
+    Trajectories are matched to true objects by time and position (after a camera-based
+    similarity); the 3D errors are after a similarity (Umeyama) on trajectory samples and
+    camera centres; static 3D error = triangulated control points against the true ones."""
     names = problem.names
     reg = [c for c in sorted(state.poses) if names[c] in gt_cams]
     out: dict = {"cameras": {}, "pairs": {}}
@@ -184,7 +192,7 @@ def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, f
     if gt_objects is not None and len(gt_objects):
         scene.append(gt_objects[["x", "y", "z"]].to_numpy(float))
     if gt_points is not None and len(gt_points):
-        scene.append(np.asarray(gt_points, float))
+        scene.append(gt_points[["x", "y", "z"]].to_numpy(float))
     if scene:
         S = np.concatenate(scene)
         dist = float(np.linalg.norm(S[None, ::max(1, len(S) // 2000)] - Cg[:, None], axis=2).mean())
@@ -219,12 +227,14 @@ def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, f
             if dist:
                 out["trajectory_3d_error_pct"] = 100 * float(np.median(e3)) / dist
             s, Ra, ta = s2, R2, t2
-    if gt_points is not None and len(gt_points) and state.points:
-        P = np.array(list(state.points.values()))
-        Pa = s * P @ Ra.T + ta
-        d = np.linalg.norm(Pa[:, None] - np.asarray(gt_points)[None], axis=2).min(1)
-        out["static_3d_error"] = {"median": float(np.median(d)), "mean": float(d.mean()), "n": int(len(d)),
-                                  "note": "distance to the nearest ground-truth point after alignment"}
-        if dist:
-            out["static_3d_error_pct"] = 100 * float(np.median(d)) / dist
+    if gt_points is not None and len(gt_points) and cp_points:
+        G = gt_points.set_index("point_id")
+        ids = [p for p in cp_points if p in G.index and np.isfinite(cp_points[p]).all()]
+        if ids:
+            P = np.array([cp_points[p] for p in ids])
+            d = np.linalg.norm(s * P @ Ra.T + ta - G.loc[ids, ["x", "y", "z"]].to_numpy(float), axis=1)
+            out["static_3d_error"] = {"median": float(np.median(d)), "mean": float(d.mean()), "n": int(len(d)),
+                                      "note": "triangulated control points vs their true 3D positions"}
+            if dist:
+                out["static_3d_error_pct"] = 100 * float(np.median(d)) / dist
     return out

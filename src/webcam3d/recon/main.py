@@ -55,10 +55,11 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
         return None, {"status": "failed", "reason": str(exc), "setting": opts.setting,
                       "seconds": time.perf_counter() - t0}
     st = res.state
+    cp_points: dict = {}
     metrics = {
         "status": "ok", "reason": "", "setting": opts.setting, "estimator": opts.estimator,
         "registered": res.info["registered"], "n_cameras": len(problem.cams),
-        "e_cp": ev.e_cp(problem, st, control_points) if control_points is not None else None,
+        "e_cp": ev.e_cp(problem, st, control_points, cp_points) if control_points is not None else None,
         "e_traj": ev.e_traj(problem, st) if len(problem.dynamic) else None,
         "e_static": ev.e_static(problem, st) if len(problem.static) else None,
         "sync": {problem.names[c]: {"alpha": st.sync[c][0], "beta": st.sync[c][1]} for c in st.poses},
@@ -71,7 +72,8 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
         metrics["reason"] = f"cameras not registered: {missing}"
     if gt is not None:
         traj = trajectories_table(problem, st)
-        metrics["ground_truth"] = ev.gt_errors(problem, st, gt["cameras"], gt.get("objects"), gt.get("points"), traj)
+        metrics["ground_truth"] = ev.gt_errors(problem, st, gt["cameras"], gt.get("objects"), gt.get("points"), traj,
+                                                 cp_points)
     metrics["seconds"] = time.perf_counter() - t0
     return res, metrics
 
@@ -165,8 +167,7 @@ def read_ground_truth(gt_dir: str | Path | None) -> dict | None:
     if (gt_dir / "objects.parquet").is_file():
         gt["objects"] = io.read_table(gt_dir / "objects.parquet", OBJECTS)
     if (gt_dir / "points3d.parquet").is_file():
-        P = pd.read_parquet(gt_dir / "points3d.parquet")
-        gt["points"] = P[["x", "y", "z"]].to_numpy(float)
+        gt["points"] = pd.read_parquet(gt_dir / "points3d.parquet")
     return gt
 
 

@@ -24,7 +24,7 @@ from webcam3d.schemas import CAMERAS, TRAJECTORIES  # noqa: E402
 def synth():
     gt, prob = scene(seed=0, duration=20.0)
     p = perturbed(prob, seed=1)
-    gtd = {"cameras": {c.name: (c, gt["fps"][i], gt["t0"][i]) for i, c in enumerate(gt["cameras"])}, "points": gt["points"]}
+    gtd = {"cameras": {c.name: (c, gt["fps"][i], gt["t0"][i]) for i, c in enumerate(gt["cameras"])}, "points": pd.DataFrame({"point_id": np.arange(20), **dict(zip("xyz", gt["points"][:20].T))})}
     t = np.arange(-2, 24, 0.05)
     gtd["objects"] = pd.concat([pd.DataFrame({"object_id": o, "kind": "car", "t": t, **dict(zip("xyz", trajectory(o, t).T))})
                                 for o in range(2)])
@@ -57,6 +57,7 @@ def test_setting_recovers_ground_truth(runs, setting):
         assert g["sync_error_s"] < 0.015  # initial beta was 0.05 s off
         assert m["e_traj"]["all"]["median"] < 0.6  # noise 0.3 px per coordinate
         assert g["trajectory_3d_error_pct"] < 0.1
+    assert g["static_3d_error_pct"] < 0.5 and g["static_3d_error"]["n"] == 20
     if setting in ("SO", "SD_un"):
         assert g["sync_error_s"] == pytest.approx(0.05, abs=0.01)  # sync held at its (wrong) initial value
 
