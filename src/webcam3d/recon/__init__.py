@@ -1,0 +1,12 @@
+"""Reconstruction: one GTSAM factor graph per dataset and variant `{init}-{estimator}-{setting}`.
+
+Modules: `spline` (uniform cubic B-splines), `factors` (vectorised GTSAM CustomFactors with
+analytic Jacobians and per-observation robust residuals), `geometry` (undistortion, DLT,
+essential matrix, PnP, track interpolation), `problem` (inputs and state), `ba` (graph
+building, Gauss-Newton, outlier rejection, marginals), `sfm` (incremental reconstruction),
+`evaluate` (e_cp, e_traj, ground-truth errors), `output` (tables, COLMAP description),
+`inputs` (reading the upstream stages' files), `main` (rule entry points).
+
+Settings (DESIGN.md): SO static only; DO dynamic only (sync optimised); SD_un static + dynamic
+with sync fixed; SD_sc static + dynamic with sync optimised.
+"""
