@@ -32,7 +32,7 @@ class BAOptions:
     beta_prior_s: float = 2.0  # sigma of the beta prior (s)
     motion_sigma: float = 0.0  # sigma of control-point second differences (scene units); 0 = tiny default
     static_chunk: int = 48
-    ctrl_per_factor: int = 12
+    ctrl_per_factor: int = 24
     max_iterations: int = 60
     rel_tol: float = 1e-5  # stop when the error falls by less than this fraction
     fix_cameras: bool = False  # hold poses, intrinsics and sync (structure-only refinement)
@@ -236,9 +236,15 @@ def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, max_it
     (values, iterations, converged); not converged means no step could reduce the error.
     """
     err = graph.error(values)
+    # cameras (pose, intrinsics, sync) eliminated last: structure first, as a Schur complement
+    last = [k for k in values.keys() if chr(gtsam.Symbol(k).chr()) in "xks"]
+    ordering = None
     for it in range(1, max_iterations + 1):
         try:
-            delta = graph.linearize(values).optimize()
+            lin = graph.linearize(values)
+            if ordering is None:
+                ordering = gtsam.Ordering.ColamdConstrainedLastGaussianFactorGraph(lin, last)
+            delta = lin.optimize(ordering)
         except RuntimeError as exc:  # indeterminant linear system
             log.warning("Gauss-Newton: %s", exc)
             return values, it, False

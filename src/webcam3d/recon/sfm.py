@@ -46,8 +46,8 @@ class ReconOptions:
     min_register: int = 12
     ba_rounds: int = 3
     max_iterations: int = 60
-    rel_tol: float = 1e-5
-    ctrl_per_factor: int = 12
+    rel_tol: float = 1e-4
+    ctrl_per_factor: int = 24
     sigma_px: float = 1.0
     loss: str = "huber"
     loss_scale: float = 2.0
