@@ -16,6 +16,7 @@ include: "rules/tracking.smk"
 include: "rules/matching.smk"
 include: "rules/calibration.smk"
 include: "rules/sync.smk"
+include: "rules/reconstruction.smk"
 include: "rules/summary.smk"
 
 
