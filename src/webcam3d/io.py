@@ -235,3 +235,86 @@ def read_supplied_tracks(path: str | Path) -> pd.DataFrame:
         }
     )
     return out.sort_values(["track_id", "frame"]).reset_index(drop=True)
+
+
+# ---------------------------------------------------------------- exports
+_PLY_TYPES = {"f4": "float", "f8": "double", "u1": "uchar", "i4": "int", "u4": "uint", "i1": "char", "i2": "short", "u2": "ushort"}
+
+
+def write_ply(
+    path: str | Path,
+    vertices: dict[str, np.ndarray],
+    faces: np.ndarray | None = None,
+    edges: np.ndarray | None = None,
+    comments: tuple[str, ...] = (),
+) -> Path:
+    """Binary little-endian PLY (Meshlab, CloudCompare, Open3D read it).
+
+    vertices: property name -> [N] array (x, y, z first; red, green, blue as uint8 for
+    colours; any other float/int property such as object_id or t). faces: [F x 3] vertex
+    indices (triangles). edges: [E x 2] vertex indices.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    names = list(vertices)
+    if names[:3] != ["x", "y", "z"]:
+        raise ValueError("write_ply: the first vertex properties must be x, y, z")
+    n = len(vertices["x"])
+    cols = []
+    for name in names:
+        a = np.asarray(vertices[name])
+        if a.shape != (n,):
+            raise ValueError(f"write_ply: property {name} has shape {a.shape}, expected ({n},)")
+        if name in ("red", "green", "blue"):
+            a = a.astype("<u1")
+        elif a.dtype.kind == "f":
+            a = a.astype("<f8" if name not in ("x", "y", "z") else "<f4")
+        elif a.dtype.kind in "iub":
+            a = a.astype("<i4")
+        else:
+            raise ValueError(f"write_ply: property {name} has unsupported dtype {a.dtype}")
+        cols.append(a)
+    dtype = np.dtype([(nm, c.dtype.str) for nm, c in zip(names, cols)])
+    rec = np.empty(n, dtype)
+    for nm, c in zip(names, cols):
+        rec[nm] = c
+    head = ["ply", "format binary_little_endian 1.0", *[f"comment {c}" for c in comments], f"element vertex {n}"]
+    head += [f"property {_PLY_TYPES[dtype[nm].str[1:]]} {nm}" for nm in names]
+    if faces is not None:
+        faces = np.asarray(faces, np.int64).reshape(-1, 3)
+        head += [f"element face {len(faces)}", "property list uchar int vertex_indices"]
+    if edges is not None:
+        edges = np.asarray(edges, np.int64).reshape(-1, 2)
+        head += [f"element edge {len(edges)}", "property int vertex1", "property int vertex2"]
+    head.append("end_header")
+    with path.open("wb") as fh:
+        fh.write(("\n".join(head) + "\n").encode("ascii"))
+        fh.write(rec.tobytes())
+        if faces is not None:
+            frec = np.empty(len(faces), np.dtype([("n", "u1"), ("v", "<i4", (3,))]))
+            frec["n"] = 3
+            frec["v"] = faces
+            fh.write(frec.tobytes())
+        if edges is not None:
+            fh.write(edges.astype("<i4").tobytes())
+    return path
+
+
+def read_ply_vertices(path: str | Path) -> pd.DataFrame:
+    """Vertices of a binary little-endian PLY written by write_ply (for tests and tools)."""
+    path = Path(path)
+    data = path.read_bytes()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    lines = data[:end].decode("ascii").splitlines()
+    inv = {v: k for k, v in _PLY_TYPES.items()}
+    props, n, in_vertex = [], 0, False
+    for line in lines:
+        parts = line.split()
+        if parts[:2] == ["element", "vertex"]:
+            n, in_vertex = int(parts[2]), True
+        elif parts and parts[0] == "element":
+            in_vertex = False
+        elif in_vertex and parts[0] == "property":
+            props.append((parts[2], "<" + inv[parts[1]]))
+    rec = np.frombuffer(data, np.dtype(props), count=n, offset=end)
+    return pd.DataFrame({nm: rec[nm] for nm, _ in props})

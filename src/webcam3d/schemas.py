@@ -76,3 +76,9 @@ TRAJECTORIES = TableSchema("trajectories", {"object_id": "i", "t": "f", "x": "f"
 """Reconstructed 3D trajectories, t in seconds on the reference clock."""
 
 ALL = {s.name: s for s in (FRAMES, TRACKS, OBJECTS, CONTROL_POINTS, MATCHES, CAMERAS, TRAJECTORIES)}
+
+RECORDING = TableSchema("recording", {"segment": "i", "frame": "i", "wall_time": "f"})
+"""Per-frame receive times of a stream recording (webcam3d.record): frame = index within the
+mp4 segment, wall_time = Unix seconds on the recording machine's clock. Extra columns:
+index (frame number over the whole recording), connection (0 = first connection)."""
+ALL[RECORDING.name] = RECORDING
