@@ -10,6 +10,7 @@ rule frames:
         camera="results/{ds}/cams/{cam}/camera.json",
     log:
         "logs/{ds}/frames/{cam}.log",
+    cache: True
     params:
         camera=camera_entry,
         conf=config["frames"],
