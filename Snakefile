@@ -12,7 +12,9 @@ configfile: "config/datasets.yaml"
 include: "rules/common.smk"
 include: "rules/synth.smk"
 include: "rules/frames.smk"
+include: "rules/report.smk"
 include: "rules/summary.smk"
+include: "rules/record.smk"
 
 
 rule all:

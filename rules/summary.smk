@@ -19,11 +19,13 @@ rule dataset_info:
 rule all_datasets:
     input:
         datasets=all_datasets_inputs,
+        reports=expand("results/{ds}/report.html", ds=DATASETS),
     output:
         directory("results/all_datasets"),
     log:
         "logs/all_datasets.log",
     params:
-        code=code_version("summary", "io"),
+        gt_dirs=all_gt_dirs,
+        code=code_version("summary", "io", "report", "camera"),
     script:
         "../workflow/scripts/all_datasets.py"

@@ -1,0 +1,12 @@
+"""Rule adapter: the self-contained HTML report of one dataset."""
+import logging
+import time
+from pathlib import Path
+
+from webcam3d import report
+
+logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
+t = time.time()
+ds_dir = Path(snakemake.input.dataset).parent
+report.dataset_report(ds_dir, snakemake.output[0], name=snakemake.wildcards.ds, gt_dir=snakemake.params.gt_dir)
+logging.info("wrote %s in %.1f s", snakemake.output[0], time.time() - t)
