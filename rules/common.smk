@@ -7,7 +7,7 @@ sys.path.insert(0, str(Path(workflow.basedir) / "src"))
 
 from webcam3d import config as w3c
 from webcam3d.provenance import code_version
-from webcam3d.cache import setup_output_cache
+from webcam3d.cache import check_writable, setup_output_cache
 
 try:
     config = w3c.validate(
@@ -18,6 +18,10 @@ try:
 except w3c.ConfigError as exc:
     sys.exit(f"webcam3d: configuration error: {exc}")
 
+try:
+    check_writable(Path.cwd())
+except OSError as exc:
+    sys.exit(f"webcam3d: {exc}")
 setup_output_cache(Path.cwd())  # --cache (workflow/profiles/default) needs a location
 
 TWINS = {ds: e["twin"] for ds, e in DATASETS.items() if e["twin"]}

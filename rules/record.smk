@@ -1,9 +1,11 @@
 # Ingest: record the live streams listed under `recordings:` in the config into
 # recordings/{name}/ (mp4 segments + per-frame wall-clock times, webcam3d.record).
-# A recording is irreplaceable user data: the output is protected, so Snakemake never deletes
-# or re-records it (remove it by hand to record again). Not part of `all`: ask for it, e.g.
-#   snakemake --cores 2 --config 'recordings={harbour: {url: "http://cam/x.mjpg", duration: 600}}' \
-#       recordings/harbour
+# A recording is irreplaceable user data, so Snakemake never owns (and never deletes) it: the
+# declared output is only the marker recorded.json; segments/, timestamps.* and recording.json
+# beside it are not outputs. Forcing the rule again (-F/-R, even as root, who ignores the
+# write protection) fails with "already holds a recording" instead of recording over it.
+# Not part of `all`: ask for it, e.g. with `recordings: {harbour: {url: ..., duration: 600}}`
+# in my.yaml:   snakemake --cores 1 --configfile my.yaml recordings/harbour/recorded.json
 
 
 def recording_entry(wc):
@@ -12,7 +14,7 @@ def recording_entry(wc):
 
 rule record:
     output:
-        protected(directory("recordings/{name}")),
+        protected("recordings/{name}/recorded.json"),
     params:
         entry=recording_entry,
     wildcard_constraints:
@@ -25,4 +27,4 @@ rule record:
 
 rule recordings:
     input:
-        expand("recordings/{name}", name=config.get("recordings", {})),
+        expand("recordings/{name}/recorded.json", name=config.get("recordings", {})),

@@ -11,15 +11,18 @@ chose a location. Library code; called from rules/common.smk (no snakemake impor
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 ENVVAR = "SNAKEMAKE_OUTPUT_CACHE"
 DEFAULT = Path(".cache") / "snakemake"
 
 
-def setup_output_cache(workdir: str | Path) -> Path:
+def setup_output_cache(workdir: str | Path) -> Path | None:
     """Make SNAKEMAKE_OUTPUT_CACHE an absolute, existing, writable directory and return it.
 
+    Returns None (with a warning, and the variable unset, so `--cache` only warns) when the
+    directory cannot be created or written, e.g. a read-only working directory.
     Unset -> <workdir>/.cache/snakemake. Relative -> made absolute against workdir (cached
     outputs are symlinks into the cache, so the target must be absolute). Storage URIs
     (containing "://") are left alone for Snakemake's storage plugins.
@@ -32,9 +35,27 @@ def setup_output_cache(workdir: str | Path) -> Path:
         path = Path(workdir).resolve() / path
     try:
         path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".write-test-{os.getpid()}"
+        probe.touch()
+        probe.unlink()
     except OSError as exc:
-        raise OSError(f"{path}: cannot create the output cache directory ({exc.strerror}); set {ENVVAR}") from exc
-    if not os.access(path, os.W_OK):
-        raise OSError(f"{path}: output cache directory is not writable; set {ENVVAR} to another directory")
+        warnings.warn(f"{path}: output cache not usable ({exc.strerror}); running without the cache "
+                      f"(set {ENVVAR} to a writable directory)", stacklevel=2)
+        os.environ.pop(ENVVAR, None)
+        return None
     os.environ[ENVVAR] = str(path)
     return path
+
+
+def check_writable(workdir: str | Path) -> Path:
+    """Raise OSError with a one-line reason when results cannot be written under `workdir`
+    (read-only file system, no permission), before any job starts."""
+    workdir = Path(workdir).resolve()
+    probe = workdir / f".webcam3d-write-test-{os.getpid()}"
+    try:
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise OSError(f"{workdir}: output directory is not writable ({exc.strerror}); "
+                      "run from (or pass --directory) a writable directory") from None
+    return workdir

@@ -59,6 +59,21 @@ properties:
     properties:
       n_samples: {type: integer, minimum: 3, default: 60}
       min_frames: {type: integer, minimum: 2, default: 10}
+  recordings:
+    type: object
+    default: {}
+    description: "live streams to record with `snakemake recordings/<name>` (rules/record.smk, webcam3d.record)"
+    propertyNames: {pattern: "^[A-Za-z0-9_-]+$"}
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      required: [url, duration]
+      properties:
+        url: {type: string, pattern: "^(https?|rtsp|file)://", description: "http(s)://, rtsp:// or file:// URL OpenCV/FFmpeg can open"}
+        duration: {type: number, exclusiveMinimum: 0, description: seconds to record}
+        segment: {type: number, exclusiveMinimum: 0, default: 300, description: mp4 segment length (s)}
+        fps: {type: number, exclusiveMinimum: 0, description: nominal fps written into the mp4 (default the stream's)}
+        reconnect_wait: {type: number, minimum: 0, default: 1.0, description: seconds between reconnect attempts}
   datasets:
     type: object
     default: {}

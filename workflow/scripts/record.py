@@ -1,6 +1,8 @@
 """Rule `record`: one stream URL -> recordings/{name}/ (webcam3d.record)."""
 
 import logging
+import shutil
+from pathlib import Path
 
 from webcam3d.record import RecordConf, record
 
@@ -12,4 +14,5 @@ conf = RecordConf(
     fps=e.get("fps"),
     reconnect_wait_s=e.get("reconnect_wait", 1.0),
 )
-record(e["url"], snakemake.output[0], conf)
+out = record(e["url"], Path(snakemake.output[0]).parent, conf)
+shutil.copy(out / "recording.json", snakemake.output[0])
