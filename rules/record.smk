@@ -8,23 +8,19 @@
 # in my.yaml:   snakemake --cores 1 --configfile my.yaml recordings/harbour/recorded.json
 
 
-def recording_entry(wc):
-    return config.get("recordings", {})[wc.name]
-
-
 rule record:
     output:
         protected("recordings/{name}/recorded.json"),
-    params:
-        entry=recording_entry,
-    wildcard_constraints:
-        name="[A-Za-z0-9_-]+",
     log:
         "logs/record/{name}.log",
+    wildcard_constraints:
+        name="[A-Za-z0-9_-]+",
+    params:
+        entry=recording_entry,
     script:
         "../workflow/scripts/record.py"
 
 
 rule recordings:
     input:
-        expand("recordings/{name}/recorded.json", name=config.get("recordings", {})),
+        recording_targets(),

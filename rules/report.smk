@@ -1,16 +1,5 @@
 # Reports: results/{ds}/report.html, self-contained (webcam3d.report). The index of all
 # datasets (results/all_datasets/index.html) is written by rule all_datasets.
-from types import SimpleNamespace
-
-
-def report_gt_dir(wc):
-    """The dataset's ground-truth folder (twins: generated; user datasets: optional)."""
-    e = DATASETS[wc.ds]
-    return f"{e['twin_dir']}/ground_truth" if e["twin"] else e.get("ground_truth")
-
-
-def all_gt_dirs(wc):
-    return {ds: report_gt_dir(SimpleNamespace(ds=ds)) for ds in DATASETS}
 
 
 rule report:
@@ -18,6 +7,7 @@ rule report:
         dataset="results/{ds}/dataset.json",
         cameras=per_camera("results/{ds}/cams/{cam}/camera.json"),
         manifest=twin_manifest,
+        stages=report_stage_inputs,
     output:
         report(
             "results/{ds}/report.html",
@@ -26,10 +16,10 @@ rule report:
             subcategory="{ds}",
             labels={"dataset": "{ds}", "page": "report"},
         ),
+    log:
+        "logs/{ds}/report.log",
     params:
         gt_dir=report_gt_dir,
         code=code_version("report", "camera"),
-    log:
-        "logs/{ds}/report.log",
     script:
         "../workflow/scripts/report.py"

@@ -10,7 +10,7 @@ import pandas as pd
 
 from recon_fixture import make_recon_dir, scene
 from webcam3d.io import camera_record, write_json, write_table
-from webcam3d.schemas import MATCHES, OBJECTS
+from webcam3d.schemas import MATCHES, MATCHING_SUMMARY, OBJECTS
 
 
 def make_dataset_dir(root: Path, ds: str = "demo", stages: tuple[str, ...] = ("calib", "matches", "sync", "recon")) -> tuple[Path, Path]:
@@ -50,6 +50,10 @@ def make_dataset_dir(root: Path, ds: str = "demo", stages: tuple[str, ...] = ("c
         ub, _ = cams[1].project(X)
         write_table(pd.DataFrame({"xa": ua[:, 0], "ya": ua[:, 1], "xb": ub[:, 0], "yb": ub[:, 1],
                                   "score": rng.uniform(0.5, 1, len(X))}), p / "verified_sift_magsac.parquet", MATCHES)
+        write_table(pd.DataFrame({"pair": ["cam0__cam1"] * 2, "matcher": ["sift", "learned"], "estimator": ["magsac"] * 2,
+                                  "tentative": [120, 80], "verified": [60, 0], "status": ["ok", "failed"],
+                                  "confidence": [0.97, 0.0], "reason": ["", "too few inliers"]}),
+                    d / "matching.parquet", MATCHING_SUMMARY)
     if "sync" in stages:
         beta = np.linspace(-5, 5, 101)
         write_json({"status": "ok", "reason": "", "alpha": 25 / 15, "beta": 1.3, "score": 0.82,

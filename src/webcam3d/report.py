@@ -248,7 +248,43 @@ def dataset_section(c: dict) -> str:
     )
 
 
+def gt_match_errors(c: dict, pair: str, df) -> tuple[float | None, float | None]:
+    """(median Sampson error in px, % of matches under 2 px) of a match table against the
+    ground-truth cameras: undistort with the true intrinsics, Sampson distance to the true F."""
+    from webcam3d.camera import fundamental_from_cameras, sampson_distance
+    from webcam3d.io import camera_from_record
+
+    a, b = pair.split("__")
+    if df is None or not len(df) or a not in c["gt"] or b not in c["gt"]:
+        return None, None
+    try:
+        ca, _, _ = camera_from_record(a, c["gt"][a])
+        cb, _, _ = camera_from_record(b, c["gt"][b])
+    except Exception:  # noqa: BLE001 - other models: no GT column
+        return None, None
+    xa = ca.intrinsics.undistort_pixels(df[["xa", "ya"]].to_numpy(float))
+    xb = cb.intrinsics.undistort_pixels(df[["xb", "yb"]].to_numpy(float))
+    e = sampson_distance(fundamental_from_cameras(ca, cb), xa, xb)
+    return float(np.median(e)), float(np.mean(e < 2.0) * 100)
+
+
 def matching_section(c: dict) -> str:
+    summary = c["dir"] / "matching.parquet"
+    if summary.is_file():
+        t = pd.read_parquet(summary)
+        rows = []
+        for r in t.itertuples():
+            df = c["pair_tables"].get(r.pair, {}).get(f"verified_{r.matcher}_{r.estimator}")
+            med, frac = gt_match_errors(c, r.pair, df)
+            ratio = r.verified / r.tentative * 100 if r.tentative else None
+            rows.append([r.pair, r.matcher, r.estimator, r.tentative, r.verified, ratio,
+                         _status_cell({"status": r.status, "reason": r.reason}), r.confidence, med, frac])
+        return ('<section id="matching"><h2>Matching</h2>'
+                + _table("matching-table", ["pair", "matcher", "estimator", "tentative", "verified", "inliers (%)", "status",
+                                            "confidence", "GT Sampson median (px)", "GT-consistent (%)"], rows,
+                         gt_cols={"GT Sampson median (px)", "GT-consistent (%)"}, raw={6})
+                + _src(summary, c["dir"] / "pairs/*/verified_*.parquet", c["gt_dir"] and Path(c["gt_dir"]) / "cameras.json")
+                + _matches_figures(c) + "</section>")
     rows = []
     for p in c["pairs"]:
         tabs = c["pair_tables"].get(p, {})
@@ -275,6 +311,8 @@ def _matches_figures(c: dict, max_lines: int = 150) -> str:
     out = []
     d = c["dir"]
     for p, tabs in c["pair_tables"].items():
+        if any((d / "pairs" / p).glob("verified_*.png")):
+            continue  # the verification stage drew its own figure (embedded under figures)
         a, b = p.split("__")
         ia, ib = (cv2.imread(str(d / "cams" / x / "background.png")) for x in (a, b))
         if ia is None or ib is None:
@@ -600,11 +638,18 @@ def stage_status(c: dict) -> dict[str, str]:
         s = "failed" if "failed" in sts else "unreliable" if "unreliable" in sts else "ok"
         return s if len(present) == len(recs) else f"{s} ({len(present)}/{len(recs)})"
 
-    matching = [any(c["pair_tables"].get(p, {})) or None for p in c["pairs"]]
+    summary = c["dir"] / "matching.parquet"
+    if summary.is_file():
+        t = pd.read_parquet(summary)
+        rank = {"ok": 0, "unreliable": 1, "failed": 2}
+        best = {p: min(g.status, key=lambda s: rank.get(s, 3)) for p, g in t.groupby("pair")}
+        matching = [{"status": best[p]} if p in best else None for p in c["pairs"]]
+    else:
+        matching = [{"status": "ok"} if any(c["pair_tables"].get(p, {})) else None for p in c["pairs"]]
     return {
         "frames": agg(c["camera_info"].values()),
         "calibration": agg(c["calib_single"].values()),
-        "matching": agg({"status": "ok"} if m else None for m in matching),
+        "matching": agg(matching),
         "sync": agg(c["pair_json"].get(p, {}).get("sync") for p in c["pairs"]),
         "reconstruction": agg([c["recon_metrics"]]),
     }

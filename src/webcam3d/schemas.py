@@ -77,6 +77,17 @@ TRAJECTORIES = TableSchema("trajectories", {"object_id": "i", "t": "f", "x": "f"
 
 ALL = {s.name: s for s in (FRAMES, TRACKS, OBJECTS, CONTROL_POINTS, MATCHES, CAMERAS, TRAJECTORIES)}
 
+MATCHING_SUMMARY = TableSchema(
+    "matching_summary",
+    {"pair": "U", "matcher": "U", "estimator": "U", "tentative": "i", "verified": "i", "status": "U",
+     "confidence": "f", "reason": "U"},
+)
+"""One row per camera pair, matcher and estimator (paper Table 2 layout): tentative and
+verified match counts, reliability status/confidence/reason of the verification."""
+
+ALL = {s.name: s for s in (FRAMES, TRACKS, OBJECTS, CONTROL_POINTS, MATCHES, CAMERAS, TRAJECTORIES,
+                           MATCHING_SUMMARY)}
+
 RECORDING = TableSchema("recording", {"segment": "i", "frame": "i", "wall_time": "f"})
 """Per-frame receive times of a stream recording (webcam3d.record): frame = index within the
 mp4 segment, wall_time = Unix seconds on the recording machine's clock. Extra columns:

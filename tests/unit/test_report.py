@@ -57,7 +57,10 @@ def test_numbers_come_from_files(site):
     assert "525.0" in t and "5" in t  # cam0 single-view f (1.05 x 500) and its 5 % error vs GT
     assert "no lines found" in t  # failed stage shows status and reason
     assert "1.25" in t and "0.05" in t  # GT offset from cameras.json t0, estimate error 1.3 - 1.25
-    assert "verified_sift_magsac" in t and " 60 " in t  # match table rows
+    m = (full / "report.html").read_text().split('id="matching-table"', 1)[1].split("</table>", 1)[0]
+    assert "120" in m and "60" in m and "50" in m  # tentative, verified, inlier % from matching.parquet
+    assert "too few inliers" in m  # the failed matcher's reason
+    assert "100" in m  # exact projections: all verified matches agree with the GT fundamental matrix
 
 
 def test_missing_stages_say_not_run(site):

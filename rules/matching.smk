@@ -1,0 +1,63 @@
+# Per camera pair: tentative static matches (SIFT, learned) and their robust verification
+# (RANSAC, MAGSAC++) with a reliability status. Logic in webcam3d.matching / .verification.
+
+
+wildcard_constraints:
+    matcher="sift|learned",
+    estimator="ransac|magsac",
+
+
+rule match_pair:
+    input:
+        unpack(pair_backgrounds),
+        unpack(pair_extra_frames),
+    output:
+        matches="results/{ds}/pairs/{pair}/matches_{matcher}.parquet",
+        info="results/{ds}/pairs/{pair}/matches_{matcher}.json",
+    log:
+        "logs/{ds}/matching/{pair}_{matcher}.log",
+    benchmark:
+        "logs/benchmark/{ds}/matching/{pair}_{matcher}.tsv"
+    threads: 2
+    params:
+        conf=matcher_conf,
+        extra_frames=config["matching"]["extra_frames"],
+        code=code_version("matching", "io", "schemas"),
+    script:
+        "../workflow/scripts/match_pair.py"
+
+
+rule verify_pair:
+    input:
+        unpack(pair_backgrounds),
+        unpack(pair_calibration),
+        matches="results/{ds}/pairs/{pair}/matches_{matcher}.parquet",
+    output:
+        verified="results/{ds}/pairs/{pair}/verified_{matcher}_{estimator}.parquet",
+        record="results/{ds}/pairs/{pair}/verified_{matcher}_{estimator}.json",
+        figure=report(
+            "results/{ds}/pairs/{pair}/verified_{matcher}_{estimator}.png",
+            caption="../workflow/report/verified_matches.rst",
+            category="Matching",
+            subcategory="{ds}",
+        ),
+    log:
+        "logs/{ds}/verification/{pair}_{matcher}_{estimator}.log",
+    params:
+        conf=config["verification"],
+        code=code_version("verification", "matching", "io", "schemas", "camera"),
+    script:
+        "../workflow/scripts/verify_pair.py"
+
+
+rule matching_summary:
+    input:
+        records=matching_summary_inputs,
+    output:
+        "results/{ds}/matching.parquet",
+    log:
+        "logs/{ds}/matching_summary.log",
+    params:
+        code=code_version("verification", "io", "schemas"),
+    script:
+        "../workflow/scripts/matching_summary.py"
