@@ -172,6 +172,7 @@ figcaption{font-size:11px;color:#556}
 canvas{border:1px solid #dde2e8;background:#fbfcfd;cursor:grab}
 .legend span{display:inline-block;margin-right:14px;font-size:12px}
 a{color:#1f5fa8}
+td:has(.reason){white-space:normal;max-width:360px;text-align:left}
 """
 
 
@@ -184,7 +185,7 @@ def _status_cell(rec: dict | None) -> str:
         return f'<span class="notrun">{NOT_RUN}</span>'
     st = str(rec.get("status", "ok"))
     reason = rec.get("reason") or ""
-    return f'<span class="status-{html.escape(st)}">{html.escape(st)}</span>' + (f" – {html.escape(str(reason))}" if reason else "")
+    return f'<span class="status-{html.escape(st)}">{html.escape(st)}</span>' + (f' <span class="reason">– {html.escape(str(reason))}</span>' if reason else "")
 
 
 def _table(tid: str, cols: list[str], rows: list[list[Any]], gt_cols: set[str] = frozenset(), raw: set[int] = frozenset()) -> str:
