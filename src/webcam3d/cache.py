@@ -18,8 +18,8 @@ ENVVAR = "SNAKEMAKE_OUTPUT_CACHE"
 DEFAULT = Path(".cache") / "snakemake"
 
 
-def setup_output_cache(workdir: str | Path) -> Path | None:
-    """Make SNAKEMAKE_OUTPUT_CACHE an absolute, existing, writable directory and return it.
+def setup_output_cache(workdir: str | Path) -> str | None:
+    """Make SNAKEMAKE_OUTPUT_CACHE an absolute, existing, writable directory; return its value.
 
     Returns None (with a warning, and the variable unset, so `--cache` only warns) when the
     directory cannot be created or written, e.g. a read-only working directory.
@@ -29,7 +29,7 @@ def setup_output_cache(workdir: str | Path) -> Path | None:
     """
     value = os.environ.get(ENVVAR, "")
     if "://" in value:
-        return Path(value)
+        return value
     path = Path(value) if value else DEFAULT
     if not path.is_absolute():
         path = Path(workdir).resolve() / path
@@ -44,7 +44,7 @@ def setup_output_cache(workdir: str | Path) -> Path | None:
         os.environ.pop(ENVVAR, None)
         return None
     os.environ[ENVVAR] = str(path)
-    return path
+    return str(path)
 
 
 def check_writable(workdir: str | Path) -> Path:

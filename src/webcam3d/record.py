@@ -35,6 +35,7 @@ from urllib.parse import unquote, urlsplit, urlunsplit
 import cv2
 import numpy as np
 import pandas as pd
+from tqdm import tqdm
 
 from webcam3d.io import InputError, read_json, read_table, write_json, write_table
 from webcam3d.schemas import RECORDING
@@ -188,6 +189,7 @@ def record(
     failures: list[str] = []
     n = 0
     csv_path = out / "timestamps.csv"
+    bar = tqdm(total=round(conf.duration_s), unit="s", desc=f"recording {redact_url(url)}", disable=None)
     with csv_path.open("w", newline="") as fh:
         table = csv.writer(fh)
         table.writerow(["index", "segment", "frame", "wall_time", "connection"])
@@ -229,6 +231,8 @@ def record(
                         table.writerow([n, segs.index, j, f"{now:.6f}", connections - 1])
                         fh.flush()
                         n += 1
+                        bar.update(max(0, min(round(now - start), bar.total) - bar.n))
+                        bar.set_postfix(frames=n, reconnects=reconnects, refresh=False)
                         if is_file and conf.realtime_files:
                             t_next = t_open + n / fps
                             time.sleep(max(0.0, min(t_next - clock(), deadline - clock())))
@@ -246,6 +250,7 @@ def record(
             failures.append(f"{clock() - start:.1f}s: interrupted by the user")
             log.warning("interrupted; closing the recording")
     segs.close()
+    bar.close()
 
     df = pd.read_csv(csv_path)
     df = df.astype({"index": "int64", "segment": "int64", "frame": "int64", "wall_time": "float64"})
