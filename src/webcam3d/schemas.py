@@ -85,11 +85,34 @@ MATCHING_SUMMARY = TableSchema(
 """One row per camera pair, matcher and estimator (paper Table 2 layout): tentative and
 verified match counts, reliability status/confidence/reason of the verification."""
 
-ALL = {s.name: s for s in (FRAMES, TRACKS, OBJECTS, CONTROL_POINTS, MATCHES, CAMERAS, TRAJECTORIES,
-                           MATCHING_SUMMARY)}
+
+VISIBILITY = TableSchema(
+    "visibility",
+    {
+        "camera": "U",
+        "frame": "i",
+        "object_id": "i",
+        "x": "f",
+        "y": "f",
+        "x0": "f",
+        "y0": "f",
+        "x1": "f",
+        "y1": "f",
+        "visible_fraction": "f",
+    },
+)
+"""Synthetic ground truth: objects drawn in each frame of each camera. x, y: projected centre
+(distorted px); x0 y0 x1 y1: bbox of the visible rendered mask (pixel edges, NaN when fully
+occluded); visible_fraction: visible sub-pixel samples / samples the object would cover with
+no occluders (in-image part). Extra column `pixels`: visible area in pixels."""
+
+POINTS3D = TableSchema("points3d", {"point_id": "i", "x": "f", "y": "f", "z": "f"})
+"""Synthetic ground truth: 3D positions (world, m) of the control points."""
 
 RECORDING = TableSchema("recording", {"segment": "i", "frame": "i", "wall_time": "f"})
 """Per-frame receive times of a stream recording (webcam3d.record): frame = index within the
 mp4 segment, wall_time = Unix seconds on the recording machine's clock. Extra columns:
 index (frame number over the whole recording), connection (0 = first connection)."""
-ALL[RECORDING.name] = RECORDING
+
+# Every schema above, by name. Computed so that adding a schema is a one-place change.
+ALL = {v.name: v for v in list(globals().values()) if isinstance(v, TableSchema)}
