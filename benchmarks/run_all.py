@@ -18,6 +18,7 @@ import argparse
 import json
 import os
 import re
+import shutil
 import resource
 import subprocess
 import sys
@@ -134,6 +135,8 @@ def main() -> None:
     a = ap.parse_args()
     wd = (a.workdir or Path(tempfile.mkdtemp(prefix="webcam3d-bench-"))).resolve()
     wd.mkdir(parents=True, exist_ok=True)
+    # the Snakefile's `configfile:` paths are relative to the working directory
+    shutil.copytree(REPO / "config", wd / "config", dirs_exist_ok=True)
     configs = [c.resolve() for c in a.configfile]
     target = a.target
     if a.tiny:
