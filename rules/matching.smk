@@ -16,8 +16,7 @@ rule match_pair:
         info="results/{ds}/pairs/{pair}/matches_{matcher}.json",
     log:
         "logs/{ds}/matching/{pair}_{matcher}.log",
-    benchmark:
-        "logs/benchmark/{ds}/matching/{pair}_{matcher}.tsv"
+    cache: True
     threads: 2
     params:
         conf=matcher_conf,
