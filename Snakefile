@@ -18,6 +18,8 @@ include: "rules/calibration.smk"
 include: "rules/sync.smk"
 include: "rules/reconstruction.smk"
 include: "rules/summary.smk"
+include: "rules/report.smk"
+include: "rules/record.smk"
 
 
 rule all:

@@ -7,6 +7,7 @@ sys.path.insert(0, str(Path(workflow.basedir) / "src"))
 
 from webcam3d import config as w3c
 from webcam3d.provenance import code_version
+from webcam3d.cache import check_writable, setup_output_cache
 
 try:
     config = w3c.validate(
@@ -16,6 +17,12 @@ try:
     DATASETS = w3c.resolve_datasets(config)
 except w3c.ConfigError as exc:
     sys.exit(f"webcam3d: configuration error: {exc}")
+
+try:
+    check_writable(Path.cwd())
+except OSError as exc:
+    sys.exit(f"webcam3d: {exc}")
+setup_output_cache(Path.cwd())  # --cache (workflow/profiles/default) needs a location
 
 TWINS = {ds: e["twin"] for ds, e in DATASETS.items() if e["twin"]}
 
@@ -276,3 +283,37 @@ def recon_variants(wc):
     return [
         f"results/{wc.ds}/variants/{v}" for v in config["reconstruction"]["variants"]
     ]
+
+
+# ---- reports (rules/report.smk)
+def gt_dir_of(ds):
+    """The dataset's ground-truth folder (twins: generated; user datasets: optional)."""
+    e = DATASETS[ds]
+    return f"{e['twin_dir']}/ground_truth" if e["twin"] else e.get("ground_truth")
+
+
+def report_gt_dir(wc):
+    return gt_dir_of(wc.ds)
+
+
+def all_gt_dirs(wc):
+    return {ds: gt_dir_of(ds) for ds in DATASETS}
+
+
+def report_stage_inputs(wc):
+    """The stage outputs a dataset's report reads, for the stages this workflow has (so the
+    report is rebuilt when they change); stages not in the workflow show "not run"."""
+    names = {r.name for r in workflow.rules}
+    out = []
+    if "matching_summary" in names:
+        out.append(f"results/{wc.ds}/matching.parquet")
+    return out
+
+
+# ---- ingest (rules/record.smk)
+def recording_entry(wc):
+    return config.get("recordings", {})[wc.name]
+
+
+def recording_targets():
+    return [f"recordings/{name}/recorded.json" for name in config.get("recordings", {})]

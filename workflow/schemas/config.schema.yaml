@@ -116,6 +116,22 @@ properties:
     $ref: "#/definitions/tracking"
     default: {}
     description: global tracker settings (overridden by datasets.<ds>.tracking, then datasets.<ds>.cameras.<cam>.tracking)
+
+  recordings:
+    type: object
+    default: {}
+    description: "live streams to record with `snakemake recordings/<name>` (rules/record.smk, webcam3d.record)"
+    propertyNames: {pattern: "^[A-Za-z0-9_-]+$"}
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      required: [url, duration]
+      properties:
+        url: {type: string, pattern: "^(https?|rtsp|file)://", description: "http(s)://, rtsp:// or file:// URL OpenCV/FFmpeg can open"}
+        duration: {type: number, exclusiveMinimum: 0, description: seconds to record}
+        segment: {type: number, exclusiveMinimum: 0, default: 300, description: mp4 segment length (s)}
+        fps: {type: number, exclusiveMinimum: 0, description: nominal fps written into the mp4 (default the stream's)}
+        reconnect_wait: {type: number, minimum: 0, default: 1.0, description: seconds between reconnect attempts}
   matching:
     type: object
     additionalProperties: false
