@@ -155,8 +155,8 @@ def cases(tmp: Path):
         return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, a, b]
 
     def no_motion(wd):
-        a = video(wd / "still0.mp4", motion=False)
-        b = video(wd / "still1.mp4", motion=False, seed=1)
+        a = video(wd / "still0.mp4", motion=False)  # both cameras see the same static scene
+        b = video(wd / "still1.mp4", motion=False)
         cfg = two_cams(wd, a, b)
         return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, a, b]
 
@@ -201,7 +201,7 @@ def cases(tmp: Path):
         c("too few frames (3)", few),
         c("a single camera", single),
         c("two cameras with no overlap (different scenes)", no_overlap),
-        c("videos with no motion", no_motion),
+        c("videos with no motion (same static scene)", no_motion),
         c("dataset name with odd characters (`my harbour!`)", odd_ds),
         c("camera name with odd characters (`cam_0`)", odd_cam),
         c("read-only output directory", readonly),
