@@ -8,6 +8,11 @@ frames:
   n_samples: 60              # frames sampled evenly over each video (background, matching)
   min_frames: 10             # a video with fewer frames is rejected with a clear error
 
+tracking:                    # per camera 2D tracks (webcam3d.tracking); override per dataset
+  preset: mog2               # with datasets.<ds>.tracking or per camera with
+                             # datasets.<ds>.cameras.<cam>.tracking; presets mog2 | knn | csrt,
+                             # any webcam3d.tracking.TrackerConf key may be set (e.g. max_gap: 10)
+
 matching:                    # per pair tentative matches (rules/matching.smk, webcam3d.matching)
   dedup_px: 1.5              # pooled matches closer than this in both images count once
   extra_frames: 0            # also match this many sampled video frames per pair (pooled)
@@ -16,7 +21,7 @@ matching:                    # per pair tentative matches (rules/matching.smk, w
     resolutions: [null]      # long image side per scale (null = original size), pooled
   learned:                   # the `learned` matcher (ALIKED+LightGlue default, weights offline)
     presets: [aliked+lightglue]
-    resolutions: [1024]
+    resolutions: [null]      # original size: 1024 px loses small overlaps (benchmarks/matching.py)
 
 verification:                # per pair F + reliability (webcam3d.verification)
   threshold_px: 1.5          # RANSAC inlier threshold / MAGSAC++ max sigma, original pixels
@@ -31,7 +36,83 @@ verification:                # per pair F + reliability (webcam3d.verification)
     max_log10_nfa: -2.0      # a-contrario: expected false alarms of the inlier count
     min_hull_fraction: 0.02  # robust convex hull of inliers / image area, each image
     grid: 8
-    min_grid_cells: 6        # grid cells holding >= 2 inliers, each image
+    min_grid_cells: 4        # grid cells holding >= 2 inliers, each image
     n_bootstrap: 6
     bootstrap_fraction: 0.7
     min_stability: 0.6       # mean Jaccard of bootstrap inlier sets
+
+calibration:                 # self-calibration (rules/calibration.smk, webcam3d.calib)
+  matcher: learned           # verified matches that feed two-view calibration: matcher ...
+  estimator: magsac          # ... and estimator (falls back to the tentative matches when not ok)
+  anchor_single: true        # two-view: when F gives no stable pair of focals, keep a camera's
+                             # single-view focal (status ok) and take the other one from F
+  two_view:                  # webcam3d.calib.two_view.TwoViewConf (all keys optional)
+    threshold_px: 2.0        # inlier threshold, distorted Sampson error (px)
+    min_inliers: 30
+    min_coverage: 0.05       # inliers' convex hull / image area below this -> unreliable
+    max_rel_focal_std: 0.15  # focal 1-sigma / focal above this -> unreliable (degenerate geometry)
+  single:                    # webcam3d.calib.single_view.SingleViewConf (all keys optional)
+    line_rms_px: 1.0         # an arc is straight when its rms residual is below this (px)
+    vp_angle_deg: 1.5        # line to vanishing point consistency (degrees)
+    max_rel_focal_std: 0.05  # focal 1-sigma / focal above this -> unreliable
+
+sync:                        # webcam3d.sync (trajectory-based synchronisation)
+  static_F: {matcher: learned, estimator: magsac}  # verified static F used when its status is ok (null: trajectories only)
+  use_calibration: true      # undistort tracks with calib_single.json when present and ok
+  max_residual_frames: 2.0   # joint solve: drop pairs whose residual exceeds this (frames of the faster camera)
+  search_range_s: 180.0      # offsets searched: |offset| <= this (s)
+  coarse_step_s: 0.2         # grid step of the coarse offset search (s)
+  fine_step_s: 0.02          # grid step around each peak (s)
+  sample_hz: 10.0            # samples per second of camera a's tracks
+  coarse_max_samples: 500    # samples of a used on the coarse grid (even subset)
+  fine_max_samples: 2500     # samples of a used by the fine search (even subset)
+  smooth_s: 0.1              # time scale of the smoothing splines (s)
+  max_gap_s: 1.0             # split tracks at gaps longer than this (s)
+  min_track_s: 1.0           # drop track segments shorter than this (s)
+  inlier_px: 3.0             # epipolar inlier threshold (Sampson, px) for fine search and refinement
+  coarse_inlier_px: 8.0      # threshold on the coarse grid (misalignment up to step/2)
+  cell_px: 10.0              # size of the cells counted by the support score (px)
+  max_points: 600            # correspondences per MAGSAC++ run (random subset beyond), fine search
+  ransac_iters: 400
+  coarse_max_points: 250     # the same on the coarse grid
+  coarse_ransac_iters: 150
+  n_peaks: 5
+  peak_nms_s: 1.0            # peaks closer than this are one peak
+  min_peak_ratio: 1.3        # best peak / second peak (fine scores), else ambiguous
+  models: [F, H]             # trajectory-only models tried when no static F (H: planar motion)
+  check_static: true         # also run the trajectory models when a static F is given, to vet it
+  static_min_share: 0.5      # static F support must reach this share of the trajectory model's
+  min_support: 20            # distinct cells with inliers at the best offset, else failed
+  refine_iters: 4
+  refine_max_samples: 2000    # correspondences used per refinement step (even subset)
+  pair_hyp_multiplicity: 2.0  # candidates per sample of a above which track-pair H hypotheses replace MAGSAC++
+  pair_hyp_max: 20           # track-pair hypotheses per offset (half on the coarse grid)
+  refine_rate: true          # refine the rate (alpha ratio) jointly with the offset
+  min_pair_inliers: 10       # samples for a track pair to be reported as associated
+  min_pair_ratio: 0.8        # inlier fraction of a track pair's overlapping samples
+  pair_median_sigmas: 3.0    # a pair's median residual must be below this many fit sigmas
+
+reconstruction:              # per dataset and variant: GTSAM factor graph (rules/reconstruction.smk, webcam3d.recon)
+  variants: [single-ransac-SO, single-ransac-DO, single-ransac-SD_un, single-ransac-SD_sc,
+             single-magsac-SO, single-magsac-DO, single-magsac-SD_un, single-magsac-SD_sc,
+             two-ransac-SO, two-ransac-DO, two-ransac-SD_un, two-ransac-SD_sc,
+             two-magsac-SO, two-magsac-DO, two-magsac-SD_un, two-magsac-SD_sc]
+  matchers: [sift, learned]  # verified matches of these matchers are chained into static tracks
+  knot_spacing_s: 0.5        # cubic B-spline knot spacing of trajectories (s, reference clock)
+  gap_split_s: 3.0           # a trajectory unseen by two cameras this long is split into pieces
+  interp_max_gap_s: 0.25     # 2D tracks are interpolated only across gaps this short
+  motion_sigma_rel: 0.02     # sigma of control-point second differences / mean camera-scene distance
+  init_thr_px: 2.0           # essential-matrix / PnP inlier threshold
+  outlier_px: 4.0            # observations above this reprojection error after BA are rejected
+  min_init_corr: 15          # fewest correspondences of an initial pair
+  min_register: 12           # fewest PnP inliers to register a camera
+  ba_rounds: 3               # final BA + outlier rejection rounds
+  max_iterations: 60         # Gauss-Newton iterations per BA
+  rel_tol: 1.0e-4            # final BA stops when the error falls by less than this fraction
+  ctrl_per_factor: 24        # spline knot spans per spline-reprojection factor (vectorisation grain)
+  sigma_px: 1.0              # observation noise
+  loss: huber                # robust loss per observation: huber, cauchy, none
+  loss_scale: 2.0            # robust loss scale (in sigmas)
+  f_prior_rel: 0.2           # focal prior sigma, fraction of the initial focal
+  k_prior: 0.2               # distortion prior sigma (division k, focal-normalised)
+  pp_prior_px: 0.0           # principal point prior sigma (px); 0 = held at the image centre

@@ -12,7 +12,7 @@ rule frames:
         "logs/{ds}/frames/{cam}.log",
     cache: True
     params:
-        camera=camera_entry,
+        camera=camera_input,
         conf=config["frames"],
         code=code_version("frames", "io", "schemas"),
     script:

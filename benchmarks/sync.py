@@ -1,0 +1,288 @@
+"""Benchmark of webcam3d.sync: twins (ground truth) and the real drone datasets.
+
+    PYTHONPATH=src nice -n 10 python benchmarks/sync.py [--twins] [--drone 1 2 3] [--pairs all|ref]
+
+Drone: tracks are the hand labels (webcam3d.io.read_supplied_tracks, frames as in the files),
+undistorted with the OpenCV calibration of each camera; fps from the calibration files; no
+offsets are given (search range from the config default). Errors in frames of each camera
+against the dataset3 README tables (reference cam0), mean and max over that camera's
+detections. Twins: see --help.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from webcam3d.io import read_supplied_tracks
+from webcam3d.sync import SyncConf, solve_cameras, sync_pair
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = next((p / "shared" for p in REPO.parents if (p / "shared" / "data" / "real").is_dir()), REPO.parent / "shared")
+DRONE = SHARED / "data" / "real" / "drone"
+CALIB_FILE = {"mate10": "mate10_1", "sonyG": "sonyG_1"}  # dataset3 fps agree with the tables for these
+
+# dataset3 README tables, reference row cam0: frame_k = alpha * frame_0 + beta
+D3_ALPHA = [1.0000, 0.5005, 0.4960, 0.4171, 0.5000, 0.8341]
+D3_BETA = [0.00, 1013.95, 546.98, 251.16, 961.02, 137.51]
+
+
+def drone_camera(ds: Path, k: int, model: str):
+    js = json.loads((DRONE / "calibration" / model / f"{CALIB_FILE.get(model, model)}.json").read_text())
+    K = np.array(js["K-matrix"], float)
+    dist = np.array(js["distCoeff"], float)
+
+    def undistort(uv, K=K, dist=dist):
+        return cv2.undistortPoints(uv.reshape(-1, 1, 2).astype(np.float64), K, dist, P=K).reshape(-1, 2)
+
+    tracks = read_supplied_tracks(ds / "detections" / f"cam{k}.txt")
+    return tracks, float(js["fps"]), undistort
+
+
+def run_drone(n: int, conf: SyncConf, pair_mode: str) -> None:
+    ds = DRONE / f"dataset{n}"
+    models = [ln.split("-")[1].strip() for ln in (ds / "cameras.txt").read_text().splitlines() if ln.strip()]
+    cams = [f"cam{k}" for k in range(len(models))]
+    data = {c: drone_camera(ds, k, m) for k, (c, m) in enumerate(zip(cams, models))}
+    pairs = [(a, b) for i, a in enumerate(cams) for b in cams[i + 1:]]
+    if pair_mode == "ref":
+        pairs = [p for p in pairs if p[0] == cams[0]]
+    results = {}
+    print(f"\n## drone dataset{n}: {len(cams)} cameras ({', '.join(models)}), {len(pairs)} pairs, no offsets given")
+    print("| pair | status | a | b (frames) | sigma b | model | peak ratio | inliers | wall s | cpu s | reason |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for a, b in pairs:
+        ta, fa, ua = data[a]
+        tb, fb, ub = data[b]
+        t, c = time.perf_counter(), time.process_time()
+        r = sync_pair(ta, tb, fa, fb, conf, None, ua, ub, names=(a, b))
+        dt, dc = time.perf_counter() - t, time.process_time() - c
+        results[(a, b)] = r
+        print(f"| {a}__{b} | {r['status']} | {r.get('a', float('nan')):.6f} | {r.get('b', float('nan')):.2f} | "
+              f"{r.get('sigma_b', float('nan')):.3f} | {r.get('model', '')} | {r.get('peak_ratio', float('nan')):.2f} | "
+              f"{r.get('n_inliers', 0)} | {dt:.1f} | {dc:.1f} | {r.get('reason', '')} |")
+    fps = {c: data[c][1] for c in cams}
+    glob = solve_cameras(cams, fps, results)
+    print(f"\njoint solve: status {glob['status']}, pairs used {len(glob['pairs_used'])}, rejected {glob['pairs_rejected']}")
+    if glob["cycle_residuals"]:
+        cr = np.array([abs(c["offset_residual_frames"]) for c in glob["cycle_residuals"]])
+        print(f"cycle residuals (|offset|, frames of the third camera): median {np.median(cr):.2f}, max {cr.max():.2f}"
+              f" over {len(cr)} triangles")
+    if n != 3:
+        print("(no ground-truth synchronisation for this dataset: pairwise and cycle consistency only)")
+        return
+    print("\n| camera | fps | est a | est b | gt a | gt b | mean err (frames) | max err (frames) | note |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    g0 = glob["cameras"][cams[0]]
+    for k, c in enumerate(cams[1:], start=1):
+        g = glob["cameras"][c]
+        if g["status"] != "ok":
+            print(f"| {c} | {fps[c]:.3f} | - | - | {D3_ALPHA[k]} | {D3_BETA[k]} | - | - | {g['reason']} |")
+            continue
+        a_est = g0["alpha"] / g["alpha"]
+        b_est = (g0["beta"] - g["beta"]) / g["alpha"]
+        j = data[c][0].frame.to_numpy(float)
+        f0 = (j - D3_BETA[k]) / D3_ALPHA[k]
+        f0_range = data[cams[0]][0].frame
+        m = (f0 >= 1) & (f0 <= f0_range.max())
+        err = np.abs(a_est * f0[m] + b_est - j[m])
+        note = "Mate7: labels drift against the 30 fps timebase (data README)" if models[k] == "mate7" else ""
+        print(f"| {c} | {fps[c]:.3f} | {a_est:.5f} | {b_est:.2f} | {D3_ALPHA[k]} | {D3_BETA[k]} | {err.mean():.2f} | "
+              f"{err.max():.2f} | {note} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--drone", type=int, nargs="*", default=[])
+    ap.add_argument("--twins", nargs="*", default=None)
+    ap.add_argument("--pairs", default="all", choices=["all", "ref"])
+    ap.add_argument("--proxies", action="store_true", help="synthetic stand-ins at the twins' fps pairs")
+    ap.add_argument("--modes", nargs="*", default=None, help="twin modes to run (traj-raw traj-calib oracle-F static)")
+    ap.add_argument("-v", action="store_true")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO if args.v else logging.WARNING, stream=sys.stderr)
+    conf = SyncConf()
+    print(f"sync benchmark; conf: search ±{conf.search_range_s} s, coarse {conf.coarse_step_s} s, fine {conf.fine_step_s} s")
+    for n in args.drone:
+        run_drone(n, conf, args.pairs)
+    if args.twins is not None:
+        run_twins(args.twins, conf, modes_wanted=args.modes)
+    if args.proxies:
+        run_proxies(conf)
+
+
+TWIN_NAMES = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
+
+
+def _twin_tracks(name: str, cam: str, vis: pd.DataFrame, rng: np.random.Generator, noise_px: float):
+    """The tracking stage's tracks when they exist, else ground-truth projections + noise."""
+    path = REPO / "results" / name / "cams" / cam / "tracks.parquet"
+    if path.is_file():
+        from webcam3d import io, schemas
+
+        return io.read_table(path, schemas.TRACKS), "tracking"
+    v = vis[vis.camera == cam]
+    for col in ("visible", "in_image"):
+        if col in v:
+            v = v[v[col].astype(bool)]
+    if "occluded" in v:
+        v = v[~v.occluded.astype(bool)]
+    xy = v[["x", "y"]].to_numpy(float) + rng.normal(0, noise_px, (len(v), 2))
+    t = pd.DataFrame({"track_id": v.object_id.astype(np.int64).to_numpy(), "frame": v.frame.astype(np.int64).to_numpy(),
+                      "x": xy[:, 0], "y": xy[:, 1], "w": 0.0, "h": 0.0, "score": 1.0})
+    return t, f"ground-truth projections + {noise_px} px noise"
+
+
+def _track_objects(tracks: pd.DataFrame, vis: pd.DataFrame, cam: str) -> dict[int, int]:
+    """track_id -> object_id by majority of the nearest visible object (within 15 px) per frame."""
+    v = vis[vis.camera == cam]
+    m = tracks.merge(v[["frame", "object_id", "x", "y"]], on="frame", suffixes=("", "_gt"))
+    m["d"] = np.hypot(m.x - m.x_gt, m.y - m.y_gt)
+    m = m.sort_values("d").drop_duplicates(["track_id", "frame"])
+    m = m[m.d < 15]
+    if m.empty:
+        return {}
+    return m.groupby("track_id").object_id.agg(lambda s: int(s.mode().iloc[0])).to_dict()
+
+
+def _analytic_twin(name: str, seed: int, noise_px: float, rng: np.random.Generator):
+    """Ground truth of a twin without rendering: webcam3d.synth's world (same seed as the
+    workflow), analytic visibility (in image, big enough, not hidden by the static scene) and
+    projected object centres + noise, per camera: {cam: (Camera, fps, t0, tracks)}."""
+    from webcam3d.synth.generate import build_world, n_frames, resolve_spec, visible_samples
+
+    spec = resolve_spec(name)
+    world = build_world(spec, seed)
+    out = {}
+    for c, (cam, fps, t0) in enumerate(world.cams):
+        j = np.arange(n_frames(spec, fps))
+        vis = visible_samples(world, t0 + j / fps)[c]  # [objects x frames]
+        oi, fi = np.nonzero(vis)
+        P = world.objects.position(t0 + j[fi] / fps, oi)
+        uv, _ = cam.project(P)
+        uv = uv + rng.normal(0, noise_px, uv.shape)
+        t = pd.DataFrame({"track_id": oi.astype(np.int64), "frame": j[fi].astype(np.int64), "x": uv[:, 0], "y": uv[:, 1],
+                          "w": 0.0, "h": 0.0, "score": 1.0}).sort_values(["track_id", "frame"])
+        out[cam.name] = (cam, fps, t0, t.reset_index(drop=True))
+    return out
+
+
+def run_twins(names, conf: SyncConf, noise_px: float = 0.5, seed: int = 0, modes_wanted=None) -> None:
+    from webcam3d.camera import fundamental_from_cameras
+
+    names = names or TWIN_NAMES
+    print("\n## twins: beta error = max over the overlap of the mapping error, frames of the faster camera; alpha error")
+    print(f"tracks: the tracking stage's results/<twin>/cams/<cam>/tracks.parquet when present, else ground-truth "
+          f"object centres (webcam3d.synth world, seed {seed}, analytic visibility) + {noise_px} px noise. Modes: "
+          "`traj-raw` trajectory-only on distorted pixels (no calibration, no static F); `traj-calib` trajectory-only "
+          "on tracks undistorted with the true intrinsics (stand-in for calib_single); `oracle-F` undistorted + the "
+          "true F (upper bound); `static <file>` the matching stage's verified F when it exists")
+    print("| twin | fps a/b | offset s | tracks | mode | status | model | beta err (frames fast) | alpha err % | "
+          "pairs true/assoc | peak ratio | wall / cpu s | reason |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for name in names:
+        rng = np.random.default_rng(seed)
+        tw = _analytic_twin(name, seed, noise_px, rng)
+        cams = sorted(tw)
+        for i, ca in enumerate(cams):
+            for cb in cams[i + 1:]:
+                cam_a, fps_a, t0_a, ta = tw[ca]
+                cam_b, fps_b, t0_b, tb = tw[cb]
+                src = f"GT centres + {noise_px} px"
+                obj_a = {t: t for t in ta.track_id.unique()}
+                obj_b = {t: t for t in tb.track_id.unique()}
+                trk_a = REPO / "results" / name / "cams" / ca / "tracks.parquet"
+                trk_b = REPO / "results" / name / "cams" / cb / "tracks.parquet"
+                if trk_a.is_file() and trk_b.is_file():
+                    from webcam3d import io, schemas
+
+                    vis = pd.concat([tw[c][3].assign(camera=c, object_id=tw[c][3].track_id) for c in (ca, cb)])
+                    ta, tb = io.read_table(trk_a, schemas.TRACKS), io.read_table(trk_b, schemas.TRACKS)
+                    obj_a, obj_b = _track_objects(ta, vis, ca), _track_objects(tb, vis, cb)
+                    src = "tracking"
+                a_true, b_true = fps_b / fps_a, fps_b * (t0_a - t0_b)
+                ua, ub = cam_a.intrinsics.undistort_pixels, cam_b.intrinsics.undistort_pixels
+                modes = [("traj-raw", None, None, None), ("traj-calib", None, ua, ub),
+                         ("oracle-F", fundamental_from_cameras(cam_a, cam_b), ua, ub)]
+                for vf in sorted((REPO / "results" / name / "pairs" / f"{ca}__{cb}").glob("verified_*.json")):
+                    from webcam3d.io import read_json
+
+                    v = read_json(vf)
+                    if v.get("status") == "ok" and v.get("F") is not None:
+                        und = v.get("frame") == "undistorted"
+                        modes.append((f"static {vf.stem}" + (" (GT undist.)" if und else ""), np.asarray(v["F"], float),
+                                      ua if und else None, ub if und else None))
+                for mode, F, u_a, u_b in modes:
+                    if modes_wanted and mode.split()[0] not in modes_wanted:
+                        continue
+                    t, c = time.perf_counter(), time.process_time()
+                    r = sync_pair(ta, tb, fps_a, fps_b, conf, F, u_a, u_b, names=(ca, cb))
+                    dt = f"{time.perf_counter() - t:.0f} / {time.process_time() - c:.0f}"
+                    fast = max(fps_a, fps_b)
+                    head = f"| {name} | {fps_a:g}/{fps_b:g} | {t0_b - t0_a:+.2f} | {src} | {mode} |"
+                    if r["status"] == "ok":
+                        fa = ta.frame.to_numpy(float)
+                        fb_true = a_true * fa + b_true
+                        fa = fa[(fb_true >= tb.frame.min()) & (fb_true <= tb.frame.max())]
+                        fa = fa if len(fa) else ta.frame.to_numpy(float)
+                        err = np.abs((r["a"] - a_true) * fa + r["b"] - b_true).max() * fast / fps_b
+                        aerr = abs(r["a"] / a_true - 1) * 100
+                        pairs = r["track_pairs"]
+                        true = sum(1 for p in pairs if obj_a.get(p["track_a"], -1) == obj_b.get(p["track_b"], -2))
+                        ok = err <= 0.25 and aerr <= 0.1 and (not pairs or true / len(pairs) >= 0.9)
+                        print(f"{head} ok {'✓' if ok else '✗'} | {r['model']}{' static' if r['F_source'] == 'static' else ''} | "
+                              f"{err:.3f} | {aerr:.4f} | {true}/{len(pairs)} | {r['peak_ratio']:.2f} | {dt} | |")
+                    else:
+                        print(f"{head} failed | {r.get('model', '')} | - | - | - | {r.get('peak_ratio', float('nan')):.2f} | "
+                              f"{dt} | {r['reason']} |")
+                    sys.stdout.flush()
+
+
+TWIN_FPS = [(15, 10), (30, 25), (29, 29), (20, 18), (15, 15), (20, 15), (25, 15), (10, 10), (20, 20)]
+
+
+def run_proxies(conf: SyncConf) -> None:
+    """Stand-ins for the twins while they are not generated: tests/unit/synthetic_sync scenes
+    (walkers on a ground plane, 0.5 px noise) at the twins' fps pairs, offsets up to ±125 s."""
+    sys.path.insert(0, str(REPO / "tests" / "unit"))
+    from synthetic_sync import scene, two_cameras
+
+    from webcam3d.camera import fundamental_from_cameras
+
+    ca, cb = two_cameras()
+    F = fundamental_from_cameras(ca, cb)
+    print("\n## synthetic proxies (not the twins): twin fps pairs, 180 s, 0.5 px noise, offsets up to ±125 s")
+    print("| fps a/b | offset s | objects (common+extra) | mode | status | model | beta err (frames fast) | alpha err % | "
+          "pairs true/assoc | time s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    offs = [-124.6, 87.31, 3.77, -45.5, 118.9, -0.41, 61.2, -101.7, 124.2]
+    for n, ((fa, fb), off) in enumerate(zip(TWIN_FPS, offs)):
+        for mode, nc, ne in (("static-F", 12, 4), ("traj", 4, 1)):
+            ta, tb, _, _, truth = scene(seed=n, n_common=nc, n_extra=ne, fps_a=fa, fps_b=fb, offset_s=off, duration=180.0)
+            t = time.perf_counter()
+            r = sync_pair(ta, tb, fa, fb, conf, F if mode == "static-F" else None)
+            dt = time.perf_counter() - t
+            if r["status"] != "ok":
+                print(f"| {fa}/{fb} | {off} | {nc}+{ne} | {mode} | failed | | | | | {dt:.1f} | {r['reason']}")
+                continue
+            f = ta.frame.to_numpy(float)
+            err = np.abs((r["a"] - truth["a"]) * f + r["b"] - truth["b"])
+            m = (truth["a"] * f + truth["b"] >= tb.frame.min()) & (truth["a"] * f + truth["b"] <= tb.frame.max())
+            err = err[m].max() * max(fa, fb) / fb
+            got = {(p["track_a"], p["track_b"]) for p in r["track_pairs"]}
+            true = len(got & set(truth["common"]))
+            print(f"| {fa}/{fb} | {off} | {nc}+{ne} | {mode} | ok | {r['model']} | {err:.3f} | "
+                  f"{abs(r['a'] / truth['a'] - 1) * 100:.4f} | {true}/{len(got)} | {dt:.1f} |")
+            sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
