@@ -287,7 +287,7 @@ def run(out: Path) -> None:
             note = " (read-only bind mount)" if res[2] else " (chmod 555; the run is as root, which ignores it)"
         before = digest(inputs)
         t = time.time()
-        p = subprocess.run(cmd, capture_output=True, text=True, env=env(), timeout=300)
+        p = subprocess.run(cmd, capture_output=True, text=True, env=env(), timeout=1800)
         log = p.stdout + p.stderr
         seen = message(log)
         extra = case_results(wd if "read-only" not in name else wd / "ro")

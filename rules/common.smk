@@ -304,9 +304,20 @@ def report_stage_inputs(wc):
     """The stage outputs a dataset's report reads, for the stages this workflow has (so the
     report is rebuilt when they change); stages not in the workflow show "not run"."""
     names = {r.name for r in workflow.rules}
+    cams, prs = cameras(wc.ds), pairs(wc.ds)
     out = []
     if "matching_summary" in names:
         out.append(f"results/{wc.ds}/matching.parquet")
+    if "tracking" in names:
+        out += [f"results/{wc.ds}/cams/{c}/tracks.json" for c in cams]
+    if "calib_single" in names:
+        out += [f"results/{wc.ds}/cams/{c}/calib_single.json" for c in cams]
+    if "calib_two_view" in names:
+        out += [f"results/{wc.ds}/pairs/{p}/calib_two_view.json" for p in prs]
+    if "sync_pair" in names:
+        out += [f"results/{wc.ds}/pairs/{p}/sync.json" for p in prs]
+    if "recommended_reconstruction" in names:
+        out.append(f"results/{wc.ds}/reconstruction")
     return out
 
 

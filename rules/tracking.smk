@@ -18,8 +18,7 @@ rule tracking:
         ),
     log:
         "logs/{ds}/tracking/{cam}.log",
-    benchmark:
-        "logs/benchmark/{ds}/tracking/{cam}.tsv"
+    cache: True
     conda:
         "../envs/webcam3d.yaml"
     threads: 1

@@ -4,10 +4,11 @@ Change one camera's setting -> only that camera's job of the cached stage and wh
 it run; change it back -> that job is restored from the cache (no job of the stage computes)
 and the outputs are byte-identical to the first build.
 
+Takes ~1.5 min alone, ~4.5 min on a loaded 2-core machine.
+
 STAGE is the per-camera cached rule the demonstration runs on and CHANGE the per-camera
-setting it flips. Today that is `frames` with the camera's `fps` override (the rule in main
-that exists); once the tracking rule is in main, point them at `tracking` and
-`{"tracking": {...}}`: the assertions are the same.
+setting it flips: the tracking rule and the camera's tracker preset (mog2 -> knn). TARGET is
+the camera's tracks and the dataset summary, so `frames` (also cached) is upstream.
 """
 
 from __future__ import annotations
@@ -20,10 +21,10 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from smk import cache_events, copy_repo, jobs_run, snakemake  # noqa: E402
 
-STAGE = "frames"
-STAGE_OUTPUTS = ["frames.parquet", "background.png", "camera.json"]
-CHANGE = {"fps": 12}
-TARGET = "results/tiny/dataset.json"
+STAGE = "tracking"
+STAGE_OUTPUTS = ["tracks.parquet", "tracks.json", "tracks.png"]
+CHANGE = {"tracking": "{preset: knn}"}
+TARGET = ["results/tiny/dataset.json", "results/tiny/cams/cam0/tracks.parquet", "results/tiny/cams/cam1/tracks.parquet"]
 
 
 def write_config(path: Path, videos, cam1_extra: dict) -> Path:
@@ -45,13 +46,14 @@ def test_partial_rebuild_and_restore_from_cache(tmp_path, tiny_videos):
     wd = tmp_path / "wd"
     wd.mkdir()
     cfg = write_config(tmp_path / "tiny.yaml", tiny_videos, {})
-    args = ("--cores", "2", "--configfile", str(cfg), "--", TARGET)
+    args = ("--cores", "2", "--configfile", str(cfg), "--", *TARGET)
 
     first = snakemake(wd, *args)
     ran = jobs_run(first.log)
     assert sorted(w for r, w in ran if r == STAGE) == ["cam=cam0, ds=tiny", "cam=cam1, ds=tiny"], ran
     ev = cache_events(first.log)
-    assert len(ev["stored"]) == 2 * len(STAGE_OUTPUTS), "both cameras' outputs stored in the cache"
+    assert sum(f.split("/")[-1] in STAGE_OUTPUTS for f in ev["stored"]) == 2 * len(STAGE_OUTPUTS), \
+        "both cameras' tracking outputs stored in the cache"
     assert (wd / ".cache/snakemake").is_dir() and any((wd / ".cache/snakemake").iterdir()), \
         "the default cache location is .cache/snakemake in the working directory"
     built = snapshot(wd)
@@ -65,7 +67,7 @@ def test_partial_rebuild_and_restore_from_cache(tmp_path, tiny_videos):
     ran = jobs_run(changed.log)
     assert [w for r, w in ran if r == STAGE] == ["cam=cam1, ds=tiny"], ran
     assert not any("cam0" in w for _, w in ran), ran
-    assert {r for r, _ in ran} <= {STAGE, "dataset_info"}, ran
+    assert {r for r, _ in ran} <= {STAGE, "dataset_info"}, ran  # dataset_info: its params hold the dataset entry
     ev = cache_events(changed.log)
     assert ev["stored"] and all("cam1" in f for f in ev["stored"]) and not ev["fetched"]
     assert snapshot(wd) != built
@@ -76,6 +78,7 @@ def test_partial_rebuild_and_restore_from_cache(tmp_path, tiny_videos):
     ev = cache_events(back.log)
     assert ev["stored"] == [], "nothing of the stage was recomputed and stored again"
     assert sorted(ev["fetched"]) == sorted(f"results/tiny/cams/cam1/{n}" for n in STAGE_OUTPUTS)
+    assert [w for r, w in jobs_run(back.log) if r == STAGE] == ["cam=cam1, ds=tiny"]
     assert snapshot(wd) == built, "restored outputs are byte-identical to the first build"
     assert "Nothing to be done" in snakemake(wd, *args).log
 
@@ -87,7 +90,7 @@ def test_library_code_change_triggers_rerun(tmp_path, tiny_videos):
     wd = tmp_path / "wd"
     wd.mkdir()
     cfg = write_config(tmp_path / "tiny.yaml", tiny_videos, {})
-    args = ("--cores", "2", "--configfile", str(cfg), "--", TARGET)
+    args = ("--cores", "2", "--configfile", str(cfg), "--", "results/tiny/dataset.json")
     snakemake(wd, *args, repo=repo)
     lib = repo / "src/webcam3d/frames.py"
     lib.write_text(lib.read_text() + "\n# an edit to the library\n")
@@ -102,7 +105,8 @@ def test_relative_cache_location_is_made_absolute(tmp_path, tiny_videos, value):
     wd = tmp_path / "wd"
     wd.mkdir()
     cfg = write_config(tmp_path / "tiny.yaml", tiny_videos, {})
-    snakemake(wd, "--cores", "1", "--configfile", str(cfg), "--", TARGET, extra_env={"SNAKEMAKE_OUTPUT_CACHE": value})
+    snakemake(wd, "--cores", "1", "--configfile", str(cfg), "--", "results/tiny/dataset.json",
+              extra_env={"SNAKEMAKE_OUTPUT_CACHE": value})
     link = wd / "results/tiny/cams/cam0/camera.json"
     assert link.is_symlink() and Path(link.readlink()).is_absolute()
     assert (wd / value).is_dir() and link.resolve().parent == (wd / value).resolve()
