@@ -56,8 +56,8 @@ def make_dataset_dir(root: Path, ds: str = "demo", stages: tuple[str, ...] = ("c
                     d / "matching.parquet", MATCHING_SUMMARY)
     if "sync" in stages:
         beta = np.linspace(-5, 5, 101)
-        write_json({"status": "ok", "reason": "", "alpha": 25 / 15, "beta": 1.3, "score": 0.82,
-                    "curve": {"beta": beta.tolist(), "score": np.exp(-((beta - 1.3) ** 2)).tolist()}}, p / "sync.json")
+        write_json({"status": "ok", "reason": "", "alpha_b": 1 / 15, "beta_b": 1.3, "score": 0.82,
+                    "score_curve": {"offset_s": beta.tolist(), "score": np.exp(-((beta - 1.3) ** 2)).tolist()}}, p / "sync.json")
     if "recon" in stages:
         make_recon_dir(d / "reconstruction")
     return d, gt

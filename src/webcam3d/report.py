@@ -449,13 +449,13 @@ def sync_section(c: dict) -> str:
         rec = c["pair_json"].get(p, {}).get("sync")
         a, b = p.split("__")
         ga, gb = gts.get(a), gts.get(b)
-        # ground truth of b relative to a: t_a = alpha_ab * j_b + beta_ab (seconds of a's clock)
-        g_ratio = ga[0] and gb[0] / ga[0] if ga and gb else None
+        # ground truth of b on a's clock: frame j of b at t = alpha_b * j + beta_b (s)
+        g_ratio = gb[0] if ga and gb else None
         g_off = gb[1] - ga[1] if ga and gb else None
         if rec is None:
             rows.append([p, f'<span class="notrun">{NOT_RUN}</span>', None, None, None, g_ratio, g_off, None])
             continue
-        alpha, beta = rec.get("alpha"), rec.get("beta")
+        alpha, beta = rec.get("alpha_b", rec.get("alpha")), rec.get("beta_b", rec.get("beta"))
         err = abs(beta - g_off) if isinstance(beta, (int, float)) and g_off is not None else None
         rows.append([p, _status_cell(rec), alpha, beta, rec.get("score"), g_ratio, g_off, err])
         cv = _curve(rec)
@@ -465,8 +465,8 @@ def sync_section(c: dict) -> str:
     if not rows:
         rows = [["–", f'<span class="notrun">{NOT_RUN}</span>', None, None, None, None, None, None]]
     return ('<section id="sync"><h2>Synchronisation</h2>'
-            + _table("sync-table", ["pair", "status", "alpha", "beta (s)", "score", "GT frame-rate ratio", "GT offset (s)", "offset error (s)"],
-                     rows, gt_cols={"GT frame-rate ratio", "GT offset (s)", "offset error (s)"}, raw={1})
+            + _table("sync-table", ["pair", "status", "alpha_b (s/frame)", "beta_b (s)", "score", "GT alpha_b (s/frame)", "GT beta_b (s)", "beta error (s)"],
+                     rows, gt_cols={"GT alpha_b (s/frame)", "GT beta_b (s)", "beta error (s)"}, raw={1})
             + _src(c["dir"] / "pairs/*/sync.json", c["gt_dir"] and Path(c["gt_dir"]) / "cameras.json")
             + "".join(figs) + "</section>")
 
