@@ -65,6 +65,13 @@ def make_recon_dir(path: str | Path, seed: int = 0) -> Path:
                      "alpha": [1 / 25, 1 / 15][i], "beta": [0.0, 1.3][i], "fps": [25.0, 15.0][i]})
     write_table(pd.DataFrame(rows), path / "cameras.parquet", CAMERAS)
     write_table(traj, path / "trajectories.parquet", TRAJECTORIES)
-    write_json({"status": "ok", "reason": "", "e_cp": {"cam0": 0.8, "cam1": 1.1}, "e_traj": {"cam0": 1.5, "cam1": 1.9}},
+    st = lambda v: {"mean": v, "median": v, "n": 20}  # noqa: E731
+    write_json({"status": "ok", "reason": "",
+                "e_cp": {"cam0": st(0.8), "cam1": st(1.1), "all": st(0.95)},
+                "e_traj": {"cam0": st(1.5), "cam1": st(1.9), "all": st(1.7)},
+                "ground_truth": {"cameras": {"cam0": {"focal_error_pct": 2.5, "k_error": 0.01, "sync_error_s": 0.0},
+                                            "cam1": {"focal_error_pct": 3.5, "k_error": -0.02, "sync_error_s": 0.04}},
+                                 "rotation_error_deg": 0.7, "translation_direction_error_deg": 1.2, "focal_error_pct": 3.5,
+                                 "sync_error_s": 0.04, "trajectory_3d_error": {"median": 0.31, "mean": 0.4, "n": 40}}},
                path / "metrics.json")
     return path

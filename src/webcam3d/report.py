@@ -471,6 +471,24 @@ def sync_section(c: dict) -> str:
             + "".join(figs) + "</section>")
 
 
+def _stat(v: Any, key: str = "mean") -> float | None:
+    """A number from a metrics entry that is either a number or {mean, median, n}."""
+    if isinstance(v, dict):
+        v = v.get(key)
+    return v if isinstance(v, (int, float)) else None
+
+
+def _overall(m: dict, name: str, key: str) -> float | None:
+    """Overall e_cp/e_traj of a metrics record: its `all` entry, else the mean over cameras."""
+    v = m.get(name)
+    if not isinstance(v, dict):
+        return _stat(v)
+    if "all" in v:
+        return _stat(v["all"], key)
+    vals = [x for x in (_stat(x, key) for x in v.values()) if x is not None]
+    return float(np.mean(vals)) if vals else None
+
+
 def reconstruction_section(c: dict) -> str:
     rows = []
     runs = dict(c["variants"])
@@ -478,26 +496,32 @@ def reconstruction_section(c: dict) -> str:
         runs = {"reconstruction (recommended)": c["recon_metrics"]} | runs
     for name, m in runs.items():
         m = m or {}
-        for cam in c["cameras"]:
-            e_cp = (m.get("e_cp") or {}).get(cam) if isinstance(m.get("e_cp"), dict) else m.get("e_cp")
-            e_tr = (m.get("e_traj") or {}).get(cam) if isinstance(m.get("e_traj"), dict) else m.get("e_traj")
-            gtm = m.get("ground_truth") or m.get("gt") or {}
-            g = gtm.get(cam, gtm) if isinstance(gtm, dict) else {}
-            rows.append([html.escape(name), cam, _status_cell(m if m else None), e_cp, e_tr,
-                         g.get("rotation_deg", g.get("rot_err_deg")), g.get("centre_m", g.get("position_err_m")),
-                         g.get("traj_rmse_m", gtm.get("traj_rmse_m") if isinstance(gtm, dict) else None)])
+        g = m.get("ground_truth") or {}
+        rows.append([html.escape(name), _status_cell(m if m else None), _overall(m, "e_cp", "mean"), _overall(m, "e_traj", "median"),
+                     _stat(g.get("rotation_error_deg")), _stat(g.get("translation_direction_error_deg")),
+                     _stat(g.get("focal_error_pct")), _stat(g.get("sync_error_s")),
+                     _stat(g.get("trajectory_3d_error"), "median"), _stat(g.get("static_3d_error"), "median")])
     if not rows:
-        rows = [[f'<span class="notrun">{NOT_RUN}</span>', "–", "", None, None, None, None, None]]
-    others = []
-    for name, m in runs.items():
-        fl = {k: v for k, v in _flat(m or {}).items() if not k.startswith(("e_cp", "e_traj", "status", "reason"))}
-        if fl:
-            others.append(f"<p><b>{html.escape(name)}</b>: " + html.escape("; ".join(f"{k}={_fmt(v)}" for k, v in fl.items())) + "</p>")
+        rows = [[f'<span class="notrun">{NOT_RUN}</span>', "", None, None, None, None, None, None, None, None]]
+    gtc = ["GT rotation error (°)", "GT translation dir. error (°)", "GT focal error (%)", "GT sync error (s)",
+           "GT trajectory 3D error (median)", "GT static 3D error (median)"]
+    cam_rows = []
+    m = c["recon_metrics"] or {}
+    for cam in c["cameras"]:
+        if not m:
+            break
+        g = ((m.get("ground_truth") or {}).get("cameras") or {}).get(cam, {})
+        cam_rows.append([cam, _stat((m.get("e_cp") or {}).get(cam) if isinstance(m.get("e_cp"), dict) else None, "mean"),
+                         _stat((m.get("e_traj") or {}).get(cam) if isinstance(m.get("e_traj"), dict) else None, "median"),
+                         _stat(g.get("focal_error_pct")), _stat(g.get("k_error")), _stat(g.get("sync_error_s"))])
+    per_cam = ("<h3>Recommended reconstruction per camera</h3>" + _table(
+        "reconstruction-cameras-table", ["camera", "e_cp mean (px)", "e_traj median (px)", "GT focal error (%)", "GT k error",
+                                         "GT sync error (s)"], cam_rows,
+        gt_cols={"GT focal error (%)", "GT k error", "GT sync error (s)"})) if cam_rows else ""
     return ('<section id="reconstruction"><h2>Reconstruction</h2>'
-            + _table("reconstruction-table", ["variant", "camera", "status", "e_cp (px)", "e_traj (px)", "GT rotation error (°)",
-                                              "GT centre error (m)", "GT trajectory RMSE (m)"], rows,
-                     gt_cols={"GT rotation error (°)", "GT centre error (m)", "GT trajectory RMSE (m)"}, raw={0, 2})
-            + "".join(others)
+            + _table("reconstruction-table", ["variant", "status", "e_cp mean (px)", "e_traj median (px)", *gtc], rows,
+                     gt_cols=set(gtc), raw={0, 1})
+            + per_cam
             + _src(c["dir"] / "reconstruction/metrics.json", c["dir"] / "variants/*/metrics.json") + "</section>")
 
 
@@ -673,16 +697,13 @@ def summary_report(ds_dirs: list[str | Path], out_html: str | Path, gt_dirs: dic
         rows.append([link, len(c["cameras"]), res, fps, ", ".join(info.get("object_kinds") or []) or "unknown",
                      info.get("objects"), dur, "yes" if c["gt"] else "no"])
         m = c["recon_metrics"] or {}
-        e_cp = m.get("e_cp") if isinstance(m.get("e_cp"), dict) else {}
-        e_tr = m.get("e_traj") if isinstance(m.get("e_traj"), dict) else {}
-        mean = lambda dct: float(np.mean([v for v in dct.values() if isinstance(v, (int, float))])) if dct else None  # noqa: E731
         cells = [f'<span class="{"notrun" if v == NOT_RUN else "status-" + v.split()[0]}">{html.escape(v)}</span>' for v in st.values()]
-        srows.append([link, *cells, mean(e_cp), mean(e_tr)])
+        srows.append([link, *cells, _overall(m, "e_cp", "mean"), _overall(m, "e_traj", "median")])
     body = ('<section id="datasets"><h2>Datasets</h2>'
             + _table("datasets-table", ["dataset", "cameras", "resolution", "fps", "object kinds", "objects", "duration (s)", "ground truth"],
                      rows, raw={0}) + _src("results/{ds}/dataset.json") + "</section>"
             + '<section id="stages"><h2>Stages and results</h2>'
-            + _table("stages-table", ["dataset", "frames", "calibration", "matching", "sync", "reconstruction", "mean e_cp (px)", "mean e_traj (px)"],
+            + _table("stages-table", ["dataset", "frames", "calibration", "matching", "sync", "reconstruction", "e_cp mean (px)", "e_traj median (px)"],
                      srows, raw={0, 1, 2, 3, 4, 5})
             + _src("results/{ds}/cams/*/camera.json", "calib_single.json", "pairs/*/", "reconstruction/metrics.json") + "</section>")
     out.parent.mkdir(parents=True, exist_ok=True)

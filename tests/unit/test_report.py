@@ -61,6 +61,8 @@ def test_numbers_come_from_files(site):
     assert "120" in m and "60" in m and "50" in m  # tentative, verified, inlier % from matching.parquet
     assert "too few inliers" in m  # the failed matcher's reason
     assert "100" in m  # exact projections: all verified matches agree with the GT fundamental matrix
+    r = (full / "report.html").read_text().split('id="reconstruction-table"', 1)[1].split("</table>", 1)[0]
+    assert "0.95" in r and "1.7" in r and "0.7" in r and "0.31" in r  # e_cp all mean, e_traj median, GT errors
 
 
 def test_missing_stages_say_not_run(site):
