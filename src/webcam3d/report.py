@@ -157,8 +157,8 @@ body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:0;col
 header{background:#1f3a5f;color:#fff;padding:16px 28px}header h1{margin:0;font-size:22px}
 header p{margin:4px 0 0;opacity:.8;font-size:13px}
 main{padding:12px 28px 40px;max-width:1320px}
-section{background:#fff;border:1px solid #dde2e8;border-radius:8px;margin:16px 0;padding:12px 18px}
-h2{font-size:17px;margin:4px 0 10px;color:#1f3a5f}
+section{background:#fff;border:1px solid #dde2e8;border-radius:8px;margin:16px 0;padding:12px 18px;overflow-x:auto}
+h2{font-size:17px;margin:4px 0 10px;color:#1f3a5f}h3{font-size:14px;margin:12px 0 4px;color:#1f3a5f}
 table{border-collapse:collapse;font-size:13px;margin:6px 0}
 th,td{border:1px solid #dde2e8;padding:4px 8px;text-align:right;white-space:nowrap}
 th{background:#eef2f6;text-align:center}td:first-child,th:first-child{text-align:left}
