@@ -353,6 +353,9 @@ def calibration_section(c: dict) -> str:
             if cam in p.split("__") and recs.get("calib_two_view") is not None:
                 r = recs["calib_two_view"]
                 sub = r.get(cam) if isinstance(r.get(cam), dict) else r.get("cameras", {}).get(cam) if isinstance(r.get("cameras"), dict) else None
+                if sub is None:  # the calib stage's layout: f_a, k_a, params_a / f_b, ... (a < b in the pair id)
+                    side = "a" if cam == p.split("__")[0] else "b"
+                    sub = {"f": r.get(f"f_{side}"), "k": r.get(f"k_{side}"), "params": r.get(f"params_{side}")}
                 sources.append((f"two view {p}", (sub or {}) | {"status": r.get("status", "ok"), "reason": r.get("reason", "")}))
         if rc is not None and cam in set(rc.camera):
             r = rc[rc.camera == cam].iloc[0]
