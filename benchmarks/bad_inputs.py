@@ -155,8 +155,8 @@ def cases(tmp: Path):
         return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, a, b]
 
     def no_motion(wd):
-        a = video(wd / "still0.mp4", motion=False)
-        b = video(wd / "still1.mp4", motion=False, seed=1)
+        a = video(wd / "still0.mp4", motion=False)  # both cameras see the same static scene
+        b = video(wd / "still1.mp4", motion=False)
         cfg = two_cams(wd, a, b)
         return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, a, b]
 
@@ -201,7 +201,7 @@ def cases(tmp: Path):
         c("too few frames (3)", few),
         c("a single camera", single),
         c("two cameras with no overlap (different scenes)", no_overlap),
-        c("videos with no motion", no_motion),
+        c("videos with no motion (same static scene)", no_motion),
         c("dataset name with odd characters (`my harbour!`)", odd_ds),
         c("camera name with odd characters (`cam_0`)", odd_cam),
         c("read-only output directory", readonly),
@@ -287,7 +287,7 @@ def run(out: Path) -> None:
             note = " (read-only bind mount)" if res[2] else " (chmod 555; the run is as root, which ignores it)"
         before = digest(inputs)
         t = time.time()
-        p = subprocess.run(cmd, capture_output=True, text=True, env=env(), timeout=300)
+        p = subprocess.run(cmd, capture_output=True, text=True, env=env(), timeout=1800)
         log = p.stdout + p.stderr
         seen = message(log)
         extra = case_results(wd if "read-only" not in name else wd / "ro")

@@ -157,8 +157,8 @@ body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:0;col
 header{background:#1f3a5f;color:#fff;padding:16px 28px}header h1{margin:0;font-size:22px}
 header p{margin:4px 0 0;opacity:.8;font-size:13px}
 main{padding:12px 28px 40px;max-width:1320px}
-section{background:#fff;border:1px solid #dde2e8;border-radius:8px;margin:16px 0;padding:12px 18px}
-h2{font-size:17px;margin:4px 0 10px;color:#1f3a5f}
+section{background:#fff;border:1px solid #dde2e8;border-radius:8px;margin:16px 0;padding:12px 18px;overflow-x:auto}
+h2{font-size:17px;margin:4px 0 10px;color:#1f3a5f}h3{font-size:14px;margin:12px 0 4px;color:#1f3a5f}
 table{border-collapse:collapse;font-size:13px;margin:6px 0}
 th,td{border:1px solid #dde2e8;padding:4px 8px;text-align:right;white-space:nowrap}
 th{background:#eef2f6;text-align:center}td:first-child,th:first-child{text-align:left}
@@ -353,6 +353,9 @@ def calibration_section(c: dict) -> str:
             if cam in p.split("__") and recs.get("calib_two_view") is not None:
                 r = recs["calib_two_view"]
                 sub = r.get(cam) if isinstance(r.get(cam), dict) else r.get("cameras", {}).get(cam) if isinstance(r.get("cameras"), dict) else None
+                if sub is None:  # the calib stage's layout: f_a, k_a, params_a / f_b, ... (a < b in the pair id)
+                    side = "a" if cam == p.split("__")[0] else "b"
+                    sub = {"f": r.get(f"f_{side}"), "k": r.get(f"k_{side}"), "params": r.get(f"params_{side}")}
                 sources.append((f"two view {p}", (sub or {}) | {"status": r.get("status", "ok"), "reason": r.get("reason", "")}))
         if rc is not None and cam in set(rc.camera):
             r = rc[rc.camera == cam].iloc[0]
@@ -449,13 +452,13 @@ def sync_section(c: dict) -> str:
         rec = c["pair_json"].get(p, {}).get("sync")
         a, b = p.split("__")
         ga, gb = gts.get(a), gts.get(b)
-        # ground truth of b relative to a: t_a = alpha_ab * j_b + beta_ab (seconds of a's clock)
-        g_ratio = ga[0] and gb[0] / ga[0] if ga and gb else None
+        # ground truth of b on a's clock: frame j of b at t = alpha_b * j + beta_b (s)
+        g_ratio = gb[0] if ga and gb else None
         g_off = gb[1] - ga[1] if ga and gb else None
         if rec is None:
             rows.append([p, f'<span class="notrun">{NOT_RUN}</span>', None, None, None, g_ratio, g_off, None])
             continue
-        alpha, beta = rec.get("alpha"), rec.get("beta")
+        alpha, beta = rec.get("alpha_b", rec.get("alpha")), rec.get("beta_b", rec.get("beta"))
         err = abs(beta - g_off) if isinstance(beta, (int, float)) and g_off is not None else None
         rows.append([p, _status_cell(rec), alpha, beta, rec.get("score"), g_ratio, g_off, err])
         cv = _curve(rec)
@@ -465,10 +468,28 @@ def sync_section(c: dict) -> str:
     if not rows:
         rows = [["–", f'<span class="notrun">{NOT_RUN}</span>', None, None, None, None, None, None]]
     return ('<section id="sync"><h2>Synchronisation</h2>'
-            + _table("sync-table", ["pair", "status", "alpha", "beta (s)", "score", "GT frame-rate ratio", "GT offset (s)", "offset error (s)"],
-                     rows, gt_cols={"GT frame-rate ratio", "GT offset (s)", "offset error (s)"}, raw={1})
+            + _table("sync-table", ["pair", "status", "alpha_b (s/frame)", "beta_b (s)", "score", "GT alpha_b (s/frame)", "GT beta_b (s)", "beta error (s)"],
+                     rows, gt_cols={"GT alpha_b (s/frame)", "GT beta_b (s)", "beta error (s)"}, raw={1})
             + _src(c["dir"] / "pairs/*/sync.json", c["gt_dir"] and Path(c["gt_dir"]) / "cameras.json")
             + "".join(figs) + "</section>")
+
+
+def _stat(v: Any, key: str = "mean") -> float | None:
+    """A number from a metrics entry that is either a number or {mean, median, n}."""
+    if isinstance(v, dict):
+        v = v.get(key)
+    return v if isinstance(v, (int, float)) else None
+
+
+def _overall(m: dict, name: str, key: str) -> float | None:
+    """Overall e_cp/e_traj of a metrics record: its `all` entry, else the mean over cameras."""
+    v = m.get(name)
+    if not isinstance(v, dict):
+        return _stat(v)
+    if "all" in v:
+        return _stat(v["all"], key)
+    vals = [x for x in (_stat(x, key) for x in v.values()) if x is not None]
+    return float(np.mean(vals)) if vals else None
 
 
 def reconstruction_section(c: dict) -> str:
@@ -478,26 +499,32 @@ def reconstruction_section(c: dict) -> str:
         runs = {"reconstruction (recommended)": c["recon_metrics"]} | runs
     for name, m in runs.items():
         m = m or {}
-        for cam in c["cameras"]:
-            e_cp = (m.get("e_cp") or {}).get(cam) if isinstance(m.get("e_cp"), dict) else m.get("e_cp")
-            e_tr = (m.get("e_traj") or {}).get(cam) if isinstance(m.get("e_traj"), dict) else m.get("e_traj")
-            gtm = m.get("ground_truth") or m.get("gt") or {}
-            g = gtm.get(cam, gtm) if isinstance(gtm, dict) else {}
-            rows.append([html.escape(name), cam, _status_cell(m if m else None), e_cp, e_tr,
-                         g.get("rotation_deg", g.get("rot_err_deg")), g.get("centre_m", g.get("position_err_m")),
-                         g.get("traj_rmse_m", gtm.get("traj_rmse_m") if isinstance(gtm, dict) else None)])
+        g = m.get("ground_truth") or {}
+        rows.append([html.escape(name), _status_cell(m if m else None), _overall(m, "e_cp", "mean"), _overall(m, "e_traj", "median"),
+                     _stat(g.get("rotation_error_deg")), _stat(g.get("translation_direction_error_deg")),
+                     _stat(g.get("focal_error_pct")), _stat(g.get("sync_error_s")),
+                     _stat(g.get("trajectory_3d_error"), "median"), _stat(g.get("static_3d_error"), "median")])
     if not rows:
-        rows = [[f'<span class="notrun">{NOT_RUN}</span>', "–", "", None, None, None, None, None]]
-    others = []
-    for name, m in runs.items():
-        fl = {k: v for k, v in _flat(m or {}).items() if not k.startswith(("e_cp", "e_traj", "status", "reason"))}
-        if fl:
-            others.append(f"<p><b>{html.escape(name)}</b>: " + html.escape("; ".join(f"{k}={_fmt(v)}" for k, v in fl.items())) + "</p>")
+        rows = [[f'<span class="notrun">{NOT_RUN}</span>', "", None, None, None, None, None, None, None, None]]
+    gtc = ["GT rotation error (°)", "GT translation dir. error (°)", "GT focal error (%)", "GT sync error (s)",
+           "GT trajectory 3D error (median)", "GT static 3D error (median)"]
+    cam_rows = []
+    m = c["recon_metrics"] or {}
+    for cam in c["cameras"]:
+        if not m:
+            break
+        g = ((m.get("ground_truth") or {}).get("cameras") or {}).get(cam, {})
+        cam_rows.append([cam, _stat((m.get("e_cp") or {}).get(cam) if isinstance(m.get("e_cp"), dict) else None, "mean"),
+                         _stat((m.get("e_traj") or {}).get(cam) if isinstance(m.get("e_traj"), dict) else None, "median"),
+                         _stat(g.get("focal_error_pct")), _stat(g.get("k_error")), _stat(g.get("sync_error_s"))])
+    per_cam = ("<h3>Recommended reconstruction per camera</h3>" + _table(
+        "reconstruction-cameras-table", ["camera", "e_cp mean (px)", "e_traj median (px)", "GT focal error (%)", "GT k error",
+                                         "GT sync error (s)"], cam_rows,
+        gt_cols={"GT focal error (%)", "GT k error", "GT sync error (s)"})) if cam_rows else ""
     return ('<section id="reconstruction"><h2>Reconstruction</h2>'
-            + _table("reconstruction-table", ["variant", "camera", "status", "e_cp (px)", "e_traj (px)", "GT rotation error (°)",
-                                              "GT centre error (m)", "GT trajectory RMSE (m)"], rows,
-                     gt_cols={"GT rotation error (°)", "GT centre error (m)", "GT trajectory RMSE (m)"}, raw={0, 2})
-            + "".join(others)
+            + _table("reconstruction-table", ["variant", "status", "e_cp mean (px)", "e_traj median (px)", *gtc], rows,
+                     gt_cols=set(gtc), raw={0, 1})
+            + per_cam
             + _src(c["dir"] / "reconstruction/metrics.json", c["dir"] / "variants/*/metrics.json") + "</section>")
 
 
@@ -673,16 +700,13 @@ def summary_report(ds_dirs: list[str | Path], out_html: str | Path, gt_dirs: dic
         rows.append([link, len(c["cameras"]), res, fps, ", ".join(info.get("object_kinds") or []) or "unknown",
                      info.get("objects"), dur, "yes" if c["gt"] else "no"])
         m = c["recon_metrics"] or {}
-        e_cp = m.get("e_cp") if isinstance(m.get("e_cp"), dict) else {}
-        e_tr = m.get("e_traj") if isinstance(m.get("e_traj"), dict) else {}
-        mean = lambda dct: float(np.mean([v for v in dct.values() if isinstance(v, (int, float))])) if dct else None  # noqa: E731
         cells = [f'<span class="{"notrun" if v == NOT_RUN else "status-" + v.split()[0]}">{html.escape(v)}</span>' for v in st.values()]
-        srows.append([link, *cells, mean(e_cp), mean(e_tr)])
+        srows.append([link, *cells, _overall(m, "e_cp", "mean"), _overall(m, "e_traj", "median")])
     body = ('<section id="datasets"><h2>Datasets</h2>'
             + _table("datasets-table", ["dataset", "cameras", "resolution", "fps", "object kinds", "objects", "duration (s)", "ground truth"],
                      rows, raw={0}) + _src("results/{ds}/dataset.json") + "</section>"
             + '<section id="stages"><h2>Stages and results</h2>'
-            + _table("stages-table", ["dataset", "frames", "calibration", "matching", "sync", "reconstruction", "mean e_cp (px)", "mean e_traj (px)"],
+            + _table("stages-table", ["dataset", "frames", "calibration", "matching", "sync", "reconstruction", "e_cp mean (px)", "e_traj median (px)"],
                      srows, raw={0, 1, 2, 3, 4, 5})
             + _src("results/{ds}/cams/*/camera.json", "calib_single.json", "pairs/*/", "reconstruction/metrics.json") + "</section>")
     out.parent.mkdir(parents=True, exist_ok=True)
