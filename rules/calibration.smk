@@ -17,6 +17,8 @@ rule calib_single:
         "logs/{ds}/calib_single/{cam}.log",
     benchmark:
         "logs/benchmark/{ds}/calib_single/{cam}.tsv"
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         conf=config["calibration"] | {"seed": config["seed"]},
         code=code_version("calib", "camera", "io"),
@@ -50,6 +52,8 @@ rule calib_two_view:
         "logs/{ds}/calib_two_view/{pair}.log",
     benchmark:
         "logs/benchmark/{ds}/calib_two_view/{pair}.tsv"
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         conf=config["calibration"] | {"seed": config["seed"]},
         code=code_version("calib", "camera", "io", "schemas"),
@@ -64,6 +68,8 @@ rule calibration_table:
         "results/{ds}/calibration.csv",
     log:
         "logs/{ds}/calibration_table.log",
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         code=code_version("calib", "camera", "io"),
     script:

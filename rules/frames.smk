@@ -11,6 +11,8 @@ rule frames:
     log:
         "logs/{ds}/frames/{cam}.log",
     cache: True
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         camera=camera_input,
         conf=config["frames"],

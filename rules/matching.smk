@@ -17,6 +17,8 @@ rule match_pair:
     log:
         "logs/{ds}/matching/{pair}_{matcher}.log",
     cache: True
+    conda:
+        "../envs/webcam3d.yaml"
     threads: 2
     params:
         conf=matcher_conf,
@@ -42,6 +44,8 @@ rule verify_pair:
         ),
     log:
         "logs/{ds}/verification/{pair}_{matcher}_{estimator}.log",
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         conf=config["verification"],
         code=code_version("verification", "matching", "io", "schemas", "camera"),
@@ -56,6 +60,8 @@ rule matching_summary:
         "results/{ds}/matching.parquet",
     log:
         "logs/{ds}/matching_summary.log",
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         code=code_version("verification", "io", "schemas"),
     script:

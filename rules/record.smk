@@ -15,6 +15,8 @@ rule record:
         "logs/record/{name}.log",
     wildcard_constraints:
         name="[A-Za-z0-9_-]+",
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         entry=recording_entry,
     script:
@@ -24,3 +26,5 @@ rule record:
 rule recordings:
     input:
         recording_targets(),
+    conda:
+        "../envs/webcam3d.yaml"

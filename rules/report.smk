@@ -18,6 +18,8 @@ rule report:
         ),
     log:
         "logs/{ds}/report.log",
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         gt_dir=report_gt_dir,
         code=code_version("report", "camera"),

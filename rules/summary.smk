@@ -9,6 +9,8 @@ rule dataset_info:
         "results/{ds}/dataset.json",
     log:
         "logs/{ds}/dataset_info.log",
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         entry=dataset_entry,
         code=code_version("summary", "io"),
@@ -24,6 +26,8 @@ rule all_datasets:
         directory("results/all_datasets"),
     log:
         "logs/all_datasets.log",
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         gt_dirs=all_gt_dirs,
         code=code_version("summary", "io", "report", "camera"),

@@ -16,6 +16,8 @@ rule sync_pair:
         "logs/{ds}/sync/{pair}.log",
     benchmark:
         "logs/benchmark/{ds}/sync/{pair}.tsv"
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         conf=sync_conf,
         use_calibration=config["sync"]["use_calibration"],
@@ -32,6 +34,8 @@ rule sync_dataset:
         json="results/{ds}/sync.json",
     log:
         "logs/{ds}/sync/dataset.log",
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         cameras=sync_camera_order,
         max_residual_frames=config["sync"]["max_residual_frames"],

@@ -24,12 +24,13 @@ for _ds, _twin in TWINS.items():
             f"logs/synth/{_ds}.log",
         benchmark:
             f"logs/benchmark/synth/{_ds}.tsv"
+        conda:
+            "../envs/webcam3d.yaml"
         params:
             twin=_twin,
             spec=dataclasses.asdict(w3synth.TWINS[_twin]),
             seed=DATASETS[_ds].get("seed", config["seed"]),
             duration=DATASETS[_ds].get("duration"),
-            out_dir=_dir,
             code=code_version("synth", "camera", "io", "schemas"),
         script:
             "../workflow/scripts/synth_twin.py"
