@@ -78,7 +78,6 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   coarse_ransac_iters: 150
   n_peaks: 5
   peak_nms_s: 1.0            # peaks closer than this are one peak
-  valley_ratio: 0.7          # a rival peak must be separated by a dip below this share of it
   min_peak_ratio: 1.3        # best peak / second peak (fine scores), else ambiguous
   models: [F, H]             # trajectory-only models tried when no static F (H: planar motion)
   check_static: true         # also run the trajectory models when a static F is given, to vet it

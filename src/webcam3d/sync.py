@@ -67,7 +67,6 @@ class SyncConf:
     coarse_ransac_iters: int = 150
     n_peaks: int = 5
     peak_nms_s: float = 1.0  # peaks closer than this are one peak
-    valley_ratio: float = 0.7  # a rival peak must be separated by a dip below this share of it
     min_peak_ratio: float = 1.3  # best peak / second peak (fine scores), else ambiguous
     models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
     pair_hyp_multiplicity: float = 2.0  # candidates per sample of a above which track-pair H hypotheses are added
@@ -601,16 +600,7 @@ def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate
     fine.sort(key=lambda x: -x[0])
     if not fine:
         fine = [(0.0, float("nan"), None)]
-
-    def separate(o1: float, o2: float, score2: float) -> bool:
-        """A rival peak counts only if the coarse curve dips between the two (another mode),
-        not when it sits on the flank of one broad peak (slow objects)."""
-        lo_, hi_ = min(o1, o2), max(o1, o2)
-        m = (offs > lo_) & (offs < hi_)
-        return bool(m.any()) and float(sc[m].min()) < conf.valley_ratio * min(score2, float(sc[m].max()))
-
-    rivals = [f for f in fine[1:] if separate(fine[0][1], f[1], f[0])]
-    second = rivals[0] if rivals else (0.0, float("nan"), None)
+    second = fine[1] if len(fine) > 1 else (0.0, float("nan"), None)
     return dict(
         coarse=sc,
         peak_score=fine[0][0],
