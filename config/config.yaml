@@ -88,6 +88,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   pair_hyp_multiplicity: 2.0  # candidates per sample of a above which track-pair H hypotheses replace MAGSAC++
   pair_hyp_max: 20           # track-pair hypotheses per offset (half on the coarse grid)
   refine_rate: true          # refine the rate (alpha ratio) jointly with the offset
+  max_rate_change: 0.01      # a refined rate further than this from nominal (relative) fails the pair
   min_pair_inliers: 10       # samples for a track pair to be reported as associated
   min_pair_ratio: 0.8        # inlier fraction of a track pair's overlapping samples
   pair_median_sigmas: 3.0    # a pair's median residual must be below this many fit sigmas

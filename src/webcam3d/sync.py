@@ -77,6 +77,7 @@ class SyncConf:
     refine_iters: int = 4
     refine_max_samples: int = 2000  # correspondences used per refinement step (even subset)
     refine_rate: bool = True  # refine the rate (alpha ratio) jointly with the offset
+    max_rate_change: float = 0.01  # a refined rate further than this from nominal (relative) fails the pair
     min_pair_inliers: int = 10  # samples for a track pair to be reported as associated
     min_pair_ratio: float = 0.8  # inlier fraction of a track pair's overlapping samples
     pair_median_sigmas: float = 3.0  # a pair's median residual must be below this many fit sigmas
@@ -755,6 +756,9 @@ def sync_pair(
     out["time_s"] = time.perf_counter() - t_start
     if ref["n_inliers"] < conf.min_support:
         return _failed(f"refinement kept only {ref['n_inliers']} inliers", out)
+    if abs(rate - 1.0) > conf.max_rate_change:
+        return _failed(f"refinement moved the frame-rate ratio by {100 * (rate - 1):+.2f} % from the nominal fps "
+                       f"(more than {100 * conf.max_rate_change:.1f} %): not trusted", out)
     log.info(
         "sync %s__%s: frame_b = %.6f frame_a + %.3f (+-%.3f frames), %d inliers, %d track pairs, %.1f s",
         names[0], names[1], a, b, out["sigma_b"], ref["n_inliers"], len(pairs), out["time_s"],
