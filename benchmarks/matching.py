@@ -172,6 +172,37 @@ def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | N
     return pd.DataFrame(rows)
 
 
+def wildtrack_triplet_check(conf: mt.MatchConf, cams=("C1", "C4", "C7")) -> dict:
+    """Are the verified geometries of p-q, p-r and q-r mutually consistent? Chains matches
+    p->q and p->r through the same keypoint of p (within 2 px) and measures the resulting
+    q-r pairs against the independently estimated F_qr and against the given calibration.
+    Uses the cached matches of `conf` (run the wildtrack section first)."""
+    from scipy.spatial import cKDTree
+
+    root = REAL / "wildtrack"
+    cal = wildtrack_calib(root)
+    p, q, r = cams
+    size = (1920, 1080)
+
+    def verified(a, b):
+        m = pd.read_parquet(CACHE / f"wt-{_conf_id(conf)}-{a}-{b}.parquet")
+        xa, xb = mt.matches_array(m)
+        v = vf.verify_points(xa, xb, size, size, vf.VerifyConf())
+        return xa[v.inliers], xb[v.inliers], v.F
+
+    a_pq, b_pq, _ = verified(p, q)
+    a_pr, b_pr, _ = verified(p, r)
+    _, _, F_qr = verified(q, r)
+    d, j = cKDTree(a_pr).query(a_pq, distance_upper_bound=2.0)
+    ok = np.isfinite(d)
+    xq, xr = b_pq[ok], b_pr[j[ok]]
+    d_est = sampson_distance(F_qr, xq, xr)
+    d_gt = sampson_distance(wt_fundamental(cal[q], cal[r]), wt_undistort(xq, cal[q]), wt_undistort(xr, cal[r]))
+    shuffled = sampson_distance(F_qr, xq, xr[np.random.default_rng(0).permutation(len(xr))])
+    return {"cameras": "-".join(cams), "triplets": int(ok.sum()), "median px, estimated F_qr": float(np.median(d_est)),
+            "median px, given calibration": float(np.median(d_gt)), "median px, shuffled pairs": float(np.median(shuffled))}
+
+
 def wildtrack_summary(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for (name, calib), g in df.groupby(["matcher", "calib"], sort=False):
@@ -344,6 +375,8 @@ def main() -> None:
         print("\n## WILDTRACK, 21 pairs, MAGSAC++ 1.5 px: correct = Sampson < 3 px (given calibration)")
         print(df.drop(columns=["reason"]).round(3).to_string(index=False))
         print(wildtrack_summary(df).to_string(index=False))
+        print("\n## three-view consistency of the C7 pairs (chained through C1's keypoints)")
+        print(wildtrack_triplet_check(mt.CONFS["aliked+lightglue"]))
     if args.what in ("twins", "all"):
         df = bench_twins(Path(args.twins_dir), use_true_calibration=args.true_calib)
         print("\n## twins: tentative / verified / correct (Sampson < 2 px, true cameras)")
