@@ -225,7 +225,7 @@ def _twin_background(twin_dir: Path, twin: str, cam: str) -> Path:
     return wf if wf.is_file() else twin_dir / f"background_{cam}.png"
 
 
-def bench_twins(twins_dir: Path, sift_confs=None, learned_confs=None, vconf: dict | None = None,
+def bench_twins(twins_dirs: list[Path], sift_confs=None, learned_confs=None, vconf: dict | None = None,
                 use_true_calibration: bool = False) -> pd.DataFrame:
     """Paper Table 2 layout per twin: tentative, verified and correct (Sampson < 2 px with the
     true cameras, after undistorting with the TRUE intrinsics) per matcher and estimator.
@@ -237,10 +237,11 @@ def bench_twins(twins_dir: Path, sift_confs=None, learned_confs=None, vconf: dic
     learned_confs = learned_confs or mt.confs_from_dict({"presets": ["aliked+lightglue"]})
     rows = []
     for twin in TWINS:
-        d = twins_dir / twin
-        if not (d / "manifest.json").is_file():
-            print(f"  twin {twin}: not (yet) generated under {d}, skipped", file=sys.stderr)
+        found = [t / twin for t in twins_dirs if (t / twin / "manifest.json").is_file()]
+        if not found:
+            print(f"  twin {twin}: not (yet) generated under {twins_dirs}, skipped", file=sys.stderr)
             continue
+        d = found[0]
         done = CACHE / f"twin-{twin}-{_conf_id(sift_confs[0])}-{_conf_id(learned_confs[0])}-{use_true_calibration}.csv"
         if done.is_file():
             rows.extend(pd.read_csv(done).to_dict("records"))
@@ -365,7 +366,8 @@ def bench_timing(repeats: int = 1) -> pd.DataFrame:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("what", nargs="?", default="all", choices=["twins", "magsac", "wildtrack", "timing", "all"])
-    ap.add_argument("--twins-dir", default=str(REPO / "results" / "twins"))
+    ap.add_argument("--twins-dir", action="append", help="folder(s) with twins (first holding a twin wins); "
+                    "default results/twins")
     ap.add_argument("--true-calib", action="store_true", help="verify twins on pixels undistorted with the true intrinsics")
     args = ap.parse_args()
     pd.set_option("display.width", 250, "display.max_rows", 500, "display.max_columns", 30, "display.max_colwidth", 70)
@@ -378,7 +380,8 @@ def main() -> None:
         print("\n## three-view consistency of the C7 pairs (chained through C1's keypoints)")
         print(wildtrack_triplet_check(mt.CONFS["aliked+lightglue"]))
     if args.what in ("twins", "all"):
-        df = bench_twins(Path(args.twins_dir), use_true_calibration=args.true_calib)
+        df = bench_twins([Path(t) for t in (args.twins_dir or [REPO / "results" / "twins"])],
+                         use_true_calibration=args.true_calib)
         print("\n## twins: tentative / verified / correct (Sampson < 2 px, true cameras)")
         print(df.round(3).to_string(index=False))
         print("\n".join(twins_verdict(df)))
