@@ -22,6 +22,8 @@ rule all_datasets:
     input:
         datasets=all_datasets_inputs,
         reports=expand("results/{ds}/report.html", ds=DATASETS),
+        matching=expand("results/{ds}/matching.parquet", ds=DATASETS),
+        calibration=expand("results/{ds}/calibration.csv", ds=DATASETS),
     output:
         directory("results/all_datasets"),
     log:
@@ -30,6 +32,6 @@ rule all_datasets:
         "../envs/webcam3d.yaml"
     params:
         gt_dirs=all_gt_dirs,
-        code=code_version("summary", "io", "report", "camera"),
+        code=code_version("summary", "io", "report", "camera", "calib"),
     script:
         "../workflow/scripts/all_datasets.py"

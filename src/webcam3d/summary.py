@@ -72,3 +72,33 @@ def write_all_datasets(dataset_json: list[str | Path], out_dir: str | Path) -> P
     (out / "datasets.md").write_text("# Datasets\n\n" + to_markdown(table))
     write_json({"datasets": [r["dataset"] for r in records]}, out / "index.json")
     return out
+
+
+def write_matching_table(matching_parquets: list[str | Path], out_dir: str | Path) -> Path:
+    """results/all_datasets/matching.{csv,md}: paper Table 2 layout, tentative and verified
+    matches per matcher and estimator, one row per dataset and pair, with the status."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    frames = []
+    for p in matching_parquets:
+        df = pd.read_parquet(p)
+        df.insert(0, "dataset", Path(p).parent.name)
+        frames.append(df)
+    df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["dataset", "pair"])
+    df.to_csv(out / "matching.csv", index=False)
+    if len(df):
+        wide = df.pivot_table(index=["dataset", "pair"], columns=["matcher", "estimator"], values="verified", aggfunc="first")
+        tent = df.groupby(["dataset", "pair", "matcher"])["tentative"].first().unstack("matcher")
+        table = pd.DataFrame(index=wide.index)
+        for m in ("sift", "learned"):
+            if m in tent:
+                table[f"{m} tentative"] = tent[m]
+            for e in ("ransac", "magsac"):
+                if (m, e) in wide:
+                    st = df[(df.matcher == m) & (df.estimator == e)].set_index(["dataset", "pair"])["status"]
+                    table[f"{m} {e} verified"] = [f"{v} ({st.get(i, '?')})" for i, v in zip(wide.index, wide[(m, e)])]
+        table = table.reset_index()
+    else:
+        table = df
+    (out / "matching.md").write_text("# Matching (tentative / verified, status)\n\n" + to_markdown(table))
+    return out / "matching.md"
