@@ -199,10 +199,10 @@ def _aalshav() -> TwinSpec:
         description="Harbour channel seen from opposite ends: wildly different viewpoints, the overlap is a narrow featureless band of water and flat shore (failure case).",
         cameras=(
             CameraSpec("cam0", 1280, 720, 1100.0, -0.12, (0.0, -30.0, 12.0), (700.0, 230.0, 0.0), 20.0, 0.0),
-            CameraSpec("cam1", 1280, 720, 3000.0, -0.02, (1600.0, 560.0, 22.0), (650.0, 200.0, 0.0), 18.0, 3.18),
+            CameraSpec("cam1", 960, 540, 2250.0, -0.02, (1600.0, 560.0, 22.0), (650.0, 200.0, 0.0), 18.0, 3.18),
         ),
         surfaces=surf,
-        objects=(ObjectGroup("ship", 32, (-400, 210, -1.0), (2000, 210, -1.0), (3.0, 7.0), spread=130, size=(0.5, 1.6), wiggle=4, wiggle_period=(60, 120), mid=(0.25, 0.6)),),
+        objects=(ObjectGroup("ship", 26, (-400, 210, -1.0), (2000, 210, -1.0), (3.0, 7.0), spread=130, size=(0.4, 1.2), wiggle=4, wiggle_period=(60, 120), mid=(0.25, 0.6)),),
         sky=SkySpec(cloud_cover=0.15, haze_distance=3500.0, horizon_rgb=(0.8, 0.83, 0.86), haze_rgb=(0.8, 0.83, 0.86)),
         duration=80.0,
     )
@@ -232,7 +232,7 @@ def _branhot() -> TwinSpec:
         ),
         surfaces=surf,
         objects=(
-            ObjectGroup("ship", 12, (-500, 75, -1.5), (500, 75, -1.5), (1.5, 4.5), spread=40, size=(0.35, 0.9), wiggle=3, wiggle_period=(40, 90), mid=(0.4, 0.6)),
+            ObjectGroup("ship", 8, (-500, 75, -1.5), (500, 75, -1.5), (1.5, 4.5), spread=40, size=(0.3, 0.7), wiggle=3, wiggle_period=(40, 90), mid=(0.4, 0.6)),
             ObjectGroup("bike", 32, (-400, 162, 0), (400, 162, 0), (3.5, 6.5), spread=2.5, size=(0.95, 1.05), wiggle=0.3, wiggle_period=(8, 20), mid=(0.43, 0.57)),
         ),
         sky=SkySpec(cloud_cover=0.3, haze_distance=8000.0),
@@ -261,7 +261,7 @@ def _branpor() -> TwinSpec:
             CameraSpec("cam1", 1024, 576, 1140.0, -0.14, (320.0, -60.0, 36.0), (0.0, 310.0, 4.0), 15.0, -1.41),
         ),
         surfaces=surf,
-        objects=(ObjectGroup("ship", 30, (-900, 250, -1.5), (900, 250, -1.5), (2.0, 6.0), spread=110, size=(0.4, 1.5), wiggle=4, wiggle_period=(40, 100), mid=(0.36, 0.64)),),
+        objects=(ObjectGroup("ship", 25, (-900, 250, -1.5), (900, 250, -1.5), (2.0, 6.0), spread=110, size=(0.3, 1.0), wiggle=4, wiggle_period=(40, 100), mid=(0.36, 0.64)),),
         sky=SkySpec(cloud_cover=0.3, haze_distance=7000.0),
         duration=80.0,
     )
@@ -292,7 +292,7 @@ def _rottpor() -> TwinSpec:
             CameraSpec("cam1", 960, 540, 950.0, -0.2, (380.0, -40.0, 30.0), (-80.0, 1700.0, 170.0), 15.0, 2.29),
         ),
         surfaces=surf,
-        objects=(ObjectGroup("ship", 32, (-2200, 900, -1.5), (2200, 900, -1.5), (3.0, 8.0), spread=450, size=(0.6, 2.5), wiggle=5, wiggle_period=(60, 120), mid=(0.38, 0.62)),),
+        objects=(ObjectGroup("ship", 26, (-2200, 900, -1.5), (2200, 900, -1.5), (3.0, 8.0), spread=450, size=(0.5, 1.8), wiggle=5, wiggle_period=(60, 120), mid=(0.38, 0.62)),),
         sky=SkySpec(cloud_cover=0.55, cloud_height=1800.0, cloud_scale=2500.0, haze_distance=9000.0, zenith_rgb=(0.4, 0.55, 0.8)),
         duration=75.0,
     )
@@ -348,7 +348,7 @@ def _lauwhav() -> TwinSpec:
             CameraSpec("cam1", 1152, 648, 1050.0, -0.15, (140.0, -30.0, 11.0), (-40.0, 620.0, -4.0), 20.0, 0.87),
         ),
         surfaces=surf,
-        objects=(ObjectGroup("ship", 30, (-1200, 520, -4.5), (1200, 520, -4.5), (2.5, 6.5), spread=220, size=(0.35, 1.2), wiggle=6, wiggle_period=(50, 100), mid=(0.43, 0.57)),),
+        objects=(ObjectGroup("ship", 26, (-1200, 520, -4.5), (1200, 520, -4.5), (2.5, 6.5), spread=220, size=(0.3, 0.9), wiggle=6, wiggle_period=(50, 100), mid=(0.43, 0.57)),),
         sky=SkySpec(cloud_cover=0.0, haze_distance=1300.0, haze_rgb=(0.75, 0.76, 0.77), horizon_rgb=(0.75, 0.76, 0.77), zenith_rgb=(0.66, 0.7, 0.75), ambient=0.75),
         duration=75.0,
         noise_sigma=2.0,
