@@ -12,8 +12,14 @@ configfile: "config/datasets.yaml"
 include: "rules/common.smk"
 include: "rules/synth.smk"
 include: "rules/frames.smk"
+include: "rules/tracking.smk"
 include: "rules/matching.smk"
+include: "rules/calibration.smk"
+include: "rules/sync.smk"
+include: "rules/reconstruction.smk"
 include: "rules/summary.smk"
+include: "rules/report.smk"
+include: "rules/record.smk"
 
 
 rule all:

@@ -9,6 +9,8 @@ rule dataset_info:
         "results/{ds}/dataset.json",
     log:
         "logs/{ds}/dataset_info.log",
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         entry=dataset_entry,
         code=code_version("summary", "io"),
@@ -19,11 +21,15 @@ rule dataset_info:
 rule all_datasets:
     input:
         datasets=all_datasets_inputs,
+        reports=expand("results/{ds}/report.html", ds=DATASETS),
     output:
         directory("results/all_datasets"),
     log:
         "logs/all_datasets.log",
+    conda:
+        "../envs/webcam3d.yaml"
     params:
-        code=code_version("summary", "io"),
+        gt_dirs=all_gt_dirs,
+        code=code_version("summary", "io", "report", "camera"),
     script:
         "../workflow/scripts/all_datasets.py"

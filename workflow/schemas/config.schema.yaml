@@ -3,6 +3,59 @@ description: webcam3d workflow configuration (config/config.yaml, config/dataset
 type: object
 additionalProperties: false
 definitions:
+  tracking:
+    type: object
+    additionalProperties: false
+    description: tracker settings (webcam3d.tracking.TrackerConf; unset keys take the preset's values)
+    properties:
+      preset: {type: string, enum: [mog2, knn, csrt], description: "named preset (webcam3d.tracking.CONFS)"}
+      method: {type: string, enum: [mog2, knn, csrt], description: "Detector/tracker: 'mog2' or 'knn' (background subtraction + Kalman/Hungarian) or 'csrt'."}
+      scale: {type: number, description: "Background subtraction runs on frames resized by this factor (speed; centres are refined at full resolution when `refine` is set)."}
+      downscale: {type: string, enum: [area, linear, nearest], description: "Interpolation of the downscaling: 'area' (averages, least noise, slowest), 'linear', 'nearest' (fastest, full-res noise)."}
+      history: {type: integer, description: "Frames of history of the background model."}
+      var_threshold: {type: number, description: "MOG2 squared Mahalanobis threshold (KNN: `dist2_threshold` below)."}
+      dist2_threshold: {type: number, description: "KNN squared distance threshold."}
+      n_mixtures: {type: integer, description: "MOG2 Gaussians per pixel."}
+      detect_shadows: {type: boolean, description: "Let MOG2/KNN mark shadows (then removed from the foreground); slower."}
+      warmup_frames: {type: integer, description: "Frames (every third of the first 3 x this many) used to learn the background first."}
+      open_px: {type: integer, description: "Morphological opening radius on the low-res mask (removes noise specks and satellite fragments; at scale 0.25 radius 1 also removes objects under ~12 px); 0 = off; -1 = auto: radius 1 when specks dominate the foreground of the warm-up frames (more than `speck_fraction` of the blobs have at most 2 low-res pixels), else off."}
+      speck_fraction: {type: number, description: "Auto opening: fraction of tiny blobs above which the mask is opened."}
+      close_px: {type: integer, description: "Morphological closing radius on the low-res mask (joins fragments); 0 = off."}
+      close_vertical_px: {type: integer, description: "Vertical-only closing radius on the low-res mask: joins the stacked parts of upright objects (a person's top and legs) without joining side-by-side neighbours; 0 = off."}
+      close_horizontal_px: {type: integer, description: "Horizontal-only closing radius on the low-res mask: joins the parts of long, low objects (a ship's bow, superstructure and stern); 0 = off."}
+      min_area: {type: number, description: "Smallest blob area, full-res pixels."}
+      max_area_fraction: {type: number, description: "Largest blob area as a fraction of the image (bigger = lighting change, ignored)."}
+      refine: {type: boolean, description: "Refine each blob's centre and box at full resolution (difference to background)."}
+      centre: {type: string, enum: [moments, box], description: "Object centre: 'moments' (centroid of the refined foreground) or 'box' (middle of its bounding box; less biased by the mass distribution, more by noise at the edges)."}
+      refine_sigma: {type: number, description: "Full-res refinement threshold in robust noise sigmas of the background difference."}
+      refine_min_diff: {type: number, description: "Lower bound of the refinement threshold, grey levels."}
+      bg_update_every: {type: integer, description: "Update the full-res background every this many frames (masked running average)."}
+      bg_alpha: {type: number, description: "Running-average rate of the full-res background update."}
+      gate_px: {type: number, description: "Largest distance between a track's prediction and a detection it may take."}
+      birth_gate_px: {type: number, description: "Gate of tracks not yet confirmed (unknown velocity), pixels."}
+      gate_sigma: {type: number, description: "Gate in sigmas of the Kalman innovation (clipped to [min_gate_px, gate_px])."}
+      min_gate_px: {type: number, description: "Smallest gate radius."}
+      process_noise: {type: number, description: "Kalman acceleration noise, px / frame^2."}
+      measurement_noise: {type: number, description: "Kalman measurement noise, px."}
+      appearance_weight: {type: number, description: "Association cost per grey level of difference between a detection's mean foreground grey and the track's running mean, added to the distance (px); 0 = position only."}
+      min_hits: {type: integer, description: "Detections a new track needs before it is confirmed."}
+      max_gap: {type: integer, description: "Missed frames a confirmed track survives (coasting); such gaps are bridged."}
+      link_gap: {type: integer, description: "Track pieces separated by up to this many frames may be joined (0 = off)."}
+      link_px: {type: number, description: "Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."}
+      link_px_per_frame: {type: number, description: "Joining tolerance growth per frame of gap, pixels."}
+      dup_px: {type: number, description: "A track within this distance of a longer one over most of its frames is a duplicate."}
+      dup_fraction: {type: number, description: "Fraction of a track's frames that must be close to a longer track to drop it."}
+      min_duration_s: {type: number, description: "Tracks shorter than this are dropped."}
+      min_motion_px: {type: number, description: "Tracks whose centre never moves further than this from its median are dropped."}
+      csrt_detect_every: {type: integer, description: "CSRT: run the detector every this many frames to start and check trackers."}
+      csrt_min_area: {type: number, description: "CSRT: smallest blob area that starts a tracker, full-res pixels."}
+      csrt_max_unsupported: {type: integer, description: "CSRT: detection rounds without a supporting blob after which a tracker stops."}
+      csrt_max_trackers: {type: integer, description: "CSRT: most simultaneous trackers (they are slow)."}
+      csrt_template_size: {type: integer, description: "CSRT: template size (OpenCV default 200; smaller is faster)."}
+      decode_gray: {type: boolean, description: "Take the decoder's luma plane directly (FFmpeg, planar YUV; checked against the BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."}
+      reader_thread: {type: boolean, description: "Decode in a second thread while the first one tracks (overlaps decode and work)."}
+      min_frames: {type: integer, description: "Videos with fewer frames are refused (status failed)."}
+      decode_probe_frames: {type: integer, description: "Frames decoded without processing, in chunks of 25 interleaved with the tracking, to measure the decode-only frame rate under the same load (0 = off)."}
   camera:
     type: object
     additionalProperties: false
@@ -22,7 +75,7 @@ definitions:
           cy: {type: number}
           k: {type: number}
         required: [f]
-      tracking: {type: object, description: per-camera override of the `tracking` section}
+      tracking: {$ref: "#/definitions/tracking", description: per-camera override of the `tracking` section}
   dataset:
     type: object
     additionalProperties: false
@@ -44,7 +97,7 @@ definitions:
         type: array
         items: {type: string, pattern: "^[A-Za-z0-9-]+__[A-Za-z0-9-]+$"}
         description: restrict the camera pairs (default all pairs)
-      tracking: {type: object, description: per-dataset override of the `tracking` section}
+      tracking: {$ref: "#/definitions/tracking", description: per-dataset override of the `tracking` section}
     oneOf:
       - required: [twin]
       - required: [cameras]
@@ -59,6 +112,26 @@ properties:
     properties:
       n_samples: {type: integer, minimum: 3, default: 60}
       min_frames: {type: integer, minimum: 2, default: 10}
+  tracking:
+    $ref: "#/definitions/tracking"
+    default: {}
+    description: global tracker settings (overridden by datasets.<ds>.tracking, then datasets.<ds>.cameras.<cam>.tracking)
+
+  recordings:
+    type: object
+    default: {}
+    description: "live streams to record with `snakemake recordings/<name>` (rules/record.smk, webcam3d.record)"
+    propertyNames: {pattern: "^[A-Za-z0-9_-]+$"}
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      required: [url, duration]
+      properties:
+        url: {type: string, pattern: "^(https?|rtsp|file)://", description: "http(s)://, rtsp:// or file:// URL OpenCV/FFmpeg can open"}
+        duration: {type: number, exclusiveMinimum: 0, description: seconds to record}
+        segment: {type: number, exclusiveMinimum: 0, default: 300, description: mp4 segment length (s)}
+        fps: {type: number, exclusiveMinimum: 0, description: nominal fps written into the mp4 (default the stream's)}
+        reconnect_wait: {type: number, minimum: 0, default: 1.0, description: seconds between reconnect attempts}
   matching:
     type: object
     additionalProperties: false
@@ -75,7 +148,7 @@ properties:
           presets:
             type: array
             minItems: 1
-            items: {type: string, enum: [sift, sift-plus, aliked+lightglue, disk+lightglue, aliked+lightglue-ms]}
+            items: {type: string, enum: [sift, sift-plus, aliked+lightglue, aliked+lightglue-1024, disk+lightglue, aliked+lightglue-ms]}
             description: matcher presets (webcam3d.matching.CONFS), their matches pooled
           resolutions:
             type: array
@@ -86,7 +159,42 @@ properties:
           learned: {type: object, description: LearnedConf overrides (features, aliked_model, max_keypoints, ...)}
       learned:
         <<: *matcher_section
+        default: {presets: [aliked+lightglue], resolutions: [null]}
+
         default: {presets: [aliked+lightglue], resolutions: [1024]}
+  reconstruction:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: per dataset and variant factor-graph reconstruction (webcam3d.recon)
+    properties:
+      variants:
+        type: array
+        minItems: 1
+        items: {type: string, pattern: "^(single|two)-(ransac|magsac)-(SO|DO|SD_un|SD_sc)$"}
+        default: [single-ransac-SO, single-ransac-DO, single-ransac-SD_un, single-ransac-SD_sc, single-magsac-SO, single-magsac-DO, single-magsac-SD_un, single-magsac-SD_sc, two-ransac-SO, two-ransac-DO, two-ransac-SD_un, two-ransac-SD_sc, two-magsac-SO, two-magsac-DO, two-magsac-SD_un, two-magsac-SD_sc]
+      matchers:
+        type: array
+        items: {type: string, enum: [sift, learned]}
+        default: [sift, learned]
+      knot_spacing_s: {type: number, exclusiveMinimum: 0, default: 0.5}
+      gap_split_s: {type: number, exclusiveMinimum: 0, default: 3.0}
+      interp_max_gap_s: {type: number, exclusiveMinimum: 0, default: 0.25}
+      motion_sigma_rel: {type: number, exclusiveMinimum: 0, default: 0.02}
+      init_thr_px: {type: number, exclusiveMinimum: 0, default: 2.0}
+      outlier_px: {type: number, exclusiveMinimum: 0, default: 4.0}
+      min_init_corr: {type: integer, minimum: 8, default: 15}
+      min_register: {type: integer, minimum: 6, default: 12}
+      ba_rounds: {type: integer, minimum: 1, default: 3}
+      max_iterations: {type: integer, minimum: 1, default: 60}
+      rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-4}
+      ctrl_per_factor: {type: integer, minimum: 1, default: 24}
+      sigma_px: {type: number, exclusiveMinimum: 0, default: 1.0}
+      loss: {type: string, enum: [huber, cauchy, none], default: huber}
+      loss_scale: {type: number, exclusiveMinimum: 0, default: 2.0}
+      f_prior_rel: {type: number, exclusiveMinimum: 0, default: 0.2}
+      k_prior: {type: number, exclusiveMinimum: 0, default: 0.2}
+      pp_prior_px: {type: number, minimum: 0, default: 0.0}
   verification:
     type: object
     additionalProperties: false
@@ -109,10 +217,98 @@ properties:
           max_log10_nfa: {type: number, default: -2.0}
           min_hull_fraction: {type: number, minimum: 0, maximum: 1, default: 0.02}
           grid: {type: integer, minimum: 1, default: 8}
-          min_grid_cells: {type: integer, minimum: 0, default: 6}
+          min_grid_cells: {type: integer, minimum: 0, default: 4}
           n_bootstrap: {type: integer, minimum: 0, default: 6}
           bootstrap_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.7}
           min_stability: {type: number, minimum: 0, maximum: 1, default: 0.6}
+  calibration:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: self-calibration (webcam3d.calib), single view and two views
+    properties:
+      matcher: {type: string, enum: [sift, learned], default: learned, description: matches feeding two-view calibration}
+      estimator: {type: string, enum: [ransac, magsac], default: magsac}
+      anchor_single: {type: boolean, default: true, description: anchor two-view focals on reliable single-view focals when F alone is unstable}
+      two_view:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          threshold_px: {type: number, exclusiveMinimum: 0, default: 2.0}
+          max_iters: {type: integer, minimum: 12, default: 20000}
+          confidence: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.999}
+          lo_samples: {type: integer, minimum: 0, default: 30}
+          min_inliers: {type: integer, minimum: 12, default: 30}
+          min_coverage: {type: number, minimum: 0, maximum: 1, default: 0.05}
+          lam_min: {type: number, default: -0.7}
+          lam_max: {type: number, default: 1.0}
+          max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.15}
+          min_axes_distance: {type: number, minimum: 0, default: 0.02}
+          max_homography_fraction: {type: number, minimum: 0, maximum: 1, default: 0.85}
+          max_anchor_residual: {type: number, exclusiveMinimum: 0, default: 0.05}
+      single:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          canny_low: {type: number, minimum: 0, default: 40.0}
+          canny_high: {type: number, minimum: 0, default: 120.0}
+          blur_sigma: {type: number, minimum: 0, default: 1.2}
+          min_arc_px: {type: number, minimum: 5, default: 40.0}
+          line_rms_px: {type: number, exclusiveMinimum: 0, default: 1.0}
+          lam_min: {type: number, default: -0.7}
+          lam_max: {type: number, default: 0.5}
+          min_arcs: {type: integer, minimum: 2, default: 8}
+          vp_angle_deg: {type: number, exclusiveMinimum: 0, default: 1.5}
+          ortho_tol_deg: {type: number, exclusiveMinimum: 0, default: 4.0}
+          max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.05}
+
+  sync:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      static_F:
+        type: [object, "null"]
+        default: {matcher: learned, estimator: magsac}
+        description: verified static F to use (results/{ds}/pairs/{a}__{b}/verified_{matcher}_{estimator}.json); null = trajectories only
+        additionalProperties: false
+        properties: {matcher: {type: string}, estimator: {type: string}}
+        required: [matcher, estimator]
+      use_calibration: {type: boolean, default: true, description: undistort tracks with calib_single.json when present and ok}
+      max_residual_frames: {type: number, exclusiveMinimum: 0, default: 2.0, description: joint solve pair rejection (frames of the faster camera)}
+      search_range_s: {type: number, exclusiveMinimum: 0, default: 180.0, description: "offsets searched: |offset| <= this (s)"}
+      coarse_step_s: {type: number, exclusiveMinimum: 0, default: 0.2, description: "grid step of the coarse offset search (s)"}
+      fine_step_s: {type: number, exclusiveMinimum: 0, default: 0.02, description: "grid step around each peak (s)"}
+      sample_hz: {type: number, exclusiveMinimum: 0, default: 10.0, description: "samples per second of camera a's tracks"}
+      smooth_s: {type: number, exclusiveMinimum: 0, default: 0.1, description: "time scale of the smoothing splines (s)"}
+      max_gap_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "split tracks at gaps longer than this (s)"}
+      min_track_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "drop track segments shorter than this (s)"}
+      inlier_px: {type: number, exclusiveMinimum: 0, default: 3.0, description: "epipolar inlier threshold (Sampson, px) for fine search and refinement"}
+      coarse_inlier_px: {type: number, exclusiveMinimum: 0, default: 8.0, description: "threshold on the coarse grid (misalignment up to step/2)"}
+      cell_px: {type: number, exclusiveMinimum: 0, default: 10.0, description: "size of the cells counted by the support score (px)"}
+      max_points: {type: integer, exclusiveMinimum: 0, default: 600, description: "correspondences per MAGSAC++ run (random subset beyond), fine search"}
+      ransac_iters: {type: integer, exclusiveMinimum: 0, default: 400, description: ""}
+      coarse_max_points: {type: integer, exclusiveMinimum: 0, default: 250, description: "the same on the coarse grid"}
+      coarse_ransac_iters: {type: integer, exclusiveMinimum: 0, default: 150, description: ""}
+      n_peaks: {type: integer, exclusiveMinimum: 0, default: 5, description: ""}
+      peak_nms_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "peaks closer than this are one peak"}
+      min_peak_ratio: {type: number, exclusiveMinimum: 0, default: 1.3, description: "best peak / second peak (fine scores), else ambiguous"}
+      refine_max_samples: {type: integer, exclusiveMinimum: 0, default: 2000, description: "correspondences used per refinement step (even subset)"}
+      pair_hyp_multiplicity: {type: number, exclusiveMinimum: 0, default: 2.0, description: "candidates per sample of a above which track-pair H hypotheses replace MAGSAC++"}
+      pair_hyp_max: {type: integer, exclusiveMinimum: 0, default: 20, description: "track-pair hypotheses per offset (half on the coarse grid)"}
+      coarse_max_samples: {type: integer, exclusiveMinimum: 0, default: 500, description: "samples of a used on the coarse grid (even subset)"}
+      fine_max_samples: {type: integer, exclusiveMinimum: 0, default: 2500, description: "samples of a used by the fine search (even subset)"}
+      check_static: {type: boolean, default: true, description: "also run the trajectory models when a static F is given, to vet it"}
+      static_min_share: {type: number, exclusiveMinimum: 0, default: 0.5, description: "static F support must reach this share of the trajectory model's"}
+      models: {type: array, items: {enum: [F, H]}, minItems: 1, default: [F, H], description: "trajectory-only models tried when no static F (H: planar motion)"}
+      min_support: {type: integer, exclusiveMinimum: 0, default: 20, description: "distinct cells with inliers at the best offset, else failed"}
+      refine_iters: {type: integer, exclusiveMinimum: 0, default: 4, description: ""}
+      refine_rate: {type: boolean, default: true, description: "refine the rate (alpha ratio) jointly with the offset"}
+      min_pair_inliers: {type: integer, exclusiveMinimum: 0, default: 10, description: "samples for a track pair to be reported as associated"}
+      min_pair_ratio: {type: number, exclusiveMinimum: 0, default: 0.8, description: "inlier fraction of a track pair's overlapping samples"}
+      pair_median_sigmas: {type: number, exclusiveMinimum: 0, default: 3.0, description: "a pair's median residual must be below this many fit sigmas"}
   datasets:
     type: object
     default: {}

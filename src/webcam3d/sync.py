@@ -1,0 +1,1044 @@
+"""Synchronise cameras from object trajectories (time offset and frame-rate ratio per pair).
+
+Method (after Albl et al. 2017 / Li et al. 2020, extended to many objects, automatic
+cross-camera track association and sub-frame accuracy):
+
+1. Each 2D track is split at gaps and fitted with a smoothing spline x(tau), y(tau) on the
+   camera's own nominal clock tau = frame / fps (seconds).
+2. Clock model of a pair: tau_b = rate * tau_a + offset (rate ~ 1 from the nominal fps).
+   Tracks of a are sampled at fixed times; every (sample, track of b) that exists at the mapped
+   time is a tentative correspondence. For each offset of a coarse grid covering the whole
+   search range, the epipolar consistency of these correspondences is scored: with the static
+   fundamental matrix when a reliable one is given (vectorised over all offsets), otherwise with
+   an F estimated by MAGSAC++ from the pooled trajectory correspondences themselves. The score
+   is the number of distinct image cells (in both views) covered by inliers, which is immune to
+   a hovering or stopped object piling up inliers. The result is a score curve over the offset.
+3. The best peaks of the curve are searched again on a fine grid; the best must beat the second
+   by `min_peak_ratio` (an obvious peak), else the pair fails as ambiguous.
+4. rate, offset (and F when it is not given) are refined jointly by robust least squares on the
+   spline-interpolated correspondences (continuous, sub-frame), alternating with re-association
+   of each sample of a to its best track of b. Uncertainty from the Gauss-Newton covariance.
+5. Track pairs whose correspondences are mostly epipolar inliers are reported as associated.
+
+Conventions: pair mapping frame_b = a * frame_a + b (a = rate * fps_b / fps_a, b = offset * fps_b);
+in DESIGN.md form with camera a as reference: alpha_a = 1 / fps_a, beta_a = 0,
+alpha_b = 1 / (a fps_a), beta_b = -b / (a fps_a) (frame j of camera i at t = alpha_i j + beta_i).
+All pixel coordinates are distorted pixels of the track tables unless an `undistort` callable
+is given per camera, in which case the given F applies to the undistorted pixels.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import cv2  # noqa: F401  (import before pycolmap, see HELPERS)
+import numpy as np
+import pandas as pd
+from scipy.interpolate import make_smoothing_spline
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+
+log = logging.getLogger(__name__)
+Array = np.ndarray
+
+
+@dataclass(frozen=True)
+class SyncConf:
+    """Synchronisation settings (config section `sync:`)."""
+
+    search_range_s: float = 180.0  # offsets searched: |offset| <= this (s)
+    coarse_step_s: float = 0.2  # grid step of the coarse offset search (s)
+    fine_step_s: float = 0.02  # grid step around each peak (s)
+    sample_hz: float = 10.0  # samples per second of camera a's tracks
+    coarse_max_samples: int = 500  # samples of a used on the coarse grid (even subset)
+    fine_max_samples: int = 2500  # samples of a used by the fine search (even subset)
+    smooth_s: float = 0.1  # time scale of the smoothing splines (s)
+    max_gap_s: float = 1.0  # split tracks at gaps longer than this (s)
+    min_track_s: float = 1.0  # drop track segments shorter than this (s)
+    inlier_px: float = 3.0  # epipolar inlier threshold (Sampson, px) for fine search and refinement
+    coarse_inlier_px: float = 8.0  # threshold on the coarse grid (misalignment up to step/2)
+    cell_px: float = 10.0  # size of the cells counted by the support score (px)
+    max_points: int = 600  # correspondences per MAGSAC++ run (random subset beyond), fine search
+    ransac_iters: int = 400
+    coarse_max_points: int = 250  # the same on the coarse grid
+    coarse_ransac_iters: int = 150
+    n_peaks: int = 5
+    peak_nms_s: float = 1.0  # peaks closer than this are one peak
+    min_peak_ratio: float = 1.3  # best peak / second peak (fine scores), else ambiguous
+    models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
+    pair_hyp_multiplicity: float = 2.0  # candidates per sample of a above which track-pair H hypotheses are added
+    pair_hyp_max: int = 20  # track-pair hypotheses per offset
+    check_static: bool = True  # also run the trajectory models when a static F is given, to vet it
+    static_min_share: float = 0.5  # static F support must reach this share of the trajectory model's
+    min_support: int = 20  # distinct cells with inliers at the best offset, else failed
+    refine_iters: int = 4
+    refine_max_samples: int = 2000  # correspondences used per refinement step (even subset)
+    refine_rate: bool = True  # refine the rate (alpha ratio) jointly with the offset
+    min_pair_inliers: int = 10  # samples for a track pair to be reported as associated
+    min_pair_ratio: float = 0.8  # inlier fraction of a track pair's overlapping samples
+    pair_median_sigmas: float = 3.0  # a pair's median residual must be below this many fit sigmas
+    seed: int = 0
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "SyncConf":
+        d = dict(d or {})
+        known = {k: v for k, v in d.items() if k in cls.__dataclass_fields__}
+        if "models" in known:
+            known["models"] = tuple(known["models"])
+        return cls(**known)
+
+
+@dataclass
+class Segment:
+    """One gap-free piece of a 2D track: spline tau (s, own clock) -> (x, y) px on [t0, t1]."""
+
+    track_id: int
+    t0: float
+    t1: float
+    spline: Callable[[Array], Array]
+    n: int
+
+
+@dataclass
+class Samples:
+    """Points of camera a's segments at fixed times: t [M] (s), xy [M x 2], seg [M], track [M]."""
+
+    t: Array
+    xy: Array
+    seg: Array
+    track: Array
+
+
+# ---------------------------------------------------------------- splines
+def fit_segments(
+    tracks: pd.DataFrame,
+    fps: float,
+    conf: SyncConf = SyncConf(),
+    undistort: Callable[[Array], Array] | None = None,
+) -> list[Segment]:
+    """Split each track (schemas.TRACKS rows) at gaps > max_gap_s and fit a smoothing spline.
+
+    tracks: columns track_id, frame, x, y (px); fps: nominal frame rate. Returns the segments
+    longer than min_track_s, ordered by (track_id, t0). undistort maps [N x 2] px -> [N x 2] px.
+    """
+    if fps <= 0 or not np.isfinite(fps):
+        raise ValueError(f"fit_segments: fps must be positive, got {fps}")
+    segs: list[Segment] = []
+    if len(tracks) == 0:
+        return segs
+    df = tracks[["track_id", "frame", "x", "y"]].dropna()
+    df = df.sort_values(["track_id", "frame"]).drop_duplicates(["track_id", "frame"])
+    for tid, g in df.groupby("track_id", sort=True):
+        t = g.frame.to_numpy(float) / fps
+        xy = g[["x", "y"]].to_numpy(float)
+        if undistort is not None:
+            xy = np.asarray(undistort(xy), float)
+        ok = np.isfinite(xy).all(1)
+        t, xy = t[ok], xy[ok]
+        if len(t) < 4:
+            continue
+        cuts = np.flatnonzero(np.diff(t) > conf.max_gap_s) + 1
+        for ts, ps in zip(np.split(t, cuts), np.split(xy, cuts)):
+            if len(ts) < 6 or ts[-1] - ts[0] < conf.min_track_s:
+                continue
+            rho = (len(ts) - 1) / (ts[-1] - ts[0])  # samples per second
+            lam = rho * conf.smooth_s**4
+            spl = make_smoothing_spline(ts, ps, lam=lam)
+            segs.append(Segment(int(tid), float(ts[0]), float(ts[-1]), spl, len(ts)))
+    return segs
+
+
+def subsample(sa: Samples, n: int) -> Samples:
+    """An evenly spaced subset of at most n samples (all when there are fewer)."""
+    if len(sa.t) <= n:
+        return sa
+    idx = np.unique(np.linspace(0, len(sa.t) - 1, n).round().astype(int))
+    return Samples(sa.t[idx], sa.xy[idx], sa.seg[idx], sa.track[idx])
+
+
+def sample_segments(segs: list[Segment], hz: float) -> Samples:
+    """Evaluate the segments at times k / hz (own clock) inside each segment."""
+    ts, xs, ks, tr = [], [], [], []
+    for k, s in enumerate(segs):
+        t = np.arange(np.ceil(s.t0 * hz), np.floor(s.t1 * hz) + 1) / hz
+        if len(t) == 0:
+            continue
+        ts.append(t)
+        xs.append(s.spline(t))
+        ks.append(np.full(len(t), k))
+        tr.append(np.full(len(t), s.track_id))
+    if not ts:
+        return Samples(np.zeros(0), np.zeros((0, 2)), np.zeros(0, int), np.zeros(0, int))
+    return Samples(np.concatenate(ts), np.concatenate(xs), np.concatenate(ks), np.concatenate(tr))
+
+
+# ---------------------------------------------------------------- correspondences and scores
+def sampson_signed(F: Array, xa: Array, xb: Array) -> Array:
+    """Signed Sampson distance (px) of xa [N x 2] -> xb [N x 2] under x_b^T F x_a = 0."""
+    Fa = xa @ F[:, :2].T + F[:, 2]
+    Ftb = xb @ F[:2, :] + F[2, :]
+    num = np.sum(xb * Fa[:, :2], axis=1) + Fa[:, 2]
+    den = Fa[:, 0] ** 2 + Fa[:, 1] ** 2 + Ftb[:, 0] ** 2 + Ftb[:, 1] ** 2
+    return num / np.sqrt(np.maximum(den, 1e-300))
+
+
+def correspondences(sa: Samples, segs_b: list[Segment], rate: float, offset: float) -> tuple[Array, Array, Array]:
+    """All (sample of a, segment of b) pairs where segment b exists at rate * t + offset.
+
+    Returns (i [N] sample index, k [N] segment index of b, xb [N x 2] px of b)."""
+    tb = rate * sa.t + offset
+    ii, kk, xx = [], [], []
+    for k, s in enumerate(segs_b):
+        m = np.flatnonzero((tb >= s.t0) & (tb <= s.t1))
+        if len(m):
+            ii.append(m)
+            kk.append(np.full(len(m), k))
+            xx.append(s.spline(tb[m]))
+    if not ii:
+        return np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2))
+    return np.concatenate(ii), np.concatenate(kk), np.concatenate(xx)
+
+
+def _support(xa: Array, xb: Array, cell: float) -> int:
+    """Distinct occupied cells, the smaller of the two views (degeneracy-proof inlier count)."""
+    if len(xa) == 0:
+        return 0
+    ca = np.unique(np.floor(xa / cell).astype(np.int64), axis=0)
+    cb = np.unique(np.floor(xb / cell).astype(np.int64), axis=0)
+    return int(min(len(ca), len(cb)))
+
+
+def _support_grouped(group: Array, xa: Array, xb: Array, cell: float, n_groups: int) -> Array:
+    """_support per group id (vectorised over the offsets of a grid)."""
+    out = np.zeros(n_groups, int)
+    if len(group) == 0:
+        return out
+    counts = []
+    for x in (xa, xb):
+        c = np.floor(x / cell).astype(np.int64)
+        key = (group.astype(np.int64) << 40) + ((c[:, 0] + (1 << 19)) << 20) + (c[:, 1] + (1 << 19))
+        u = np.unique(key)
+        counts.append(np.bincount((u >> 40).astype(np.int64), minlength=n_groups))
+    return np.minimum(*counts)
+
+
+def apply_homography(H: Array, x: Array) -> Array:
+    """H applied to points x [N x 2] -> [N x 2] (NaN/inf at the line at infinity)."""
+    h = x @ H[:, :2].T + H[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return h[:, :2] / h[:, 2:3]
+
+
+def transfer_error(H: Array, xa: Array, xb: Array) -> Array:
+    """Transfer residual x_b - H(x_a) [N x 2] (px of b)."""
+    return xb - apply_homography(H, xa)
+
+
+def model_distance(kind: str, M: Array, xa: Array, xb: Array) -> Array:
+    """|Sampson| (kind "F") or transfer distance (kind "H") in px, [N]."""
+    if kind == "F":
+        return np.abs(sampson_signed(M, xa, xb))
+    d = np.linalg.norm(transfer_error(M, xa, xb), axis=1)
+    return np.where(np.isfinite(d), d, np.inf)
+
+
+def _fit_model(kind: str, xa: Array, xb: Array, thr: float, iters: int, rng: np.random.Generator, max_points: int):
+    """MAGSAC++ F or H on a (seeded) subset; returns (model or None, inlier mask over all points)."""
+    n = len(xa)
+    if n < (8 if kind == "F" else 6):
+        return None, np.zeros(n, bool)
+    idx = np.arange(n) if n <= max_points else np.sort(rng.choice(n, max_points, replace=False))
+    cv2.setRNGSeed(int(rng.integers(1 << 30)))
+    pa, pb = xa[idx].astype(np.float64), xb[idx].astype(np.float64)
+    try:
+        if kind == "F":
+            M, _ = cv2.findFundamentalMat(pa, pb, cv2.USAC_MAGSAC, thr, 0.999, iters)
+        else:
+            M, _ = cv2.findHomography(pa, pb, cv2.USAC_MAGSAC, thr, maxIters=iters, confidence=0.999)
+    except cv2.error:  # USAC asserts on some degenerate samples: no model at this offset
+        return None, np.zeros(n, bool)
+    if M is None or M.shape != (3, 3) or not np.all(np.isfinite(M)):
+        return None, np.zeros(n, bool)
+    return M, model_distance(kind, M, xa, xb) < thr
+
+
+def score_offsets(
+    sa: Samples,
+    segs_b: list[Segment],
+    offsets: Array,
+    rate: float,
+    thr: float,
+    conf: SyncConf,
+    F: Array | None = None,
+    rng: np.random.Generator | None = None,
+    kind: str = "F",
+    coarse: bool = False,
+) -> tuple[Array, list]:
+    """Support score for each offset (s). With a static F given, vectorised over the offsets;
+    else a model of `kind` ("F" or "H", planar motion) is fitted by MAGSAC++ per offset.
+
+    Returns (scores [len(offsets)], models per offset (the given F, or estimated / None))."""
+    rng = rng or np.random.default_rng(conf.seed)
+    offsets = np.asarray(offsets, float)
+    n = len(offsets)
+    if F is not None:
+        groups, xas, xbs = [], [], []
+        step = offsets[1] - offsets[0] if n > 1 else 1.0
+        for s in segs_b:
+            # offsets for which sample i maps into s: t0 <= rate t_i + o <= t1
+            lo = np.ceil((s.t0 - rate * sa.t - offsets[0]) / step - 1e-9).astype(int)
+            hi = np.floor((s.t1 - rate * sa.t - offsets[0]) / step + 1e-9).astype(int)
+            lo, hi = np.clip(lo, 0, n), np.clip(hi, -1, n - 1)
+            cnt = np.maximum(hi - lo + 1, 0)
+            if cnt.sum() == 0:
+                continue
+            i = np.repeat(np.arange(len(sa.t)), cnt)
+            j = np.repeat(lo, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+            xb = s.spline(rate * sa.t[i] + offsets[j])
+            d = np.abs(sampson_signed(F, sa.xy[i], xb))
+            ok = d < thr
+            groups.append(j[ok])
+            xas.append(sa.xy[i[ok]])
+            xbs.append(xb[ok])
+        if not groups:
+            return np.zeros(n), [F] * n
+        sc = _support_grouped(np.concatenate(groups), np.concatenate(xas), np.concatenate(xbs), conf.cell_px, n)
+        return sc.astype(float), [F] * n
+    scores = np.zeros(n)
+    Ms: list = [None] * n
+    for j, o in enumerate(offsets):
+        i, k, xb = correspondences(sa, segs_b, rate, o)
+        if len(i) < 15:
+            continue
+        xa = sa.xy[i]
+        its, npts = (conf.coarse_ransac_iters, conf.coarse_max_points) if coarse else (conf.ransac_iters, conf.max_points)
+        if kind == "H" and len(i) > conf.pair_hyp_multiplicity * len(np.unique(i)):
+            # many tracks of b per sample of a: point-level RANSAC starves; track-pair hypotheses
+            nh = conf.pair_hyp_max // 2 if coarse else conf.pair_hyp_max
+            M, inl = _pair_hypotheses_H(xa, xb, sa.seg[i] * (len(segs_b) + 1) + k, thr, rng, nh,
+                                        npts * 4)
+        else:
+            M, inl = _fit_model(kind, xa, xb, thr, its, rng, npts)
+        if M is None:
+            continue
+        scores[j] = _support(xa[inl], xb[inl], conf.cell_px)
+        Ms[j] = M
+    return scores, Ms
+
+
+def _pair_hypotheses_H(xa: Array, xb: Array, pair_id: Array, thr: float, rng: np.random.Generator, max_hyp: int,
+                       max_eval: int = 2000):
+    """Homographies from one or two candidate track pairs (least squares on their points), the one
+    with the most inliers over all correspondences; (H or None, inlier mask). Robust when each
+    sample of a has many candidate tracks in b (inlier fraction ~ 1 / candidates)."""
+    ids, inv, counts = np.unique(pair_id, return_inverse=True, return_counts=True)
+    big = np.flatnonzero(counts >= 8)
+    if len(big) == 0:
+        return None, np.zeros(len(xa), bool)
+    order = big[np.argsort(-counts[big], kind="stable")]
+    hyps = [(g,) for g in order[: max_hyp // 2]]
+    if len(order) > 1:
+        for _ in range(max_hyp - len(hyps)):
+            g1, g2 = rng.choice(order, 2, replace=False)
+            hyps.append((g1, g2))
+    members = [np.flatnonzero(inv == g) for g in range(len(ids))]
+    ev = np.arange(len(xa)) if len(xa) <= max_eval else np.sort(rng.choice(len(xa), max_eval, replace=False))
+    xa_e, xb_e = xa[ev], xb[ev]
+    best, best_n = None, 0
+    for h in hyps:
+        idx = np.concatenate([members[g][:: max(1, len(members[g]) // 25)] for g in h])
+        if len(idx) < 8:
+            continue
+        H = homography_dlt(xa[idx], xb[idx])
+        if H is None:
+            continue
+        nin = int((model_distance("H", H, xa_e, xb_e) < thr).sum())
+        if nin > best_n:
+            best, best_n = H, nin
+    if best is None:
+        return None, np.zeros(len(xa), bool)
+    inl = model_distance("H", best, xa, xb) < thr
+    H2 = homography_dlt(xa[inl], xb[inl])  # polish on all inliers
+    if H2 is not None:
+        inl2 = model_distance("H", H2, xa, xb) < thr
+        if inl2.sum() >= inl.sum():
+            best, inl = H2, inl2
+    return best, inl
+
+
+def homography_dlt(xa: Array, xb: Array) -> Array | None:
+    """Normalised DLT homography x_b ~ H x_a from >= 4 points [N x 2]; None if degenerate."""
+    if len(xa) < 4:
+        return None
+    Ta, Tb = _hartley(xa), _hartley(xb)
+    a = xa @ Ta[:2, :2].T + Ta[:2, 2]
+    b = xb @ Tb[:2, :2].T + Tb[:2, 2]
+    z, o = np.zeros(len(a)), np.ones(len(a))
+    A = np.concatenate([
+        np.column_stack([-a[:, 0], -a[:, 1], -o, z, z, z, b[:, 0] * a[:, 0], b[:, 0] * a[:, 1], b[:, 0]]),
+        np.column_stack([z, z, z, -a[:, 0], -a[:, 1], -o, b[:, 1] * a[:, 0], b[:, 1] * a[:, 1], b[:, 1]]),
+    ])
+    _, S, Vt = np.linalg.svd(A, full_matrices=False)
+    if S[-2] < 1e-9 * S[0]:
+        return None
+    H = np.linalg.inv(Tb) @ Vt[-1].reshape(3, 3) @ Ta
+    return H / H[2, 2] if abs(H[2, 2]) > 1e-12 and np.all(np.isfinite(H)) else None
+
+
+def _peaks(offsets: Array, scores: Array, n: int, nms: float) -> list[int]:
+    order = np.argsort(-scores, kind="stable")
+    keep: list[int] = []
+    for j in order:
+        if scores[j] <= 0 or len(keep) >= n:
+            break
+        if all(abs(offsets[j] - offsets[k]) > nms for k in keep):
+            keep.append(int(j))
+    return keep
+
+
+# ---------------------------------------------------------------- refinement
+def _hartley(x: Array) -> Array:
+    c = x.mean(0)
+    s = np.sqrt(2) / max(np.mean(np.linalg.norm(x - c, axis=1)), 1e-9)
+    return np.array([[s, 0, -s * c[0]], [0, s, -s * c[1]], [0, 0, 1.0]])
+
+
+def _rank2(F: Array) -> Array:
+    U, S, Vt = np.linalg.svd(F)
+    F = U @ np.diag([S[0], S[1], 0.0]) @ Vt
+    return F / np.linalg.norm(F)
+
+
+def _associate(sa: Samples, segs_b: list[Segment], rate: float, offset: float, M: Array, kind: str = "F",
+               allowed: set[tuple[int, int]] | None = None):
+    """Best segment of b per sample of a (smallest model distance): (i, k, xb, d), one row per sample.
+
+    allowed: optional set of (track_a, track_b) pairs to which the association is restricted."""
+    i, k, xb = correspondences(sa, segs_b, rate, offset)
+    if allowed is not None and len(i):
+        tb = np.array([s.track_id for s in segs_b])[k]
+        keep = np.array([(int(x), int(y)) in allowed for x, y in zip(sa.track[i], tb)], bool)
+        i, k, xb = i[keep], k[keep], xb[keep]
+    if len(i) == 0:
+        return i, k, xb, np.zeros(0)
+    d = model_distance(kind, M, sa.xy[i], xb)
+    order = np.lexsort((d, i))
+    first = np.r_[True, np.diff(i[order]) != 0]
+    sel = order[first]
+    return i[sel], k[sel], xb[sel], d[sel]
+
+
+def refine(
+    sa: Samples,
+    segs_b: list[Segment],
+    rate: float,
+    offset: float,
+    M: Array,
+    conf: SyncConf,
+    fix_model: bool,
+    kind: str = "F",
+    allowed: set[tuple[int, int]] | None = None,
+) -> dict:
+    """Robust joint refinement of (rate, offset[, model]) on spline-interpolated correspondences.
+
+    kind "F": signed Sampson residuals; kind "H": 2D transfer residuals (planar motion).
+    Alternates re-association (best segment of b per sample of a) with soft-L1 least squares.
+    Returns dict rate, offset, model, cov ([2 x 2] of rate, offset), sigma_px, n_inliers and
+    per associated sample i, k, d."""
+    thr = conf.inlier_px
+    M = M / np.linalg.norm(M)
+    cov = np.full((2, 2), np.nan)
+    sigma = np.nan
+    gate = 2.0 * thr
+    for _ in range(conf.refine_iters):
+        i, k, xb, d = _associate(sa, segs_b, rate, offset, M, kind, allowed)
+        inl = d < gate
+        if inl.sum() < 8:
+            break
+        i, k, xbi = i[inl], k[inl], xb[inl]
+        if len(i) > conf.refine_max_samples:  # even subset: the fit's cost grows with the samples
+            sub = np.linspace(0, len(i) - 1, conf.refine_max_samples).astype(int)
+            i, k, xbi = i[sub], k[sub], xbi[sub]
+        xa = sa.xy[i]
+        ta = sa.t[i]
+        Ta, Tb = _hartley(xa), _hartley(xbi)
+        Mn = np.linalg.inv(Tb).T @ M @ np.linalg.inv(Ta) if kind == "F" else Tb @ M @ np.linalg.inv(Ta)
+        Mn /= np.linalg.norm(Mn)
+        uk, inv = np.unique(k, return_inverse=True)
+
+        def xb_at(p, ta=ta, uk=uk, inv=inv):
+            tb = p[0] * ta + p[1]
+            out = np.empty((len(ta), 2))
+            for n_, kk in enumerate(uk):
+                m = inv == n_
+                sg = segs_b[kk]
+                out[m] = sg.spline(np.clip(tb[m], sg.t0, sg.t1))
+            return out
+
+        U0, S0, V0t = np.linalg.svd(Mn)
+        U0 = U0 * np.sign(np.linalg.det(U0))
+        V0t = V0t * np.sign(np.linalg.det(V0t))
+        s0 = np.log(max(S0[1] / S0[0], 1e-9))
+
+        def Mof(p, Ta=Ta, Tb=Tb, U0=U0, V0t=V0t):
+            if fix_model:
+                return M
+            if kind == "F":  # rank 2 by construction: (R_u U0) diag(1, e^s, 0) (R_v V0)^T
+                Fn_ = (
+                    Rotation.from_rotvec(p[2:5]).as_matrix() @ U0 @ np.diag([1.0, np.exp(p[8]), 0.0])
+                    @ V0t @ Rotation.from_rotvec(p[5:8]).as_matrix().T
+                )
+                return Tb.T @ Fn_ @ Ta
+            return np.linalg.inv(Tb) @ p[2:].reshape(3, 3) @ Ta
+
+        def res(p, xa=xa):
+            if kind == "F":
+                r = sampson_signed(Mof(p), xa, xb_at(p))
+            else:
+                r = transfer_error(Mof(p), xa, xb_at(p)).ravel()
+            r = np.where(np.isfinite(r), r, 1e3)
+            if fix_model or kind == "F":
+                return r
+            return np.r_[r, 1e3 * (np.sum(p[2:] ** 2) - 1.0)]
+
+        if fix_model:
+            p0 = np.r_[rate, offset]
+        elif kind == "F":
+            p0 = np.r_[rate, offset, np.zeros(6), s0]
+        else:
+            p0 = np.r_[rate, offset, Mn.ravel()]
+        if conf.refine_rate:
+            sol = least_squares(res, p0, loss="cauchy", f_scale=gate / 4, x_scale="jac")
+            p, J = sol.x, sol.jac
+        else:
+            sol = least_squares(lambda q: res(np.r_[rate, q]), p0[1:], loss="cauchy", f_scale=gate / 4, x_scale="jac")
+            p = np.r_[rate, sol.x]
+            J = np.column_stack([np.zeros(len(sol.fun)), sol.jac])
+        nres = len(xa) * (1 if kind == "F" else 2)
+        r = res(p)[:nres]
+        good = np.abs(r) < thr
+        sigma = 1.4826 * np.median(np.abs(r[good])) if good.sum() > 8 else np.nan
+        Jg = J[:nres][good]
+        C = np.linalg.pinv(Jg.T @ Jg) * sigma**2
+        cov = C[:2, :2]
+        moved = abs(p[1] - offset) + abs(p[0] - rate) * max(float(np.abs(sa.t).max()), 1.0)
+        rate, offset = float(p[0]), float(p[1])
+        if not fix_model:
+            M = Mof(p)
+            M = _rank2(M) if kind == "F" else M / np.linalg.norm(M)
+        if np.isfinite(sigma):
+            gate = float(np.clip(4.0 * sigma, 0.5, 2.0 * thr))
+        if moved < 1e-5:
+            break
+    i, k, xb, d = _associate(sa, segs_b, rate, offset, M, kind, allowed)
+    return dict(rate=rate, offset=offset, model=M, cov=cov, sigma_px=sigma, i=i, k=k, d=d,
+                n_inliers=int((d < thr).sum()))
+
+
+def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array, conf: SyncConf,
+                sigma_px: float = float("nan")) -> list[dict]:
+    """Associated track pairs (track_a, track_b) from per-sample associations (best b per sample).
+
+    A pair is kept when it has >= min_pair_inliers inlier samples, an inlier fraction >=
+    min_pair_ratio over its samples, a median residual <= max(pair_median_sigmas * sigma_px,
+    0.5 px) (sigma_px: residual scale of the fit), and, greedily by inlier count, neither of its
+    tracks is already paired with another track over an overlapping time interval (one object
+    per track at any time; sequential fragments of one object are allowed).
+    Returns rows sorted by inlier count: track_a, track_b, n_samples, n_inliers, inlier_ratio,
+    share_of_track_a, median_px, t_a (interval on a's clock, s)."""
+    if len(i) == 0:
+        return []
+    ta, tb = sa.track[i], np.array([segs_b[kk].track_id for kk in k])
+    df = pd.DataFrame({"a": ta, "b": tb, "d": d, "t": sa.t[i], "inl": d < conf.inlier_px})
+    med_max = max(conf.pair_median_sigmas * sigma_px, 0.5) if np.isfinite(sigma_px) else conf.inlier_px
+    cand = []
+    for (a, b), g in df.groupby(["a", "b"], sort=True):
+        n_inl = int(g.inl.sum())
+        ratio = n_inl / max(len(g), 1)
+        med = float(np.median(g.d[g.inl])) if n_inl else float("nan")
+        if n_inl >= conf.min_pair_inliers and ratio >= conf.min_pair_ratio and med <= med_max:
+            gi = g[g.inl]
+            cand.append(
+                dict(
+                    track_a=int(a),
+                    track_b=int(b),
+                    n_samples=int(len(g)),
+                    n_inliers=n_inl,
+                    inlier_ratio=float(ratio),
+                    share_of_track_a=float(n_inl / max(int((df.a == a).sum()), 1)),
+                    median_px=med,
+                    t_a=[float(gi.t.min()), float(gi.t.max())],
+                )
+            )
+    cand.sort(key=lambda r: (-r["n_inliers"], r["track_a"], r["track_b"]))
+    rows: list[dict] = []
+    for c in cand:
+        lo, hi = c["t_a"]
+        clash = any(
+            (r["track_a"] == c["track_a"]) != (r["track_b"] == c["track_b"]) and r["t_a"][0] < hi and lo < r["t_a"][1]
+            for r in rows
+        )
+        if not clash:
+            rows.append(c)
+    return rows
+
+
+def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate: float, conf: SyncConf,
+            F: Array | None, rng: np.random.Generator, kind: str) -> dict:
+    """Coarse score curve over offs, then a fine search around the best peaks."""
+    sc, _ = score_offsets(sa_c, segs_b, offs, rate, conf.coarse_inlier_px, conf, F, rng, kind, coarse=True)
+    peaks = _peaks(offs, sc, conf.n_peaks, conf.peak_nms_s)
+    fine = []
+    for j in peaks:
+        o = offs[j] + np.arange(-1.5 * conf.coarse_step_s, 1.5 * conf.coarse_step_s + 1e-9, conf.fine_step_s)
+        s2, Ms = score_offsets(sa, segs_b, o, rate, conf.inlier_px, conf, F, rng, kind)
+        b = int(np.argmax(s2))
+        fine.append((float(s2[b]), float(o[b]), Ms[b]))
+    fine.sort(key=lambda x: -x[0])
+    if not fine:
+        fine = [(0.0, float("nan"), None)]
+    second = fine[1] if len(fine) > 1 else (0.0, float("nan"), None)
+    return dict(
+        coarse=sc,
+        peak_score=fine[0][0],
+        offset_s=fine[0][1],
+        M=fine[0][2],
+        second_peak_score=second[0],
+        second_offset_s=second[1],
+        peak_ratio=fine[0][0] / max(second[0], 1.0),
+        coarse_peaks_s=[float(offs[j]) for j in peaks],
+    )
+
+
+# ---------------------------------------------------------------- one pair
+def _failed(reason: str, base: dict) -> dict:
+    log.warning("sync %s__%s failed: %s", base.get("camera_a"), base.get("camera_b"), reason)
+    return base | {"status": "failed", "reason": reason}
+
+
+def sync_pair(
+    tracks_a: pd.DataFrame,
+    tracks_b: pd.DataFrame,
+    fps_a: float,
+    fps_b: float,
+    conf: SyncConf = SyncConf(),
+    F: Array | None = None,
+    undistort_a: Callable[[Array], Array] | None = None,
+    undistort_b: Callable[[Array], Array] | None = None,
+    names: tuple[str, str] = ("a", "b"),
+) -> dict:
+    """Synchronise camera b to camera a from their 2D tracks (schemas.TRACKS tables).
+
+    fps_*: nominal frame rates; F: static fundamental matrix (x_b^T F x_a = 0 on the track
+    pixels, after undistort_* when given) or None to estimate it from the trajectories.
+    Returns the sync record (see module docstring; keys a, b, alpha_*, beta_*, sigma_*,
+    track_pairs, score_curve, status, reason). Deterministic for a given conf.seed.
+    """
+    t_start = time.perf_counter()
+    rng = np.random.default_rng(conf.seed)
+    base = dict(
+        camera_a=names[0],
+        camera_b=names[1],
+        fps_a=float(fps_a),
+        fps_b=float(fps_b),
+        convention=(
+            "pair mapping frame_b = a * frame_a + b; with camera a as reference "
+            "t = alpha * frame + beta (alpha_a = 1/fps_a, beta_a = 0)"
+        ),
+        F_source="static" if F is not None else "trajectories",
+        static_F_given=F is not None,
+        conf=asdict(conf),
+        track_pairs=[],
+        score_curve={"offset_s": [], "score": []},
+    )
+    segs_a = fit_segments(tracks_a, fps_a, conf, undistort_a)
+    segs_b = fit_segments(tracks_b, fps_b, conf, undistort_b)
+    dur_a = sum(s.t1 - s.t0 for s in segs_a)
+    dur_b = sum(s.t1 - s.t0 for s in segs_b)
+    base |= dict(n_segments_a=len(segs_a), n_segments_b=len(segs_b), track_s_a=dur_a, track_s_b=dur_b)
+    if not segs_a or not segs_b:
+        which = names[0] if not segs_a else names[1]
+        return _failed(f"no usable track (>= {conf.min_track_s} s) in camera {which}", base)
+    sa = sample_segments(segs_a, conf.sample_hz)
+    sa_c = subsample(sa, conf.coarse_max_samples)  # the coarse grid sees an even subset
+    sa_f = subsample(sa, conf.fine_max_samples)
+    rate0 = 1.0
+    # coarse grid, restricted to offsets for which any track overlaps at all
+    lo = max(-conf.search_range_s, min(s.t0 for s in segs_b) - max(s.t1 for s in segs_a))
+    hi = min(conf.search_range_s, max(s.t1 for s in segs_b) - min(s.t0 for s in segs_a))
+    if hi <= lo:
+        return _failed("no overlapping motion: the tracks cannot overlap in time within the search range", base)
+    offs = np.arange(np.floor(lo / conf.coarse_step_s), np.ceil(hi / conf.coarse_step_s) + 1) * conf.coarse_step_s
+    def good(sv):
+        return sv["peak_ratio"] >= conf.min_peak_ratio and sv["peak_score"] >= conf.min_support
+
+    searches = {}
+    if F is not None:
+        searches["static"] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, F, rng, "F")
+    if F is None or conf.check_static or not good(searches["static"]):
+        for kk in conf.models:
+            searches[kk] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, kk)
+    # the model with the most distinct peak wins (planar motion: H; 3D motion: F); a good static F
+    # is preferred unless the trajectories' own model explains far more (then the static F is wrong)
+    traj_best = max([searches[k]["peak_score"] for k in conf.models if k in searches and good(searches[k])], default=0.0)
+    static_ok = "static" in searches and good(searches["static"]) and (
+        searches["static"]["peak_score"] >= conf.static_min_share * traj_best
+    )
+    key = max(searches, key=lambda kk: (kk == "static" and static_ok, good(searches[kk]) and kk != "static",
+                                        searches[kk]["peak_score"] * min(searches[kk]["peak_ratio"], 3.0)))
+    srch = searches[key]
+    kind = "F" if key == "static" else key
+    static = key == "static"
+    base["F_source"] = "static" if static else "trajectories"
+    base["score_curve"] = {"offset_s": offs, "score": srch["coarse"]}
+    base["model"] = kind
+    base["searches"] = {kk: {x: v for x, v in sv.items() if x not in ("coarse", "M")} for kk, sv in searches.items()}
+    base |= {x: srch[x] for x in ("peak_score", "second_peak_score", "peak_ratio", "coarse_peaks_s")}
+    if srch["peak_score"] <= 0:
+        return _failed("no overlapping motion: no epipolar-consistent trajectory correspondences at any offset", base)
+    best, second, ratio = srch["peak_score"], srch["second_peak_score"], srch["peak_ratio"]
+    if best < conf.min_support:
+        return _failed(
+            f"too little trajectory support: {best:.0f} distinct inlier cells < {conf.min_support} "
+            "(single short track or no common motion)",
+            base,
+        )
+    if ratio < conf.min_peak_ratio:
+        return _failed(
+            f"ambiguous offset ({kind}): best peak {best:.0f} at {srch['offset_s']:.2f} s vs {second:.0f} at "
+            f"{srch['second_offset_s']:.2f} s (ratio {ratio:.2f} < {conf.min_peak_ratio})",
+            base,
+        )
+    offset0, M0 = srch["offset_s"], srch["M"]
+    if M0 is None:
+        return _failed("no model could be estimated at the best offset", base)
+    ref = refine(sa, segs_b, rate0, offset0, np.asarray(M0, float), conf, fix_model=static, kind=kind)
+    pairs = track_pairs(sa, segs_b, ref["i"], ref["k"], ref["d"], conf, ref["sigma_px"])
+    if pairs:  # second pass restricted to the associated track pairs (no cross-object outliers)
+        allowed = {(p["track_a"], p["track_b"]) for p in pairs}
+        ref = refine(sa, segs_b, ref["rate"], ref["offset"], ref["model"], conf, static, kind, allowed)
+        i_all, k_all, _, d_all = _associate(sa, segs_b, ref["rate"], ref["offset"], ref["model"], kind)
+        pairs = track_pairs(sa, segs_b, i_all, k_all, d_all, conf, ref["sigma_px"])
+    rate, offset = ref["rate"], ref["offset"]
+    a = rate * fps_b / fps_a
+    b = offset * fps_b
+    cov = ref["cov"]
+    sd_rate, sd_off = (float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1]))) if np.all(np.isfinite(cov)) else (np.nan, np.nan)
+    alpha_b = 1.0 / (a * fps_a)
+    out = base | dict(
+        status="ok",
+        reason="",
+        a=a,
+        b=b,
+        sigma_a=sd_rate * fps_b / fps_a,
+        sigma_b=sd_off * fps_b,
+        rate=rate,
+        offset_s=offset,
+        tau_mid_a=float(np.median(sa.t[ref["i"]])) if len(ref["i"]) else 0.0,
+        sigma_rate=sd_rate,
+        sigma_offset_s=sd_off,
+        alpha_a=1.0 / fps_a,
+        beta_a=0.0,
+        alpha_b=alpha_b,
+        beta_b=-b * alpha_b,
+        sigma_beta_b_s=sd_off / rate,
+        F=ref["model"] if kind == "F" else None,
+        H=ref["model"] if kind == "H" else None,
+        n_inliers=ref["n_inliers"],
+        n_associated_samples=int(len(ref["d"])),
+        residual_px=ref["sigma_px"],
+        track_pairs=pairs,
+    )
+    out["time_s"] = time.perf_counter() - t_start
+    if ref["n_inliers"] < conf.min_support:
+        return _failed(f"refinement kept only {ref['n_inliers']} inliers", out)
+    log.info(
+        "sync %s__%s: frame_b = %.6f frame_a + %.3f (+-%.3f frames), %d inliers, %d track pairs, %.1f s",
+        names[0], names[1], a, b, out["sigma_b"], ref["n_inliers"], len(pairs), out["time_s"],
+    )
+    return out
+
+
+def invert_pair(rec: dict) -> tuple[float, float]:
+    """(a', b') of the inverse mapping frame_a = a' frame_b + b' for a pair record."""
+    return 1.0 / rec["a"], -rec["b"] / rec["a"]
+
+
+# ---------------------------------------------------------------- many cameras
+def solve_cameras(
+    cameras: list[str],
+    fps: dict[str, float],
+    pairs: dict[tuple[str, str], dict],
+    max_residual_frames: float = 2.0,
+) -> dict:
+    """One clock mapping per camera from the pairwise results (reference = cameras[0]).
+
+    Camera clocks tau_i = frame / fps_i; reference time T = A_i tau_i + B_i (A_ref = 1, B_ref = 0).
+    A pair (i, j) with tau_j = rate tau_i + offset gives A_i = A_j rate and B_i = A_j offset + B_j.
+    log A and then B are solved by weighted linear least squares over the "ok" pairs; pairs whose
+    residual exceeds max_residual_frames (frames of the faster camera) are dropped one at a time.
+    Returns per camera alpha (= A_i / fps_i), beta (= B_i), sigma_beta, status, reason, plus the
+    pairs used and rejected, per-pair residuals and the cycle residuals of every triangle.
+    """
+    idx = {c: n for n, c in enumerate(cameras)}
+    ok = {k: v for k, v in pairs.items() if v.get("status") == "ok" and k[0] in idx and k[1] in idx}
+    used = dict(ok)
+    rejected: dict[str, str] = {}
+
+    def solve(use):
+        n = len(cameras)
+        rows_a, rhs_a, w_a, rows_b = [], [], [], []
+        for (ci, cj), r in use.items():
+            i, j = idx[ci], idx[cj]
+            row = np.zeros(n)
+            row[i], row[j] = 1.0, -1.0
+            rows_a.append(row)
+            rhs_a.append(np.log(r["rate"]))
+            sr = r.get("sigma_rate") or 1e-4
+            w_a.append(1.0 / max(sr, 1e-7))
+            rows_b.append((i, j, r))
+        # reference gauge
+        g = np.zeros(n)
+        g[0] = 1.0
+        Aa = np.vstack(rows_a + [g]) if rows_a else g[None]
+        wa = np.r_[w_a, 1e6] if rows_a else np.array([1e6])
+        la = np.linalg.lstsq(Aa * wa[:, None], np.r_[rhs_a, 0.0] * wa, rcond=None)[0]
+        A = np.exp(la)
+        Ab, rb, wb = [], [], []
+        for i, j, r in rows_b:
+            row = np.zeros(n)
+            row[i], row[j] = 1.0, -1.0  # B_i - B_j = A_j offset
+            Ab.append(row)
+            rb.append(A[j] * r["offset_s"])
+            so = r.get("sigma_offset_s") or 1e-3
+            wb.append(1.0 / max(so * A[j], 1e-6))
+        Bm = np.vstack(Ab + [g]) if Ab else g[None]
+        wbb = np.r_[wb, 1e6] if Ab else np.array([1e6])
+        sol = np.linalg.lstsq(Bm * wbb[:, None], np.r_[rb, 0.0] * wbb, rcond=None)
+        B = sol[0]
+        return A, B
+
+    def connected(use):
+        seen, stack = {cameras[0]}, [cameras[0]]
+        while stack:
+            c = stack.pop()
+            for a, b in use:
+                for x, y in ((a, b), (b, a)):
+                    if x == c and y not in seen:
+                        seen.add(y)
+                        stack.append(y)
+        return seen
+
+    def pair_residuals(A, B, use):
+        out = {}
+        for (ci, cj), r in use.items():
+            i, j = idx[ci], idx[cj]
+            # predicted tau_j at the middle of the overlap of tau_i: from T = A_i tau_i + B_i = A_j tau_j + B_j
+            tau_i = r.get("tau_mid_a", 0.0)
+            pred = (A[i] * tau_i + B[i] - B[j]) / A[j]
+            meas = r["rate"] * tau_i + r["offset_s"]
+            fmax = max(fps[ci], fps[cj])
+            out[(ci, cj)] = dict(
+                offset_residual_s=float(pred - meas),
+                offset_residual_frames=float((pred - meas) * fmax),
+                rate_residual=float(A[i] / A[j] - r["rate"]),
+            )
+        return out
+
+    while True:
+        A, B = solve(used)
+        res = pair_residuals(A, B, used)
+        worst = max(res, key=lambda k: abs(res[k]["offset_residual_frames"]), default=None)
+        if worst is None or abs(res[worst]["offset_residual_frames"]) <= max_residual_frames:
+            break
+        trial = {k: v for k, v in used.items() if k != worst}
+        if connected(trial) != connected(used):
+            break  # cannot drop the only link of a camera
+        rejected["__".join(worst)] = f"residual {res[worst]['offset_residual_frames']:.2f} frames in the joint solve"
+        used = trial
+    reach = connected(used)
+    per_cam = {}
+    for c in cameras:
+        i = idx[c]
+        if c in reach:
+            per_cam[c] = dict(alpha=A[i] / fps[c], beta=B[i], fps=fps[c], status="ok", reason="")
+        else:
+            per_cam[c] = dict(alpha=None, beta=None, fps=fps[c], status="failed",
+                              reason=f"no successful sync chain to the reference camera {cameras[0]}")
+    # cycle residuals over triangles of successful pairs (i -> j -> k vs i -> k), at tau_i = 0
+    def mapping(ci, cj):  # over all successful pairs, rejected ones included
+        if (ci, cj) in ok:
+            r = ok[(ci, cj)]
+            return r["rate"], r["offset_s"]
+        if (cj, ci) in ok:
+            r = ok[(cj, ci)]
+            return 1.0 / r["rate"], -r["offset_s"] / r["rate"]
+        return None
+
+    cycles = []
+    for n1 in range(len(cameras)):
+        for n2 in range(n1 + 1, len(cameras)):
+            for n3 in range(n2 + 1, len(cameras)):
+                ci, cj, ck = cameras[n1], cameras[n2], cameras[n3]
+                m_ij, m_jk, m_ik = mapping(ci, cj), mapping(cj, ck), mapping(ci, ck)
+                if None in (m_ij, m_jk, m_ik):
+                    continue
+                rate = m_jk[0] * m_ij[0]
+                off = m_jk[0] * m_ij[1] + m_jk[1]
+                cycles.append(dict(
+                    cameras=[ci, cj, ck],
+                    offset_residual_s=float(off - m_ik[1]),
+                    offset_residual_frames=float((off - m_ik[1]) * fps[ck]),
+                    rate_residual=float(rate - m_ik[0]),
+                ))
+    return dict(
+        reference=cameras[0],
+        cameras=per_cam,
+        pairs_used=sorted("__".join(k) for k in used),
+        pairs_rejected=rejected,
+        pairs_failed={"__".join(k): v.get("reason", "") for k, v in pairs.items() if v.get("status") != "ok"},
+        pair_residuals={"__".join(k): v for k, v in pair_residuals(A, B, used).items()},
+        cycle_residuals=cycles,
+        status="ok" if all(v["status"] == "ok" for v in per_cam.values()) else ("failed" if len(reach) == 1 else "unreliable"),
+        convention="frame j of camera i is at t = alpha_i * j + beta_i seconds on the reference clock",
+    )
+
+
+# ---------------------------------------------------------------- plots and file-level entries
+def plot_pair(rec: dict, tracks_a: pd.DataFrame, tracks_b: pd.DataFrame, path) -> None:
+    """PNG: score against offset (the peak should be obvious) and associated tracks after sync.
+
+    Middle: associated tracks in a's image (with b's tracks transferred by H when the model is
+    H). Bottom: residual of the raw track points after sync (b's frames mapped to a's clock, a's
+    track interpolated there) against time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(3, 1, figsize=(10, 11), constrained_layout=True, height_ratios=[1, 1.6, 1])
+    sc = rec.get("score_curve") or {}
+    o, s = np.asarray(sc.get("offset_s", []), float), np.asarray(sc.get("score", []), float)
+    ax = axs[0]
+    if len(o):
+        ax.plot(o, s, lw=0.8, color="k")
+    if rec.get("status") == "ok":
+        ax.axvline(rec["offset_s"], color="r", lw=0.8, ls="--", label=f"offset {rec['offset_s']:.3f} s")
+        ax.legend(loc="upper right")
+    ax.set_xlabel(f"offset (s): tau_{rec.get('camera_b')} = rate * tau_{rec.get('camera_a')} + offset")
+    ax.set_ylabel(f"support ({rec.get('model', 'F')})")
+    title = f"{rec.get('camera_a')}__{rec.get('camera_b')}: {rec.get('status')}"
+    if rec.get("status") == "ok":
+        title += f"  frame_b = {rec['a']:.6f} frame_a + {rec['b']:.3f} (±{rec.get('sigma_b', float('nan')):.3f})"
+    else:
+        title += f"  ({rec.get('reason', '')[:90]})"
+    ax.set_title(title, fontsize=9)
+    if rec.get("status") == "ok" and rec.get("track_pairs"):
+        cmap = plt.get_cmap("tab10")
+        H = np.asarray(rec["H"], float) if rec.get("H") is not None else None
+        F = np.asarray(rec["F"], float) if rec.get("F") is not None else None
+        for n, p in enumerate(rec["track_pairs"][:10]):
+            ga = tracks_a[tracks_a.track_id == p["track_a"]].sort_values("frame")
+            gb = tracks_b[tracks_b.track_id == p["track_b"]].sort_values("frame")
+            fa_of_b = (gb.frame.to_numpy(float) - rec["b"]) / rec["a"]  # b's frames on a's frame axis
+            m = (fa_of_b >= ga.frame.min()) & (fa_of_b <= ga.frame.max())
+            if m.sum() < 2:
+                continue
+            xa = np.column_stack([np.interp(fa_of_b[m], ga.frame, ga[c]) for c in ("x", "y")])
+            xb = gb[["x", "y"]].to_numpy(float)[m]
+            col = cmap(n % 10)
+            axs[1].plot(ga.x, ga.y, "-", color=col, lw=1.5)
+            if H is not None:  # b's track transferred into a's image: must lie on a's track
+                xt = apply_homography(np.linalg.inv(H), gb[["x", "y"]].to_numpy(float))
+                axs[1].plot(xt[:, 0], xt[:, 1], ":", color="k", lw=1.0)
+            # residual after sync: a's track interpolated at b's mapped times (raw, unsmoothed points)
+            d = model_distance("H", H, xa, xb) if H is not None else np.abs(sampson_signed(F, xa, xb))
+            axs[2].plot(fa_of_b[m] / rec["fps_a"], d, ".", ms=2, color=col)
+        axs[1].invert_yaxis()
+        axs[1].set_aspect("equal", adjustable="datalim")
+        axs[1].set_title(
+            f"associated tracks in {rec.get('camera_a')} (colour)"
+            + (f"; {rec.get('camera_b')} transferred by H (black dotted)" if H is not None else ""),
+            fontsize=9,
+        )
+        axs[2].set_ylim(0, 3 * rec["conf"]["inlier_px"])
+        axs[2].set_ylabel("residual after sync (px)")
+        axs[2].set_xlabel(f"time on {rec.get('camera_a')}'s clock (s)")
+        axs[2].set_title("epipolar (Sampson) or transfer residual of the raw track points", fontsize=9)
+    else:
+        for ax in axs[1:]:
+            ax.text(0.5, 0.5, "no associated tracks", ha="center", va="center", transform=ax.transAxes)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def _intrinsics_from_calib(path, camera_json: dict):
+    """Intrinsics of a calib_single.json (status ok) via webcam3d.verification, else None."""
+    from webcam3d import io
+    from webcam3d.verification import intrinsics_from_calib
+
+    if not path:
+        return None
+    return intrinsics_from_calib(io.read_json(path), (int(camera_json["width"]), int(camera_json["height"])))
+
+
+def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, verified, out_json, out_png,
+              names: tuple[str, str], calib_a=None, calib_b=None, use_calibration: bool = True) -> dict:
+    """File-level entry of one pair: TRACKS tables, camera.json (fps, width, height), optional
+    verified-match JSON (F, status "ok" = reliable, frame "distorted"/"undistorted") and optional
+    calib_single.json per camera -> sync.json and sync.png.
+
+    Pixels: a static F in "undistorted" pixels is used with tracks undistorted by the same
+    calibrations (the verification stage's); without a usable static F, tracks are undistorted
+    when both calibrations are ok and use_calibration is set, else raw distorted pixels are used."""
+    from webcam3d import io, schemas
+
+    conf = conf if isinstance(conf, SyncConf) else SyncConf.from_dict(conf)
+    ta = io.read_table(tracks_a, schemas.TRACKS)
+    tb = io.read_table(tracks_b, schemas.TRACKS)
+    ja, jb = io.read_json(camera_a), io.read_json(camera_b)
+    fa, fb = float(ja["fps"]), float(jb["fps"])
+    ia = _intrinsics_from_calib(calib_a, ja) if use_calibration else None
+    ib = _intrinsics_from_calib(calib_b, jb) if use_calibration else None
+    have_calib = ia is not None and ib is not None
+    F, undistort = None, have_calib
+    note = "no static F given"
+    if verified:
+        v = io.read_json(verified)
+        frame = v.get("frame", "distorted")
+        if v.get("status") != "ok" or v.get("F") is None:
+            note = f"static F of {verified} not used: status {v.get('status')} ({v.get('reason', '')})"
+        elif frame == "undistorted" and not have_calib:
+            note = f"static F of {verified} not used: it is in undistorted pixels and no calibration is available"
+        else:
+            F = np.asarray(v["F"], float).reshape(3, 3)
+            undistort = frame == "undistorted"
+            note = f"static F from {verified} ({frame} pixels)"
+    if undistort:
+        ta = ta.assign(**dict(zip("xy", ia.undistort_pixels(ta[["x", "y"]].to_numpy(float)).T)))
+        tb = tb.assign(**dict(zip("xy", ib.undistort_pixels(tb[["x", "y"]].to_numpy(float)).T)))
+    log.info("sync %s__%s: %d + %d track rows, fps %.3f / %.3f, %s, %s pixels", *names, len(ta), len(tb), fa, fb,
+             note, "undistorted" if undistort else "distorted")
+    rec = sync_pair(ta, tb, fa, fb, conf, F=F, names=names)
+    rec |= {"static_F_note": note, "pixels": "undistorted" if undistort else "distorted"}
+    io.write_json(rec, out_json)
+    plot_pair(rec, ta, tb, out_png)
+    return rec
+
+
+def main_dataset(pair_jsons: list, camera_jsons: dict, cameras: list[str], out_json,
+                 max_residual_frames: float = 2.0) -> dict:
+    """File-level entry of a dataset: pair sync.json files -> one mapping per camera."""
+    from webcam3d import io
+
+    fps = {c: float(io.read_json(camera_jsons[c])["fps"]) for c in cameras}
+    pairs = {}
+    for p in pair_jsons:
+        r = io.read_json(p)
+        pairs[(r["camera_a"], r["camera_b"])] = r
+    out = solve_cameras(cameras, fps, pairs, max_residual_frames)
+    io.write_json(out, out_json)
+    return out
