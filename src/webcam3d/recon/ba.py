@@ -257,7 +257,11 @@ def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, max_it
                 break
             step *= 0.5
         if not accepted:
-            return values, it, err < 1e-12 or True
+            return values, it, True
+        if step < 0.2:
+            # the linear model is poor here (strong nonlinearity): let LM take over
+            log.debug("GN %d: step %.3g, handing over to Levenberg-Marquardt", it, step)
+            return cand, it, False
         rel = (err - e) / max(err, 1e-300)
         log.debug("GN %d: error %.6g -> %.6g (step %.3g)", it, err, e, step)
         values, err = cand, e
@@ -273,14 +277,14 @@ def optimise(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, 
     err0 = G.graph.error(G.values)
     res, iters, ok = gauss_newton(G.graph, G.values, opts.max_iterations, opts.rel_tol)
     method = "gauss-newton"
-    if not ok:
+    if not ok and iters < opts.max_iterations:
         params = gtsam.LevenbergMarquardtParams()
-        params.setMaxIterations(opts.max_iterations)
-        params.setRelativeErrorTol(1e-6)
+        params.setMaxIterations(opts.max_iterations - iters)
+        params.setRelativeErrorTol(opts.rel_tol)
         params.setDiagonalDamping(True)
-        lm = gtsam.LevenbergMarquardtOptimizer(G.graph, G.values, params)
+        lm = gtsam.LevenbergMarquardtOptimizer(G.graph, res, params)
         res = lm.optimize()
-        iters, method = lm.iterations(), "levenberg-marquardt"
+        iters, method = iters + lm.iterations(), "gauss-newton + levenberg-marquardt"
     info = {"error_before": err0, "error_after": G.graph.error(res), "iterations": iters, "method": method,
             "factors": G.graph.size(), "seconds": time.perf_counter() - t_start,
             "static_factors": len(G.static_factors), "spline_factors": len(G.dynamic_factors)}

@@ -394,8 +394,8 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
         order.append(problem.names[c])
         _refresh_structure(problem, state, tracks, opts, thr)
         state = _ba_rounds(problem, state, opts, gauge, 2, ba_infos)
-    # final BA rounds over everything (structure was last triangulated with all cameras)
-    state.dynamic_inlier = np.ones(len(problem.dynamic), bool)
+    # final BA rounds over everything (structure was last triangulated with all cameras;
+    # outlier flags are kept: resetting them re-admits gross outliers into a converged graph)
     state = _ba_rounds(problem, state, opts, gauge, opts.ba_rounds, ba_infos, final=True)
     covariances = marginal_covariances(state)
     if not use_d:
