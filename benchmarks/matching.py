@@ -88,12 +88,11 @@ def wt_fundamental(ca: dict, cb: dict) -> np.ndarray:
 
 WT_MATCHERS = {
     "sift (baseline)": [mt.CONFS["sift"]],
-    "aliked 1024 (baseline)": [mt.match_conf("aliked+lightglue", learned=mt.LearnedConf(
+    "aliked 1024 (baseline)": [mt.match_conf("aliked+lightglue", resolutions=(1024,), learned=mt.LearnedConf(
         detection_threshold=0.2, max_keypoints=-1, depth_confidence=0.95, width_confidence=0.99))],
     "sift-plus": [mt.CONFS["sift-plus"]],
-    "aliked full": [mt.match_conf("aliked+lightglue", resolutions=(None,))],
-    "aliked 1024": [mt.CONFS["aliked+lightglue"]],
-    "disk 1024": [mt.CONFS["disk+lightglue"]],
+    "aliked full (default)": [mt.CONFS["aliked+lightglue"]],
+    "aliked full + sift": [mt.CONFS["aliked+lightglue"], mt.CONFS["sift"]],
 }
 """Matchers compared on WILDTRACK; a list pools its members (cached per member)."""
 
@@ -104,6 +103,16 @@ def _conf_id(conf: mt.MatchConf) -> str:
     return hashlib.sha1(repr(conf).encode()).hexdigest()[:10]
 
 
+def _feature_id(conf: mt.MatchConf) -> str:
+    """Cache key of the features alone (matcher thresholds do not change them)."""
+    import hashlib
+
+    lc = conf.learned
+    key = (conf.method, conf.resolutions, repr(conf.sift) if conf.method == "sift" else
+           (lc.features, lc.aliked_model, lc.max_keypoints, lc.detection_threshold))
+    return "f" + hashlib.sha1(repr(key).encode()).hexdigest()[:9]
+
+
 def _match_all(name, confs, imgs, pairs):
     out = {}
     for conf in confs:
@@ -111,7 +120,7 @@ def _match_all(name, confs, imgs, pairs):
         feats = {}
         t0 = time.perf_counter()
         for c in sorted({c for p in pairs for c in p}):
-            feats[c] = _cached_features(f"wt-{cid}-{c}", imgs[c], conf)
+            feats[c] = _cached_features(f"wt-{_feature_id(conf)}-{c}", imgs[c], conf)
         t_ext = time.perf_counter() - t0
         for a, b in pairs:
             t1 = time.perf_counter()
@@ -126,7 +135,13 @@ def _match_all(name, confs, imgs, pairs):
     return {p: mt.dedup(pd.concat(v, ignore_index=True), 1.5) for p, v in out.items()}
 
 
-def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | None = None) -> pd.DataFrame:
+def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | None = None,
+                    calib_modes=(False, True)) -> pd.DataFrame:
+    """All 21 pairs per matcher; verification on raw pixels (calib False: the workflow without a
+    calibration estimate) and on pixels undistorted with the given calibration (calib True:
+    the workflow with a good calibration estimate). correct = Sampson < 3 px against the
+    given calibration after cv2.undistortPoints. Truth for the reliability check: a pair is
+    truly reliable when most of its verified matches are correct (precision >= 0.5)."""
     root = REAL / "wildtrack"
     cal = wildtrack_calib(root)
     imgs = {c: cv2.imread(str(root / "images_or" / f"{c}.jpg")) for c in WT_CAMS}
@@ -140,23 +155,43 @@ def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | N
             m = ms[(a, b)]
             F_true = wt_fundamental(cal[a], cal[b])
             xa, xb = mt.matches_array(m)
-            d_all = sampson_distance(F_true, wt_undistort(xa, cal[a]), wt_undistort(xb, cal[b])) if len(m) else np.zeros(0)
-            ver, rec = vf.verify_matches(m, size, size, vconf)
-            ya, yb = mt.matches_array(ver)
-            d = sampson_distance(F_true, wt_undistort(ya, cal[a]), wt_undistort(yb, cal[b])) if len(ver) else np.zeros(0)
-            corr = int(np.sum(d < 3.0))
-            rows.append({"matcher": name, "pair": f"{a}-{b}", "tentative": len(m), "tent_correct": int(np.sum(d_all < 3)),
-                         "verified": len(ver), "correct": corr,
-                         "precision": corr / len(ver) if len(ver) else np.nan, "status": rec["status"],
-                         "conf": rec["confidence"], "nfa": rec["checks"].get("log10_nfa"),
-                         "hull": min(rec["checks"].get("hull_fraction_a", 0), rec["checks"].get("hull_fraction_b", 0)),
-                         "cells": min(rec["checks"].get("grid_cells_a", 0), rec["checks"].get("grid_cells_b", 0)),
-                         "stab": rec["checks"].get("stability"), "reason": rec["reason"]})
+            ua, ub = wt_undistort(xa, cal[a]), wt_undistort(xb, cal[b])
+            d_all = sampson_distance(F_true, ua, ub) if len(m) else np.zeros(0)
+            for calib in calib_modes:
+                v = vf.verify_points(ua, ub, size, size, vconf) if calib else vf.verify_points(xa, xb, size, size, vconf)
+                d = d_all[v.inliers]
+                corr = int(np.sum(d < 3.0))
+                c = v.checks
+                rows.append({"matcher": name, "calib": calib, "pair": f"{a}-{b}", "tentative": len(m),
+                             "tent_correct": int(np.sum(d_all < 3)), "verified": v.n_inliers, "correct": corr,
+                             "precision": corr / v.n_inliers if v.n_inliers else np.nan, "status": v.status,
+                             "conf": v.confidence, "log10_nfa": c.get("log10_nfa"),
+                             "hull": min(c.get("hull_fraction_a", 0), c.get("hull_fraction_b", 0)),
+                             "cells": min(c.get("grid_cells_a", 0), c.get("grid_cells_b", 0)),
+                             "stab": c.get("stability"), "reason": v.reason})
     return pd.DataFrame(rows)
 
 
+def wildtrack_summary(df: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for (name, calib), g in df.groupby(["matcher", "calib"], sort=False):
+        truly = g["precision"].fillna(0) >= 0.5
+        ok = g["status"] == "ok"
+        rows.append({"matcher": name, "verify on": "undistorted (given K, dist)" if calib else "raw pixels",
+                     "pairs >= 30 correct": int((g["correct"] >= 30).sum()),
+                     "which": " ".join(g.loc[g["correct"] >= 30, "pair"]),
+                     "status ok": int(ok.sum()), "ok but wrong (prec < 0.5)": int((ok & ~truly).sum()),
+                     "wrong passed": " ".join(g.loc[ok & ~truly, "pair"]),
+                     "correct & reliable missed": int((~ok & truly & (g["correct"] >= 30)).sum())})
+    return pd.DataFrame(rows)
+
 # ---------------------------------------------------------------- twins
 TWINS = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
+
+
+def _twin_background(twin_dir: Path, twin: str, cam: str) -> Path:
+    wf = twin_dir.parent.parent / twin / "cams" / cam / "background.png"
+    return wf if wf.is_file() else twin_dir / f"background_{cam}.png"
 
 
 def bench_twins(twins_dir: Path, sift_confs=None, learned_confs=None, vconf: dict | None = None,
@@ -168,18 +203,25 @@ def bench_twins(twins_dir: Path, sift_confs=None, learned_confs=None, vconf: dic
     from webcam3d.camera import fundamental_from_cameras
 
     sift_confs = sift_confs or mt.confs_from_dict({"presets": ["sift"], "resolutions": [None]})
-    learned_confs = learned_confs or mt.confs_from_dict({"presets": ["aliked+lightglue"], "resolutions": [1024]})
+    learned_confs = learned_confs or mt.confs_from_dict({"presets": ["aliked+lightglue"]})
     rows = []
     for twin in TWINS:
         d = twins_dir / twin
-        if not (d / "ground_truth" / "cameras.json").is_file():
-            print(f"  twin {twin}: not generated under {d}, skipped", file=sys.stderr)
+        if not (d / "manifest.json").is_file():
+            print(f"  twin {twin}: not (yet) generated under {d}, skipped", file=sys.stderr)
             continue
+        done = CACHE / f"twin-{twin}-{_conf_id(sift_confs[0])}-{_conf_id(learned_confs[0])}-{use_true_calibration}.csv"
+        if done.is_file():
+            rows.extend(pd.read_csv(done).to_dict("records"))
+            continue
+        n_before = len(rows)
         gt = io.read_gt_cameras(d / "ground_truth")
         names = sorted(gt)
         for a, b in itertools.combinations(names, 2):
             ca, cb = gt[a][0], gt[b][0]
-            img_a, img_b = (io.read_image(next(iter(sorted(d.glob(f"background_{c}.png"))), d / f"{c}.png")) for c in (a, b))
+            # the workflow's background (median of sampled video frames) when it exists, else
+            # the twin's rendered static background
+            img_a, img_b = (io.read_image(_twin_background(d, twin, c)) for c in (a, b))
             F_true = fundamental_from_cameras(ca, cb)
             size_a, size_b = (img_a.shape[1], img_a.shape[0]), (img_b.shape[1], img_b.shape[0])
             row = {"twin": twin, "pair": f"{a}-{b}"}
@@ -201,6 +243,8 @@ def bench_twins(twins_dir: Path, sift_confs=None, learned_confs=None, vconf: dic
                     row[f"{mname} {est} status"] = rec["status"]
             rows.append(row)
             print(f"  twin {twin} {a}-{b} done", file=sys.stderr)
+        CACHE.mkdir(parents=True, exist_ok=True)
+        pd.DataFrame(rows[n_before:]).to_csv(done, index=False)
     return pd.DataFrame(rows)
 
 
@@ -264,7 +308,7 @@ def bench_magsac(thresholds=(1.5, 3.0)) -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------- timing
-def bench_timing(repeats: int = 2) -> pd.DataFrame:
+def bench_timing(repeats: int = 1) -> pd.DataFrame:
     """Seconds per pair (extraction of both images + matching; models loaded beforehand) on a
     1280x720 pair (WILDTRACK C1, C4 resized), per matcher preset at its working resolution.
     Threads: torch/OpenCV get 2 (the cores given); the machine is shared, see the load column."""
@@ -272,17 +316,18 @@ def bench_timing(repeats: int = 2) -> pd.DataFrame:
     a, b = (cv2.resize(cv2.imread(str(root / f"{c}.jpg")), (1280, 720), interpolation=cv2.INTER_AREA) for c in ("C1", "C4"))
     cv2.setNumThreads(2)
     rows = []
-    for name in ["sift", "sift-plus", "aliked+lightglue", "disk+lightglue", "aliked+lightglue-ms"]:
+    for name in ["sift", "aliked+lightglue", "aliked+lightglue-1024"]:
         conf = mt.match_conf(name, threads=2)
         mt.match_images(a[:64, :64], b[:64, :64], conf) if conf.method == "learned" else None  # load models
-        ts, n = [], 0
+        ts, cpu, n = [], [], 0
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             m, info = mt.match_images(a, b, conf)
             ts.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             n = len(m)
-        rows.append({"matcher": name, "resolutions": str(conf.resolutions), "matches": n, "seconds (min)": min(ts),
-                     "seconds (max)": max(ts), "load1": os.getloadavg()[0]})
+        rows.append({"matcher": name, "resolutions": str(conf.resolutions), "matches": n, "wall s (min)": min(ts),
+                     "wall s (max)": max(ts), "cpu s (both threads)": min(cpu), "load1": os.getloadavg()[0]})
     return pd.DataFrame(rows)
 
 
@@ -295,8 +340,10 @@ def main() -> None:
     pd.set_option("display.width", 250, "display.max_rows", 500, "display.max_columns", 30, "display.max_colwidth", 70)
     if args.what in ("wildtrack", "all"):
         df = bench_wildtrack()
-        print(df.drop(columns=["reason"]).to_string(index=False))
         df.to_csv(CACHE / "wildtrack.csv", index=False)
+        print("\n## WILDTRACK, 21 pairs, MAGSAC++ 1.5 px: correct = Sampson < 3 px (given calibration)")
+        print(df.drop(columns=["reason"]).round(3).to_string(index=False))
+        print(wildtrack_summary(df).to_string(index=False))
     if args.what in ("twins", "all"):
         df = bench_twins(Path(args.twins_dir), use_true_calibration=args.true_calib)
         print("\n## twins: tentative / verified / correct (Sampson < 2 px, true cameras)")

@@ -7,6 +7,7 @@ sys.path.insert(0, str(Path(workflow.basedir) / "src"))
 
 from webcam3d import config as w3c
 from webcam3d.provenance import code_version
+from webcam3d.cache import check_writable, setup_output_cache
 
 try:
     config = w3c.validate(
@@ -16,6 +17,12 @@ try:
     DATASETS = w3c.resolve_datasets(config)
 except w3c.ConfigError as exc:
     sys.exit(f"webcam3d: configuration error: {exc}")
+
+try:
+    check_writable(Path.cwd())
+except OSError as exc:
+    sys.exit(f"webcam3d: {exc}")
+setup_output_cache(Path.cwd())  # --cache (workflow/profiles/default) needs a location
 
 TWINS = {ds: e["twin"] for ds, e in DATASETS.items() if e["twin"]}
 
@@ -42,6 +49,24 @@ def camera_source(wc):
     """The camera's video, or its supplied tracks file."""
     c = camera_entry(wc)
     return c.get("video") or c["tracks"]
+
+
+STAGE_SECTIONS = ("tracking",)
+
+
+def camera_input(wc):
+    """The camera's input entry (video or tracks, fps, size, intrinsics) without per-stage
+    settings, so that changing e.g. its tracker does not rerun its other rules."""
+    return {k: v for k, v in camera_entry(wc).items() if k not in STAGE_SECTIONS}
+
+
+def camera_stage_conf(stage):
+    """Param function: the `stage` settings of one camera (global, then dataset, then camera)."""
+
+    def fn(wc):
+        return w3c.stage_conf(config, DATASETS, wc.ds, wc.cam, stage)
+
+    return fn
 
 
 def dataset_entry(wc):
@@ -125,6 +150,106 @@ def matching_summary_inputs(wc):
     return pair_matching_outputs(wc.ds)
 
 
+# ---- calibration stage (rules/calibration.smk)
+def calib_matches(kind):
+    """Input function: the pair's matches that feed two-view calibration (config matcher,
+    estimator); kind is verified, verified_json or tentative."""
+
+    def fn(wc):
+        m, e = config["calibration"]["matcher"], config["calibration"]["estimator"]
+        base = f"results/{wc.ds}/pairs/{wc.pair}"
+        return {
+            "verified": f"{base}/verified_{m}_{e}.parquet",
+            "verified_json": f"{base}/verified_{m}_{e}.json",
+            "tentative": f"{base}/matches_{m}.parquet",
+        }[kind]
+
+    return fn
+
+
+def pair_camera(side, what):
+    """Input function: camera.json or background.png of camera a or b of the pair."""
+
+    def fn(wc):
+        cam = w3c.split_pair(wc.pair)[0 if side == "a" else 1]
+        return f"results/{wc.ds}/cams/{cam}/{what}"
+
+    return fn
+
+
+def calibration_table_inputs(wc):
+    """Every calibration record of a dataset, plus its ground-truth cameras when known."""
+    gt = DATASETS[wc.ds].get("ground_truth")
+    return {
+        "single": [
+            f"results/{wc.ds}/cams/{c}/calib_single.json" for c in cameras(wc.ds)
+        ],
+        "two": [f"results/{wc.ds}/pairs/{p}/calib_two_view.json" for p in pairs(wc.ds)],
+        "gt": [f"{gt}/cameras.json"] if gt else [],
+    }
+
+
+def calib_anchors(wc):
+    """Single-view calibrations of both cameras when calibration.anchor_single is on."""
+    if not config["calibration"]["anchor_single"]:
+        return {}
+    a, b = w3c.split_pair(wc.pair)
+    return {
+        "calib_single_a": f"results/{wc.ds}/cams/{a}/calib_single.json",
+        "calib_single_b": f"results/{wc.ds}/cams/{b}/calib_single.json",
+    }
+
+
+# ---- synchronisation (rules/sync.smk)
+def sync_pair_cams(wc):
+    return list(w3c.split_pair(wc.pair))
+
+
+def sync_conf(wc):
+    """The `sync` settings with the global seed (webcam3d.sync.SyncConf fields)."""
+    return {
+        k: v
+        for k, v in config["sync"].items()
+        if k not in ("static_F", "max_residual_frames", "use_calibration")
+    } | {"seed": config["seed"]}
+
+
+def sync_pair_inputs(wc):
+    """Tracks and camera facts of both cameras, the verified static F (sync.static_F) and the
+    single-view calibrations (sync.use_calibration) when a rule makes them."""
+    a, b = sync_pair_cams(wc)
+    out = {
+        "tracks_a": f"results/{wc.ds}/cams/{a}/tracks.parquet",
+        "tracks_b": f"results/{wc.ds}/cams/{b}/tracks.parquet",
+        "camera_a": f"results/{wc.ds}/cams/{a}/camera.json",
+        "camera_b": f"results/{wc.ds}/cams/{b}/camera.json",
+    }
+    sf = config["sync"].get("static_F")
+    if sf and "verify_pair" in {r.name for r in workflow.rules}:
+        out["verified"] = (
+            f"results/{wc.ds}/pairs/{wc.pair}/verified_{sf['matcher']}_{sf['estimator']}.json"
+        )
+    if config["sync"]["use_calibration"] and "calib_single" in {
+        r.name for r in workflow.rules
+    }:
+        out["calib_a"] = f"results/{wc.ds}/cams/{a}/calib_single.json"
+        out["calib_b"] = f"results/{wc.ds}/cams/{b}/calib_single.json"
+    return out
+
+
+def sync_dataset_inputs(wc):
+    return {
+        "pairs": [f"results/{wc.ds}/pairs/{p}/sync.json" for p in pairs(wc.ds)],
+        "cameras": [f"results/{wc.ds}/cams/{c}/camera.json" for c in cameras(wc.ds)],
+    }
+
+
+def sync_camera_order(wc):
+    """Reference camera first (DESIGN.md: reference alpha = 1/fps, beta = 0)."""
+    ref = DATASETS[wc.ds]["reference"]
+    return [ref] + [c for c in cameras(wc.ds) if c != ref]
+
+
 # ---- reconstruction stage (rules/reconstruction.smk)
 def _has_rule(name):
     return name in {r.name for r in workflow.rules}
@@ -138,7 +263,10 @@ def recon_inputs(wc):
     out = {"cameras": [f"results/{ds}/cams/{c}/camera.json" for c in cams]}
     out["verified"] = expand(
         "results/{ds}/pairs/{pair}/verified_{matcher}_{estimator}.json",
-        ds=ds, pair=prs, matcher=config["reconstruction"]["matchers"], estimator=estimator,
+        ds=ds,
+        pair=prs,
+        matcher=config["reconstruction"]["matchers"],
+        estimator=estimator,
     )
     if _has_rule("calib_single"):
         out["calib_single"] = [f"results/{ds}/cams/{c}/calib_single.json" for c in cams]
@@ -152,4 +280,40 @@ def recon_inputs(wc):
 
 
 def recon_variants(wc):
-    return [f"results/{wc.ds}/variants/{v}" for v in config["reconstruction"]["variants"]]
+    return [
+        f"results/{wc.ds}/variants/{v}" for v in config["reconstruction"]["variants"]
+    ]
+
+
+# ---- reports (rules/report.smk)
+def gt_dir_of(ds):
+    """The dataset's ground-truth folder (twins: generated; user datasets: optional)."""
+    e = DATASETS[ds]
+    return f"{e['twin_dir']}/ground_truth" if e["twin"] else e.get("ground_truth")
+
+
+def report_gt_dir(wc):
+    return gt_dir_of(wc.ds)
+
+
+def all_gt_dirs(wc):
+    return {ds: gt_dir_of(ds) for ds in DATASETS}
+
+
+def report_stage_inputs(wc):
+    """The stage outputs a dataset's report reads, for the stages this workflow has (so the
+    report is rebuilt when they change); stages not in the workflow show "not run"."""
+    names = {r.name for r in workflow.rules}
+    out = []
+    if "matching_summary" in names:
+        out.append(f"results/{wc.ds}/matching.parquet")
+    return out
+
+
+# ---- ingest (rules/record.smk)
+def recording_entry(wc):
+    return config.get("recordings", {})[wc.name]
+
+
+def recording_targets():
+    return [f"recordings/{name}/recorded.json" for name in config.get("recordings", {})]

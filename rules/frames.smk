@@ -10,8 +10,9 @@ rule frames:
         camera="results/{ds}/cams/{cam}/camera.json",
     log:
         "logs/{ds}/frames/{cam}.log",
+    cache: True
     params:
-        camera=camera_entry,
+        camera=camera_input,
         conf=config["frames"],
         code=code_version("frames", "io", "schemas"),
     script:

@@ -75,6 +75,8 @@ CAMERAS = TableSchema(
 TRAJECTORIES = TableSchema("trajectories", {"object_id": "i", "t": "f", "x": "f", "y": "f", "z": "f"})
 """Reconstructed 3D trajectories, t in seconds on the reference clock."""
 
+ALL = {s.name: s for s in (FRAMES, TRACKS, OBJECTS, CONTROL_POINTS, MATCHES, CAMERAS, TRAJECTORIES)}
+
 MATCHING_SUMMARY = TableSchema(
     "matching_summary",
     {"pair": "U", "matcher": "U", "estimator": "U", "tentative": "i", "verified": "i", "status": "U",
@@ -106,6 +108,11 @@ no occluders (in-image part). Extra column `pixels`: visible area in pixels."""
 
 POINTS3D = TableSchema("points3d", {"point_id": "i", "x": "f", "y": "f", "z": "f"})
 """Synthetic ground truth: 3D positions (world, m) of the control points."""
+
+RECORDING = TableSchema("recording", {"segment": "i", "frame": "i", "wall_time": "f"})
+"""Per-frame receive times of a stream recording (webcam3d.record): frame = index within the
+mp4 segment, wall_time = Unix seconds on the recording machine's clock. Extra columns:
+index (frame number over the whole recording), connection (0 = first connection)."""
 
 # Every schema above, by name. Computed so that adding a schema is a one-place change.
 ALL = {v.name: v for v in list(globals().values()) if isinstance(v, TableSchema)}

@@ -1,0 +1,1033 @@
+"""Per-camera tracking of moving objects into 2D trajectories.
+
+Default tracker (presets "mog2", "knn"), per frame:
+1. decode (the luma plane straight from FFmpeg when it is one, else BGR -> grey);
+2. background subtraction (OpenCV MOG2 or KNN) on the frame downscaled by `scale`, after a
+   warm-up on median-cleaned frames (slow objects are not learnt as background);
+3. morphology (vertical-only closing joins a person's stacked parts but not neighbours;
+   opening only where the warm-up shows speckle noise) and connected components -> blobs;
+4. each blob's centre and box refined at full resolution against a slowly updated
+   full-resolution background;
+5. association: constant-velocity Kalman filters, Hungarian assignment
+   (scipy.optimize.linear_sum_assignment) on distance plus a grey-level appearance term,
+   gated by the innovation; births confirmed after `min_hits`; deaths after `max_gap`
+   missed frames; a blob holding two tracks' predictions (a merge) updates neither.
+After the last frame: track pieces are joined across gaps (constant-velocity
+extrapolation from full-size anchors), duplicate tracks dropped, stationary and too-short
+tracks dropped, gaps bridged by linear interpolation (score 0).
+
+Second tracker (preset "csrt"): OpenCV's CSRT correlation tracker, one per object,
+initialised from the same background-subtraction detections; meant for large slow objects
+(ships) that a blob detector splits or loses when they stop contrasting with the background.
+
+Output: a TRACKS table (webcam3d.schemas.TRACKS): track_id, frame (0-based video frame
+index), x, y (object centre, distorted pixels, COLMAP convention: the centre of the top-left
+pixel is (0.5, 0.5)), w, h (box size, pixels), score (1 = measured, 0 = bridged gap).
+Throughput (info["fps"]) counts everything but the decode-only probe, which runs in chunks
+interleaved with the tracking so that info["fps_ratio"] compares like with like.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pandas as pd
+from scipy.optimize import linear_sum_assignment
+
+from webcam3d import io
+from webcam3d.schemas import TRACKS
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrackerConf:
+    """Tracker options. Pixel quantities are full-resolution pixels; times in seconds."""
+
+    method: str = "mog2"
+    """Detector/tracker: "mog2" or "knn" (background subtraction + Kalman/Hungarian) or "csrt"."""
+    scale: float = 0.25
+    """Background subtraction runs on frames resized by this factor (speed; centres are
+    refined at full resolution when `refine` is set)."""
+    downscale: str = "linear"
+    """Interpolation of the downscaling: "area" (averages, least noise, slowest), "linear",
+    "nearest" (fastest, full-res noise)."""
+    history: int = 500
+    """Frames of history of the background model."""
+    var_threshold: float = 16.0
+    """MOG2 squared Mahalanobis threshold (KNN: `dist2_threshold` below)."""
+    dist2_threshold: float = 400.0
+    """KNN squared distance threshold."""
+    n_mixtures: int = 3
+    """MOG2 Gaussians per pixel."""
+    detect_shadows: bool = False
+    """Let MOG2/KNN mark shadows (then removed from the foreground); slower."""
+    warmup_frames: int = 60
+    """Frames (every third of the first 3 x this many) used to learn the background first."""
+    open_px: int = -1
+    """Morphological opening radius on the low-res mask (removes noise specks and satellite
+    fragments; at scale 0.25 radius 1 also removes objects under ~12 px); 0 = off; -1 = auto:
+    radius 1 when specks dominate the foreground of the warm-up frames (more than
+    `speck_fraction` of the blobs have at most 2 low-res pixels), else off."""
+    speck_fraction: float = 0.5
+    """Auto opening: fraction of tiny blobs above which the mask is opened."""
+    close_px: int = 0
+    """Morphological closing radius on the low-res mask (joins fragments); 0 = off."""
+    close_vertical_px: int = 1
+    """Vertical-only closing radius on the low-res mask: joins the stacked parts of upright
+    objects (a person's top and legs) without joining side-by-side neighbours; 0 = off."""
+    close_horizontal_px: int = 0
+    """Horizontal-only closing radius on the low-res mask: joins the parts of long, low
+    objects (a ship's bow, superstructure and stern); 0 = off."""
+    min_area: float = 12.0
+    """Smallest blob area, full-res pixels."""
+    max_area_fraction: float = 0.25
+    """Largest blob area as a fraction of the image (bigger = lighting change, ignored)."""
+    refine: bool = True
+    """Refine each blob's centre and box at full resolution (difference to background)."""
+    centre: str = "moments"
+    """Object centre: "moments" (centroid of the refined foreground) or "box" (middle of its
+    bounding box; less biased by the mass distribution, more by noise at the edges)."""
+    refine_sigma: float = 4.0
+    """Full-res refinement threshold in robust noise sigmas of the background difference."""
+    refine_min_diff: float = 10.0
+    """Lower bound of the refinement threshold, grey levels."""
+    bg_update_every: int = 5
+    """Update the full-res background every this many frames (masked running average)."""
+    bg_alpha: float = 0.05
+    """Running-average rate of the full-res background update."""
+    gate_px: float = 20.0
+    """Largest distance between a track's prediction and a detection it may take."""
+    birth_gate_px: float = 35.0
+    """Gate of tracks not yet confirmed (unknown velocity), pixels."""
+    gate_sigma: float = 3.0
+    """Gate in sigmas of the Kalman innovation (clipped to [min_gate_px, gate_px])."""
+    min_gate_px: float = 6.0
+    """Smallest gate radius."""
+    process_noise: float = 0.3
+    """Kalman acceleration noise, px / frame^2."""
+    measurement_noise: float = 1.0
+    """Kalman measurement noise, px."""
+    appearance_weight: float = 0.3
+    """Association cost per grey level of difference between a detection's mean foreground
+    grey and the track's running mean, added to the distance (px); 0 = position only."""
+    min_hits: int = 3
+    """Detections a new track needs before it is confirmed."""
+    max_gap: int = 10
+    """Missed frames a confirmed track survives (coasting); such gaps are bridged."""
+    link_gap: int = 30
+    """Track pieces separated by up to this many frames may be joined (0 = off)."""
+    link_px: float = 6.0
+    """Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."""
+    link_px_per_frame: float = 0.5
+    """Joining tolerance growth per frame of gap, pixels."""
+    dup_px: float = 4.0
+    """A track within this distance of a longer one over most of its frames is a duplicate."""
+    dup_fraction: float = 0.7
+    """Fraction of a track's frames that must be close to a longer track to drop it."""
+    min_duration_s: float = 1.0
+    """Tracks shorter than this are dropped."""
+    min_motion_px: float = 10.0
+    """Tracks whose centre never moves further than this from its median are dropped."""
+    csrt_detect_every: int = 5
+    """CSRT: run the detector every this many frames to start and check trackers."""
+    csrt_min_area: float = 200.0
+    """CSRT: smallest blob area that starts a tracker, full-res pixels."""
+    csrt_max_unsupported: int = 3
+    """CSRT: detection rounds without a supporting blob after which a tracker stops."""
+    csrt_max_trackers: int = 20
+    """CSRT: most simultaneous trackers (they are slow)."""
+    csrt_template_size: int = 100
+    """CSRT: template size (OpenCV default 200; smaller is faster)."""
+    decode_gray: bool = True
+    """Take the decoder's luma plane directly (FFmpeg, planar YUV; checked against the
+    BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."""
+    reader_thread: bool = False
+    """Decode in a second thread while the first one tracks (overlaps decode and work)."""
+    min_frames: int = 10
+    """Videos with fewer frames are refused (status failed)."""
+    decode_probe_frames: int = 300
+    """Frames decoded without processing, in chunks of 25 interleaved with the tracking, to
+    measure the decode-only frame rate under the same load (0 = off)."""
+
+    def __post_init__(self) -> None:
+        if self.method not in ("mog2", "knn", "csrt"):
+            raise ValueError(f"tracking method must be mog2, knn or csrt, not {self.method!r}")
+        if self.centre not in ("box", "moments"):
+            raise ValueError(f"tracking centre must be box or moments, not {self.centre!r}")
+        if self.downscale not in ("area", "linear", "nearest"):
+            raise ValueError(f"tracking downscale must be area, linear or nearest, not {self.downscale!r}")
+        if not 0 < self.scale <= 1:
+            raise ValueError(f"tracking scale must be in (0, 1], not {self.scale}")
+
+
+CONFS: dict[str, dict[str, Any]] = {
+    "mog2": {"method": "mog2"},
+    "knn": {"method": "knn"},
+    "csrt": {"method": "csrt", "min_area": 200.0, "min_motion_px": 5.0, "close_px": 3},
+}
+"""Named presets: overrides of the TrackerConf defaults."""
+
+
+def make_conf(conf: TrackerConf | dict | str | None = None) -> TrackerConf:
+    """TrackerConf from a preset name, a dict (optional key `preset`, other keys override
+    the preset; `method` alone also picks its preset) or a TrackerConf."""
+    if isinstance(conf, TrackerConf):
+        return conf
+    if conf is None:
+        conf = {}
+    if isinstance(conf, str):
+        conf = {"preset": conf}
+    conf = dict(conf)
+    preset = conf.pop("preset", None) or conf.get("method", "mog2")
+    if preset not in CONFS:
+        raise ValueError(f"unknown tracking preset {preset!r} (known: {', '.join(CONFS)})")
+    known = {f.name for f in fields(TrackerConf)}
+    unknown = sorted(set(conf) - known)
+    if unknown:
+        raise ValueError(f"unknown tracking options {unknown} (known: {sorted(known)})")
+    return TrackerConf(**(CONFS[preset] | conf))
+
+
+def empty_tracks() -> pd.DataFrame:
+    return pd.DataFrame(
+        {c: pd.Series(dtype=np.int64 if k == "i" else float) for c, k in TRACKS.columns.items()}
+    )
+
+
+# ---------------------------------------------------------------- detection
+def _kernel(r: int) -> np.ndarray | None:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)) if r > 0 else None
+
+
+class Detector:
+    """Background subtraction + morphology + blobs. detect(bgr) -> [N x 4] x, y, w, h
+    (full-res pixels, centre in COLMAP convention)."""
+
+    def __init__(self, conf: TrackerConf, width: int, height: int):
+        self.conf = conf
+        self.width, self.height = width, height
+        self.small = (max(8, round(width * conf.scale)), max(8, round(height * conf.scale)))
+        self.sx = width / self.small[0]
+        self.sy = height / self.small[1]
+        if conf.method == "knn":
+            self.bs = cv2.createBackgroundSubtractorKNN(conf.history, conf.dist2_threshold, conf.detect_shadows)
+        else:
+            self.bs = cv2.createBackgroundSubtractorMOG2(conf.history, conf.var_threshold, conf.detect_shadows)
+            self.bs.setNMixtures(conf.n_mixtures)
+        self.k_open, self.k_close = _kernel(max(conf.open_px, 0)), _kernel(conf.close_px)
+        self.open_px = conf.open_px  # resolved by warmup() when auto (-1)
+        self.speck_fraction = float("nan")
+        r = conf.close_vertical_px
+        self.k_vclose = np.ones((2 * r + 1, 1), np.uint8) if r > 0 else None
+        r = conf.close_horizontal_px
+        self.k_hclose = np.ones((1, 2 * r + 1), np.uint8) if r > 0 else None
+        self._k3 = _kernel(1)
+        self.bg: np.ndarray | None = None  # full-res grey background, float32
+        self.bg8: np.ndarray | None = None  # the same, uint8
+        self.noise = 2.0
+        self.thr = max(conf.refine_min_diff, conf.refine_sigma * self.noise)
+        self.n = 0
+        self.max_area = conf.max_area_fraction * width * height
+        self.lut: np.ndarray | None = None  # input grey levels -> full-range grey (luma input)
+        self.box_centre = conf.centre == "box"
+        self.interp = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR, "nearest": cv2.INTER_NEAREST}[conf.downscale]
+        self.gain = 1.0
+        self.mapping = (1.0, 0.0)  # grey = a * input + b
+
+    def set_input_mapping(self, a: float, b: float) -> None:
+        """Frames come as decoder luma y with grey = a * y + b (limited-range video): the
+        background subtractor sees full-range grey; refinement thresholds scale by 1 / a."""
+        if abs(a - 1) < 0.02 and abs(b) < 2:
+            return
+        self.lut = np.clip(np.round(a * np.arange(256) + b), 0, 255).astype(np.uint8)
+        self.gain = a
+        self.mapping = (a, b)
+        self.thr = max(self.conf.refine_min_diff / a, self.conf.refine_sigma * self.noise)
+
+    def _small(self, gray: np.ndarray, full_range: bool = False) -> np.ndarray:
+        """Downscaled full-range grey of an input frame (or of a full-range grey frame)."""
+        small = cv2.resize(gray, self.small, interpolation=self.interp) if self.conf.scale < 1 else gray
+        return small if (self.lut is None or full_range) else cv2.LUT(small, self.lut)
+
+    def warmup(self, grays: list[np.ndarray]) -> None:
+        """Learn the background from full-range grey frames (BGR converted) spread over the
+        start of the video. The temporal median of (at most 9 of) them is the initial full-res
+        background (converted to the input's grey levels); all of them, downscaled, with
+        pixels far from the downscaled median replaced by it (moving objects removed, sensor
+        noise kept), train the background subtractor, so slow objects present during warm-up
+        are not learnt. Also decides the automatic opening from their speckle statistics."""
+        if not grays:
+            return
+        sub = np.stack(grays[:: max(1, -(-len(grays) // 9))], axis=-1)
+        med = np.partition(sub, sub.shape[-1] // 2, axis=-1)[..., sub.shape[-1] // 2]
+        a, b = self.mapping
+        self._set_bg(med if self.lut is None else (med.astype(np.float32) - b) / a)
+        mid = grays[len(grays) // 2]
+        d = np.abs(mid[::4, ::4].astype(np.float32) - med[::4, ::4])
+        self.noise = max(0.5, 1.4826 * float(np.median(d))) / self.gain
+        self.thr = max(self.conf.refine_min_diff / self.gain, self.conf.refine_sigma * self.noise)
+        smalls = [self._small(g, full_range=True) for g in grays]
+        small_bg = self._small(med, full_range=True)
+        thr = self.thr * self.gain
+        rate = max(1.0 / len(grays), 0.02)
+        for sg in smalls:
+            self.bs.apply(np.where(cv2.absdiff(sg, small_bg) > thr, small_bg, sg), learningRate=rate)
+        # speckle statistics of the raw warm-up frames against the learnt model
+        areas = [
+            cv2.connectedComponentsWithStats(self.bs.apply(sg, learningRate=0))[2][1:, cv2.CC_STAT_AREA]
+            for sg in smalls[:: max(1, len(smalls) // 20)]
+        ]
+        areas = np.concatenate(areas) if areas else np.zeros(0)
+        self.speck_fraction = float((areas <= 2).mean()) if len(areas) else 0.0
+        if self.conf.open_px < 0:
+            self.open_px = 1 if self.speck_fraction > self.conf.speck_fraction else 0
+            self.k_open = _kernel(self.open_px)
+
+    def _update_noise(self, gray: np.ndarray) -> None:
+        """Robust noise sigma of the difference to the background, and the refinement threshold."""
+        if self.bg is None:
+            return
+        d = np.abs(gray[::4, ::4].astype(np.float32) - self.bg[::4, ::4])
+        self.noise = max(0.5, 1.4826 * float(np.median(d)))
+        self.thr = max(self.conf.refine_min_diff / self.gain, self.conf.refine_sigma * self.noise)
+
+    def _set_bg(self, bg: np.ndarray) -> None:
+        self.bg = bg.astype(np.float32)
+        self.bg8 = np.clip(self.bg + 0.5, 0, 255).astype(np.uint8)
+
+    def detect(self, gray: np.ndarray, learn: bool = True) -> np.ndarray:
+        c = self.conf
+        self.n += 1
+        if self.bg is None:
+            self._set_bg(gray)
+        small = self._small(gray)
+        mask = self.bs.apply(small, learningRate=-1 if learn else 0)
+        if c.detect_shadows:
+            mask = cv2.threshold(mask, 200, 255, cv2.THRESH_BINARY)[1]
+        if self.k_open is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self.k_open)
+        if self.k_close is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_close)
+        if self.k_vclose is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_vclose)
+        if self.k_hclose is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_hclose)
+        n, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        area = stats[1:, cv2.CC_STAT_AREA] * (self.sx * self.sy)
+        idx = np.nonzero((area >= c.min_area) & (area <= self.max_area))[0] + 1
+        st, ce = stats[idx], cents[idx]
+        dets = np.full((len(idx), 5), np.nan)  # x, y, w, h, mean grey of the foreground
+        dets[:, 0] = (ce[:, 0] + 0.5) * self.sx
+        dets[:, 1] = (ce[:, 1] + 0.5) * self.sy
+        dets[:, 2] = st[:, 2] * self.sx
+        dets[:, 3] = st[:, 3] * self.sy
+        if len(idx):  # appearance: mean full-range grey over each blob's low-res pixels
+            lab = labels.ravel()
+            dets[:, 4] = (np.bincount(lab, weights=small.ravel(), minlength=n) / np.maximum(stats[:, 4], 1))[idx]
+        if c.refine and len(idx):
+            self._refine(gray, labels, idx, st, dets)
+        if learn and c.bg_update_every > 0 and self.n % c.bg_update_every == 0:
+            fg = cv2.resize(cv2.dilate(mask, _kernel(2)), (self.width, self.height), interpolation=cv2.INTER_NEAREST)
+            cv2.accumulateWeighted(gray, self.bg, c.bg_alpha, mask=cv2.bitwise_not(fg))
+            self.bg8 = cv2.convertScaleAbs(self.bg)
+            if self.n % (10 * c.bg_update_every) == 0:
+                self._update_noise(gray)
+        return dets
+
+    def _refine(self, gray: np.ndarray, labels: np.ndarray, idx: np.ndarray, st: np.ndarray, dets: np.ndarray) -> None:
+        """Replace the low-res centres (and boxes with centre="box") in `dets` by those of the full-res foreground
+        (difference to the full-res background above threshold) inside each blob's box grown
+        by one low-res pixel; where two such boxes overlap, only the blob's own (dilated)
+        low-res pixels count. Blobs with too little full-res foreground keep their values."""
+        lh, lw = labels.shape
+        lb = np.stack(
+            [np.maximum(st[:, 0] - 1, 0), np.maximum(st[:, 1] - 1, 0),
+             np.minimum(st[:, 0] + st[:, 2] + 1, lw), np.minimum(st[:, 1] + st[:, 3] + 1, lh)], axis=1
+        )
+        fb = np.round(lb * np.array([self.sx, self.sy, self.sx, self.sy])).astype(int)
+        fb[:, 2] = np.minimum(fb[:, 2], self.width)
+        fb[:, 3] = np.minimum(fb[:, 3], self.height)
+        over = (
+            (lb[:, None, 0] < lb[None, :, 2]) & (lb[None, :, 0] < lb[:, None, 2])
+            & (lb[:, None, 1] < lb[None, :, 3]) & (lb[None, :, 1] < lb[:, None, 3])
+        )
+        np.fill_diagonal(over, False)
+        shared = over.any(axis=1)
+        min_m00 = 0.25 * self.conf.min_area
+        # many blobs: one full-frame difference is cheaper than one per blob
+        full = cv2.threshold(cv2.absdiff(gray, self.bg8), self.thr, 1, cv2.THRESH_BINARY)[1] if len(idx) > 16 else None
+        for k in range(len(idx)):
+            x0, y0, x1, y1 = fb[k]
+            if full is not None:
+                roi = full[y0:y1, x0:x1]
+            else:
+                roi = cv2.threshold(cv2.absdiff(gray[y0:y1, x0:x1], self.bg8[y0:y1, x0:x1]), self.thr, 1, cv2.THRESH_BINARY)[1]
+            if shared[k]:
+                lx0, ly0, lx1, ly1 = lb[k]
+                blob = cv2.dilate((labels[ly0:ly1, lx0:lx1] == idx[k]).view(np.uint8), self._k3)
+                roi = cv2.bitwise_and(roi, cv2.resize(blob, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST))
+            mom = cv2.moments(roi, binaryImage=True)
+            if mom["m00"] < min_m00:
+                continue
+            if self.box_centre:
+                bx, by, bw, bh = cv2.boundingRect(roi)
+                dets[k, :4] = (x0 + bx + bw / 2, y0 + by + bh / 2, bw, bh)
+            else:
+                dets[k, :2] = (mom["m10"] / mom["m00"] + 0.5 + x0, mom["m01"] / mom["m00"] + 0.5 + y0)
+
+    def background(self) -> np.ndarray | None:
+        """The full-res background, full-range grey (uint8), or None before any frame."""
+        if self.bg8 is None:
+            return None
+        return self.bg8 if self.lut is None else cv2.LUT(self.bg8, self.lut)
+
+
+# ---------------------------------------------------------------- association
+class MultiTracker:
+    """Constant-velocity Kalman filters (state x, y, vx, vy per track, batched) with
+    Hungarian assignment and gating, birth after `min_hits`, death after `max_gap` misses."""
+
+    F = np.array([[1, 0, 1, 0], [0, 1, 0, 1], [0, 0, 1, 0], [0, 0, 0, 1]], float)
+    H = np.array([[1, 0, 0, 0], [0, 1, 0, 0]], float)
+
+    def __init__(self, conf: TrackerConf):
+        self.c = conf
+        q = conf.process_noise**2
+        G = np.array([[0.5, 0], [0, 0.5], [1, 0], [0, 1]])
+        self.Q = G @ G.T * q
+        self.R = np.eye(2) * conf.measurement_noise**2
+        self.x = np.zeros((0, 4))
+        self.P = np.zeros((0, 4, 4))
+        self.ids = np.zeros(0, int)
+        self.hits = np.zeros(0, int)
+        self.misses = np.zeros(0, int)
+        self.merged = np.zeros(0, int)
+        self.app = np.zeros(0)  # running mean grey of each track's foreground
+        self.next_id = 0
+        self.out: list[np.ndarray] = []  # per step: [k x 6] track id, frame, x, y, w, h
+        self.confirmed: set[int] = set()
+
+    def _update(self, frame: int, ti: np.ndarray, meas: np.ndarray, r_scale: float = 1.0) -> None:
+        """Kalman update of tracks ti with measurements meas [k x 4] (x, y, w, h)."""
+        P = self.P[ti]
+        S = P[:, :2, :2] + self.R * r_scale
+        det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
+        Si = np.stack([S[:, 1, 1], -S[:, 0, 1], -S[:, 1, 0], S[:, 0, 0]], axis=1).reshape(-1, 2, 2) / det[:, None, None]
+        K = P[:, :, :2] @ Si
+        y = meas[:, :2] - self.x[ti, :2]
+        self.x[ti] = self.x[ti] + np.einsum("nij,nj->ni", K, y)
+        self.P[ti] = P - K @ P[:, :2, :]
+        self.out.append(np.column_stack([self.ids[ti], np.full(len(ti), frame), meas[:, :4]]))
+        if meas.shape[1] > 4:
+            g = meas[:, 4]
+            old = self.app[ti]
+            self.app[ti] = np.where(np.isfinite(old), 0.8 * old + 0.2 * g, g)
+        self.hits[ti] += 1
+        self.misses[ti] = 0
+
+    def step(self, frame: int, dets: np.ndarray) -> None:
+        """One frame: dets [N x 4] x, y (centre), w, h, full-res pixels."""
+        c = self.c
+        # predict
+        self.x = self.x @ self.F.T
+        self.P = self.F @ self.P @ self.F.T + self.Q
+        n = len(self.x)
+        matched_t = np.zeros(n, bool)
+        matched_d = np.zeros(len(dets), bool)
+        if n and len(dets):
+            # merged blobs: a detection whose box holds the predictions of two or more
+            # confirmed tracks updates none of them (they coast through the merge; splitting
+            # the blob's pixels among them was tried and kept duplicate tracks alive)
+            confirmed = self.hits >= c.min_hits
+            inside = np.all(np.abs(self.x[:, None, :2] - dets[None, :, :2]) <= dets[None, :, 2:4] / 2, axis=2)
+            inside &= confirmed[:, None]
+            merged_d = inside.sum(axis=0) >= 2
+            merged_t = inside[:, merged_d].any(axis=1)
+            self.merged[merged_t] += 1
+            matched_t |= merged_t
+            matched_d |= merged_d
+            S = self.P[:, :2, :2] + self.R
+            sig = np.sqrt(np.maximum(S[:, 0, 0], S[:, 1, 1]))
+            gate = np.clip(c.gate_sigma * sig, c.min_gate_px, c.gate_px)
+            # a young track does not know its velocity yet: fast objects need a wider gate
+            gate = np.where(confirmed, gate, np.maximum(gate, c.birth_gate_px))
+            d = np.linalg.norm(self.x[:, None, :2] - dets[None, :, :2], axis=2)
+            # confirmed tracks first: tentative ones pay a penalty larger than any gate
+            cost = d + np.where(confirmed, 0.0, 2 * c.gate_px)[:, None]
+            if c.appearance_weight > 0 and dets.shape[1] > 4:
+                dg = np.abs(self.app[:, None] - dets[None, :, 4])
+                cost = cost + c.appearance_weight * np.nan_to_num(dg, nan=0.0)
+            big = 1e6
+            cost = np.where((d <= gate[:, None]) & ~merged_t[:, None] & ~merged_d[None, :], cost, big)
+            ti, di = linear_sum_assignment(cost)
+            ok = cost[ti, di] < big
+            ti, di = ti[ok], di[ok]
+            if len(ti):
+                self._update(frame, ti, dets[di])
+                self.merged[ti] = 0
+                matched_t[ti] = True
+                matched_d[di] = True
+            # a track merged for too long counts as missing
+            self.misses[merged_t & (self.merged > 3 * c.max_gap)] += 1
+        self.misses[~matched_t] += 1
+        # death: tentative tracks die at their first miss, confirmed ones after max_gap
+        dead = (~matched_t) & ((self.hits < c.min_hits) | (self.misses > c.max_gap))
+        self.confirmed.update(self.ids[self.hits >= c.min_hits].tolist())
+        keep = ~dead
+        self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
+        self.hits, self.misses, self.merged = self.hits[keep], self.misses[keep], self.merged[keep]
+        self.app = self.app[keep]
+        # birth
+        new = dets[~matched_d]
+        if len(new):
+            m = len(new)
+            x = np.zeros((m, 4))
+            x[:, :2] = new[:, :2]
+            P = np.tile(np.diag([c.measurement_noise**2, c.measurement_noise**2, 25.0, 25.0]), (m, 1, 1))
+            ids = np.arange(self.next_id, self.next_id + m)
+            self.next_id += m
+            self.out.append(np.column_stack([ids, np.full(m, frame), new[:, :4]]))
+            self.x = np.vstack([self.x, x])
+            self.P = np.concatenate([self.P, P])
+            self.ids = np.concatenate([self.ids, ids])
+            self.hits = np.concatenate([self.hits, np.ones(m, int)])
+            self.misses = np.concatenate([self.misses, np.zeros(m, int)])
+            self.merged = np.concatenate([self.merged, np.zeros(m, int)])
+            self.app = np.concatenate([self.app, new[:, 4] if new.shape[1] > 4 else np.full(m, np.nan)])
+
+    def finish(self) -> pd.DataFrame:
+        """All confirmed tracks as a raw table (measured rows only, score 1)."""
+        self.confirmed.update(self.ids[self.hits >= self.c.min_hits].tolist())
+        if not self.out:
+            return empty_tracks()
+        a = np.concatenate(self.out)
+        a = a[np.isin(a[:, 0], np.fromiter(self.confirmed, float, len(self.confirmed)))]
+        return _table(a)
+
+
+def rows_to_table(rows: dict[int, list[tuple]], score: float = 1.0) -> pd.DataFrame:
+    """Table from {track id: [(frame, x, y, w, h)]}."""
+    parts = [np.column_stack([np.full(len(rr), tid, float), np.asarray(rr, float)]) for tid, rr in rows.items() if rr]
+    return _table(np.concatenate(parts), score) if parts else empty_tracks()
+
+
+def _table(a: np.ndarray, score: float = 1.0) -> pd.DataFrame:
+    """Table from rows [N x 6] track id, frame, x, y, w, h."""
+    df = pd.DataFrame(
+        {
+            "track_id": a[:, 0].astype(np.int64),
+            "frame": a[:, 1].astype(np.int64),
+            "x": a[:, 2],
+            "y": a[:, 3],
+            "w": a[:, 4],
+            "h": a[:, 5],
+            "score": score,
+        }
+    )
+    return df.sort_values(["track_id", "frame"]).reset_index(drop=True)
+
+
+# ---------------------------------------------------------------- post-processing
+def _groups(tracks: pd.DataFrame) -> tuple[pd.DataFrame, np.ndarray, np.ndarray]:
+    """Tracks sorted by (track_id, frame) and the start/stop row of each track."""
+    t = tracks.sort_values(["track_id", "frame"], kind="stable").reset_index(drop=True)
+    ids = t.track_id.to_numpy()
+    starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
+    stops = np.r_[starts[1:], len(ids)]
+    return t, starts, stops
+
+
+def bridge_gaps(tracks: pd.DataFrame) -> pd.DataFrame:
+    """Fill missing frames inside each track by linear interpolation (score 0)."""
+    if tracks.empty:
+        return empty_tracks()
+    t, starts, stops = _groups(tracks)
+    f = t.frame.to_numpy()
+    ids = t.track_id.to_numpy()
+    cols = {c: t[c].to_numpy(float) for c in ("x", "y", "w", "h", "score")}
+    out = {k: [] for k in ("track_id", "frame", "x", "y", "w", "h", "score")}
+    for a, b in zip(starts, stops):
+        ff = f[a:b]
+        frames = np.arange(ff[0], ff[-1] + 1)
+        out["track_id"].append(np.full(len(frames), ids[a]))
+        out["frame"].append(frames)
+        for c in ("x", "y", "w", "h"):
+            out[c].append(np.interp(frames, ff, cols[c][a:b]) if len(frames) != len(ff) else cols[c][a:b])
+        sc = np.zeros(len(frames))
+        sc[ff - ff[0]] = cols["score"][a:b]
+        out["score"].append(sc)
+    df = pd.DataFrame({k: np.concatenate(v) for k, v in out.items()})
+    return df.astype({"track_id": np.int64, "frame": np.int64})
+
+
+def _ends(tracks: pd.DataFrame, k: int = 8) -> pd.DataFrame:
+    """Per track: first/last frame, typical size, and at each end an anchor (frame and
+    position of the first/last full-size point: a partly hidden object's centre is biased)
+    with the velocity of a line fit over the k full-size points there."""
+    t, starts, stops = _groups(tracks)
+    f = t.frame.to_numpy(float)
+    xy = t[["x", "y"]].to_numpy()
+    w, h = t.w.to_numpy(), t.h.to_numpy()
+    area = w * h
+    ids = t.track_id.to_numpy()
+    recs = []
+    for a, b in zip(starts, stops):
+        full = area[a:b] >= 0.7 * np.median(area[a:b])
+        ff_all, pp_all = (f[a:b][full], xy[a:b][full]) if full.sum() >= 2 else (f[a:b], xy[a:b])
+        rec = [ids[a], f[a], f[b - 1], float(np.median(np.minimum(w[a:b], h[a:b])))]
+        for head in (True, False):
+            ff, pp = (ff_all[:k], pp_all[:k]) if head else (ff_all[-k:], pp_all[-k:])
+            if len(ff) >= 2 and ff[-1] > ff[0]:
+                fc = ff - ff.mean()
+                v = (fc[:, None] * (pp - pp.mean(axis=0))).sum(axis=0) / (fc**2).sum()
+            else:
+                v = np.zeros(2)
+            i = 0 if head else -1
+            rec += [ff[i], *pp[i], *v]
+        recs.append(rec)
+    cols = ["track_id", "start", "end", "size", "sf", "sx", "sy", "svx", "svy", "ef", "ex", "ey", "evx", "evy"]
+    return pd.DataFrame(recs, columns=cols)
+
+
+def link_tracklets(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFrame, int]:
+    """Join track pieces: track B continues track A when B starts 1..link_gap frames after A
+    ends and each end, extrapolated at constant velocity across the gap, lands within
+    link_px + link_px_per_frame * gap + half the object size (min of w, h) of the other (Hungarian on the mean of both misses).
+    Returns the relabelled tracks and the number of links."""
+    if tracks.empty or conf.link_gap <= 0:
+        return tracks, 0
+    e = _ends(tracks)
+    n = len(e)
+    gap = e.start.to_numpy()[None, :] - e.end.to_numpy()[:, None]  # [A x B]
+    ok = (gap >= 1) & (gap <= conf.link_gap)
+    if not ok.any():
+        return tracks, 0
+    span = e.sf.to_numpy()[None, :] - e.ef.to_numpy()[:, None]  # between the anchors
+    fwd = np.hypot(
+        e.ex.to_numpy()[:, None] + e.evx.to_numpy()[:, None] * span - e.sx.to_numpy()[None, :],
+        e.ey.to_numpy()[:, None] + e.evy.to_numpy()[:, None] * span - e.sy.to_numpy()[None, :],
+    )
+    bwd = np.hypot(
+        e.sx.to_numpy()[None, :] - e.svx.to_numpy()[None, :] * span - e.ex.to_numpy()[:, None],
+        e.sy.to_numpy()[None, :] - e.svy.to_numpy()[None, :] * span - e.ey.to_numpy()[:, None],
+    )
+    cost = 0.5 * (fwd + bwd)
+    # a partly hidden object's centre shifts by up to half its size
+    size = np.maximum(e["size"].to_numpy()[:, None], e["size"].to_numpy()[None, :])
+    lim = conf.link_px + conf.link_px_per_frame * gap + 0.5 * size
+    cost = np.where(ok & (fwd <= lim) & (bwd <= lim), cost, 1e6)
+    ai, bi = linear_sum_assignment(cost)
+    keep = cost[ai, bi] < 1e6
+    nxt = dict(zip(ai[keep].tolist(), bi[keep].tolist()))
+    root = np.arange(n)
+    for a in sorted(nxt, key=lambda a: e.start.iloc[a]):
+        root[nxt[a]] = root[a]
+    # follow chains to their first piece
+    for i in range(n):
+        r = i
+        while root[r] != r:
+            r = root[r]
+        root[i] = r
+    mapping = dict(zip(e.track_id.tolist(), e.track_id.to_numpy()[root].tolist()))
+    out = tracks.assign(track_id=tracks.track_id.map(mapping).astype(np.int64))
+    out = out.sort_values(["track_id", "frame"]).drop_duplicates(["track_id", "frame"]).reset_index(drop=True)
+    return out, int(keep.sum())
+
+
+def drop_duplicates(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFrame, int]:
+    """Drop a track that, over most (dup_fraction) of its frames, runs within dup_px of a
+    longer track (one object followed twice, e.g. two fragments of one blob)."""
+    from scipy.spatial import cKDTree
+
+    if tracks.empty or conf.dup_px <= 0:
+        return tracks, 0
+    t = tracks.reset_index(drop=True)
+    # same-frame pairs only: frames spread far apart along a third axis
+    pts = np.column_stack([t.x.to_numpy(), t.y.to_numpy(), t.frame.to_numpy() * (10 * conf.dup_px + 1e3)])
+    pairs = cKDTree(pts).query_pairs(conf.dup_px, output_type="ndarray")
+    if not len(pairs):
+        return tracks, 0
+    ids = t.track_id.to_numpy()
+    a, b = ids[pairs[:, 0]], ids[pairs[:, 1]]
+    keep = a != b
+    a, b = a[keep], b[keep]
+    length = t.groupby("track_id").size()
+    cnt = pd.Series(1, index=pd.MultiIndex.from_arrays([np.r_[a, b], np.r_[b, a]])).groupby(level=[0, 1]).sum()
+    dropped: set[int] = set()
+    for tid in length.sort_values(kind="stable").index:  # shortest first
+        if tid not in cnt.index.get_level_values(0):
+            continue
+        partners = cnt.loc[tid]
+        partners = partners[(partners >= conf.dup_fraction * length[tid]) & ~partners.index.isin(list(dropped))]
+        if len(partners) and (length.reindex(partners.index).to_numpy() >= length[tid]).any():
+            dropped.add(int(tid))
+    return tracks[~tracks.track_id.isin(dropped)].reset_index(drop=True), len(dropped)
+
+
+def filter_tracks(tracks: pd.DataFrame, fps: float, conf: TrackerConf) -> tuple[pd.DataFrame, dict]:
+    """Drop too-short and stationary tracks, renumber ids 0..n-1 in order of first frame."""
+    if tracks.empty:
+        return empty_tracks(), {"short": 0, "stationary": 0}
+    g = tracks.groupby("track_id")
+    dur = (g.frame.max() - g.frame.min() + 1) / max(fps, 1e-6)
+    med = g[["x", "y"]].transform("median")
+    r = np.hypot(tracks.x - med.x, tracks.y - med.y).groupby(tracks.track_id).max()
+    short = dur < conf.min_duration_s
+    still = (~short) & (r < conf.min_motion_px)
+    keep = dur.index[~short & ~still]
+    out = tracks[tracks.track_id.isin(keep)].copy()
+    first = out.groupby("track_id").frame.min().sort_values(kind="stable")
+    out["track_id"] = out.track_id.map({t: i for i, t in enumerate(first.index)}).astype(np.int64)
+    out = out.sort_values(["track_id", "frame"]).reset_index(drop=True)
+    return out, {"short": int(short.sum()), "stationary": int(still.sum())}
+
+
+# ---------------------------------------------------------------- CSRT
+def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU of boxes [N x 4] and [M x 4] given as x, y (centre), w, h."""
+    a0, a1 = a[:, None, :2] - a[:, None, 2:] / 2, a[:, None, :2] + a[:, None, 2:] / 2
+    b0, b1 = b[None, :, :2] - b[None, :, 2:] / 2, b[None, :, :2] + b[None, :, 2:] / 2
+    inter = np.clip(np.minimum(a1, b1) - np.maximum(a0, b0), 0, None).prod(axis=2)
+    union = a[:, None, 2:].prod(axis=2) + b[None, :, 2:].prod(axis=2) - inter
+    return inter / np.maximum(union, 1e-9)
+
+
+class CsrtTracks:
+    """One cv2 CSRT tracker per object, started from detections, stopped on failure or
+    after `csrt_max_unsupported` detection rounds with no overlapping blob."""
+
+    def __init__(self, conf: TrackerConf):
+        self.c = conf
+        self.active: list[list] = []  # [tracker, id, unsupported, box]
+        self.rows: dict[int, list[tuple]] = {}
+        self.next_id = 0
+
+    def step(self, frame: int, bgr: np.ndarray, dets: np.ndarray | None) -> None:
+        c = self.c
+        alive = []
+        for tr in self.active:
+            ok, box = tr[0].update(bgr)
+            if not ok or box[2] <= 0 or box[3] <= 0:
+                continue
+            x, y, w, h = (float(v) for v in box)
+            tr[3] = np.array([x + w / 2, y + h / 2, w, h])
+            self.rows[tr[1]].append((frame, *tr[3]))
+            alive.append(tr)
+        self.active = alive
+        if dets is None:
+            return
+        dets = dets[dets[:, 2] * dets[:, 3] >= c.csrt_min_area] if len(dets) else dets
+        boxes = np.array([t[3] for t in self.active]).reshape(-1, 4)
+        ov = _iou(boxes, dets) if len(boxes) and len(dets) else np.zeros((len(boxes), len(dets)))
+        for i, tr in enumerate(self.active):
+            tr[2] = 0 if (ov.shape[1] and ov[i].max() > 0.1) else tr[2] + 1
+        self.active = [t for t in self.active if t[2] <= c.csrt_max_unsupported]
+        H, W = bgr.shape[:2]
+        for j in range(len(dets)):
+            if (ov.shape[0] and ov[:, j].max() > 0.1) or len(self.active) >= c.csrt_max_trackers:
+                continue
+            x, y, w, h = dets[j]
+            x0, y0 = int(max(0, x - w / 2)), int(max(0, y - h / 2))
+            w1, h1 = int(min(W - x0, np.ceil(w))), int(min(H - y0, np.ceil(h)))
+            if w1 < 4 or h1 < 4:
+                continue
+            params = cv2.TrackerCSRT_Params()
+            params.template_size = c.csrt_template_size
+            t = cv2.TrackerCSRT_create(params)
+            t.init(bgr, (x0, y0, w1, h1))
+            tid = self.next_id
+            self.next_id += 1
+            self.rows[tid] = [(frame, *dets[j])]
+            self.active.append([t, tid, 0, dets[j].copy()])
+
+    def finish(self) -> pd.DataFrame:
+        return rows_to_table(self.rows)
+
+
+# ---------------------------------------------------------------- video driver
+def _failed(reason: str, **info) -> tuple[pd.DataFrame, dict]:
+    log.warning("tracking failed: %s", reason)
+    return empty_tracks(), {"status": "failed", "reason": reason, "n_tracks": 0} | info
+
+
+def _warm_frames(video: Path, n_warm: int, total: int) -> list[np.ndarray]:
+    """Grey copies of `n_warm` frames spread over the first 3 * n_warm frames."""
+    n = min(3 * n_warm, total) if total > 0 else 3 * n_warm
+    keep = set(np.linspace(0, max(n - 1, 0), max(n_warm, 1)).round().astype(int)) if n_warm else set()
+    cap = cv2.VideoCapture(str(video))
+    grays = []
+    try:
+        for k in range(n):
+            ok, img = cap.read() if k in keep else (cap.grab(), None)
+            if not ok:
+                break
+            if img is not None:
+                grays.append(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
+    finally:
+        cap.release()
+    return grays
+
+
+class DecodeProbe:
+    """Decode-only timing of the same video on a second capture (plain BGR decoding, as
+    any OpenCV user reads it), run in chunks interleaved with the tracking so that both
+    see the same machine load; at most `budget` frames."""
+
+    def __init__(self, video: Path, budget: int):
+        self.cap = cv2.VideoCapture(str(video)) if budget > 0 else None
+        self.left = budget
+        self.frames, self.seconds, self.cpu = 0, 0.0, 0.0
+
+    def run(self, n: int) -> None:
+        if self.cap is None or self.left <= 0:
+            return
+        t, c = time.perf_counter(), time.process_time()
+        k = 0
+        for k in range(1, min(n, self.left) + 1):
+            if not self.cap.read()[0]:
+                self.left = 0
+                k -= 1
+                break
+        self.seconds += time.perf_counter() - t
+        self.cpu += time.process_time() - c
+        self.frames += k
+        self.left -= k
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.seconds if self.seconds > 0 else float("nan")
+
+    def close(self) -> None:
+        if self.cap is not None:
+            self.cap.release()
+
+
+def luma_mapping(video: Path) -> tuple[float, float] | None:
+    """(a, b) with BGR-converted grey = a * y + b for the decoder's raw single-channel output y
+    (the luma plane of planar YUV with FFmpeg), fitted on the first frame; None when raw
+    output is not a usable luma plane (then frames are decoded to BGR)."""
+    raw, bgr = cv2.VideoCapture(str(video)), cv2.VideoCapture(str(video))
+    try:
+        raw.set(cv2.CAP_PROP_CONVERT_RGB, 0)
+        ok1, y = raw.read()
+        ok2, x = bgr.read()
+    finally:
+        raw.release()
+        bgr.release()
+    if not (ok1 and ok2) or y is None or y.ndim != 2 or y.dtype != np.uint8 or y.shape != x.shape[:2]:
+        return None
+    g = cv2.cvtColor(x, cv2.COLOR_BGR2GRAY)[::2, ::2].ravel().astype(float)
+    yy = y[::2, ::2].ravel().astype(float)
+    if yy.std() < 2 or g.std() < 2:
+        return (1.0, 0.0) if np.abs(g - yy).mean() < 3 else None
+    if np.corrcoef(g, yy)[0, 1] < 0.98:
+        return None
+    a, b = np.polyfit(yy, g, 1)
+    return (float(a), float(b)) if 0.8 < a < 1.4 else None
+
+
+def read_frames(video: Path, gray: bool, threaded: bool):
+    """Yield decoded frames in order (grey if `gray`, else BGR); with `threaded`, a second
+    thread decodes ahead into a bounded queue (OpenCV releases the GIL while decoding)."""
+    cap = cv2.VideoCapture(str(video))
+    if gray:
+        cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)
+    if not threaded:
+        try:
+            while True:
+                ok, img = cap.read()
+                if not ok:
+                    return
+                yield img
+        finally:
+            cap.release()
+    q: queue.Queue = queue.Queue(maxsize=32)
+    stop = threading.Event()
+
+    def work() -> None:
+        while not stop.is_set():
+            ok, img = cap.read()
+            q.put(img if ok else None)
+            if not ok:
+                return
+
+    th = threading.Thread(target=work, name="decode", daemon=True)
+    th.start()
+    try:
+        while (img := q.get()) is not None:
+            yield img
+    finally:
+        stop.set()
+        while th.is_alive():
+            try:
+                q.get(timeout=0.05)
+            except queue.Empty:
+                pass
+        cap.release()
+
+
+def track_video(
+    video: str | Path,
+    conf: TrackerConf | dict | str | None = None,
+    progress: bool = True,
+    fps: float | None = None,
+) -> tuple[pd.DataFrame, dict]:
+    """Track moving objects in one video (fps: overrides the container's frame rate, used
+    for the duration filter).
+
+    Returns (tracks, info): tracks in schemas.TRACKS (empty on failure), info with status
+    ("ok"/"failed"), reason, frames_processed, seconds, fps (frames/s achieved, decode
+    included), decode_fps (decode-only frame rate measured in the same run, interleaved),
+    fps_ratio, cpu_ratio (the same with process CPU time), n_tracks, video fps/width/height,
+    filter counts, and background (the tracker's full-res grey background, uint8, for
+    drawing; not JSON: main() drops it). Never raises on bad input: an unopenable video, too
+    few frames or no motion give an empty table with status "failed" and the reason.
+    """
+    from tqdm import tqdm
+
+    conf = make_conf(conf)
+    video = Path(video)
+    base = {"video": str(video), "method": conf.method, "frames_processed": 0}
+    try:
+        vi = io.video_info(video)
+    except io.InputError as exc:
+        return _failed(str(exc), **base)
+    fps = fps or (vi["fps"] if vi["fps"] and vi["fps"] > 0 else 25.0)
+    base |= {"video_fps": fps, "width": vi["width"], "height": vi["height"]}
+    if 0 < vi["frames"] < conf.min_frames:
+        return _failed(f"{video}: only {vi['frames']} frames; tracking needs at least {conf.min_frames}", **base)
+    t0, c0 = time.perf_counter(), time.process_time()  # tracking: all but the decode-only probe
+    warm = _warm_frames(video, conf.warmup_frames, vi["frames"])
+    det = Detector(conf, vi["width"], vi["height"])
+    mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" else None
+    use_gray = mapping is not None
+    if use_gray:
+        det.set_input_mapping(*mapping)
+    base["decoded_as"] = "luma" if use_gray else "bgr"
+    det.warmup(warm)
+    base |= {"open_px_used": det.open_px, "speck_fraction": det.speck_fraction}
+    mt = MultiTracker(conf) if conf.method != "csrt" else None
+    cs = CsrtTracks(conf) if conf.method == "csrt" else None
+    n_det = 0
+    bar = tqdm(total=vi["frames"] or None, disable=not progress, unit="frame", desc=f"track {video.name}")
+    j = 0
+    frames = read_frames(video, use_gray, conf.reader_thread)
+    probe = DecodeProbe(video, conf.decode_probe_frames)
+    chunk = 25
+    try:
+        for img in frames:
+            if j % chunk == 0:
+                probe.run(chunk)
+            if img.shape[0] != vi["height"] or img.shape[1] != vi["width"]:
+                return _failed(f"{video}: frame {j} has size {img.shape[1]}x{img.shape[0]}", **base)
+            gray = img if use_gray else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            if mt is not None:
+                dets = det.detect(gray)
+                mt.step(j, dets)
+            else:
+                dets = det.detect(gray)[:, :4] if j % conf.csrt_detect_every == 0 else None
+                cs.step(j, img, dets)
+            n_det += 0 if dets is None else len(dets)
+            j += 1
+            bar.update()
+    finally:
+        frames.close()
+        probe.close()
+        bar.close()
+    base["frames_processed"] = j
+    if j < conf.min_frames:
+        return _failed(f"{video}: only {j} frames decoded; tracking needs at least {conf.min_frames}", **base)
+    raw = mt.finish() if mt is not None else cs.finish()
+    linked, n_links = link_tracklets(raw, conf)
+    linked, n_dups = drop_duplicates(linked, conf)
+    tracks, dropped = filter_tracks(linked, fps, conf)
+    dropped |= {"links": n_links, "duplicates": n_dups}
+    tracks = bridge_gaps(tracks)
+    # throughput: warm-up, the pass over all frames and post-processing (not the probe)
+    seconds = time.perf_counter() - t0 - probe.seconds
+    cpu = time.process_time() - c0 - probe.cpu
+    achieved = j / seconds if seconds > 0 else float("nan")
+    decode_fps = probe.fps
+    # CPU time (all threads of this process) per frame: less sensitive to machine load
+    cpu_ratio = (probe.cpu / probe.frames) / (cpu / j) if probe.frames and cpu > 0 and probe.cpu > 0 else float("nan")
+    base |= {"seconds": seconds, "probe_seconds": probe.seconds, "probe_frames": probe.frames, "fps": achieved,
+             "decode_fps": decode_fps, "fps_ratio": achieved / decode_fps, "cpu_seconds": cpu,
+             "cpu_ratio": cpu_ratio}
+    log.info(
+        "%s: %d frames in %.1f s (%.0f frames/s; decode only %.0f frames/s, ratio %.2f), %d detections",
+        video, j, seconds, achieved, decode_fps, achieved / decode_fps, n_det,
+    )
+    base |= {"n_detections": n_det, "n_raw_tracks": int(raw.track_id.nunique()), "dropped": dropped}
+    base["background"] = det.background()
+    if tracks.empty:
+        why = "no detections (no motion)" if n_det == 0 else f"{n_det} detections but no track survived filtering"
+        return _failed(f"{video}: no moving objects found: {why}", **base)
+    n = int(tracks.track_id.nunique())
+    log.info("%s: %d tracks (%d raw; dropped %s)", video, n, base["n_raw_tracks"], dropped)
+    return TRACKS.validate(tracks), base | {"status": "ok", "reason": "", "n_tracks": n}
+
+
+# ---------------------------------------------------------------- drawing and entry point
+def draw_tracks(background: np.ndarray | None, tracks: pd.DataFrame, size: tuple[int, int] | None = None) -> np.ndarray:
+    """BGR image of the tracks (one colour per track, start marked) on the background
+    (grey or BGR; None gives a grey canvas of `size` = (width, height))."""
+    if background is None:
+        w, h = size or (int(tracks.x.max() + 10) if len(tracks) else 640, int(tracks.y.max() + 10) if len(tracks) else 480)
+        img = np.full((h, w, 3), 64, np.uint8)
+    else:
+        img = cv2.cvtColor(background, cv2.COLOR_GRAY2BGR) if background.ndim == 2 else background.copy()
+    rng = np.random.default_rng(0)
+    for tid, g in tracks.groupby("track_id"):
+        col = tuple(int(v) for v in rng.integers(60, 256, 3))
+        pts = np.round((g[["x", "y"]].to_numpy() - 0.5) * 4).astype(np.int32)
+        cv2.polylines(img, [pts.reshape(-1, 1, 2)], False, col, 1, cv2.LINE_AA, shift=2)
+        cv2.circle(img, tuple(int(v) for v in pts[0] // 4), 3, col, -1)
+        cv2.putText(img, str(tid), tuple(int(v) for v in pts[0] // 4 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, col, 1)
+    return img
+
+
+def main(
+    conf: TrackerConf | dict | str | None,
+    source: dict,
+    output_tracks: str | Path,
+    output_info: str | Path,
+    output_png: str | Path,
+    progress: bool = True,
+) -> Path:
+    """Rule entry: source is the camera's config entry ({video: path} or {tracks: path,
+    width, height, fps}); writes tracks.parquet, tracks.json (info) and tracks.png."""
+    if source.get("tracks"):
+        t0 = time.perf_counter()
+        try:
+            tracks = io.read_supplied_tracks(source["tracks"])
+            info = {"status": "ok", "reason": "", "method": "supplied", "n_tracks": int(tracks.track_id.nunique())}
+        except io.InputError as exc:
+            tracks, info = _failed(str(exc), method="supplied")
+        info |= {"source": str(source["tracks"]), "seconds": time.perf_counter() - t0, "frames_processed": 0}
+        size = (int(source["width"]), int(source["height"])) if source.get("width") and source.get("height") else None
+        background = None
+    else:
+        tracks, info = track_video(source["video"], conf, progress=progress, fps=source.get("fps"))
+        background = info.pop("background", None)
+        size = (info.get("width", 640), info.get("height", 480))
+    if info.get("status") == "ok" and not tracks.empty:
+        durations = tracks.groupby("track_id").frame.agg(lambda f: f.max() - f.min() + 1)
+        fps = source.get("fps") or info.get("video_fps") or 25.0
+        info["n_tracks_over_2s"] = int((durations / fps >= 2.0).sum())
+    info["conf"] = asdict(make_conf(conf)) if info.get("method") != "supplied" else {}
+    io.write_table(tracks, output_tracks, TRACKS)
+    io.write_json(info, output_info)
+    io.write_image(draw_tracks(background, tracks, size), output_png)
+    return Path(output_tracks)
+
+
+__all__ = ["CONFS", "TrackerConf", "make_conf", "track_video", "draw_tracks", "main"]
