@@ -272,9 +272,11 @@ def recon_inputs(wc):
         out["calib_single"] = [f"results/{ds}/cams/{c}/calib_single.json" for c in cams]
     if init == "two" and _has_rule("calib_two_view"):
         out["calib_two"] = [f"results/{ds}/pairs/{p}/calib_two_view.json" for p in prs]
-    if _has_rule("tracks"):
+    if _has_rule("tracking"):
         out["tracks"] = [f"results/{ds}/cams/{c}/tracks.parquet" for c in cams]
-    if _has_rule("sync"):
+    if _has_rule("sync_pair"):
+        out["sync_pairs"] = [f"results/{ds}/pairs/{p}/sync.json" for p in prs]
+    if _has_rule("sync_dataset"):
         out["sync"] = f"results/{ds}/sync.json"
     return out
 
