@@ -15,6 +15,8 @@ rule reconstruct_variant:
         "logs/{ds}/reconstruction/{variant}.log",
     benchmark:
         "logs/benchmark/{ds}/reconstruction/{variant}.tsv"
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         conf=config["reconstruction"],
         entry=dataset_entry,
@@ -31,6 +33,8 @@ rule recommended_reconstruction:
         directory("results/{ds}/reconstruction"),
     log:
         "logs/{ds}/reconstruction/recommended.log",
+    conda:
+        "../envs/webcam3d.yaml"
     params:
         code=code_version("recon", "io"),
     script:
