@@ -281,10 +281,11 @@ def oracle_inputs(twin_dir: Path, out: Path, seed: int = 0, f_rel: float = 0.05,
             "ground_truth": str(twin_dir / "ground_truth"), "reference": ref}
 
 
-def twins_oracle(twins_dir: Path, work: Path, names: list[str], settings: list[str]) -> pd.DataFrame:
+def twins_oracle(twins_dir: Path, work: Path, names: list[str], settings: list[str], conf: dict | None = None,
+                 tag: str = "single-magsac") -> pd.DataFrame:
     from webcam3d.recon import main as recon
 
-    conf = {"matchers": ["sift"]}
+    conf = {"matchers": ["sift"]} | (conf or {})
     for name in names:
         tdir = twins_dir / name
         if not (tdir / "ground_truth" / "visibility.parquet").is_file():
@@ -293,7 +294,7 @@ def twins_oracle(twins_dir: Path, work: Path, names: list[str], settings: list[s
         entry = oracle_inputs(tdir, work / name)
         for s in settings:
             t0 = time.perf_counter()
-            recon.main(conf, entry, work / name, f"single-magsac-{s}", work / name / "variants" / f"single-magsac-{s}")
+            recon.main(conf, entry, work / name, f"single-magsac-{s}", work / name / "variants" / f"{tag}-{s}")
             print(f"{name} {s}: {time.perf_counter() - t0:.1f} s", flush=True)
         recon.choose_recommended(sorted((work / name / "variants").glob("*")), work / name / "reconstruction")
     return twins(work)
@@ -306,6 +307,8 @@ def main() -> None:
     ap.add_argument("--work", default="/tmp/webcam3d_recon_oracle")
     ap.add_argument("--names", default=",".join(TWINS))
     ap.add_argument("--settings", default="SO,DO,SD_un,SD_sc")
+    ap.add_argument("--conf", default="{}", help="JSON overrides of the reconstruction config")
+    ap.add_argument("--tag", default="single-magsac", help="variant-name prefix of the oracle runs")
     ap.add_argument("--sync", default="gt", choices=["gt", "estimated"])
     ap.add_argument("--knot", type=float, default=0.1)
     ap.add_argument("--results", default=str(REPO / "results"))
@@ -316,7 +319,8 @@ def main() -> None:
     pd.set_option("display.max_columns", 30)
     if a.what in ("twins", "oracle", "all"):
         if a.what == "oracle":
-            df = twins_oracle(Path(a.twins_dir), Path(a.work), a.names.split(","), a.settings.split(","))
+            df = twins_oracle(Path(a.twins_dir), Path(a.work), a.names.split(","), a.settings.split(","),
+                              json.loads(a.conf), a.tag)
         else:
             df = twins(Path(a.results))
         if len(df):
