@@ -179,7 +179,8 @@ def drone(sync_mode: str, knot: float) -> pd.DataFrame:
     for prior in ("fixed", "weak"):
         p = drone_problem(ds, prior, sync)
         opts = ReconOptions(setting="DO", knot_spacing_s=knot, f_prior_rel=0.05, k_prior=0.05,
-                            gap_split_s=1.0, motion_sigma_rel=0.002, outlier_px=5.0, init_thr_px=3.0)
+                            gap_split_s=1.0, motion_sigma_rel=0.002, outlier_px=5.0, init_thr_px=3.0,
+                            ctrl_per_factor=24, max_iterations=30)
         t0 = time.perf_counter()
         res, m = run_variant(p, opts)
         wall = time.perf_counter() - t0
@@ -310,7 +311,7 @@ def main() -> None:
     ap.add_argument("--conf", default="{}", help="JSON overrides of the reconstruction config")
     ap.add_argument("--tag", default="single-magsac", help="variant-name prefix of the oracle runs")
     ap.add_argument("--sync", default="gt", choices=["gt", "estimated"])
-    ap.add_argument("--knot", type=float, default=0.1)
+    ap.add_argument("--knot", type=float, default=0.2)
     ap.add_argument("--results", default=str(REPO / "results"))
     ap.add_argument("-v", action="store_true")
     a = ap.parse_args()
