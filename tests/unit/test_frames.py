@@ -41,3 +41,24 @@ def test_fps_override(tmp_path):
     table, _, info = frames.sample_video(str(v), frames.FramesConf(n_samples=5), fps=25.0, progress=False)
     assert info["fps"] == 25.0 and info["container_fps"] == 10.0
     np.testing.assert_allclose(table.t, table.frame / 25.0)
+
+
+def test_background_equals_object_free_render_of_a_twin(tmp_path):
+    """The workflow's background (temporal median of sampled frames) equals the exact
+    object-free, noise-free render of a synthetic twin within noise and compression."""
+    from tests.unit.test_synth import tiny_spec
+    from webcam3d import io
+    from webcam3d.synth import generate_twin
+
+    import cv2
+
+    # 8 s: every object passes; a pixel covered more than half of the time cannot be recovered
+    manifest = generate_twin(tiny_spec(duration=8.0), tmp_path, seed=5, progress=False)
+    for cam in manifest["cameras"]:
+        _, bg, _ = frames.sample_video(str(tmp_path / f"{cam}.mp4"), frames.FramesConf(n_samples=30), progress=False)
+        exact = io.read_image(tmp_path / f"background_{cam}.png").astype(float)
+        diff = np.abs(bg.astype(float) - exact)
+        assert diff.mean() < 3.5, (cam, diff.mean())  # noise + mp4v (measured 2.5-2.7 DN)
+        assert np.percentile(diff.max(axis=2), 99) < 25, cam  # measured 14-15 DN
+        blurred = np.abs(cv2.GaussianBlur(bg.astype(float), (5, 5), 1.5) - cv2.GaussianBlur(exact, (5, 5), 1.5))
+        assert blurred.max() < 25, cam  # no object-sized residue left behind (measured p99 4.6)
