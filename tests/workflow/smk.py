@@ -37,11 +37,11 @@ def snakemake(workdir: Path, *args: str, profile: Path | None = PROFILE, check: 
 
 
 def copy_repo(dest: Path) -> Path:
-    """The workflow's files (Snakefile, rules, workflow, config, src) copied to `dest`."""
+    """The workflow's files (Snakefile, rules, workflow, config, envs, src) copied to `dest`."""
     import shutil
 
     dest.mkdir(parents=True)
-    for name in ("Snakefile", "rules", "workflow", "config", "src"):
+    for name in ("Snakefile", "rules", "workflow", "config", "envs", "src"):
         src = REPO / name
         if src.is_dir():
             shutil.copytree(src, dest / name, symlinks=True, ignore=shutil.ignore_patterns("__pycache__"))
