@@ -67,6 +67,11 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
         "reconstruction": {k: v for k, v in res.info.items() if k != "ba"},
         "ba": res.info["ba"],
     }
+    if opts.setting in ("SD_un", "SD_sc") and not len(problem.dynamic):
+        # a static + dynamic setting that got no dynamic correspondences is SO under another
+        # name, with a synchronisation nobody measured: say so instead of passing it as ok
+        metrics["status"] = "unreliable"
+        metrics["reason"] = "no associated trajectories (synchronisation failed or found no track pairs): static only"
     if len(res.info["registered"]) < len(problem.cams):
         missing = sorted(set(problem.names) - set(res.info["registered"]))
         metrics["reason"] = f"cameras not registered: {missing}"

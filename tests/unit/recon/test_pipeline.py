@@ -129,3 +129,12 @@ def test_parse_variant():
         parse_variant("three-magsac-SO")
     with pytest.raises(ValueError):
         ReconOptions(setting="XX").flags
+
+
+def test_static_dynamic_setting_without_trajectories_is_not_ok(synth):
+    """SD_* with no associated trajectories (sync failed) must not pass as ok."""
+    p = synth[0]
+    static_only = Problem(p.cams, p.ref, p.static, DynamicObs.empty())
+    res, m = run_variant(static_only, ReconOptions(setting="SD_sc"))
+    assert res is not None and m["status"] == "unreliable" and "no associated trajectories" in m["reason"]
+    assert variant_score(m) == (np.inf,)
