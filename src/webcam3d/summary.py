@@ -27,9 +27,10 @@ def dataset_record(ds: str, entry: dict, camera_infos: dict[str, dict], manifest
         "control_points": entry.get("control_points"),
     }
     if manifest:
-        rec["object_kinds"] = manifest.get("object_kinds")
-        rec["objects"] = manifest.get("n_objects")
-        rec["objects_in_both"] = manifest.get("n_objects_in_both")
+        # webcam3d.synth's manifest: kinds, objects (count), objects_seen_by_all (count)
+        rec["object_kinds"] = manifest.get("kinds")
+        rec["objects"] = manifest.get("objects")
+        rec["objects_in_both"] = manifest.get("objects_seen_by_all", manifest.get("objects_in_both"))
     return rec
 
 
