@@ -33,6 +33,11 @@ wildcard_constraints:
     pair="[A-Za-z0-9-]+__[A-Za-z0-9-]+",
 
 
+def has_rule(name):
+    """Whether the workflow includes a rule of that name (a stage's outputs can be inputs)."""
+    return name in {r.name for r in workflow.rules}
+
+
 def cameras(ds):
     return sorted(DATASETS[ds]["cameras"])
 
@@ -121,7 +126,7 @@ def pair_calibration(wc):
     """Single-view calibrations of both cameras, if enabled and a rule makes them."""
     if not config["verification"]["use_calibration"]:
         return {}
-    if "calib_single" not in {r.name for r in workflow.rules}:
+    if not has_rule("calib_single"):
         return {}
     a, b = w3c.split_pair(wc.pair)
     return {
@@ -225,13 +230,11 @@ def sync_pair_inputs(wc):
         "camera_b": f"results/{wc.ds}/cams/{b}/camera.json",
     }
     sf = config["sync"].get("static_F")
-    if sf and "verify_pair" in {r.name for r in workflow.rules}:
+    if sf and has_rule("verify_pair"):
         out["verified"] = (
             f"results/{wc.ds}/pairs/{wc.pair}/verified_{sf['matcher']}_{sf['estimator']}.json"
         )
-    if config["sync"]["use_calibration"] and "calib_single" in {
-        r.name for r in workflow.rules
-    }:
+    if config["sync"]["use_calibration"] and has_rule("calib_single"):
         out["calib_a"] = f"results/{wc.ds}/cams/{a}/calib_single.json"
         out["calib_b"] = f"results/{wc.ds}/cams/{b}/calib_single.json"
     return out
@@ -251,10 +254,6 @@ def sync_camera_order(wc):
 
 
 # ---- reconstruction stage (rules/reconstruction.smk)
-def _has_rule(name):
-    return name in {r.name for r in workflow.rules}
-
-
 def recon_inputs(wc):
     """Everything a variant reads, limited to the stages that exist in this workflow."""
     init = wc.variant.split("-")[0]
@@ -268,15 +267,15 @@ def recon_inputs(wc):
         matcher=config["reconstruction"]["matchers"],
         estimator=estimator,
     )
-    if _has_rule("calib_single"):
+    if has_rule("calib_single"):
         out["calib_single"] = [f"results/{ds}/cams/{c}/calib_single.json" for c in cams]
-    if init == "two" and _has_rule("calib_two_view"):
+    if init == "two" and has_rule("calib_two_view"):
         out["calib_two"] = [f"results/{ds}/pairs/{p}/calib_two_view.json" for p in prs]
-    if _has_rule("tracking"):
+    if has_rule("tracking"):
         out["tracks"] = [f"results/{ds}/cams/{c}/tracks.parquet" for c in cams]
-    if _has_rule("sync_pair"):
+    if has_rule("sync_pair"):
         out["sync_pairs"] = [f"results/{ds}/pairs/{p}/sync.json" for p in prs]
-    if _has_rule("sync_dataset"):
+    if has_rule("sync_dataset"):
         out["sync"] = f"results/{ds}/sync.json"
     return out
 
@@ -305,20 +304,19 @@ def all_gt_dirs(wc):
 def report_stage_inputs(wc):
     """The stage outputs a dataset's report reads, for the stages this workflow has (so the
     report is rebuilt when they change); stages not in the workflow show "not run"."""
-    names = {r.name for r in workflow.rules}
     cams, prs = cameras(wc.ds), pairs(wc.ds)
     out = []
-    if "matching_summary" in names:
+    if has_rule("matching_summary"):
         out.append(f"results/{wc.ds}/matching.parquet")
-    if "tracking" in names:
+    if has_rule("tracking"):
         out += [f"results/{wc.ds}/cams/{c}/tracks.json" for c in cams]
-    if "calib_single" in names:
+    if has_rule("calib_single"):
         out += [f"results/{wc.ds}/cams/{c}/calib_single.json" for c in cams]
-    if "calib_two_view" in names:
+    if has_rule("calib_two_view"):
         out += [f"results/{wc.ds}/pairs/{p}/calib_two_view.json" for p in prs]
-    if "sync_pair" in names:
+    if has_rule("sync_pair"):
         out += [f"results/{wc.ds}/pairs/{p}/sync.json" for p in prs]
-    if "recommended_reconstruction" in names:
+    if has_rule("recommended_reconstruction"):
         out.append(f"results/{wc.ds}/reconstruction")
     return out
 
