@@ -41,6 +41,7 @@ SHARED = next((p for p in (REPO.parent / "shared", REPO.parent.parent / "shared"
 WILDTRACK = SHARED / "data" / "real" / "wildtrack"
 TWINS_DIR = REPO / "results" / "twins"
 STATIC_TWINS_DIR = REPO / "results" / "calib_twins"  # backgrounds + cameras only (--make-twins)
+MATCH_CACHE = REPO / "results" / "benchmarks" / "calibration" / "matches"  # own twin matches, per background version
 TWIN_NAMES = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
 MEANT_TO_FAIL_SINGLE = {"lauwhav"}
 
@@ -234,15 +235,23 @@ def _twin_matches(name: str, a: str, b: str, img_a, img_b) -> tuple[np.ndarray, 
                 return xa, xb, f"workflow {m} {src}"
             except io.InputError:
                 pass
+    cache = MATCH_CACHE / f"{name}_{a}__{b}_{TWIN_MATCHER}.npz"
+    bg_time = max((p.stat().st_mtime for p in _background_paths(name, a) + _background_paths(name, b) if p.is_file()), default=0.0)
+    if cache.is_file() and cache.stat().st_mtime > bg_time:
+        z = np.load(cache)
+        return z["xa"], z["xb"], f"own {TWIN_MATCHER} (cached)"
     xa, xb = sift_matches(img_a, img_b) if TWIN_MATCHER == "sift" else learned_matches(img_a, img_b)
     keep = stage.prefilter(xa, xb, img_a.shape[1::-1], img_b.shape[1::-1])
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(cache, xa=xa[keep], xb=xb[keep])
     return xa[keep], xb[keep], f"own {TWIN_MATCHER}"
 
 
-def twins() -> list[dict]:
+def twins(names: list[str] | None = None) -> list[dict]:
     rows = []
-    present = [n for n in TWIN_NAMES if _twin_dir(n) is not None]
-    missing = [n for n in TWIN_NAMES if n not in present]
+    names = names or TWIN_NAMES
+    present = [n for n in names if _twin_dir(n) is not None]
+    missing = [n for n in names if n not in present]
     if missing:
         print(f"twins not generated (run the synth rules first): {', '.join(missing)}")
     if not present:
@@ -322,9 +331,13 @@ def _anchor(rec: dict | None) -> tuple[float, float] | None:
     return rec["f"], rec["f_std"] if np.isfinite(rec["f_std"]) else 0.05 * rec["f"]
 
 
+def _background_paths(name: str, cam: str) -> list[Path]:
+    return [REPO / "results" / name / "cams" / cam / "background.png", TWINS_DIR / name / f"background_{cam}.png",
+            STATIC_TWINS_DIR / name / f"background_{cam}.png"]
+
+
 def _background(name: str, cam: str) -> np.ndarray | None:
-    for p in (REPO / "results" / name / "cams" / cam / "background.png", TWINS_DIR / name / f"background_{cam}.png",
-              STATIC_TWINS_DIR / name / f"background_{cam}.png"):
+    for p in _background_paths(name, cam):
         if p.is_file():
             return io.read_image(p)
     return None
@@ -350,6 +363,79 @@ def _twin_summary(rows: list[dict]) -> None:
         print(f"  single-view: {len(ok)}/{len(single)} cameras ok; focal error where ok: median "
               f"{_fmt(np.nanmedian([r['f_err'] for r in ok]) if ok else np.nan, 1)} %, max {_fmt(np.nanmax([r['f_err'] for r in ok]) if ok else np.nan, 1)} % "
               f"(target <= 10 %); distortion ray angle where k found: mean {_fmt(np.nanmean([r['ray_dist'] for r in single]), 3)} deg")
+
+
+# ---------------------------------------------------------------- twins: is focal-from-F well posed?
+EXPECTATIONS = REPO / "benchmarks" / "twin_expectations.json"
+
+
+def scene_points(name: str, uv_a: np.ndarray | None, n: int = 600, seed: int = 0) -> np.ndarray:
+    """World points [M x 3] of the twin's static scene seen by both cameras: the ray through
+    each pixel uv_a of cam0 (e.g. our matches; else n random pixels) hit with the scene, kept
+    where cam1 sees the same point unoccluded."""
+    from webcam3d.synth import generate as g
+    from webcam3d.synth.scene import world_rays
+
+    world = g.build_world(g.resolve_spec(name), 0)
+    (ca, _, _), (cb, _, _) = world.cams[:2]
+    ia = ca.intrinsics
+    if uv_a is None or len(uv_a) < 50:
+        uv_a = np.random.default_rng(seed).uniform([0, 0], [ia.width, ia.height], (8 * n, 2))
+    D = world_rays(ca, uv_a)
+    t, _ = world.scene.intersect(ca.pose.centre, D)
+    X = ca.pose.centre + t[:, None] * D
+    X = X[np.isfinite(t)]
+    ub, depth = cb.project(X)
+    X, ub = X[(depth > 0) & cb.in_image(ub)], ub[(depth > 0) & cb.in_image(ub)]
+    Db = X - cb.pose.centre
+    dist = np.linalg.norm(Db, axis=1)
+    tb, _ = world.scene.intersect(cb.pose.centre, Db / dist[:, None])
+    X = X[np.abs(tb - dist) < 1e-3 * dist + 0.05]
+    if len(X) > n:
+        X = X[np.random.default_rng(seed).choice(len(X), n, replace=False)]
+    return X
+
+
+def posedness(names: list[str] | None = None, write: bool = False) -> dict:
+    """Ground-truth conditioning of focal-from-F for each twin (webcam3d.calib.posedness) on
+    points where our matches are (cached own matches; random scene points otherwise)."""
+    from webcam3d.calib.posedness import focal_from_f_conditioning
+
+    out = {}
+    print("\nTwins: is 'both focals from F' well posed? (ground-truth cameras; noise test: 0.5 px on exact matches at our match locations)")
+    print(f"{'twin':8} {'axes_d':>6} {'ctr_err%':>11} {'pp_off':>9} {'pp_tol':>6} {'noise_err%':>11} {'f2<0':>9} {'pts':>4} {'axis_ang':>8}  verdict")
+    for name in names or TWIN_NAMES:
+        d = _twin_dir(name)
+        if d is None:
+            print(f"{name:8} not generated")
+            continue
+        gt = io.read_gt_cameras(d / "ground_truth")
+        a, b = sorted(gt)[:2]
+        cache = MATCH_CACHE / f"{name}_{a}__{b}_{TWIN_MATCHER}.npz"
+        uv = np.load(cache)["xa"] if cache.is_file() else None
+        X = scene_points(name, uv)
+        rec = focal_from_f_conditioning(gt[a][0], gt[b][0], X)
+        rec["points_from"] = f"own {TWIN_MATCHER} matches" if uv is not None else "random scene points"
+        out[name] = rec
+        ce, ne, neg = rec["focal_err_centred_pp"], rec["noise_focal_err_median"], rec["noise_f2_negative"]
+        print(f"{name:8} {rec['axes_distance_centred_pp']:6.4f} {_fmt(ce[0], 1):>5}/{_fmt(ce[1], 1):<5} {rec['pp_offset_px'][0]:4.1f}/{rec['pp_offset_px'][1]:<4.1f} "
+              f"{rec['pp_tolerance_px']:6.1f} {_fmt(ne[0], 1):>5}/{_fmt(ne[1], 1):<5} {_fmt(neg[0], 2)}/{_fmt(neg[1], 2)} {rec['n_points']:4d} {rec['optical_axes_angle_deg']:8.1f}  "
+              f"{'MEANT TO FAIL: ' + rec['reason'] if rec['meant_to_fail'] else 'well posed'}")
+    if write:
+        keep = ("meant_to_fail", "reason", "axes_distance_centred_pp", "focal_err_centred_pp", "pp_offset_px", "pp_tolerance_px",
+                "plausible_pp_error_px", "noise_focal_err_median", "noise_f2_negative", "n_points", "points_from")
+        io.write_json({"criterion": "webcam3d.calib.posedness.focal_from_f_conditioning (target 5 %, 0.5 px noise, "
+                       "plausible principal-point error 1 % of the larger width)",
+                       "two_view_focal": {n: {k: r[k] for k in keep} for n, r in out.items()}}, EXPECTATIONS)
+        print(f"wrote {EXPECTATIONS}")
+    return out
+
+
+def meant_to_fail_two_view() -> set[str]:
+    """Twins recorded in benchmarks/twin_expectations.json as meant to fail the two-view focal."""
+    if not EXPECTATIONS.is_file():
+        return set()
+    return {n for n, r in io.read_json(EXPECTATIONS)["two_view_focal"].items() if r["meant_to_fail"]}
 
 
 # ---------------------------------------------------------------- speed
@@ -383,18 +469,26 @@ def main() -> None:
     ap.add_argument("--make-twins", default="", help="comma list (or 'all'): render twin backgrounds + cameras first")
     ap.add_argument("--matcher", choices=["sift", "learned"], default="sift", help="WILDTRACK two-view matches")
     ap.add_argument("--pairs", default="", help="WILDTRACK: only these pairs, e.g. C1-C4,C1-C7")
+    ap.add_argument("--twins-dir", default="", help="generated twins (default results/twins), e.g. /work/main/results/twins (read only)")
+    ap.add_argument("--posedness", action="store_true", help="twins: ground-truth conditioning of focal-from-F")
+    ap.add_argument("--write-expectations", action="store_true", help="with --posedness: record the verdicts in benchmarks/twin_expectations.json")
+    ap.add_argument("--only", default="", help="twins: only these (comma list)")
     ap.add_argument("--twin-matcher", choices=["sift", "learned"], default="sift",
                     help="twins: matches when the workflow has none (own SIFT or ALIKED+LightGlue)")
     args = ap.parse_args()
-    global TWIN_MATCHER
+    global TWIN_MATCHER, TWINS_DIR
     TWIN_MATCHER = args.twin_matcher
+    if args.twins_dir:
+        TWINS_DIR = Path(args.twins_dir)
     if args.make_twins:
         make_static_twins(TWIN_NAMES if args.make_twins == "all" else args.make_twins.split(","))
-    every = not (args.twins or args.wildtrack or args.speed)
+    every = not (args.twins or args.wildtrack or args.speed or args.posedness)
+    if args.posedness:
+        posedness(args.only.split(",") if args.only else None, args.write_expectations)
     if every or args.speed:
         speed()
     if every or args.twins:
-        twins()
+        twins(args.only.split(",") if args.only else None)
     if every or args.wildtrack:
         wildtrack(two_view=not args.single_only, matcher=args.matcher, only_pairs=set(args.pairs.split(",")) if args.pairs else None)
 

@@ -54,6 +54,10 @@ class TwoViewConf:
     min_axes_distance: float = 0.02  # principal-point epipolar distance (scaled units)
     max_homography_fraction: float = 0.85  # inliers explained by one homography -> unreliable
     max_anchor_residual: float = 0.05  # singular-value gap of E with a known focal (anchored mode)
+    pp_radius_frac: float = 0.01  # plausible principal-point error (fraction of the long side)
+    max_pp_sensitivity: float = 0.10  # focal change when the principal points move that much -> unreliable
+    n_bootstrap: int = 40  # inlier resamples for the focal's stability (0: off)
+    max_bootstrap_spread: float = 0.10  # half 16-84 % range of bootstrap focals / focal -> unreliable
     seed: int = 0
 
 
@@ -322,6 +326,77 @@ def _focal_sensitivity(ref: dict, sa: float, sb: float) -> tuple[Array, Array]:
     return _sensitivity(ref, focals)
 
 
+def shift_principal_points(F: Array, da: Array, db: Array) -> Array:
+    """F (scaled coordinates, x_b^T F x_a = 0) in coordinates whose origins are moved by da, db
+    (scaled units): q' = q - d, so F' = T_b^T F T_a with T = [[1, 0, d_x], [0, 1, d_y], [0, 0, 1]]."""
+    Ta = np.array([[1, 0, da[0]], [0, 1, da[1]], [0, 0, 1.0]])
+    Tb = np.array([[1, 0, db[0]], [0, 1, db[1]], [0, 0, 1.0]])
+    Fs = Tb.T @ F @ Ta
+    return Fs / np.linalg.norm(Fs)
+
+
+def focal_pp_sensitivity(F: Array, ra: float, rb: float, n_dir: int = 8) -> float:
+    """Largest relative change of a Bougnoux focal when the principal points move by ra, rb
+    (scaled units) from the image centres in any of n_dir x n_dir directions; inf when f^2
+    becomes <= 0 for some of them. F in scaled coordinates."""
+    f2 = np.array(bougnoux_f2(F))
+    if not (f2 > 0).all():
+        return float("inf")
+    f0 = np.sqrt(f2)
+    th = np.linspace(0, 2 * np.pi, n_dir, endpoint=False)
+    u = np.column_stack([np.cos(th), np.sin(th)])
+    worst = 0.0
+    for da in ra * u:
+        for db in rb * u:
+            g2 = np.array(bougnoux_f2(shift_principal_points(F, da, db)))
+            if not (g2 > 0).all():
+                return float("inf")
+            worst = max(worst, float(np.max(np.abs(np.sqrt(g2) / f0 - 1.0))))
+    return worst
+
+
+def bootstrap_focals(qa: Array, qb: Array, lam_a: float, lam_b: float, n: int, seed: int = 0) -> Array:
+    """Bougnoux focals [n x 2] (scaled units, NaN where f^2 <= 0) of the normalised 8-point F on
+    n bootstrap resamples (multinomial weights) of the inliers qa, qb [N x 2] (scaled distorted
+    coordinates), undistorted with the estimated lam_a, lam_b: the focal's sampling spread."""
+    rng = np.random.default_rng(seed)
+    ua = qa / (1.0 + lam_a * np.sum(qa**2, 1))[:, None]
+    ub = qb / (1.0 + lam_b * np.sum(qb**2, 1))[:, None]
+
+    def norm(u):
+        m = u.mean(0)
+        sc = np.sqrt(2) / max(np.mean(np.linalg.norm(u - m, axis=1)), 1e-12)
+        return np.array([[sc, 0, -sc * m[0]], [0, sc, -sc * m[1]], [0, 0, 1.0]])
+
+    Na, Nb = norm(ua), norm(ub)
+    ha = np.column_stack([ua, np.ones(len(ua))]) @ Na.T
+    hb = np.column_stack([ub, np.ones(len(ub))]) @ Nb.T
+    A = (hb[:, :, None] * ha[:, None, :]).reshape(len(ua), 9)
+    w = rng.multinomial(len(ua), np.full(len(ua), 1.0 / len(ua)), size=n).astype(float)  # [n x N]
+    M = np.einsum("bn,ni,nj->bij", w, A, A)
+    _, V = np.linalg.eigh(M)
+    out = np.full((n, 2), np.nan)
+    for i in range(n):
+        U, S, Vt = np.linalg.svd(V[i, :, 0].reshape(3, 3))
+        F = Nb.T @ (U @ np.diag([S[0], S[1], 0.0]) @ Vt) @ Na
+        f2 = np.array(bougnoux_f2(F / np.linalg.norm(F)))
+        out[i] = np.where(f2 > 0, np.sqrt(np.abs(f2)), np.nan)
+    return out
+
+
+def bootstrap_spread(fb: Array, f_ref: Array) -> Array:
+    """Per camera: half the 16-84 % range of bootstrap focals fb [n x 2] relative to f_ref [2],
+    inf when more than 16 % of the resamples give no real focal."""
+    fb = np.asarray(fb, float)
+    out = np.full(fb.shape[1], np.inf)
+    for j in range(fb.shape[1]):
+        v = np.sort(np.where(np.isfinite(fb[:, j]), fb[:, j], np.inf))  # no real focal counts as +inf
+        lo, hi = v[int(np.floor(0.16 * (len(v) - 1)))], v[int(np.ceil(0.84 * (len(v) - 1)))]
+        if np.isfinite(hi):
+            out[j] = 0.5 * (hi - lo) / f_ref[j]
+    return out
+
+
 def homography_fraction(qa: Array, qb: Array, lam_a: float, lam_b: float, sa: float, sb: float, thr_px: float, seed: int = 0) -> float:
     """Fraction of the correspondences (scaled distorted coordinates) that one homography
     between the undistorted images explains within thr_px (MAGSAC++). Near 1: a dominant
@@ -341,6 +416,10 @@ def _coverage(p: Array, width: int, height: int) -> float:
         return 0.0
     hull = cv2.convexHull(np.asarray(p, np.float32))
     return float(cv2.contourArea(hull) / (width * height))
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f} %" if np.isfinite(x) else "no real focal"
 
 
 def calibrate_two_view(
@@ -377,7 +456,8 @@ def calibrate_two_view(
         "params_a": None, "params_b": None,
         "n_inliers": 0, "inliers": [], "rms_sampson_px": np.nan,
         "coverage_a": 0.0, "coverage_b": 0.0, "axes_distance": np.nan, "homography_fraction": np.nan,
-        "f_a_two_view": np.nan, "f_b_two_view": np.nan, "focal_rel_std": np.nan, "focal_source": None, "anchored": None,
+        "f_a_two_view": np.nan, "f_b_two_view": np.nan, "focal_rel_std": np.nan,
+        "focal_pp_sensitivity": np.nan, "focal_bootstrap_spread": [np.nan, np.nan], "focal_source": None, "anchored": None,
         "conf": asdict(conf),
     }
 
@@ -459,6 +539,18 @@ def calibrate_two_view(
             focal.append(f"optical axes nearly coplanar (principal-point epipolar distance {rec['axes_distance']:.3g})")
         if not np.isfinite(rel) or rel > conf.max_rel_focal_std:
             focal.append(f"focal from F unstable (relative 1-sigma {rel:.2f} > {conf.max_rel_focal_std})")
+        f0 = np.sqrt([f2a, f2b])
+        pp = focal_pp_sensitivity(F, conf.pp_radius_frac * max(wa, ha) / sa, conf.pp_radius_frac * max(wb, hb) / sb)
+        rec["focal_pp_sensitivity"] = pp
+        if pp > conf.max_pp_sensitivity:
+            focal.append(f"focal depends on the unknown principal points: moving them by {100 * conf.pp_radius_frac:.0f} % of the "
+                         f"image size changes a focal by {'more than 100' if not np.isfinite(pp) else f'{100 * pp:.0f}'} %")
+        if conf.n_bootstrap > 0:
+            spread = bootstrap_spread(bootstrap_focals(qa[inl], qb[inl], la, lb, conf.n_bootstrap, conf.seed), f0)
+            rec["focal_bootstrap_spread"] = spread.tolist()
+            if spread.max() > conf.max_bootstrap_spread:
+                focal.append(f"focal from F not stable under resampling the inliers (bootstrap spread "
+                             f"{_pct(spread[0])} / {_pct(spread[1])})")
     rec["focal_rel_std"] = rel
     rec["focal_source"] = "two-view"
     if focal and (f_known_a is not None or f_known_b is not None):

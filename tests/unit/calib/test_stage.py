@@ -14,7 +14,7 @@ from webcam3d.camera import Camera, Intrinsics, Pose
 def _pair(n=300, seed=0):
     rng = np.random.default_rng(seed)
     a = Camera("a", Intrinsics.centred(1280, 720, 900.0, -0.25), Pose.look_at([0, -20, 5], [0, 0, 0]))
-    b = Camera("b", Intrinsics.centred(1280, 720, 1100.0, -0.1), Pose.look_at([15, -12, 8], [1, 0, 1]))
+    b = Camera("b", Intrinsics.centred(1280, 720, 1100.0, -0.1), Pose.look_at([15, -12, 8], [3, 0, -3]))  # well posed for focals from F
     X = rng.uniform([-8, -8, -2], [8, 8, 6], (4 * n, 3))
     ua, ub = a.project(X)[0], b.project(X)[0]
     m = a.in_image(ua) & b.in_image(ub)

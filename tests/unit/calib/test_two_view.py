@@ -7,7 +7,13 @@ from webcam3d.calib import two_view as tv
 from webcam3d.camera import Camera, Intrinsics, Pose, fundamental_from_cameras, ray_angle_error_deg
 
 
-def _scene(n=400, seed=0, target_b=(1.0, 0.0, 1.0), ka=-0.25, kb=-0.1):
+# b's optical axis passes 0.19 (scaled units) from a's: focal from F is well posed (a 1 % error of
+# the principal points moves the focal lengths by < 8 %). With target_b=(1, 0, 1) the axes nearly
+# meet (0.03) and the same error moves them by 61 %: see test_stability_checks.
+WELL_POSED_B = (3.0, 0.0, -3.0)
+
+
+def _scene(n=400, seed=0, target_b=WELL_POSED_B, ka=-0.25, kb=-0.1):
     rng = np.random.default_rng(seed)
     ia = Intrinsics.centred(1280, 720, 900.0, ka)
     ib = Intrinsics.centred(1920, 1080, 1500.0, kb)
@@ -162,3 +168,51 @@ def test_focal_given_other_exact():
     assert fb * sb == pytest.approx(1500.0, rel=1e-6) and resid < 1e-8
     fa, _ = tv.focal_given_other(Fs, 1500.0 / sb, "b")
     assert fa * sa == pytest.approx(900.0, rel=1e-6)
+
+
+def test_stability_checks():
+    # nearly meeting optical axes, exact centred principal points: the two-focal solution is
+    # right here, but it would move by 61 % with a 1 % principal-point error -> unreliable
+    a, b, ua, ub = _scene(300, target_b=(1.0, 0.0, 1.0))
+    rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
+    assert rec["status"] == "unreliable" and "principal points" in rec["reason"]
+    assert rec["focal_pp_sensitivity"] > 0.3
+    assert _rel(rec["f_a"], 900.0) < 1e-4  # the values are kept
+    a, b, ua, ub = _scene(300)
+    rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
+    assert rec["focal_pp_sensitivity"] < 0.1 and max(rec["focal_bootstrap_spread"]) < 1e-6
+
+
+def test_bootstrap_spread_grows_with_noise():
+    a, b, ua, ub = _scene(300, seed=4)
+    ca, sa = tv.centre_scale(1280, 720)
+    cb, sb = tv.centre_scale(1920, 1080)
+    la, lb = a.intrinsics.k * (sa / 900.0) ** 2, b.intrinsics.k * (sb / 1500.0) ** 2
+    f0 = np.array([900.0 / sa, 1500.0 / sb])
+    exact = tv.bootstrap_focals((ua - ca) / sa, (ub - cb) / sb, la, lb, 20)
+    assert exact.shape == (20, 2) and np.allclose(exact, f0, rtol=1e-6)
+    rng = np.random.default_rng(0)
+    spreads = []
+    for sd in (0.5, 3.0):
+        na, nb = ua + rng.normal(0, sd, ua.shape), ub + rng.normal(0, sd, ub.shape)
+        spreads.append(tv.bootstrap_spread(tv.bootstrap_focals((na - ca) / sa, (nb - cb) / sb, la, lb, 40), f0).max())
+    assert 0 < spreads[0] < spreads[1]
+    assert tv.bootstrap_spread(np.full((10, 2), np.nan), f0).tolist() == [np.inf, np.inf]
+
+
+def test_pp_sensitivity_convention():
+    a, b, _, _ = _scene(12)
+    F = fundamental_from_cameras(a, b)
+    T = lambda c, s: np.array([[s, 0, c[0]], [0, s, c[1]], [0, 0, 1.0]])  # noqa: E731
+    Fs = T([960, 540], 960).T @ F @ T([640, 360], 640)
+    Fs /= np.linalg.norm(Fs)
+    assert tv.focal_pp_sensitivity(Fs, 0.0, 0.0) == pytest.approx(0.0, abs=1e-12)
+    # moving the origins by d then evaluating at -d gives back the original F
+    G = tv.shift_principal_points(tv.shift_principal_points(Fs, [0.01, -0.02], [0.03, 0.0]), [-0.01, 0.02], [-0.03, 0.0])
+    assert np.abs(G - Fs * np.sign(G[2, 2] * Fs[2, 2])).max() < 1e-12
+    # F with principal points off the centres: shifting to the true ones recovers the focals
+    a2 = Camera("a", Intrinsics(1280, 720, 900.0, 652.0, 354.0), a.pose)
+    F2 = fundamental_from_cameras(a2, b)
+    F2s = T([960, 540], 960).T @ F2 @ T([640, 360], 640)
+    f2 = tv.bougnoux_f2(tv.shift_principal_points(F2s / np.linalg.norm(F2s), [12 / 640, -6 / 640], [0, 0]))
+    assert np.sqrt(f2[0]) * 640 == pytest.approx(900.0, rel=1e-9)
