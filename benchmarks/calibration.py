@@ -285,8 +285,10 @@ def twins(names: list[str] | None = None) -> list[dict]:
                 continue
             xa, xb, src = _twin_matches(name, a, b, ba, bb)
             ax, ea0, eb0 = _exact_f_check(gt[a][0], gt[b][0])
+            floor_a, floor_b = _centred_floor(ia), _centred_floor(ib)
             print(f"{name:8} {a + '-' + b:10} {'exact F':8}  true-F check: principal-axes distance {ax:.4f}, Bougnoux focal error "
-                  f"with the exact F and centred principal points {_fmt(ea0, 1)} % / {_fmt(eb0, 1)} %")
+                  f"with the exact F and centred principal points {_fmt(ea0, 1)} % / {_fmt(eb0, 1)} %; ray_d floor of a centred "
+                  f"division model {floor_a:.3f} / {floor_b:.3f} deg")
             anchors = [_anchor(singles.get((name, c))) for c in (a, b)]
             for mode in ("pure", "anchored"):
                 if mode == "anchored" and not any(anchors):
@@ -301,9 +303,17 @@ def twins(names: list[str] | None = None) -> list[dict]:
                 print(f"{name:8} {a + '-' + b:10} {mode:8} {len(xa):7d} {rec['n_inliers']:5d} {rec['status']:10} {_fmt(ea, 1):>6} {_fmt(eb, 1):>6} "
                       f"{_fmt(rda):>7} {_fmt(rdb):>7} {_fmt(raa):>6} {_fmt(rab):>6} {rec['seconds']:4.1f}  {src} / {rec['reason']}")
                 rows.append({"set": name, "kind": "two" if mode == "pure" else "anchored", "pair": f"{a}-{b}", "status": rec["status"],
-                             "f_err": [ea, eb], "ray_dist": [rda, rdb], "ray_all": [raa, rab]})
+                             "f_err": [ea, eb], "ray_dist": [rda, rdb], "ray_all": [raa, rab], "floor": [floor_a, floor_b]})
     _twin_summary(rows)
     return rows
+
+
+def _centred_floor(ti: Intrinsics) -> float:
+    """Smallest ray_d any division model centred on the image centre reaches with the true
+    focal (> 0 only when the true principal point is off centre)."""
+    lam = ti.k * (max(ti.width, ti.height) / 2 / ti.f) ** 2
+    grid = lam + np.linspace(-0.05, 0.05, 41)
+    return min(ray_angle_error_deg(Intrinsics.centred(ti.width, ti.height, ti.f, g * (ti.f / (max(ti.width, ti.height) / 2)) ** 2), ti) for g in grid)
 
 
 def _exact_f_check(ca, cb) -> tuple[float, float, float]:
@@ -345,10 +355,18 @@ def _background(name: str, cam: str) -> np.ndarray | None:
 
 def _twin_summary(rows: list[dict]) -> None:
     print("\nTwins summary (cameras of all generated twins; a failed calibration counts as missing, see the tables)")
+    mtf = meant_to_fail_two_view()
     for kind, label in (("two", "two-view (pure)"), ("anchored", "two-view anchored on single-view")):
         sel = [r for r in rows if r["kind"] == kind]
         if not sel:
             continue
+        well = [r for r in sel if r["set"] not in mtf]
+        ferr_w = [e for r in well for e in r["f_err"]]
+        print(f"  {label}: twins meant to fail the two-view focal (benchmarks/twin_expectations.json): {', '.join(sorted(mtf & {r['set'] for r in sel})) or 'none'}; "
+              f"focal error median over the cameras of the others ({', '.join(r['set'] for r in well) or 'none'}): "
+              f"{_fmt(np.nanmedian(ferr_w) if np.isfinite(ferr_w).any() else np.nan, 1)} % (target <= 5 %; a failed pair counts as missing)")
+        over = [e - f for r in sel for e, f in zip(r["ray_dist"], r["floor"])]
+        print(f"  {label}: ray_d minus the centred-model floor: mean {_fmt(np.nanmean(over) if np.isfinite(over).any() else np.nan, 3)} deg")
         ferr = [e for r in sel for e in r["f_err"]]
         ok = [e for r in sel if r["status"] == "ok" for e in r["f_err"]]
         rays = [e for r in sel for e in r["ray_dist"]]

@@ -56,6 +56,7 @@ class TwoViewConf:
     max_anchor_residual: float = 0.05  # singular-value gap of E with a known focal (anchored mode)
     pp_radius_frac: float = 0.01  # plausible principal-point error (fraction of the long side)
     max_pp_sensitivity: float = 0.10  # focal change when the principal points move that much -> unreliable
+    homography_distortion: bool = True  # dominant homography: distortions from it (see refine_homography_distortion)
     n_bootstrap: int = 40  # inlier resamples for the focal's stability (0: off)
     max_bootstrap_spread: float = 0.10  # half 16-84 % range of bootstrap focals / focal -> unreliable
     seed: int = 0
@@ -228,10 +229,20 @@ def _rank2_F(U0: Array, V0: Array, x: Array) -> Array:
 
 
 def refine(F: Array, lam_a: float, lam_b: float, qa: Array, qb: Array, sa: float, sb: float, thr: float,
-           lam_bounds: tuple[float, float] = (-np.inf, np.inf)) -> dict:
+           lam_bounds: tuple[float, float] = (-np.inf, np.inf), fixed_lam: bool = False) -> dict:
     """Robust nonlinear refinement (soft-L1 on the distorted Sampson error, px) of a rank-2 F
-    and both lam (bounded by lam_bounds). Returns dict(F, lam_a, lam_b, x, U0, V0, jac, resid)."""
+    and both lam (bounded by lam_bounds; held when fixed_lam). Returns dict(F, lam_a, lam_b,
+    x [9], U0, V0, jac [N x 9] (zero lam columns when held), resid)."""
     U0, V0, s2 = _rank2_params(F)
+    if fixed_lam:
+        def fun7(x):
+            return sampson_distorted(_rank2_F(U0, V0, x), lam_a, lam_b, qa, qb, sa, sb)
+
+        res = least_squares(fun7, np.array([0, 0, 0, 0, 0, 0, s2], float), loss="soft_l1", f_scale=thr, method="trf",
+                            x_scale="jac", max_nfev=200, bounds=([-np.inf] * 6 + [0.0], [np.inf] * 6 + [1.0]))
+        Fr = _rank2_F(U0, V0, res.x)
+        return {"F": Fr / np.linalg.norm(Fr), "lam_a": float(lam_a), "lam_b": float(lam_b), "x": np.append(res.x, [lam_a, lam_b]),
+                "U0": U0, "V0": V0, "jac": np.hstack([res.jac, np.zeros((len(res.fun), 2))]), "resid": res.fun}
     lo, hi = lam_bounds
     x0 = np.array([0, 0, 0, 0, 0, 0, s2, np.clip(lam_a, lo, hi), np.clip(lam_b, lo, hi)], float)
     bounds = ([-np.inf] * 6 + [0.0, lo, lo], [np.inf] * 6 + [1.0, hi, hi])
@@ -397,17 +408,66 @@ def bootstrap_spread(fb: Array, f_ref: Array) -> Array:
     return out
 
 
+def homography_inliers(qa: Array, qb: Array, lam_a: float, lam_b: float, sa: float, sb: float, thr_px: float, seed: int = 0) -> Array:
+    """Mask [N] of the correspondences (scaled distorted coordinates) that one homography
+    between the undistorted images explains within thr_px (MAGSAC++)."""
+    if len(qa) < 8:
+        return np.zeros(len(qa), bool)
+    ua = qa / (1.0 + lam_a * np.sum(qa**2, 1))[:, None] * sa
+    ub = qb / (1.0 + lam_b * np.sum(qb**2, 1))[:, None] * sb
+    cv2.setRNGSeed(seed)
+    _H, mask = cv2.findHomography(ua, ub, cv2.USAC_MAGSAC, thr_px, maxIters=5000, confidence=0.999)
+    return np.zeros(len(qa), bool) if mask is None else mask.ravel().astype(bool)
+
+
 def homography_fraction(qa: Array, qb: Array, lam_a: float, lam_b: float, sa: float, sb: float, thr_px: float, seed: int = 0) -> float:
     """Fraction of the correspondences (scaled distorted coordinates) that one homography
     between the undistorted images explains within thr_px (MAGSAC++). Near 1: a dominant
     plane or a distant scene, where F (and so the focal lengths) is poorly determined."""
     if len(qa) < 8:
         return float("nan")
-    ua = qa / (1.0 + lam_a * np.sum(qa**2, 1))[:, None] * sa
-    ub = qb / (1.0 + lam_b * np.sum(qb**2, 1))[:, None] * sb
-    cv2.setRNGSeed(seed)
-    _H, mask = cv2.findHomography(ua, ub, cv2.USAC_MAGSAC, thr_px, maxIters=5000, confidence=0.999)
-    return 0.0 if mask is None else float(mask.mean())
+    return float(homography_inliers(qa, qb, lam_a, lam_b, sa, sb, thr_px, seed).mean())
+
+
+def refine_homography_distortion(qa: Array, qb: Array, lam_a: float, lam_b: float, sa: float, sb: float, thr: float,
+                                 lam_bounds: tuple[float, float]) -> dict:
+    """Both division parameters from a homography between the undistorted images (scaled
+    distorted coordinates qa, qb [N x 2] of correspondences on one plane or a distant scene):
+    robust (soft-L1, px) symmetric transfer error in the *distorted* images over H (8) and
+    lam_a, lam_b. A point-to-point model: where one homography explains the matches it pins
+    the distortions much better than the point-to-line epipolar error, whose F is then
+    ill-conditioned. (Freeing the distortion centres too was tried on the croatia twin: they
+    trade off with H, 1-sigma 30-40 px, so they stay at the image centres.)
+    Returns dict(lam_a, lam_b, lam_std [2], rms_px, H, cost (robust))."""
+    from webcam3d.camera import distort_normalized
+
+    ua = qa / (1.0 + lam_a * np.sum(qa**2, 1))[:, None]
+    ub = qb / (1.0 + lam_b * np.sum(qb**2, 1))[:, None]
+    H0, _ = cv2.findHomography(ua, ub, 0)
+    if H0 is None:
+        return {"lam_a": lam_a, "lam_b": lam_b, "lam_std": [np.inf, np.inf], "rms_px": np.inf, "H": None, "cost": np.inf}
+    H0 = H0 / H0[2, 2]
+    lo, hi = lam_bounds
+
+    def fun(x):
+        H = np.append(x[:8], 1.0).reshape(3, 3)
+        pa = qa / (1.0 + x[8] * np.sum(qa**2, 1))[:, None]
+        pb = qb / (1.0 + x[9] * np.sum(qb**2, 1))[:, None]
+        hb = np.column_stack([pa, np.ones(len(pa))]) @ H.T
+        ha = np.column_stack([pb, np.ones(len(pb))]) @ np.linalg.inv(H).T
+        rb = (distort_normalized(hb[:, :2] / hb[:, 2:], x[9]) - qb) * sb
+        ra = (distort_normalized(ha[:, :2] / ha[:, 2:], x[8]) - qa) * sa
+        r = np.concatenate([rb.ravel(), ra.ravel()])
+        return np.where(np.isfinite(r), r, 1e3)
+
+    x0 = np.concatenate([H0.ravel()[:8], [np.clip(lam_a, lo, hi), np.clip(lam_b, lo, hi)]])
+    bounds = ([-np.inf] * 8 + [lo, lo], [np.inf] * 8 + [hi, hi])
+    res = least_squares(fun, x0, loss="soft_l1", f_scale=thr, method="trf", x_scale="jac", max_nfev=300, bounds=bounds)
+    r = res.fun.reshape(2, -1, 2)
+    sigma2 = max((1.4826 * np.median(np.abs(res.fun))) ** 2, 1e-24)
+    cov = np.linalg.pinv(res.jac.T @ res.jac) * sigma2
+    return {"lam_a": float(res.x[8]), "lam_b": float(res.x[9]), "lam_std": np.sqrt(np.maximum(np.diag(cov)[8:10], 0)).tolist(),
+            "rms_px": float(np.sqrt(np.mean(np.sum(r**2, -1)))), "H": np.append(res.x[:8], 1.0).reshape(3, 3), "cost": float(res.cost)}
 
 
 # ---------------------------------------------------------------- the whole thing
@@ -513,7 +573,37 @@ def calibrate_two_view(
     rec["coverage_a"] = _coverage(xa[full_inl], wa, ha)
     rec["coverage_b"] = _coverage(xb[full_inl], wb, hb)
     rec["axes_distance"] = principal_axes_distance(F)
-    rec["homography_fraction"] = homography_fraction(qa[inl], qb[inl], la, lb, sa, sb, 2 * conf.threshold_px, conf.seed)
+    hthr = 2 * conf.threshold_px
+    hmask = homography_inliers(qa[inl], qb[inl], la, lb, sa, sb, hthr, conf.seed)
+    rec["distortion_source"] = "fundamental"
+    hd = None
+    if conf.homography_distortion:
+        # does one homography with its own distortions explain the inliers? (the epipolar
+        # distortions are unreliable exactly then, so do not judge with them alone)
+        cands = [refine_homography_distortion(qa[inl], qb[inl], l0a, l0b, sa, sb, conf.threshold_px, lam_bounds)
+                 for l0a, l0b in ((la, lb), (0.0, 0.0))]
+        hd = min(cands, key=lambda h: h["cost"])
+        hm2 = homography_inliers(qa[inl], qb[inl], hd["lam_a"], hd["lam_b"], sa, sb, hthr, conf.seed)
+        if hm2.mean() > hmask.mean():
+            hmask = hm2
+    rec["homography_fraction"] = float(hmask.mean())
+    if hd is not None and rec["homography_fraction"] > conf.max_homography_fraction and hmask.sum() >= conf.min_inliers:
+        hd = refine_homography_distortion(qa[inl][hmask], qb[inl][hmask], hd["lam_a"], hd["lam_b"], sa, sb, conf.threshold_px, lam_bounds)
+        rec["homography_distortion"] = {k: hd[k] for k in ("lam_a", "lam_b", "lam_std", "rms_px")}
+        if hd["rms_px"] < 2 * conf.threshold_px and _valid_lam(np.array([hd["lam_a"]]), r2max[0], conf)[0] and \
+                _valid_lam(np.array([hd["lam_b"]]), r2max[1], conf)[0]:
+            la, lb = hd["lam_a"], hd["lam_b"]
+            ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px, lam_bounds, fixed_lam=True)
+            F = ref["F"]
+            err = sampson_distorted(F, la, lb, qa, qb, sa, sb)
+            rec["rms_sampson_px"] = float(np.sqrt(np.mean(err[inl] ** 2)))
+            rec["lam_a"], rec["lam_b"] = la, lb
+            rec["k_pix_a"], rec["k_pix_b"] = la / sa**2, lb / sb**2
+            Fp = Tb.T @ F @ Ta
+            rec["F"], rec["F_scaled"] = Fp / np.linalg.norm(Fp), F
+            rec["axes_distance"] = principal_axes_distance(F)
+            rec["distortion_source"] = (f"homography: one homography explains {rec['homography_fraction']:.0%} of the inliers, "
+                                        f"distortions from it (rms {hd['rms_px']:.2f} px), F refit with them held")
 
     if rec["n_inliers"] < conf.min_inliers:
         return done("failed", f"too few inliers ({rec['n_inliers']} < {conf.min_inliers})")
