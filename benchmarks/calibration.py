@@ -19,6 +19,7 @@ Ray angles: `ray_all` compares the estimated camera (f, centre, k) with the true
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 import xml.etree.ElementTree as ET
@@ -398,7 +399,7 @@ def scene_points(name: str, uv_a: np.ndarray | None, n: int = 600, seed: int = 0
     (ca, _, _), (cb, _, _) = world.cams[:2]
     ia = ca.intrinsics
     if uv_a is None or len(uv_a) < 50:
-        uv_a = np.random.default_rng(seed).uniform([0, 0], [ia.width, ia.height], (8 * n, 2))
+        uv_a = np.random.default_rng(seed).uniform([0, 0], [ia.width, ia.height], (40 * n, 2))
     D = world_rays(ca, uv_a)
     t, _ = world.scene.intersect(ca.pose.centre, D)
     X = ca.pose.centre + t[:, None] * D
@@ -431,6 +432,7 @@ def posedness(names: list[str] | None = None, write: bool = False) -> dict:
         a, b = sorted(gt)[:2]
         cache = MATCH_CACHE / f"{name}_{a}__{b}_{TWIN_MATCHER}.npz"
         uv = np.load(cache)["xa"] if cache.is_file() else None
+        uv = uv if uv is not None and len(uv) >= 50 else None
         X = scene_points(name, uv)
         rec = focal_from_f_conditioning(gt[a][0], gt[b][0], X)
         rec["points_from"] = f"own {TWIN_MATCHER} matches" if uv is not None else "random scene points"
@@ -438,9 +440,9 @@ def posedness(names: list[str] | None = None, write: bool = False) -> dict:
         ce, ne, neg = rec["focal_err_centred_pp"], rec["noise_focal_err_median"], rec["noise_f2_negative"]
         print(f"{name:8} {rec['axes_distance_centred_pp']:6.4f} {_fmt(ce[0], 1):>5}/{_fmt(ce[1], 1):<5} {rec['pp_offset_px'][0]:4.1f}/{rec['pp_offset_px'][1]:<4.1f} "
               f"{rec['pp_tolerance_px']:6.1f} {_fmt(ne[0], 1):>5}/{_fmt(ne[1], 1):<5} {_fmt(neg[0], 2)}/{_fmt(neg[1], 2)} {rec['n_points']:4d} {rec['optical_axes_angle_deg']:8.1f}  "
-              f"{'MEANT TO FAIL: ' + rec['reason'] if rec['meant_to_fail'] else 'well posed'}")
+              f"{'MEANT TO FAIL: ' + rec['reason'] if rec['meant_to_fail'] else 'well posed'}; {rec['pp_note']}")
     if write:
-        keep = ("meant_to_fail", "reason", "axes_distance_centred_pp", "focal_err_centred_pp", "pp_offset_px", "pp_tolerance_px",
+        keep = ("meant_to_fail", "reason", "pp_robust", "pp_note", "axes_distance_centred_pp", "focal_err_centred_pp", "pp_offset_px", "pp_tolerance_px",
                 "plausible_pp_error_px", "noise_focal_err_median", "noise_f2_negative", "n_points", "points_from")
         io.write_json({"criterion": "webcam3d.calib.posedness.focal_from_f_conditioning (target 5 %, 0.5 px noise, "
                        "plausible principal-point error 1 % of the larger width)",
@@ -469,12 +471,15 @@ def speed() -> None:
     ua, ub = ua[m][:2000] + rng.normal(0, 0.5, (2000, 2)), ub[m][:2000] + rng.normal(0, 0.5, (2000, 2))
     out = rng.random(2000) < 0.3
     ub[out] = rng.uniform([0, 0], [1280, 720], (out.sum(), 2))
-    times = []
+    times, cpu = [], []
     for seed in range(3):
+        c0 = time.process_time()
         rec = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720), tv.TwoViewConf(seed=seed))
         times.append(rec["seconds"])
-    print(f"\nSpeed: two-view calibration, 2000 matches (30 % outliers, 0.5 px noise): median {np.median(times):.2f} s "
-          f"(runs {', '.join(f'{t:.2f}' for t in times)}; target <= 5 s on 2 shared cores; status {rec['status']}, "
+        cpu.append(time.process_time() - c0)
+    print(f"\nSpeed: two-view calibration, 2000 matches (30 % outliers, 0.5 px noise): median {np.median(times):.2f} s wall, "
+          f"{np.median(cpu):.2f} s CPU (runs {', '.join(f'{t:.2f}' for t in times)} s wall; target <= 5 s on 2 shared cores; "
+          f"load average {os.getloadavg()[0]:.1f}; status {rec['status']}, "
           f"f_a err {focal_err(rec['f_a'], 1400):.1f} %, f_b err {focal_err(rec['f_b'], 900):.1f} %)")
 
 

@@ -109,10 +109,14 @@ def focal_from_f_conditioning(cam_a: Camera, cam_b: Camera, X: Array | None = No
     skip the noise test. plausible_pp_px: the principal-point error a webcam's unknown
     principal point plausibly has (default 1 % of the larger image width).
     The pair is `meant_to_fail` (the two-view focal target `target` is out of reach of any
-    method that assumes centred principal points) when any of:
-    - the exact F with centred principal points gives a focal error above `target`;
-    - 0.5 px noise on the given points gives a median focal error above `target`;
-    - a principal-point error below `plausible_pp_px` moves a focal by more than `target`.
+    method that assumes centred principal points) when either
+    - the exact F with centred principal points gives a focal error above `target`, or
+    - noise_px noise on the given points gives a median focal error above `target` (or no
+      points are given: nothing to match, nothing to calibrate).
+    Separately, `pp_robust` says whether a principal-point error up to `plausible_pp_px` keeps
+    the focal within `target`: where it does not, the pair is well posed only because the twin's
+    principal points are exactly where the method assumes them (not so for a real webcam), and
+    the two-view calibration reports such a pair as unreliable (TwoViewConf.max_pp_sensitivity).
     Returns a JSON-able dict (errors in %, distances in scaled units, tolerance in px)."""
     ia, ib = cam_a.intrinsics, cam_b.intrinsics
     size_a, size_b = (ia.width, ia.height), (ib.width, ib.height)
@@ -139,7 +143,9 @@ def focal_from_f_conditioning(cam_a: Camera, cam_b: Camera, X: Array | None = No
         reasons.append(f"exact F with centred principal points gives focal errors {rec['focal_err_centred_pp'][0]:.1f} % / "
                        f"{rec['focal_err_centred_pp'][1]:.1f} % (principal points {rec['pp_offset_px'][0]:.1f} / "
                        f"{rec['pp_offset_px'][1]:.1f} px off centre)")
-    if X is not None and len(X) >= 8:
+    if X is None or len(X) < 8:
+        reasons.append(f"fewer than 8 scene points seen by both cameras at our match locations ({rec['n_points']})")
+    else:
         e = noise_focal_error(cam_a, cam_b, np.asarray(X, float), noise_px, trials, seed)
         bad = ~np.isfinite(e)
         med = np.nanmedian(np.where(bad, np.inf, np.abs(e)), axis=0) * 100.0
@@ -148,11 +154,11 @@ def focal_from_f_conditioning(cam_a: Camera, cam_b: Camera, X: Array | None = No
         if max(med) > 100 * target:
             reasons.append(f"{noise_px} px noise on {len(X)} exact matches gives median focal errors {med[0]:.1f} % / "
                            f"{med[1]:.1f} % even with the true principal points")
-    if rec["pp_tolerance_px"] < plausible:
-        reasons.append(f"a principal-point error of {rec['pp_tolerance_px']:.1f} px (plausible: up to {plausible:.0f} px) "
-                       f"moves a focal from the exact F by {100 * target:.0f} %")
+    rec["pp_robust"] = bool(rec["pp_tolerance_px"] >= plausible)
+    rec["pp_note"] = (f"a principal-point error of {rec['pp_tolerance_px']:.1f} px (plausible for a webcam: up to {plausible:.0f} px) "
+                      f"moves a focal from the exact F by {100 * target:.0f} %") if not rec["pp_robust"] else "robust to the principal point"
     rec["meant_to_fail"] = bool(reasons)
-    rec["reason"] = "; ".join(reasons) if reasons else "focal from F well posed"
+    rec["reason"] = "; ".join(reasons) if reasons else "focal from F well posed with the twin's own principal points"
     return rec
 
 

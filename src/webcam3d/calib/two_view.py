@@ -580,7 +580,9 @@ def calibrate_two_view(
     if conf.homography_distortion:
         # does one homography with its own distortions explain the inliers? (the epipolar
         # distortions are unreliable exactly then, so do not judge with them alone)
-        cands = [refine_homography_distortion(qa[inl], qb[inl], l0a, l0b, sa, sb, conf.threshold_px, lam_bounds)
+        sub = np.flatnonzero(inl)
+        sub = np.random.default_rng(conf.seed).choice(sub, min(len(sub), 600), replace=False)  # a check: 600 are plenty
+        cands = [refine_homography_distortion(qa[sub], qb[sub], l0a, l0b, sa, sb, conf.threshold_px, lam_bounds)
                  for l0a, l0b in ((la, lb), (0.0, 0.0))]
         hd = min(cands, key=lambda h: h["cost"])
         hm2 = homography_inliers(qa[inl], qb[inl], hd["lam_a"], hd["lam_b"], sa, sb, hthr, conf.seed)
