@@ -51,6 +51,11 @@ calibration:                 # self-calibration (rules/calibration.smk, webcam3d
     min_inliers: 30
     min_coverage: 0.05       # inliers' convex hull / image area below this -> unreliable
     max_rel_focal_std: 0.15  # focal 1-sigma / focal above this -> unreliable (degenerate geometry)
+    pp_radius_frac: 0.01     # plausible principal-point error (fraction of the long side) ...
+    max_pp_sensitivity: 0.10 # ... a focal moving more than this under it -> unreliable
+    n_bootstrap: 40          # inlier resamples: focal spread (half 16-84 %) above
+    max_bootstrap_spread: 0.10  # this -> unreliable
+    homography_distortion: true # one homography explains the inliers: distortions from it
   single:                    # webcam3d.calib.single_view.SingleViewConf (all keys optional)
     line_rms_px: 1.0         # an arc is straight when its rms residual is below this (px)
     vp_angle_deg: 1.5        # line to vanishing point consistency (degrees)

@@ -247,6 +247,11 @@ properties:
           min_axes_distance: {type: number, minimum: 0, default: 0.02}
           max_homography_fraction: {type: number, minimum: 0, maximum: 1, default: 0.85}
           max_anchor_residual: {type: number, exclusiveMinimum: 0, default: 0.05}
+          pp_radius_frac: {type: number, minimum: 0, maximum: 0.2, default: 0.01, description: plausible principal-point error (fraction of the long side)}
+          max_pp_sensitivity: {type: number, exclusiveMinimum: 0, default: 0.10, description: focal change under that error above this -> unreliable}
+          homography_distortion: {type: boolean, default: true, description: distortions from a homography when one explains the inliers}
+          n_bootstrap: {type: integer, minimum: 0, default: 40, description: inlier resamples for the focal stability check (0 off)}
+          max_bootstrap_spread: {type: number, exclusiveMinimum: 0, default: 0.10, description: half 16-84 % range of bootstrap focals / focal above this -> unreliable}
       single:
         type: object
         additionalProperties: false
