@@ -250,6 +250,7 @@ properties:
           pp_radius_frac: {type: number, minimum: 0, maximum: 0.2, default: 0.01, description: plausible principal-point error (fraction of the long side)}
           max_pp_sensitivity: {type: number, exclusiveMinimum: 0, default: 0.10, description: focal change under that error above this -> unreliable}
           homography_distortion: {type: boolean, default: true, description: distortions from a homography when one explains the inliers}
+          homography_fit_px: {type: number, minimum: 0, default: 2.0, description: the homography distortions are fitted on matches within this (px) of it}
           n_bootstrap: {type: integer, minimum: 0, default: 40, description: inlier resamples for the focal stability check (0 off)}
           max_bootstrap_spread: {type: number, exclusiveMinimum: 0, default: 0.10, description: half 16-84 % range of bootstrap focals / focal above this -> unreliable}
       single:

@@ -57,6 +57,7 @@ class TwoViewConf:
     pp_radius_frac: float = 0.01  # plausible principal-point error (fraction of the long side)
     max_pp_sensitivity: float = 0.10  # focal change when the principal points move that much -> unreliable
     homography_distortion: bool = True  # dominant homography: distortions from it (see refine_homography_distortion)
+    homography_fit_px: float = 2.0  # ... fitted on the matches within this (px) of the homography (0: within 2 x threshold_px)
     n_bootstrap: int = 40  # inlier resamples for the focal's stability (0: off)
     max_bootstrap_spread: float = 0.10  # half 16-84 % range of bootstrap focals / focal -> unreliable
     seed: int = 0
@@ -590,7 +591,12 @@ def calibrate_two_view(
             hmask = hm2
     rec["homography_fraction"] = float(hmask.mean())
     if hd is not None and rec["homography_fraction"] > conf.max_homography_fraction and hmask.sum() >= conf.min_inliers:
-        hd = refine_homography_distortion(qa[inl][hmask], qb[inl][hmask], hd["lam_a"], hd["lam_b"], sa, sb, conf.threshold_px, lam_bounds)
+        hsel = hmask
+        if conf.homography_fit_px > 0:  # fit the distortions on the points nearest to the homography only
+            hsel = homography_inliers(qa[inl], qb[inl], hd["lam_a"], hd["lam_b"], sa, sb, conf.homography_fit_px, conf.seed)
+            hsel = hsel if hsel.sum() >= conf.min_inliers else hmask
+        hd = refine_homography_distortion(qa[inl][hsel], qb[inl][hsel], hd["lam_a"], hd["lam_b"], sa, sb,
+                                          min(conf.threshold_px, conf.homography_fit_px or conf.threshold_px), lam_bounds)
         rec["homography_distortion"] = {k: hd[k] for k in ("lam_a", "lam_b", "lam_std", "rms_px")}
         if hd["rms_px"] < 2 * conf.threshold_px and _valid_lam(np.array([hd["lam_a"]]), r2max[0], conf)[0] and \
                 _valid_lam(np.array([hd["lam_b"]]), r2max[1], conf)[0]:
