@@ -1,8 +1,9 @@
 """Calibration benchmark (issue 5): single-view and two-view self-calibration against ground truth.
 
-    nice -n 10 env OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/calibration.py [--twins] [--wildtrack] [--speed]
+    nice -n 10 env OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/calibration.py [--twins] [--wildtrack] [--speed] [--posedness]
+        [--twins-dir /work/main/results/twins] [--twin-matcher learned] [--only croatia,timesq] [--matcher learned]
 
-(no flag: all three). Prints
+(no flag: speed, twins, WILDTRACK). Prints
 - twins: per camera of every generated twin (results/twins/<name>), single-view and two-view
   focal error (%) and ray-angle errors (deg) against ground truth; matches are the workflow's
   verified matches when they exist, else our own SIFT matches on the twin backgrounds;
@@ -11,6 +12,11 @@
   distortion compared through the angle between undistorted rays over the image (OpenCV rays
   via cv2.undistortPoints);
 - speed: one two-view calibration (median of 3) on a typical pair.
+- posedness: per twin, from the ground-truth cameras, how well posed "both focals from F" is
+  (webcam3d.calib.posedness); --write-expectations records the verdicts in
+  benchmarks/twin_expectations.json, which the twins summary uses to leave out the twins
+  meant to fail the two-view focal.
+Own matches are cached in results/benchmarks/calibration/matches (per background version).
 
 Ray angles: `ray_all` compares the estimated camera (f, centre, k) with the true one;
 `ray_dist` isolates the distortion: estimated k_pix with the true focal (k = k_pix f_true^2).
@@ -175,7 +181,14 @@ def wildtrack(min_matches: int = 40, two_view: bool = True, matcher: str = "sift
     for a, b in combinations(names, 2):
         if only_pairs and f"{a}-{b}" not in only_pairs:
             continue
-        xa, xb = sift_matches(imgs[a], imgs[b]) if matcher == "sift" else learned_matches(imgs[a], imgs[b])
+        cache = MATCH_CACHE / f"wildtrack_{a}__{b}_{matcher}.npz"
+        if cache.is_file():
+            z = np.load(cache)
+            xa, xb = z["xa"], z["xb"]
+        else:
+            xa, xb = sift_matches(imgs[a], imgs[b]) if matcher == "sift" else learned_matches(imgs[a], imgs[b])
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            np.savez(cache, xa=xa, xb=xb)
         keep = stage.prefilter(xa, xb, (w, h), (w, h))
         if keep.sum() < min_matches:
             print(f"{a}-{b:3} {int(keep.sum()):5d}  skipped: fewer than {min_matches} prefiltered {matcher} matches")
