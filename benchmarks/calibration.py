@@ -401,31 +401,41 @@ def _twin_summary(rows: list[dict]) -> None:
 EXPECTATIONS = REPO / "benchmarks" / "twin_expectations.json"
 
 
-def scene_points(name: str, uv_a: np.ndarray | None, n: int = 600, seed: int = 0) -> np.ndarray:
-    """World points [M x 3] of the twin's static scene seen by both cameras: the ray through
-    each pixel uv_a of cam0 (e.g. our matches; else n random pixels) hit with the scene, kept
-    where cam1 sees the same point unoccluded."""
-    from webcam3d.synth import generate as g
+def _visible_points(world, ca, cb, uv_a: np.ndarray) -> np.ndarray:
+    """World points [M x 3]: the static-scene hits of ca's rays through uv_a [N x 2] that cb
+    sees unoccluded and inside its image."""
     from webcam3d.synth.scene import world_rays
+
+    D = world_rays(ca, uv_a)
+    t, _ = world.scene.intersect(ca.pose.centre, D)
+    X = (ca.pose.centre + t[:, None] * D)[np.isfinite(t)]
+    ub, depth = cb.project(X)
+    X = X[(depth > 0) & cb.in_image(ub)]
+    Db = X - cb.pose.centre
+    dist = np.linalg.norm(Db, axis=1)
+    tb, _ = world.scene.intersect(cb.pose.centre, Db / np.maximum(dist[:, None], 1e-9))
+    return X[np.abs(tb - dist) < 1e-3 * dist + 0.05]
+
+
+def scene_points(name: str, uv_a: np.ndarray | None, n: int = 600, seed: int = 0) -> tuple[np.ndarray, str]:
+    """World points [M x 3] of the twin's static scene seen by both cameras: the ray through
+    each pixel uv_a of cam0 (our matches) hit with the scene, kept where cam1 sees the same
+    point unoccluded; without matches (or when they lie off the static scene, e.g. on clouds)
+    random pixels of both cameras. Returns (points, which of the two)."""
+    from webcam3d.synth import generate as g
 
     world = g.build_world(g.resolve_spec(name), 0)
     (ca, _, _), (cb, _, _) = world.cams[:2]
-    ia = ca.intrinsics
-    if uv_a is None or len(uv_a) < 50:
-        uv_a = np.random.default_rng(seed).uniform([0, 0], [ia.width, ia.height], (40 * n, 2))
-    D = world_rays(ca, uv_a)
-    t, _ = world.scene.intersect(ca.pose.centre, D)
-    X = ca.pose.centre + t[:, None] * D
-    X = X[np.isfinite(t)]
-    ub, depth = cb.project(X)
-    X, ub = X[(depth > 0) & cb.in_image(ub)], ub[(depth > 0) & cb.in_image(ub)]
-    Db = X - cb.pose.centre
-    dist = np.linalg.norm(Db, axis=1)
-    tb, _ = world.scene.intersect(cb.pose.centre, Db / dist[:, None])
-    X = X[np.abs(tb - dist) < 1e-3 * dist + 0.05]
+    rng = np.random.default_rng(seed)
+    X = _visible_points(world, ca, cb, uv_a) if uv_a is not None and len(uv_a) >= 50 else np.zeros((0, 3))
+    src = f"own {TWIN_MATCHER} match locations"
+    if len(X) < 50:
+        src = "random pixels of both cameras"
+        rand = lambda c: rng.uniform([0, 0], [c.intrinsics.width, c.intrinsics.height], (20 * n, 2))  # noqa: E731
+        X = np.concatenate([_visible_points(world, ca, cb, rand(ca)), _visible_points(world, cb, ca, rand(cb))])
     if len(X) > n:
-        X = X[np.random.default_rng(seed).choice(len(X), n, replace=False)]
-    return X
+        X = X[rng.choice(len(X), n, replace=False)]
+    return X, src
 
 
 def posedness(names: list[str] | None = None, write: bool = False) -> dict:
@@ -446,9 +456,9 @@ def posedness(names: list[str] | None = None, write: bool = False) -> dict:
         cache = MATCH_CACHE / f"{name}_{a}__{b}_{TWIN_MATCHER}.npz"
         uv = np.load(cache)["xa"] if cache.is_file() else None
         uv = uv if uv is not None and len(uv) >= 50 else None
-        X = scene_points(name, uv)
+        X, src = scene_points(name, uv)
         rec = focal_from_f_conditioning(gt[a][0], gt[b][0], X)
-        rec["points_from"] = f"own {TWIN_MATCHER} matches" if uv is not None else "random scene points"
+        rec["points_from"] = src
         out[name] = rec
         ce, ne, neg = rec["focal_err_centred_pp"], rec["noise_focal_err_median"], rec["noise_f2_negative"]
         print(f"{name:8} {rec['axes_distance_centred_pp']:6.4f} {_fmt(ce[0], 1):>5}/{_fmt(ce[1], 1):<5} {rec['pp_offset_px'][0]:4.1f}/{rec['pp_offset_px'][1]:<4.1f} "
@@ -457,9 +467,11 @@ def posedness(names: list[str] | None = None, write: bool = False) -> dict:
     if write:
         keep = ("meant_to_fail", "reason", "pp_robust", "pp_note", "axes_distance_centred_pp", "focal_err_centred_pp", "pp_offset_px", "pp_tolerance_px",
                 "plausible_pp_error_px", "noise_focal_err_median", "noise_f2_negative", "n_points", "points_from")
+        old = io.read_json(EXPECTATIONS)["two_view_focal"] if EXPECTATIONS.is_file() else {}  # --only updates those twins
         io.write_json({"criterion": "webcam3d.calib.posedness.focal_from_f_conditioning (target 5 %, 0.5 px noise, "
-                       "plausible principal-point error 1 % of the larger width)",
-                       "two_view_focal": {n: {k: r[k] for k in keep} for n, r in out.items()}}, EXPECTATIONS)
+                       "plausible principal-point error 1 % of the larger width); written by "
+                       "benchmarks/calibration.py --posedness --write-expectations",
+                       "two_view_focal": old | {n: {k: r[k] for k in keep} for n, r in out.items()}}, EXPECTATIONS)
         print(f"wrote {EXPECTATIONS}")
     return out
 
