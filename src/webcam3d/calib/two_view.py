@@ -724,6 +724,22 @@ def refine_known_focal(F: Array, lam_a: float, lam_b: float, f_known: float, f_o
             "rms": float(np.sqrt(np.mean(r**2)))}
 
 
+def anchored_pp_sensitivity(F: Array, f_known: float, known: str, ra: float, rb: float, n_dir: int = 4) -> float:
+    """Largest relative change of the other focal from F given f_known (scaled units) when the
+    principal points move by ra, rb (scaled units) in n_dir x n_dir directions."""
+    f0, _ = focal_given_other(F, f_known, known)
+    if not np.isfinite(f0):
+        return float("inf")
+    th = np.linspace(0, 2 * np.pi, n_dir, endpoint=False)
+    u = np.column_stack([np.cos(th), np.sin(th)])
+    worst = 0.0
+    for da in ra * u:
+        for db in rb * u:
+            f, _ = focal_given_other(shift_principal_points(F, da, db), f_known, known)
+            worst = max(worst, abs(f / f0 - 1.0) if np.isfinite(f) else np.inf)
+    return worst
+
+
 def _dfo_dfk(kr: dict, fk: float, side: str, F: Array) -> float:
     """d f_other / d f_known of the singular-value-gap solution (for the anchor's uncertainty)."""
     h = 1e-4 * fk
@@ -756,6 +772,11 @@ def _anchored(ref: dict, F: Array, sa: float, sb: float, f_known_a, f_known_b, c
                "lam_a": kr["lam_a"], "lam_b": kr["lam_b"],
                "source": f"f_{side} from single view, f_{other} from the pair refined with f_{side} fixed"}
         problems = []
+        sens = anchored_pp_sensitivity(kr["F"], fk / s_known, side, conf.pp_radius_frac * 2.0, conf.pp_radius_frac * 2.0)
+        out["focal_pp_sensitivity"] = sens
+        if sens > conf.max_pp_sensitivity:
+            problems.append(f"anchored focal depends on the unknown principal points ({'more than 100' if not np.isfinite(sens) else f'{100 * sens:.0f}'} % "
+                            f"for {100 * conf.pp_radius_frac:.0f} % of the image size)")
         if resid_k > 1.5 * float(np.sqrt(np.mean(ref["resid"] ** 2))) + 0.1:
             problems.append(f"fixed focal does not fit the matches (rms {resid_k:.2f} px)")
         if rel > conf.max_rel_focal_std:

@@ -153,6 +153,7 @@ def test_anchored_focal():
     rec = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720), f_known_a=(1500.0, 15.0))
     assert rec["status"] == "ok", rec["reason"]
     assert rec["focal_source"].startswith("f_a from single view") and rec["f_a"] == 1500.0
+    assert rec["anchored"]["focal_pp_sensitivity"] < 0.1  # one known focal: robust to the principal points
     assert _rel(rec["f_b"], 1000.0) < 0.03 and rec["params_b"][3] == pytest.approx(rec["lam_b"] * (rec["f_b"] / 640) ** 2)
     # the pure values stay in the record
     assert rec["f_a_two_view"] == pure["f_a_two_view"] or np.isnan(pure["f_a_two_view"])
