@@ -380,7 +380,10 @@ def _twin_summary(rows: list[dict]) -> None:
               f"focal error median over the cameras of the others ({', '.join(r['set'] for r in well) or 'none'}): "
               f"{_fmt(np.nanmedian(ferr_w) if np.isfinite(ferr_w).any() else np.nan, 1)} % (target <= 5 %; a failed pair counts as missing)")
         over = [e - f for r in sel for e, f in zip(r["ray_dist"], r["floor"])]
-        print(f"  {label}: ray_d minus the centred-model floor: mean {_fmt(np.nanmean(over) if np.isfinite(over).any() else np.nan, 3)} deg")
+        cen = [e for r in sel for e, f in zip(r["ray_dist"], r["floor"]) if f < 0.05]
+        print(f"  {label}: ray_d minus the centred-model floor: mean {_fmt(np.nanmean(over) if np.isfinite(over).any() else np.nan, 3)} deg; "
+              f"ray_d over the {int(np.isfinite(cen).sum())} cameras whose principal point is at the centre (floor < 0.05 deg): mean "
+              f"{_fmt(np.nanmean(cen) if np.isfinite(cen).any() else np.nan, 3)} deg, max {_fmt(np.nanmax(cen) if np.isfinite(cen).any() else np.nan, 3)} deg")
         ferr = [e for r in sel for e in r["f_err"]]
         ok = [e for r in sel if r["status"] == "ok" for e in r["f_err"]]
         rays = [e for r in sel for e in r["ray_dist"]]
