@@ -178,6 +178,25 @@ def cases(tmp: Path):
         ro = subprocess.run(["mount", "--bind", "-o", "ro", str(out), str(out)], capture_output=True)
         return smk(out, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg], ro.returncode == 0
 
+    def wrong_type(wd):
+        cfg = config(wd, "frames: {n_samples: many}\n")
+        return smk(wd, "-n", "--configfile", str(cfg)), [cfg]
+
+    def bad_tracks(wd):
+        t = wd / "cam1_tracks.txt"
+        t.write_text("frame x y\n0 10.5\n1 abc 12\n")
+        cfg = config(wd, f"datasets:\n  bad:\n    cameras:\n      cam0: {{video: {good}}}\n"
+                         f"      cam1: {{tracks: {t}, fps: 10, width: 160, height: 120}}\n")
+        return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, t]
+
+    def third_no_overlap(wd):
+        a = video(wd / "same0.mp4", seed=3)
+        b = video(wd / "same1.mp4", seed=3)  # the same scene as cam0
+        other = video(wd / "elsewhere.mp4", seed=30, size=(200, 100))
+        cfg = config(wd, f"datasets:\n  bad:\n    cameras:\n      cam0: {{video: {a}}}\n"
+                         f"      cam1: {{video: {b}}}\n      cam2: {{video: {other}}}\n")
+        return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, a, b, other]
+
     def bad_url(wd):
         return cli("record", "ftp://cam.example.com/live", "--duration", "2", "--out", str(wd / "rec")), []
 
@@ -194,6 +213,7 @@ def cases(tmp: Path):
     return [
         c("config typo (`vidoe:`)", typo),
         c("unknown top-level config key (`framez:`)", unknown_top),
+        c("config value of the wrong type (`n_samples: many`)", wrong_type),
         c("missing video file", missing),
         c("unreadable video (random bytes)", corrupt),
         c("truncated video (first half of an mp4)", truncated),
@@ -202,6 +222,8 @@ def cases(tmp: Path):
         c("a single camera", single),
         c("two cameras with no overlap (different scenes)", no_overlap),
         c("videos with no motion (same static scene)", no_motion),
+        c("a third camera that overlaps neither of the others", third_no_overlap),
+        c("malformed supplied tracks file (missing and non-numeric columns)", bad_tracks),
         c("dataset name with odd characters (`my harbour!`)", odd_ds),
         c("camera name with odd characters (`cam_0`)", odd_cam),
         c("read-only output directory", readonly),

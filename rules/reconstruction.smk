@@ -13,8 +13,7 @@ rule reconstruct_variant:
         directory("results/{ds}/variants/{variant}"),
     log:
         "logs/{ds}/reconstruction/{variant}.log",
-    benchmark:
-        "logs/benchmark/{ds}/reconstruction/{variant}.tsv"
+    cache: True
     conda:
         "../envs/webcam3d.yaml"
     params:

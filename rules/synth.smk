@@ -1,5 +1,6 @@
 # Synthetic twins of the paper's datasets: one rule per twin dataset, so each is generated
-# once and again only when its spec, seed or the generator's code changes.
+# once and again only when its spec, seed or the generator's code changes. Cached between
+# workflows (the output cache needs one named output per file, hence video_<cam>, ...).
 import dataclasses
 
 from webcam3d import synth as w3synth
@@ -12,8 +13,8 @@ for _ds, _twin in TWINS.items():
         name:
             f"synth_{_ds}"
         output:
-            videos=expand(f"{_dir}/{{cam}}.mp4", cam=_cams),
-            backgrounds=expand(f"{_dir}/background_{{cam}}.png", cam=_cams),
+            **{f"video_{c}": f"{_dir}/{c}.mp4" for c in _cams},
+            **{f"background_{c}": f"{_dir}/background_{c}.png" for c in _cams},
             cameras=f"{_dir}/ground_truth/cameras.json",
             objects=f"{_dir}/ground_truth/objects.parquet",
             visibility=f"{_dir}/ground_truth/visibility.parquet",
@@ -22,8 +23,7 @@ for _ds, _twin in TWINS.items():
             manifest=f"{_dir}/manifest.json",
         log:
             f"logs/synth/{_ds}.log",
-        benchmark:
-            f"logs/benchmark/synth/{_ds}.tsv"
+        cache: True
         conda:
             "../envs/webcam3d.yaml"
         params:

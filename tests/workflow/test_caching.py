@@ -110,3 +110,22 @@ def test_relative_cache_location_is_made_absolute(tmp_path, tiny_videos, value):
     link = wd / "results/tiny/cams/cam0/camera.json"
     assert link.is_symlink() and Path(link.readlink()).is_absolute()
     assert (wd / value).is_dir() and link.resolve().parent == (wd / value).resolve()
+
+
+def test_twin_is_restored_from_the_cache_in_another_working_directory(tmp_path):
+    """Twin generation is cached: a second project that asks for the same twin (same spec,
+    seed, duration and generator code) gets it from the shared cache without generating it."""
+    cfg = tmp_path / "mini.yaml"
+    cfg.write_text("datasets:\n  mini: {twin: branhot, duration: 3.0}\n")
+    shared = {"SNAKEMAKE_OUTPUT_CACHE": str(tmp_path / "cache")}
+    target = ("--cores", "1", "--configfile", str(cfg), "--", "results/twins/mini/manifest.json")
+    logs = []
+    for name in ("first", "second"):
+        wd = tmp_path / name
+        wd.mkdir()
+        logs.append(snakemake(wd, *target, extra_env=shared).log)
+    assert "synth_mini" in logs[0] and "results/twins/mini/cam0.mp4" in cache_events(logs[0])["stored"]
+    ev = cache_events(logs[1])
+    assert ev["stored"] == [] and "results/twins/mini/cam1.mp4" in ev["fetched"], logs[1][-2000:]
+    a, b = (tmp_path / n / "results/twins/mini/manifest.json" for n in ("first", "second"))
+    assert a.read_bytes() == b.read_bytes()
