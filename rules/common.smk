@@ -97,6 +97,29 @@ def all_datasets_inputs(wc):
     return [f"results/{ds}/dataset.json" for ds in DATASETS]
 
 
+def all_sync_inputs(wc):
+    """Each dataset's joint sync.json (read by the all-datasets sync table)."""
+    return (
+        [f"results/{ds}/sync.json" for ds in DATASETS]
+        if has_rule("sync_dataset")
+        else []
+    )
+
+
+def all_recon_inputs(wc):
+    """Every variant and the recommended reconstruction of each dataset (reconstruction table)."""
+    if not has_rule("recommended_reconstruction"):
+        return []
+    return [
+        f"results/{ds}/{d}"
+        for ds in DATASETS
+        for d in [
+            "reconstruction",
+            *(f"variants/{v}" for v in config["reconstruction"]["variants"]),
+        ]
+    ]
+
+
 # ---- matching stage (rules/matching.smk)
 def pair_backgrounds(wc):
     a, b = w3c.split_pair(wc.pair)

@@ -24,6 +24,8 @@ rule all_datasets:
         reports=expand("results/{ds}/report.html", ds=DATASETS),
         matching=expand("results/{ds}/matching.parquet", ds=DATASETS),
         calibration=expand("results/{ds}/calibration.csv", ds=DATASETS),
+        sync=all_sync_inputs,
+        reconstruction=all_recon_inputs,
     output:
         directory("results/all_datasets"),
     log:

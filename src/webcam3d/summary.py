@@ -103,3 +103,127 @@ def write_matching_table(matching_parquets: list[str | Path], out_dir: str | Pat
         table = df
     (out / "matching.md").write_text("# Matching (tentative / verified, status)\n\n" + to_markdown(table))
     return out / "matching.md"
+
+
+# Issue 7's acceptance targets for the recommended variant of a twin (ground truth known).
+RECON_TARGETS = {"rotation error (deg)": 0.5, "translation dir. error (deg)": 2.0, "focal error (%)": 3.0,
+                 "e_cp mean (px)": 2.0, "e_traj median (px)": 1.0, "trajectory 3D error (% of distance)": 1.0}
+
+
+def _overall(m: dict, key: str, stat: str) -> float | None:
+    v = m.get(key)
+    if isinstance(v, dict):
+        v = (v.get("all") or {}).get(stat)
+    return None if v is None else float(v)
+
+
+def reconstruction_row(ds: str, variant: str, m: dict) -> dict:
+    """One row of the reconstruction table (paper Table 3 layout plus ground-truth errors)."""
+    g = m.get("ground_truth") or {}
+    cams = (g.get("cameras") or {}).values()
+    sync_frames = [c["sync_error_frames"] for c in cams if c.get("sync_error_frames") is not None]
+    rec = m.get("reconstruction") or {}
+    return {
+        "dataset": ds, "variant": variant, "status": m.get("status"), "reason": m.get("reason", ""),
+        "registered": f"{len(m.get('registered') or [])}/{m.get('n_cameras', '?')}",
+        "static points": rec.get("static_points"), "splines": rec.get("splines"),
+        "e_cp mean (px)": _overall(m, "e_cp", "mean"), "e_traj median (px)": _overall(m, "e_traj", "median"),
+        "rotation error (deg)": g.get("rotation_error_deg"),
+        "translation dir. error (deg)": g.get("translation_direction_error_deg"),
+        "focal error (%)": g.get("focal_error_pct"),
+        "sync error (frames)": max(sync_frames) if sync_frames else None,
+        "trajectory 3D error (% of distance)": g.get("trajectory_3d_error_pct"),
+        "seconds": m.get("seconds"),
+    }
+
+
+def recon_verdict(row: dict, rows_of_dataset: list[dict]) -> str:
+    """'met' when the recommended variant meets every target of issue 7 (and SD_sc's e_traj is
+    at most SO's for the same init/estimator), else the list of misses; '' without ground truth."""
+    if row["rotation error (deg)"] is None:
+        return ""
+    if row["status"] != "ok":
+        return f"failed: {row['reason']}"
+    miss = [f"{k} {row[k]:.3g} > {t:g}" if row[k] is not None else f"{k} not measured"
+            for k, t in RECON_TARGETS.items() if row[k] is None or row[k] > t]
+    by = {r["variant"]: r for r in rows_of_dataset}
+    for v, r in by.items():
+        if v.endswith("-SD_sc") and r["status"] == "ok":
+            so = by.get(v[: -len("SD_sc")] + "SO")
+            if so and so["status"] == "ok" and None not in (r["e_traj median (px)"], so["e_traj median (px)"]) \
+                    and r["e_traj median (px)"] > so["e_traj median (px)"]:
+                miss.append(f"{v} e_traj > SO's")
+    return "met" if not miss else "; ".join(miss)
+
+
+def write_reconstruction_table(ds_dirs: list[str | Path], out_dir: str | Path) -> Path:
+    """results/all_datasets/reconstruction.{csv,md}: every variant of every dataset
+    (variants/*/metrics.json) and, per dataset, the recommended one with its verdict."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, best = [], []
+    for d in map(Path, ds_dirs):
+        mine = [reconstruction_row(d.name, v.name, read_json(v / "metrics.json"))
+                for v in sorted((d / "variants").glob("*")) if (v / "metrics.json").is_file()]
+        rows += mine
+        rec = d / "reconstruction" / "metrics.json"
+        if rec.is_file():
+            m = read_json(rec)
+            r = reconstruction_row(d.name, m.get("recommended") or m.get("variant") or "?", m)
+            best.append({**r, "verdict": recon_verdict(r, mine)})
+    cols = list(reconstruction_row("", "", {}))
+    table = pd.DataFrame(rows, columns=cols)
+    table.to_csv(out / "reconstruction.csv", index=False)
+    rec_table = pd.DataFrame(best, columns=[*cols, "verdict"])
+    rec_table.to_csv(out / "reconstruction_recommended.csv", index=False)
+    met = int((rec_table["verdict"] == "met").sum())
+    with_gt = int((rec_table["verdict"] != "").sum())
+    (out / "reconstruction.md").write_text(
+        "# Reconstruction\n\n## Recommended variant per dataset\n\n"
+        f"Targets (issue 7): {', '.join(f'{k} <= {v:g}' for k, v in RECON_TARGETS.items())}; "
+        f"met on {met} of {with_gt} datasets with ground truth.\n\n"
+        + to_markdown(rec_table.round(3)) + "\n## Every variant\n\n" + to_markdown(table.round(3)))
+    return out / "reconstruction.md"
+
+
+def sync_row(ds: str, sync: dict, gt: dict[str, tuple[float, float]], fps: dict[str, float]) -> list[dict]:
+    """Per non-reference camera of one dataset: the estimated alpha, beta and, with ground
+    truth, the beta error in frames of the faster camera and the alpha error (%)."""
+    rows = []
+    ref = sync.get("reference")
+    for cam, c in (sync.get("cameras") or {}).items():
+        if cam == ref:
+            continue
+        row = {"dataset": ds, "camera": cam, "status": c.get("status"), "reason": c.get("reason", ""),
+               "alpha (s/frame)": c.get("alpha"), "beta (s)": c.get("beta"),
+               "beta error (frames)": None, "alpha error (%)": None}
+        if cam in gt and c.get("alpha") is not None:
+            a_gt, b_gt = gt[cam]
+            faster = max(fps.values()) if fps else 1.0
+            row["beta error (frames)"] = abs(c["beta"] - b_gt) * faster
+            row["alpha error (%)"] = 100 * abs(c["alpha"] - a_gt) / a_gt
+        rows.append(row)
+    return rows
+
+
+def write_sync_table(ds_dirs: list[str | Path], out_dir: str | Path, gt_dirs: dict | None = None) -> Path:
+    """results/all_datasets/sync.{csv,md}: each dataset's sync.json per camera, against ground truth."""
+    from webcam3d.report import gt_cameras, gt_sync
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for d in map(Path, ds_dirs):
+        if not (d / "sync.json").is_file():
+            continue
+        sync = read_json(d / "sync.json")
+        gt = gt_cameras(Path(gt_dirs[d.name])) if gt_dirs and gt_dirs.get(d.name) else {}
+        fps = {c: v.get("fps") for c, v in (sync.get("cameras") or {}).items() if v.get("fps")}
+        rows += sync_row(d.name, sync, gt_sync(gt, sync.get("reference")) if gt else {}, fps)
+    cols = ["dataset", "camera", "status", "reason", "alpha (s/frame)", "beta (s)", "beta error (frames)", "alpha error (%)"]
+    table = pd.DataFrame(rows, columns=cols)
+    table.to_csv(out / "sync.csv", index=False)
+    (out / "sync.md").write_text("# Synchronisation (per camera, to the reference clock)\n\n"
+                                 "Targets (issue 6): beta error <= 0.25 frame of the faster camera, alpha error <= 0.1 %.\n\n"
+                                 + to_markdown(table.round(4)))
+    return out / "sync.md"

@@ -1,4 +1,7 @@
+import pandas as pd
+
 from webcam3d import io, summary
+from webcam3d.io import write_json
 
 
 def test_all_datasets_tables(tmp_path):
@@ -23,3 +26,47 @@ def test_matching_table(tmp_path):
     pd.DataFrame(rows).to_parquet(d / "matching.parquet")
     md = summary.write_matching_table([d / "matching.parquet"], tmp_path / "all").read_text()
     assert "| x | a__b | 100 | 10 (ok) | 12 (ok) | 100 | 50 (ok) | 60 (ok) |" in md
+
+
+def _metrics(status="ok", e_traj=0.5, rot=0.1, focal=1.0, traj3d=0.5, e_cp=0.4):
+    return {"status": status, "reason": "" if status == "ok" else "nothing to initialise", "registered": ["cam0", "cam1"],
+            "n_cameras": 2, "e_cp": {"all": {"mean": e_cp}}, "e_traj": {"all": {"median": e_traj}},
+            "reconstruction": {"static_points": 100, "splines": 3}, "seconds": 5.0,
+            "ground_truth": {"rotation_error_deg": rot, "translation_direction_error_deg": 0.5, "focal_error_pct": focal,
+                             "trajectory_3d_error_pct": traj3d,
+                             "cameras": {"cam1": {"sync_error_frames": 0.1}, "cam0": {"sync_error_frames": 0.0}}}}
+
+
+def test_reconstruction_table_verdicts(tmp_path):
+    from webcam3d.summary import write_reconstruction_table
+
+    good, bad = tmp_path / "good", tmp_path / "bad"
+    for d, variants, best in [(good, {"two-magsac-SO": _metrics(e_traj=2.0), "two-magsac-SD_sc": _metrics()}, "two-magsac-SD_sc"),
+                              (bad, {"two-magsac-SO": _metrics(e_traj=0.3), "two-magsac-SD_sc": _metrics(focal=7.0)}, "two-magsac-SD_sc")]:
+        for v, m in variants.items():
+            write_json(m, d / "variants" / v / "metrics.json")
+        write_json({**variants[best], "recommended": best}, d / "reconstruction" / "metrics.json")
+    write_json(_metrics(status="failed"), tmp_path / "none" / "reconstruction" / "metrics.json")
+    md = write_reconstruction_table([good, bad, tmp_path / "none"], tmp_path / "out")
+    rec = pd.read_csv(tmp_path / "out" / "reconstruction_recommended.csv", keep_default_na=False).set_index("dataset")
+    assert rec.loc["good", "verdict"] == "met"
+    assert "focal error (%) 7 > 3" in rec.loc["bad", "verdict"] and "SD_sc e_traj > SO's" in rec.loc["bad", "verdict"]
+    assert rec.loc["none", "verdict"].startswith("failed: nothing to initialise")
+    assert len(pd.read_csv(tmp_path / "out" / "reconstruction.csv")) == 4
+    assert "met on 1 of 3 datasets" in md.read_text()
+
+
+def test_sync_table_errors_against_ground_truth(tmp_path):
+    from webcam3d.summary import write_sync_table
+
+    d = tmp_path / "ds"
+    write_json({"reference": "cam0", "cameras": {
+        "cam0": {"alpha": 1 / 15, "beta": 0.0, "fps": 15.0, "status": "ok"},
+        "cam1": {"alpha": 1 / 30 * 1.001, "beta": -4.0, "fps": 30.0, "status": "ok"}}}, d / "sync.json")
+    gt = tmp_path / "gt"
+    write_json({"cam0": {"fps": 15.0, "t0": 10.0}, "cam1": {"fps": 30.0, "t0": 6.01}}, gt / "cameras.json")
+    write_sync_table([d], tmp_path / "out", gt_dirs={"ds": str(gt)})
+    row = pd.read_csv(tmp_path / "out" / "sync.csv").iloc[0]
+    assert row["camera"] == "cam1"
+    assert abs(row["beta error (frames)"] - 0.01 * 30) < 1e-6  # frames of the faster camera
+    assert abs(row["alpha error (%)"] - 0.1) < 1e-6

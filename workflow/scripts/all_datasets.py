@@ -11,4 +11,6 @@ summary.write_all_datasets(snakemake.input.datasets, snakemake.output[0])
 summary.write_matching_table(snakemake.input.matching, snakemake.output[0])
 tables.write_all(snakemake.input.calibration, snakemake.output[0])
 ds_dirs = [Path(p).parent for p in snakemake.input.datasets]
+summary.write_sync_table(ds_dirs, snakemake.output[0], gt_dirs=snakemake.params.gt_dirs)
+summary.write_reconstruction_table(ds_dirs, snakemake.output[0])
 report.summary_report(ds_dirs, Path(snakemake.output[0]) / "index.html", gt_dirs=snakemake.params.gt_dirs)
