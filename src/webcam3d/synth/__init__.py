@@ -16,9 +16,20 @@ pixel convention). Objects (pedestrians, cars, bikes, ships, planes, jets) move 
 paths and are ray-cast per frame inside their projected boxes with a z-buffer.
 """
 
-from webcam3d.synth.generate import build_world, generate_twin, objects_in_both, resolve_spec, twin_cameras
-from webcam3d.synth.presets import TWINS
+from webcam3d.synth.presets import TWINS, resolve_spec, twin_cameras
 from webcam3d.synth.spec import CameraSpec, ObjectGroup, SkySpec, Surface, TwinSpec, spec_from_dict, validate_spec
+
+_RENDERING = {"build_world", "generate_twin", "objects_in_both"}
+
+
+def __getattr__(name: str):
+    """The rendering API loads on first use (cv2, pandas, ...), so that reading the presets
+    (the workflow does, at parse time, for every run) stays cheap."""
+    if name in _RENDERING:
+        from webcam3d.synth import generate
+
+        return getattr(generate, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "TWINS",

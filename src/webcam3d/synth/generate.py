@@ -17,7 +17,7 @@ from webcam3d import io
 from webcam3d.camera import Camera, Intrinsics, Pose
 from webcam3d.schemas import CONTROL_POINTS, OBJECTS, POINTS3D, VISIBILITY
 from webcam3d.synth.objects import Objects, make_objects
-from webcam3d.synth.presets import TWINS
+from webcam3d.synth.presets import TWINS, resolve_spec, twin_cameras  # noqa: F401 (re-exported)
 from webcam3d.synth.render import VIS_COLUMNS, CameraRenderer, SensorNoise, codec_offset, to_u8
 from webcam3d.synth.scene import StaticScene, render_static, world_rays
 from webcam3d.synth.spec import TwinSpec, scaled_camera, validate_spec
@@ -27,29 +27,6 @@ Array = np.ndarray
 
 
 # ---------------------------------------------------------------- spec handling
-def resolve_spec(name: str | TwinSpec, duration: float | None = None, **overrides) -> TwinSpec:
-    """The preset `name` (or a given spec) with `duration` and field overrides applied."""
-    if isinstance(name, TwinSpec):
-        spec = name
-    else:
-        if name not in TWINS:
-            raise ValueError(f"unknown twin {name!r}; known twins: {sorted(TWINS)}")
-        spec = TWINS[name]
-    fields = {f.name for f in dataclasses.fields(TwinSpec)}
-    unknown = sorted(set(overrides) - fields)
-    if unknown:
-        raise ValueError(f"twin {spec.name!r}: unknown spec field(s) {unknown}; fields are {sorted(fields)}")
-    if duration is not None:
-        overrides["duration"] = float(duration)
-    spec = dataclasses.replace(spec, **overrides) if overrides else spec
-    return validate_spec(spec)
-
-
-def twin_cameras(name: str | TwinSpec) -> list[str]:
-    """Camera names of a twin, e.g. ["cam0", "cam1"]."""
-    return [c.name for c in resolve_spec(name).cameras]
-
-
 def build_cameras(spec: TwinSpec) -> list[tuple[Camera, float, float]]:
     """(Camera, fps, t0) per camera spec, after applying spec.scale."""
     out = []

@@ -6,9 +6,11 @@ Building rows use a fixed local generator so that their numbers are baked into t
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from webcam3d.synth.spec import CameraSpec, ObjectGroup, SkySpec, Surface, TwinSpec, box
+from webcam3d.synth.spec import CameraSpec, ObjectGroup, SkySpec, Surface, TwinSpec, box, validate_spec
 
 WALLS = [(0.82, 0.76, 0.62), (0.78, 0.66, 0.52), (0.86, 0.82, 0.74), (0.7, 0.52, 0.42), (0.75, 0.72, 0.66), (0.62, 0.6, 0.58)]
 MODERN = [(0.55, 0.6, 0.66), (0.42, 0.46, 0.5), (0.66, 0.64, 0.6), (0.35, 0.42, 0.5), (0.58, 0.52, 0.46), (0.75, 0.75, 0.72)]
@@ -360,3 +362,27 @@ TWINS: dict[str, TwinSpec] = {
 }
 """The nine default twins, by name (croatia, newyork, timesq, aalshav, branhot, branpor,
 rottpor, texair, lauwhav)."""
+
+
+# ---------------------------------------------------------------- lookup (no rendering imports)
+def resolve_spec(name: str | TwinSpec, duration: float | None = None, **overrides) -> TwinSpec:
+    """The preset `name` (or a given spec) with `duration` and field overrides applied."""
+    if isinstance(name, TwinSpec):
+        spec = name
+    else:
+        if name not in TWINS:
+            raise ValueError(f"unknown twin {name!r}; known twins: {sorted(TWINS)}")
+        spec = TWINS[name]
+    fields = {f.name for f in dataclasses.fields(TwinSpec)}
+    unknown = sorted(set(overrides) - fields)
+    if unknown:
+        raise ValueError(f"twin {spec.name!r}: unknown spec field(s) {unknown}; fields are {sorted(fields)}")
+    if duration is not None:
+        overrides["duration"] = float(duration)
+    spec = dataclasses.replace(spec, **overrides) if overrides else spec
+    return validate_spec(spec)
+
+
+def twin_cameras(name: str | TwinSpec) -> list[str]:
+    """Camera names of a twin, e.g. ["cam0", "cam1"]."""
+    return [c.name for c in resolve_spec(name).cameras]
