@@ -13,14 +13,14 @@ rule reconstruct_variant:
         directory("results/{ds}/variants/{variant}"),
     log:
         "logs/{ds}/reconstruction/{variant}.log",
-    benchmark:
-        "logs/benchmark/{ds}/reconstruction/{variant}.tsv"
+    cache: True
     conda:
         "../envs/webcam3d.yaml"
     params:
         conf=config["reconstruction"],
         entry=dataset_entry,
         ds_dir="results/{ds}",
+        variant="{variant}",  # part of the cache key: variants share inputs and the other params
         code=code_version("recon", "camera", "io", "schemas"),
     script:
         "../workflow/scripts/reconstruct_variant.py"
