@@ -187,11 +187,21 @@ def ransac_12pt(qa: Array, qb: Array, sa: float, sb: float, r2max: tuple[float, 
             cand = _local_opt(cand, qa, qb, rng, score, conf)
             best = cand
             w = best["inliers"].mean()
-            if w > 0:
-                needed = int(np.ceil(np.log(1 - conf.confidence) / np.log(max(1 - w**SAMPLE_SIZE, 1e-12))))
+            needed = _ransac_needed(w, conf.confidence, conf.max_iters)
     if best is not None:
         best["iters"] = it
     return best
+
+
+def _ransac_needed(w: float, confidence: float, max_iters: int) -> int:
+    """Samples needed for `confidence` at inlier fraction w (12-point samples), at most max_iters
+    (also when w**12 underflows next to 1, where the textbook formula divides by log(1) = 0)."""
+    p = w**SAMPLE_SIZE
+    if not (p > 1e-15):
+        return max_iters
+    if p >= 1.0:
+        return SAMPLE_SIZE
+    return int(min(max_iters, np.ceil(np.log(1 - confidence) / np.log1p(-p))))
 
 
 def _local_opt(cand: dict, qa: Array, qb: Array, rng, score, conf: TwoViewConf) -> dict:

@@ -241,3 +241,21 @@ def test_homography_distortion_on_a_planar_scene():
         assert ray_angle_error_deg(Intrinsics.centred(1280, 720, f, est * f**2), true) < 0.1
     off = tv.calibrate_two_view(ua, ub, (1280, 720), (1280, 720), tv.TwoViewConf(homography_distortion=False))
     assert off["distortion_source"] == "fundamental"
+
+
+def test_ransac_needed_edge_cases():
+    # a tiny inlier fraction (w**12 below the float resolution next to 1) must not overflow
+    assert tv._ransac_needed(0.03, 0.999, 20000) == 20000
+    assert tv._ransac_needed(0.0, 0.999, 20000) == 20000
+    assert tv._ransac_needed(1.0, 0.999, 20000) == tv.SAMPLE_SIZE
+    n = tv._ransac_needed(0.8, 0.999, 20000)
+    assert n == int(np.ceil(np.log(0.001) / np.log(1 - 0.8**12)))
+
+
+def test_few_matches_mostly_outliers_do_not_crash():
+    rng = np.random.default_rng(9)
+    a, b, ua, ub = _scene(10)
+    ua = np.r_[ua, rng.uniform([0, 0], [1280, 720], (40, 2))]
+    ub = np.r_[ub, rng.uniform([0, 0], [1920, 1080], (40, 2))]
+    rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080), tv.TwoViewConf(max_iters=2000))
+    assert rec["status"] == "failed" and rec["reason"]
