@@ -162,7 +162,7 @@ def wildtrack(min_matches: int = 40, two_view: bool = True, matcher: str = "sift
     print("  ray_all: estimated camera vs OpenCV rays; ray_dist: estimated k with true f and principal point;")
     print("  floor: best one-parameter division model there (the OpenCV k1..k3 model is not a division model)")
     print(f"{'cam':4} {'status':10} {'f_est':>6} {'f_true':>6} {'f_err%':>6} {'k':>7} {'ray_all':>7} {'ray_dist':>8} {'floor':>5} {'lines':>5} {'conf':>5} {'sd%':>5}  reason")
-    floors = {}
+    floors, singles = {}, {}
     for c in names:
         K, d = gts[c]
         ft = (K[0, 0] + K[1, 1]) / 2
@@ -173,6 +173,7 @@ def wildtrack(min_matches: int = 40, two_view: bool = True, matcher: str = "sift
         rd, floors[c] = distortion_angles(rec["k_pix"], K, d, w, h)
         print(f"{c:4} {rec['status']:10} {_fmt(rec['f'], 0):>6} {ft:6.0f} {_fmt(focal_err(rec['f'], ft), 1):>6} {_fmt(rec['k'], 3):>7} "
               f"{_fmt(ra):>7} {_fmt(rd):>8} {floors[c]:5.2f} {rec['n_lines']:5d} {rec['confidence']:5.2f} {_fmt(100 * rec['f_std'] / rec['f'], 1):>5}  {rec['reason']} ({dt:.1f} s)")
+        singles[c] = rec
         rows.append({"set": "wildtrack", "kind": "single", "cam": c, "status": rec["status"], "f_err": focal_err(rec["f"], ft), "ray_all": ra, "ray_dist": rd})
     if not two_view:
         return rows
@@ -193,7 +194,8 @@ def wildtrack(min_matches: int = 40, two_view: bool = True, matcher: str = "sift
         if keep.sum() < min_matches:
             print(f"{a}-{b:3} {int(keep.sum()):5d}  skipped: fewer than {min_matches} prefiltered {matcher} matches")
             continue
-        rec = tv.calibrate_two_view(xa[keep], xb[keep], (w, h), (w, h))
+        lams = [singles[c]["lam"] if singles[c]["status"] == "ok" else None for c in (a, b)]  # as the workflow passes them
+        rec = tv.calibrate_two_view(xa[keep], xb[keep], (w, h), (w, h), lam_single_a=lams[0], lam_single_b=lams[1])
         (Ka, da), (Kb, db) = gts[a], gts[b]
         fta, ftb = (Ka[0, 0] + Ka[1, 1]) / 2, (Kb[0, 0] + Kb[1, 1]) / 2
         rda = distortion_angles(rec["k_pix_a"], Ka, da, w, h)[0]
@@ -307,7 +309,8 @@ def twins(names: list[str] | None = None) -> list[dict]:
             for mode in ("pure", "anchored"):
                 if mode == "anchored" and not any(anchors):
                     continue
-                kw = {"f_known_a": anchors[0], "f_known_b": anchors[1]} if mode == "anchored" else {}
+                lams = [singles[(name, c)]["lam"] if singles.get((name, c), {}).get("status") == "ok" else None for c in (a, b)]
+                kw = {"f_known_a": anchors[0], "f_known_b": anchors[1], "lam_single_a": lams[0], "lam_single_b": lams[1]} if mode == "anchored" else {}
                 rec = tv.calibrate_two_view(xa, xb, (ia.width, ia.height), (ib.width, ib.height), **kw)
                 ea, eb = focal_err(rec["f_a"], ia.f), focal_err(rec["f_b"], ib.f)
                 rda = ray_angle_error_deg(Intrinsics.centred(ia.width, ia.height, ia.f, rec["k_pix_a"] * ia.f**2), ia) if np.isfinite(rec["k_pix_a"]) else float("nan")

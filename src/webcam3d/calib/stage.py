@@ -114,7 +114,9 @@ def main_two_view(conf: dict | None, verified: str | Path, verified_json: str | 
         note += f", verification failed: own prefilter kept {int(keep.sum())}, then own LO-RANSAC"
         xa, xb = xa[keep], xb[keep]
     anchors = [_single_focal(p) for p in (calib_single_a, calib_single_b)]
-    rec = calibrate_two_view(xa, xb, size_a, size_b, tv_conf, f_known_a=anchors[0], f_known_b=anchors[1])
+    lams = [_single_lam(p) for p in (calib_single_a, calib_single_b)]
+    rec = calibrate_two_view(xa, xb, size_a, size_b, tv_conf, f_known_a=anchors[0], f_known_b=anchors[1],
+                             lam_single_a=lams[0], lam_single_b=lams[1])
     rec["matches_source"] = source
     rec["reason"] = f"{rec['reason']} [{note}]"
     rec["camera_a"], rec["camera_b"] = ia.get("camera"), ib.get("camera")
@@ -136,6 +138,15 @@ def _single_focal(path: str | Path | None) -> tuple[float, float] | None:
     if rec.get("status") != "ok" or f is None or not np.isfinite(f) or f <= 0:
         return None
     return float(f), float(sd) if sd is not None and np.isfinite(sd) else 0.05 * float(f)
+
+
+def _single_lam(path: str | Path | None) -> float | None:
+    """Division parameter `lam` (scaled coordinates) of a calib_single.json with status ok, else None."""
+    if not path:
+        return None
+    rec = io.read_json(path)
+    lam = rec.get("lam")
+    return float(lam) if rec.get("status") == "ok" and lam is not None and np.isfinite(lam) else None
 
 
 def _annotate(img: np.ndarray, text: str) -> np.ndarray:

@@ -59,6 +59,7 @@ class TwoViewConf:
     homography_distortion: bool = True  # dominant homography: distortions from it (see refine_homography_distortion)
     homography_fit_px: float = 2.0  # ... fitted on the matches within this (px) of the homography (0: within 2 x threshold_px)
     n_bootstrap: int = 40  # inlier resamples for the focal's stability (0: off)
+    max_distortion_disagreement: float = 0.01  # vs a single-view lam: corner displacement / long side -> unreliable
     max_bootstrap_spread: float = 0.10  # half 16-84 % range of bootstrap focals / focal -> unreliable
     seed: int = 0
 
@@ -489,6 +490,14 @@ def _coverage(p: Array, width: int, height: int) -> float:
     return float(cv2.contourArea(hull) / (width * height))
 
 
+def distortion_disagreement(lam_1: float, lam_2: float, width: int, height: int) -> float:
+    """Pixels between where two division models (scaled coordinates, centre = image centre,
+    s = long side / 2) put the undistorted image corner."""
+    _c, s = centre_scale(width, height)
+    r = float(np.hypot(width, height)) / 2.0 / s
+    return float(abs(r / (1.0 + lam_1 * r * r) - r / (1.0 + lam_2 * r * r)) * s)
+
+
 def _pct(x: float) -> str:
     return f"{100 * x:.0f} %" if np.isfinite(x) else "no real focal"
 
@@ -496,6 +505,7 @@ def _pct(x: float) -> str:
 def calibrate_two_view(
     xa: Array, xb: Array, size_a: tuple[int, int], size_b: tuple[int, int], conf: TwoViewConf = TwoViewConf(),
     f_known_a: tuple[float, float] | None = None, f_known_b: tuple[float, float] | None = None,
+    lam_single_a: float | None = None, lam_single_b: float | None = None,
 ) -> dict:
     """F with two division distortions and both focal lengths from correspondences.
 
@@ -509,6 +519,12 @@ def calibrate_two_view(
     focal. They are used only when the two-focal solution from F is impossible or unstable:
     then the anchor's focal is kept and the other camera's focal comes from F given it
     (`focal_source` says which; `f_a_two_view`, `f_b_two_view` keep the pure two-view values).
+
+    lam_single_a / lam_single_b: optional division parameters (scaled coordinates, as `lam`
+    of a calib_single.json with status ok, same centre and scale) of an independent single-view
+    estimate: when the pair's distortion moves the image corner by more than
+    max_distortion_disagreement of the long side differently, the pair is unreliable (a stable
+    but wrong F + distortion fit, e.g. absorbing wrong matches; WILDTRACK C2-C5).
     """
     t0 = time.perf_counter()
     xa, xb = np.asarray(xa, float), np.asarray(xb, float)
@@ -684,6 +700,13 @@ def calibrate_two_view(
         rec["k_a"], rec["k_b"] = la * (fa / sa) ** 2, lb * (fb / sb) ** 2
         rec["params_a"] = [fa, ca[0], ca[1], rec["k_a"]]
         rec["params_b"] = [fb, cb[0], cb[1], rec["k_b"]]
+    for tag, lam_s, lam_t, w_, h_, s_ in (("a", lam_single_a, la, wa, ha, sa), ("b", lam_single_b, lb, wb, hb, sb)):
+        if lam_s is None or not np.isfinite(lam_s):
+            continue
+        d = distortion_disagreement(lam_t, lam_s, w_, h_)
+        rec[f"distortion_vs_single_{tag}_px"] = d
+        if d > conf.max_distortion_disagreement * max(w_, h_):
+            geometry.append(f"distortion of camera {tag} disagrees with its single-view estimate (image corner {d:.0f} px apart)")
     problems = focal + geometry
     if not (np.isfinite(fa) and np.isfinite(fb)):
         return done("failed", "; ".join(problems + ["F and distortions kept, no focal lengths"]))

@@ -259,3 +259,15 @@ def test_few_matches_mostly_outliers_do_not_crash():
     ub = np.r_[ub, rng.uniform([0, 0], [1920, 1080], (40, 2))]
     rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080), tv.TwoViewConf(max_iters=2000))
     assert rec["status"] == "failed" and rec["reason"]
+
+
+def test_distortion_cross_check_with_single_view():
+    assert tv.distortion_disagreement(-0.1, -0.1, 1280, 720) == 0.0
+    d = tv.distortion_disagreement(-0.1, 0.0, 1280, 720)  # corner r = 1.147 (scaled), s = 640
+    assert d == pytest.approx((1.1471 / (1 - 0.1 * 1.1471**2) - 1.1471) * 640, rel=1e-3)
+    a, b, ua, ub = _scene(300)
+    la = a.intrinsics.k * (640 / 900.0) ** 2
+    good = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080), lam_single_a=la * 1.02)
+    assert good["status"] == "ok" and good["distortion_vs_single_a_px"] < 5.0  # 2 % off: 3.5 px at the corner
+    bad = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080), lam_single_a=0.3 * la)
+    assert bad["status"] == "unreliable" and "disagrees with its single-view" in bad["reason"]
