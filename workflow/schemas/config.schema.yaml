@@ -252,7 +252,7 @@ properties:
           homography_distortion: {type: boolean, default: true, description: distortions from a homography when one explains the inliers}
           homography_fit_px: {type: number, minimum: 0, default: 2.0, description: the homography distortions are fitted on matches within this (px) of it}
           n_bootstrap: {type: integer, minimum: 0, default: 40, description: inlier resamples for the focal stability check (0 off)}
-          max_distortion_disagreement: {type: number, exclusiveMinimum: 0, default: 0.01, description: two-view vs single-view (status ok) distortion at the image corner / long side above this -> unreliable}
+          max_distortion_disagreement: {type: number, exclusiveMinimum: 0, default: 0.02, description: two-view vs single-view (status ok) distortion at the image corner / long side above this -> unreliable}
           max_bootstrap_spread: {type: number, exclusiveMinimum: 0, default: 0.10, description: half 16-84 % range of bootstrap focals / focal above this -> unreliable}
       single:
         type: object

@@ -59,7 +59,7 @@ class TwoViewConf:
     homography_distortion: bool = True  # dominant homography: distortions from it (see refine_homography_distortion)
     homography_fit_px: float = 2.0  # ... fitted on the matches within this (px) of the homography (0: within 2 x threshold_px)
     n_bootstrap: int = 40  # inlier resamples for the focal's stability (0: off)
-    max_distortion_disagreement: float = 0.01  # vs a single-view lam: corner displacement / long side -> unreliable
+    max_distortion_disagreement: float = 0.02  # vs a single-view lam: corner displacement / long side -> unreliable
     max_bootstrap_spread: float = 0.10  # half 16-84 % range of bootstrap focals / focal -> unreliable
     seed: int = 0
 
