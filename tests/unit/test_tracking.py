@@ -321,6 +321,20 @@ def test_evaluation_convention():
     assert m3["n_gt_evaluated"] == 0 and np.isnan(m3["recall"])
 
 
+def test_evaluation_reference_is_the_visible_extent():
+    """A ship's reference point (x, y) sits at the waterline, 8 px below the middle of its
+    visible box: the default reference (box) scores a tracker that follows the visible
+    middle as exact; reference="point" measures against the waterline point instead."""
+    f = np.arange(50)
+    gt = pd.DataFrame({"camera": "c", "frame": f, "object_id": 0, "x": 100.0 + f, "y": 58.0,
+                       "x0": 80.0 + f, "y0": 40.0, "x1": 120.0 + f, "y1": 60.0, "visible_fraction": 1.0})
+    tr = pd.DataFrame({"track_id": 0, "frame": f, "x": 100.0 + f, "y": 50.0, "w": 40.0, "h": 20.0, "score": 1.0})
+    assert evaluate(tr, gt, fps=20.0)["median_error_px"] == pytest.approx(0.0)
+    assert evaluate(tr, gt, 20.0, EvalConf(reference="point"))["median_error_px"] == pytest.approx(8.0)
+    with pytest.raises(ValueError, match="reference"):
+        EvalConf(reference="middle")
+
+
 # ---------------------------------------------------------------- entry point and supplied tracks
 def test_main_writes_outputs(two_discs, tmp_path):
     path, _ = two_discs

@@ -2,10 +2,16 @@
 
 Ground truth: the `visibility.parquet` table of a synthetic twin (camera, frame, object_id,
 x, y, x0, y0, x1, y1, visible_fraction; centres and boxes in distorted pixels, COLMAP
-convention). For each frame, track points and ground-truth centres are matched one-to-one
-(Hungarian, distance cost, keeping the previous frame's pairs where they still fit, as in
-CLEAR-MOT) within a radius of max(`min_radius_px`, `radius_fraction` x the
-ground-truth box diagonal). Metrics:
+convention). The reference a track point is compared with is, by default
+(`reference="box"`), the centre of the object's visible extent in the image: the middle of
+the box (x0, y0)-(x1, y1) around its visible pixels. The projected object reference point
+(x, y) is not what an image-based tracker can see: a ship's reference point sits 0.5 m
+above the waterline while its visible hull, superstructure and mast extend about 4 m x size
+above that (up to ~20 px in the ship twins), and a half-occluded object's visible middle is
+not its 3D centre. `reference="point"` scores against (x, y) instead. For each frame,
+track points and ground-truth centres are matched one-to-one (Hungarian, distance cost,
+keeping the previous frame's pairs where they still fit, as in CLEAR-MOT) within a radius
+of max(`min_radius_px`, `radius_fraction` x the ground-truth box diagonal). Metrics:
 
 - recall: fraction of the ground-truth objects visible (visible_fraction >= `min_visible`)
   for at least `min_visible_s` seconds that are matched in at least `covered_fraction` of
@@ -41,6 +47,21 @@ class EvalConf:
     """Smallest matching radius, pixels."""
     radius_fraction: float = 0.5
     """Matching radius as a fraction of the ground-truth box diagonal."""
+    reference: str = "box"
+    """Ground-truth centre: "box" (middle of the visible extent, x0..x1, y0..y1) or "point"
+    (the projected 3D reference point x, y of the object)."""
+
+    def __post_init__(self) -> None:
+        if self.reference not in ("box", "point"):
+            raise ValueError(f"evaluation reference must be box or point, not {self.reference!r}")
+
+
+def reference_centres(gt: pd.DataFrame, reference: str = "box") -> np.ndarray:
+    """[N x 2] ground-truth centres (distorted px) of visibility rows: the middle of the
+    visible box ("box") or the projected reference point ("point")."""
+    if reference == "point":
+        return gt[["x", "y"]].to_numpy(float)
+    return np.column_stack([(gt.x0 + gt.x1).to_numpy(float) / 2, (gt.y0 + gt.y1).to_numpy(float) / 2])
 
 
 def match_frames(tracks: pd.DataFrame, gt: pd.DataFrame, conf: EvalConf = EvalConf()) -> pd.DataFrame:
@@ -52,7 +73,8 @@ def match_frames(tracks: pd.DataFrame, gt: pd.DataFrame, conf: EvalConf = EvalCo
         return out
     gt = gt[gt.visible_fraction > 0]
     diag = np.hypot(gt.x1 - gt.x0, gt.y1 - gt.y0)
-    gt = gt.assign(radius=np.maximum(conf.min_radius_px, conf.radius_fraction * diag))
+    c = reference_centres(gt, conf.reference)
+    gt = gt.assign(radius=np.maximum(conf.min_radius_px, conf.radius_fraction * diag), cx=c[:, 0], cy=c[:, 1])
     gt_by_frame = {f: g for f, g in gt.groupby("frame")}
     obj = out.object_id.to_numpy().copy()
     err = out.error.to_numpy().copy()
@@ -63,7 +85,7 @@ def match_frames(tracks: pd.DataFrame, gt: pd.DataFrame, conf: EvalConf = EvalCo
         g = gt_by_frame.get(f)
         if g is None:
             continue
-        gp = g[["x", "y"]].to_numpy()
+        gp = g[["cx", "cy"]].to_numpy()
         gid = g.object_id.to_numpy()
         d = np.linalg.norm(xy[idx][:, None] - gp[None], axis=2)
         ok_gate = d <= g.radius.to_numpy()[None]
