@@ -2,8 +2,9 @@
 
 Default tracker (presets "mog2", "knn"), per frame:
 1. decode (the luma plane straight from FFmpeg when it is one, else BGR -> grey);
-2. background subtraction (OpenCV MOG2 or KNN) on the frame downscaled by `scale`, after a
-   warm-up on median-cleaned frames (slow objects are not learnt as background);
+2. background subtraction (OpenCV MOG2 or KNN, learning at the constant rate 1 / history)
+   on the frame downscaled by `scale`, after a warm-up on median-cleaned copies of the first
+   frames, which are decoded once and then tracked (slow objects are not learnt as background);
 3. morphology (vertical-only closing joins a person's stacked parts but not neighbours;
    opening only where the warm-up shows speckle noise) and connected components -> blobs;
 4. each blob's centre and box refined at full resolution against a slowly updated
@@ -29,6 +30,7 @@ interleaved with the tracking so that info["fps_ratio"] compares like with like.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import queue
 import threading
@@ -61,7 +63,9 @@ class TrackerConf:
     """Interpolation of the downscaling: "area" (averages, least noise, slowest), "linear",
     "nearest" (fastest, full-res noise)."""
     history: int = 500
-    """Frames of history of the background model."""
+    """Frames of history of the background model: it learns at the constant rate 1 / history
+    (an object covering a pixel for more than about history / 10 frames starts to fade into
+    the background)."""
     var_threshold: float = 16.0
     """MOG2 squared Mahalanobis threshold (KNN: `dist2_threshold` below)."""
     dist2_threshold: float = 400.0
@@ -310,7 +314,9 @@ class Detector:
         if self.bg is None:
             self._set_bg(gray)
         small = self._small(gray)
-        mask = self.bs.apply(small, learningRate=-1 if learn else 0)
+        # constant rate 1 / history (OpenCV's -1 uses 1 / frames seen, i.e. fast at the start):
+        # a slow ship covering a pixel for hundreds of frames must not become background
+        mask = self.bs.apply(small, learningRate=1.0 / max(c.history, 1) if learn else 0)
         if c.detect_shadows:
             mask = cv2.threshold(mask, 200, 255, cv2.THRESH_BINARY)[1]
         if self.k_open is not None:
@@ -759,22 +765,22 @@ def _failed(reason: str, **info) -> tuple[pd.DataFrame, dict]:
     return empty_tracks(), {"status": "failed", "reason": reason, "n_tracks": 0} | info
 
 
-def _warm_frames(video: Path, n_warm: int, total: int) -> list[np.ndarray]:
-    """Grey copies of `n_warm` frames spread over the first 3 * n_warm frames."""
-    n = min(3 * n_warm, total) if total > 0 else 3 * n_warm
-    keep = set(np.linspace(0, max(n - 1, 0), max(n_warm, 1)).round().astype(int)) if n_warm else set()
-    cap = cv2.VideoCapture(str(video))
-    grays = []
-    try:
-        for k in range(n):
-            ok, img = cap.read() if k in keep else (cap.grab(), None)
-            if not ok:
-                break
-            if img is not None:
-                grays.append(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
-    finally:
-        cap.release()
-    return grays
+def _head_frames(frames, n_warm: int, frame_bytes: int, max_bytes: float = 256e6) -> list:
+    """The first 3 * n_warm frames of the iterator `frames` (fewer when they would need more
+    than max_bytes; fewer when the video is shorter)."""
+    n = min(3 * n_warm, max(n_warm, int(max_bytes // max(frame_bytes, 1))))
+    return list(itertools.islice(frames, n))
+
+
+def _warm_grays(head: list, n_warm: int, lut: np.ndarray | None, gray: bool) -> list[np.ndarray]:
+    """Full-range grey copies of `n_warm` frames spread over `head` (decoder luma mapped
+    through `lut` when given; BGR frames converted)."""
+    if not head or n_warm <= 0:
+        return []
+    keep = np.unique(np.linspace(0, len(head) - 1, min(n_warm, len(head))).round().astype(int))
+    if not gray:
+        return [cv2.cvtColor(head[k], cv2.COLOR_BGR2GRAY) for k in keep]
+    return [head[k] if lut is None else cv2.LUT(head[k], lut) for k in keep]
 
 
 class DecodeProbe:
@@ -906,25 +912,26 @@ def track_video(
     if 0 < vi["frames"] < conf.min_frames:
         return _failed(f"{video}: only {vi['frames']} frames; tracking needs at least {conf.min_frames}", **base)
     t0, c0 = time.perf_counter(), time.process_time()  # tracking: all but the decode-only probe
-    warm = _warm_frames(video, conf.warmup_frames, vi["frames"])
     det = Detector(conf, vi["width"], vi["height"])
     mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" else None
     use_gray = mapping is not None
     if use_gray:
         det.set_input_mapping(*mapping)
     base["decoded_as"] = "luma" if use_gray else "bgr"
-    det.warmup(warm)
+    frames = read_frames(video, use_gray, conf.reader_thread)
+    # warm-up frames come from the one decoding pass: the first ones are kept and tracked after
+    head = _head_frames(frames, conf.warmup_frames, vi["width"] * vi["height"] * (1 if use_gray else 3))
+    det.warmup(_warm_grays(head, conf.warmup_frames, det.lut if use_gray else None, use_gray))
     base |= {"open_px_used": det.open_px, "speck_fraction": det.speck_fraction}
     mt = MultiTracker(conf) if conf.method != "csrt" else None
     cs = CsrtTracks(conf) if conf.method == "csrt" else None
     n_det = 0
     bar = tqdm(total=vi["frames"] or None, disable=not progress, unit="frame", desc=f"track {video.name}")
     j = 0
-    frames = read_frames(video, use_gray, conf.reader_thread)
     probe = DecodeProbe(video, conf.decode_probe_frames)
     chunk = 25
     try:
-        for img in frames:
+        for img in itertools.chain(head, frames):
             if j % chunk == 0:
                 probe.run(chunk)
             if img.shape[0] != vi["height"] or img.shape[1] != vi["width"]:
@@ -937,6 +944,8 @@ def track_video(
                 dets = det.detect(gray)[:, :4] if j % conf.csrt_detect_every == 0 else None
                 cs.step(j, img, dets)
             n_det += 0 if dets is None else len(dets)
+            if j < len(head):
+                head[j] = None  # free the buffered frame
             j += 1
             bar.update()
     finally:
