@@ -104,7 +104,7 @@ class TrackerConf:
     """Full-res refinement threshold in robust noise sigmas of the background difference."""
     refine_min_diff: float = 10.0
     """Lower bound of the refinement threshold, grey levels."""
-    bg_update_every: int = 5
+    bg_update_every: int = 10
     """Update the full-res background every this many frames (masked running average)."""
     bg_alpha: float = 0.05
     """Running-average rate of the full-res background update."""
