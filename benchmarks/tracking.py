@@ -5,10 +5,11 @@
 
 For every twin in --twins-dir (videos <cam>.mp4, ground_truth/visibility.parquet and
 cameras.json, as written by webcam3d.synth) and each camera: tracks matched to the
-ground-truth projected centres (webcam3d.evaluation.tracking): recall of objects visible
->= 2 s, precision (points), track precision, median centre error, identity switches per
-ground-truth track, frames/s achieved and its ratio to the decode-only frame rate of the
-same video measured in the same run (all frames decoded once without processing). Then
+ground truth (webcam3d.evaluation.tracking; reference: the middle of each object's visible
+extent, median_error_point_px: the error against the projected 3D reference point
+instead): recall of objects visible >= 2 s, precision (points), track precision, median
+centre error, identity switches per ground-truth track, frames/s achieved and its ratio to
+the decode-only frame rate of the same video measured in the same run (all frames decoded once without processing). Then
 ../shared/data/real/opencv_samples/vtest.avi: tracks drawn on the background (PNG) and the
 count of tracks longer than 2 s. Tables go to stdout and to --out (Markdown + CSV).
 Missing twins are listed, not faked: generate them with `snakemake --cores 2 results/all_datasets`.
@@ -30,7 +31,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "src"))
 
 from webcam3d import io  # noqa: E402
-from webcam3d.evaluation.tracking import TARGETS, evaluate, meets_targets  # noqa: E402
+from webcam3d.evaluation.tracking import TARGETS, EvalConf, evaluate, meets_targets  # noqa: E402
 from webcam3d.tracking import draw_tracks, make_conf, track_video  # noqa: E402
 
 TWINS = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
@@ -82,7 +83,10 @@ def bench_twin(tdir: Path, cfg: dict, overrides: dict) -> list[dict]:
         conf = camera_conf(cfg, tdir.name, cam, overrides)
         tracks, info = track_video(video, conf, progress=False, fps=fps)
         m = evaluate(tracks, vis[vis.camera == cam], fps)
+        # the same tracks against the projected 3D reference point (ships: the waterline)
+        m_point = evaluate(tracks, vis[vis.camera == cam], fps, EvalConf(reference="point"))
         row = {"twin": tdir.name, "camera": cam, "status": info["status"]} | m
+        row["median_error_point_px"] = m_point["median_error_px"]
         row |= {k: info.get(k, float("nan")) for k in ("fps", "decode_fps", "fps_ratio", "cpu_ratio", "frames_processed")}
         row["width"], row["height"] = cams[cam]["width"], cams[cam]["height"]
         row["reason"] = info.get("reason", "")
@@ -117,7 +121,7 @@ def bench_vtest(conf: dict, out: Path) -> dict:
 
 
 COLS = ["twin", "camera", "width", "height", "n_gt_evaluated", "recall", "precision", "track_precision",
-        "median_error_px", "id_switches_per_gt", "fps", "decode_fps", "fps_ratio", "cpu_ratio", "pass"]
+        "median_error_px", "median_error_point_px", "id_switches_per_gt", "fps", "decode_fps", "fps_ratio", "cpu_ratio", "pass"]
 
 
 def markdown(df: pd.DataFrame) -> str:

@@ -337,8 +337,9 @@ class Detector:
         dets[:, 2] = st[:, 2] * self.sx
         dets[:, 3] = st[:, 3] * self.sy
         if len(idx):  # appearance: mean full-range grey over each blob's low-res pixels
-            lab = labels.ravel()
-            dets[:, 4] = (np.bincount(lab, weights=small.ravel(), minlength=n) / np.maximum(stats[:, 4], 1))[idx]
+            fg = np.flatnonzero(labels)  # foreground only: a few % of the pixels
+            lab = labels.ravel()[fg]
+            dets[:, 4] = (np.bincount(lab, weights=small.ravel()[fg], minlength=n) / np.maximum(stats[:, 4], 1))[idx]
         if c.refine and len(idx):
             self._refine(gray, labels, idx, st, dets)
         if learn and c.bg_update_every > 0 and self.n % c.bg_update_every == 0:
