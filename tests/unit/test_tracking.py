@@ -52,7 +52,7 @@ def make_video(
     visible_fraction), centres in COLMAP convention (pixel centres at +0.5).
 
     objects: dicts with p0 (x, y at frame 0), v (px/frame), r (radius px), colour (grey
-    level), frames (first, last). occluder: x0, y0, x1, y1 of a static bar drawn over the
+    level), frames (first, last), optional bar (width, height: a box instead of a disc). occluder: x0, y0, x1, y1 of a static bar drawn over the
     objects. static_blob: x, y, r of a disc that appears two thirds of the way in and stays
     (a parked object)."""
     rng = np.random.default_rng(seed)
@@ -78,15 +78,20 @@ def make_video(
             x = o["p0"][0] + o["v"][0] * j
             y = o["p0"][1] + o["v"][1] * j
             r = o["r"]
-            if not (r < x < w - r and r < y < h - r):
+            hx, hy = (o["bar"][0] / 2, o["bar"][1] / 2) if "bar" in o else (r, r)
+            if not (hx < x < w - hx and hy < y < h - hy):
                 continue
-            cv2.circle(img, (round((x - 0.5) * S), round((y - 0.5) * S)), r * S, int(o["colour"]), -1, cv2.LINE_AA, 4)
+            if "bar" in o:  # a box of bar = (width, height) pixels centred on (x, y)
+                cv2.rectangle(img, (round((x - hx - 0.5) * S), round((y - hy - 0.5) * S)),
+                              (round((x + hx - 0.5) * S), round((y + hy - 0.5) * S)), int(o["colour"]), -1, cv2.LINE_AA, 4)
+            else:
+                cv2.circle(img, (round((x - 0.5) * S), round((y - 0.5) * S)), r * S, int(o["colour"]), -1, cv2.LINE_AA, 4)
             vis = 1.0
             if occluder is not None:
                 ox0, oy0, ox1, oy1 = occluder
-                if ox0 - r < x < ox1 + r and oy0 - r < y < oy1 + r:
+                if ox0 - hx < x < ox1 + hx and oy0 - hy < y < oy1 + hy:
                     vis = 0.0
-            gt.append((oid, j, x, y, x - r, y - r, x + r, y + r, vis))
+            gt.append((oid, j, x, y, x - hx, y - hy, x + hx, y + hy, vis))
         if occluder is not None:
             cv2.rectangle(img, occluder[:2], (occluder[2] - 1, occluder[3] - 1), 128, -1)
         noisy = np.clip(img + rng.normal(0, noise, img.shape), 0, 255).astype(np.uint8)
@@ -377,3 +382,20 @@ def test_config_schema_lists_every_option():
     schema = yaml.safe_load((REPO / "workflow/schemas/config.schema.yaml").read_text())
     keys = set(schema["definitions"]["tracking"]["properties"])
     assert keys == {f.name for f in fields(TrackerConf)} | {"preset"}
+
+
+def test_slow_long_object_is_not_learnt_into_the_background(tmp_path):
+    """A long bar crawling at 0.25 px/frame covers each pixel for ~200 frames. With a long
+    history the model learns at the constant rate 1/history from the first frame, so the
+    bar stays whole (OpenCV's default rate, 1/frames seen, absorbed its interior within the
+    first few hundred frames and left fragments); a short history absorbs it."""
+    p = tmp_path / "slow.mp4"
+    objs = [{"p0": (60.0, 80.0), "v": (0.25, 0.0), "r": 0, "colour": 230, "frames": (0, 299), "bar": (50, 6)}]
+    make_video(p, objects=objs, n_frames=300)
+    widths = {}
+    for history in (3000, 100):
+        tracks, info = track_video(p, FAST | {"history": history, "min_motion_px": 5.0}, progress=False)
+        late = tracks[(tracks.frame >= 250) & (tracks.score > 0)]
+        widths[history] = float(np.median(late.w)) if len(late) else 0.0
+    assert widths[3000] >= 45, widths
+    assert widths[100] < 35, widths
