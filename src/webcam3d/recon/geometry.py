@@ -62,7 +62,10 @@ def relative_pose(xa: Array, xb: Array, thr: float, estimator: str = "magsac", s
     if len(xa) < 8:
         raise ValueError(f"relative_pose: {len(xa)} correspondences, need at least 8")
     cv2.setRNGSeed(seed)
-    E, mask = cv2.findEssentialMat(xa, xb, np.eye(3), method=ESTIMATORS[estimator], prob=0.9999, threshold=thr)
+    try:
+        E, mask = cv2.findEssentialMat(xa, xb, np.eye(3), method=ESTIMATORS[estimator], prob=0.9999, threshold=thr)
+    except cv2.error as exc:  # degenerate input, e.g. zero parallax: the five-point polynomial vanishes
+        raise ValueError(f"relative_pose: degenerate correspondences (no parallax?): {exc.err}") from exc
     if E is None or mask is None:
         raise ValueError("relative_pose: no essential matrix found")
     E = E[:3]

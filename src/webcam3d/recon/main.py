@@ -13,6 +13,7 @@ import time
 from dataclasses import fields
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pandas as pd
 
@@ -54,6 +55,10 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
         log.warning("reconstruction failed: %s", exc)
         return None, {"status": "failed", "reason": str(exc), "setting": opts.setting,
                       "seconds": time.perf_counter() - t0}
+    except (cv2.error, np.linalg.LinAlgError, RuntimeError) as exc:  # numerics (OpenCV, GTSAM): fail this variant only
+        log.exception("reconstruction failed in the optimisation")
+        return None, {"status": "failed", "reason": f"numerical failure: {type(exc).__name__}: {exc}"[:300],
+                      "setting": opts.setting, "seconds": time.perf_counter() - t0}
     st = res.state
     cp_points: dict = {}
     metrics = {

@@ -138,3 +138,16 @@ def test_static_dynamic_setting_without_trajectories_is_not_ok(synth):
     res, m = run_variant(static_only, ReconOptions(setting="SD_sc"))
     assert res is not None and m["status"] == "unreliable" and "no associated trajectories" in m["reason"]
     assert variant_score(m) == (np.inf,)
+
+
+def test_zero_parallax_pair_fails_cleanly():
+    """Two cameras that see the same image (no parallax): OpenCV's five-point solver asserts;
+    relative_pose says why instead (found with two identical static videos, docs/bad_inputs.md)."""
+    from webcam3d.recon.geometry import relative_pose
+
+    x = np.random.default_rng(0).uniform(-0.5, 0.5, (40, 2))
+    for est in ("ransac", "magsac"):
+        try:
+            relative_pose(x, x.copy(), 1e-3, est)
+        except ValueError as exc:
+            assert "relative_pose" in str(exc)
