@@ -180,7 +180,7 @@ def drone(sync_mode: str, knot: float) -> pd.DataFrame:
         p = drone_problem(ds, prior, sync)
         opts = ReconOptions(setting="DO", knot_spacing_s=knot, f_prior_rel=0.05, k_prior=0.05,
                             gap_split_s=1.0, motion_sigma_rel=0.002, outlier_px=5.0, init_thr_px=3.0,
-                            ctrl_per_factor=24, max_iterations=30)
+                            max_iterations=30)
         t0 = time.perf_counter()
         res, m = run_variant(p, opts)
         wall = time.perf_counter() - t0

@@ -110,7 +110,7 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   ba_rounds: 3               # final BA + outlier rejection rounds
   max_iterations: 60         # Gauss-Newton iterations per BA
   rel_tol: 1.0e-4            # final BA stops when the error falls by less than this fraction
-  ctrl_per_factor: 24        # spline knot spans per spline-reprojection factor (vectorisation grain)
+  max_obs_per_span: 8        # spline observations kept per camera and knot span (evenly spaced); 0 = all
   sigma_px: 1.0              # observation noise
   loss: huber                # robust loss per observation: huber, cauchy, none
   loss_scale: 2.0            # robust loss scale (in sigmas)

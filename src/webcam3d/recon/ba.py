@@ -12,6 +12,7 @@ import numpy as np
 
 from webcam3d.camera import Pose
 from webcam3d.recon import factors as F
+from webcam3d.recon.batch import Batch, SplineRows, StaticRows
 from webcam3d.recon.problem import Problem, State
 from webcam3d.recon.spline import Spline, basis
 
@@ -31,8 +32,7 @@ class BAOptions:
     alpha_prior_rel: float = 0.01  # sigma of the alpha prior, fraction of alpha
     beta_prior_s: float = 2.0  # sigma of the beta prior (s)
     motion_sigma: float = 0.0  # sigma of control-point second differences (scene units); 0 = tiny default
-    static_chunk: int = 48
-    ctrl_per_factor: int = 24
+    max_obs_per_span: int = 8  # spline observations kept per camera and knot span (evenly spaced); 0 = all
     max_iterations: int = 60
     rel_tol: float = 1e-5  # stop when the error falls by less than this fraction
     fix_cameras: bool = False  # hold poses, intrinsics and sync (structure-only refinement)
@@ -53,6 +53,8 @@ class Graph:
     dynamic_factors: list[int]
     sync_cams: list[int]
     fixed_cameras: bool = False
+    batch: Batch | None = None
+    rest: gtsam.NonlinearFactorGraph | None = None
 
 
 def time_anchor(problem: Problem, state: State) -> int:
@@ -73,7 +75,12 @@ def spline_assignment(problem: Problem, state: State) -> tuple[Array, Array]:
 
 def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, int, float]) -> Graph:
     g = gtsam.NonlinearFactorGraph()
+    rest = gtsam.NonlinearFactorGraph()  # the factors outside the batch (priors), for fast errors
     v = gtsam.Values()
+
+    def add_rest(factor):
+        g.add(factor)
+        rest.add(factor)
     cams = sorted(state.poses)
     anchor, second, d0 = gauge
     tanchor = time_anchor(problem, state)
@@ -91,56 +98,46 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
         else:
             pp = opts.pp_prior_px if opts.pp_prior_px > 0 else PP_FIXED_PX
             sig = np.array([opts.f_prior_rel * i0[0], pp, pp, opts.k_prior])
-        g.add(gtsam.PriorFactorVector(F.intr_key(c), i0, gtsam.noiseModel.Diagonal.Sigmas(sig)))
+        add_rest(gtsam.PriorFactorVector(F.intr_key(c), i0, gtsam.noiseModel.Diagonal.Sigmas(sig)))
     if not opts.fix_cameras:
         P = state.poses[anchor]
-        g.add(gtsam.PriorFactorPose3(F.pose_key(anchor), gtsam.Pose3(gtsam.Rot3(P.R), P.t),
+        add_rest(gtsam.PriorFactorPose3(F.pose_key(anchor), gtsam.Pose3(gtsam.Rot3(P.R), P.t),
                                      gtsam.noiseModel.Isotropic.Sigma(6, GAUGE_SIGMA)))
-        g.add(F.scale_factor(second, state.poses[anchor].centre, d0, GAUGE_SIGMA * max(d0, 1e-9)))
+        add_rest(F.scale_factor(second, state.poses[anchor].centre, d0, GAUGE_SIGMA * max(d0, 1e-9)))
     for c in sync_cams:
         a, b = state.sync[c]
         v.insert(F.sync_key(c), np.array([a, b]))
         a0, b0 = problem.cams[c].alpha, problem.cams[c].beta
-        g.add(gtsam.PriorFactorVector(F.sync_key(c), np.array([a0, b0]),
+        add_rest(gtsam.PriorFactorVector(F.sync_key(c), np.array([a0, b0]),
                                       gtsam.noiseModel.Diagonal.Sigmas([opts.alpha_prior_rel * abs(a0), opts.beta_prior_s])))
 
     static_rows, static_factors = [], []
+    batch = Batch(opts.robust)
     if opts.use_static and len(problem.static):
         st = problem.static
         inl = state.static_inlier if state.static_inlier is not None else np.ones(len(st), bool)
         use = inl & np.isin(st.cam, cams) & np.isin(st.point_id, list(state.points))
         rows = np.flatnonzero(use)
-        by_point: dict[int, list[int]] = {}
-        for r in rows:
-            by_point.setdefault(int(st.point_id[r]), []).append(r)
-        by_sig: dict[tuple, list[int]] = {}
-        for p, rs in by_point.items():
-            sig = tuple(sorted(int(st.cam[r]) for r in rs))
-            if len(sig) >= 2 and len(set(sig)) == len(sig):
-                by_sig.setdefault(sig, []).append(p)
-        for p in state.points:
-            if p in by_point:
-                v.insert(F.point_key(p), np.asarray(state.points[p], float))
-        used_points = set()
-        for sig, pts in by_sig.items():
-            pts = sorted(pts)
-            for i in range(0, len(pts), opts.static_chunk):
-                chunk = pts[i : i + opts.static_chunk]
-                obs = np.zeros((len(sig), len(chunk), 2))
-                order = np.zeros((len(sig), len(chunk)), np.int64)
-                for j, p in enumerate(chunk):
-                    for r in by_point[p]:
-                        ci = sig.index(int(st.cam[r]))
-                        obs[ci, j] = st.uv[r]
-                        order[ci, j] = r
-                static_factors.append(g.size())
-                g.add(F.static_factor(list(sig), chunk, obs, opts.robust))
-                static_rows.append(order.ravel())
-                used_points.update(chunk)
-        # points without a complete factor (single view left) are removed from the values
-        for p in list(by_point):
-            if p not in used_points:
-                v.erase(F.point_key(p))
+        # a point needs two distinct cameras; a camera seeing it twice keeps neither (conflict)
+        pid, cam = st.point_id[rows], st.cam[rows]
+        pair_u, pair_n = np.unique(np.stack([pid, cam], 1), axis=0, return_counts=True)
+        conflict = set(pair_u[pair_n > 1, 0].tolist())
+        views = np.bincount(pair_u[:, 0], minlength=int(st.point_id.max()) + 1)
+        ok = (views[pid] >= 2) & ~np.isin(pid, list(conflict))
+        rows = rows[ok]
+        rows = rows[np.lexsort((st.cam[rows], st.point_id[rows]))]
+        pids = st.point_id[rows]
+        starts = np.flatnonzero(np.r_[True, pids[1:] != pids[:-1]])
+        ends = np.r_[starts[1:], len(rows)]
+        view = np.arange(len(rows)) - np.repeat(starts, ends - starts)
+        keys = np.array([F.point_key(int(p)) for p in pids], np.int64)
+        batch.static = StaticRows(st.cam[rows].astype(np.int64), keys, st.uv[rows], view)
+        for a, b in zip(starts.tolist(), ends.tolist()):
+            p = int(pids[a])
+            v.insert(F.point_key(p), np.asarray(state.points[p], float))
+            static_factors.append(g.size())
+            g.add(F.static_factor(st.cam[rows[a:b]].tolist(), [p], st.uv[rows[a:b]][:, None], opts.robust, batch, (a, b)))
+        static_rows = [rows]
 
     dynamic_rows, dynamic_factors = [], []
     if opts.use_dynamic and len(problem.dynamic) and state.splines:
@@ -148,36 +145,65 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
         sid, t = spline_assignment(problem, state)
         inl = state.dynamic_inlier if state.dynamic_inlier is not None else np.ones(len(dyn), bool)
         use = inl & (sid >= 0) & np.isin(dyn.cam, cams)
+        cols = {k: [] for k in ("cam", "frame", "uv", "t0", "h", "n", "first", "m", "off")}
+        ctrl_keys: list[int] = []
+        segs = []
         for s, sp in state.splines.items():
             ms = use & (sid == s)
-            if ms.sum() < 6 or len(np.unique(dyn.cam[ms])) < 1:
+            if ms.sum() < 6:
                 continue  # unobserved spline: left out of this graph
+            off = len(ctrl_keys)
             for j in range(sp.n):
                 v.insert(F.ctrl_key(s, j), sp.ctrl[j])
-            u = np.floor((t[ms] - sp.t0) / sp.h).clip(0, sp.n - 4).astype(int)
-            chunk = u // opts.ctrl_per_factor
+                ctrl_keys.append(F.ctrl_key(s, j))
             rows_s = np.flatnonzero(ms)
+            span = np.floor((t[rows_s] - sp.t0) / sp.h).clip(0, sp.n - 4).astype(int)
             for c in cams:
-                for ch in np.unique(chunk[dyn.cam[rows_s] == c]):
-                    rows = rows_s[(dyn.cam[rows_s] == c) & (chunk == ch)]
-                    first = max(0, ch * opts.ctrl_per_factor - 1)
-                    last = min(sp.n - 1, ch * opts.ctrl_per_factor + opts.ctrl_per_factor + 3)
-                    seg = F.SplineSegment(cam=c, spline=s, first=first, m=last - first + 1, t0=sp.t0, h=sp.h, n=sp.n,
-                                          frames=dyn.frame[rows].astype(float), obs=dyn.uv[rows],
-                                          sync=None if c in sync_cams else tuple(state.sync[c]),
-                                          camera=(state.poses[c].R, state.poses[c].t, np.asarray(state.intr[c], float))
-                                          if opts.fix_cameras else None)
-                    dynamic_factors.append(g.size())
-                    g.add(F.spline_factor(seg, opts.robust))
-                    dynamic_rows.append(rows)
+                mc = dyn.cam[rows_s] == c
+                for u in np.unique(span[mc]):
+                    rows = rows_s[mc & (span == u)]
+                    if opts.max_obs_per_span and len(rows) > opts.max_obs_per_span:
+                        rows = rows[np.argsort(dyn.frame[rows])]
+                        rows = rows[np.round(np.linspace(0, len(rows) - 1, opts.max_obs_per_span)).astype(int)]
+                    # the span's control points plus one span either side: sync may move times
+                    first = max(0, int(u) - 1)
+                    last = min(sp.n - 1, int(u) + 4)
+                    segs.append((F.SplineSegment(cam=c, spline=s, first=first, m=last - first + 1, t0=sp.t0, h=sp.h,
+                                                 n=sp.n, frames=dyn.frame[rows].astype(float), obs=dyn.uv[rows],
+                                                 sync=None if c in sync_cams else tuple(state.sync[c]),
+                                                 camera=(state.poses[c].R, state.poses[c].t,
+                                                         np.asarray(state.intr[c], float)) if opts.fix_cameras else None),
+                                 rows, off))
             # motion prior in overlapping chunks
             w = 1.0 / max(opts.motion_sigma, 1e-9) if opts.motion_sigma > 0 else 1e-3
             step = 10
             for first in range(0, sp.n - 2, step):
                 m = min(step + 2, sp.n - first)
                 if m >= 3:
-                    g.add(F.motion_prior_factor(s, first, m, w))
-    return Graph(g, v, static_rows, dynamic_rows, static_factors, dynamic_factors, sync_cams, opts.fix_cameras)
+                    add_rest(F.motion_prior_factor(s, first, m, w))
+        if segs:
+            start = 0
+            for seg, rows, off in segs:
+                nr = len(rows)
+                cols["cam"].append(np.full(nr, seg.cam))
+                cols["frame"].append(seg.frames)
+                cols["uv"].append(seg.obs)
+                for k, val in (("t0", seg.t0), ("h", seg.h), ("n", seg.n), ("first", seg.first), ("m", seg.m), ("off", off)):
+                    cols[k].append(np.full(nr, val))
+                dynamic_factors.append(g.size())
+                g.add(F.spline_factor(seg, opts.robust, batch, (start, start + nr)))
+                dynamic_rows.append(rows)
+                start += nr
+            cat = {k: np.concatenate(x) for k, x in cols.items()}
+            batch.spline = SplineRows(
+                cam=cat["cam"].astype(np.int64), frame=cat["frame"], uv=cat["uv"], t0=cat["t0"], h=cat["h"],
+                n=cat["n"].astype(np.int64), win_first=cat["first"].astype(np.int64), win_m=cat["m"].astype(np.int64),
+                ctrl_off=cat["off"].astype(np.int64), ctrl_keys=ctrl_keys,
+                sync_var={c: c in sync_cams for c in cams}, fixed_sync={c: tuple(state.sync[c]) for c in cams},
+                fixed_cam={c: (state.poses[c].R, state.poses[c].t, np.asarray(state.intr[c], float)) for c in cams}
+                if opts.fix_cameras else {},
+                m_max=int(cat["m"].max()))
+    return Graph(g, v, static_rows, dynamic_rows, static_factors, dynamic_factors, sync_cams, opts.fix_cameras, batch, rest)
 
 
 def _read_back(problem: Problem, state: State, G: Graph, res: gtsam.Values) -> State:
@@ -227,69 +253,113 @@ def residuals(problem: Problem, state: State) -> tuple[Array, Array]:
     return es, ed
 
 
-def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, max_iterations: int,
-                 rel_tol: float = 1e-6) -> tuple[gtsam.Values, int, bool]:
-    """Gauss-Newton with backtracking (step halving) on the total error.
+def _damping(lin: gtsam.GaussianFactorGraph, dims: dict[int, list[int]], diag: dict[int, Array], lam: float,
+             floor: float) -> gtsam.GaussianFactorGraph:
+    """lin plus Marquardt damping lam * diag(J^T J) (floored) on every variable; dims maps a
+    dimension to the keys of that dimension, damped three per factor (fewer Python-built
+    factors)."""
+    damped = lin.clone()
+    for dim, keys in dims.items():
+        D = np.array([diag[k] if k in diag else np.zeros(dim) for k in keys]).reshape(-1, dim)
+        D = np.sqrt(lam * np.maximum(D, floor))
+        for i in range(0, len(keys), 3):
+            n = min(3, len(keys) - i)
+            A = np.zeros((n, n * dim, dim))
+            for j in range(n):
+                A[j, j * dim + np.arange(dim), np.arange(dim)] = D[i + j]
+            if n == 3:
+                f = gtsam.JacobianFactor(keys[i], A[0], keys[i + 1], A[1], keys[i + 2], A[2], np.zeros(3 * dim), _UNIT[3 * dim])
+            elif n == 2:
+                f = gtsam.JacobianFactor(keys[i], A[0], keys[i + 1], A[1], np.zeros(2 * dim), _UNIT[2 * dim])
+            else:
+                f = gtsam.JacobianFactor(keys[i], A[0], np.zeros(dim), _UNIT[dim])
+            damped.add(f)
+    return damped
 
-    GTSAM's LM creeps along the curved valleys of these problems (focal vs depth, spline time
-    vs sync); plain GN steps with a line search converge in a few iterations. Returns
-    (values, iterations, converged); not converged means no step could reduce the error.
+
+_UNIT = {d: gtsam.noiseModel.Unit.Create(d) for d in range(1, 19)}
+
+
+def _value_vector(values: gtsam.Values, k: int) -> Array:
+    c = chr(gtsam.Symbol(k).chr())
+    return values.atPoint3(k) if c in "pc" else values.atVector(k)
+
+
+def _evaluate(G: "Graph", values: gtsam.Values, jac: bool) -> float:
+    """Arm G's batch at `values` and return the graph error there (= G.graph.error(values))."""
+    G.batch.evaluate(values, jac)
+    return G.batch.error() + G.rest.error(values)
+
+
+def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, rel_tol: float = 1e-4,
+                        lam0: float = 1e-4) -> tuple[gtsam.Values, int, bool]:
+    """Levenberg-Marquardt (Marquardt scaling, Nielsen's damping update) with the batched
+    linearisation of `G.batch` and GTSAM's sparse elimination, cameras eliminated last (a
+    Schur complement on the cameras).
+
+    Stops when an accepted step lowers the error by less than rel_tol (relative), when no
+    damping gives a lower error, or after max_iterations linearisations. Returns (values,
+    iterations, converged).
     """
-    err = graph.error(values)
-    # cameras (pose, intrinsics, sync) eliminated last: structure first, as a Schur complement
+    graph = G.graph
+    err = _evaluate(G, values, False)
     last = [k for k in values.keys() if chr(gtsam.Symbol(k).chr()) in "xks"]
+    dims: dict[int, list[int]] = {}
+    for k in values.keys():
+        dims.setdefault(6 if chr(gtsam.Symbol(k).chr()) == "x" else len(np.atleast_1d(_value_vector(values, k))), []).append(k)
     ordering = None
+    lam, nu = lam0, 2.0
     for it in range(1, max_iterations + 1):
-        try:
-            lin = graph.linearize(values)
-            if ordering is None:
-                ordering = gtsam.Ordering.ColamdConstrainedLastGaussianFactorGraph(lin, last)
-            delta = lin.optimize(ordering)
-        except RuntimeError as exc:  # indeterminant linear system
-            log.warning("Gauss-Newton: %s", exc)
-            return values, it, False
-        step, accepted = 1.0, False
-        for _ in range(10):
-            cand = values.retract(delta if step == 1.0 else delta.scale(step))
-            e = graph.error(cand)
-            if np.isfinite(e) and e <= err:
+        _evaluate(G, values, True)
+        lin = graph.linearize(values)
+        if ordering is None:
+            ordering = gtsam.Ordering.ColamdConstrainedLastGaussianFactorGraph(lin, last) if last \
+                else gtsam.Ordering.ColamdGaussianFactorGraph(lin)
+        diag = G.batch.diag
+        floor = 1e-9 * max(G.batch.diag_max, 1.0)
+        accepted = False
+        for _ in range(12):
+            try:
+                delta = _damping(lin, dims, diag, lam, floor).optimize(ordering)
+            except RuntimeError as exc:  # indeterminant linear system: more damping
+                log.debug("LM %d: %s", it, exc)
+                lam, nu = lam * nu, nu * 2
+                continue
+            pred = err - lin.error(delta)
+            cand = values.retract(delta)
+            e = _evaluate(G, cand, False)
+            rho = (err - e) / pred if pred > 0 else -1.0
+            if np.isfinite(e) and e < err and rho > 0:
+                lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                nu = 2.0
                 accepted = True
                 break
-            step *= 0.5
+            lam, nu = lam * nu, nu * 2
         if not accepted:
+            _evaluate(G, values, False)
             return values, it, True
-        if step < 0.2:
-            # the linear model is poor here (strong nonlinearity): let LM take over
-            log.debug("GN %d: step %.3g, handing over to Levenberg-Marquardt", it, step)
-            return cand, it, False
         rel = (err - e) / max(err, 1e-300)
-        log.debug("GN %d: error %.6g -> %.6g (step %.3g)", it, err, e, step)
+        log.debug("LM %d: error %.6g -> %.6g (lambda %.3g)", it, err, e, lam)
         values, err = cand, e
         if rel < rel_tol:
             return values, it, True
-    return values, max_iterations, True
+    return values, max_iterations, False
 
 
 def optimise(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, int, float]) -> tuple[State, dict]:
     """One optimisation of the whole graph; returns the new state and a summary."""
     t_start = time.perf_counter()
     G = build_graph(problem, state, opts, gauge)
-    err0 = G.graph.error(G.values)
-    res, iters, ok = gauss_newton(G.graph, G.values, opts.max_iterations, opts.rel_tol)
-    method = "gauss-newton"
-    if not ok and iters < opts.max_iterations:
-        params = gtsam.LevenbergMarquardtParams()
-        params.setMaxIterations(opts.max_iterations - iters)
-        params.setRelativeErrorTol(opts.rel_tol)
-        params.setDiagonalDamping(True)
-        lm = gtsam.LevenbergMarquardtOptimizer(G.graph, res, params)
-        res = lm.optimize()
-        iters, method = iters + lm.iterations(), "gauss-newton + levenberg-marquardt"
-    info = {"error_before": err0, "error_after": G.graph.error(res), "iterations": iters, "method": method,
-            "factors": G.graph.size(), "seconds": time.perf_counter() - t_start,
-            "static_factors": len(G.static_factors), "spline_factors": len(G.dynamic_factors)}
-    log.info("BA: %d factors, error %.4g -> %.4g in %d %s iterations, %.2f s", info["factors"], err0,
-             info["error_after"], iters, method, info["seconds"])
+    t_build = time.perf_counter() - t_start
+    err0 = _evaluate(G, G.values, False)
+    res, iters, ok = levenberg_marquardt(G, G.values, opts.max_iterations, opts.rel_tol)
+    info = {"error_before": err0, "error_after": _evaluate(G, res, False), "iterations": iters,
+            "method": "levenberg-marquardt", "converged": ok,
+            "factors": G.graph.size(), "seconds": time.perf_counter() - t_start, "build_seconds": t_build,
+            "static_factors": len(G.static_factors), "spline_factors": len(G.dynamic_factors),
+            "spline_observations": int(sum(len(r) for r in G.dynamic_rows))}
+    log.info("BA: %d factors (%d static, %d spline), error %.4g -> %.4g in %d LM iterations, %.2f s", info["factors"],
+             info["static_factors"], info["spline_factors"], err0, info["error_after"], iters, info["seconds"])
     new = _read_back(problem, state, G, res)
     new._graph = G  # kept for marginals
     new._result = res
@@ -327,6 +397,7 @@ def marginal_covariances(state: State) -> dict[str, Array]:
         return {}
     out = {}
     try:
+        _evaluate(G, res, True)
         M = gtsam.Marginals(G.graph, res)
         for c in state.poses if not G.fixed_cameras else []:
             out[f"pose_{c}"] = M.marginalCovariance(F.pose_key(c))

@@ -184,13 +184,29 @@ def _static_error(cams: list[int], obs: Array, rob: Robust, this, values, H):
     return err.ravel()
 
 
-def static_factor(cams: list[int], point_ids: list[int], obs: Array, rob: Robust) -> gtsam.CustomFactor:
-    """One factor for points `point_ids` (P) all observed in cameras `cams` (C); obs [C x P x 2]."""
+def _static_batched(batch, rows: tuple[int, int], cams, obs, rob, this, values, H):
+    if batch.ready(values, H):
+        return batch.static_slice(rows[0], rows[1], H)
+    return _static_error(cams, obs, rob, this, values, H)
+
+
+def static_factor(cams: list[int], point_ids: list[int], obs: Array, rob: Robust, batch=None,
+                  rows: tuple[int, int] | None = None) -> gtsam.CustomFactor:
+    """One factor for points `point_ids` (P) all observed in cameras `cams` (C); obs [C x P x 2].
+
+    With `batch` (a `webcam3d.recon.batch.Batch`; one point only) the factor reads its
+    residual and Jacobians from the batch's static rows a .. b-1 (its C views, in `cams`
+    order) when the batch was evaluated at the Values being linearised, and computes them
+    itself otherwise."""
     obs = np.asarray(obs, float)
     if obs.shape != (len(cams), len(point_ids), 2):
         raise ValueError(f"static_factor: obs shape {obs.shape} != {(len(cams), len(point_ids), 2)}")
     keys = [k for c in cams for k in (pose_key(c), intr_key(c))] + [point_key(p) for p in point_ids]
     noise = gtsam.noiseModel.Unit.Create(obs.size)
+    if batch is not None:
+        if obs.shape[1] != 1 or rows is None or rows[1] - rows[0] != len(cams):
+            raise ValueError("static_factor: a batched factor holds one point and its C batch rows")
+        return gtsam.CustomFactor(noise, keys, partial(_static_batched, batch, tuple(rows), list(cams), obs, rob))
     return gtsam.CustomFactor(noise, keys, partial(_static_error, list(cams), obs, rob))
 
 
@@ -270,12 +286,24 @@ def _spline_error(seg: SplineSegment, rob: Robust, this, values, H):
     return err.ravel()
 
 
-def spline_factor(seg: SplineSegment, rob: Robust) -> gtsam.CustomFactor:
+def _spline_batched(batch, rows: tuple[int, int], seg: SplineSegment, rob: Robust, this, values, H):
+    if batch.ready(values, H):
+        return batch.spline_slice(rows[0], rows[1], seg.m, seg.camera is None, seg.sync is None, H)
+    return _spline_error(seg, rob, this, values, H)
+
+
+def spline_factor(seg: SplineSegment, rob: Robust, batch=None, rows: tuple[int, int] | None = None) -> gtsam.CustomFactor:
+    """Spline reprojection of seg's observations. With `batch`, rows (a, b) of its spline rows
+    are this factor's observations (see static_factor)."""
     keys = [pose_key(seg.cam), intr_key(seg.cam)] if seg.camera is None else []
     if seg.sync is None:
         keys.append(sync_key(seg.cam))
     keys += [ctrl_key(seg.spline, seg.first + i) for i in range(seg.m)]
     noise = gtsam.noiseModel.Unit.Create(2 * len(seg.frames))
+    if batch is not None:
+        if rows is None or rows[1] - rows[0] != len(seg.frames):
+            raise ValueError("spline_factor: a batched factor needs its rows (a, b) with b - a observations")
+        return gtsam.CustomFactor(noise, keys, partial(_spline_batched, batch, rows, seg, rob))
     return gtsam.CustomFactor(noise, keys, partial(_spline_error, seg, rob))
 
 

@@ -47,7 +47,7 @@ class ReconOptions:
     ba_rounds: int = 3
     max_iterations: int = 60
     rel_tol: float = 1e-4
-    ctrl_per_factor: int = 24
+    max_obs_per_span: int = 8
     sigma_px: float = 1.0
     loss: str = "huber"
     loss_scale: float = 2.0
@@ -68,7 +68,7 @@ class ReconOptions:
         s, d, y = self.flags
         base = dict(use_static=s, use_dynamic=d, optimise_sync=y, robust=Robust(self.sigma_px, self.loss, self.loss_scale),
                     f_prior_rel=self.f_prior_rel, k_prior=self.k_prior, pp_prior_px=self.pp_prior_px,
-                    max_iterations=self.max_iterations, rel_tol=self.rel_tol, ctrl_per_factor=self.ctrl_per_factor)
+                    max_iterations=self.max_iterations, rel_tol=self.rel_tol, max_obs_per_span=self.max_obs_per_span)
         base.update(kw)
         return BAOptions(**base)
 

@@ -141,3 +141,48 @@ def test_spline_basis_and_fit():
     np.testing.assert_allclose(dB.sum(1), 0.0, atol=1e-12)
     with pytest.raises(ValueError):
         fit_spline(t[:1], X[:1], h=0.25)
+
+
+def test_batched_factors_match_direct_path():
+    """Factors fed by a Batch give the same errors and Jacobians as their own direct path,
+    and fall back to it for any other Values."""
+    from webcam3d.recon.batch import Batch, SplineRows, StaticRows
+
+    rng = np.random.default_rng(4)
+    v = _values(rng, npts=3, nctrl=12)
+    rob = F.Robust(1.0, "huber", 5.0)
+    batch = Batch(rob)
+    # static: point 0 in cams 0, 1; point 1 in cam 1 only; point 2 in cams 0, 1
+    cams = [[0, 1], [1], [0, 1]]
+    rows, uv, view, keys = [], [], [], []
+    for p, cs in enumerate(cams):
+        for j, c in enumerate(cs):
+            rows.append(c), view.append(j), keys.append(F.point_key(p)), uv.append(rng.normal([320, 240], 40))
+    batch.static = StaticRows(np.array(rows), np.array(keys), np.array(uv), np.array(view))
+    starts = np.r_[0, np.cumsum([len(c) for c in cams])]
+    obs = np.array(uv)
+    stat = [(F.static_factor(cs, [p], obs[starts[p]:starts[p + 1], None], rob, batch, (starts[p], starts[p + 1])),
+             F.static_factor(cs, [p], obs[starts[p]:starts[p + 1], None], rob)) for p, cs in enumerate(cams)]
+    frames = np.arange(10, 40, 2.0)
+    seg = F.SplineSegment(cam=1, spline=0, first=2, m=6, t0=0.0, h=0.5, n=12, frames=frames,
+                          obs=rng.normal([320, 240], 30, (len(frames), 2)), sync=None)
+    N = len(frames)
+    batch.spline = SplineRows(cam=np.full(N, 1), frame=frames, uv=seg.obs, t0=np.zeros(N), h=np.full(N, 0.5),
+                              n=np.full(N, 12), win_first=np.full(N, 2), win_m=np.full(N, 6), ctrl_off=np.zeros(N, int),
+                              ctrl_keys=[F.ctrl_key(0, j) for j in range(12)], sync_var={1: True}, fixed_sync={})
+    spl = [(F.spline_factor(seg, rob, batch, (0, N)), F.spline_factor(seg, rob))]
+    batch.evaluate(v, jac=True)
+    for fb, fd in stat + spl:
+        np.testing.assert_allclose(fb.unwhitenedError(v), fd.unwhitenedError(v), rtol=1e-12, atol=1e-9)
+        for a, b in zip(analytic_jacobians(fb, v), analytic_jacobians(fd, v)):
+            np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-9)
+    g = gtsam.NonlinearFactorGraph()
+    for fb, _ in stat + spl:
+        g.add(fb)
+    assert abs(batch.error() - g.error(v)) < 1e-9 * max(1.0, g.error(v))
+    # another Values: the batch is not used (direct path), results still right
+    w = gtsam.Values(v)
+    w.update(F.point_key(0), v.atPoint3(F.point_key(0)) + 0.1)
+    fb, fd = stat[0]
+    assert not np.allclose(fb.unwhitenedError(w), fb.unwhitenedError(v))
+    np.testing.assert_allclose(fb.unwhitenedError(w), fd.unwhitenedError(w))
