@@ -33,6 +33,7 @@ class BAOptions:
     beta_prior_s: float = 2.0  # sigma of the beta prior (s)
     motion_sigma: float = 0.0  # sigma of control-point second differences (scene units); 0 = tiny default
     max_obs_per_span: int = 8  # spline observations kept per camera and knot span (evenly spaced); 0 = all
+    spans_per_factor: int = 2  # knot spans per spline factor (vectorisation grain; 1 keeps the exact sparsity)
     max_iterations: int = 60
     rel_tol: float = 1e-5  # stop when the error falls by less than this fraction
     fix_cameras: bool = False  # hold poses, intrinsics and sync (structure-only refinement)
@@ -145,9 +146,11 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
         sid, t = spline_assignment(problem, state)
         inl = state.dynamic_inlier if state.dynamic_inlier is not None else np.ones(len(dyn), bool)
         use = inl & (sid >= 0) & np.isin(dyn.cam, cams)
-        cols = {k: [] for k in ("cam", "frame", "uv", "t0", "h", "n", "first", "m", "off")}
+        fixed = {c: (state.poses[c].R, state.poses[c].t, np.asarray(state.intr[c], float)) for c in cams}
         ctrl_keys: list[int] = []
-        segs = []
+        segs = []  # (segment, rows, ctrl offset)
+        per = max(1, opts.spans_per_factor)
+        cap = opts.max_obs_per_span * per
         for s, sp in state.splines.items():
             ms = use & (sid == s)
             if ms.sum() < 6:
@@ -157,23 +160,23 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
                 v.insert(F.ctrl_key(s, j), sp.ctrl[j])
                 ctrl_keys.append(F.ctrl_key(s, j))
             rows_s = np.flatnonzero(ms)
-            span = np.floor((t[rows_s] - sp.t0) / sp.h).clip(0, sp.n - 4).astype(int)
-            for c in cams:
-                mc = dyn.cam[rows_s] == c
-                for u in np.unique(span[mc]):
-                    rows = rows_s[mc & (span == u)]
-                    if opts.max_obs_per_span and len(rows) > opts.max_obs_per_span:
-                        rows = rows[np.argsort(dyn.frame[rows])]
-                        rows = rows[np.round(np.linspace(0, len(rows) - 1, opts.max_obs_per_span)).astype(int)]
-                    # the span's control points plus one span either side: sync may move times
-                    first = max(0, int(u) - 1)
-                    last = min(sp.n - 1, int(u) + 4)
-                    segs.append((F.SplineSegment(cam=c, spline=s, first=first, m=last - first + 1, t0=sp.t0, h=sp.h,
-                                                 n=sp.n, frames=dyn.frame[rows].astype(float), obs=dyn.uv[rows],
-                                                 sync=None if c in sync_cams else tuple(state.sync[c]),
-                                                 camera=(state.poses[c].R, state.poses[c].t,
-                                                         np.asarray(state.intr[c], float)) if opts.fix_cameras else None),
-                                 rows, off))
+            grp = np.floor((t[rows_s] - sp.t0) / sp.h).clip(0, sp.n - 4).astype(int) // per
+            order = np.lexsort((dyn.frame[rows_s], grp, dyn.cam[rows_s]))
+            rows_s, grp = rows_s[order], grp[order]
+            cam_s = dyn.cam[rows_s]
+            cut = np.flatnonzero((cam_s[1:] != cam_s[:-1]) | (grp[1:] != grp[:-1])) + 1
+            for a, b in zip(np.r_[0, cut].tolist(), np.r_[cut, len(rows_s)].tolist()):
+                rows = rows_s[a:b]
+                if cap and len(rows) > cap:  # evenly spaced in time (rows are sorted by frame)
+                    rows = rows[np.round(np.linspace(0, len(rows) - 1, cap)).astype(int)]
+                c, u = int(cam_s[a]), int(grp[a]) * per
+                # the spans' control points plus one span either side: sync may move times
+                first = max(0, u - 1)
+                last = min(sp.n - 1, u + per + 3)
+                segs.append((F.SplineSegment(cam=c, spline=s, first=first, m=last - first + 1, t0=sp.t0, h=sp.h,
+                                             n=sp.n, frames=dyn.frame[rows].astype(float), obs=dyn.uv[rows],
+                                             sync=None if c in sync_cams else tuple(state.sync[c]),
+                                             camera=fixed[c] if opts.fix_cameras else None), rows, off))
             # motion prior in overlapping chunks
             w = 1.0 / max(opts.motion_sigma, 1e-9) if opts.motion_sigma > 0 else 1e-3
             step = 10
@@ -182,27 +185,24 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
                 if m >= 3:
                     add_rest(F.motion_prior_factor(s, first, m, w))
         if segs:
-            start = 0
-            for seg, rows, off in segs:
-                nr = len(rows)
-                cols["cam"].append(np.full(nr, seg.cam))
-                cols["frame"].append(seg.frames)
-                cols["uv"].append(seg.obs)
-                for k, val in (("t0", seg.t0), ("h", seg.h), ("n", seg.n), ("first", seg.first), ("m", seg.m), ("off", off)):
-                    cols[k].append(np.full(nr, val))
+            counts = np.array([len(r) for _, r, _ in segs])
+            ends = np.cumsum(counts)
+            for (seg, rows, _), e, nr in zip(segs, ends.tolist(), counts.tolist()):
                 dynamic_factors.append(g.size())
-                g.add(F.spline_factor(seg, opts.robust, batch, (start, start + nr)))
+                g.add(F.spline_factor(seg, opts.robust, batch, (e - nr, e)))
                 dynamic_rows.append(rows)
-                start += nr
-            cat = {k: np.concatenate(x) for k, x in cols.items()}
+
+            def rep(fn):
+                return np.repeat(np.array([fn(sg, o) for sg, _, o in segs]), counts)
+
             batch.spline = SplineRows(
-                cam=cat["cam"].astype(np.int64), frame=cat["frame"], uv=cat["uv"], t0=cat["t0"], h=cat["h"],
-                n=cat["n"].astype(np.int64), win_first=cat["first"].astype(np.int64), win_m=cat["m"].astype(np.int64),
-                ctrl_off=cat["off"].astype(np.int64), ctrl_keys=ctrl_keys,
+                cam=rep(lambda sg, o: sg.cam).astype(np.int64), frame=np.concatenate([sg.frames for sg, _, _ in segs]),
+                uv=np.concatenate([sg.obs for sg, _, _ in segs]), t0=rep(lambda sg, o: sg.t0),
+                h=rep(lambda sg, o: sg.h), n=rep(lambda sg, o: sg.n).astype(np.int64),
+                win_first=rep(lambda sg, o: sg.first).astype(np.int64), win_m=rep(lambda sg, o: sg.m).astype(np.int64),
+                ctrl_off=rep(lambda sg, o: o).astype(np.int64), ctrl_keys=ctrl_keys,
                 sync_var={c: c in sync_cams for c in cams}, fixed_sync={c: tuple(state.sync[c]) for c in cams},
-                fixed_cam={c: (state.poses[c].R, state.poses[c].t, np.asarray(state.intr[c], float)) for c in cams}
-                if opts.fix_cameras else {},
-                m_max=int(cat["m"].max()))
+                fixed_cam=fixed if opts.fix_cameras else {}, m_max=max(sg.m for sg, _, _ in segs))
     return Graph(g, v, static_rows, dynamic_rows, static_factors, dynamic_factors, sync_cams, opts.fix_cameras, batch, rest)
 
 

@@ -205,7 +205,7 @@ class Batch:
         loc = seg[:, None] - S.win_first[:, None] + np.arange(4)[None]
         Hc = np.zeros((N, S.m_max, 2, 3))
         Hc[np.arange(N)[:, None], loc] = B[:, :, None, None] * Jx[:, None]
-        self.d_Hc = Hc
+        self.d_Hc = np.ascontiguousarray(Hc.transpose(1, 0, 2, 3))  # [m_max x N x 2 x 3]: contiguous slices
         for c in cams:
             m = S.cam == c
             if int(c) not in S.fixed_cam:
@@ -237,7 +237,8 @@ class Batch:
             if has_sync:
                 H[off] = self.d_Hs[a:b].reshape(-1, 2)
                 off += 1
-            Hc = self.d_Hc[a:b]
+            Hc = self.d_Hc
+            n = 2 * (b - a)
             for j in range(m):
-                H[off + j] = np.ascontiguousarray(Hc[:, j]).reshape(-1, 3)
+                H[off + j] = Hc[j, a:b].reshape(n, 3)
         return self.d_err[a:b].ravel()

@@ -202,16 +202,21 @@ def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, f
     if trajectories is not None and len(trajectories) and gt_objects is not None and len(gt_objects):
         t0_ref = gt_cams[names[problem.ref]][2] if names[problem.ref] in gt_cams else 0.0
         src, dst = [], []
+        gts = []  # per true object: sorted times [n], positions [n x 3]
+        for gid, g in gt_objects.sort_values("t").groupby("object_id"):
+            gts.append((g.t.to_numpy(float), g[["x", "y", "z"]].to_numpy(float)))
+        g_lo = np.array([g[0][0] for g in gts])
+        g_hi = np.array([g[0][-1] for g in gts])
         for oid, tr in trajectories.groupby("object_id"):
             Xe = tr[["x", "y", "z"]].to_numpy(float)
             tw = tr.t.to_numpy(float) + t0_ref
             best = None
-            for gid, g in gt_objects.groupby("object_id"):
-                g = g.sort_values("t")
-                inside = (tw >= g.t.iloc[0]) & (tw <= g.t.iloc[-1])
+            for gi in np.flatnonzero((g_hi >= tw.min()) & (g_lo <= tw.max())):
+                gt_t, gt_X = gts[gi]
+                inside = (tw >= gt_t[0]) & (tw <= gt_t[-1])
                 if inside.sum() < max(3, 0.5 * len(tw)):
                     continue
-                Xg = np.column_stack([np.interp(tw[inside], g.t, g[k]) for k in "xyz"])
+                Xg = np.column_stack([np.interp(tw[inside], gt_t, gt_X[:, k]) for k in range(3)])
                 d = np.median(np.linalg.norm(s * Xe[inside] @ Ra.T + ta - Xg, axis=1))
                 if best is None or d < best[0]:
                     best = (d, Xe[inside], Xg)
