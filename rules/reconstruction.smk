@@ -20,6 +20,7 @@ rule reconstruct_variant:
         conf=config["reconstruction"],
         entry=dataset_entry,
         ds_dir="results/{ds}",
+        variant="{variant}",  # part of the cache key: variants share inputs and the other params
         code=code_version("recon", "camera", "io", "schemas"),
     script:
         "../workflow/scripts/reconstruct_variant.py"

@@ -5,4 +5,4 @@ from webcam3d.recon import main as recon
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
 p = snakemake.params
-recon.main(p.conf, p.entry, p.ds_dir, snakemake.wildcards.variant, snakemake.output[0])
+recon.main(p.conf, p.entry, p.ds_dir, p.variant, snakemake.output[0])
