@@ -260,20 +260,20 @@ def _damping(lin: gtsam.GaussianFactorGraph, dims: dict[int, list[int]], diag: d
     factors)."""
     damped = lin.clone()
     for dim, keys in dims.items():
-        D = np.array([diag[k] if k in diag else np.zeros(dim) for k in keys]).reshape(-1, dim)
+        K = len(keys)
+        D = np.array([diag[k] if k in diag else np.zeros(dim) for k in keys]).reshape(K, dim)
         D = np.sqrt(lam * np.maximum(D, floor))
-        for i in range(0, len(keys), 3):
-            n = min(3, len(keys) - i)
-            A = np.zeros((n, n * dim, dim))
-            for j in range(n):
-                A[j, j * dim + np.arange(dim), np.arange(dim)] = D[i + j]
-            if n == 3:
-                f = gtsam.JacobianFactor(keys[i], A[0], keys[i + 1], A[1], keys[i + 2], A[2], np.zeros(3 * dim), _UNIT[3 * dim])
-            elif n == 2:
-                f = gtsam.JacobianFactor(keys[i], A[0], keys[i + 1], A[1], np.zeros(2 * dim), _UNIT[2 * dim])
-            else:
-                f = gtsam.JacobianFactor(keys[i], A[0], np.zeros(dim), _UNIT[dim])
-            damped.add(f)
+        G = -(-K // 3)
+        Z = np.zeros((3 * G, 3 * dim, dim))
+        j = np.arange(K) % 3
+        i = np.arange(dim)
+        Z[np.arange(K)[:, None], j[:, None] * dim + i[None], i[None]] = D
+        b3 = np.zeros(3 * dim)
+        for g in range(K // 3):
+            k = 3 * g
+            damped.add(gtsam.JacobianFactor(keys[k], Z[k], keys[k + 1], Z[k + 1], keys[k + 2], Z[k + 2], b3, _UNIT[3 * dim]))
+        for k in range(3 * (K // 3), K):
+            damped.add(gtsam.JacobianFactor(keys[k], Z[k, (k % 3) * dim : (k % 3 + 1) * dim], np.zeros(dim), _UNIT[dim]))
     return damped
 
 

@@ -138,3 +138,34 @@ def test_static_dynamic_setting_without_trajectories_is_not_ok(synth):
     res, m = run_variant(static_only, ReconOptions(setting="SD_sc"))
     assert res is not None and m["status"] == "unreliable" and "no associated trajectories" in m["reason"]
     assert variant_score(m) == (np.inf,)
+
+
+def test_graph_grain_and_iterations_stay_small(synth, runs):
+    """Speed-relevant properties (not wall time): one static factor per point, one spline
+    factor per camera and pair of knot spans with at most 2 * max_obs_per_span observations,
+    the batch evaluated a few times per LM iteration, and LM converging well inside its cap."""
+    from dataclasses import replace
+
+    from webcam3d.recon.ba import build_graph, levenberg_marquardt
+    from webcam3d.recon.sfm import scene_scale
+
+    p, _, _ = synth
+    res, m = runs["SD_sc"]
+    st = res.state
+    ro = ReconOptions(setting="SD_sc")
+    opts = replace(ro.ba(motion_sigma=ro.motion_sigma_rel * scene_scale(st)), max_obs_per_span=4)
+    gauge = (0, 1, float(np.linalg.norm(st.poses[1].centre - st.poses[0].centre)))
+    G = build_graph(p, st, opts, gauge)
+    static_points = len({int(q) for q in p.static.point_id[G.static_rows[0]]})
+    assert len(G.static_factors) == static_points
+    n_obs = [len(r) for r in G.dynamic_rows]
+    assert max(n_obs) <= 2 * opts.max_obs_per_span
+    spans = sum(int(np.ceil((sp.n - 3) / opts.spans_per_factor)) for sp in st.splines.values())
+    assert len(G.dynamic_factors) <= len(st.poses) * spans
+    # from a converged state LM stops after a few iterations, each evaluating the batch <= 3 times
+    before = G.batch.evaluations
+    _, iters, ok = levenberg_marquardt(G, G.values, 30, 1e-4)
+    assert ok and iters <= 5
+    assert G.batch.evaluations - before <= 3 * iters + 2
+    # every BA of the pipeline converged within its iteration cap
+    assert all(b["iterations"] <= 10 or b["converged"] for b in m["ba"])
