@@ -308,25 +308,29 @@ def spline_factor(seg: SplineSegment, rob: Robust, batch=None, rows: tuple[int, 
 
 
 # ---------------------------------------------------------------- priors
-def _motion_error(weight: float, m: int, this, values, H):
-    """Second differences of m consecutive control points, times weight. Error [(m-2) * 3]."""
+def _motion_error(weight: float, m: int, J: list[Array], this, values, H):
+    """Second differences of m consecutive control points, times weight. Error [(m-2) * 3].
+    J: the constant Jacobians, one [(m-2) * 3 x 3] block per control point."""
     keys = this.keys()
-    c = np.array([values.atPoint3(keys[i]) for i in range(m)]).reshape(m, 3)
+    c = np.array([values.atPoint3(k) for k in keys]).reshape(m, 3)
     d = (c[:-2] - 2 * c[1:-1] + c[2:]) * weight
     if H is not None:
         for i in range(m):
-            J = np.zeros((m - 2, 3, 3))
-            for r, coef in ((i, 1.0), (i - 1, -2.0), (i - 2, 1.0)):
-                if 0 <= r < m - 2:
-                    J[r] = coef * weight * np.eye(3)
-            H[i] = J.reshape(-1, 3)
+            H[i] = J[i]
     return d.ravel()
 
 
 def motion_prior_factor(spline: int, first: int, m: int, weight: float) -> gtsam.CustomFactor:
     """Second-difference prior on control points first .. first+m-1 (weight = 1 / sigma, 1/m)."""
     keys = [ctrl_key(spline, first + i) for i in range(m)]
-    return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(3 * (m - 2)), keys, partial(_motion_error, weight, m))
+    J = []
+    for i in range(m):
+        Ji = np.zeros((m - 2, 3, 3))
+        for r, coef in ((i, 1.0), (i - 1, -2.0), (i - 2, 1.0)):
+            if 0 <= r < m - 2:
+                Ji[r] = coef * weight * np.eye(3)
+        J.append(Ji.reshape(-1, 3))
+    return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(3 * (m - 2)), keys, partial(_motion_error, weight, m, J))
 
 
 def _scale_error(d0: float, origin: Array, sigma: float, this, values, H):
