@@ -202,24 +202,29 @@ def drone(sync_mode: str, knot: float) -> pd.DataFrame:
 TWINS = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
 
 
-def twins(results: Path) -> pd.DataFrame:
+ORACLE_NOTE = ("oracle inputs: tracks = true projections + 0.5 px noise, true association, sync = truth "
+               "(beta +-0.1 s, alpha +-0.1 %), intrinsics = truth (f +-5 %, k +-0.05); static matches real (SIFT)")
+
+
+def twins(results: Path, inputs: str = "workflow", variant_glob: str = "*") -> pd.DataFrame:
     rows = []
     for ds in TWINS:
         vdir = results / ds / "variants"
         rec_dir = results / ds / "reconstruction"
         recommended = io.read_json(rec_dir / "metrics.json").get("recommended") if (rec_dir / "metrics.json").is_file() else None
-        for m_path in sorted(vdir.glob("*/metrics.json")):
+        for m_path in sorted(vdir.glob(f"{variant_glob}/metrics.json")):
             m = io.read_json(m_path)
             g = m.get("ground_truth") or {}
             et = (m.get("e_traj") or {}).get("all", {})
             ec = (m.get("e_cp") or {}).get("all", {})
-            rows.append({"dataset": ds, "variant": m_path.parent.name, "rec": m_path.parent.name == recommended,
+            rows.append({"dataset": ds, "inputs": inputs, "variant": m_path.parent.name, "rec": m_path.parent.name == recommended,
                          "status": m["status"], "reg": len(m.get("registered", [])),
                          "e_cp": ec.get("mean"), "e_traj_med": et.get("median"),
                          "rot_deg": g.get("rotation_error_deg"), "tdir_deg": g.get("translation_direction_error_deg"),
                          "focal_pct": g.get("focal_error_pct"), "sync_s": g.get("sync_error_s"),
                          "traj3d_pct": g.get("trajectory_3d_error_pct"), "static3d_pct": g.get("static_3d_error_pct"),
-                         "seconds": m.get("seconds"), "reason": m.get("reason", "")[:60]})
+                         "seconds": m.get("seconds"), "cpu_s": m.get("cpu_seconds"),
+                         "reason": m.get("reason", "")[:60]})
     df = pd.DataFrame(rows)
     if not len(df):
         print("no twin results under", results, "- run the workflow first")
@@ -297,8 +302,9 @@ def twins_oracle(twins_dir: Path, work: Path, names: list[str], settings: list[s
             t0 = time.perf_counter()
             recon.main(conf, entry, work / name, f"single-magsac-{s}", work / name / "variants" / f"{tag}-{s}")
             print(f"{name} {s}: {time.perf_counter() - t0:.1f} s", flush=True)
-        recon.choose_recommended(sorted((work / name / "variants").glob("*")), work / name / "reconstruction")
-    return twins(work)
+        recon.choose_recommended(sorted((work / name / "variants").glob(f"{tag}-*")), work / name / "reconstruction")
+    print(ORACLE_NOTE)
+    return twins(work, "oracle", f"{tag}-*")
 
 
 def main() -> None:

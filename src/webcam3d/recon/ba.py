@@ -348,18 +348,20 @@ def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, r
 
 def optimise(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, int, float]) -> tuple[State, dict]:
     """One optimisation of the whole graph; returns the new state and a summary."""
-    t_start = time.perf_counter()
+    t_start, c_start = time.perf_counter(), time.process_time()
     G = build_graph(problem, state, opts, gauge)
     t_build = time.perf_counter() - t_start
     err0 = _evaluate(G, G.values, False)
     res, iters, ok = levenberg_marquardt(G, G.values, opts.max_iterations, opts.rel_tol)
     info = {"error_before": err0, "error_after": _evaluate(G, res, False), "iterations": iters,
             "method": "levenberg-marquardt", "converged": ok,
-            "factors": G.graph.size(), "seconds": time.perf_counter() - t_start, "build_seconds": t_build,
+            "factors": G.graph.size(), "seconds": time.perf_counter() - t_start, "cpu_seconds": time.process_time() - c_start,
+            "build_seconds": t_build,
             "static_factors": len(G.static_factors), "spline_factors": len(G.dynamic_factors),
             "spline_observations": int(sum(len(r) for r in G.dynamic_rows))}
-    log.info("BA: %d factors (%d static, %d spline), error %.4g -> %.4g in %d LM iterations, %.2f s", info["factors"],
-             info["static_factors"], info["spline_factors"], err0, info["error_after"], iters, info["seconds"])
+    log.info("BA: %d factors (%d static, %d spline), error %.4g -> %.4g in %d LM iterations, %.2f s (%.2f s CPU)",
+             info["factors"], info["static_factors"], info["spline_factors"], err0, info["error_after"], iters,
+             info["seconds"], info["cpu_seconds"])
     new = _read_back(problem, state, G, res)
     new._graph = G  # kept for marginals
     new._result = res

@@ -47,13 +47,13 @@ def options_from_conf(conf: dict, setting: str, estimator: str) -> ReconOptions:
 def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFrame | None = None,
                 gt: dict | None = None) -> tuple[Result | None, dict]:
     """Reconstruct and evaluate. Returns (result or None, metrics record with status)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         res = reconstruct(problem, opts)
     except InitError as exc:
         log.warning("reconstruction failed: %s", exc)
         return None, {"status": "failed", "reason": str(exc), "setting": opts.setting,
-                      "seconds": time.perf_counter() - t0}
+                      "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
     st = res.state
     cp_points: dict = {}
     metrics = {
@@ -80,6 +80,7 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
         metrics["ground_truth"] = ev.gt_errors(problem, st, gt["cameras"], gt.get("objects"), gt.get("points"), traj,
                                                  cp_points)
     metrics["seconds"] = time.perf_counter() - t0
+    metrics["cpu_seconds"] = time.process_time() - c0  # this process's CPU time: wall time without contention
     return res, metrics
 
 
@@ -215,5 +216,6 @@ def main(conf: dict, ds_conf: dict, ds_dir: str | Path, variant: str, output: st
     res, metrics = run_variant(problem, options_from_conf(conf, setting, estimator), cp, gt)
     metrics["variant"] = variant
     metrics["input_notes"] = notes
-    log.info("%s: %s %s in %.1f s", variant, metrics["status"], metrics.get("reason", ""), metrics["seconds"])
+    log.info("%s: %s %s in %.1f s (%.1f s CPU)", variant, metrics["status"], metrics.get("reason", ""), metrics["seconds"],
+             metrics["cpu_seconds"])
     return write_variant(output, problem, res, metrics)
