@@ -167,7 +167,7 @@ def drone_eval(problem: Problem, res, ds: Path) -> dict:
     return out
 
 
-def drone(sync_mode: str, knot: float) -> pd.DataFrame:
+def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: dict | None = None) -> pd.DataFrame:
     ds = DRONE / "dataset3"
     cams = drone_cameras(ds)
     fps0 = float(cams[0][1]["fps"])
@@ -176,11 +176,11 @@ def drone(sync_mode: str, knot: float) -> pd.DataFrame:
     else:
         raise SystemExit("estimated sync needs webcam3d.sync (branch sync), not merged yet: run with --sync gt")
     rows = []
-    for prior in ("fixed", "weak"):
+    for prior in priors or ("fixed", "weak"):
         p = drone_problem(ds, prior, sync)
-        opts = ReconOptions(setting="DO", knot_spacing_s=knot, f_prior_rel=0.05, k_prior=0.05,
-                            gap_split_s=1.0, motion_sigma_rel=0.002, outlier_px=5.0, init_thr_px=3.0,
-                            max_iterations=30)
+        kw = dict(setting="DO", knot_spacing_s=knot, f_prior_rel=0.05, k_prior=0.05, gap_split_s=1.0,
+                  motion_sigma_rel=0.002, outlier_px=5.0, init_thr_px=3.0, max_iterations=30) | (conf or {})
+        opts = ReconOptions(**kw)
         t0 = time.perf_counter()
         res, m = run_variant(p, opts)
         wall = time.perf_counter() - t0
@@ -193,6 +193,7 @@ def drone(sync_mode: str, knot: float) -> pd.DataFrame:
                      "cam_centre_mean_m": ev["camera_centre_mean_m"],
                      "max_sync_err_frames": max(ev["sync_error_frames_vs_readme"].values()),
                      "e_traj_median_px": m["e_traj"]["all"]["median"], "seconds": wall,
+                     "cpu_seconds": m.get("cpu_seconds"),
                      "detail": ev, "focal": {k: v[0] for k, v in m["intrinsics"].items()}})
         print(json.dumps(rows[-1], indent=1, default=float), flush=True)
     return pd.DataFrame(rows)
@@ -318,6 +319,7 @@ def main() -> None:
     ap.add_argument("--tag", default="single-magsac", help="variant-name prefix of the oracle runs")
     ap.add_argument("--sync", default="gt", choices=["gt", "estimated"])
     ap.add_argument("--knot", type=float, default=0.2)
+    ap.add_argument("--priors", default="fixed,weak", help="drone: intrinsics held fixed and/or as a prior")
     ap.add_argument("--results", default=str(REPO / "results"))
     ap.add_argument("-v", action="store_true")
     a = ap.parse_args()
@@ -339,7 +341,7 @@ def main() -> None:
                 if "SD_sc" in e and "SO" in e:
                     print(ds, "e_traj SD_sc <= SO:", e["SD_sc"] <= e["SO"])
     if a.what in ("drone", "all"):
-        df = drone(a.sync, a.knot)
+        df = drone(a.sync, a.knot, a.priors.split(","), json.loads(a.conf))
         print(df.drop(columns=["detail", "focal"], errors="ignore").to_string(index=False))
         print(f"(sync: {'ground truth from dataset3/README.md' if a.sync == 'gt' else 'estimated'}; "
               "peer mvus: 0.19 m median, 22.5 min)")

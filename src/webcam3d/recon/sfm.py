@@ -46,6 +46,7 @@ class ReconOptions:
     min_register: int = 12
     ba_rounds: int = 3
     max_iterations: int = 60
+    local_iterations: int = 10  # LM iteration cap of the intermediate BAs (after each registration)
     rel_tol: float = 1e-4
     max_obs_per_span: int = 8
     sigma_px: float = 1.0
@@ -323,7 +324,7 @@ def _ba_rounds(problem: Problem, state: State, opts: ReconOptions, gauge, rounds
     scale = scene_scale(state)
     bo = opts.ba(motion_sigma=opts.motion_sigma_rel * scale)
     if not final:
-        bo = replace(bo, max_iterations=min(bo.max_iterations, 10), rel_tol=max(bo.rel_tol, 1e-3))
+        bo = replace(bo, max_iterations=min(bo.max_iterations, opts.local_iterations), rel_tol=max(bo.rel_tol, 1e-3))
     for r in range(rounds):
         state, info = optimise(problem, state, bo, gauge)
         # loose first, then tight
