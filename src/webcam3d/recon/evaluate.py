@@ -211,13 +211,23 @@ def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, f
             Xe = tr[["x", "y", "z"]].to_numpy(float)
             tw = tr.t.to_numpy(float) + t0_ref
             best = None
+            Ye = s * Xe @ Ra.T + ta
+            probe = np.unique(np.linspace(0, len(tw) - 1, min(len(tw), 15)).astype(int))
+            cands = []
             for gi in np.flatnonzero((g_hi >= tw.min()) & (g_lo <= tw.max())):
                 gt_t, gt_X = gts[gi]
                 inside = (tw >= gt_t[0]) & (tw <= gt_t[-1])
                 if inside.sum() < max(3, 0.5 * len(tw)):
                     continue
+                # a quick look at a few samples first, the full comparison for the closest ones
+                pi = probe[inside[probe]]
+                if len(pi):
+                    Xp = np.column_stack([np.interp(tw[pi], gt_t, gt_X[:, k]) for k in range(3)])
+                    cands.append((float(np.median(np.linalg.norm(Ye[pi] - Xp, axis=1))), gi, inside))
+            for _, gi, inside in sorted(cands, key=lambda c: c[0])[:3]:
+                gt_t, gt_X = gts[gi]
                 Xg = np.column_stack([np.interp(tw[inside], gt_t, gt_X[:, k]) for k in range(3)])
-                d = np.median(np.linalg.norm(s * Xe[inside] @ Ra.T + ta - Xg, axis=1))
+                d = np.median(np.linalg.norm(Ye[inside] - Xg, axis=1))
                 if best is None or d < best[0]:
                     best = (d, Xe[inside], Xg)
             if best is not None:
