@@ -108,8 +108,8 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   min_init_corr: 15          # fewest correspondences of an initial pair
   min_register: 12           # fewest PnP inliers to register a camera
   ba_rounds: 3               # final BA + outlier rejection rounds
-  max_iterations: 60         # Levenberg-Marquardt iteration cap of the final BAs
-  local_iterations: 10       # LM iteration cap of the intermediate BAs (after each camera registration)
+  max_iterations: 30         # Levenberg-Marquardt iteration cap of the final BAs
+  local_iterations: 5        # LM iteration cap of the intermediate BAs (after each camera registration)
   rel_tol: 1.0e-4            # final BA stops when the error falls by less than this fraction
   max_obs_per_span: 8        # spline observations kept per camera and knot span (evenly spaced); 0 = all
   sigma_px: 1.0              # observation noise

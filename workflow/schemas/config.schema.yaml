@@ -186,8 +186,8 @@ properties:
       min_init_corr: {type: integer, minimum: 8, default: 15}
       min_register: {type: integer, minimum: 6, default: 12}
       ba_rounds: {type: integer, minimum: 1, default: 3}
-      max_iterations: {type: integer, minimum: 1, default: 60}
-      local_iterations: {type: integer, minimum: 1, default: 10}
+      max_iterations: {type: integer, minimum: 1, default: 30}
+      local_iterations: {type: integer, minimum: 1, default: 5}
       rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-4}
       max_obs_per_span: {type: integer, minimum: 0, default: 8}
       sigma_px: {type: number, exclusiveMinimum: 0, default: 1.0}

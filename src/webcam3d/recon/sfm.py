@@ -45,8 +45,8 @@ class ReconOptions:
     min_init_corr: int = 15
     min_register: int = 12
     ba_rounds: int = 3
-    max_iterations: int = 60
-    local_iterations: int = 10  # LM iteration cap of the intermediate BAs (after each registration)
+    max_iterations: int = 30
+    local_iterations: int = 5  # LM iteration cap of the intermediate BAs (after each registration)
     rel_tol: float = 1e-4
     max_obs_per_span: int = 8
     sigma_px: float = 1.0
