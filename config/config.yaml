@@ -110,7 +110,7 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   ba_rounds: 3               # final BA + outlier rejection rounds
   max_iterations: 30         # Levenberg-Marquardt iteration cap of the final BAs
   local_iterations: 5        # LM iteration cap of the intermediate BAs (after each camera registration)
-  rel_tol: 1.0e-4            # final BA stops when the error falls by less than this fraction
+  rel_tol: 1.0e-3            # a BA stops when an LM step lowers the error by less than this fraction
   max_obs_per_span: 8        # spline observations kept per camera and knot span (evenly spaced); 0 = all
   sigma_px: 1.0              # observation noise
   loss: huber                # robust loss per observation: huber, cauchy, none

@@ -188,7 +188,7 @@ properties:
       ba_rounds: {type: integer, minimum: 1, default: 3}
       max_iterations: {type: integer, minimum: 1, default: 30}
       local_iterations: {type: integer, minimum: 1, default: 5}
-      rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-4}
+      rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-3}
       max_obs_per_span: {type: integer, minimum: 0, default: 8}
       sigma_px: {type: number, exclusiveMinimum: 0, default: 1.0}
       loss: {type: string, enum: [huber, cauchy, none], default: huber}

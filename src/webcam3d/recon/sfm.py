@@ -47,7 +47,7 @@ class ReconOptions:
     ba_rounds: int = 3
     max_iterations: int = 30
     local_iterations: int = 5  # LM iteration cap of the intermediate BAs (after each registration)
-    rel_tol: float = 1e-4
+    rel_tol: float = 1e-3
     max_obs_per_span: int = 8
     sigma_px: float = 1.0
     loss: str = "huber"
