@@ -1,9 +1,11 @@
 """Reconstruction: one GTSAM factor graph per dataset and variant `{init}-{estimator}-{setting}`.
 
 Modules: `spline` (uniform cubic B-splines), `factors` (vectorised GTSAM CustomFactors with
-analytic Jacobians and per-observation robust residuals), `geometry` (undistortion, DLT,
-essential matrix, PnP, track interpolation), `problem` (inputs and state), `ba` (graph
-building, Gauss-Newton, outlier rejection, marginals), `sfm` (incremental reconstruction),
+analytic Jacobians and per-observation robust residuals), `batch` (all reprojection
+residuals and Jacobians of a graph in a few numpy passes; the factors copy their slice),
+`geometry` (undistortion, DLT, essential matrix, PnP, track interpolation), `problem`
+(inputs and state), `ba` (graph building: one factor per static point and per camera and pair
+of knot spans; Levenberg-Marquardt with cameras eliminated last; outlier rejection, marginals), `sfm` (incremental reconstruction),
 `evaluate` (e_cp, e_traj, ground-truth errors), `output` (tables, COLMAP description),
 `inputs` (reading the upstream stages' files), `main` (rule entry points).
 

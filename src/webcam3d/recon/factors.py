@@ -12,6 +12,11 @@ functools.partial; it fills Jacobians only when asked. Residuals are in pixels d
 factor as a square-root robust residual (0.5 |e|^2 = rho(|r|), with its exact Jacobian; see
 `robustify`), so one factor can hold many observations without one outlier down-weighting
 all of them, and Gauss-Newton minimises the true robust cost.
+
+In a graph (webcam3d.recon.ba) the factors are small (one static point; one camera and two
+knot spans of a spline) so that GTSAM sees the true sparsity, and take their numbers from a
+`webcam3d.recon.batch.Batch` evaluated once per Values; on any other Values they compute
+them themselves (the path the Jacobian tests check).
 """
 
 from __future__ import annotations
