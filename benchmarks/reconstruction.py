@@ -32,7 +32,7 @@ from scipy.spatial import cKDTree
 from webcam3d import io
 from webcam3d.camera import Intrinsics
 from webcam3d.recon.evaluate import umeyama
-from webcam3d.recon.main import run_variant
+from webcam3d.recon.main import parse_variant, run_variant
 from webcam3d.recon.output import trajectories_table
 from webcam3d.recon.problem import CameraInit, DynamicObs, Problem
 from webcam3d.recon.sfm import ReconOptions
@@ -214,6 +214,10 @@ def twins(results: Path, inputs: str = "workflow", variant_glob: str = "*") -> p
         rec_dir = results / ds / "reconstruction"
         recommended = io.read_json(rec_dir / "metrics.json").get("recommended") if (rec_dir / "metrics.json").is_file() else None
         for m_path in sorted(vdir.glob(f"{variant_glob}/metrics.json")):
+            try:
+                parse_variant(m_path.parent.name)
+            except ValueError:
+                continue  # not a variant directory of this layout
             m = io.read_json(m_path)
             g = m.get("ground_truth") or {}
             et = (m.get("e_traj") or {}).get("all", {})
