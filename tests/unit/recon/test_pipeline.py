@@ -169,3 +169,16 @@ def test_graph_grain_and_iterations_stay_small(synth, runs):
     assert G.batch.evaluations - before <= 3 * iters + 2
     # every BA of the pipeline converged within its iteration cap
     assert all(b["iterations"] <= 10 or b["converged"] for b in m["ba"])
+
+
+def test_zero_parallax_pair_fails_cleanly():
+    """Two cameras that see the same image (no parallax): OpenCV's five-point solver asserts;
+    relative_pose says why instead (found with two identical static videos, docs/bad_inputs.md)."""
+    from webcam3d.recon.geometry import relative_pose
+
+    x = np.random.default_rng(0).uniform(-0.5, 0.5, (40, 2))
+    for est in ("ransac", "magsac"):
+        try:
+            relative_pose(x, x.copy(), 1e-3, est)
+        except ValueError as exc:
+            assert "relative_pose" in str(exc)
