@@ -32,7 +32,7 @@ from scipy.spatial import cKDTree
 from webcam3d import io
 from webcam3d.camera import Intrinsics
 from webcam3d.recon.evaluate import umeyama
-from webcam3d.recon.main import run_variant
+from webcam3d.recon.main import parse_variant, run_variant
 from webcam3d.recon.output import trajectories_table
 from webcam3d.recon.problem import CameraInit, DynamicObs, Problem
 from webcam3d.recon.sfm import ReconOptions
@@ -167,7 +167,7 @@ def drone_eval(problem: Problem, res, ds: Path) -> dict:
     return out
 
 
-def drone(sync_mode: str, knot: float) -> pd.DataFrame:
+def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: dict | None = None) -> pd.DataFrame:
     ds = DRONE / "dataset3"
     cams = drone_cameras(ds)
     fps0 = float(cams[0][1]["fps"])
@@ -176,11 +176,11 @@ def drone(sync_mode: str, knot: float) -> pd.DataFrame:
     else:
         raise SystemExit("estimated sync needs webcam3d.sync (branch sync), not merged yet: run with --sync gt")
     rows = []
-    for prior in ("fixed", "weak"):
+    for prior in priors or ("fixed", "weak"):
         p = drone_problem(ds, prior, sync)
-        opts = ReconOptions(setting="DO", knot_spacing_s=knot, f_prior_rel=0.05, k_prior=0.05,
-                            gap_split_s=1.0, motion_sigma_rel=0.002, outlier_px=5.0, init_thr_px=3.0,
-                            ctrl_per_factor=24, max_iterations=30)
+        kw = dict(setting="DO", knot_spacing_s=knot, f_prior_rel=0.05, k_prior=0.05, gap_split_s=1.0,
+                  motion_sigma_rel=0.002, outlier_px=5.0, init_thr_px=3.0, max_iterations=30) | (conf or {})
+        opts = ReconOptions(**kw)
         t0 = time.perf_counter()
         res, m = run_variant(p, opts)
         wall = time.perf_counter() - t0
@@ -193,6 +193,7 @@ def drone(sync_mode: str, knot: float) -> pd.DataFrame:
                      "cam_centre_mean_m": ev["camera_centre_mean_m"],
                      "max_sync_err_frames": max(ev["sync_error_frames_vs_readme"].values()),
                      "e_traj_median_px": m["e_traj"]["all"]["median"], "seconds": wall,
+                     "cpu_seconds": m.get("cpu_seconds"),
                      "detail": ev, "focal": {k: v[0] for k, v in m["intrinsics"].items()}})
         print(json.dumps(rows[-1], indent=1, default=float), flush=True)
     return pd.DataFrame(rows)
@@ -202,24 +203,33 @@ def drone(sync_mode: str, knot: float) -> pd.DataFrame:
 TWINS = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
 
 
-def twins(results: Path) -> pd.DataFrame:
+ORACLE_NOTE = ("oracle inputs: tracks = true projections + 0.5 px noise, true association, sync = truth "
+               "(beta +-0.1 s, alpha +-0.1 %), intrinsics = truth (f +-5 %, k +-0.05); static matches real (SIFT)")
+
+
+def twins(results: Path, inputs: str = "workflow", variant_glob: str = "*") -> pd.DataFrame:
     rows = []
     for ds in TWINS:
         vdir = results / ds / "variants"
         rec_dir = results / ds / "reconstruction"
         recommended = io.read_json(rec_dir / "metrics.json").get("recommended") if (rec_dir / "metrics.json").is_file() else None
-        for m_path in sorted(vdir.glob("*/metrics.json")):
+        for m_path in sorted(vdir.glob(f"{variant_glob}/metrics.json")):
+            try:
+                parse_variant(m_path.parent.name)
+            except ValueError:
+                continue  # not a variant directory of this layout
             m = io.read_json(m_path)
             g = m.get("ground_truth") or {}
             et = (m.get("e_traj") or {}).get("all", {})
             ec = (m.get("e_cp") or {}).get("all", {})
-            rows.append({"dataset": ds, "variant": m_path.parent.name, "rec": m_path.parent.name == recommended,
+            rows.append({"dataset": ds, "inputs": inputs, "variant": m_path.parent.name, "rec": m_path.parent.name == recommended,
                          "status": m["status"], "reg": len(m.get("registered", [])),
                          "e_cp": ec.get("mean"), "e_traj_med": et.get("median"),
                          "rot_deg": g.get("rotation_error_deg"), "tdir_deg": g.get("translation_direction_error_deg"),
                          "focal_pct": g.get("focal_error_pct"), "sync_s": g.get("sync_error_s"),
                          "traj3d_pct": g.get("trajectory_3d_error_pct"), "static3d_pct": g.get("static_3d_error_pct"),
-                         "seconds": m.get("seconds"), "reason": m.get("reason", "")[:60]})
+                         "seconds": m.get("seconds"), "cpu_s": m.get("cpu_seconds"),
+                         "reason": m.get("reason", "")[:60]})
     df = pd.DataFrame(rows)
     if not len(df):
         print("no twin results under", results, "- run the workflow first")
@@ -297,8 +307,9 @@ def twins_oracle(twins_dir: Path, work: Path, names: list[str], settings: list[s
             t0 = time.perf_counter()
             recon.main(conf, entry, work / name, f"single-magsac-{s}", work / name / "variants" / f"{tag}-{s}")
             print(f"{name} {s}: {time.perf_counter() - t0:.1f} s", flush=True)
-        recon.choose_recommended(sorted((work / name / "variants").glob("*")), work / name / "reconstruction")
-    return twins(work)
+        recon.choose_recommended(sorted((work / name / "variants").glob(f"{tag}-*")), work / name / "reconstruction")
+    print(ORACLE_NOTE)
+    return twins(work, "oracle", f"{tag}-*")
 
 
 def main() -> None:
@@ -312,6 +323,7 @@ def main() -> None:
     ap.add_argument("--tag", default="single-magsac", help="variant-name prefix of the oracle runs")
     ap.add_argument("--sync", default="gt", choices=["gt", "estimated"])
     ap.add_argument("--knot", type=float, default=0.2)
+    ap.add_argument("--priors", default="fixed,weak", help="drone: intrinsics held fixed and/or as a prior")
     ap.add_argument("--results", default=str(REPO / "results"))
     ap.add_argument("-v", action="store_true")
     a = ap.parse_args()
@@ -333,7 +345,7 @@ def main() -> None:
                 if "SD_sc" in e and "SO" in e:
                     print(ds, "e_traj SD_sc <= SO:", e["SD_sc"] <= e["SO"])
     if a.what in ("drone", "all"):
-        df = drone(a.sync, a.knot)
+        df = drone(a.sync, a.knot, a.priors.split(","), json.loads(a.conf))
         print(df.drop(columns=["detail", "focal"], errors="ignore").to_string(index=False))
         print(f"(sync: {'ground truth from dataset3/README.md' if a.sync == 'gt' else 'estimated'}; "
               "peer mvus: 0.19 m median, 22.5 min)")

@@ -12,6 +12,11 @@ functools.partial; it fills Jacobians only when asked. Residuals are in pixels d
 factor as a square-root robust residual (0.5 |e|^2 = rho(|r|), with its exact Jacobian; see
 `robustify`), so one factor can hold many observations without one outlier down-weighting
 all of them, and Gauss-Newton minimises the true robust cost.
+
+In a graph (webcam3d.recon.ba) the factors are small (one static point; one camera and two
+knot spans of a spline) so that GTSAM sees the true sparsity, and take their numbers from a
+`webcam3d.recon.batch.Batch` evaluated once per Values; on any other Values they compute
+them themselves (the path the Jacobian tests check).
 """
 
 from __future__ import annotations
@@ -184,13 +189,29 @@ def _static_error(cams: list[int], obs: Array, rob: Robust, this, values, H):
     return err.ravel()
 
 
-def static_factor(cams: list[int], point_ids: list[int], obs: Array, rob: Robust) -> gtsam.CustomFactor:
-    """One factor for points `point_ids` (P) all observed in cameras `cams` (C); obs [C x P x 2]."""
+def _static_batched(batch, rows: tuple[int, int], cams, obs, rob, this, values, H):
+    if batch.ready(values, H):
+        return batch.static_slice(rows[0], rows[1], H)
+    return _static_error(cams, obs, rob, this, values, H)
+
+
+def static_factor(cams: list[int], point_ids: list[int], obs: Array, rob: Robust, batch=None,
+                  rows: tuple[int, int] | None = None) -> gtsam.CustomFactor:
+    """One factor for points `point_ids` (P) all observed in cameras `cams` (C); obs [C x P x 2].
+
+    With `batch` (a `webcam3d.recon.batch.Batch`; one point only) the factor reads its
+    residual and Jacobians from the batch's static rows a .. b-1 (its C views, in `cams`
+    order) when the batch was evaluated at the Values being linearised, and computes them
+    itself otherwise."""
     obs = np.asarray(obs, float)
     if obs.shape != (len(cams), len(point_ids), 2):
         raise ValueError(f"static_factor: obs shape {obs.shape} != {(len(cams), len(point_ids), 2)}")
     keys = [k for c in cams for k in (pose_key(c), intr_key(c))] + [point_key(p) for p in point_ids]
     noise = gtsam.noiseModel.Unit.Create(obs.size)
+    if batch is not None:
+        if obs.shape[1] != 1 or rows is None or rows[1] - rows[0] != len(cams):
+            raise ValueError("static_factor: a batched factor holds one point and its C batch rows")
+        return gtsam.CustomFactor(noise, keys, partial(_static_batched, batch, tuple(rows), list(cams), obs, rob))
     return gtsam.CustomFactor(noise, keys, partial(_static_error, list(cams), obs, rob))
 
 
@@ -270,35 +291,51 @@ def _spline_error(seg: SplineSegment, rob: Robust, this, values, H):
     return err.ravel()
 
 
-def spline_factor(seg: SplineSegment, rob: Robust) -> gtsam.CustomFactor:
+def _spline_batched(batch, rows: tuple[int, int], seg: SplineSegment, rob: Robust, this, values, H):
+    if batch.ready(values, H):
+        return batch.spline_slice(rows[0], rows[1], seg.m, seg.camera is None, seg.sync is None, H)
+    return _spline_error(seg, rob, this, values, H)
+
+
+def spline_factor(seg: SplineSegment, rob: Robust, batch=None, rows: tuple[int, int] | None = None) -> gtsam.CustomFactor:
+    """Spline reprojection of seg's observations. With `batch`, rows (a, b) of its spline rows
+    are this factor's observations (see static_factor)."""
     keys = [pose_key(seg.cam), intr_key(seg.cam)] if seg.camera is None else []
     if seg.sync is None:
         keys.append(sync_key(seg.cam))
     keys += [ctrl_key(seg.spline, seg.first + i) for i in range(seg.m)]
     noise = gtsam.noiseModel.Unit.Create(2 * len(seg.frames))
+    if batch is not None:
+        if rows is None or rows[1] - rows[0] != len(seg.frames):
+            raise ValueError("spline_factor: a batched factor needs its rows (a, b) with b - a observations")
+        return gtsam.CustomFactor(noise, keys, partial(_spline_batched, batch, rows, seg, rob))
     return gtsam.CustomFactor(noise, keys, partial(_spline_error, seg, rob))
 
 
 # ---------------------------------------------------------------- priors
-def _motion_error(weight: float, m: int, this, values, H):
-    """Second differences of m consecutive control points, times weight. Error [(m-2) * 3]."""
+def _motion_error(weight: float, m: int, J: list[Array], this, values, H):
+    """Second differences of m consecutive control points, times weight. Error [(m-2) * 3].
+    J: the constant Jacobians, one [(m-2) * 3 x 3] block per control point."""
     keys = this.keys()
-    c = np.array([values.atPoint3(keys[i]) for i in range(m)]).reshape(m, 3)
+    c = np.array([values.atPoint3(k) for k in keys]).reshape(m, 3)
     d = (c[:-2] - 2 * c[1:-1] + c[2:]) * weight
     if H is not None:
         for i in range(m):
-            J = np.zeros((m - 2, 3, 3))
-            for r, coef in ((i, 1.0), (i - 1, -2.0), (i - 2, 1.0)):
-                if 0 <= r < m - 2:
-                    J[r] = coef * weight * np.eye(3)
-            H[i] = J.reshape(-1, 3)
+            H[i] = J[i]
     return d.ravel()
 
 
 def motion_prior_factor(spline: int, first: int, m: int, weight: float) -> gtsam.CustomFactor:
     """Second-difference prior on control points first .. first+m-1 (weight = 1 / sigma, 1/m)."""
     keys = [ctrl_key(spline, first + i) for i in range(m)]
-    return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(3 * (m - 2)), keys, partial(_motion_error, weight, m))
+    J = []
+    for i in range(m):
+        Ji = np.zeros((m - 2, 3, 3))
+        for r, coef in ((i, 1.0), (i - 1, -2.0), (i - 2, 1.0)):
+            if 0 <= r < m - 2:
+                Ji[r] = coef * weight * np.eye(3)
+        J.append(Ji.reshape(-1, 3))
+    return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(3 * (m - 2)), keys, partial(_motion_error, weight, m, J))
 
 
 def _scale_error(d0: float, origin: Array, sigma: float, this, values, H):

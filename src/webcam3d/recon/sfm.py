@@ -45,9 +45,10 @@ class ReconOptions:
     min_init_corr: int = 15
     min_register: int = 12
     ba_rounds: int = 3
-    max_iterations: int = 60
-    rel_tol: float = 1e-4
-    ctrl_per_factor: int = 24
+    max_iterations: int = 30
+    local_iterations: int = 5  # LM iteration cap of the intermediate BAs (after each registration)
+    rel_tol: float = 1e-3
+    max_obs_per_span: int = 8
     sigma_px: float = 1.0
     loss: str = "huber"
     loss_scale: float = 2.0
@@ -68,7 +69,7 @@ class ReconOptions:
         s, d, y = self.flags
         base = dict(use_static=s, use_dynamic=d, optimise_sync=y, robust=Robust(self.sigma_px, self.loss, self.loss_scale),
                     f_prior_rel=self.f_prior_rel, k_prior=self.k_prior, pp_prior_px=self.pp_prior_px,
-                    max_iterations=self.max_iterations, rel_tol=self.rel_tol, ctrl_per_factor=self.ctrl_per_factor)
+                    max_iterations=self.max_iterations, rel_tol=self.rel_tol, max_obs_per_span=self.max_obs_per_span)
         base.update(kw)
         return BAOptions(**base)
 
@@ -323,7 +324,7 @@ def _ba_rounds(problem: Problem, state: State, opts: ReconOptions, gauge, rounds
     scale = scene_scale(state)
     bo = opts.ba(motion_sigma=opts.motion_sigma_rel * scale)
     if not final:
-        bo = replace(bo, max_iterations=min(bo.max_iterations, 10), rel_tol=max(bo.rel_tol, 1e-3))
+        bo = replace(bo, max_iterations=min(bo.max_iterations, opts.local_iterations), rel_tol=max(bo.rel_tol, 1e-3))
     for r in range(rounds):
         state, info = optimise(problem, state, bo, gauge)
         # loose first, then tight
