@@ -59,6 +59,7 @@ calibration:                 # self-calibration (rules/calibration.smk, webcam3d
 sync:                        # webcam3d.sync (trajectory-based synchronisation)
   static_F: {matcher: learned, estimator: magsac}  # verified static F used when its status is ok (null: trajectories only)
   use_calibration: true      # undistort tracks with calib_single.json when present and ok
+  use_two_view: true         # else undistort with calib_two_view.json's k_a/k_b and use its F as the static F
   max_residual_frames: 2.0   # joint solve: drop pairs whose residual exceeds this (frames of the faster camera)
   search_range_s: 180.0      # offsets searched: |offset| <= this (s)
   coarse_step_s: 0.2         # grid step of the coarse offset search (s)
@@ -72,6 +73,9 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   inlier_px: 3.0             # epipolar inlier threshold (Sampson, px) for fine search and refinement
   coarse_inlier_px: 8.0      # threshold on the coarse grid (misalignment up to step/2)
   cell_px: 10.0              # size of the cells counted by the support score (px)
+  score: pairs               # support: cells of consistent track pairs (pairs) or of all inliers (cells)
+  score_pair_ratio: 0.5      # pairs: a segment pair counts when this share of its overlapping samples are inliers
+  score_pair_min: 5          # pairs: ... and at least this many inlier samples
   max_points: 600            # correspondences per MAGSAC++ run (random subset beyond), fine search
   ransac_iters: 400
   coarse_max_points: 250     # the same on the coarse grid

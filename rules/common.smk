@@ -215,13 +215,14 @@ def sync_conf(wc):
     return {
         k: v
         for k, v in config["sync"].items()
-        if k not in ("static_F", "max_residual_frames", "use_calibration")
+        if k not in ("static_F", "max_residual_frames", "use_calibration", "use_two_view")
     } | {"seed": config["seed"]}
 
 
 def sync_pair_inputs(wc):
-    """Tracks and camera facts of both cameras, the verified static F (sync.static_F) and the
-    single-view calibrations (sync.use_calibration) when a rule makes them."""
+    """Tracks and camera facts of both cameras, the verified static F (sync.static_F), the
+    single-view calibrations (sync.use_calibration) and the two-view calibration
+    (sync.use_two_view) when a rule makes them."""
     a, b = sync_pair_cams(wc)
     out = {
         "tracks_a": f"results/{wc.ds}/cams/{a}/tracks.parquet",
@@ -237,6 +238,8 @@ def sync_pair_inputs(wc):
     if config["sync"]["use_calibration"] and has_rule("calib_single"):
         out["calib_a"] = f"results/{wc.ds}/cams/{a}/calib_single.json"
         out["calib_b"] = f"results/{wc.ds}/cams/{b}/calib_single.json"
+    if config["sync"].get("use_two_view", True) and has_rule("calib_two_view"):
+        out["calib_two_view"] = f"results/{wc.ds}/pairs/{wc.pair}/calib_two_view.json"
     return out
 
 

@@ -21,6 +21,7 @@ rule sync_pair:
     params:
         conf=sync_conf,
         use_calibration=config["sync"]["use_calibration"],
+        use_two_view=config["sync"].get("use_two_view", True),
         cams=sync_pair_cams,
         code=code_version("sync", "io", "schemas"),
     script:

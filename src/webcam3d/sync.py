@@ -61,6 +61,9 @@ class SyncConf:
     inlier_px: float = 3.0  # epipolar inlier threshold (Sampson, px) for fine search and refinement
     coarse_inlier_px: float = 8.0  # threshold on the coarse grid (misalignment up to step/2)
     cell_px: float = 10.0  # size of the cells counted by the support score (px)
+    score: str = "pairs"  # support score: "pairs" (cells of consistent track pairs) or "cells" (all inlier cells)
+    score_pair_ratio: float = 0.5  # "pairs": a segment pair counts when this share of its overlapping samples are inliers
+    score_pair_min: int = 5  # "pairs": ... and at least this many inlier samples
     max_points: int = 600  # correspondences per MAGSAC++ run (random subset beyond), fine search
     ransac_iters: int = 400
     coarse_max_points: int = 250  # the same on the coarse grid
@@ -226,6 +229,36 @@ def _support_grouped(group: Array, xa: Array, xb: Array, cell: float, n_groups: 
     return np.minimum(*counts)
 
 
+def _pair_support_grouped(group: Array, seg_a: Array, seg_b: Array, inl: Array, xa: Array, conf: SyncConf,
+                          n_groups: int) -> Array:
+    """Support per group (offset) counted over consistent segment pairs only, [n_groups].
+
+    group, seg_a, seg_b, inl [N]: offset index, segment of a, segment of b and inlier flag of
+    every tentative correspondence (all of them, not only the inliers); xa [N x 2] a's points.
+    A (segment a, segment b) pair at an offset is consistent when at least score_pair_ratio of
+    its overlapping samples and at least score_pair_min samples are inliers; it contributes the
+    distinct cells (cell_px) of a's image covered by its inliers (a stopped object counts once).
+    Chance inliers of many simultaneous tracks are scattered over many pairs, each mostly
+    outliers, so they do not pile up as they do in a plain cell count."""
+    out = np.zeros(n_groups, float)
+    if len(group) == 0:
+        return out
+    nb = int(seg_b.max()) + 1
+    na = int(seg_a.max()) + 1
+    key = (group.astype(np.int64) * na + seg_a) * nb + seg_b
+    uk, inv, tot = np.unique(key, return_inverse=True, return_counts=True)
+    n_in = np.bincount(inv, weights=inl.astype(float), minlength=len(uk))
+    good = (n_in >= conf.score_pair_min) & (n_in >= conf.score_pair_ratio * tot)
+    m = inl & good[inv]
+    if not m.any():
+        return out
+    c = np.floor(xa[m] / conf.cell_px).astype(np.int64)
+    ck = np.unique(np.column_stack([inv[m], c[:, 0], c[:, 1]]), axis=0)
+    cells = np.bincount(ck[:, 0], minlength=len(uk))
+    np.add.at(out, uk // (na * nb), cells)
+    return out
+
+
 def apply_homography(H: Array, x: Array) -> Array:
     """H applied to points x [N x 2] -> [N x 2] (NaN/inf at the line at infinity)."""
     h = x @ H[:, :2].T + H[:, 2]
@@ -287,8 +320,9 @@ def score_offsets(
     n = len(offsets)
     if F is not None:
         groups, xas, xbs = [], [], []
+        pg: list[Array] = []  # "pairs" score: offset index of each distinct cell of a consistent pair
         step = offsets[1] - offsets[0] if n > 1 else 1.0
-        for s in segs_b:
+        for kb, s in enumerate(segs_b):
             # offsets for which sample i maps into s: t0 <= rate t_i + o <= t1
             lo = np.ceil((s.t0 - rate * sa.t - offsets[0]) / step - 1e-9).astype(int)
             hi = np.floor((s.t1 - rate * sa.t - offsets[0]) / step + 1e-9).astype(int)
@@ -301,9 +335,24 @@ def score_offsets(
             xb = s.spline(rate * sa.t[i] + offsets[j])
             d = np.abs(sampson_signed(F, sa.xy[i], xb))
             ok = d < thr
+            if conf.score == "pairs":  # one segment of b: pairs keyed by (offset, segment of a), bincount
+                na = int(sa.seg.max()) + 1
+                key = j.astype(np.int64) * na + sa.seg[i]
+                tot = np.bincount(key, minlength=n * na)
+                n_in = np.bincount(key[ok], minlength=n * na)
+                good = (n_in >= conf.score_pair_min) & (n_in >= conf.score_pair_ratio * tot)
+                m = ok & good[key]
+                if m.any():
+                    c = np.floor(sa.xy[i[m]] / conf.cell_px).astype(np.int64)
+                    ck = np.unique(np.column_stack([key[m], c[:, 0], c[:, 1]]), axis=0)
+                    pg.append(ck[:, 0] // na)
+                continue
             groups.append(j[ok])
             xas.append(sa.xy[i[ok]])
             xbs.append(xb[ok])
+        if conf.score == "pairs":
+            sc = np.bincount(np.concatenate(pg), minlength=n).astype(float) if pg else np.zeros(n)
+            return sc, [F] * n
         if not groups:
             return np.zeros(n), [F] * n
         sc = _support_grouped(np.concatenate(groups), np.concatenate(xas), np.concatenate(xbs), conf.cell_px, n)
@@ -325,7 +374,10 @@ def score_offsets(
             M, inl = _fit_model(kind, xa, xb, thr, its, rng, npts)
         if M is None:
             continue
-        scores[j] = _support(xa[inl], xb[inl], conf.cell_px)
+        if conf.score == "pairs":
+            scores[j] = _pair_support_grouped(np.zeros(len(i), int), sa.seg[i], k, inl, xa, conf, 1)[0]
+        else:
+            scores[j] = _support(xa[inl], xb[inl], conf.cell_px)
         Ms[j] = M
     return scores, Ms
 
@@ -684,7 +736,8 @@ def sync_pair(
             searches[kk] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, kk)
     # the model with the most distinct peak wins (planar motion: H; 3D motion: F); a good static F
     # is preferred unless the trajectories' own model explains far more (then the static F is wrong)
-    traj_best = max([searches[k]["peak_score"] for k in conf.models if k in searches and good(searches[k])], default=0.0)
+    traj_models = [k for k in searches if k != "static"]
+    traj_best = max([searches[k]["peak_score"] for k in traj_models if good(searches[k])], default=0.0)
     static_ok = "static" in searches and good(searches["static"]) and (
         searches["static"]["peak_score"] >= conf.static_min_share * traj_best
     )
@@ -989,15 +1042,71 @@ def _intrinsics_from_calib(path, camera_json: dict):
     return intrinsics_from_calib(io.read_json(path), (int(camera_json["width"]), int(camera_json["height"])))
 
 
-def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, verified, out_json, out_png,
-              names: tuple[str, str], calib_a=None, calib_b=None, use_calibration: bool = True) -> dict:
-    """File-level entry of one pair: TRACKS tables, camera.json (fps, width, height), optional
-    verified-match JSON (F, status "ok" = reliable, frame "distorted"/"undistorted") and optional
-    calib_single.json per camera -> sync.json and sync.png.
+def two_view_undistortion(rec: dict | None, sizes: tuple[tuple[int, int], tuple[int, int]]):
+    """Undistortion of both cameras and the static F from a calib_two_view.json record.
 
-    Pixels: a static F in "undistorted" pixels is used with tracks undistorted by the same
-    calibrations (the verification stage's); without a usable static F, tracks are undistorted
-    when both calibrations are ok and use_calibration is set, else raw distorted pixels are used."""
+    Two-view calibration estimates F jointly with one division parameter per camera; its F acts
+    on x = c + (p - c) / (1 + k_pix |p - c|^2) (webcam3d.calib.two_view), which does not depend
+    on the focal. The focal is often unreliable or impossible (status "unreliable" or "failed",
+    "F and distortions kept") while k_pix is good, so the record is used whenever F and both
+    k_pix are finite and F has at least the calibration's min_inliers, whatever its status and
+    focal: each camera
+    becomes Intrinsics(f = a focal guess, cx, cy, k = k_pix f^2), whose undistort_pixels is exactly
+    that map for any f (the guess is the record's focal when finite, else the scale
+    max(width, height) / 2). sizes: ((width_a, height_a), (width_b, height_b)).
+    When one homography explains more than the calibration's max_homography_fraction of the
+    static matches, F is ill-conditioned for points off that plane (the trajectories): F is
+    then None and only the undistortion is returned.
+    Returns (Intrinsics a, Intrinsics b, F [3 x 3] or None, note) or (None, None, None, reason)."""
+    from webcam3d.camera import Intrinsics
+
+    if not rec:
+        return None, None, None, "no two-view calibration given"
+    min_inl = int((rec.get("conf") or {}).get("min_inliers", 30))
+    if rec.get("F") is None or int(rec.get("n_inliers") or 0) < min_inl:
+        return None, None, None, (f"two-view calibration status {rec.get('status')} ({rec.get('reason', '')}): "
+                                  f"no F with >= {min_inl} inliers")
+    try:
+        F = np.asarray(rec["F"], float).reshape(3, 3)
+        out = []
+        for side, (w, h) in zip("ab", sizes):
+            kp, cx, cy = (float(rec[f"{x}_{side}"]) for x in ("k_pix", "cx", "cy"))
+            f = rec.get(f"f_{side}")
+            f = float(f) if f is not None and np.isfinite(float(f)) and float(f) > 0 else max(w, h) / 2.0
+            if not np.isfinite([kp, cx, cy]).all():
+                raise ValueError(f"k_pix_{side} = {kp}")
+            out.append(Intrinsics(int(w), int(h), f, cx, cy, kp * f * f))
+    except (KeyError, TypeError, ValueError) as e:
+        return None, None, None, f"two-view calibration unusable: {e}"
+    if not np.all(np.isfinite(F)):
+        return None, None, None, "two-view calibration F is not finite"
+    note = (f"two-view calibration ({rec.get('status')}): k_pix_a {out[0].k / out[0].f ** 2:.3g}, "
+            f"k_pix_b {out[1].k / out[1].f ** 2:.3g} /px^2, {rec.get('n_inliers')} inliers")
+    hf, hmax = rec.get("homography_fraction"), (rec.get("conf") or {}).get("max_homography_fraction", 0.85)
+    if hf is not None and np.isfinite(float(hf)) and float(hf) > float(hmax):
+        # a (nearly) planar or distant static scene: F is ill-conditioned off that plane and
+        # would confidently pick a wrong offset; keep only the distortions
+        return out[0], out[1], None, note + (f"; its F not used: one homography explains {float(hf):.0%} of the "
+                                              f"static matches (> {float(hmax):.0%}), F ill-conditioned")
+    return out[0], out[1], F, note + "; its F as the static F"
+
+
+def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, verified, out_json, out_png,
+              names: tuple[str, str], calib_a=None, calib_b=None, use_calibration: bool = True,
+              calib_two_view=None, use_two_view: bool = True) -> dict:
+    """File-level entry of one pair: TRACKS tables, camera.json (fps, width, height), optional
+    verified-match JSON (F, status "ok" = reliable, frame "distorted"/"undistorted"), optional
+    calib_single.json per camera and optional calib_two_view.json -> sync.json and sync.png.
+
+    Pixels and static F, in order of preference:
+    1. both calib_single ok (use_calibration): tracks undistorted with them, with the verified F
+       when it is in "undistorted" pixels (the verification stage used the same calibrations);
+       a verified F in "distorted" pixels is used with the raw tracks;
+    2. else, with use_two_view and a usable two-view record (two_view_undistortion): tracks
+       undistorted with its k_a / k_b, its F as the static F (the verified F in distorted pixels
+       does not fit distorted trajectories when |k| is large);
+    3. else raw distorted pixels, with the verified F when it is in "distorted" pixels.
+    Whatever the static F, the trajectory models vet it (SyncConf.check_static)."""
     from webcam3d import io, schemas
 
     conf = conf if isinstance(conf, SyncConf) else SyncConf.from_dict(conf)
@@ -1008,10 +1117,17 @@ def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, ver
     ia = _intrinsics_from_calib(calib_a, ja) if use_calibration else None
     ib = _intrinsics_from_calib(calib_b, jb) if use_calibration else None
     have_calib = ia is not None and ib is not None
-    F, undistort = None, have_calib
+    F, undistort, source = None, have_calib, "calib_single" if have_calib else "none"
     note = "no static F given"
-    if verified:
-        v = io.read_json(verified)
+    two_note = ""
+    v = io.read_json(verified) if verified else None
+    if not have_calib and use_two_view and calib_two_view:
+        sizes = ((int(ja["width"]), int(ja["height"])), (int(jb["width"]), int(jb["height"])))
+        ta2, tb2, F2, two_note = two_view_undistortion(io.read_json(calib_two_view), sizes)
+        if ta2 is not None:
+            ia, ib, F, undistort, source = ta2, tb2, F2, True, "calib_two_view"
+            note = f"undistorted with {calib_two_view}: {two_note}"
+    if source != "calib_two_view" and v is not None:
         frame = v.get("frame", "distorted")
         if v.get("status") != "ok" or v.get("F") is None:
             note = f"static F of {verified} not used: status {v.get('status')} ({v.get('reason', '')})"
@@ -1020,14 +1136,18 @@ def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, ver
         else:
             F = np.asarray(v["F"], float).reshape(3, 3)
             undistort = frame == "undistorted"
+            source = "calib_single" if undistort else "none"
             note = f"static F from {verified} ({frame} pixels)"
+        if two_note:
+            note += f"; two-view calibration not used: {two_note}"
     if undistort:
         ta = ta.assign(**dict(zip("xy", ia.undistort_pixels(ta[["x", "y"]].to_numpy(float)).T)))
         tb = tb.assign(**dict(zip("xy", ib.undistort_pixels(tb[["x", "y"]].to_numpy(float)).T)))
     log.info("sync %s__%s: %d + %d track rows, fps %.3f / %.3f, %s, %s pixels", *names, len(ta), len(tb), fa, fb,
              note, "undistorted" if undistort else "distorted")
     rec = sync_pair(ta, tb, fa, fb, conf, F=F, names=names)
-    rec |= {"static_F_note": note, "pixels": "undistorted" if undistort else "distorted"}
+    rec |= {"static_F_note": note, "pixels": "undistorted" if undistort else "distorted",
+            "undistortion_source": source}
     io.write_json(rec, out_json)
     plot_pair(rec, ta, tb, out_png)
     return rec

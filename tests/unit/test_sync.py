@@ -251,3 +251,87 @@ def test_trajectory_only_many_objects():
     _check_accuracy(r, truth)
     got = {(p["track_a"], p["track_b"]) for p in r["track_pairs"]}
     assert len(got) >= 8 and len(got & set(truth["common"])) / len(got) >= 0.9
+
+
+def _two_view_record(ca, cb, status="unreliable"):
+    """A calib_two_view.json-like record of cameras ca, cb: F on undistorted pixels, k_pix, no focal."""
+    rec = {"status": status, "reason": "focal from F unstable", "F": fundamental_from_cameras(ca, cb), "n_inliers": 500}
+    for side, c in (("a", ca), ("b", cb)):
+        i = c.intrinsics
+        rec |= {f"k_pix_{side}": i.k / i.f**2, f"cx_{side}": i.cx, f"cy_{side}": i.cy, f"f_{side}": None}
+    return rec
+
+
+def test_two_view_undistortion_convention():
+    """The two-view k_pix map equals the true camera's undistort_pixels whatever the focal guess."""
+    from webcam3d.camera import Camera, Intrinsics
+    from webcam3d.sync import two_view_undistortion
+
+    ca0, cb0 = two_cameras()
+    ca = Camera("cam0", Intrinsics.centred(1280, 720, 900.0, k=-0.35), ca0.pose)
+    cb = Camera("cam1", Intrinsics.centred(1280, 720, 1100.0, k=-0.2), cb0.pose)
+    rec = _two_view_record(ca, cb)
+    ia, ib, F, note = two_view_undistortion(rec, ((1280, 720), (1280, 720)))
+    assert ia is not None and "two-view" in note and F.shape == (3, 3)
+    uv = np.random.default_rng(0).uniform([0, 0], [1280, 720], (200, 2))
+    np.testing.assert_allclose(ia.undistort_pixels(uv), ca.intrinsics.undistort_pixels(uv), atol=1e-9)
+    np.testing.assert_allclose(ib.undistort_pixels(uv), cb.intrinsics.undistort_pixels(uv), atol=1e-9)
+    assert ia.f == 640.0  # focal guess: the scale, since the record's focal is missing
+    # with a focal in the record, the same map
+    ia2, *_ = two_view_undistortion(rec | {"f_a": 1500.0}, ((1280, 720), (1280, 720)))
+    assert ia2.f == 1500.0
+    np.testing.assert_allclose(ia2.undistort_pixels(uv), ca.intrinsics.undistort_pixels(uv), atol=1e-9)
+    # unusable records: None and a reason
+    for bad in (rec | {"n_inliers": 12}, rec | {"F": None}, {k: v for k, v in rec.items() if k != "k_pix_b"},
+                rec | {"k_pix_a": float("nan")}, None):
+        out = two_view_undistortion(bad, ((1280, 720), (1280, 720)))
+        assert out[0] is None and isinstance(out[3], str) and out[3]
+
+
+def test_main_pair_two_view_undistorts_distorted_tracks(tmp_path, data):
+    """Strongly distorted tracks, calib_single failed, a two-view record (F + k_pix, focal
+    unreliable): sync undistorts with its k's, uses its F and finds the offset."""
+    from webcam3d import io, schemas
+    from webcam3d.camera import Camera, Intrinsics, distort_normalized
+    from webcam3d.sync import main_pair
+
+    ta, tb, fa, fb, truth = data
+    ca0, cb0 = two_cameras()
+    ks = {"cam0": -0.45, "cam1": -0.3}
+    cams = {c.name: Camera(c.name, Intrinsics.centred(1280, 720, c.intrinsics.f, k=ks[c.name]), c.pose) for c in (ca0, cb0)}
+    paths = {}
+    for cam, t, fps in (("cam0", ta, fa), ("cam1", tb, fb)):
+        i = cams[cam].intrinsics
+        xu = (t[["x", "y"]].to_numpy(float) - [i.cx, i.cy]) / i.f
+        xd = distort_normalized(xu, i.k) * i.f + [i.cx, i.cy]  # the pinhole tracks, distorted
+        td = t.assign(x=xd[:, 0], y=xd[:, 1]).dropna(subset=["x", "y"])
+        paths[cam] = (io.write_table(td, tmp_path / cam / "tracks.parquet", schemas.TRACKS),
+                      io.write_json({"width": 1280, "height": 720, "fps": fps, "frames": 9000}, tmp_path / cam / "camera.json"))
+        io.write_json({"status": "failed", "reason": "no lines", "f": None, "k": None}, tmp_path / cam / "calib_single.json")
+    two = io.write_json(_two_view_record(cams["cam0"], cams["cam1"]), tmp_path / "calib_two_view.json")
+    out = tmp_path / "pairs" / "cam0__cam1"
+    rec = main_pair({"search_range_s": 130.0, "check_static": False}, paths["cam0"][0], paths["cam1"][0],
+                    paths["cam0"][1], paths["cam1"][1], None, out / "sync.json", out / "sync.png", names=("cam0", "cam1"),
+                    calib_a=tmp_path / "cam0" / "calib_single.json", calib_b=tmp_path / "cam1" / "calib_single.json",
+                    calib_two_view=two)
+    assert rec["undistortion_source"] == "calib_two_view" and rec["pixels"] == "undistorted"
+    assert rec["F_source"] == "static"
+    _check_accuracy(rec, truth)
+    # switched off: raw distorted pixels, no static F
+    rec2 = main_pair({"search_range_s": 130.0, "check_static": False, "models": ["F"]}, paths["cam0"][0], paths["cam1"][0],
+                     paths["cam0"][1], paths["cam1"][1], None, out / "sync2.json", out / "sync2.png", names=("cam0", "cam1"),
+                     calib_two_view=two, use_two_view=False)
+    assert rec2["undistortion_source"] == "none" and rec2["F_source"] == "trajectories"
+
+
+def test_two_view_planar_scene_keeps_only_distortion():
+    """A nearly planar static scene (homography fraction above the calibration's limit): the
+    two-view F is ill-conditioned, so only the undistortion is used."""
+    from webcam3d.sync import two_view_undistortion
+
+    ca, cb = two_cameras()
+    rec = _two_view_record(ca, cb) | {"homography_fraction": 0.99, "conf": {"max_homography_fraction": 0.85}}
+    ia, ib, F, note = two_view_undistortion(rec, ((1280, 720), (1280, 720)))
+    assert ia is not None and ib is not None and F is None and "ill-conditioned" in note
+    ia, ib, F, note = two_view_undistortion(rec | {"homography_fraction": 0.5}, ((1280, 720), (1280, 720)))
+    assert F is not None

@@ -277,6 +277,7 @@ properties:
         properties: {matcher: {type: string}, estimator: {type: string}}
         required: [matcher, estimator]
       use_calibration: {type: boolean, default: true, description: undistort tracks with calib_single.json when present and ok}
+      use_two_view: {type: boolean, default: true, description: "when calib_single is not ok for both cameras: undistort tracks with calib_two_view.json's k_a / k_b and use its F as the static F"}
       max_residual_frames: {type: number, exclusiveMinimum: 0, default: 2.0, description: joint solve pair rejection (frames of the faster camera)}
       search_range_s: {type: number, exclusiveMinimum: 0, default: 180.0, description: "offsets searched: |offset| <= this (s)"}
       coarse_step_s: {type: number, exclusiveMinimum: 0, default: 0.2, description: "grid step of the coarse offset search (s)"}
@@ -288,6 +289,9 @@ properties:
       inlier_px: {type: number, exclusiveMinimum: 0, default: 3.0, description: "epipolar inlier threshold (Sampson, px) for fine search and refinement"}
       coarse_inlier_px: {type: number, exclusiveMinimum: 0, default: 8.0, description: "threshold on the coarse grid (misalignment up to step/2)"}
       cell_px: {type: number, exclusiveMinimum: 0, default: 10.0, description: "size of the cells counted by the support score (px)"}
+      score: {type: string, enum: [pairs, cells], default: pairs, description: "support score: distinct cells of consistent track pairs (pairs) or of all inliers (cells)"}
+      score_pair_ratio: {type: number, minimum: 0, maximum: 1, default: 0.5, description: "pairs: a segment pair counts when this share of its overlapping samples are inliers"}
+      score_pair_min: {type: integer, minimum: 1, default: 5, description: "pairs: ... and at least this many inlier samples"}
       max_points: {type: integer, exclusiveMinimum: 0, default: 600, description: "correspondences per MAGSAC++ run (random subset beyond), fine search"}
       ransac_iters: {type: integer, exclusiveMinimum: 0, default: 400, description: ""}
       coarse_max_points: {type: integer, exclusiveMinimum: 0, default: 250, description: "the same on the coarse grid"}
