@@ -84,7 +84,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   peak_nms_s: 1.0            # peaks closer than this are one peak
   min_peak_ratio: 1.3        # best peak / second peak (fine scores), else ambiguous
   models: [F, H]             # trajectory-only models tried when no static F (H: planar motion)
-  check_static: true         # also run the trajectory models when a static F is given, to vet it
+  check_static: true         # vet a good static F: trajectory models fitted at its peak must not explain far more
   static_min_share: 0.5      # static F support must reach this share of the trajectory model's
   min_support: 20            # distinct cells with inliers at the best offset, else failed
   refine_iters: 4

@@ -74,7 +74,7 @@ class SyncConf:
     models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
     pair_hyp_multiplicity: float = 2.0  # candidates per sample of a above which track-pair H hypotheses are added
     pair_hyp_max: int = 20  # track-pair hypotheses per offset
-    check_static: bool = True  # also run the trajectory models when a static F is given, to vet it
+    check_static: bool = True  # vet a good static F: trajectory models fitted at its peak must not explain far more
     static_min_share: float = 0.5  # static F support must reach this share of the trajectory model's
     min_support: int = 20  # distinct cells with inliers at the best offset, else failed
     refine_iters: int = 4
@@ -729,9 +729,19 @@ def sync_pair(
         return sv["peak_ratio"] >= conf.min_peak_ratio and sv["peak_score"] >= conf.min_support
 
     searches = {}
+    vet_failed = False
     if F is not None:
         searches["static"] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, F, rng, "F")
-    if F is None or conf.check_static or not good(searches["static"]):
+        if conf.check_static and good(searches["static"]):
+            # vet the static F where it peaks: the trajectories' own models, fitted at the same
+            # offsets, must not explain far more (else the static F is wrong and all models run)
+            o0 = searches["static"]["offset_s"]
+            win = o0 + np.arange(-2, 3) * conf.fine_step_s
+            local = {kk: float(score_offsets(sa_f, segs_b, win, rate0, conf.inlier_px, conf, None, rng, kk)[0].max())
+                     for kk in conf.models}
+            base["static_vet"] = {"offset_s": o0, "static_score": searches["static"]["peak_score"], "trajectory": local}
+            vet_failed = searches["static"]["peak_score"] < conf.static_min_share * max(local.values(), default=0.0)
+    if F is None or vet_failed or not good(searches["static"]):
         for kk in conf.models:
             searches[kk] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, kk)
     # the model with the most distinct peak wins (planar motion: H; 3D motion: F); a good static F
