@@ -106,6 +106,8 @@ def main() -> None:
     ap.add_argument("--pairs", default="all", choices=["all", "ref"])
     ap.add_argument("--proxies", action="store_true", help="synthetic stand-ins at the twins' fps pairs")
     ap.add_argument("--modes", nargs="*", default=None, help="twin modes to run (traj-raw traj-calib oracle-F static)")
+    ap.add_argument("--workflow", nargs="*", default=None, help="twins whose workflow sync.json to score (end to end)")
+    ap.add_argument("--twins-dir", type=Path, default=REPO / "results" / "twins", help="ground truth of the twins")
     ap.add_argument("-v", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO if args.v else logging.WARNING, stream=sys.stderr)
@@ -117,6 +119,8 @@ def main() -> None:
         run_twins(args.twins, conf, modes_wanted=args.modes)
     if args.proxies:
         run_proxies(conf)
+    if args.workflow is not None:
+        run_workflow(args.workflow or TWIN_NAMES, args.twins_dir)
 
 
 TWIN_NAMES = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
@@ -244,6 +248,47 @@ def run_twins(names, conf: SyncConf, noise_px: float = 0.5, seed: int = 0, modes
                         print(f"{head} failed | {r.get('model', '')} | - | - | - | {r.get('peak_ratio', float('nan')):.2f} | "
                               f"{dt} | {r['reason']} |")
                     sys.stdout.flush()
+
+
+def run_workflow(names, twins_dir: Path) -> None:
+    """The workflow's results/<twin>/pairs/<pair>/sync.json (our own tracks, end to end) against the
+    twin's ground truth (<twins_dir>/<twin>/ground_truth: cameras.json fps and t0, visibility.parquet
+    for the track -> object assignment). CPU s from logs/benchmark/<twin>/sync/<pair>.tsv."""
+    from webcam3d import io, schemas
+
+    print("\n## twins end to end (workflow sync.json on our own tracks): beta error = max over the overlap, "
+          "frames of the faster camera")
+    print("| twin | pair | status | pixels | F source | model | beta err (frames fast) | alpha err % | pairs true/assoc | "
+          "peak ratio | cpu s | reason |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for name in names:
+        gt = json.loads((twins_dir / name / "ground_truth" / "cameras.json").read_text())
+        vis = pd.read_parquet(twins_dir / name / "ground_truth" / "visibility.parquet")
+        for sj in sorted((REPO / "results" / name / "pairs").glob("*/sync.json")):
+            r = json.loads(sj.read_text())
+            ca, cb = r["camera_a"], r["camera_b"]
+            fa, fb = gt[ca]["fps"], gt[cb]["fps"]
+            a_true, b_true = fb / fa, fb * (gt[ca]["t0"] - gt[cb]["t0"])
+            bench = REPO / "logs" / "benchmark" / name / "sync" / f"{ca}__{cb}.tsv"
+            cpu = pd.read_csv(bench, sep="\t").cpu_time.iloc[-1] if bench.is_file() else float("nan")
+            head = f"| {name} | {ca}__{cb} | {r['status']} | {r.get('pixels', '')} ({r.get('undistortion_source', '')}) | "
+            if r["status"] != "ok":
+                print(f"{head}{r.get('F_source', '')} | {r.get('model', '')} | - | - | - | {r.get('peak_ratio', float('nan')):.2f} | "
+                      f"{cpu:.0f} | {r.get('reason', '')[:160]} |")
+                continue
+            ta = io.read_table(REPO / "results" / name / "cams" / ca / "tracks.parquet", schemas.TRACKS)
+            tb = io.read_table(REPO / "results" / name / "cams" / cb / "tracks.parquet", schemas.TRACKS)
+            f = ta.frame.to_numpy(float)
+            fbt = a_true * f + b_true
+            f = f[(fbt >= tb.frame.min()) & (fbt <= tb.frame.max())]
+            err = np.abs((r["a"] - a_true) * f + r["b"] - b_true).max() * max(fa, fb) / fb
+            oa, ob = _track_objects(ta, vis, ca), _track_objects(tb, vis, cb)
+            pairs = r["track_pairs"]
+            true = sum(1 for q in pairs if oa.get(q["track_a"], -1) == ob.get(q["track_b"], -2))
+            ok = err <= 0.25 and abs(r["a"] / a_true - 1) * 100 <= 0.1 and (not pairs or true / len(pairs) >= 0.9)
+            print(f"{head}{r['F_source']} | {r['model']} | {err:.3f} {'✓' if ok else '✗'} | {abs(r['a'] / a_true - 1) * 100:.4f} | "
+                  f"{true}/{len(pairs)} | {r['peak_ratio']:.2f} | {cpu:.0f} | |")
+            sys.stdout.flush()
 
 
 TWIN_FPS = [(15, 10), (30, 25), (29, 29), (20, 18), (15, 15), (20, 15), (25, 15), (10, 10), (20, 20)]
