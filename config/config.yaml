@@ -85,7 +85,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   min_peak_ratio: 1.3        # best peak / second peak (fine scores), else ambiguous
   models: [F, H]             # trajectory-only models tried when no static F (H: planar motion)
   check_static: true         # vet a good static F: trajectory models fitted at its peak must not explain far more
-  static_min_share: 0.5      # static F support must reach this share of the trajectory model's
+  static_min_share: 0.25     # static F support must reach this share of the trajectory model's
   min_support: 20            # distinct cells with inliers at the best offset, else failed
   refine_iters: 4
   refine_max_samples: 2000    # correspondences used per refinement step (even subset)

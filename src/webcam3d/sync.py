@@ -75,7 +75,7 @@ class SyncConf:
     pair_hyp_multiplicity: float = 2.0  # candidates per sample of a above which track-pair H hypotheses are added
     pair_hyp_max: int = 20  # track-pair hypotheses per offset
     check_static: bool = True  # vet a good static F: trajectory models fitted at its peak must not explain far more
-    static_min_share: float = 0.5  # static F support must reach this share of the trajectory model's
+    static_min_share: float = 0.25  # static F support must reach this share of the trajectory model's
     min_support: int = 20  # distinct cells with inliers at the best offset, else failed
     refine_iters: int = 4
     refine_max_samples: int = 2000  # correspondences used per refinement step (even subset)

@@ -306,7 +306,7 @@ properties:
       fine_max_samples: {type: integer, exclusiveMinimum: 0, default: 2500, description: "samples of a used by the fine search (even subset)"}
       max_rate_change: {type: number, exclusiveMinimum: 0, default: 0.01, description: "a refined rate further than this from nominal (relative) fails the pair"}
       check_static: {type: boolean, default: true, description: "also run the trajectory models when a static F is given, to vet it"}
-      static_min_share: {type: number, exclusiveMinimum: 0, default: 0.5, description: "static F support must reach this share of the trajectory model's"}
+      static_min_share: {type: number, exclusiveMinimum: 0, default: 0.25, description: "static F support must reach this share of the trajectory model's"}
       models: {type: array, items: {enum: [F, H]}, minItems: 1, default: [F, H], description: "trajectory-only models tried when no static F (H: planar motion)"}
       min_support: {type: integer, exclusiveMinimum: 0, default: 20, description: "distinct cells with inliers at the best offset, else failed"}
       refine_iters: {type: integer, exclusiveMinimum: 0, default: 4, description: ""}
