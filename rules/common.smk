@@ -238,7 +238,8 @@ def sync_conf(wc):
     return {
         k: v
         for k, v in config["sync"].items()
-        if k not in ("static_F", "max_residual_frames", "use_calibration", "use_two_view")
+        if k
+        not in ("static_F", "max_residual_frames", "use_calibration", "use_two_view")
     } | {"seed": config["seed"]}
 
 
