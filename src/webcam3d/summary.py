@@ -139,11 +139,12 @@ def reconstruction_row(ds: str, variant: str, m: dict) -> dict:
 
 def recon_verdict(row: dict, rows_of_dataset: list[dict]) -> str:
     """'met' when the recommended variant meets every target of issue 7 (and SD_sc's e_traj is
-    at most SO's for the same init/estimator), else the list of misses; '' without ground truth."""
+    at most SO's for the same init/estimator), else the list of misses; 'failed: reason' when it
+    is not ok; '' for an ok reconstruction without ground truth."""
+    if row["status"] != "ok":
+        return f"{row['status']}: {row['reason']}"
     if row["rotation error (deg)"] is None:
         return ""
-    if row["status"] != "ok":
-        return f"failed: {row['reason']}"
     miss = [f"{k} {row[k]:.3g} > {t:g}" if row[k] is not None else f"{k} not measured"
             for k, t in RECON_TARGETS.items() if row[k] is None or row[k] > t]
     by = {r["variant"]: r for r in rows_of_dataset}
@@ -177,11 +178,11 @@ def write_reconstruction_table(ds_dirs: list[str | Path], out_dir: str | Path) -
     rec_table = pd.DataFrame(best, columns=[*cols, "verdict"])
     rec_table.to_csv(out / "reconstruction_recommended.csv", index=False)
     met = int((rec_table["verdict"] == "met").sum())
-    with_gt = int((rec_table["verdict"] != "").sum())
+    with_gt = int((rec_table["verdict"] != "").sum())  # ok without ground truth has no verdict
     (out / "reconstruction.md").write_text(
         "# Reconstruction\n\n## Recommended variant per dataset\n\n"
         f"Targets (issue 7): {', '.join(f'{k} <= {v:g}' for k, v in RECON_TARGETS.items())}; "
-        f"met on {met} of {with_gt} datasets with ground truth.\n\n"
+        f"met on {met} of {with_gt} datasets judged (failed or with ground truth).\n\n"
         + to_markdown(rec_table.round(3)) + "\n## Every variant\n\n" + to_markdown(table.round(3)))
     return out / "reconstruction.md"
 

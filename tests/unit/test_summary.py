@@ -53,7 +53,7 @@ def test_reconstruction_table_verdicts(tmp_path):
     assert "focal error (%) 7 > 3" in rec.loc["bad", "verdict"] and "SD_sc e_traj > SO's" in rec.loc["bad", "verdict"]
     assert rec.loc["none", "verdict"].startswith("failed: nothing to initialise")
     assert len(pd.read_csv(tmp_path / "out" / "reconstruction.csv")) == 4
-    assert "met on 1 of 3 datasets" in md.read_text()
+    assert "met on 1 of 3 datasets judged" in md.read_text()
 
 
 def test_sync_table_errors_against_ground_truth(tmp_path):
