@@ -9,7 +9,7 @@ jobs ran), against the decode-only time of all videos as the floor.
 Runs in a fresh working directory (default: a new temp dir; --workdir to choose) with its own
 output cache, so "from scratch" computes everything. The change: the camera's `tracking:`
 override when the workflow has a tracking rule (W3D_TRACKER_CHANGE, JSON, default
-{"tracker": "kcf"}), else its `fps:` override (the per-camera setting of the frames rule).
+{"preset": "knn"}), else its `fps:` override (the per-camera setting of the frames rule).
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def change_one_camera(wd: Path, configs: list[Path]) -> tuple[Path, str] | None:
     for c in [REPO / "config/datasets.yaml", *configs]:
         merged.update((yaml.safe_load(c.read_text()) or {}).get("datasets", {}))
     has_tracking = any(re.search(r"^rule tracking\b", s.read_text(), re.M) for s in (REPO / "rules").glob("*.smk"))
-    change = json.loads(os.environ.get("W3D_TRACKER_CHANGE", '{"tracker": "kcf"}'))
+    change = json.loads(os.environ.get("W3D_TRACKER_CHANGE", '{"preset": "knn"}'))
     for ds, e in merged.items():
         if e.get("cameras"):
             cam = sorted(e["cameras"])[-1]
