@@ -118,19 +118,7 @@ class Batch:
         keys, inv = np.unique(S.point_key, return_inverse=True)
         X = np.array([values.atPoint3(int(k)) for k in keys]).reshape(-1, 3)[inv]
         M = len(S.cam)
-        res = np.zeros((M, 2))
-        if jac:
-            Jp, Ji, Jx = np.zeros((M, 2, 6)), np.zeros((M, 2, 4)), np.zeros((M, 2, 3))
-        for c in np.unique(S.cam):
-            m = S.cam == c
-            T = values.atPose3(F.pose_key(int(c)))
-            R, t, intr = T.rotation().matrix(), T.translation(), values.atVector(F.intr_key(int(c)))
-            if jac:
-                uv, (a, b, d) = F.project(R, t, intr, X[m], jac=True)
-                Jp[m], Ji[m], Jx[m] = a, b, d
-            else:
-                uv = F.project(R, t, intr, X[m])
-            res[m] = uv - S.uv[m]
+        res, (Jp, Ji, Jx) = _project_rows(S.cam, X, S.uv, lambda c: _camera(values, c), jac)
         e, W = F.robustify(res, self.rob)
         self.s_err = e
         if not jac:
@@ -175,22 +163,8 @@ class Batch:
         gidx = S.ctrl_off[:, None] + seg[:, None] + np.arange(4)[None]
         P = ctrl[gidx]  # [N x 4 x 3]
         X = np.einsum("nk,nkd->nd", B, P)
-        res = np.zeros((N, 2))
-        if jac:
-            Jp, Ji, Jx = np.zeros((N, 2, 6)), np.zeros((N, 2, 4)), np.zeros((N, 2, 3))
-        for c in cams:
-            m = S.cam == c
-            if int(c) in S.fixed_cam:
-                R, tr, intr = S.fixed_cam[int(c)]
-            else:
-                T = values.atPose3(F.pose_key(int(c)))
-                R, tr, intr = T.rotation().matrix(), T.translation(), values.atVector(F.intr_key(int(c)))
-            if jac:
-                uv, (a, b, d) = F.project(R, tr, intr, X[m], jac=True)
-                Jp[m], Ji[m], Jx[m] = a, b, d
-            else:
-                uv = F.project(R, tr, intr, X[m])
-            res[m] = uv - S.uv[m]
+        res, (Jp, Ji, Jx) = _project_rows(
+            S.cam, X, S.uv, lambda c: S.fixed_cam[c] if c in S.fixed_cam else _camera(values, c), jac)
         e, W = F.robustify(res, self.rob)
         self.d_err = e
         if not jac:
@@ -242,3 +216,29 @@ class Batch:
             for j in range(m):
                 H[off + j] = Hc[j, a:b].reshape(n, 3)
         return self.d_err[a:b].ravel()
+
+
+def _camera(values, c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(R, t, intrinsics) of camera c in `values`."""
+    T = values.atPose3(F.pose_key(c))
+    return T.rotation().matrix(), T.translation(), values.atVector(F.intr_key(c))
+
+
+def _project_rows(cam: np.ndarray, X: np.ndarray, uv_obs: np.ndarray, camera, jac: bool):
+    """Reprojection residuals [M x 2] of points X [M x 3] seen by cameras cam [M] at uv_obs,
+    camera(c) -> (R, t, intr); with jac also (J_pose [M x 2 x 6], J_intr [M x 2 x 4],
+    J_point [M x 2 x 3]), else (None, None, None)."""
+    M = len(cam)
+    res = np.zeros((M, 2))
+    J = (np.zeros((M, 2, 6)), np.zeros((M, 2, 4)), np.zeros((M, 2, 3))) if jac else (None, None, None)
+    for c in np.unique(cam):
+        m = cam == c
+        R, t, intr = camera(int(c))
+        if jac:
+            uv, blocks = F.project(R, t, intr, X[m], jac=True)
+            for dst, src in zip(J, blocks):
+                dst[m] = src
+        else:
+            uv = F.project(R, t, intr, X[m])
+        res[m] = uv - uv_obs[m]
+    return res, J
