@@ -481,7 +481,7 @@ def _stat(v: Any, key: str = "mean") -> float | None:
     return v if isinstance(v, (int, float)) else None
 
 
-def _overall(m: dict, name: str, key: str) -> float | None:
+def overall_error(m: dict, name: str, key: str) -> float | None:
     """Overall e_cp/e_traj of a metrics record: its `all` entry, else the mean over cameras."""
     v = m.get(name)
     if not isinstance(v, dict):
@@ -500,7 +500,7 @@ def reconstruction_section(c: dict) -> str:
     for name, m in runs.items():
         m = m or {}
         g = m.get("ground_truth") or {}
-        rows.append([html.escape(name), _status_cell(m if m else None), _overall(m, "e_cp", "mean"), _overall(m, "e_traj", "median"),
+        rows.append([html.escape(name), _status_cell(m if m else None), overall_error(m, "e_cp", "mean"), overall_error(m, "e_traj", "median"),
                      _stat(g.get("rotation_error_deg")), _stat(g.get("translation_direction_error_deg")),
                      _stat(g.get("focal_error_pct")), _stat(g.get("sync_error_s")),
                      _stat(g.get("trajectory_3d_error"), "median"), _stat(g.get("static_3d_error"), "median")])
@@ -701,7 +701,7 @@ def summary_report(ds_dirs: list[str | Path], out_html: str | Path, gt_dirs: dic
                      info.get("objects"), dur, "yes" if c["gt"] else "no"])
         m = c["recon_metrics"] or {}
         cells = [f'<span class="{"notrun" if v == NOT_RUN else "status-" + v.split()[0]}">{html.escape(v)}</span>' for v in st.values()]
-        srows.append([link, *cells, _overall(m, "e_cp", "mean"), _overall(m, "e_traj", "median")])
+        srows.append([link, *cells, overall_error(m, "e_cp", "mean"), overall_error(m, "e_traj", "median")])
     body = ('<section id="datasets"><h2>Datasets</h2>'
             + _table("datasets-table", ["dataset", "cameras", "resolution", "fps", "object kinds", "objects", "duration (s)", "ground truth"],
                      rows, raw={0}) + _src("results/{ds}/dataset.json") + "</section>"

@@ -8,6 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from webcam3d.io import read_json, write_json
+from webcam3d.report import gt_cameras, gt_sync, overall_error
 
 
 def dataset_record(ds: str, entry: dict, camera_infos: dict[str, dict], manifest: dict | None) -> dict:
@@ -110,13 +111,6 @@ RECON_TARGETS = {"rotation error (deg)": 0.5, "translation dir. error (deg)": 2.
                  "e_cp mean (px)": 2.0, "e_traj median (px)": 1.0, "trajectory 3D error (% of distance)": 1.0}
 
 
-def _overall(m: dict, key: str, stat: str) -> float | None:
-    v = m.get(key)
-    if isinstance(v, dict):
-        v = (v.get("all") or {}).get(stat)
-    return None if v is None else float(v)
-
-
 def reconstruction_row(ds: str, variant: str, m: dict) -> dict:
     """One row of the reconstruction table (paper Table 3 layout plus ground-truth errors)."""
     g = m.get("ground_truth") or {}
@@ -127,7 +121,7 @@ def reconstruction_row(ds: str, variant: str, m: dict) -> dict:
         "dataset": ds, "variant": variant, "status": m.get("status"), "reason": m.get("reason", ""),
         "registered": f"{len(m.get('registered') or [])}/{m.get('n_cameras', '?')}",
         "static points": rec.get("static_points"), "splines": rec.get("splines"),
-        "e_cp mean (px)": _overall(m, "e_cp", "mean"), "e_traj median (px)": _overall(m, "e_traj", "median"),
+        "e_cp mean (px)": overall_error(m, "e_cp", "mean"), "e_traj median (px)": overall_error(m, "e_traj", "median"),
         "rotation error (deg)": g.get("rotation_error_deg"),
         "translation dir. error (deg)": g.get("translation_direction_error_deg"),
         "focal error (%)": g.get("focal_error_pct"),
@@ -209,8 +203,6 @@ def sync_row(ds: str, sync: dict, gt: dict[str, tuple[float, float]], fps: dict[
 
 def write_sync_table(ds_dirs: list[str | Path], out_dir: str | Path, gt_dirs: dict | None = None) -> Path:
     """results/all_datasets/sync.{csv,md}: each dataset's sync.json per camera, against ground truth."""
-    from webcam3d.report import gt_cameras, gt_sync
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
