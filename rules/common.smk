@@ -111,12 +111,9 @@ def all_recon_inputs(wc):
     if not has_rule("recommended_reconstruction"):
         return []
     return [
-        f"results/{ds}/{d}"
+        p
         for ds in DATASETS
-        for d in [
-            "reconstruction",
-            *(f"variants/{v}" for v in config["reconstruction"]["variants"]),
-        ]
+        for p in [f"results/{ds}/reconstruction", *variant_dirs(ds)]
     ]
 
 
@@ -307,10 +304,12 @@ def recon_inputs(wc):
     return out
 
 
+def variant_dirs(ds):
+    return [f"results/{ds}/variants/{v}" for v in config["reconstruction"]["variants"]]
+
+
 def recon_variants(wc):
-    return [
-        f"results/{wc.ds}/variants/{v}" for v in config["reconstruction"]["variants"]
-    ]
+    return variant_dirs(wc.ds)
 
 
 # ---- reports (rules/report.smk)
