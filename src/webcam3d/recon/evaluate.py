@@ -90,6 +90,70 @@ def e_static(problem: Problem, state: State) -> dict:
     return out
 
 
+def front_fraction(problem: Problem, state: State) -> dict:
+    """Cheirality of the reconstruction: fraction of the (inlier) static observations whose
+    point lies in front of the observing camera, and the same for trajectory observations
+    (spline position at the observation's time). NaN where there are none."""
+    out = {"static": float("nan"), "dynamic": float("nan")}
+    st = problem.static
+    if len(st) and state.points:
+        inl = state.static_inlier if state.static_inlier is not None else np.ones(len(st), bool)
+        rows = np.flatnonzero(inl & np.isin(st.point_id, list(state.points)) & np.isin(st.cam, list(state.poses)))
+        if len(rows):
+            X = np.array([state.points[int(p)] for p in st.point_id[rows]])
+            z = np.array([state.poses[int(c)].R[2] @ x + state.poses[int(c)].t[2] for c, x in zip(st.cam[rows], X)])
+            out["static"] = float(np.mean(z > 0))
+    dyn = problem.dynamic
+    if len(dyn) and state.splines:
+        t = state.times(dyn)
+        inl = state.dynamic_inlier if state.dynamic_inlier is not None else np.ones(len(dyn), bool)
+        front, n = 0, 0
+        for s, sp in state.splines.items():
+            m = inl & (dyn.object_id == state.spline_object[s]) & sp.contains(t) & np.isin(dyn.cam, list(state.poses))
+            for c in np.unique(dyn.cam[m]):
+                mc = m & (dyn.cam == c)
+                z = sp.evaluate(t[mc]) @ state.poses[int(c)].R[2] + state.poses[int(c)].t[2]
+                front += int(np.sum(z > 0))
+                n += len(z)
+        if n:
+            out["dynamic"] = front / n
+    return out
+
+
+def scene_baseline_ratio(state: State) -> float:
+    """Median distance of the structure (static points, spline control points) to the nearest
+    registered camera centre, over the largest baseline: very large means a degenerate
+    (exploded) scale. NaN with fewer than two cameras or no structure."""
+    C = np.array([p.centre for p in state.poses.values()])
+    P = [np.array(list(state.points.values())).reshape(-1, 3)] + [sp.ctrl for sp in state.splines.values()]
+    P = np.concatenate(P)
+    if len(C) < 2 or not len(P):
+        return float("nan")
+    base = float(np.linalg.norm(C[:, None] - C[None], axis=2).max())
+    d = np.linalg.norm(P[:, None] - C[None], axis=2).min(1)
+    return float(np.median(d) / max(base, 1e-12))
+
+
+def sanity(metrics: dict, front: dict, ratio: float, max_e_cp: float, max_e_traj: float, min_front: float,
+           max_ratio: float) -> list[str]:
+    """Reasons why a reconstruction is broken (empty if none): e_cp mean or e_traj median
+    beyond the thresholds (px), too little structure in front of the cameras, exploded scale."""
+    why = []
+    ecp = ((metrics.get("e_cp") or {}).get("all") or {}).get("mean")
+    if ecp is not None and not ecp <= max_e_cp:
+        why.append(f"control-point error {ecp:.3g} px > {max_e_cp:g} px")
+    etr = ((metrics.get("e_traj") or {}).get("all") or {}).get("median")
+    if etr is not None and not etr <= max_e_traj:
+        why.append(f"trajectory reprojection error (median) {etr:.3g} px > {max_e_traj:g} px")
+    for k in ("static", "dynamic"):
+        v = front.get(k)
+        if v is not None and np.isfinite(v) and v < min_front:
+            why.append(f"only {v:.0%} of the {k} observations are in front of their camera (< {min_front:.0%})")
+    if np.isfinite(ratio) and ratio > max_ratio:
+        why.append(f"scene distance is {ratio:.3g} x the baseline (> {max_ratio:g}): degenerate scale")
+    return why
+
+
 # ---------------------------------------------------------------- ground truth
 def umeyama(src: Array, dst: Array, with_scale: bool = True) -> tuple[float, Array, Array]:
     """Similarity (s, R, t) minimising || dst - (s R src + t) ||^2; src, dst [N x 3]."""

@@ -74,6 +74,127 @@ def relative_pose(xa: Array, xb: Array, thr: float, estimator: str = "magsac", s
     return Pose(R, t.ravel() / np.linalg.norm(t)), inl
 
 
+def _skew(t: Array) -> Array:
+    return np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
+
+
+def sampson_normalized(pose: Pose, xa: Array, xb: Array) -> Array:
+    """Sampson distance [N] (normalised units) of correspondences xa, xb [N x 2] to the
+    essential matrix [t]x R of b_from_a `pose`."""
+    E = _skew(pose.t) @ pose.R
+    ha, hb = np.c_[xa, np.ones(len(xa))], np.c_[xb, np.ones(len(xb))]
+    Ex, Etx = ha @ E.T, hb @ E
+    den = np.sqrt(Ex[:, 0] ** 2 + Ex[:, 1] ** 2 + Etx[:, 0] ** 2 + Etx[:, 1] ** 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.abs(np.sum(hb * Ex, 1)) / den
+
+
+def two_view_depths(pose: Pose, xa: Array, xb: Array) -> tuple[Array, Array]:
+    """Depths [N] in camera a (at the origin) and in camera b (b_from_a `pose`) of the DLT
+    triangulation of each correspondence (undistorted normalised xa, xb [N x 2])."""
+    n = len(xa)
+    R = np.concatenate([np.repeat(np.eye(3)[None], n, 0), np.repeat(pose.R[None], n, 0)])
+    t = np.concatenate([np.zeros((n, 3)), np.repeat(np.asarray(pose.t, float)[None], n, 0)])
+    group = np.concatenate([np.arange(n), np.arange(n)])
+    X, _ = triangulate(group, R, t, np.concatenate([xa, xb]), n)
+    return X[:, 2], X @ pose.R[2] + pose.t[2]
+
+
+def cheirality_fraction(pose: Pose, xa: Array, xb: Array) -> float:
+    """Fraction of correspondences triangulated in front of both cameras (NaN if none)."""
+    if not len(xa):
+        return float("nan")
+    za, zb = two_view_depths(pose, xa, xb)
+    return float(np.mean((za > 0) & (zb > 0)))
+
+
+def _refine_relative(pose: Pose, xa: Array, xb: Array, scale: float, max_nfev: int = 60) -> Pose:
+    """Robust least-squares refinement of b_from_a (|t| = 1) on the Sampson distance."""
+    from scipy.optimize import least_squares
+    from scipy.spatial.transform import Rotation
+
+    def make(p):
+        t = pose.t + p[3:]
+        return Pose(Rotation.from_rotvec(p[:3]).as_matrix() @ pose.R, t / np.linalg.norm(t))
+
+    def fun(p):
+        return np.nan_to_num(sampson_normalized(make(p), xa, xb), nan=1.0) * scale
+
+    r = least_squares(fun, np.zeros(6), loss="huber", f_scale=2.0, max_nfev=max_nfev, x_scale=1.0)
+    return make(r.x)
+
+
+def _same_pose(a: Pose, b: Pose, deg: float) -> bool:
+    ang = np.degrees(np.arccos(np.clip((np.trace(a.R.T @ b.R) - 1) / 2, -1, 1)))
+    return ang < deg and float(a.t @ b.t) > np.cos(np.radians(deg))
+
+
+def relative_pose_candidates(xa: Array, xb: Array, thr: float, estimator: str = "magsac", seed: int = 0,
+                             max_refine: int = 2000) -> tuple[list[dict], Array]:
+    """All distinct b_from_a hypotheses that explain the correspondences, with their fit and
+    cheirality, and the RANSAC inlier mask [N] of the essential matrix.
+
+    Starts: the four decompositions of the RANSAC essential matrix, each also with camera b
+    turned by 180 degrees about each of its own axes (when the points lie near one plane
+    through both centres, e.g. ships on the sea seen from near water level, a second,
+    mirror-image pose fits the epipolar geometry as well as the true one and is not among
+    the decompositions of the essential matrix RANSAC returns). Each start is refined on the
+    Sampson distance; duplicates are merged. Returns candidates sorted best first, each
+    {pose, sampson_median (normalised), cheirality (fraction in front of both cameras),
+    inliers (count within thr)}.
+    """
+    if len(xa) < 8:
+        raise ValueError(f"relative_pose: {len(xa)} correspondences, need at least 8")
+    cv2.setRNGSeed(seed)
+    try:
+        E, mask = cv2.findEssentialMat(xa, xb, np.eye(3), method=ESTIMATORS[estimator], prob=0.9999, threshold=thr)
+    except cv2.error as exc:  # degenerate input, e.g. zero parallax: the five-point polynomial vanishes
+        raise ValueError(f"relative_pose: degenerate correspondences (no parallax?): {exc.err}") from exc
+    if E is None or mask is None:
+        raise ValueError("relative_pose: no essential matrix found")
+    inl = mask.ravel() > 0
+    if inl.sum() < 8:
+        raise ValueError(f"relative_pose: only {int(inl.sum())} essential-matrix inliers")
+    ia, ib = xa[inl], xb[inl]
+    rng = np.random.default_rng(seed)
+    sub = rng.choice(len(ia), min(max_refine, len(ia)), replace=False)
+    flips = [np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])]
+    cands: list[dict] = []
+    for k in range(0, len(E) // 3):
+        R1, R2, t = cv2.decomposeEssentialMat(E[3 * k: 3 * k + 3])
+        for R in (R1, R2):
+            for sgn in (1.0, -1.0):
+                for Fl in flips:
+                    start = Pose(Fl @ R, sgn * t.ravel() / np.linalg.norm(t))
+                    refined = _refine_relative(start, ia[sub], ib[sub], 1.0 / thr)
+                    d = sampson_normalized(refined, ia, ib)
+                    # the Sampson distance does not see the sign of t: keep both
+                    for pose in (refined, Pose(refined.R, -refined.t)):
+                        if any(_same_pose(pose, c["pose"], 1.0) for c in cands):
+                            continue
+                        cands.append({"pose": pose, "sampson_median": float(np.nanmedian(d)),
+                                      "cheirality": cheirality_fraction(pose, ia, ib),
+                                      "inliers": int(np.sum(d < thr))})
+        break  # the first (best) essential matrix only: its starts already cover the other solutions
+    cands.sort(key=lambda c: (-c["cheirality"], c["sampson_median"]))
+    return cands, inl
+
+
+def choose_relative_pose(cands: list[dict], fit_tol: float = 1.25, cheirality_margin: float = 0.05,
+                         distinct_deg: float = 5.0) -> tuple[dict, dict | None]:
+    """(chosen candidate, rival or None). Among candidates whose Sampson median is within
+    fit_tol x the best one, take the one with most points in front of both cameras; a rival is
+    a distinct pose (> distinct_deg apart) that fits as well and has as many points in front
+    (within cheirality_margin): then the two-view geometry is ambiguous."""
+    best_fit = min(c["sampson_median"] for c in cands)
+    viable = [c for c in cands if c["sampson_median"] <= fit_tol * best_fit + 1e-12]
+    viable.sort(key=lambda c: (-c["cheirality"], c["sampson_median"]))
+    chosen = viable[0]
+    rival = next((c for c in viable[1:] if not _same_pose(c["pose"], chosen["pose"], distinct_deg)
+                  and c["cheirality"] >= chosen["cheirality"] - cheirality_margin), None)
+    return chosen, rival
+
+
 def pnp(X: Array, xu: Array, thr: float, seed: int = 0) -> tuple[Pose, Array] | None:
     """cam_from_world from 3D points [N x 3] and undistorted normalised coordinates [N x 2]."""
     if len(X) < 6:

@@ -81,6 +81,16 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     if len(res.info["registered"]) < len(problem.cams):
         missing = sorted(set(problem.names) - set(res.info["registered"]))
         metrics["reason"] = f"cameras not registered: {missing}"
+    front, ratio = ev.front_fraction(problem, st), ev.scene_baseline_ratio(st)
+    metrics["sanity"] = {"front_fraction": front, "scene_baseline_ratio": ratio}
+    broken = ev.sanity(metrics, front, ratio, opts.sanity_max_e_cp_px, opts.sanity_max_e_traj_px,
+                       opts.sanity_min_front, opts.sanity_max_scene_baseline)
+    if broken:
+        metrics["status"] = "failed"
+        metrics["reason"] = "sanity check: " + "; ".join(broken)
+    elif res.info.get("ambiguous"):
+        metrics["status"] = "unreliable"
+        metrics["reason"] = "; ".join(r for r in (metrics["reason"], "ambiguous: " + res.info["ambiguous"]) if r)
     if gt is not None:
         traj = trajectories_table(problem, st)
         metrics["ground_truth"] = ev.gt_errors(problem, st, gt["cameras"], gt.get("objects"), gt.get("points"), traj,

@@ -55,6 +55,12 @@ class ReconOptions:
     f_prior_rel: float = 0.2
     k_prior: float = 0.2
     pp_prior_px: float = 0.0
+    init_fit_tol: float = 1.25  # relative-pose hypotheses within this factor of the best Sampson median compete
+    ambiguity_cheirality_margin: float = 0.05  # ... and as many points in front (within this fraction): ambiguous
+    sanity_max_e_cp_px: float = 10.0  # mean control-point error above this: failed
+    sanity_max_e_traj_px: float = 5.0  # median trajectory reprojection error above this: failed
+    sanity_min_front: float = 0.9  # fraction of structure in front of the cameras that see it, below: failed
+    sanity_max_scene_baseline: float = 1.0e4  # median scene distance / largest baseline above this: failed
     optimise_sync: bool | None = None  # None: as the setting says
     seed: int = 0
 
@@ -294,17 +300,30 @@ def initialise(problem: Problem, tracks: Tracks2D, opts: ReconOptions) -> tuple[
     xa, xb = geo.to_normalized(intr[a], ua), geo.to_normalized(intr[b], ub)
     ok = np.isfinite(xa).all(1) & np.isfinite(xb).all(1)
     fmean = 0.5 * (intr[a][0] + intr[b][0])
+    thr = opts.init_thr_px / fmean
     try:
-        b_from_a, inl = geo.relative_pose(xa[ok], xb[ok], opts.init_thr_px / fmean, opts.estimator, opts.seed)
+        cands, _ = geo.relative_pose_candidates(xa[ok], xb[ok], thr, opts.estimator, opts.seed)
     except ValueError as exc:
         raise InitError(f"initial pair {problem.names[a]}-{problem.names[b]}: {exc}") from exc
+    chosen, rival = geo.choose_relative_pose(cands, opts.init_fit_tol, opts.ambiguity_cheirality_margin)
+    b_from_a = chosen["pose"]
+    za, zb = geo.two_view_depths(b_from_a, xa[ok], xb[ok])
+    inl = (geo.sampson_normalized(b_from_a, xa[ok], xb[ok]) < thr) & (za > 0) & (zb > 0)
     if inl.sum() < opts.min_init_corr:
         raise InitError(f"initial pair {problem.names[a]}-{problem.names[b]}: only {int(inl.sum())} essential-matrix "
                         f"inliers (need {opts.min_init_corr})")
     state = State(poses={a: Pose(), b: b_from_a}, intr=intr, sync=sync0,
                   static_inlier=np.ones(len(problem.static), bool), dynamic_inlier=np.ones(len(problem.dynamic), bool))
     info = {"initial_pair": [problem.names[a], problem.names[b]], "initial_kind": kind,
-            "initial_correspondences": int(ok.sum()), "initial_inliers": int(inl.sum())}
+            "initial_correspondences": int(ok.sum()), "initial_inliers": int(inl.sum()),
+            "initial_candidates": [{"sampson_median_px": c["sampson_median"] * fmean, "cheirality": c["cheirality"],
+                                    "inliers": c["inliers"], "quat_wxyz": list(c["pose"].quat_wxyz),
+                                    "t": list(c["pose"].t), "chosen": c is chosen} for c in cands]}
+    if rival is not None:
+        info["ambiguous"] = (f"initial pair {problem.names[a]}-{problem.names[b]}: two distinct relative poses fit "
+                             f"equally well (Sampson median {chosen['sampson_median'] * fmean:.3g} / "
+                             f"{rival['sampson_median'] * fmean:.3g} px) with {chosen['cheirality']:.0%} / "
+                             f"{rival['cheirality']:.0%} of the correspondences in front of both cameras")
     return state, (a, b, 1.0), info
 
 
