@@ -132,4 +132,4 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   sanity_max_e_cp_px: 10.0   # a variant whose mean control-point error exceeds this is failed
   sanity_max_e_traj_px: 5.0  # ... whose median trajectory reprojection error exceeds this is failed
   sanity_min_front: 0.9      # ... with less than this fraction of the structure in front of its cameras is failed
-  sanity_max_scene_baseline: 1.0e4  # ... whose median scene distance exceeds this many baselines is failed
+  sanity_max_scene_baseline: 10000.0  # ... whose median scene distance exceeds this many baselines is failed
