@@ -198,6 +198,7 @@ properties:
       pp_prior_px: {type: number, minimum: 0, default: 0.0}
       init_fit_tol: {type: number, minimum: 1, default: 1.25}
       ambiguity_cheirality_margin: {type: number, minimum: 0, maximum: 1, default: 0.05}
+      ambiguity_fit_margin: {type: number, minimum: 0, maximum: 1, default: 0.05}
       sanity_max_e_cp_px: {type: number, exclusiveMinimum: 0, default: 10.0}
       sanity_max_e_traj_px: {type: number, exclusiveMinimum: 0, default: 5.0}
       sanity_min_front: {type: number, minimum: 0, maximum: 1, default: 0.9}

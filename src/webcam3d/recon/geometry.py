@@ -134,12 +134,13 @@ def relative_pose_candidates(xa: Array, xb: Array, thr: float, estimator: str = 
     """All distinct b_from_a hypotheses that explain the correspondences, with their fit and
     cheirality, and the RANSAC inlier mask [N] of the essential matrix.
 
-    Starts: the four decompositions of the RANSAC essential matrix, each also with camera b
+    Starts: the two rotations of the RANSAC essential matrix, each also with camera b
     turned by 180 degrees about each of its own axes (when the points lie near one plane
     through both centres, e.g. ships on the sea seen from near water level, a second,
     mirror-image pose fits the epipolar geometry as well as the true one and is not among
-    the decompositions of the essential matrix RANSAC returns). Each start is refined on the
-    Sampson distance; duplicates are merged. Returns candidates sorted best first, each
+    the decompositions of the essential matrix RANSAC returns), and the decompositions of the
+    homography when most points fit one (points near a plane). Each start is refined on the
+    Sampson distance and kept with both signs of t; duplicates are merged. Returns candidates sorted best first, each
     {pose, sampson_median (normalised), cheirality (fraction in front of both cameras),
     inliers (count within thr)}.
     """
@@ -159,23 +160,30 @@ def relative_pose_candidates(xa: Array, xb: Array, thr: float, estimator: str = 
     rng = np.random.default_rng(seed)
     sub = rng.choice(len(ia), min(max_refine, len(ia)), replace=False)
     flips = [np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])]
+    starts = []
+    R1, R2, t = cv2.decomposeEssentialMat(E[:3])
+    for R in (R1, R2):
+        for Fl in flips:
+            starts.append(Pose(Fl @ R, t.ravel() / np.linalg.norm(t)))
+    # points near one plane (pedestrians and cars on the ground): the plane's homography has
+    # two physically valid decompositions, and the essential matrix RANSAC returns may be
+    # near either; start from every decomposition too
+    H, hmask = cv2.findHomography(ia, ib, cv2.RANSAC, thr)
+    if H is not None and hmask is not None and hmask.sum() >= 0.5 * len(ia):
+        _, Rs, ts, _ = cv2.decomposeHomographyMat(H, np.eye(3))
+        for R, t_h in zip(Rs, ts):
+            if np.linalg.norm(t_h) > 1e-9:
+                starts.append(Pose(R, t_h.ravel() / np.linalg.norm(t_h)))
     cands: list[dict] = []
-    for k in range(0, len(E) // 3):
-        R1, R2, t = cv2.decomposeEssentialMat(E[3 * k: 3 * k + 3])
-        for R in (R1, R2):
-            for sgn in (1.0, -1.0):
-                for Fl in flips:
-                    start = Pose(Fl @ R, sgn * t.ravel() / np.linalg.norm(t))
-                    refined = _refine_relative(start, ia[sub], ib[sub], 1.0 / thr)
-                    d = sampson_normalized(refined, ia, ib)
-                    # the Sampson distance does not see the sign of t: keep both
-                    for pose in (refined, Pose(refined.R, -refined.t)):
-                        if any(_same_pose(pose, c["pose"], 1.0) for c in cands):
-                            continue
-                        cands.append({"pose": pose, "sampson_median": float(np.nanmedian(d)),
-                                      "cheirality": cheirality_fraction(pose, ia, ib),
-                                      "inliers": int(np.sum(d < thr))})
-        break  # the first (best) essential matrix only: its starts already cover the other solutions
+    for start in starts:
+        refined = _refine_relative(start, ia[sub], ib[sub], 1.0 / thr)
+        d = sampson_normalized(refined, ia, ib)
+        # the Sampson distance does not see the sign of t: keep both
+        for pose in (refined, Pose(refined.R, -refined.t)):
+            if any(_same_pose(pose, c["pose"], 1.0) for c in cands):
+                continue
+            cands.append({"pose": pose, "sampson_median": float(np.nanmedian(d)),
+                          "cheirality": cheirality_fraction(pose, ia, ib), "inliers": int(np.sum(d < thr))})
     cands.sort(key=lambda c: (-c["cheirality"], c["sampson_median"]))
     return cands, inl
 

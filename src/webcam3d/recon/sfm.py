@@ -11,7 +11,7 @@ import numpy as np
 
 from webcam3d.camera import Pose
 from webcam3d.recon import geometry as geo
-from webcam3d.recon.ba import BAOptions, marginal_covariances, optimise, reject_outliers
+from webcam3d.recon.ba import BAOptions, marginal_covariances, optimise, reject_outliers, residuals
 from webcam3d.recon.factors import Robust
 from webcam3d.recon.problem import Problem, State
 from webcam3d.recon.spline import fit_spline
@@ -57,6 +57,7 @@ class ReconOptions:
     pp_prior_px: float = 0.0
     init_fit_tol: float = 1.25  # relative-pose hypotheses within this factor of the best Sampson median compete
     ambiguity_cheirality_margin: float = 0.05  # ... and as many points in front (within this fraction): ambiguous
+    ambiguity_fit_margin: float = 0.05  # both grown to the end; one wins if its fit_score is this much smaller
     sanity_max_e_cp_px: float = 10.0  # mean control-point error above this: failed
     sanity_max_e_traj_px: float = 5.0  # median trajectory reprojection error above this: failed
     sanity_min_front: float = 0.9  # fraction of structure in front of the cameras that see it, below: failed
@@ -320,6 +321,7 @@ def initialise(problem: Problem, tracks: Tracks2D, opts: ReconOptions) -> tuple[
                                     "inliers": c["inliers"], "quat_wxyz": list(c["pose"].quat_wxyz),
                                     "t": list(c["pose"].t), "chosen": c is chosen} for c in cands]}
     if rival is not None:
+        info["_rival_pose"] = rival["pose"]
         info["ambiguous"] = (f"initial pair {problem.names[a]}-{problem.names[b]}: two distinct relative poses fit "
                              f"equally well (Sampson median {chosen['sampson_median'] * fmean:.3g} / "
                              f"{rival['sampson_median'] * fmean:.3g} px) with {chosen['cheirality']:.0%} / "
@@ -392,12 +394,8 @@ def register_next(problem: Problem, state: State, opts: ReconOptions) -> int | N
     return best[0]
 
 
-def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
-    """Run the incremental reconstruction for one setting; raises InitError if it cannot start."""
-    t0 = time.perf_counter()
-    opts.flags  # validates the setting
-    tracks = Tracks2D(problem, opts.interp_max_gap_s)
-    state, gauge, info = initialise(problem, tracks, opts)
+def _grow(problem: Problem, state: State, tracks: Tracks2D, opts: ReconOptions, gauge, info: dict) -> tuple[State, list, list]:
+    """From an initial pair to the final BA: structure, BA rounds, PnP registrations."""
     thr = opts.outlier_px * 2
     _refresh_structure(problem, state, tracks, opts, thr)
     use_s, use_d, _ = opts.flags
@@ -417,6 +415,57 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
     # final BA rounds over everything (structure was last triangulated with all cameras;
     # outlier flags are kept: resetting them re-admits gross outliers into a converged graph)
     state = _ba_rounds(problem, state, opts, gauge, opts.ba_rounds, ba_infos, final=True)
+    return state, ba_infos, order
+
+
+def fit_score(problem: Problem, state: State) -> float:
+    """Median reprojection error (px) over every static and trajectory observation of the
+    registered cameras, outliers included (comparable between two reconstructions of the
+    same problem); inf if none."""
+    es, ed = residuals(problem, state)
+    e = np.concatenate([es, ed])
+    e = e[np.isfinite(e)]
+    return float(np.median(e)) if len(e) else float("inf")
+
+
+def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
+    """Run the incremental reconstruction for one setting; raises InitError if it cannot start.
+
+    When two distinct initial relative poses explain the initial pair equally well
+    (geometry.choose_relative_pose), the reconstruction is grown from both and the one with
+    the clearly smaller fit_score is kept; if they stay within ambiguity_fit_margin of each
+    other, info["ambiguous"] says so."""
+    t0 = time.perf_counter()
+    opts.flags  # validates the setting
+    tracks = Tracks2D(problem, opts.interp_max_gap_s)
+    state, gauge, info = initialise(problem, tracks, opts)
+    rival_pose = info.pop("_rival_pose", None)
+    rival_state = None
+    if rival_pose is not None:
+        a, b = (problem.names.index(n) for n in info["initial_pair"])
+        rival_state = State(poses={a: Pose(), b: rival_pose}, intr={k: v.copy() for k, v in state.intr.items()},
+                            sync=dict(state.sync), static_inlier=state.static_inlier.copy(),
+                            dynamic_inlier=state.dynamic_inlier.copy())
+    state, ba_infos, order = _grow(problem, state, tracks, opts, gauge, info)
+    if rival_state is not None:
+        try:
+            rival_state, rival_infos, rival_order = _grow(problem, rival_state, tracks, opts, gauge, info)
+        except InitError:
+            rival_state = None
+    if rival_state is not None:
+        mine, theirs = fit_score(problem, state), fit_score(problem, rival_state)
+        info["ambiguity_fit_scores_px"] = [mine, theirs]
+        if theirs < (1 - opts.ambiguity_fit_margin) * mine:
+            state, ba_infos, order = rival_state, rival_infos, rival_order
+            info["ambiguity_resolved"] = f"the rival initial pose fits better after BA ({theirs:.3g} vs {mine:.3g} px)"
+            info.pop("ambiguous")
+        elif mine < (1 - opts.ambiguity_fit_margin) * theirs:
+            info["ambiguity_resolved"] = f"the chosen initial pose fits better after BA ({mine:.3g} vs {theirs:.3g} px)"
+            info.pop("ambiguous")
+        else:
+            info["ambiguous"] += f"; after BA both fit within {opts.ambiguity_fit_margin:.0%} ({mine:.3g} / {theirs:.3g} px)"
+    use_s, use_d, _ = opts.flags
+    thr = opts.outlier_px * 2
     covariances = marginal_covariances(state)
     if not use_d:
         # static-only: trajectories triangulated and refined with the cameras held fixed
