@@ -130,6 +130,8 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   init_fit_tol: 1.25         # initial relative poses within this factor of the best Sampson median compete
   ambiguity_cheirality_margin: 0.05  # ... and with as many points in front (within this fraction): unreliable (ambiguous)
   ambiguity_fit_margin: 0.05 # both are grown to a full reconstruction; one wins if its median reprojection error is this much smaller
+  object_min_inlier_frac: 0.9  # an associated object with fewer observations within outlier_px is dropped (wrong association); 0 = off
+  object_max_median_px: 1.0  # ... or with a larger median reprojection error (and > 2 x the median over all objects)
   sanity_max_e_cp_px: 10.0   # a variant whose mean control-point error exceeds this is failed
   sanity_max_e_traj_px: 5.0  # ... whose median trajectory reprojection error exceeds this is failed
   sanity_min_front: 0.9      # ... with less than this fraction of the structure in front of its cameras is failed

@@ -199,6 +199,8 @@ properties:
       init_fit_tol: {type: number, minimum: 1, default: 1.25}
       ambiguity_cheirality_margin: {type: number, minimum: 0, maximum: 1, default: 0.05}
       ambiguity_fit_margin: {type: number, minimum: 0, maximum: 1, default: 0.05}
+      object_min_inlier_frac: {type: number, minimum: 0, maximum: 1, default: 0.9}
+      object_max_median_px: {type: number, exclusiveMinimum: 0, default: 1.0}
       sanity_max_e_cp_px: {type: number, exclusiveMinimum: 0, default: 10.0}
       sanity_max_e_traj_px: {type: number, exclusiveMinimum: 0, default: 5.0}
       sanity_min_front: {type: number, minimum: 0, maximum: 1, default: 0.9}

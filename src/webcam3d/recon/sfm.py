@@ -57,6 +57,8 @@ class ReconOptions:
     pp_prior_px: float = 0.0
     init_fit_tol: float = 1.25  # relative-pose hypotheses within this factor of the best Sampson median compete
     ambiguity_cheirality_margin: float = 0.05  # ... and as many points in front (within this fraction): ambiguous
+    object_min_inlier_frac: float = 0.9  # an associated object with fewer observations within outlier_px is dropped
+    object_max_median_px: float = 1.0  # ... or with a larger median error (and > 2 x the median of all objects)
     ambiguity_fit_margin: float = 0.05  # both grown to the end; one wins if its fit_score is this much smaller
     sanity_max_e_cp_px: float = 10.0  # mean control-point error above this: failed
     sanity_max_e_traj_px: float = 5.0  # median trajectory reprojection error above this: failed
@@ -394,8 +396,11 @@ def register_next(problem: Problem, state: State, opts: ReconOptions) -> int | N
     return best[0]
 
 
-def _grow(problem: Problem, state: State, tracks: Tracks2D, opts: ReconOptions, gauge, info: dict) -> tuple[State, list, list]:
-    """From an initial pair to the final BA: structure, BA rounds, PnP registrations."""
+def _grow(problem: Problem, state: State, tracks: Tracks2D, opts: ReconOptions, gauge,
+          info: dict) -> tuple[State, list, list, list]:
+    """From an initial pair to the final BA: structure, BA rounds, PnP registrations,
+    rejection of inconsistent objects. Returns (state, BA infos, registration order, dropped
+    object ids)."""
     thr = opts.outlier_px * 2
     _refresh_structure(problem, state, tracks, opts, thr)
     use_s, use_d, _ = opts.flags
@@ -412,10 +417,40 @@ def _grow(problem: Problem, state: State, tracks: Tracks2D, opts: ReconOptions, 
         order.append(problem.names[c])
         _refresh_structure(problem, state, tracks, opts, thr)
         state = _ba_rounds(problem, state, opts, gauge, 2, ba_infos)
+    dropped = reject_inconsistent_objects(problem, state, opts) if use_d else []
     # final BA rounds over everything (structure was last triangulated with all cameras;
     # outlier flags are kept: resetting them re-admits gross outliers into a converged graph)
     state = _ba_rounds(problem, state, opts, gauge, opts.ba_rounds, ba_infos, final=True)
-    return state, ba_infos, order
+    return state, ba_infos, order, dropped
+
+
+def reject_inconsistent_objects(problem: Problem, state: State, opts: ReconOptions) -> list[int]:
+    """Drop associated objects whose observations do not fit one 3D trajectory: fewer than
+    object_min_inlier_frac of their spline-covered observations within outlier_px, or a median
+    reprojection error above max(object_max_median_px, 2 x the median over all objects). Such
+    objects are (mostly) track pairs that synchronisation associated wrongly (two different
+    pedestrians); their triangulated trajectories are garbage in 3D even though the splines
+    fit the surviving samples. Their observations are flagged as outliers and their splines
+    removed. Returns the dropped object ids."""
+    if not state.splines or opts.object_min_inlier_frac <= 0:
+        return []
+    _, ed = residuals(problem, state)
+    dyn = problem.dynamic
+    inl = state.dynamic_inlier if state.dynamic_inlier is not None else np.ones(len(dyn), bool)
+    covered = ~np.isnan(ed)
+    if not covered.any():
+        return []
+    limit = max(opts.object_max_median_px, 2.0 * float(np.median(ed[covered & inl])))
+    dropped = []
+    for obj in np.unique(dyn.object_id[covered]):
+        e = ed[covered & (dyn.object_id == obj)]
+        if np.mean(e < opts.outlier_px) < opts.object_min_inlier_frac or np.median(e) > limit:
+            dropped.append(int(obj))
+    if dropped:
+        state.dynamic_inlier = inl & ~np.isin(dyn.object_id, dropped)
+        for sid in [k for k, o in state.spline_object.items() if o in dropped]:
+            del state.splines[sid], state.spline_object[sid]
+    return dropped
 
 
 def fit_score(problem: Problem, state: State) -> float:
@@ -424,7 +459,7 @@ def fit_score(problem: Problem, state: State) -> float:
     same problem); inf if none."""
     es, ed = residuals(problem, state)
     e = np.concatenate([es, ed])
-    e = e[np.isfinite(e)]
+    e = e[~np.isnan(e)]  # behind a camera (inf) counts as a bad fit
     return float(np.median(e)) if len(e) else float("inf")
 
 
@@ -446,17 +481,17 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
         rival_state = State(poses={a: Pose(), b: rival_pose}, intr={k: v.copy() for k, v in state.intr.items()},
                             sync=dict(state.sync), static_inlier=state.static_inlier.copy(),
                             dynamic_inlier=state.dynamic_inlier.copy())
-    state, ba_infos, order = _grow(problem, state, tracks, opts, gauge, info)
+    state, ba_infos, order, dropped = _grow(problem, state, tracks, opts, gauge, info)
     if rival_state is not None:
         try:
-            rival_state, rival_infos, rival_order = _grow(problem, rival_state, tracks, opts, gauge, info)
+            rival_state, rival_infos, rival_order, rival_dropped = _grow(problem, rival_state, tracks, opts, gauge, info)
         except InitError:
             rival_state = None
     if rival_state is not None:
         mine, theirs = fit_score(problem, state), fit_score(problem, rival_state)
         info["ambiguity_fit_scores_px"] = [mine, theirs]
         if theirs < (1 - opts.ambiguity_fit_margin) * mine:
-            state, ba_infos, order = rival_state, rival_infos, rival_order
+            state, ba_infos, order, dropped = rival_state, rival_infos, rival_order, rival_dropped
             info["ambiguity_resolved"] = f"the rival initial pose fits better after BA ({theirs:.3g} vs {mine:.3g} px)"
             info.pop("ambiguous")
         elif mine < (1 - opts.ambiguity_fit_margin) * theirs:
@@ -477,8 +512,9 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
                          motion_sigma=opts.motion_sigma_rel * scene_scale(state))
             state, _ = optimise(problem, state, bo, gauge)
             state, _ = reject_outliers(problem, state, opts.outlier_px, bo)
+            dropped = reject_inconsistent_objects(problem, state, opts)
     state.covariances = covariances
-    info.update({"registration_order": order, "registered": [problem.names[c] for c in sorted(state.poses)],
+    info.update({"objects_dropped": dropped, "registration_order": order, "registered": [problem.names[c] for c in sorted(state.poses)],
                  "ba": ba_infos, "seconds": time.perf_counter() - t0, "static_points": len(state.points),
                  "splines": len(state.splines)})
     return Result(state, info)

@@ -137,3 +137,32 @@ def test_broken_reconstruction_is_not_ok():
     assert variant_score(m_bad) == (np.inf,)
     with pytest.raises(InitError):
         initialise(Problem(problem.cams, 0), Tracks2D(Problem(problem.cams, 0), 0.25), ReconOptions(setting="SO"))
+
+
+def test_wrongly_associated_object_is_dropped():
+    """A wrongly associated 'object' (object 0's tracks, but half a second apart in cams 1
+    and 2: another pedestrian walking the same path) is dropped; the true objects stay."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from synthetic import scene
+
+    from webcam3d.recon.main import run_variant
+    from webcam3d.recon.problem import DynamicObs
+
+    _, prob = scene(seed=0, duration=12.0, nobj=2)
+    d = prob.dynamic
+    w = d.object_id == 0
+    fps = np.array([c.fps for c in prob.cams])
+    fake = DynamicObs(np.full(w.sum(), 7), d.cam[w], d.frame[w] + 0.5 * np.where(d.cam[w] == 0, 0, fps[d.cam[w]]), d.uv[w])
+    dyn = DynamicObs(*(np.concatenate([getattr(d, k), getattr(fake, k)]) for k in ("object_id", "cam", "frame", "uv")))
+    p = Problem(prob.cams, prob.ref, prob.static, dyn)
+    res, m = run_variant(p, ReconOptions(setting="SO"))
+    assert m["status"] == "ok", m["reason"]
+    assert res.info["objects_dropped"] == [7]
+    assert 7 not in set(res.state.spline_object.values())
+    assert {0, 1} <= set(res.state.spline_object.values())
+    # the check can be switched off
+    res, _ = run_variant(p, ReconOptions(setting="SO", object_min_inlier_frac=0.0))
+    assert res.info["objects_dropped"] == [] and 7 in set(res.state.spline_object.values())
