@@ -37,6 +37,7 @@ class BAOptions:
     max_iterations: int = 60
     rel_tol: float = 1e-5  # stop when the error falls by less than this fraction
     fix_cameras: bool = False  # hold poses, intrinsics and sync (structure-only refinement)
+    max_cpu_s: float = 0.0  # CPU-time budget of one optimisation (0 = none)
 
 
 GAUGE_SIGMA = 1e-2  # gauge priors (anchor pose, scale): any value fixes the gauge; moderate keeps GN well conditioned
@@ -292,15 +293,16 @@ def _evaluate(G: "Graph", values: gtsam.Values, jac: bool) -> float:
 
 
 def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, rel_tol: float = 1e-4,
-                        lam0: float = 1e-4) -> tuple[gtsam.Values, int, bool]:
+                        lam0: float = 1e-4, max_cpu_s: float = 0.0) -> tuple[gtsam.Values, int, bool]:
     """Levenberg-Marquardt (Marquardt scaling, Nielsen's damping update) with the batched
     linearisation of `G.batch` and GTSAM's sparse elimination, cameras eliminated last (a
     Schur complement on the cameras).
 
     Stops when an accepted step lowers the error by less than rel_tol (relative), when no
-    damping gives a lower error, or after max_iterations linearisations. Returns (values,
-    iterations, converged).
+    damping gives a lower error, after max_iterations linearisations, or (max_cpu_s > 0) once
+    this process has spent max_cpu_s CPU seconds in it. Returns (values, iterations, converged).
     """
+    c_start = time.process_time()
     graph = G.graph
     err = _evaluate(G, values, False)
     last = [k for k in values.keys() if chr(gtsam.Symbol(k).chr()) in "xks"]
@@ -343,6 +345,8 @@ def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, r
         values, err = cand, e
         if rel < rel_tol:
             return values, it, True
+        if max_cpu_s > 0 and time.process_time() - c_start > max_cpu_s:
+            return values, it, False
     return values, max_iterations, False
 
 
@@ -352,7 +356,7 @@ def optimise(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, 
     G = build_graph(problem, state, opts, gauge)
     t_build = time.perf_counter() - t_start
     err0 = _evaluate(G, G.values, False)
-    res, iters, ok = levenberg_marquardt(G, G.values, opts.max_iterations, opts.rel_tol)
+    res, iters, ok = levenberg_marquardt(G, G.values, opts.max_iterations, opts.rel_tol, max_cpu_s=opts.max_cpu_s)
     info = {"error_before": err0, "error_after": _evaluate(G, res, False), "iterations": iters,
             "method": "levenberg-marquardt", "converged": ok,
             "factors": G.graph.size(), "seconds": time.perf_counter() - t_start, "cpu_seconds": time.process_time() - c_start,
