@@ -167,14 +167,39 @@ def drone_eval(problem: Problem, res, ds: Path) -> dict:
     return out
 
 
+def estimated_sync(ds: Path, names: list[str]) -> list[tuple[float, float]]:
+    """(alpha, beta) per camera on cam0's clock, estimated by webcam3d.sync from the detections
+    alone (pairs with cam0, no offsets given; the same path as benchmarks/sync.py --pairs ref).
+    A camera whose sync failed stops the benchmark with the reason: the issue asks for all six."""
+    from webcam3d.sync import SyncConf, solve_cameras, sync_pair
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from sync import drone_camera  # noqa: E402  (benchmarks/sync.py: detections + undistortion)
+
+    models = [ln.split("-")[1].strip() for ln in (ds / "cameras.txt").read_text().splitlines() if ln.strip()]
+    data = {c: drone_camera(ds, k, m) for k, (c, m) in enumerate(zip(names, models))}
+    conf = SyncConf()
+    pairs = {(names[0], b): sync_pair(data[names[0]][0], data[b][0], data[names[0]][1], data[b][1], conf, None,
+                                      data[names[0]][2], data[b][2], names=(names[0], b)) for b in names[1:]}
+    glob = solve_cameras(names, {c: data[c][1] for c in names}, pairs)
+    bad = {c: g["reason"] for c, g in glob["cameras"].items() if g["status"] != "ok"}
+    if bad:
+        raise SystemExit(f"estimated sync failed for {bad}")
+    return [(glob["cameras"][c]["alpha"], glob["cameras"][c]["beta"]) for c in names]
+
+
 def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: dict | None = None) -> pd.DataFrame:
     ds = DRONE / "dataset3"
     cams = drone_cameras(ds)
     fps0 = float(cams[0][1]["fps"])
+    sync_s = {"wall": 0.0, "cpu": 0.0}
     if sync_mode == "gt":
         sync = gt_sync(fps0)
     else:
-        raise SystemExit("estimated sync needs webcam3d.sync (branch sync), not merged yet: run with --sync gt")
+        t, c = time.perf_counter(), time.process_time()
+        sync = estimated_sync(ds, [name for name, _ in cams])
+        sync_s = {"wall": time.perf_counter() - t, "cpu": time.process_time() - c}
+        print(f"estimated sync: {sync_s['wall']:.1f} s wall, {sync_s['cpu']:.1f} s CPU", flush=True)
     rows = []
     for prior in priors or ("fixed", "weak"):
         p = drone_problem(ds, prior, sync)
@@ -193,6 +218,7 @@ def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: di
                      "cam_centre_mean_m": ev["camera_centre_mean_m"],
                      "max_sync_err_frames": max(ev["sync_error_frames_vs_readme"].values()),
                      "e_traj_median_px": m["e_traj"]["all"]["median"], "seconds": wall,
+                     "sync_seconds": sync_s["wall"], "sync_cpu_seconds": sync_s["cpu"],
                      "cpu_seconds": m.get("cpu_seconds"),
                      "detail": ev, "focal": {k: v[0] for k, v in m["intrinsics"].items()}})
         print(json.dumps(rows[-1], indent=1, default=float), flush=True)
