@@ -48,7 +48,8 @@ GT_ALPHA = [1.0000, 0.5005, 0.4960, 0.4171, 0.5000, 0.8341]
 GT_BETA = [0.00, 1013.95, 546.98, 251.16, 961.02, 137.51]
 CALIB = {"gopro3": "gopro3/gopro3.json", "mate7": "mate7/mate7.json", "mate10": "mate10/mate10_2.json",
          "sony5n_1440x1080": "sony5n_1440x1080/sony5n_1440x1080.json", "sony5100": "sony5100/sony5100.json",
-         "sonyG": "sonyG/sonyG_2.json"}
+         "sonyG": "sonyG/sonyG_2.json", "iphone6": "iphone6/iphone6.json", "p20pro": "p20pro/p20pro.json",
+         "sony5n_1920x1080": "sony5n_1920x1080/sony5n_1920x1080.json"}
 CAMPOS_ROWS = [0, 3, 2, 4, 1, 5]  # README note: campos.txt rows are cams 0, 3, 2, 4, 1, 5
 
 
@@ -139,6 +140,8 @@ def drone_eval(problem: Problem, res, ds: Path) -> dict:
     d = polyline_distance(s * X @ R.T + t, rtk)
     out = {"traj_samples": len(X), "rtk_median_m": float(np.median(d)), "rtk_mean_m": float(d.mean()),
            "rtk_p90_m": float(np.percentile(d, 90))}
+    if not (ds / "camera-locations").is_dir():  # dataset1/2: no surveyed cameras, no sync tables
+        return out
     campos = np.loadtxt(ds / "camera-locations" / "campos.txt")
     names = problem.names
     reg = sorted(st.poses)
@@ -169,7 +172,8 @@ def drone_eval(problem: Problem, res, ds: Path) -> dict:
 
 def estimated_sync(ds: Path, names: list[str]) -> list[tuple[float, float]]:
     """(alpha, beta) per camera on cam0's clock, estimated by webcam3d.sync from the detections
-    alone (pairs with cam0, no offsets given; the same path as benchmarks/sync.py --pairs ref).
+    alone (no offsets given): the pairs with cam0 first, as benchmarks/sync.py --pairs ref, and all
+    other pairs too when a camera has no successful pair with cam0.
     A camera whose sync failed stops the benchmark with the reason: the issue asks for all six."""
     from webcam3d.sync import SyncConf, solve_cameras, sync_pair
 
@@ -178,18 +182,27 @@ def estimated_sync(ds: Path, names: list[str]) -> list[tuple[float, float]]:
 
     models = [ln.split("-")[1].strip() for ln in (ds / "cameras.txt").read_text().splitlines() if ln.strip()]
     data = {c: drone_camera(ds, k, m) for k, (c, m) in enumerate(zip(names, models))}
-    conf = SyncConf()
-    pairs = {(names[0], b): sync_pair(data[names[0]][0], data[b][0], data[names[0]][1], data[b][1], conf, None,
-                                      data[names[0]][2], data[b][2], names=(names[0], b)) for b in names[1:]}
-    glob = solve_cameras(names, {c: data[c][1] for c in names}, pairs)
+    conf, fps = SyncConf(), {c: data[c][1] for c in names}
+
+    def run(a: str, b: str) -> dict:
+        return sync_pair(data[a][0], data[b][0], fps[a], fps[b], conf, None, data[a][2], data[b][2], names=(a, b))
+
+    pairs = {(names[0], b): run(names[0], b) for b in names[1:]}
+    glob = solve_cameras(names, fps, pairs)
+    if any(g["status"] != "ok" for g in glob["cameras"].values()):  # chain through the other pairs
+        pairs |= {(a, b): run(a, b) for i, a in enumerate(names[1:], 1) for b in names[i + 1:]}
+        glob = solve_cameras(names, fps, pairs)
     bad = {c: g["reason"] for c, g in glob["cameras"].items() if g["status"] != "ok"}
     if bad:
         raise SystemExit(f"estimated sync failed for {bad}")
     return [(glob["cameras"][c]["alpha"], glob["cameras"][c]["beta"]) for c in names]
 
 
-def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: dict | None = None) -> pd.DataFrame:
-    ds = DRONE / "dataset3"
+def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: dict | None = None,
+          dataset: int = 3) -> pd.DataFrame:
+    ds = DRONE / f"dataset{dataset}"
+    if sync_mode == "gt" and dataset != 3:
+        raise SystemExit(f"dataset{dataset} has no ground-truth synchronisation: run with --sync estimated")
     cams = drone_cameras(ds)
     fps0 = float(cams[0][1]["fps"])
     sync_s = {"wall": 0.0, "cpu": 0.0}
@@ -215,8 +228,8 @@ def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: di
         ev = drone_eval(p, res, ds)
         rows.append({"intrinsics": prior, "status": m["status"], "registered": len(m["registered"]),
                      "median_3d_m": ev["rtk_median_m"], "mean_3d_m": ev["rtk_mean_m"],
-                     "cam_centre_mean_m": ev["camera_centre_mean_m"],
-                     "max_sync_err_frames": max(ev["sync_error_frames_vs_readme"].values()),
+                     "cam_centre_mean_m": ev.get("camera_centre_mean_m"),
+                     "max_sync_err_frames": max(ev.get("sync_error_frames_vs_readme", {"-": np.nan}).values()),
                      "e_traj_median_px": m["e_traj"]["all"]["median"], "seconds": wall,
                      "sync_seconds": sync_s["wall"], "sync_cpu_seconds": sync_s["cpu"],
                      "cpu_seconds": m.get("cpu_seconds"),
@@ -349,6 +362,7 @@ def main() -> None:
     ap.add_argument("--tag", default="single-magsac", help="variant-name prefix of the oracle runs")
     ap.add_argument("--sync", default="gt", choices=["gt", "estimated"])
     ap.add_argument("--knot", type=float, default=0.2)
+    ap.add_argument("--dataset", type=int, default=3, choices=[1, 2, 3], help="drone dataset")
     ap.add_argument("--priors", default="fixed,weak", help="drone: intrinsics held fixed and/or as a prior")
     ap.add_argument("--results", default=str(REPO / "results"))
     ap.add_argument("-v", action="store_true")
@@ -371,10 +385,10 @@ def main() -> None:
                 if "SD_sc" in e and "SO" in e:
                     print(ds, "e_traj SD_sc <= SO:", e["SD_sc"] <= e["SO"])
     if a.what in ("drone", "all"):
-        df = drone(a.sync, a.knot, a.priors.split(","), json.loads(a.conf))
+        df = drone(a.sync, a.knot, a.priors.split(","), json.loads(a.conf), a.dataset)
         print(df.drop(columns=["detail", "focal"], errors="ignore").to_string(index=False))
         print(f"(sync: {'ground truth from dataset3/README.md' if a.sync == 'gt' else 'estimated'}; "
-              "peer mvus: 0.19 m median, 22.5 min)")
+              "peer mvus: dataset3 0.19 m median in 22.5 min, dataset1 0.031 m in 56 s)")
 
 
 if __name__ == "__main__":
