@@ -445,9 +445,12 @@ def reject_inconsistent_objects(problem: Problem, state: State, opts: ReconOptio
     covered = ~np.isnan(ed)
     if not covered.any():
         return []
+    objects = np.unique(dyn.object_id[covered])
+    if len(objects) < 2:
+        return []  # a single object (a drone): nothing to tell a wrong association from noisy tracks
     limit = max(opts.object_max_median_px, 2.0 * float(np.median(ed[covered & inl])))
     dropped = []
-    for obj in np.unique(dyn.object_id[covered]):
+    for obj in objects:
         e = ed[covered & (dyn.object_id == obj)]
         if np.mean(e < opts.outlier_px) < opts.object_min_inlier_frac or np.median(e) > limit:
             dropped.append(int(obj))
