@@ -117,14 +117,19 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   min_init_corr: 15          # fewest correspondences of an initial pair
   min_register: 12           # fewest PnP inliers to register a camera
   ba_rounds: 3               # final BA + outlier rejection rounds
-  max_iterations: 30         # Levenberg-Marquardt iteration cap of the final BAs
+  max_iterations: 30         # Levenberg-Marquardt iteration cap of the structure-only trajectory refinement (SO)
+  final_rel_tol: 1.0e-5      # the final BA rounds stop when a step lowers the error by less than this fraction
+  final_max_iterations: 100  # ... or after this many LM iterations
+  final_cpu_s: 8.0           # ... or after this many CPU seconds (each round)
   local_iterations: 5        # LM iteration cap of the intermediate BAs (after each camera registration)
-  rel_tol: 1.0e-3            # a BA stops when an LM step lowers the error by less than this fraction
+  rel_tol: 1.0e-3            # an intermediate BA stops when an LM step lowers the error by less than this fraction
   max_obs_per_span: 8        # spline observations kept per camera and knot span (evenly spaced); 0 = all
   sigma_px: 1.0              # observation noise
   loss: huber                # robust loss per observation: huber, cauchy, none
   loss_scale: 2.0            # robust loss scale (in sigmas)
   f_prior_rel: 0.2           # focal prior sigma, fraction of the initial focal
+  f_prior_from_calibration: true  # where the calibration reports a focal sigma (f_std), the prior uses it instead
+  f_prior_inflation: 2.0     # ... times this (floor 1 %, ceiling f_prior_rel)
   k_prior: 0.2               # distortion prior sigma (division k, focal-normalised)
   pp_prior_px: 0.0           # principal point prior sigma (px); 0 = held at the image centre
   init_fit_tol: 1.25         # initial relative poses within this factor of the best Sampson median compete

@@ -187,6 +187,9 @@ properties:
       min_register: {type: integer, minimum: 6, default: 12}
       ba_rounds: {type: integer, minimum: 1, default: 3}
       max_iterations: {type: integer, minimum: 1, default: 30}
+      final_rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-5}
+      final_max_iterations: {type: integer, minimum: 1, default: 100}
+      final_cpu_s: {type: number, minimum: 0, default: 8.0}
       local_iterations: {type: integer, minimum: 1, default: 5}
       rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-3}
       max_obs_per_span: {type: integer, minimum: 0, default: 8}
@@ -194,6 +197,8 @@ properties:
       loss: {type: string, enum: [huber, cauchy, none], default: huber}
       loss_scale: {type: number, exclusiveMinimum: 0, default: 2.0}
       f_prior_rel: {type: number, exclusiveMinimum: 0, default: 0.2}
+      f_prior_from_calibration: {type: boolean, default: true}
+      f_prior_inflation: {type: number, exclusiveMinimum: 0, default: 2.0}
       k_prior: {type: number, exclusiveMinimum: 0, default: 0.2}
       pp_prior_px: {type: number, minimum: 0, default: 0.0}
       init_fit_tol: {type: number, minimum: 1, default: 1.25}

@@ -27,6 +27,8 @@ class BAOptions:
     optimise_sync: bool = True
     robust: F.Robust = F.Robust(1.0, "huber", 2.0)
     f_prior_rel: float = 0.2  # sigma of the focal prior, fraction of the initial focal
+    f_prior_from_calibration: bool = True  # use the calibration's reported focal sigma (x f_prior_inflation) where given
+    f_prior_inflation: float = 2.0
     k_prior: float = 0.2  # sigma of the distortion prior (normalised division k)
     pp_prior_px: float = 0.0  # sigma of the principal point prior; 0 = held fixed
     alpha_prior_rel: float = 0.01  # sigma of the alpha prior, fraction of alpha
@@ -99,7 +101,11 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
             sig = np.array([FIXED_F_REL * i0[0], PP_FIXED_PX, PP_FIXED_PX, FIXED_K])
         else:
             pp = opts.pp_prior_px if opts.pp_prior_px > 0 else PP_FIXED_PX
-            sig = np.array([opts.f_prior_rel * i0[0], pp, pp, opts.k_prior])
+            f_rel = opts.f_prior_rel
+            if opts.f_prior_from_calibration and init.f_sigma_rel:
+                # the calibration's own uncertainty, inflated, never tighter than 1 % nor looser than f_prior_rel
+                f_rel = float(np.clip(opts.f_prior_inflation * init.f_sigma_rel, 0.01, opts.f_prior_rel))
+            sig = np.array([f_rel * i0[0], pp, pp, opts.k_prior])
         add_rest(gtsam.PriorFactorVector(F.intr_key(c), i0, gtsam.noiseModel.Diagonal.Sigmas(sig)))
     if not opts.fix_cameras:
         P = state.poses[anchor]

@@ -53,9 +53,12 @@ def _read_json_opt(path: Path) -> dict | None:
 
 
 def initial_intrinsics(ds_dir: Path, names: list[str], meta: dict[str, dict], init: str,
-                       notes: list[str]) -> dict[str, Intrinsics]:
+                       notes: list[str], sigmas: dict[str, float] | None = None) -> dict[str, Intrinsics]:
     """Per camera initial SIMPLE_DIVISION intrinsics from the single- or two-view calibration,
-    falling back to the other one, then to a generic guess (f = 0.8 * max(w, h), k = 0)."""
+    falling back to the other one, then to a generic guess (f = 0.8 * max(w, h), k = 0).
+
+    sigmas, if given, receives per camera the focal's relative 1-sigma that the chosen
+    calibration reports (f_std / f; two-view: f_a_std or f_b_std), where it reports one."""
     single = {n: _read_json_opt(ds_dir / "cams" / n / "calib_single.json") for n in names}
     two: dict[str, list[tuple[float, float]]] = {n: [] for n in names}
     for i, a in enumerate(names):
@@ -63,15 +66,15 @@ def initial_intrinsics(ds_dir: Path, names: list[str], meta: dict[str, dict], in
             lo, hi = sorted((a, b))
             rec = _read_json_opt(ds_dir / "pairs" / pair_id(a, b) / "calib_two_view.json")
             if _ok(rec) and rec.get("f_a") and rec.get("f_b"):
-                two[lo].append((float(rec["f_a"]), float(rec.get("k_a", 0.0))))
-                two[hi].append((float(rec["f_b"]), float(rec.get("k_b", 0.0))))
+                two[lo].append((float(rec["f_a"]), float(rec.get("k_a", 0.0)), rec.get("f_a_std")))
+                two[hi].append((float(rec["f_b"]), float(rec.get("k_b", 0.0)), rec.get("f_b_std")))
     out = {}
     for n in names:
         w, h = int(meta[n]["width"]), int(meta[n]["height"])
         s = single[n]
         from_single = (float(s["f"]), float(s.get("cx", w / 2)), float(s.get("cy", h / 2)), float(s.get("k", 0.0))) \
             if _ok(s) and s.get("f") else None
-        from_two = (float(np.median([f for f, _ in two[n]])), w / 2, h / 2, float(np.median([k for _, k in two[n]]))) \
+        from_two = (float(np.median([f for f, _, _ in two[n]])), w / 2, h / 2, float(np.median([k for _, k, _ in two[n]]))) \
             if two[n] else None
         first, second = (from_single, from_two) if init == "single" else (from_two, from_single)
         val = first or second
@@ -80,6 +83,11 @@ def initial_intrinsics(ds_dir: Path, names: list[str], meta: dict[str, dict], in
         if val is None:
             val = (0.8 * max(w, h), w / 2, h / 2, 0.0)
         out[n] = Intrinsics(w, h, *val)
+        if sigmas is not None and val is not None:
+            if val is from_single and s.get("f_std"):
+                sigmas[n] = float(s["f_std"]) / val[0]
+            elif val is from_two and all(sd for _, _, sd in two[n]):
+                sigmas[n] = float(np.median([sd for _, _, sd in two[n]])) / val[0]
     return out
 
 
@@ -215,10 +223,12 @@ def load_problem(ds_dir: str | Path, meta: dict[str, dict], init: str, estimator
     ds_dir = Path(ds_dir)
     names = sorted(meta)
     notes: list[str] = []
-    intr = initial_intrinsics(ds_dir, names, meta, init, notes)
+    sig: dict[str, float] = {}
+    intr = initial_intrinsics(ds_dir, names, meta, init, notes, sig)
     fps = {n: float(meta[n]["fps"]) for n in names}
     sync, ref = read_sync(ds_dir, names, fps, notes)
-    cams = [CameraInit(n, intr[n], fps[n], sync[n][0], sync[n][1], (prior or {}).get(n, "weak")) for n in names]
+    cams = [CameraInit(n, intr[n], fps[n], sync[n][0], sync[n][1], (prior or {}).get(n, "weak"), sig.get(n))
+            for n in names]
     problem = Problem(cams, names.index(ref), static_tracks(ds_dir, names, matchers, estimator, notes),
                       dynamic_observations(ds_dir, names, notes))
     return problem, notes

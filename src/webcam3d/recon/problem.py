@@ -27,6 +27,7 @@ class CameraInit:
     alpha: float
     beta: float
     prior: str = "weak"  # "weak" (optimise around the initial value) or "fixed"
+    f_sigma_rel: float | None = None  # the calibration's relative focal 1-sigma, if it reports one
 
 
 @dataclass

@@ -56,6 +56,8 @@ class ReconOptions:
     loss: str = "huber"
     loss_scale: float = 2.0
     f_prior_rel: float = 0.2
+    f_prior_from_calibration: bool = True  # focal prior sigma from the calibration's f_std (x inflation) where it gives one
+    f_prior_inflation: float = 2.0
     k_prior: float = 0.2
     pp_prior_px: float = 0.0
     init_fit_tol: float = 1.25  # relative-pose hypotheses within this factor of the best Sampson median compete
@@ -80,7 +82,8 @@ class ReconOptions:
     def ba(self, **kw) -> BAOptions:
         s, d, y = self.flags
         base = dict(use_static=s, use_dynamic=d, optimise_sync=y, robust=Robust(self.sigma_px, self.loss, self.loss_scale),
-                    f_prior_rel=self.f_prior_rel, k_prior=self.k_prior, pp_prior_px=self.pp_prior_px,
+                    f_prior_rel=self.f_prior_rel, f_prior_from_calibration=self.f_prior_from_calibration,
+                    f_prior_inflation=self.f_prior_inflation, k_prior=self.k_prior, pp_prior_px=self.pp_prior_px,
                     max_iterations=self.max_iterations, rel_tol=self.rel_tol, max_obs_per_span=self.max_obs_per_span)
         base.update(kw)
         return BAOptions(**base)

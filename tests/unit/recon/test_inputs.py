@@ -62,3 +62,33 @@ def test_static_tracks_drop_conflicts(tmp_path):
 def test_missing_inputs_degrade(tmp_path):
     p, notes = load_problem(tmp_path, META, "single", "ransac", ["sift"])
     assert len(p.static) == 0 and len(p.dynamic) == 0 and len(notes) >= 3
+
+
+def test_focal_sigma_from_calibration(tmp_path):
+    """The calibration's reported focal sigma travels to the camera's prior; where none is
+    reported (or the generic guess is used) the prior stays the config's f_prior_rel."""
+    from webcam3d.recon.ba import BAOptions, build_graph
+    from webcam3d.recon.problem import State
+    import gtsam
+
+    _write_dataset(tmp_path)
+    io.write_json({"status": "ok", "f": 500.0, "f_std": 10.0, "cx": 320, "cy": 240, "k": 0.1},
+                  tmp_path / "cams/cam0/calib_single.json")
+    p, _ = load_problem(tmp_path, META, "single", "magsac", ["sift"])
+    assert p.cams[0].f_sigma_rel == 10.0 / 500.0
+    assert p.cams[1].f_sigma_rel is None and p.cams[2].f_sigma_rel is None  # two-view gave no f_b_std; guess
+    # the prior factor on camera 0's intrinsics: sigma = 2 x 2 % of f; camera 2: 20 %
+    from webcam3d.camera import Pose
+
+    st = State(poses={0: Pose(), 2: Pose(np.eye(3), np.array([-1.0, 0, 0]))},
+               intr={i: np.array(c.intrinsics.params) for i, c in enumerate(p.cams)},
+               sync={i: (c.alpha, c.beta) for i, c in enumerate(p.cams)})
+    for use, expect in ((True, 0.04), (False, 0.2)):
+        G = build_graph(type(p)(p.cams, p.ref), st, BAOptions(use_static=False, use_dynamic=False,
+                                                              f_prior_from_calibration=use), (0, 2, 1.0))
+        sig = {}
+        for i in range(G.graph.size()):
+            f = G.graph.at(i)
+            if isinstance(f, gtsam.PriorFactorVector):
+                sig[gtsam.Symbol(f.keys()[0]).index()] = f.noiseModel().sigmas()[0]
+        assert np.isclose(sig[0], expect * 500.0) and np.isclose(sig[2], 0.2 * 0.8 * 640)
