@@ -160,7 +160,9 @@ def choose_recommended(variant_dirs: list[str | Path], out_dir: str | Path) -> P
     best = dict(best)
     best["recommended"] = best_dir.name
     best["ranking"] = [{"variant": d.name, "status": m.get("status"), "score": list(variant_score(m))} for d, m in ranked]
-    best["rule"] = "fewest unregistered cameras, then smallest mean e_cp + median e_traj (px); no ground truth used"
+    best["rule"] = ("only ok variants (not failed, not unreliable: sanity checks on e_cp, e_traj, cheirality and scale, "
+                    "and no unresolved two-view ambiguity); fewest unregistered cameras, then smallest mean e_cp + "
+                    "median e_traj (px); no ground truth used")
     io.write_json(best, out_dir / "metrics.json")
     return out_dir
 
