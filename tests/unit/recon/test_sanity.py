@@ -166,3 +166,25 @@ def test_wrongly_associated_object_is_dropped():
     # the check can be switched off
     res, _ = run_variant(p, ReconOptions(setting="SO", object_min_inlier_frac=0.0))
     assert res.info["objects_dropped"] == [] and 7 in set(res.state.spline_object.values())
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_points_on_a_ground_plane_give_the_true_pose(seed):
+    """Pedestrians' centres on one plane: the essential matrix RANSAC returns decomposes into
+    a pose 123 degrees off (OpenCV's recoverPose); the homography's decompositions, refined
+    and chosen by fit and cheirality, give the true one."""
+    rng = np.random.default_rng(seed)
+    intr = Intrinsics(1280, 720, 1000, 640, 360, 0.0)
+    ca = Camera("a", intr, Pose.look_at((-40, -60, 25), (0, 0, 0)))
+    cb = Camera("b", intr, Pose.look_at((30, -70, 15), (5, 0, 0)))
+    P = np.column_stack([rng.uniform(-30, 30, 600), rng.uniform(-25, 25, 600), np.full(600, 0.9)])
+    ua, _ = ca.project(P)
+    ub, _ = cb.project(P)
+    ok = ca.in_image(ua) & cb.in_image(ub)
+    K = np.array(intr.params)
+    xa = geo.to_normalized(K, ua[ok] + rng.normal(0, 0.5, (ok.sum(), 2)))
+    xb = geo.to_normalized(K, ub[ok] + rng.normal(0, 0.5, (ok.sum(), 2)))
+    chosen, _ = geo.choose_relative_pose(geo.relative_pose_candidates(xa, xb, 2e-3)[0])
+    assert rot_err(cb.pose.R @ ca.pose.R.T, chosen["pose"].R) < 1.0
+    t_true = cb.pose.t - cb.pose.R @ ca.pose.R.T @ ca.pose.t
+    assert chosen["pose"].t @ (t_true / np.linalg.norm(t_true)) > np.cos(np.radians(2.0))
