@@ -118,7 +118,8 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   min_register: 12           # fewest PnP inliers to register a camera
   ba_rounds: 3               # final BA + outlier rejection rounds
   max_iterations: 30         # Levenberg-Marquardt iteration cap of the structure-only trajectory refinement (SO)
-  final_rel_tol: 1.0e-5      # the final BA rounds stop when a step lowers the error by less than this fraction
+  final_rel_tol: 1.0e-5      # the final BA rounds of SO stop when a step lowers the error by less than this fraction
+  final_rel_tol_dynamic: 1.0e-3  # ... of DO, SD_un, SD_sc (1e-5 let the weakly constrained focal drift: oracle aalshav DO 5 -> 11 %)
   final_max_iterations: 100  # ... or after this many LM iterations
   final_cpu_s: 8.0           # ... or after this many CPU seconds (each round)
   local_iterations: 5        # LM iteration cap of the intermediate BAs (after each camera registration)

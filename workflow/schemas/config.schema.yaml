@@ -188,6 +188,7 @@ properties:
       ba_rounds: {type: integer, minimum: 1, default: 3}
       max_iterations: {type: integer, minimum: 1, default: 30}
       final_rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-5}
+      final_rel_tol_dynamic: {type: number, exclusiveMinimum: 0, default: 1.0e-3}
       final_max_iterations: {type: integer, minimum: 1, default: 100}
       final_cpu_s: {type: number, minimum: 0, default: 8.0}
       local_iterations: {type: integer, minimum: 1, default: 5}

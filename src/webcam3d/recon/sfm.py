@@ -48,7 +48,8 @@ class ReconOptions:
     max_iterations: int = 30
     local_iterations: int = 5  # LM iteration cap of the intermediate BAs (after each registration)
     rel_tol: float = 1e-3  # intermediate BAs stop when a step lowers the error by less than this fraction
-    final_rel_tol: float = 1e-5  # the final BA rounds (focal and depth trade off along a flat valley)
+    final_rel_tol: float = 1e-5  # the final BA rounds of SO (focal and depth trade off along a flat valley)
+    final_rel_tol_dynamic: float = 1e-3  # ... of settings with trajectories (tighter let the focal drift on oracle DO)
     final_max_iterations: int = 100
     final_cpu_s: float = 8.0  # CPU budget of each final BA round
     max_obs_per_span: int = 8
@@ -355,7 +356,8 @@ def _ba_rounds(problem: Problem, state: State, opts: ReconOptions, gauge, rounds
     if not final:
         bo = replace(bo, max_iterations=min(bo.max_iterations, opts.local_iterations), rel_tol=max(bo.rel_tol, 1e-3))
     else:
-        bo = replace(bo, max_iterations=opts.final_max_iterations, rel_tol=opts.final_rel_tol, max_cpu_s=opts.final_cpu_s)
+        tol = opts.final_rel_tol_dynamic if opts.flags[1] else opts.final_rel_tol
+        bo = replace(bo, max_iterations=opts.final_max_iterations, rel_tol=tol, max_cpu_s=opts.final_cpu_s)
     for r in range(rounds):
         state, info = optimise(problem, state, bo, gauge)
         # loose first, then tight
