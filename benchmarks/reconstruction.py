@@ -267,6 +267,7 @@ def twins(results: Path, inputs: str = "workflow", variant_glob: str = "*") -> p
                          "rot_deg": g.get("rotation_error_deg"), "tdir_deg": g.get("translation_direction_error_deg"),
                          "focal_pct": g.get("focal_error_pct"), "sync_s": g.get("sync_error_s"),
                          "traj3d_pct": g.get("trajectory_3d_error_pct"), "static3d_pct": g.get("static_3d_error_pct"),
+                         "dropped": len((m.get("reconstruction") or {}).get("objects_dropped") or []),
                          "seconds": m.get("seconds"), "cpu_s": m.get("cpu_seconds"),
                          "reason": m.get("reason", "")[:60]})
     df = pd.DataFrame(rows)
@@ -275,7 +276,7 @@ def twins(results: Path, inputs: str = "workflow", variant_glob: str = "*") -> p
         return df
     ok = df.status == "ok"
     df["pass"] = ok & (df.rot_deg <= 0.5) & (df.tdir_deg <= 2) & (df.focal_pct <= 3) & (df.e_cp <= 2) & \
-        (df.e_traj_med <= 1) & (df.traj3d_pct <= 1) & (df.seconds <= 60)
+        (df.e_traj_med <= 1) & (df.traj3d_pct <= 1) & (df.cpu_s <= 60)
     return df
 
 
