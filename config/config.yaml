@@ -141,4 +141,5 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   sanity_max_e_cp_px: 10.0   # a variant whose mean control-point error exceeds this is failed
   sanity_max_e_traj_px: 5.0  # ... whose median trajectory reprojection error exceeds this is failed
   sanity_min_front: 0.9      # ... with less than this fraction of the structure in front of its cameras is failed
+  sanity_max_focal_sigmas: 4.0  # ... whose focal lies this many prior sigmas from a calibration that reported one is unreliable
   sanity_max_scene_baseline: 10000.0  # ... whose median scene distance exceeds this many baselines is failed

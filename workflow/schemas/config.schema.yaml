@@ -210,6 +210,7 @@ properties:
       sanity_max_e_cp_px: {type: number, exclusiveMinimum: 0, default: 10.0}
       sanity_max_e_traj_px: {type: number, exclusiveMinimum: 0, default: 5.0}
       sanity_min_front: {type: number, minimum: 0, maximum: 1, default: 0.9}
+      sanity_max_focal_sigmas: {type: number, exclusiveMinimum: 0, default: 4.0}
       sanity_max_scene_baseline: {type: number, exclusiveMinimum: 0, default: 10000.0}
   verification:
     type: object

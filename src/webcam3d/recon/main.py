@@ -85,9 +85,16 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     metrics["sanity"] = {"front_fraction": front, "scene_baseline_ratio": ratio}
     broken = ev.sanity(metrics, front, ratio, opts.sanity_max_e_cp_px, opts.sanity_max_e_traj_px,
                        opts.sanity_min_front, opts.sanity_max_scene_baseline)
+    drift = focal_drift(problem, st, opts)
+    metrics["sanity"]["focal_drift_sigmas"] = drift
+    far = {n: z for n, z in drift.items() if z > opts.sanity_max_focal_sigmas}
     if broken:
         metrics["status"] = "failed"
         metrics["reason"] = "sanity check: " + "; ".join(broken)
+    elif far:
+        metrics["status"] = "unreliable"
+        metrics["reason"] = "; ".join(r for r in (metrics["reason"], "the focal moved " + ", ".join(
+            f"{n} {z:.1f} sigma" for n, z in far.items()) + f" (> {opts.sanity_max_focal_sigmas:g}) from its calibration") if r)
     elif res.info.get("ambiguous"):
         metrics["status"] = "unreliable"
         metrics["reason"] = "; ".join(r for r in (metrics["reason"], "ambiguous: " + res.info["ambiguous"]) if r)
@@ -98,6 +105,22 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     metrics["seconds"] = time.perf_counter() - t0
     metrics["cpu_seconds"] = time.process_time() - c0  # this process's CPU time: wall time without contention
     return res, metrics
+
+
+def focal_drift(problem: Problem, state, opts: ReconOptions) -> dict[str, float]:
+    """Per registered camera whose calibration reported a focal sigma: how many prior sigmas
+    (as the BA used them) the optimised focal lies from the calibrated one. A large drift means
+    the reconstruction contradicts an independent calibration (in the focal/depth valley of
+    near-degenerate pairs, trajectory errors can pull the focal far)."""
+    out = {}
+    for c in state.poses:
+        cam = problem.cams[c]
+        if cam.prior != "weak" or not cam.f_sigma_rel or not opts.f_prior_from_calibration:
+            continue
+        f0 = cam.intrinsics.f
+        sig = float(np.clip(opts.f_prior_inflation * cam.f_sigma_rel, 0.01, opts.f_prior_rel)) * f0
+        out[cam.name] = float(abs(state.intr[c][0] - f0) / sig)
+    return out
 
 
 def write_variant(out_dir: str | Path, problem: Problem, res: Result | None, metrics: dict) -> Path:

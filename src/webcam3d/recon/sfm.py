@@ -70,6 +70,7 @@ class ReconOptions:
     sanity_max_e_traj_px: float = 5.0  # median trajectory reprojection error above this: failed
     sanity_min_front: float = 0.9  # fraction of structure in front of the cameras that see it, below: failed
     sanity_max_scene_baseline: float = 1.0e4  # median scene distance / largest baseline above this: failed
+    sanity_max_focal_sigmas: float = 4.0  # a focal this many prior sigmas from its calibration: unreliable
     optimise_sync: bool | None = None  # None: as the setting says
     seed: int = 0
 

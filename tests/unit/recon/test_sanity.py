@@ -188,3 +188,21 @@ def test_points_on_a_ground_plane_give_the_true_pose(seed):
     assert rot_err(cb.pose.R @ ca.pose.R.T, chosen["pose"].R) < 1.0
     t_true = cb.pose.t - cb.pose.R @ ca.pose.R.T @ ca.pose.t
     assert chosen["pose"].t @ (t_true / np.linalg.norm(t_true)) > np.cos(np.radians(2.0))
+
+
+def test_focal_far_from_its_calibration_is_unreliable():
+    """A camera whose calibration reported f = 1050 +- 1 % while its true focal is 1000: the
+    BA moves it some prior sigmas; the variant is unreliable once that exceeds the threshold,
+    and a camera without a reported sigma is never judged."""
+    from dataclasses import replace as dc_replace
+
+    from webcam3d.recon.main import focal_drift, run_variant
+
+    problem, _ = facing_pair(2)
+    problem.cams[0] = dc_replace(problem.cams[0], f_sigma_rel=0.01)
+    res, m = run_variant(problem, ReconOptions(setting="SO"))
+    z = m["sanity"]["focal_drift_sigmas"]
+    assert set(z) == {"cam0"} and z == focal_drift(problem, res.state, ReconOptions(setting="SO"))
+    _, m1 = run_variant(problem, ReconOptions(setting="SO", sanity_max_focal_sigmas=min(z["cam0"] / 2, 1.0)))
+    assert m1["status"] == "unreliable" and "cam0" in m1["reason"] and "sigma" in m1["reason"]
+    assert m["status"] == ("ok" if z["cam0"] <= 4 else "unreliable")
