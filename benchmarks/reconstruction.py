@@ -1,9 +1,10 @@
 """Reconstruction benchmark (issue 7).
 
-    PYTHONPATH=src nice -n 10 python benchmarks/reconstruction.py [twins|oracle|drone|all] [--sync gt|estimated]
+    PYTHONPATH=src nice -n 10 python benchmarks/reconstruction.py [twins|oracle|rerun|drone|all] [--sync gt|estimated]
 
-`oracle` runs the twins with perturbed ground truth standing in for tracking, sync and
-calibration (see oracle_inputs) while the matching stage is real; `twins` reads the
+`rerun` reconstructs every variant again on a finished job's stage outputs (--results, e.g.
+/work/main/results) into --work with this checkout's code; `oracle` runs the twins with
+perturbed ground truth standing in for tracking, sync and calibration (see oracle_inputs) while the matching stage is real; `twins` reads the
 workflow's own results.
 
 (1) twins: every variant of every twin from results/<twin>/variants/*/metrics.json (run the
@@ -352,9 +353,37 @@ def twins_oracle(twins_dir: Path, work: Path, names: list[str], settings: list[s
     return twins(work, "oracle", f"{tag}-*")
 
 
+def rerun(stage_results: Path, out: Path, names: list[str], variants: list[str] | None, twins_dir: Path) -> pd.DataFrame:
+    """Every variant of every twin on existing stage outputs (tracks, matches, calibration,
+    sync under stage_results/<twin>/, e.g. a finished main job's results/) with this
+    checkout's reconstruction and its config/config.yaml; writes out/<twin>/variants/* and
+    out/<twin>/reconstruction, then returns the twins table."""
+    import yaml
+
+    from webcam3d.recon import main as recon
+
+    conf = yaml.safe_load((REPO / "config" / "config.yaml").read_text())["reconstruction"]
+    for name in names:
+        tw = twins_dir / name
+        if not (stage_results / name).is_dir() or not (tw / "ground_truth").is_dir():
+            print(f"{name}: no stage outputs under {stage_results} or no twin under {twins_dir}, skipped", flush=True)
+            continue
+        cams = sorted(p.name for p in (stage_results / name / "cams").iterdir())
+        entry = {"cameras": {c: {} for c in cams}, "control_points": str(tw / "control_points.csv"),
+                 "ground_truth": str(tw / "ground_truth"), "reference": cams[0]}
+        for v in variants or conf["variants"]:
+            t0 = time.perf_counter()
+            recon.main(conf, entry, stage_results / name, v, out / name / "variants" / v)
+            m = io.read_json(out / name / "variants" / v / "metrics.json")
+            print(f"{name} {v}: {m['status']} in {time.perf_counter() - t0:.1f} s wall, {m.get('cpu_seconds', 0):.1f} s CPU "
+                  f"{m.get('reason', '')[:100]}", flush=True)
+        recon.choose_recommended(sorted((out / name / "variants").glob("*")), out / name / "reconstruction")
+    return twins(out, "rerun")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", nargs="?", default="all", choices=["twins", "oracle", "drone", "all"])
+    ap.add_argument("what", nargs="?", default="all", choices=["twins", "oracle", "rerun", "drone", "all"])
     ap.add_argument("--twins-dir", default=str(REPO / "results" / "twins"))
     ap.add_argument("--work", default="/tmp/webcam3d_recon_oracle")
     ap.add_argument("--names", default=",".join(TWINS))
@@ -366,13 +395,17 @@ def main() -> None:
     ap.add_argument("--dataset", type=int, default=3, choices=[1, 2, 3], help="drone dataset")
     ap.add_argument("--priors", default="fixed,weak", help="drone: intrinsics held fixed and/or as a prior")
     ap.add_argument("--results", default=str(REPO / "results"))
+    ap.add_argument("--variants", default="", help="rerun: comma-separated variants (default: the config's)")
     ap.add_argument("-v", action="store_true")
     a = ap.parse_args()
     logging.basicConfig(level=logging.INFO if a.v else logging.WARNING, stream=sys.stderr)
     pd.set_option("display.width", 250)
     pd.set_option("display.max_columns", 30)
-    if a.what in ("twins", "oracle", "all"):
-        if a.what == "oracle":
+    if a.what in ("twins", "oracle", "rerun", "all"):
+        if a.what == "rerun":
+            df = rerun(Path(a.results), Path(a.work), a.names.split(","), [v for v in a.variants.split(",") if v],
+                       Path(a.twins_dir))
+        elif a.what == "oracle":
             df = twins_oracle(Path(a.twins_dir), Path(a.work), a.names.split(","), a.settings.split(","),
                               json.loads(a.conf), a.tag)
         else:
