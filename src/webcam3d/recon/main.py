@@ -55,7 +55,7 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
         log.warning("reconstruction failed: %s", exc)
         return None, {"status": "failed", "reason": str(exc), "setting": opts.setting,
                       "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
-    except (cv2.error, np.linalg.LinAlgError, RuntimeError) as exc:  # numerics (OpenCV, GTSAM): fail this variant only
+    except (cv2.error, np.linalg.LinAlgError, RuntimeError, IndexError) as exc:  # numerics (OpenCV, GTSAM): fail this variant only
         log.exception("reconstruction failed in the optimisation")
         return None, {"status": "failed", "reason": f"numerical failure: {type(exc).__name__}: {exc}"[:300],
                       "setting": opts.setting, "seconds": time.perf_counter() - t0,
@@ -78,6 +78,11 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
         # name, with a synchronisation nobody measured: say so instead of passing it as ok
         metrics["status"] = "unreliable"
         metrics["reason"] = "no associated trajectories (synchronisation failed or found no track pairs): static only"
+    elif opts.setting in ("SD_un", "SD_sc") and not st.splines:
+        # every associated object was dropped as inconsistent (or none could be triangulated)
+        metrics["status"] = "unreliable"
+        metrics["reason"] = (f"no trajectory left ({len(res.info.get('objects_dropped') or [])} associated objects "
+                             "dropped as inconsistent): static only")
     if len(res.info["registered"]) < len(problem.cams):
         missing = sorted(set(problem.names) - set(res.info["registered"]))
         metrics["reason"] = f"cameras not registered: {missing}"

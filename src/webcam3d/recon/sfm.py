@@ -429,6 +429,9 @@ def _grow(problem: Problem, state: State, tracks: Tracks2D, opts: ReconOptions, 
         _refresh_structure(problem, state, tracks, opts, thr)
         state = _ba_rounds(problem, state, opts, gauge, 2, ba_infos)
     dropped = reject_inconsistent_objects(problem, state, opts) if use_d else []
+    if use_d and not use_s and not state.splines:
+        raise InitError(f"no trajectory left: {len(dropped)} associated objects dropped as inconsistent, nothing to "
+                        "reconstruct from")
     # final BA rounds over everything (structure was last triangulated with all cameras;
     # outlier flags are kept: resetting them re-admits gross outliers into a converged graph)
     state = _ba_rounds(problem, state, opts, gauge, opts.ba_rounds, ba_infos, final=True)

@@ -206,3 +206,30 @@ def test_focal_far_from_its_calibration_is_unreliable():
     _, m1 = run_variant(problem, ReconOptions(setting="SO", sanity_max_focal_sigmas=min(z["cam0"] / 2, 1.0)))
     assert m1["status"] == "unreliable" and "cam0" in m1["reason"] and "sigma" in m1["reason"]
     assert m["status"] == ("ok" if z["cam0"] <= 4 else "unreliable")
+
+
+def test_static_dynamic_variant_whose_objects_were_all_dropped_is_not_ok(monkeypatch):
+    """The status logic: when every associated object is dropped, SD_* is static only
+    (unreliable) and DO has no structure (failed)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from synthetic import scene
+
+    from webcam3d.recon import sfm
+    from webcam3d.recon.main import run_variant
+
+    def drop_all(problem, state, opts):
+        ids = sorted({int(o) for o in state.spline_object.values()})
+        state.splines.clear()
+        state.spline_object.clear()
+        return ids
+
+    monkeypatch.setattr(sfm, "reject_inconsistent_objects", drop_all)
+    _, prob = scene(seed=0, duration=12.0, nobj=2)
+    res, m = run_variant(prob, ReconOptions(setting="SD_un"))
+    assert res.info["objects_dropped"] == [0, 1] and not res.state.splines
+    assert m["status"] == "unreliable" and "no trajectory left" in m["reason"] and "static only" in m["reason"]
+    res, m = run_variant(prob, ReconOptions(setting="DO"))
+    assert m["status"] == "failed" and "no trajectory left" in m["reason"]
