@@ -52,7 +52,9 @@ class SingleViewConf:
     ortho_tol_deg: float = 4.0  # third VP must be this close to orthogonal to the other two
     f_min_scaled: float = 0.25  # plausible focal range in units of s (FOV about 150 .. 19 deg)
     f_max_scaled: float = 6.0
-    max_rel_focal_std: float = 0.05
+    max_rel_focal_std: float = 0.04  # focal 1-sigma (VPs and principal point) / focal above this -> unreliable
+    pp_radius_frac: float = 0.02  # plausible principal-point error (fraction of the long side), part of the 1-sigma
+    max_triplet_spread: float = 0.05  # orthogonal triplet: pairwise focals (max - min) / min above this -> unreliable
     seed: int = 0
 
 
@@ -429,6 +431,33 @@ def _ray(v: Array, f: float) -> Array:
     return r / np.linalg.norm(r)
 
 
+def triplet_focal_spread(vps: list[dict], pair: tuple[int, int], third: int) -> float:
+    """Relative spread (max - min) / min of the pairwise focals of an orthogonal triplet
+    (principal point at the centre): zero for three exactly orthogonal directions; large when a
+    VP is wrong or the principal point is far from the centre. Pairs with a VP at infinity give
+    no focal and are left out; NaN when fewer than two pairs give one."""
+    i, j = pair
+    f = np.array([focal_from_vps(vps[a]["v"], vps[b]["v"]) for a, b in ((i, j), (i, third), (j, third))])
+    f = f[np.isfinite(f)]
+    return float((f.max() - f.min()) / f.min()) if len(f) >= 2 else float("nan")
+
+
+def focal_pp_sensitivity_vp(v1: Array, v2: Array, r: float, n_dir: int = 8) -> float:
+    """Largest relative focal change from the VP pair v1, v2 (scaled coordinates) when the
+    principal point moves by r (scaled units) from the centre in n_dir directions."""
+    def f_at(d):
+        a, b = v1[:2] / v1[2] - d, v2[:2] / v2[2] - d
+        f2 = -float(a @ b)
+        return np.sqrt(f2) if f2 > 0 else np.nan
+
+    if abs(v1[2]) < 1e-12 or abs(v2[2]) < 1e-12:
+        return float("inf")
+    f0 = f_at(np.zeros(2))
+    th = np.linspace(0, 2 * np.pi, n_dir, endpoint=False)
+    ch = [f_at(r * np.array([np.cos(t), np.sin(t)])) for t in th]
+    return float(max(abs(c / f0 - 1.0) if np.isfinite(c) else np.inf for c in ch))
+
+
 def choose_manhattan(vps: list[dict], conf: SingleViewConf = SingleViewConf()) -> dict | None:
     """Best orthogonal pair (and third VP when one is consistent) among detected VPs.
     Returns dict(f_scaled, f_std, pair, third, support) or None."""
@@ -503,13 +532,40 @@ def calibrate_from_arcs(arcs: list[Array], width: int, height: int, conf: Single
     used = [m["pair"][0], m["pair"][1]] + ([m["third"]] if m["third"] is not None else [])
     rec["n_lines"] = int(sum(len(vps[i]["lines"]) for i in used))
     rec["manhattan"] = {"pair": m["pair"], "third": m["third"], "third_angle_deg": m["third_angle_deg"]}
-    rel = m["f_std"] / m["f_scaled"]
+    # 1-sigma: the VPs' line residuals and the principal point, which the focal assumes at the
+    # image centre (WILDTRACK's are 1-9 % of the long side off it). An orthogonal triplet checks
+    # that assumption itself: its three pairwise focals agree only with the right principal point,
+    # so their spread is the term; a pair alone cannot, so the term is the focal change for a
+    # plausible principal-point error (pp_radius_frac of the long side).
+    v1, v2 = vps[m["pair"][0]]["v"], vps[m["pair"][1]]["v"]
+    pp_sens = focal_pp_sensitivity_vp(v1, v2, conf.pp_radius_frac * max(width, height) / s)
+    spread = triplet_focal_spread(vps, m["pair"], m["third"]) if m["third"] is not None else float("nan")
+    rec["focal_pp_sensitivity"], rec["triplet_focal_spread"] = pp_sens, spread
+    dropped = ""
+    if np.isfinite(spread) and spread > conf.max_triplet_spread:
+        # the third VP is not orthogonal to the pair with the centred principal point: one of the
+        # three is wrong, or the principal point is off; keep the pair, judged as a pair alone
+        i, j, k3 = m["pair"][0], m["pair"][1], m["third"]
+        fs = [focal_from_vps(vps[a]["v"], vps[b]["v"]) * s for a, b in ((i, j), (i, k3), (j, k3))]
+        dropped = (f"; third vanishing point dropped: the triplet's pairwise focal lengths "
+                   f"{', '.join('-' if not np.isfinite(x) else f'{x:.0f}' for x in fs)} px differ by {100 * spread:.0f} %")
+        rec["manhattan"]["third"] = None
+        rec["manhattan"]["dropped_third"] = k3
+        rec["n_lines"] = int(len(vps[i]["lines"]) + len(vps[j]["lines"]))
+        m = dict(m, third=None, support=m["support"] - vps[k3]["support"])
+    checked = m["third"] is not None and bool(np.isfinite(spread))  # a consistent triplet checks the principal point
+    rel_vp = m["f_std"] / m["f_scaled"]
+    rel_pp = spread if checked else pp_sens
+    rel = float(np.hypot(rel_vp, rel_pp))
+    rec["f_std_vp"], rec["f_std"] = m["f_std"] * s, rel * f
     frac = m["support"] / max(float(lens.sum()), 1e-12)
     rec["confidence"] = float(np.clip(frac * (1.0 if m["third"] is not None else 0.6) / (1 + rel / conf.max_rel_focal_std), 0, 1))
     if rel > conf.max_rel_focal_std:
-        return done("unreliable", f"focal from vanishing points unstable (relative 1-sigma {rel:.2f})")
+        src = "the spread of the triplet's focals" if checked else f"a principal-point error of {100 * conf.pp_radius_frac:.0f} % of the image size"
+        return done("unreliable", f"focal from vanishing points unstable (relative 1-sigma {rel:.3f} > {conf.max_rel_focal_std}: "
+                    f"{rel_vp:.3f} from the lines, {rel_pp:.3f} from {src}){dropped}")
     kind = "orthogonal triplet" if m["third"] is not None else "orthogonal pair only"
-    return done("ok", f"{kind}, {rec['n_lines']} lines, {rec['n_arcs_straight']} straight lines from {len(arcs)} arcs")
+    return done("ok", f"{kind}, {rec['n_lines']} lines, {rec['n_arcs_straight']} straight lines from {len(arcs)} arcs{dropped}")
 
 
 def calibrate_single_view(image: Array, conf: SingleViewConf = SingleViewConf()) -> dict:

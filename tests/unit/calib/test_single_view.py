@@ -110,3 +110,50 @@ def test_many_edge_pixels():
     img[(np.arange(400) // 5) % 2 == 1] = 255  # 80 stripes: about 80 x 1200 edge pixels
     arcs = sv.detect_arcs(img)
     assert sum(len(a) for a in arcs) > 40000
+
+
+def _vps_of(R: np.ndarray, f: float) -> list[dict]:
+    """Vanishing points (scaled coordinates, principal point at the origin) of the world axes."""
+    K = np.diag([f, f, 1.0])
+    return [{"v": (K @ R[:, i]) / np.linalg.norm(K @ R[:, i])} for i in range(3)]
+
+
+def test_triplet_focal_spread_zero_for_orthogonal_and_positive_when_broken():
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_euler("xyz", [25, -35, 10], degrees=True).as_matrix()
+    vps = _vps_of(R, 1.3)
+    assert sv.triplet_focal_spread(vps, (0, 1), 2) == pytest.approx(0.0, abs=1e-9)
+    # a wrong third direction: the pairwise focals no longer agree
+    bad = vps[:2] + [{"v": vps[2]["v"] + np.array([0.2, 0.0, 0.0])}]
+    assert sv.triplet_focal_spread(bad, (0, 1), 2) > 0.05
+    # a VP at infinity gives no pairwise focal: fewer than two -> NaN
+    inf = vps[:2] + [{"v": np.array([0.0, 1.0, 0.0])}]
+    assert np.isnan(sv.triplet_focal_spread(inf, (0, 1), 2))
+
+
+def test_focal_pp_sensitivity_vp():
+    from scipy.spatial.transform import Rotation
+
+    vps = _vps_of(Rotation.from_euler("xyz", [5, -40, 0], degrees=True).as_matrix(), 1.3)
+    v1, v2 = vps[0]["v"], vps[2]["v"]
+    assert sv.focal_pp_sensitivity_vp(v1, v2, 0.0) == pytest.approx(0.0, abs=1e-12)
+    s1, s2 = sv.focal_pp_sensitivity_vp(v1, v2, 0.01), sv.focal_pp_sensitivity_vp(v1, v2, 0.04)
+    assert 0 < s1 < s2
+    assert sv.focal_pp_sensitivity_vp(v1, np.array([1.0, 0.0, 0.0]), 0.01) == np.inf
+
+
+def test_inconsistent_third_vp_is_dropped(cam):
+    # shear one line family by 2 %: its VP is no longer orthogonal to the other two (third-VP
+    # angle about 1 deg, within ortho_tol_deg), so the triplet's pairwise focals disagree; the
+    # third VP is dropped and the intact pair, judged as a pair alone, still gives the focal
+    arcs = corner_line_arcs(cam)
+    rec0 = sv.calibrate_from_arcs(arcs, 640, 480)
+    assert rec0["manhattan"]["third"] is not None
+    assert rec0["triplet_focal_spread"] == pytest.approx(0.0, abs=1e-6)
+    fam = [i for i, a in enumerate(arcs) if np.ptp(a[:, 1]) > 2 * np.ptp(a[:, 0])]  # the near-vertical family
+    bent = [a + np.column_stack([0.02 * (a[:, 1] - 240.0), np.zeros(len(a))]) if i in fam else a for i, a in enumerate(arcs)]
+    rec = sv.calibrate_from_arcs(bent, 640, 480)
+    assert rec["triplet_focal_spread"] > 0.05
+    assert rec["manhattan"]["third"] is None and "third vanishing point dropped" in rec["reason"]
+    assert rec["status"] == "ok" and rec["f"] == pytest.approx(420.0, rel=1e-3)
