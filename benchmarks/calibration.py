@@ -18,8 +18,17 @@
   meant to fail the two-view focal.
 Own matches are cached in results/benchmarks/calibration/matches (per background version).
 
-Ray angles: `ray_all` compares the estimated camera (f, centre, k) with the true one;
-`ray_dist` isolates the distortion: estimated k_pix with the true focal (k = k_pix f_true^2).
+Ray angles (mean angle between the rays of two cameras through a 32 x 32 pixel grid):
+- `ray_k` (twins) / `ray_dist` (WILDTRACK) isolate the distortion, the issue's figure: the camera
+  (TRUE focal, TRUE principal point, estimated k_pix in 1/px^2, i.e. k = k_pix f_true^2) against
+  the true camera, so only k differs;
+- `ray_c` (twins): the same with the principal point (distortion centre) at the image centre, as
+  the estimate assumes; above ray_k by the centred-model floor where the twin's principal point
+  is off centre (croatia, newyork);
+- `ray` / `ray_all`: the whole estimated camera (f, centre, k) against the true one (focal errors
+  dominate).
+Twins: `--results-dir /work/main/results` reads the workflow's verified matches and background
+images (what the product calibrates from); without it, own matches on the twins' renders.
 """
 
 from __future__ import annotations
@@ -47,6 +56,7 @@ from webcam3d.camera import Intrinsics, ray_angle_error_deg  # noqa: E402
 SHARED = next((p for p in (REPO.parent / "shared", REPO.parent.parent / "shared") if p.is_dir()), REPO.parent / "shared")
 WILDTRACK = SHARED / "data" / "real" / "wildtrack"
 TWINS_DIR = REPO / "results" / "twins"
+RESULTS_DIR = REPO / "results"  # the workflow's per-dataset outputs (pairs/ verified matches, cams/ backgrounds)
 STATIC_TWINS_DIR = REPO / "results" / "calib_twins"  # backgrounds + cameras only (--make-twins)
 MATCH_CACHE = REPO / "results" / "benchmarks" / "calibration" / "matches"  # own twin matches, per background version
 TWIN_NAMES = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
@@ -242,7 +252,7 @@ TWIN_MATCHER = "sift"
 
 
 def _twin_matches(name: str, a: str, b: str, img_a, img_b) -> tuple[np.ndarray, np.ndarray, str]:
-    pair = REPO / "results" / name / "pairs" / f"{a}__{b}"
+    pair = RESULTS_DIR / name / "pairs" / f"{a}__{b}"
     for m in ("learned", "sift"):
         p = pair / f"verified_{m}_magsac.parquet"
         if p.is_file():
@@ -272,8 +282,8 @@ def twins(names: list[str] | None = None) -> list[dict]:
         print(f"twins not generated (run the synth rules first): {', '.join(missing)}")
     if not present:
         return rows
-    print("\nTwins single-view (background of each camera); ray_dist: estimated k_pix with the true focal")
-    print(f"{'twin':8} {'cam':5} {'status':10} {'f_est':>7} {'f_true':>7} {'f_err%':>6} {'k_est':>7} {'k_true':>7} {'ray_dist':>8} {'ray_all':>7}  reason")
+    print("\nTwins single-view (background of each camera); ray_k: estimated k_pix with the true focal and principal point")
+    print(f"{'twin':8} {'cam':5} {'status':10} {'f_est':>7} {'f_true':>7} {'f_err%':>6} {'k_est':>7} {'k_true':>7} {'ray_k':>8} {'ray_all':>7}  reason")
     singles: dict[tuple[str, str], dict] = {}
     for name in present:
         gt = io.read_gt_cameras(_twin_dir(name) / "ground_truth")
@@ -285,13 +295,18 @@ def twins(names: list[str] | None = None) -> list[dict]:
             rec = sv.calibrate_single_view(bg)
             singles[(name, cam)] = rec
             ti = c.intrinsics
-            rd = ray_angle_error_deg(Intrinsics(ti.width, ti.height, ti.f, ti.width / 2, ti.height / 2, rec["k_pix"] * ti.f**2), ti) if np.isfinite(rec["k_pix"]) else float("nan")
+            rd = _ray_k(rec["k_pix"], ti)
             ra = ray_angle_error_deg(Intrinsics(ti.width, ti.height, *rec["params"]), ti) if rec["params"] else float("nan")
             print(f"{name:8} {cam:5} {rec['status']:10} {_fmt(rec['f'], 0):>7} {ti.f:7.0f} {_fmt(focal_err(rec['f'], ti.f), 1):>6} "
                   f"{_fmt(rec['k'], 3):>7} {ti.k:7.3f} {_fmt(rd):>8} {_fmt(ra):>7}  {rec['reason']}")
             rows.append({"set": name, "kind": "single", "cam": cam, "status": rec["status"], "f_err": focal_err(rec["f"], ti.f), "ray_dist": rd, "ray_all": ra})
-    print("\nTwins two-view (pure: focals from F only; anchored: single-view focal of a camera with status ok + the other from F)")
-    print(f"{'twin':8} {'pair':10} {'mode':8} {'matches':>7} {'inl':>5} {'status':10} {'err_a%':>6} {'err_b%':>6} {'ray_d_a':>7} {'ray_d_b':>7} {'ray_a':>6} {'ray_b':>6} {'s':>4}  source / reason")
+    print("\nTwins two-view, one run per pair with the workflow's inputs (the single-view results above as anchors and distortion "
+          "checks);\n  rows: 'pure' = both focals from F alone (calib_two_view.json 'pure'), 'product' = what calib_two_view.json "
+          "reports (focal_method_a/b say where each focal comes from)")
+    print("  ray_k: estimated k_pix with the TRUE focal and principal point (isolates the distortion; the issue's ray-angle figure);")
+    print("  ray_c: the same with the principal point at the image centre (as the estimate assumes); ray: the whole estimated camera")
+    print(f"{'twin':8} {'pair':10} {'row':8} {'matches':>7} {'inl':>5} {'status':10} {'method a/b':22} {'err_a%':>6} {'err_b%':>6} "
+          f"{'ray_k_a':>7} {'ray_k_b':>7} {'ray_c_a':>7} {'ray_c_b':>7} {'ray_a':>6} {'ray_b':>6} {'s':>4}  source / reason")
     for name in present:
         gt = io.read_gt_cameras(_twin_dir(name) / "ground_truth")
         for a, b in combinations(sorted(gt), 2):
@@ -303,26 +318,45 @@ def twins(names: list[str] | None = None) -> list[dict]:
             ax, ea0, eb0 = _exact_f_check(gt[a][0], gt[b][0])
             floor_a, floor_b = _centred_floor(ia), _centred_floor(ib)
             print(f"{name:8} {a + '-' + b:10} {'exact F':8}  true-F check: principal-axes distance {ax:.4f}, Bougnoux focal error "
-                  f"with the exact F and centred principal points {_fmt(ea0, 1)} % / {_fmt(eb0, 1)} %; ray_d floor of a centred "
+                  f"with the exact F and centred principal points {_fmt(ea0, 1)} % / {_fmt(eb0, 1)} %; ray_c floor of a centred "
                   f"division model {floor_a:.3f} / {floor_b:.3f} deg")
             anchors = [_anchor(singles.get((name, c))) for c in (a, b)]
-            for mode in ("pure", "anchored"):
-                if mode == "anchored" and not any(anchors):
-                    continue
-                lams = [singles[(name, c)]["lam"] if singles.get((name, c), {}).get("status") == "ok" else None for c in (a, b)]
-                kw = {"f_known_a": anchors[0], "f_known_b": anchors[1], "lam_single_a": lams[0], "lam_single_b": lams[1]} if mode == "anchored" else {}
-                rec = tv.calibrate_two_view(xa, xb, (ia.width, ia.height), (ib.width, ib.height), **kw)
-                ea, eb = focal_err(rec["f_a"], ia.f), focal_err(rec["f_b"], ib.f)
-                rda = ray_angle_error_deg(Intrinsics.centred(ia.width, ia.height, ia.f, rec["k_pix_a"] * ia.f**2), ia) if np.isfinite(rec["k_pix_a"]) else float("nan")
-                rdb = ray_angle_error_deg(Intrinsics.centred(ib.width, ib.height, ib.f, rec["k_pix_b"] * ib.f**2), ib) if np.isfinite(rec["k_pix_b"]) else float("nan")
-                raa = ray_angle_error_deg(Intrinsics(ia.width, ia.height, *rec["params_a"]), ia) if rec["params_a"] else float("nan")
-                rab = ray_angle_error_deg(Intrinsics(ib.width, ib.height, *rec["params_b"]), ib) if rec["params_b"] else float("nan")
-                print(f"{name:8} {a + '-' + b:10} {mode:8} {len(xa):7d} {rec['n_inliers']:5d} {rec['status']:10} {_fmt(ea, 1):>6} {_fmt(eb, 1):>6} "
-                      f"{_fmt(rda):>7} {_fmt(rdb):>7} {_fmt(raa):>6} {_fmt(rab):>6} {rec['seconds']:4.1f}  {src} / {rec['reason']}")
-                rows.append({"set": name, "kind": "two" if mode == "pure" else "anchored", "pair": f"{a}-{b}", "status": rec["status"],
-                             "f_err": [ea, eb], "ray_dist": [rda, rdb], "ray_all": [raa, rab], "floor": [floor_a, floor_b]})
+            lams = [singles[(name, c)]["lam"] if singles.get((name, c), {}).get("status") == "ok" else None for c in (a, b)]
+            rec = tv.calibrate_two_view(xa, xb, (ia.width, ia.height), (ib.width, ib.height), f_known_a=anchors[0], f_known_b=anchors[1],
+                                        lam_single_a=lams[0], lam_single_b=lams[1])
+            pure = rec["pure"] or {"status": rec["status"], "reason": rec["reason"], "f_a": np.nan, "f_b": np.nan,
+                                   "k_pix_a": rec["k_pix_a"], "k_pix_b": rec["k_pix_b"]}
+            for row, r, meth in (("pure", pure, "two_view/two_view" if np.isfinite(pure["f_a"]) else "-"),
+                                 ("product", rec, f"{rec['focal_method_a'] or '-'}/{rec['focal_method_b'] or '-'}")):
+                ea, eb = focal_err(r["f_a"], ia.f), focal_err(r["f_b"], ib.f)
+                rk = [_ray_k(kp, ti) for kp, ti in ((r["k_pix_a"], ia), (r["k_pix_b"], ib))]
+                rc = [_ray_c(kp, ti) for kp, ti in ((r["k_pix_a"], ia), (r["k_pix_b"], ib))]
+                ra = [ray_angle_error_deg(Intrinsics.centred(ti.width, ti.height, f, kp * f**2), ti) if np.isfinite(f) and np.isfinite(kp)
+                      else float("nan") for f, kp, ti in ((r["f_a"], r["k_pix_a"], ia), (r["f_b"], r["k_pix_b"], ib))]
+                print(f"{name:8} {a + '-' + b:10} {row:8} {len(xa):7d} {rec['n_inliers']:5d} {r['status']:10} {meth:22} {_fmt(ea, 1):>6} {_fmt(eb, 1):>6} "
+                      f"{_fmt(rk[0]):>7} {_fmt(rk[1]):>7} {_fmt(rc[0]):>7} {_fmt(rc[1]):>7} {_fmt(ra[0]):>6} {_fmt(ra[1]):>6} {rec['seconds']:4.1f}  "
+                      f"{src} / {r['reason']}")
+                rows.append({"set": name, "kind": row, "pair": f"{a}-{b}", "status": r["status"], "f_err": [ea, eb], "ray_k": rk,
+                             "ray_dist": rc, "ray_all": ra, "floor": [floor_a, floor_b]})
     _twin_summary(rows)
     return rows
+
+
+def _ray_k(k_pix: float, ti: Intrinsics) -> float:
+    """Ray angle (deg, mean over the image) of the estimated distortion k_pix (1/px^2) with the
+    TRUE focal and principal point against the true camera: only k differs, so this measures
+    the distortion estimate alone (the issue's "k error ... mean angle between undistorted rays")."""
+    if not np.isfinite(k_pix):
+        return float("nan")
+    return ray_angle_error_deg(Intrinsics(ti.width, ti.height, ti.f, ti.cx, ti.cy, k_pix * ti.f**2), ti)
+
+
+def _ray_c(k_pix: float, ti: Intrinsics) -> float:
+    """As _ray_k but with the principal point (and so the distortion centre) at the image centre,
+    as the estimate assumes: adds the off-centre floor of croatia / newyork."""
+    if not np.isfinite(k_pix):
+        return float("nan")
+    return ray_angle_error_deg(Intrinsics.centred(ti.width, ti.height, ti.f, k_pix * ti.f**2), ti)
 
 
 def _centred_floor(ti: Intrinsics) -> float:
@@ -359,7 +393,7 @@ def _anchor(rec: dict | None) -> tuple[float, float] | None:
 
 
 def _background_paths(name: str, cam: str) -> list[Path]:
-    return [REPO / "results" / name / "cams" / cam / "background.png", TWINS_DIR / name / f"background_{cam}.png",
+    return [RESULTS_DIR / name / "cams" / cam / "background.png", TWINS_DIR / name / f"background_{cam}.png",
             STATIC_TWINS_DIR / name / f"background_{cam}.png"]
 
 
@@ -373,34 +407,32 @@ def _background(name: str, cam: str) -> np.ndarray | None:
 def _twin_summary(rows: list[dict]) -> None:
     print("\nTwins summary (cameras of all generated twins; a failed calibration counts as missing, see the tables)")
     mtf = meant_to_fail_two_view()
-    for kind, label in (("two", "two-view (pure)"), ("anchored", "two-view anchored on single-view")):
+    med = lambda v: _fmt(np.nanmedian(v) if np.isfinite(v).any() else np.nan, 1)  # noqa: E731
+    mean = lambda v: _fmt(np.nanmean(v) if np.isfinite(v).any() else np.nan, 3)  # noqa: E731
+    mx = lambda v: _fmt(np.nanmax(v) if np.isfinite(v).any() else np.nan, 3)  # noqa: E731
+    for kind, label in (("pure", "two-view pure (both focals from F)"), ("product", "two-view product (calib_two_view.json)")):
         sel = [r for r in rows if r["kind"] == kind]
         if not sel:
             continue
         well = [r for r in sel if r["set"] not in mtf]
         ferr_w = [e for r in well for e in r["f_err"]]
-        print(f"  {label}: twins meant to fail the two-view focal (benchmarks/twin_expectations.json): {', '.join(sorted(mtf & {r['set'] for r in sel})) or 'none'}; "
-              f"focal error median over the cameras of the others ({', '.join(r['set'] for r in well) or 'none'}): "
-              f"{_fmt(np.nanmedian(ferr_w) if np.isfinite(ferr_w).any() else np.nan, 1)} % (target <= 5 %; a failed pair counts as missing)")
-        over = [e - f for r in sel for e, f in zip(r["ray_dist"], r["floor"])]
-        cen = [e for r in sel for e, f in zip(r["ray_dist"], r["floor"]) if f < 0.05]
-        print(f"  {label}: ray_d minus the centred-model floor: mean {_fmt(np.nanmean(over) if np.isfinite(over).any() else np.nan, 3)} deg; "
-              f"ray_d over the {int(np.isfinite(cen).sum())} cameras whose principal point is at the centre (floor < 0.05 deg): mean "
-              f"{_fmt(np.nanmean(cen) if np.isfinite(cen).any() else np.nan, 3)} deg, max {_fmt(np.nanmax(cen) if np.isfinite(cen).any() else np.nan, 3)} deg")
-        ferr = [e for r in sel for e in r["f_err"]]
         ok = [e for r in sel if r["status"] == "ok" for e in r["f_err"]]
-        rays = [e for r in sel for e in r["ray_dist"]]
         n_ok = sum(r["status"] == "ok" for r in sel)
-        print(f"  {label}: focal error median over all cameras with a value {_fmt(np.nanmedian(ferr) if np.isfinite(ferr).any() else np.nan, 1)} % "
-              f"(target <= 5 %); over status-ok pairs {_fmt(np.nanmedian(ok) if ok else np.nan, 1)} % ({n_ok}/{len(sel)} pairs ok); "
-              f"distortion ray angle (true f) mean {_fmt(np.nanmean(rays) if np.isfinite(rays).any() else np.nan, 3)} deg, "
-              f"max {_fmt(np.nanmax(rays) if np.isfinite(rays).any() else np.nan, 3)} deg (target <= 0.2)")
+        print(f"  {label}: focal error median over the cameras of the twins not meant to fail "
+              f"({', '.join(r['set'] for r in well) or 'none'}; meant to fail per benchmarks/twin_expectations.json: "
+              f"{', '.join(sorted(mtf & {r['set'] for r in sel})) or 'none'}): {med(ferr_w)} % (target <= 5 %, any status); "
+              f"over status-ok pairs {med(ok) if ok else '-'} % ({n_ok}/{len(sel)} pairs ok); over all cameras with a value "
+              f"{med([e for r in sel for e in r['f_err']])} %")
+        rk = [e for r in sel for e in r["ray_k"]]
+        rc = [e for r in sel for e in r["ray_dist"]]
+        print(f"  {label}: distortion ray_k (true f and principal point, only k estimated) mean {mean(rk)} deg over "
+              f"{int(np.isfinite(rk).sum())} cameras, max {mx(rk)} (target <= 0.2); ray_c (centred principal point) mean {mean(rc)} deg")
     single = [r for r in rows if r["kind"] == "single"]
     ok = [r for r in single if r["status"] == "ok"]
     if single:
         print(f"  single-view: {len(ok)}/{len(single)} cameras ok; focal error where ok: median "
-              f"{_fmt(np.nanmedian([r['f_err'] for r in ok]) if ok else np.nan, 1)} %, max {_fmt(np.nanmax([r['f_err'] for r in ok]) if ok else np.nan, 1)} % "
-              f"(target <= 10 %); distortion ray angle where k found: mean {_fmt(np.nanmean([r['ray_dist'] for r in single]), 3)} deg")
+              f"{med([r['f_err'] for r in ok]) if ok else '-'} %, max {mx([r['f_err'] for r in ok]) if ok else '-'} % "
+              f"(target <= 10 %); distortion ray_k where k found (any status): mean {mean([r['ray_dist'] for r in single])} deg")
 
 
 # ---------------------------------------------------------------- twins: is focal-from-F well posed?
@@ -524,16 +556,19 @@ def main() -> None:
     ap.add_argument("--matcher", choices=["sift", "learned"], default="sift", help="WILDTRACK two-view matches")
     ap.add_argument("--pairs", default="", help="WILDTRACK: only these pairs, e.g. C1-C4,C1-C7")
     ap.add_argument("--twins-dir", default="", help="generated twins (default results/twins), e.g. /work/main/results/twins (read only)")
+    ap.add_argument("--results-dir", default="", help="the workflow's results (verified matches, backgrounds), e.g. /work/main/results (read only)")
     ap.add_argument("--posedness", action="store_true", help="twins: ground-truth conditioning of focal-from-F")
     ap.add_argument("--write-expectations", action="store_true", help="with --posedness: record the verdicts in benchmarks/twin_expectations.json")
     ap.add_argument("--only", default="", help="twins: only these (comma list)")
     ap.add_argument("--twin-matcher", choices=["sift", "learned"], default="sift",
                     help="twins: matches when the workflow has none (own SIFT or ALIKED+LightGlue)")
     args = ap.parse_args()
-    global TWIN_MATCHER, TWINS_DIR
+    global TWIN_MATCHER, TWINS_DIR, RESULTS_DIR
     TWIN_MATCHER = args.twin_matcher
     if args.twins_dir:
         TWINS_DIR = Path(args.twins_dir)
+    if args.results_dir:
+        RESULTS_DIR = Path(args.results_dir)
     if args.make_twins:
         make_static_twins(TWIN_NAMES if args.make_twins == "all" else args.make_twins.split(","))
     every = not (args.twins or args.wildtrack or args.speed or args.posedness)

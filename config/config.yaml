@@ -60,8 +60,8 @@ calibration:                 # self-calibration (rules/calibration.smk, webcam3d
     line_rms_px: 1.0         # an arc is straight when its rms residual is below this (px)
     vp_angle_deg: 1.5        # line to vanishing point consistency (degrees)
     max_rel_focal_std: 0.04  # focal 1-sigma / focal above this -> unreliable (2.5 sigma within the 10 % target)
-    pp_radius_frac: 0.02     # plausible principal-point error (fraction of the long side), part of that 1-sigma
-    max_triplet_spread: 0.05 # orthogonal triplet: its pairwise focals differ more than this -> unreliable
+    pp_radius_frac: 0.01     # plausible principal-point error (fraction of the long side), part of that 1-sigma
+    max_triplet_sigma: 2.5   # orthogonal triplet whose pairwise focals disagree by more sigma (~99 %) -> unreliable
 
 sync:                        # webcam3d.sync (trajectory-based synchronisation)
   static_F: {matcher: learned, estimator: magsac}  # verified static F used when its status is ok (null: trajectories only)

@@ -271,8 +271,8 @@ properties:
           vp_angle_deg: {type: number, exclusiveMinimum: 0, default: 1.5}
           ortho_tol_deg: {type: number, exclusiveMinimum: 0, default: 4.0}
           max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.04, description: focal 1-sigma (vanishing points and principal point) / focal above this -> unreliable}
-          pp_radius_frac: {type: number, minimum: 0, maximum: 0.2, default: 0.02, description: plausible principal-point error (fraction of the long side) included in the focal 1-sigma}
-          max_triplet_spread: {type: number, exclusiveMinimum: 0, default: 0.05, description: orthogonal triplet whose pairwise focals differ by more than this (relative) -> unreliable}
+          pp_radius_frac: {type: number, minimum: 0, maximum: 0.2, default: 0.01, description: plausible principal-point error (fraction of the long side) included in the focal 1-sigma}
+          max_triplet_sigma: {type: number, exclusiveMinimum: 0, default: 2.5, description: orthogonal triplet whose pairwise focals disagree by more than this many sigma -> unreliable}
 
   sync:
     type: object

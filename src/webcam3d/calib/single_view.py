@@ -53,8 +53,8 @@ class SingleViewConf:
     f_min_scaled: float = 0.25  # plausible focal range in units of s (FOV about 150 .. 19 deg)
     f_max_scaled: float = 6.0
     max_rel_focal_std: float = 0.04  # focal 1-sigma (VPs and principal point) / focal above this -> unreliable
-    pp_radius_frac: float = 0.02  # plausible principal-point error (fraction of the long side), part of the 1-sigma
-    max_triplet_spread: float = 0.05  # orthogonal triplet: pairwise focals (max - min) / min above this -> unreliable
+    pp_radius_frac: float = 0.01  # plausible principal-point error (fraction of the long side, as two_view), part of the 1-sigma
+    max_triplet_sigma: float = 2.5  # orthogonal triplet: pairwise focals further apart (in 1-sigma, ~99 %) -> unreliable
     seed: int = 0
 
 
@@ -442,6 +442,23 @@ def triplet_focal_spread(vps: list[dict], pair: tuple[int, int], third: int) -> 
     return float((f.max() - f.min()) / f.min()) if len(f) >= 2 else float("nan")
 
 
+def triplet_inconsistency(vps: list[dict], pair: tuple[int, int], third: int) -> float:
+    """Largest difference between two pairwise focals of an orthogonal triplet in units of its
+    1-sigma (from the VPs' covariances, `_focal_std`), principal point at the centre. Above ~3:
+    the three directions are not mutually orthogonal with that principal point (a VP is wrong or
+    the principal point is off). Pairs with a VP at infinity are left out; NaN when fewer than
+    two pairs give a focal."""
+    i, j = pair
+    fs = []
+    for a, b in ((i, j), (i, third), (j, third)):
+        f = focal_from_vps(vps[a]["v"], vps[b]["v"])
+        if np.isfinite(f):
+            fs.append((f, _focal_std(vps[a], vps[b])))
+    if len(fs) < 2:
+        return float("nan")
+    return float(max(abs(f1 - f2) / max(np.hypot(s1, s2), 1e-12) for k, (f1, s1) in enumerate(fs) for f2, s2 in fs[k + 1:]))
+
+
 def focal_pp_sensitivity_vp(v1: Array, v2: Array, r: float, n_dir: int = 8) -> float:
     """Largest relative focal change from the VP pair v1, v2 (scaled coordinates) when the
     principal point moves by r (scaled units) from the centre in n_dir directions."""
@@ -525,47 +542,57 @@ def calibrate_from_arcs(arcs: list[Array], width: int, height: int, conf: Single
     if m is None:
         return done("failed", f"no usable Manhattan structure: {len(vps)} vanishing points, no orthogonal pair "
                     "with a plausible focal length (distortion estimate kept)")
-    f = m["f_scaled"] * s
-    rec["f"], rec["f_std"] = f, m["f_std"] * s
-    rec["k"] = lam * m["f_scaled"] ** 2
-    rec["params"] = [f, c[0], c[1], rec["k"]]
-    used = [m["pair"][0], m["pair"][1]] + ([m["third"]] if m["third"] is not None else [])
-    rec["n_lines"] = int(sum(len(vps[i]["lines"]) for i in used))
-    rec["manhattan"] = {"pair": m["pair"], "third": m["third"], "third_angle_deg": m["third_angle_deg"]}
     # 1-sigma: the VPs' line residuals and the principal point, which the focal assumes at the
-    # image centre (WILDTRACK's are 1-9 % of the long side off it). An orthogonal triplet checks
-    # that assumption itself: its three pairwise focals agree only with the right principal point,
-    # so their spread is the term; a pair alone cannot, so the term is the focal change for a
-    # plausible principal-point error (pp_radius_frac of the long side).
-    v1, v2 = vps[m["pair"][0]]["v"], vps[m["pair"][1]]["v"]
-    pp_sens = focal_pp_sensitivity_vp(v1, v2, conf.pp_radius_frac * max(width, height) / s)
+    # image centre (WILDTRACK's are 1-9 % of the long side off it; the default 1 % is two_view's): the focal change for a
+    # plausible principal-point error (pp_radius_frac of the long side, worst direction).
+    # A third VP must agree with the pair (pairwise focals within max_triplet_sigma), else the
+    # evidence contradicts itself (a VP is wrong or the principal point is off; which one is not
+    # known) and the result is unreliable; a consistent triplet gives three focal measurements,
+    # and the one of the pair with the smallest 1-sigma is reported.
+    r_pp = conf.pp_radius_frac * max(width, height) / s
+    manh = {"pair": m["pair"], "third": m["third"], "third_angle_deg": m["third_angle_deg"]}
     spread = triplet_focal_spread(vps, m["pair"], m["third"]) if m["third"] is not None else float("nan")
-    rec["focal_pp_sensitivity"], rec["triplet_focal_spread"] = pp_sens, spread
-    dropped = ""
-    if np.isfinite(spread) and spread > conf.max_triplet_spread:
-        # the third VP is not orthogonal to the pair with the centred principal point: one of the
-        # three is wrong, or the principal point is off; keep the pair, judged as a pair alone
+    incons = triplet_inconsistency(vps, m["pair"], m["third"]) if m["third"] is not None else float("nan")
+    inconsistent = ""
+    if np.isfinite(incons) and incons > conf.max_triplet_sigma:
         i, j, k3 = m["pair"][0], m["pair"][1], m["third"]
         fs = [focal_from_vps(vps[a]["v"], vps[b]["v"]) * s for a, b in ((i, j), (i, k3), (j, k3))]
-        dropped = (f"; third vanishing point dropped: the triplet's pairwise focal lengths "
-                   f"{', '.join('-' if not np.isfinite(x) else f'{x:.0f}' for x in fs)} px differ by {100 * spread:.0f} %")
-        rec["manhattan"]["third"] = None
-        rec["manhattan"]["dropped_third"] = k3
-        rec["n_lines"] = int(len(vps[i]["lines"]) + len(vps[j]["lines"]))
-        m = dict(m, third=None, support=m["support"] - vps[k3]["support"])
-    checked = m["third"] is not None and bool(np.isfinite(spread))  # a consistent triplet checks the principal point
-    rel_vp = m["f_std"] / m["f_scaled"]
-    rel_pp = spread if checked else pp_sens
-    rel = float(np.hypot(rel_vp, rel_pp))
-    rec["f_std_vp"], rec["f_std"] = m["f_std"] * s, rel * f
+        inconsistent = (f"orthogonal triplet inconsistent: its pairwise focal lengths "
+                        f"{', '.join('-' if not np.isfinite(x) else f'{x:.0f}' for x in fs)} px disagree by {incons:.1f} sigma "
+                        "(a vanishing point is wrong or the principal point is far from the centre)")
+
+    def pair_rel(i: int, j: int) -> tuple[float, float, float, float]:
+        fij = focal_from_vps(vps[i]["v"], vps[j]["v"])
+        if not np.isfinite(fij):
+            return np.inf, np.nan, np.inf, np.inf
+        sd = _focal_std(vps[i], vps[j]) / fij
+        pp = focal_pp_sensitivity_vp(vps[i]["v"], vps[j]["v"], r_pp)
+        return float(np.hypot(sd, pp)), fij, sd, pp
+
+    pairs = [m["pair"]] if m["third"] is None else [m["pair"], (m["pair"][0], m["third"]), (m["pair"][1], m["third"])]
+    best = min(pairs, key=lambda ij: pair_rel(*ij)[0])
+    rel, f_sc, rel_vp, pp_sens = pair_rel(*best)
+    if tuple(best) != tuple(m["pair"]):
+        k3 = ({*m["pair"], m["third"]} - set(best)).pop()
+        manh["pair"], manh["third"] = tuple(best), k3
+    rec["manhattan"] = manh
+    rec["focal_pp_sensitivity"], rec["triplet_focal_spread"], rec["triplet_inconsistency_sigma"] = pp_sens, spread, incons
+    f = f_sc * s
+    rec["f"], rec["f_std_vp"], rec["f_std"] = f, rel_vp * f, rel * f
+    rec["k"] = lam * f_sc**2
+    rec["params"] = [f, c[0], c[1], rec["k"]]
+    used = [*manh["pair"]] + ([manh["third"]] if manh["third"] is not None else [])
+    rec["n_lines"] = int(sum(len(vps[i]["lines"]) for i in used))
     frac = m["support"] / max(float(lens.sum()), 1e-12)
     rec["confidence"] = float(np.clip(frac * (1.0 if m["third"] is not None else 0.6) / (1 + rel / conf.max_rel_focal_std), 0, 1))
+    if inconsistent:
+        return done("unreliable", inconsistent)
     if rel > conf.max_rel_focal_std:
-        src = "the spread of the triplet's focals" if checked else f"a principal-point error of {100 * conf.pp_radius_frac:.0f} % of the image size"
         return done("unreliable", f"focal from vanishing points unstable (relative 1-sigma {rel:.3f} > {conf.max_rel_focal_std}: "
-                    f"{rel_vp:.3f} from the lines, {rel_pp:.3f} from {src}){dropped}")
+                    f"{rel_vp:.3f} from the lines, {pp_sens:.3f} from a principal-point error of "
+                    f"{100 * conf.pp_radius_frac:.0f} % of the image size)")
     kind = "orthogonal triplet" if m["third"] is not None else "orthogonal pair only"
-    return done("ok", f"{kind}, {rec['n_lines']} lines, {rec['n_arcs_straight']} straight lines from {len(arcs)} arcs{dropped}")
+    return done("ok", f"{kind}, {rec['n_lines']} lines, {rec['n_arcs_straight']} straight lines from {len(arcs)} arcs")
 
 
 def calibrate_single_view(image: Array, conf: SingleViewConf = SingleViewConf()) -> dict:

@@ -545,6 +545,7 @@ def calibrate_two_view(
         "coverage_a": 0.0, "coverage_b": 0.0, "axes_distance": np.nan, "homography_fraction": np.nan,
         "f_a_two_view": np.nan, "f_b_two_view": np.nan, "focal_rel_std": np.nan,
         "focal_pp_sensitivity": np.nan, "focal_bootstrap_spread": [np.nan, np.nan], "focal_source": None, "anchored": None,
+        "focal_method_a": None, "focal_method_b": None, "pure": None,
         "conf": asdict(conf),
     }
 
@@ -677,8 +678,26 @@ def calibrate_two_view(
                              f"{_pct(spread[0])} / {_pct(spread[1])})")
     rec["focal_rel_std"] = rel
     rec["focal_source"] = "two-view"
+    # the pure two-view result (both focals from F alone), whatever the anchor does below
+    pure_ok = np.isfinite(fa) and np.isfinite(fb)
+    pure_problems = focal + geometry
+    pure_dist = [f"distortion of camera {t} disagrees with its single-view estimate (image corner {d:.0f} px apart)"
+                 for t, lam_s, lam_t, w_, h_ in (("a", lam_single_a, la, wa, ha), ("b", lam_single_b, lb, wb, hb))
+                 if lam_s is not None and np.isfinite(lam_s)
+                 for d in [distortion_disagreement(lam_t, lam_s, w_, h_)] if d > conf.max_distortion_disagreement * max(w_, h_)]
+    pure_problems = pure_problems + pure_dist
+    rec["pure"] = {
+        "status": "failed" if not pure_ok else ("unreliable" if pure_problems else "ok"),
+        "reason": "; ".join(pure_problems) or "ok",
+        "f_a": fa, "f_b": fb,
+        "f_a_std": std[0] * sa if pure_ok else np.nan, "f_b_std": std[1] * sb if pure_ok else np.nan,
+        "lam_a": la, "lam_b": lb, "k_pix_a": la / sa**2, "k_pix_b": lb / sb**2,
+        "k_a": la * (fa / sa) ** 2 if pure_ok else np.nan, "k_b": lb * (fb / sb) ** 2 if pure_ok else np.nan,
+        "F": rec["F"],
+    }
     if focal and (f_known_a is not None or f_known_b is not None):
-        anch = _anchored(ref, F, sa, sb, f_known_a, f_known_b, conf, (qa[inl], qb[inl], conf.threshold_px, lam_bounds))
+        anch = _anchored(ref, F, sa, sb, f_known_a, f_known_b, conf, (qa[inl], qb[inl], conf.threshold_px, lam_bounds),
+                         (lam_single_a if f_known_a is not None else None, lam_single_b if f_known_b is not None else None))
         rec["anchored"] = anch
         if anch["ok"]:
             fa, fb, rel = anch["f_a"], anch["f_b"], anch["rel_std"]
@@ -693,6 +712,24 @@ def calibrate_two_view(
             focal = []
         else:
             focal.append(f"anchored focal not usable either ({anch['reason']})")
+    elif f_known_a is not None or f_known_b is not None:
+        # both are available: the anchored focals are kept for comparison, and a pure two-view
+        # result they contradict (3 sigma) is not trusted
+        anch = _anchored(ref, F, sa, sb, f_known_a, f_known_b, conf, (qa[inl], qb[inl], conf.threshold_px, lam_bounds),
+                         (lam_single_a if f_known_a is not None else None, lam_single_b if f_known_b is not None else None))
+        anch.pop("F_scaled", None)
+        rec["anchored"] = anch
+        if anch["ok"]:
+            for t, fp, sp in (("a", fa, std[0] * sa), ("b", fb, std[1] * sb)):
+                d = abs(fp - anch[f"f_{t}"])
+                if d > 3.0 * np.hypot(sp, anch[f"f_{t}_std"]):
+                    focal.append(f"two-view focal of camera {t} ({fp:.0f} px) contradicts the anchored one ({anch[f'f_{t}']:.0f} px)")
+    if rec["focal_source"] == "two-view":
+        rec["focal_method_a"] = rec["focal_method_b"] = "two_view" if np.isfinite(fa) and np.isfinite(fb) else None
+    else:
+        known = rec["anchored"]["known"]
+        rec[f"focal_method_{known}"] = "single_view"
+        rec[f"focal_method_{'b' if known == 'a' else 'a'}"] = "from_F_given_other"
     if np.isfinite(fa) and np.isfinite(fb):
         rec["f_a"], rec["f_b"] = fa, fb
         rec["f_a_std"], rec["f_b_std"] = (std[0] * sa, std[1] * sb) if rec["focal_source"] == "two-view" else (
@@ -717,9 +754,12 @@ def calibrate_two_view(
 
 
 def refine_known_focal(F: Array, lam_a: float, lam_b: float, f_known: float, f_other0: float, known: str,
-                       qa: Array, qb: Array, sa: float, sb: float, thr: float, lam_bounds: tuple[float, float]) -> dict:
+                       qa: Array, qb: Array, sa: float, sb: float, thr: float, lam_bounds: tuple[float, float],
+                       lam_known: float | None = None) -> dict:
     """Robust refinement with one focal fixed (scaled units): F = K_b^-T [t]x R K_a^-1 with
     R, unit t, the other focal and both lam free (8 parameters), distorted Sampson error.
+    lam_known: hold the known camera's distortion at this value too (its single-view estimate,
+    from lines over the whole image; the matches may cover only part of it).
     Returns dict(f_other, lam_a, lam_b, F, x, jac, resid, rms)."""
     fa0, fb0 = (f_known, f_other0) if known == "a" else (f_other0, f_known)
     E = np.diag([fb0, fb0, 1.0]) @ F @ np.diag([fa0, fa0, 1.0])
@@ -743,12 +783,23 @@ def refine_known_focal(F: Array, lam_a: float, lam_b: float, f_known: float, f_o
         Fm = np.diag([1 / fb, 1 / fb, 1.0]) @ tx @ R @ np.diag([1 / fa, 1 / fa, 1.0])
         return Fm / np.linalg.norm(Fm)
 
+    held = lam_known is not None and np.isfinite(lam_known)
+    ik = 6 if known == "a" else 7  # index of the known camera's lam in x
+
+    def full(x):
+        return np.insert(x, ik, lam_known) if held else x
+
     def fun(x):
+        x = full(x)
         return sampson_distorted(model(x), x[6], x[7], qa, qb, sa, sb)
 
     x0 = np.array([0, 0, 0, 0, 0, np.log(f_other0), np.clip(lam_a, lo, hi), np.clip(lam_b, lo, hi)], float)
     bounds = ([-np.inf] * 5 + [np.log(0.05), lo, lo], [np.inf] * 5 + [np.log(50.0), hi, hi])
+    if held:
+        x0 = np.delete(x0, ik)
+        bounds = (bounds[0][:ik] + bounds[0][ik + 1:], bounds[1][:ik] + bounds[1][ik + 1:])
     res = least_squares(fun, x0, loss="soft_l1", f_scale=thr, method="trf", x_scale="jac", max_nfev=200, bounds=bounds)
+    res.x = full(res.x)
     r = res.fun
     sigma2 = max((1.4826 * np.median(np.abs(r))) ** 2, 1e-24)
     cov = np.linalg.pinv(res.jac.T @ res.jac) * sigma2
@@ -780,7 +831,7 @@ def _dfo_dfk(kr: dict, fk: float, side: str, F: Array) -> float:
 
 
 def _anchored(ref: dict, F: Array, sa: float, sb: float, f_known_a, f_known_b, conf: TwoViewConf,
-              data: tuple | None = None) -> dict:
+              data: tuple | None = None, lam_known: tuple[float | None, float | None] = (None, None)) -> dict:
     """The other focal from F given one known focal (pixels, with 1-sigma): the known one
     with the smaller relative uncertainty anchors. Returns a dict with ok, f_a, f_b (px),
     their 1-sigma, rel_std, residual, source, reason."""
@@ -794,7 +845,8 @@ def _anchored(ref: dict, F: Array, sa: float, sb: float, f_known_a, f_known_b, c
     f_o, resid = focal_given_other(F, fk / s_known, side)
     if data is not None and np.isfinite(f_o):
         qa, qb, thr, lam_bounds = data
-        kr = refine_known_focal(F, ref["lam_a"], ref["lam_b"], fk / s_known, f_o, side, qa, qb, sa, sb, thr, lam_bounds)
+        lk = lam_known[0 if side == "a" else 1]
+        kr = refine_known_focal(F, ref["lam_a"], ref["lam_b"], fk / s_known, f_o, side, qa, qb, sa, sb, thr, lam_bounds, lk)
         f_k = kr["f_other"]
         std_o = float(np.hypot(kr["f_other_std"], _dfo_dfk(kr, fk / s_known, side, F) * (fk_std if np.isfinite(fk_std) else 0.0) / s_known)) * s_other
         rel = std_o / (f_k * s_other)
@@ -803,7 +855,9 @@ def _anchored(ref: dict, F: Array, sa: float, sb: float, f_known_a, f_known_b, c
                "residual": resid, "rel_std": max(rel, fk_std / fk if np.isfinite(fk_std) else 0.0),
                f"f_{side}": fk, f"f_{other}": f_k * s_other, f"f_{side}_std": fk_std, f"f_{other}_std": std_o,
                "lam_a": kr["lam_a"], "lam_b": kr["lam_b"],
-               "source": f"f_{side} from single view, f_{other} from the pair refined with f_{side} fixed"}
+               "lam_known_held": lk is not None and bool(np.isfinite(lk)),
+               "source": f"f_{side} from single view, f_{other} from the pair refined with f_{side} fixed"
+                         + (f" (and camera {side}'s single-view distortion)" if lk is not None and np.isfinite(lk) else "")}
         problems = []
         sens = anchored_pp_sensitivity(kr["F"], fk / s_known, side, conf.pp_radius_frac * 2.0, conf.pp_radius_frac * 2.0)
         out["focal_pp_sensitivity"] = sens

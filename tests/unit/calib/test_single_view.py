@@ -143,17 +143,16 @@ def test_focal_pp_sensitivity_vp():
     assert sv.focal_pp_sensitivity_vp(v1, np.array([1.0, 0.0, 0.0]), 0.01) == np.inf
 
 
-def test_inconsistent_third_vp_is_dropped(cam):
+def test_inconsistent_triplet_is_unreliable(cam):
     # shear one line family by 2 %: its VP is no longer orthogonal to the other two (third-VP
-    # angle about 1 deg, within ortho_tol_deg), so the triplet's pairwise focals disagree; the
-    # third VP is dropped and the intact pair, judged as a pair alone, still gives the focal
+    # angle about 1 deg, within ortho_tol_deg), so the triplet's pairwise focals disagree far
+    # beyond their 1-sigma: the evidence contradicts itself -> unreliable, never ok
     arcs = corner_line_arcs(cam)
     rec0 = sv.calibrate_from_arcs(arcs, 640, 480)
-    assert rec0["manhattan"]["third"] is not None
-    assert rec0["triplet_focal_spread"] == pytest.approx(0.0, abs=1e-6)
+    assert rec0["manhattan"]["third"] is not None and rec0["triplet_inconsistency_sigma"] < 1e-3
     fam = [i for i, a in enumerate(arcs) if np.ptp(a[:, 1]) > 2 * np.ptp(a[:, 0])]  # the near-vertical family
     bent = [a + np.column_stack([0.02 * (a[:, 1] - 240.0), np.zeros(len(a))]) if i in fam else a for i, a in enumerate(arcs)]
     rec = sv.calibrate_from_arcs(bent, 640, 480)
-    assert rec["triplet_focal_spread"] > 0.05
-    assert rec["manhattan"]["third"] is None and "third vanishing point dropped" in rec["reason"]
-    assert rec["status"] == "ok" and rec["f"] == pytest.approx(420.0, rel=1e-3)
+    assert rec["manhattan"]["third_angle_deg"] < sv.SingleViewConf().ortho_tol_deg
+    assert rec["triplet_inconsistency_sigma"] > 2.5 and rec["triplet_focal_spread"] > 0.05
+    assert rec["status"] == "unreliable" and "triplet inconsistent" in rec["reason"]
