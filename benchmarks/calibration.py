@@ -188,7 +188,8 @@ def wildtrack(min_matches: int = 40, two_view: bool = True, matcher: str = "sift
     if not two_view:
         return rows
     print(f"\nWILDTRACK two-view ({matcher} matches, loose MAGSAC++ prefilter; pairs with >= {min_matches} prefiltered matches)")
-    print(f"{'pair':6} {'match':>5} {'inl':>5} {'status':10} {'f_a':>6} {'f_b':>6} {'err_a%':>6} {'err_b%':>6} {'rdist_a':>7} {'rdist_b':>7} {'ray_a':>6} {'ray_b':>6} {'rms':>5} {'s':>5}  reason")
+    print("  rows: pure = both focals from F alone; product = calib_two_view.json with the single views as the workflow passes them")
+    print(f"{'pair':6} {'row':7} {'match':>5} {'inl':>5} {'status':10} {'method a/b':34} {'f_a':>6} {'f_b':>6} {'err_a%':>6} {'err_b%':>6} {'rdist_a':>7} {'rdist_b':>7} {'ray_a':>6} {'ray_b':>6} {'rms':>5} {'s':>5}  reason")
     for a, b in combinations(names, 2):
         if only_pairs and f"{a}-{b}" not in only_pairs:
             continue
@@ -205,18 +206,24 @@ def wildtrack(min_matches: int = 40, two_view: bool = True, matcher: str = "sift
             print(f"{a}-{b:3} {int(keep.sum()):5d}  skipped: fewer than {min_matches} prefiltered {matcher} matches")
             continue
         lams = [singles[c]["lam"] if singles[c]["status"] == "ok" else None for c in (a, b)]  # as the workflow passes them
-        rec = tv.calibrate_two_view(xa[keep], xb[keep], (w, h), (w, h), lam_single_a=lams[0], lam_single_b=lams[1])
+        rec = tv.calibrate_two_view(xa[keep], xb[keep], (w, h), (w, h), f_known_a=_anchor(singles[a]), f_known_b=_anchor(singles[b]),
+                                    lam_single_a=lams[0], lam_single_b=lams[1],
+                                    lam_lines_a=_lines_lam(singles[a]), lam_lines_b=_lines_lam(singles[b]))
         (Ka, da), (Kb, db) = gts[a], gts[b]
         fta, ftb = (Ka[0, 0] + Ka[1, 1]) / 2, (Kb[0, 0] + Kb[1, 1]) / 2
-        rda = distortion_angles(rec["k_pix_a"], Ka, da, w, h)[0]
-        rdb = distortion_angles(rec["k_pix_b"], Kb, db, w, h)[0]
-        raa = ray_angle_opencv(Intrinsics(w, h, *rec["params_a"]), Ka, da) if rec["params_a"] else float("nan")
-        rab = ray_angle_opencv(Intrinsics(w, h, *rec["params_b"]), Kb, db) if rec["params_b"] else float("nan")
-        print(f"{a}-{b:3} {int(keep.sum()):5d} {rec['n_inliers']:5d} {rec['status']:10} {_fmt(rec['f_a'], 0):>6} {_fmt(rec['f_b'], 0):>6} "
-              f"{_fmt(focal_err(rec['f_a'], fta), 1):>6} {_fmt(focal_err(rec['f_b'], ftb), 1):>6} {_fmt(rda):>7} {_fmt(rdb):>7} "
-              f"{_fmt(raa):>6} {_fmt(rab):>6} {_fmt(rec['rms_sampson_px']):>5} {rec['seconds']:5.1f}  {rec['reason']}")
-        rows.append({"set": "wildtrack", "kind": "two", "pair": f"{a}-{b}", "status": rec["status"],
-                     "f_err": [focal_err(rec["f_a"], fta), focal_err(rec["f_b"], ftb)], "ray_dist": [rda, rdb]})
+        pure = rec["pure"] or {"status": rec["status"], "reason": rec["reason"], "f_a": np.nan, "f_b": np.nan,
+                               "k_pix_a": rec["k_pix_a"], "k_pix_b": rec["k_pix_b"]}
+        for row, r in (("pure", pure), ("product", rec)):
+            rda = distortion_angles(r["k_pix_a"], Ka, da, w, h)[0]
+            rdb = distortion_angles(r["k_pix_b"], Kb, db, w, h)[0]
+            raa = ray_angle_opencv(Intrinsics(w, h, r["f_a"], w / 2, h / 2, r["k_pix_a"] * r["f_a"] ** 2), Ka, da) if np.isfinite(r["f_a"]) else float("nan")
+            rab = ray_angle_opencv(Intrinsics(w, h, r["f_b"], w / 2, h / 2, r["k_pix_b"] * r["f_b"] ** 2), Kb, db) if np.isfinite(r["f_b"]) else float("nan")
+            meth = "two_view/two_view" if row == "pure" else f"{rec['focal_method_a']}/{rec['focal_method_b']}"
+            print(f"{a}-{b:3} {row:7} {int(keep.sum()):5d} {rec['n_inliers']:5d} {r['status']:10} {meth:34} {_fmt(r['f_a'], 0):>6} {_fmt(r['f_b'], 0):>6} "
+                  f"{_fmt(focal_err(r['f_a'], fta), 1):>6} {_fmt(focal_err(r['f_b'], ftb), 1):>6} {_fmt(rda):>7} {_fmt(rdb):>7} "
+                  f"{_fmt(raa):>6} {_fmt(rab):>6} {_fmt(rec['rms_sampson_px']):>5} {rec['seconds']:5.1f}  {r['reason']}")
+            rows.append({"set": "wildtrack", "kind": "two" if row == "pure" else "product", "pair": f"{a}-{b}", "status": r["status"],
+                         "f_err": [focal_err(r["f_a"], fta), focal_err(r["f_b"], ftb)], "ray_dist": [rda, rdb]})
     return rows
 
 
@@ -322,8 +329,9 @@ def twins(names: list[str] | None = None) -> list[dict]:
                   f"division model {floor_a:.3f} / {floor_b:.3f} deg")
             anchors = [_anchor(singles.get((name, c))) for c in (a, b)]
             lams = [singles[(name, c)]["lam"] if singles.get((name, c), {}).get("status") == "ok" else None for c in (a, b)]
+            lines = [_lines_lam(singles.get((name, c))) for c in (a, b)]
             rec = tv.calibrate_two_view(xa, xb, (ia.width, ia.height), (ib.width, ib.height), f_known_a=anchors[0], f_known_b=anchors[1],
-                                        lam_single_a=lams[0], lam_single_b=lams[1])
+                                        lam_single_a=lams[0], lam_single_b=lams[1], lam_lines_a=lines[0], lam_lines_b=lines[1])
             pure = rec["pure"] or {"status": rec["status"], "reason": rec["reason"], "f_a": np.nan, "f_b": np.nan,
                                    "k_pix_a": rec["k_pix_a"], "k_pix_b": rec["k_pix_b"]}
             for row, r, meth in (("pure", pure, "two_view/two_view" if np.isfinite(pure["f_a"]) else "-"),
@@ -384,6 +392,13 @@ def _exact_f_check(ca, cb) -> tuple[float, float, float]:
     for f2, s, c in ((f2a, s_a, ca), (f2b, s_b, cb)):
         out.append(focal_err(np.sqrt(f2) * s, c.intrinsics.f) if f2 > 0 else float("nan"))
     return tv.principal_axes_distance(Fs / np.linalg.norm(Fs)), out[0], out[1]
+
+
+def _lines_lam(rec: dict | None) -> float | None:
+    """A single view's line-based lam when it rests on enough straight arcs (as stage._single_lam(require_ok=False))."""
+    if not rec or not np.isfinite(rec.get("lam", np.nan)) or rec.get("n_arcs_straight", 0) < sv.SingleViewConf().min_arcs:
+        return None
+    return float(rec["lam"])
 
 
 def _anchor(rec: dict | None) -> tuple[float, float] | None:

@@ -56,6 +56,8 @@ calibration:                 # self-calibration (rules/calibration.smk, webcam3d
     n_bootstrap: 40          # inlier resamples: focal spread (half 16-84 %) above
     max_bootstrap_spread: 0.10  # this -> unreliable
     homography_distortion: true # one homography explains the inliers: distortions from it
+    line_distortion_max_cost_increase: 0.25 # a camera's single-view (line) distortion replaces the pair's
+                             # when holding it raises the robust Sampson cost by less than this
   single:                    # webcam3d.calib.single_view.SingleViewConf (all keys optional)
     line_rms_px: 1.0         # an arc is straight when its rms residual is below this (px)
     vp_angle_deg: 1.5        # line to vanishing point consistency (degrees)

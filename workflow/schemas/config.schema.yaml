@@ -255,6 +255,7 @@ properties:
           n_bootstrap: {type: integer, minimum: 0, default: 40, description: inlier resamples for the focal stability check (0 off)}
           max_distortion_disagreement: {type: number, exclusiveMinimum: 0, default: 0.02, description: two-view vs single-view (status ok) distortion at the image corner / long side above this -> unreliable}
           max_bootstrap_spread: {type: number, exclusiveMinimum: 0, default: 0.10, description: half 16-84 % range of bootstrap focals / focal above this -> unreliable}
+          line_distortion_max_cost_increase: {type: number, minimum: 0, default: 0.25, description: "a camera's line-based (single-view) distortion replaces the pair's when holding it raises the robust Sampson cost by less than this (relative; 0: never)"}
       single:
         type: object
         additionalProperties: false

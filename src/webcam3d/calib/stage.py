@@ -115,8 +115,9 @@ def main_two_view(conf: dict | None, verified: str | Path, verified_json: str | 
         xa, xb = xa[keep], xb[keep]
     anchors = [_single_focal(p) for p in (calib_single_a, calib_single_b)]
     lams = [_single_lam(p) for p in (calib_single_a, calib_single_b)]
+    lines = [_single_lam(p, require_ok=False) for p in (calib_single_a, calib_single_b)]
     rec = calibrate_two_view(xa, xb, size_a, size_b, tv_conf, f_known_a=anchors[0], f_known_b=anchors[1],
-                             lam_single_a=lams[0], lam_single_b=lams[1])
+                             lam_single_a=lams[0], lam_single_b=lams[1], lam_lines_a=lines[0], lam_lines_b=lines[1])
     rec["matches_source"] = source
     rec["reason"] = f"{rec['reason']} [{note}]"
     rec["camera_a"], rec["camera_b"] = ia.get("camera"), ib.get("camera")
@@ -140,13 +141,20 @@ def _single_focal(path: str | Path | None) -> tuple[float, float] | None:
     return float(f), float(sd) if sd is not None and np.isfinite(sd) else 0.05 * float(f)
 
 
-def _single_lam(path: str | Path | None) -> float | None:
-    """Division parameter `lam` (scaled coordinates) of a calib_single.json with status ok, else None."""
+def _single_lam(path: str | Path | None, require_ok: bool = True) -> float | None:
+    """Division parameter `lam` (scaled coordinates) of a calib_single.json with status ok, else
+    None; with require_ok=False, of any calib_single.json whose distortion rests on at least
+    `min_arcs` straight arcs (the focal may have failed: e.g. no Manhattan structure)."""
     if not path:
         return None
     rec = io.read_json(path)
     lam = rec.get("lam")
-    return float(lam) if rec.get("status") == "ok" and lam is not None and np.isfinite(lam) else None
+    if lam is None or not np.isfinite(lam):
+        return None
+    if require_ok:
+        return float(lam) if rec.get("status") == "ok" else None
+    min_arcs = (rec.get("conf") or {}).get("min_arcs", SingleViewConf().min_arcs)
+    return float(lam) if int(rec.get("n_arcs_straight", 0)) >= min_arcs else None
 
 
 def _annotate(img: np.ndarray, text: str) -> np.ndarray:

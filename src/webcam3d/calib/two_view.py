@@ -61,6 +61,8 @@ class TwoViewConf:
     n_bootstrap: int = 40  # inlier resamples for the focal's stability (0: off)
     max_distortion_disagreement: float = 0.02  # vs a single-view lam: corner displacement / long side -> unreliable
     max_bootstrap_spread: float = 0.10  # half 16-84 % range of bootstrap focals / focal -> unreliable
+    line_distortion_max_cost_increase: float = 0.25  # a camera's line-based (single-view) distortion is adopted when
+    # holding it raises the pair's robust Sampson cost by less than this (relative); 0: never
     seed: int = 0
 
 
@@ -506,6 +508,7 @@ def calibrate_two_view(
     xa: Array, xb: Array, size_a: tuple[int, int], size_b: tuple[int, int], conf: TwoViewConf = TwoViewConf(),
     f_known_a: tuple[float, float] | None = None, f_known_b: tuple[float, float] | None = None,
     lam_single_a: float | None = None, lam_single_b: float | None = None,
+    lam_lines_a: float | None = None, lam_lines_b: float | None = None,
 ) -> dict:
     """F with two division distortions and both focal lengths from correspondences.
 
@@ -525,6 +528,13 @@ def calibrate_two_view(
     estimate: when the pair's distortion moves the image corner by more than
     max_distortion_disagreement of the long side differently, the pair is unreliable (a stable
     but wrong F + distortion fit, e.g. absorbing wrong matches; WILDTRACK C2-C5).
+
+    lam_lines_a / lam_lines_b: optional division parameters from straight lines over the whole
+    image (`lam` of a calib_single.json with enough straight arcs, whatever its focal status).
+    The pair's own distortion is poorly determined where F absorbs part of it (the matches may
+    cover a part of the image only); a line-based one is adopted for a camera when holding it
+    raises the robust Sampson cost of the inliers by less than line_distortion_max_cost_increase
+    (`distortion_source_a/b` say which was used).
     """
     t0 = time.perf_counter()
     xa, xb = np.asarray(xa, float), np.asarray(xb, float)
@@ -642,6 +652,25 @@ def calibrate_two_view(
 
     if rec["n_inliers"] < conf.min_inliers:
         return done("failed", f"too few inliers ({rec['n_inliers']} < {conf.min_inliers})")
+    rec["distortion_source_a"] = rec["distortion_source_b"] = "pair"
+    lines = {"a": lam_lines_a, "b": lam_lines_b}
+    if conf.line_distortion_max_cost_increase > 0 and any(v is not None and np.isfinite(v) for v in lines.values()):
+        ad = adopt_line_distortion(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px, lines,
+                                   conf.line_distortion_max_cost_increase, r2max, conf)
+        rec["line_distortion"] = {k: v for k, v in ad.items() if k != "F"}
+        if ad["adopted"]:
+            F, la, lb = ad["F"], ad["lam_a"], ad["lam_b"]
+            for t in ad["adopted"]:
+                rec[f"distortion_source_{t}"] = "lines (single view)"
+            ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px, lam_bounds, fixed_lam=True)
+            F = ref["F"]
+            err = sampson_distorted(F, la, lb, qa, qb, sa, sb)
+            rec["rms_sampson_px"] = float(np.sqrt(np.mean(err[inl] ** 2)))
+            rec["lam_a"], rec["lam_b"] = la, lb
+            rec["k_pix_a"], rec["k_pix_b"] = la / sa**2, lb / sb**2
+            Fp = Tb.T @ F @ Ta
+            rec["F"], rec["F_scaled"] = Fp / np.linalg.norm(Fp), F
+            rec["axes_distance"] = principal_axes_distance(F)
     f2a, f2b = bougnoux_f2(F)
     std, _fq = _focal_sensitivity(ref, sa, sb)
     geometry = []  # problems of the pair's geometry, whatever gives the focal lengths
@@ -751,6 +780,45 @@ def calibrate_two_view(
         return done("unreliable", "; ".join(problems))
     note = f" ({geometry[0]})" if geometry else ""
     return done("ok", f"{rec['n_inliers']}/{len(xa)} inliers, rms {rec['rms_sampson_px']:.2f} px{note}")
+
+
+def _robust_cost(resid: Array, thr: float) -> float:
+    """Soft-L1 cost (as the refinements) of Sampson residuals (px)."""
+    return float(np.sum(2.0 * (np.sqrt(1.0 + (resid / thr) ** 2) - 1.0)))
+
+
+def adopt_line_distortion(F: Array, lam_a: float, lam_b: float, qa: Array, qb: Array, sa: float, sb: float, thr: float,
+                          lines: dict, max_increase: float, r2max: tuple[float, float], conf: TwoViewConf) -> dict:
+    """Which line-based distortions (lines = {"a": lam or None, "b": ...}, scaled coordinates)
+    the pair's inliers qa, qb accept: holding them (F refitted, both lam held) must raise the
+    robust Sampson cost by less than max_increase relative to the pair's own lam_a, lam_b.
+    Each camera is tried alone, then both together when both pass. Returns dict(adopted (list of
+    "a"/"b"), lam_a, lam_b, F, cost_pair, costs (per trial, relative increase))."""
+    base = refine(F, lam_a, lam_b, qa, qb, sa, sb, thr, fixed_lam=True)
+    c0 = max(_robust_cost(base["resid"], thr), 1e-12)
+    out = {"adopted": [], "lam_a": lam_a, "lam_b": lam_b, "F": F, "cost_pair": c0, "increase": {}}
+    ok = {}
+    for t, lam in lines.items():
+        if lam is None or not np.isfinite(lam) or not _valid_lam(np.array([lam]), r2max[0 if t == "a" else 1], conf)[0]:
+            continue
+        la, lb = (lam, lam_b) if t == "a" else (lam_a, lam)
+        r = refine(F, la, lb, qa, qb, sa, sb, thr, fixed_lam=True)
+        inc = _robust_cost(r["resid"], thr) / c0 - 1.0
+        out["increase"][t] = inc
+        if inc < max_increase:
+            ok[t] = (inc, la, lb, r["F"])
+    if len(ok) == 2:
+        r = refine(F, lines["a"], lines["b"], qa, qb, sa, sb, thr, fixed_lam=True)
+        inc = _robust_cost(r["resid"], thr) / c0 - 1.0
+        out["increase"]["ab"] = inc
+        if inc < max_increase:
+            out.update(adopted=["a", "b"], lam_a=float(lines["a"]), lam_b=float(lines["b"]), F=r["F"])
+            return out
+        ok = {min(ok, key=lambda t: ok[t][0]): ok[min(ok, key=lambda t: ok[t][0])]}
+    if ok:
+        t, (inc, la, lb, Fr) = next(iter(ok.items()))
+        out.update(adopted=[t], lam_a=float(la), lam_b=float(lb), F=Fr)
+    return out
 
 
 def refine_known_focal(F: Array, lam_a: float, lam_b: float, f_known: float, f_other0: float, known: str,

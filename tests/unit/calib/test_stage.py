@@ -97,3 +97,17 @@ def test_main_two_view_anchor(tmp_path):
                                            calib_single_b=tmp_path / "sb.json"))
     assert rec["status"] == "ok" and rec["focal_source"].startswith("f_a from single view")
     assert rec["f_b"] == pytest.approx(1000.0, rel=0.03)
+    assert (rec["focal_method_a"], rec["focal_method_b"]) == ("single_view", "from_F_given_other")
+    assert rec["pure"]["status"] in ("unreliable", "failed")
+
+
+def test_single_lam_for_anchors_and_lines(tmp_path):
+    # status ok: used as anchor distortion and as line distortion; a failed focal with enough
+    # straight arcs: line distortion only; too few straight arcs: neither
+    io.write_json({"status": "ok", "lam": -0.1, "n_arcs_straight": 20}, tmp_path / "ok.json")
+    io.write_json({"status": "failed", "lam": -0.2, "n_arcs_straight": 12, "conf": {"min_arcs": 8}}, tmp_path / "novp.json")
+    io.write_json({"status": "failed", "lam": -0.3, "n_arcs_straight": 5, "conf": {"min_arcs": 8}}, tmp_path / "few.json")
+    assert stage._single_lam(tmp_path / "ok.json") == -0.1 and stage._single_lam(tmp_path / "ok.json", require_ok=False) == -0.1
+    assert stage._single_lam(tmp_path / "novp.json") is None and stage._single_lam(tmp_path / "novp.json", require_ok=False) == -0.2
+    assert stage._single_lam(tmp_path / "few.json", require_ok=False) is None
+    assert stage._single_lam(None) is None

@@ -271,3 +271,58 @@ def test_distortion_cross_check_with_single_view():
     assert good["status"] == "ok" and good["distortion_vs_single_a_px"] < 5.0  # 2 % off: 3.5 px at the corner
     bad = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080), lam_single_a=0.3 * la)
     assert bad["status"] == "unreliable" and "disagrees with its single-view" in bad["reason"]
+
+
+def test_record_says_which_method_gave_each_focal():
+    # well posed pair: both focals from F, the pure sub-record equals the product
+    a, b, ua, ub = _scene(300)
+    rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
+    assert rec["focal_method_a"] == rec["focal_method_b"] == "two_view"
+    assert rec["pure"]["status"] == rec["status"] == "ok"
+    assert rec["pure"]["f_a"] == rec["f_a"] and rec["pure"]["k_b"] == pytest.approx(rec["k_b"])
+    # ill-posed pair with a known focal of a: f_a from the single view, f_b from F given it; the
+    # pure two-view result (status, reason, focals) is kept in "pure"
+    ua, ub = _webcam_pair(0)
+    rec = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720), f_known_a=(1500.0, 15.0))
+    assert rec["status"] == "ok", rec["reason"]
+    assert (rec["focal_method_a"], rec["focal_method_b"]) == ("single_view", "from_F_given_other")
+    assert rec["pure"]["status"] in ("unreliable", "failed") and rec["pure"]["reason"] != "ok"
+    assert rec["pure"]["f_a"] == rec["f_a_two_view"] or np.isnan(rec["pure"]["f_a"])
+    # swapped roles: the known camera is b
+    rec2 = tv.calibrate_two_view(ub, ua, (1280, 720), (1920, 1080), f_known_b=(1500.0, 15.0))
+    assert (rec2["focal_method_a"], rec2["focal_method_b"]) == ("from_F_given_other", "single_view")
+    assert rec2["f_a"] == pytest.approx(rec["f_b"], rel=0.01)
+    # no focal at all: both methods None
+    bad = tv.calibrate_two_view(ua[:10], ub[:10], (1920, 1080), (1280, 720))
+    assert bad["focal_method_a"] is None and bad["focal_method_b"] is None and bad["pure"] is None
+
+
+def test_anchored_camera_keeps_its_single_view_distortion():
+    ua, ub = _webcam_pair(0)
+    lam_a = -0.2 * (960 / 1500.0) ** 2  # the true distortion of a (scaled coordinates), as a single view gives it
+    rec = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720), f_known_a=(1500.0, 15.0), lam_single_a=lam_a)
+    assert rec["status"] == "ok", rec["reason"]
+    assert rec["anchored"]["lam_known_held"] and rec["lam_a"] == lam_a
+    assert rec["distortion_vs_single_a_px"] == pytest.approx(0.0, abs=1e-9)
+    # a wrong single-view distortion no longer fits the matches: not ok
+    wrong = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720), f_known_a=(1500.0, 15.0), lam_single_a=lam_a + 0.1)
+    assert wrong["status"] != "ok"
+
+
+def test_line_distortion_adopted_only_when_the_matches_accept_it():
+    # noisy well-posed pair: the true distortion (as straight lines over the whole image give it)
+    # is accepted by the matches; one that moves the image corner by ~40 px is refused
+    a, b, ua, ub = _scene(400, seed=3)
+    rng = np.random.default_rng(1)
+    ua, ub = ua + rng.normal(0, 0.5, ua.shape), ub + rng.normal(0, 0.5, ub.shape)
+    lam_a = -0.25 * (640 / 900.0) ** 2
+    rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080), lam_lines_a=lam_a)
+    assert rec["distortion_source_a"] == "lines (single view)" and rec["distortion_source_b"] == "pair"
+    assert rec["lam_a"] == lam_a and rec["line_distortion"]["increase"]["a"] < 0.25
+    assert rec["status"] == "ok", rec["reason"]
+    wrong = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080), lam_lines_a=lam_a + 0.08)
+    assert wrong["distortion_source_a"] == "pair" and wrong["line_distortion"]["increase"]["a"] > 0.25
+    assert abs(wrong["lam_a"] - lam_a) < 0.02
+    # off: never adopted
+    off = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080), tv.TwoViewConf(line_distortion_max_cost_increase=0.0), lam_lines_a=lam_a)
+    assert off["distortion_source_a"] == "pair" and "line_distortion" not in off
