@@ -4,6 +4,24 @@
 - `main_two_view`: verified matches of a pair (falling back to tentative matches with our own
   robust estimation when verification failed) -> calib_two_view.json, undistorted PNGs.
 Records are in the COLMAP SIMPLE_DIVISION convention: params = [f, cx, cy, k].
+
+calib_two_view.json (what downstream reads; fields are only ever added):
+- `status` ok / unreliable / failed and `reason`; `f_a`, `f_b`, `k_a`, `k_b`, `params_a`,
+  `params_b` ([f, cx, cy, k]), `F` (undistorted pinhole pixels), `lam_a/b`, `k_pix_a/b`: the
+  product's calibration of the pair.
+- `focal_method_a`, `focal_method_b`: where each focal comes from:
+  "two_view" (both from F alone, Bougnoux), "single_view" (the camera's own calib_single.json,
+  status ok: the anchor), "from_F_given_other" (from F given the other camera's known focal, the
+  closed-form singular-value condition on E = K_b^T F K_a, refined on the matches), or null.
+  The anchor is used only when the pure two-view focals fail a check (calibration.anchor_single);
+  when both exist, a pure result contradicting the anchored one by 3 sigma is unreliable.
+- `pure`: the pure two-view result whatever the anchor did: status, reason, f_a, f_b, f_a_std,
+  f_b_std, k_a, k_b, lam_a, lam_b, k_pix_a, k_pix_b, F (null when F itself failed);
+  `anchored`: the anchored solution and its checks (null without an ok single view).
+- `distortion_source_a/b`: "pair" (F with two divisions, or the homography with two divisions
+  on planar / distant scenes, see `distortion_source`) or "lines (single view)" (the camera's
+  line-based distortion from calib_single.json, adopted because the pair's inliers accept it;
+  `line_distortion` has the cost increases).
 """
 
 from __future__ import annotations

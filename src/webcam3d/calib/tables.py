@@ -28,7 +28,8 @@ def _two_view_for(cam: str, two: dict[str, dict]) -> dict | None:
         return None
     _, _, pair, side, rec = min(cands)
     return {"pair": pair, "status": rec.get("status"), "reason": rec.get("reason"), "f": rec.get(f"f_{side}"),
-            "k": rec.get(f"k_{side}"), "k_pix": rec.get(f"k_pix_{side}"), "params": rec.get(f"params_{side}")}
+            "k": rec.get(f"k_{side}"), "k_pix": rec.get(f"k_pix_{side}"), "params": rec.get(f"params_{side}"),
+            "method": rec.get(f"focal_method_{side}")}
 
 
 def _num(x) -> float:
@@ -46,7 +47,7 @@ def calibration_rows(ds: str, single: dict[str, dict], two: dict[str, dict], gt:
             "dataset": ds, "camera": cam,
             "f_single": _num(s.get("f")), "k_single": _num(s.get("k")), "status_single": s.get("status"),
             "f_two": _num(t.get("f")), "k_two": _num(t.get("k")), "status_two": t.get("status", "missing"),
-            "pair_two": t.get("pair"),
+            "pair_two": t.get("pair"), "method_two": t.get("method"),
         }
         g = (gt or {}).get(cam)
         if g is not None:
@@ -55,7 +56,8 @@ def calibration_rows(ds: str, single: dict[str, dict], two: dict[str, dict], gt:
                 f_est = params[0] if params else np.nan
                 row[f"f_err_{tag}_pct"] = 100 * abs(f_est - g.f) / g.f if np.isfinite(f_est) else np.nan
                 kp = _num(k_pix)
-                row[f"ray_dist_{tag}_deg"] = (ray_angle_error_deg(Intrinsics.centred(g.width, g.height, g.f, kp * g.f**2), g)
+                # distortion alone: the true focal and principal point with the estimated k_pix
+                row[f"ray_dist_{tag}_deg"] = (ray_angle_error_deg(Intrinsics(g.width, g.height, g.f, g.cx, g.cy, kp * g.f**2), g)
                                               if np.isfinite(kp) else np.nan)
         rows.append(row)
     return pd.DataFrame(rows)
