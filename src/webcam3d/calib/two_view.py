@@ -555,7 +555,7 @@ def calibrate_two_view(
         "coverage_a": 0.0, "coverage_b": 0.0, "axes_distance": np.nan, "homography_fraction": np.nan,
         "f_a_two_view": np.nan, "f_b_two_view": np.nan, "focal_rel_std": np.nan,
         "focal_pp_sensitivity": np.nan, "focal_bootstrap_spread": [np.nan, np.nan], "focal_source": None, "anchored": None,
-        "focal_method_a": None, "focal_method_b": None, "pure": None,
+        "focal_method_a": None, "focal_method_b": None, "pure": None, "distortion_source_a": None, "distortion_source_b": None,
         "conf": asdict(conf),
     }
 

@@ -50,8 +50,12 @@ def test_solve_12pt_shape_error():
 
 
 def test_calibrate_exact():
+    import time
+
     a, b, ua, ub = _scene(300)
+    cpu = time.process_time()
     rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
+    cpu = time.process_time() - cpu
     assert rec["status"] == "ok", rec["reason"]
     assert _rel(rec["f_a"], 900.0) < 1e-6 and _rel(rec["f_b"], 1500.0) < 1e-6
     assert _rel(rec["k_a"], -0.25) < 1e-6 and _rel(rec["k_b"], -0.1) < 1e-6
@@ -59,7 +63,7 @@ def test_calibrate_exact():
     Fg = fundamental_from_cameras(a, b)
     F = rec["F"] * np.sign(rec["F"][2, 2] * Fg[2, 2])
     assert np.abs(F - Fg).max() < 1e-6  # F acts on undistorted pinhole pixels
-    assert rec["n_inliers"] == 300 and rec["seconds"] < 5
+    assert rec["n_inliers"] == 300 and cpu < 5  # CPU time: the wall clock depends on the machine's load
 
 
 def test_calibrate_noise_outliers():
