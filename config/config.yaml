@@ -56,10 +56,14 @@ calibration:                 # self-calibration (rules/calibration.smk, webcam3d
     n_bootstrap: 40          # inlier resamples: focal spread (half 16-84 %) above
     max_bootstrap_spread: 0.10  # this -> unreliable
     homography_distortion: true # one homography explains the inliers: distortions from it
+    line_distortion_max_cost_increase: 0.25 # a camera's single-view (line) distortion replaces the pair's
+                             # when holding it raises the robust Sampson cost by less than this
   single:                    # webcam3d.calib.single_view.SingleViewConf (all keys optional)
     line_rms_px: 1.0         # an arc is straight when its rms residual is below this (px)
     vp_angle_deg: 1.5        # line to vanishing point consistency (degrees)
-    max_rel_focal_std: 0.05  # focal 1-sigma / focal above this -> unreliable
+    max_rel_focal_std: 0.04  # focal 1-sigma / focal above this -> unreliable (2.5 sigma within the 10 % target)
+    pp_radius_frac: 0.01     # plausible principal-point error (fraction of the long side), part of that 1-sigma
+    max_triplet_sigma: 2.5   # orthogonal triplet whose pairwise focals disagree by more sigma (~99 %) -> unreliable
 
 sync:                        # webcam3d.sync (trajectory-based synchronisation)
   static_F: {matcher: learned, estimator: magsac}  # verified static F used when its status is ok (null: trajectories only)

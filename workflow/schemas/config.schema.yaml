@@ -255,6 +255,7 @@ properties:
           n_bootstrap: {type: integer, minimum: 0, default: 40, description: inlier resamples for the focal stability check (0 off)}
           max_distortion_disagreement: {type: number, exclusiveMinimum: 0, default: 0.02, description: two-view vs single-view (status ok) distortion at the image corner / long side above this -> unreliable}
           max_bootstrap_spread: {type: number, exclusiveMinimum: 0, default: 0.10, description: half 16-84 % range of bootstrap focals / focal above this -> unreliable}
+          line_distortion_max_cost_increase: {type: number, minimum: 0, default: 0.25, description: "a camera's line-based (single-view) distortion replaces the pair's when holding it raises the robust Sampson cost by less than this (relative; 0: never)"}
       single:
         type: object
         additionalProperties: false
@@ -270,7 +271,9 @@ properties:
           min_arcs: {type: integer, minimum: 2, default: 8}
           vp_angle_deg: {type: number, exclusiveMinimum: 0, default: 1.5}
           ortho_tol_deg: {type: number, exclusiveMinimum: 0, default: 4.0}
-          max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.05}
+          max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.04, description: focal 1-sigma (vanishing points and principal point) / focal above this -> unreliable}
+          pp_radius_frac: {type: number, minimum: 0, maximum: 0.2, default: 0.01, description: plausible principal-point error (fraction of the long side) included in the focal 1-sigma}
+          max_triplet_sigma: {type: number, exclusiveMinimum: 0, default: 2.5, description: orthogonal triplet whose pairwise focals disagree by more than this many sigma -> unreliable}
 
   sync:
     type: object

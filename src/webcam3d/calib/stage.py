@@ -4,6 +4,24 @@
 - `main_two_view`: verified matches of a pair (falling back to tentative matches with our own
   robust estimation when verification failed) -> calib_two_view.json, undistorted PNGs.
 Records are in the COLMAP SIMPLE_DIVISION convention: params = [f, cx, cy, k].
+
+calib_two_view.json (what downstream reads; fields are only ever added):
+- `status` ok / unreliable / failed and `reason`; `f_a`, `f_b`, `k_a`, `k_b`, `params_a`,
+  `params_b` ([f, cx, cy, k]), `F` (undistorted pinhole pixels), `lam_a/b`, `k_pix_a/b`: the
+  product's calibration of the pair.
+- `focal_method_a`, `focal_method_b`: where each focal comes from:
+  "two_view" (both from F alone, Bougnoux), "single_view" (the camera's own calib_single.json,
+  status ok: the anchor), "from_F_given_other" (from F given the other camera's known focal, the
+  closed-form singular-value condition on E = K_b^T F K_a, refined on the matches), or null.
+  The anchor is used only when the pure two-view focals fail a check (calibration.anchor_single);
+  when both exist, a pure result contradicting the anchored one by 3 sigma is unreliable.
+- `pure`: the pure two-view result whatever the anchor did: status, reason, f_a, f_b, f_a_std,
+  f_b_std, k_a, k_b, lam_a, lam_b, k_pix_a, k_pix_b, F (null when F itself failed);
+  `anchored`: the anchored solution and its checks (null without an ok single view).
+- `distortion_source_a/b`: "pair" (F with two divisions, or the homography with two divisions
+  on planar / distant scenes, see `distortion_source`) or "lines (single view)" (the camera's
+  line-based distortion from calib_single.json, adopted because the pair's inliers accept it;
+  `line_distortion` has the cost increases).
 """
 
 from __future__ import annotations
@@ -115,8 +133,9 @@ def main_two_view(conf: dict | None, verified: str | Path, verified_json: str | 
         xa, xb = xa[keep], xb[keep]
     anchors = [_single_focal(p) for p in (calib_single_a, calib_single_b)]
     lams = [_single_lam(p) for p in (calib_single_a, calib_single_b)]
+    lines = [_single_lam(p, require_ok=False) for p in (calib_single_a, calib_single_b)]
     rec = calibrate_two_view(xa, xb, size_a, size_b, tv_conf, f_known_a=anchors[0], f_known_b=anchors[1],
-                             lam_single_a=lams[0], lam_single_b=lams[1])
+                             lam_single_a=lams[0], lam_single_b=lams[1], lam_lines_a=lines[0], lam_lines_b=lines[1])
     rec["matches_source"] = source
     rec["reason"] = f"{rec['reason']} [{note}]"
     rec["camera_a"], rec["camera_b"] = ia.get("camera"), ib.get("camera")
@@ -140,13 +159,20 @@ def _single_focal(path: str | Path | None) -> tuple[float, float] | None:
     return float(f), float(sd) if sd is not None and np.isfinite(sd) else 0.05 * float(f)
 
 
-def _single_lam(path: str | Path | None) -> float | None:
-    """Division parameter `lam` (scaled coordinates) of a calib_single.json with status ok, else None."""
+def _single_lam(path: str | Path | None, require_ok: bool = True) -> float | None:
+    """Division parameter `lam` (scaled coordinates) of a calib_single.json with status ok, else
+    None; with require_ok=False, of any calib_single.json whose distortion rests on at least
+    `min_arcs` straight arcs (the focal may have failed: e.g. no Manhattan structure)."""
     if not path:
         return None
     rec = io.read_json(path)
     lam = rec.get("lam")
-    return float(lam) if rec.get("status") == "ok" and lam is not None and np.isfinite(lam) else None
+    if lam is None or not np.isfinite(lam):
+        return None
+    if require_ok:
+        return float(lam) if rec.get("status") == "ok" else None
+    min_arcs = (rec.get("conf") or {}).get("min_arcs", SingleViewConf().min_arcs)
+    return float(lam) if int(rec.get("n_arcs_straight", 0)) >= min_arcs else None
 
 
 def _annotate(img: np.ndarray, text: str) -> np.ndarray:

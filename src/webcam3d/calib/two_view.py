@@ -61,6 +61,8 @@ class TwoViewConf:
     n_bootstrap: int = 40  # inlier resamples for the focal's stability (0: off)
     max_distortion_disagreement: float = 0.02  # vs a single-view lam: corner displacement / long side -> unreliable
     max_bootstrap_spread: float = 0.10  # half 16-84 % range of bootstrap focals / focal -> unreliable
+    line_distortion_max_cost_increase: float = 0.25  # a camera's line-based (single-view) distortion is adopted when
+    # holding it raises the pair's robust Sampson cost by less than this (relative); 0: never
     seed: int = 0
 
 
@@ -506,6 +508,7 @@ def calibrate_two_view(
     xa: Array, xb: Array, size_a: tuple[int, int], size_b: tuple[int, int], conf: TwoViewConf = TwoViewConf(),
     f_known_a: tuple[float, float] | None = None, f_known_b: tuple[float, float] | None = None,
     lam_single_a: float | None = None, lam_single_b: float | None = None,
+    lam_lines_a: float | None = None, lam_lines_b: float | None = None,
 ) -> dict:
     """F with two division distortions and both focal lengths from correspondences.
 
@@ -525,6 +528,13 @@ def calibrate_two_view(
     estimate: when the pair's distortion moves the image corner by more than
     max_distortion_disagreement of the long side differently, the pair is unreliable (a stable
     but wrong F + distortion fit, e.g. absorbing wrong matches; WILDTRACK C2-C5).
+
+    lam_lines_a / lam_lines_b: optional division parameters from straight lines over the whole
+    image (`lam` of a calib_single.json with enough straight arcs, whatever its focal status).
+    The pair's own distortion is poorly determined where F absorbs part of it (the matches may
+    cover a part of the image only); a line-based one is adopted for a camera when holding it
+    raises the robust Sampson cost of the inliers by less than line_distortion_max_cost_increase
+    (`distortion_source_a/b` say which was used).
     """
     t0 = time.perf_counter()
     xa, xb = np.asarray(xa, float), np.asarray(xb, float)
@@ -545,6 +555,7 @@ def calibrate_two_view(
         "coverage_a": 0.0, "coverage_b": 0.0, "axes_distance": np.nan, "homography_fraction": np.nan,
         "f_a_two_view": np.nan, "f_b_two_view": np.nan, "focal_rel_std": np.nan,
         "focal_pp_sensitivity": np.nan, "focal_bootstrap_spread": [np.nan, np.nan], "focal_source": None, "anchored": None,
+        "focal_method_a": None, "focal_method_b": None, "pure": None, "distortion_source_a": None, "distortion_source_b": None,
         "conf": asdict(conf),
     }
 
@@ -641,6 +652,25 @@ def calibrate_two_view(
 
     if rec["n_inliers"] < conf.min_inliers:
         return done("failed", f"too few inliers ({rec['n_inliers']} < {conf.min_inliers})")
+    rec["distortion_source_a"] = rec["distortion_source_b"] = "pair"
+    lines = {"a": lam_lines_a, "b": lam_lines_b}
+    if conf.line_distortion_max_cost_increase > 0 and any(v is not None and np.isfinite(v) for v in lines.values()):
+        ad = adopt_line_distortion(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px, lines,
+                                   conf.line_distortion_max_cost_increase, r2max, conf)
+        rec["line_distortion"] = {k: v for k, v in ad.items() if k != "F"}
+        if ad["adopted"]:
+            F, la, lb = ad["F"], ad["lam_a"], ad["lam_b"]
+            for t in ad["adopted"]:
+                rec[f"distortion_source_{t}"] = "lines (single view)"
+            ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px, lam_bounds, fixed_lam=True)
+            F = ref["F"]
+            err = sampson_distorted(F, la, lb, qa, qb, sa, sb)
+            rec["rms_sampson_px"] = float(np.sqrt(np.mean(err[inl] ** 2)))
+            rec["lam_a"], rec["lam_b"] = la, lb
+            rec["k_pix_a"], rec["k_pix_b"] = la / sa**2, lb / sb**2
+            Fp = Tb.T @ F @ Ta
+            rec["F"], rec["F_scaled"] = Fp / np.linalg.norm(Fp), F
+            rec["axes_distance"] = principal_axes_distance(F)
     f2a, f2b = bougnoux_f2(F)
     std, _fq = _focal_sensitivity(ref, sa, sb)
     geometry = []  # problems of the pair's geometry, whatever gives the focal lengths
@@ -677,8 +707,26 @@ def calibrate_two_view(
                              f"{_pct(spread[0])} / {_pct(spread[1])})")
     rec["focal_rel_std"] = rel
     rec["focal_source"] = "two-view"
+    # the pure two-view result (both focals from F alone), whatever the anchor does below
+    pure_ok = np.isfinite(fa) and np.isfinite(fb)
+    pure_problems = focal + geometry
+    pure_dist = [f"distortion of camera {t} disagrees with its single-view estimate (image corner {d:.0f} px apart)"
+                 for t, lam_s, lam_t, w_, h_ in (("a", lam_single_a, la, wa, ha), ("b", lam_single_b, lb, wb, hb))
+                 if lam_s is not None and np.isfinite(lam_s)
+                 for d in [distortion_disagreement(lam_t, lam_s, w_, h_)] if d > conf.max_distortion_disagreement * max(w_, h_)]
+    pure_problems = pure_problems + pure_dist
+    rec["pure"] = {
+        "status": "failed" if not pure_ok else ("unreliable" if pure_problems else "ok"),
+        "reason": "; ".join(pure_problems) or "ok",
+        "f_a": fa, "f_b": fb,
+        "f_a_std": std[0] * sa if pure_ok else np.nan, "f_b_std": std[1] * sb if pure_ok else np.nan,
+        "lam_a": la, "lam_b": lb, "k_pix_a": la / sa**2, "k_pix_b": lb / sb**2,
+        "k_a": la * (fa / sa) ** 2 if pure_ok else np.nan, "k_b": lb * (fb / sb) ** 2 if pure_ok else np.nan,
+        "F": rec["F"],
+    }
     if focal and (f_known_a is not None or f_known_b is not None):
-        anch = _anchored(ref, F, sa, sb, f_known_a, f_known_b, conf, (qa[inl], qb[inl], conf.threshold_px, lam_bounds))
+        anch = _anchored(ref, F, sa, sb, f_known_a, f_known_b, conf, (qa[inl], qb[inl], conf.threshold_px, lam_bounds),
+                         (lam_single_a if f_known_a is not None else None, lam_single_b if f_known_b is not None else None))
         rec["anchored"] = anch
         if anch["ok"]:
             fa, fb, rel = anch["f_a"], anch["f_b"], anch["rel_std"]
@@ -693,6 +741,24 @@ def calibrate_two_view(
             focal = []
         else:
             focal.append(f"anchored focal not usable either ({anch['reason']})")
+    elif f_known_a is not None or f_known_b is not None:
+        # both are available: the anchored focals are kept for comparison, and a pure two-view
+        # result they contradict (3 sigma) is not trusted
+        anch = _anchored(ref, F, sa, sb, f_known_a, f_known_b, conf, (qa[inl], qb[inl], conf.threshold_px, lam_bounds),
+                         (lam_single_a if f_known_a is not None else None, lam_single_b if f_known_b is not None else None))
+        anch.pop("F_scaled", None)
+        rec["anchored"] = anch
+        if anch["ok"]:
+            for t, fp, sp in (("a", fa, std[0] * sa), ("b", fb, std[1] * sb)):
+                d = abs(fp - anch[f"f_{t}"])
+                if d > 3.0 * np.hypot(sp, anch[f"f_{t}_std"]):
+                    focal.append(f"two-view focal of camera {t} ({fp:.0f} px) contradicts the anchored one ({anch[f'f_{t}']:.0f} px)")
+    if rec["focal_source"] == "two-view":
+        rec["focal_method_a"] = rec["focal_method_b"] = "two_view" if np.isfinite(fa) and np.isfinite(fb) else None
+    else:
+        known = rec["anchored"]["known"]
+        rec[f"focal_method_{known}"] = "single_view"
+        rec[f"focal_method_{'b' if known == 'a' else 'a'}"] = "from_F_given_other"
     if np.isfinite(fa) and np.isfinite(fb):
         rec["f_a"], rec["f_b"] = fa, fb
         rec["f_a_std"], rec["f_b_std"] = (std[0] * sa, std[1] * sb) if rec["focal_source"] == "two-view" else (
@@ -716,10 +782,52 @@ def calibrate_two_view(
     return done("ok", f"{rec['n_inliers']}/{len(xa)} inliers, rms {rec['rms_sampson_px']:.2f} px{note}")
 
 
+def _robust_cost(resid: Array, thr: float) -> float:
+    """Soft-L1 cost (as the refinements) of Sampson residuals (px)."""
+    return float(np.sum(2.0 * (np.sqrt(1.0 + (resid / thr) ** 2) - 1.0)))
+
+
+def adopt_line_distortion(F: Array, lam_a: float, lam_b: float, qa: Array, qb: Array, sa: float, sb: float, thr: float,
+                          lines: dict, max_increase: float, r2max: tuple[float, float], conf: TwoViewConf) -> dict:
+    """Which line-based distortions (lines = {"a": lam or None, "b": ...}, scaled coordinates)
+    the pair's inliers qa, qb accept: holding them (F refitted, both lam held) must raise the
+    robust Sampson cost by less than max_increase relative to the pair's own lam_a, lam_b.
+    Each camera is tried alone, then both together when both pass. Returns dict(adopted (list of
+    "a"/"b"), lam_a, lam_b, F, cost_pair, costs (per trial, relative increase))."""
+    base = refine(F, lam_a, lam_b, qa, qb, sa, sb, thr, fixed_lam=True)
+    c0 = max(_robust_cost(base["resid"], thr), 1e-12)
+    out = {"adopted": [], "lam_a": lam_a, "lam_b": lam_b, "F": F, "cost_pair": c0, "increase": {}}
+    ok = {}
+    for t, lam in lines.items():
+        if lam is None or not np.isfinite(lam) or not _valid_lam(np.array([lam]), r2max[0 if t == "a" else 1], conf)[0]:
+            continue
+        la, lb = (lam, lam_b) if t == "a" else (lam_a, lam)
+        r = refine(F, la, lb, qa, qb, sa, sb, thr, fixed_lam=True)
+        inc = _robust_cost(r["resid"], thr) / c0 - 1.0
+        out["increase"][t] = inc
+        if inc < max_increase:
+            ok[t] = (inc, la, lb, r["F"])
+    if len(ok) == 2:
+        r = refine(F, lines["a"], lines["b"], qa, qb, sa, sb, thr, fixed_lam=True)
+        inc = _robust_cost(r["resid"], thr) / c0 - 1.0
+        out["increase"]["ab"] = inc
+        if inc < max_increase:
+            out.update(adopted=["a", "b"], lam_a=float(lines["a"]), lam_b=float(lines["b"]), F=r["F"])
+            return out
+        ok = {min(ok, key=lambda t: ok[t][0]): ok[min(ok, key=lambda t: ok[t][0])]}
+    if ok:
+        t, (inc, la, lb, Fr) = next(iter(ok.items()))
+        out.update(adopted=[t], lam_a=float(la), lam_b=float(lb), F=Fr)
+    return out
+
+
 def refine_known_focal(F: Array, lam_a: float, lam_b: float, f_known: float, f_other0: float, known: str,
-                       qa: Array, qb: Array, sa: float, sb: float, thr: float, lam_bounds: tuple[float, float]) -> dict:
+                       qa: Array, qb: Array, sa: float, sb: float, thr: float, lam_bounds: tuple[float, float],
+                       lam_known: float | None = None) -> dict:
     """Robust refinement with one focal fixed (scaled units): F = K_b^-T [t]x R K_a^-1 with
     R, unit t, the other focal and both lam free (8 parameters), distorted Sampson error.
+    lam_known: hold the known camera's distortion at this value too (its single-view estimate,
+    from lines over the whole image; the matches may cover only part of it).
     Returns dict(f_other, lam_a, lam_b, F, x, jac, resid, rms)."""
     fa0, fb0 = (f_known, f_other0) if known == "a" else (f_other0, f_known)
     E = np.diag([fb0, fb0, 1.0]) @ F @ np.diag([fa0, fa0, 1.0])
@@ -743,12 +851,23 @@ def refine_known_focal(F: Array, lam_a: float, lam_b: float, f_known: float, f_o
         Fm = np.diag([1 / fb, 1 / fb, 1.0]) @ tx @ R @ np.diag([1 / fa, 1 / fa, 1.0])
         return Fm / np.linalg.norm(Fm)
 
+    held = lam_known is not None and np.isfinite(lam_known)
+    ik = 6 if known == "a" else 7  # index of the known camera's lam in x
+
+    def full(x):
+        return np.insert(x, ik, lam_known) if held else x
+
     def fun(x):
+        x = full(x)
         return sampson_distorted(model(x), x[6], x[7], qa, qb, sa, sb)
 
     x0 = np.array([0, 0, 0, 0, 0, np.log(f_other0), np.clip(lam_a, lo, hi), np.clip(lam_b, lo, hi)], float)
     bounds = ([-np.inf] * 5 + [np.log(0.05), lo, lo], [np.inf] * 5 + [np.log(50.0), hi, hi])
+    if held:
+        x0 = np.delete(x0, ik)
+        bounds = (bounds[0][:ik] + bounds[0][ik + 1:], bounds[1][:ik] + bounds[1][ik + 1:])
     res = least_squares(fun, x0, loss="soft_l1", f_scale=thr, method="trf", x_scale="jac", max_nfev=200, bounds=bounds)
+    res.x = full(res.x)
     r = res.fun
     sigma2 = max((1.4826 * np.median(np.abs(r))) ** 2, 1e-24)
     cov = np.linalg.pinv(res.jac.T @ res.jac) * sigma2
@@ -780,7 +899,7 @@ def _dfo_dfk(kr: dict, fk: float, side: str, F: Array) -> float:
 
 
 def _anchored(ref: dict, F: Array, sa: float, sb: float, f_known_a, f_known_b, conf: TwoViewConf,
-              data: tuple | None = None) -> dict:
+              data: tuple | None = None, lam_known: tuple[float | None, float | None] = (None, None)) -> dict:
     """The other focal from F given one known focal (pixels, with 1-sigma): the known one
     with the smaller relative uncertainty anchors. Returns a dict with ok, f_a, f_b (px),
     their 1-sigma, rel_std, residual, source, reason."""
@@ -794,7 +913,8 @@ def _anchored(ref: dict, F: Array, sa: float, sb: float, f_known_a, f_known_b, c
     f_o, resid = focal_given_other(F, fk / s_known, side)
     if data is not None and np.isfinite(f_o):
         qa, qb, thr, lam_bounds = data
-        kr = refine_known_focal(F, ref["lam_a"], ref["lam_b"], fk / s_known, f_o, side, qa, qb, sa, sb, thr, lam_bounds)
+        lk = lam_known[0 if side == "a" else 1]
+        kr = refine_known_focal(F, ref["lam_a"], ref["lam_b"], fk / s_known, f_o, side, qa, qb, sa, sb, thr, lam_bounds, lk)
         f_k = kr["f_other"]
         std_o = float(np.hypot(kr["f_other_std"], _dfo_dfk(kr, fk / s_known, side, F) * (fk_std if np.isfinite(fk_std) else 0.0) / s_known)) * s_other
         rel = std_o / (f_k * s_other)
@@ -803,7 +923,9 @@ def _anchored(ref: dict, F: Array, sa: float, sb: float, f_known_a, f_known_b, c
                "residual": resid, "rel_std": max(rel, fk_std / fk if np.isfinite(fk_std) else 0.0),
                f"f_{side}": fk, f"f_{other}": f_k * s_other, f"f_{side}_std": fk_std, f"f_{other}_std": std_o,
                "lam_a": kr["lam_a"], "lam_b": kr["lam_b"],
-               "source": f"f_{side} from single view, f_{other} from the pair refined with f_{side} fixed"}
+               "lam_known_held": lk is not None and bool(np.isfinite(lk)),
+               "source": f"f_{side} from single view, f_{other} from the pair refined with f_{side} fixed"
+                         + (f" (and camera {side}'s single-view distortion)" if lk is not None and np.isfinite(lk) else "")}
         problems = []
         sens = anchored_pp_sensitivity(kr["F"], fk / s_known, side, conf.pp_radius_frac * 2.0, conf.pp_radius_frac * 2.0)
         out["focal_pp_sensitivity"] = sens
