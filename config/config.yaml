@@ -17,7 +17,7 @@ matching:                    # per pair tentative matches (rules/matching.smk, w
   dedup_px: 1.5              # pooled matches closer than this in both images count once
   extra_frames: 0            # also match this many sampled video frames per pair (pooled)
   sift:                      # the `sift` matcher: presets pooled, see webcam3d.matching.CONFS
-    presets: [sift]
+    presets: [sift-mutual]   # RootSIFT, ratio 0.8, mutual NN ([sift]: the plain OpenCV baseline)
     resolutions: [null]      # long image side per scale (null = original size), pooled
   learned:                   # the `learned` matcher (ALIKED+LightGlue default, weights offline)
     presets: [aliked+lightglue]
@@ -37,9 +37,14 @@ verification:                # per pair F + reliability (webcam3d.verification)
     min_hull_fraction: 0.02  # robust convex hull of inliers / image area, each image
     grid: 8
     min_grid_cells: 4        # grid cells holding >= 2 inliers, each image
+    min_inlier_ratio: 0.25   # inliers / tentatives below this -> unreliable ...
+    min_inliers_any_ratio: 150  # ... unless at least this many inliers
     n_bootstrap: 6
     bootstrap_fraction: 0.7
     min_stability: 0.6       # mean Jaccard of bootstrap inlier sets
+    max_bootstrap_sampson_px: 2.0   # inliers' median Sampson distance to resampled F's
+    max_bootstrap_epipole_deg: 25.0 # epipole direction change under resampling
+    max_homography_fraction: 0.9    # F inliers on one homography -> f_status degenerate (a flag)
 
 calibration:                 # self-calibration (rules/calibration.smk, webcam3d.calib)
   matcher: learned           # verified matches that feed two-view calibration: matcher ...

@@ -85,6 +85,10 @@ CONFS: dict[str, MatchConf] = {
     "sift": MatchConf(method="sift", resolutions=(None,),  # issue baseline: 8000, ratio 0.8
                       sift=SiftConf(contrast_threshold=0.04, root_sift=False)),
     "sift-plus": MatchConf(method="sift", resolutions=(None,), sift=SiftConf()),
+    # workflow default: RootSIFT, contrast 0.02, ratio 0.8 and mutual nearest neighbours
+    # (one-to-one): on the twins 98-100 % precision where the baseline gave 94 % (croatia) and
+    # 68 % (rottpor, many-to-one matches along the horizon), with more correct matches
+    "sift-mutual": MatchConf(method="sift", resolutions=(None,), sift=SiftConf(mutual=True)),
     # default: ALIKED-n16 at the original resolution (webcam frames are <= 1920 px wide),
     # 4096 keypoints; 1024 px loses most matches of small overlaps (WILDTRACK, benchmark)
     "aliked+lightglue": MatchConf(method="learned", resolutions=(None,)),

@@ -16,8 +16,25 @@ Reliability (status "ok" / "unreliable" / "failed" with a reason, plus a confide
 - coverage: the inliers span a convex hull of at least `min_hull_fraction` of each image and
   occupy at least `min_grid_cells` cells (>= 2 inliers each) of a `grid` x `grid` partition
   in each image (`coverage`, robust to a few stray inliers);
+- support: the inliers are not a small minority of many tentatives: k / n >=
+  `min_inlier_ratio` unless k >= `min_inliers_any_ratio` (wrong pairs of real images give
+  10-20 % chance inliers; correct webcam pairs give far more, or very many);
 - stability: re-estimation on `n_bootstrap` random subsets (`bootstrap_fraction` of the
-  tentatives) finds the same inlier set: mean Jaccard index >= `min_stability`.
+  tentatives) finds the same inlier set (mean Jaccard index >= `min_stability`) and the same
+  geometry: the full inlier set lies within `max_bootstrap_sampson_px` (median over the
+  subsets of the inliers' median Sampson distance to the subset's F) and the epipoles move
+  by at most `max_bootstrap_epipole_deg` (median angle between the epipole directions, seen
+  through a nominal camera with focal = image diagonal).
+
+Degenerate geometry (separate from the status, never discards the matches): when one
+homography explains at least `max_homography_fraction` of the F inliers (planar scene,
+distant scene, pure rotation, identical views), F is not determined by the matches; the
+record then carries `f_status` "degenerate" with `f_reason` (else "ok"), the homography
+`H` (x_b ~ H x_a, same pixels as F) and `homography_fraction`; `zero_parallax` is true when
+H is the identity within the threshold (identical views). The matches stay verified (a
+planar or distant pair calibrates from H with two divisions); a consumer of F reads
+`f_status` before trusting F.
+
 "failed" means no geometry could be estimated (too few tentatives, estimator returned
 nothing); the result is then valid and empty.
 """
@@ -51,9 +68,14 @@ class ReliabilityConf:
     min_hull_fraction: float = 0.02  # convex hull of the inliers / image area, each image
     grid: int = 8
     min_grid_cells: int = 4  # occupied cells of the grid x grid partition, each image
+    min_inlier_ratio: float = 0.25  # inliers / tentatives, unless ...
+    min_inliers_any_ratio: int = 150  # ... at least this many inliers
     n_bootstrap: int = 6
     bootstrap_fraction: float = 0.7
     min_stability: float = 0.6  # mean Jaccard of bootstrap inlier sets with the full one
+    max_bootstrap_sampson_px: float = 2.0  # inliers' median Sampson to bootstrap F (median over F's)
+    max_bootstrap_epipole_deg: float = 25.0  # epipole direction change under resampling (median)
+    max_homography_fraction: float = 0.9  # F inliers on one homography: F flagged degenerate
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -88,6 +110,12 @@ class Verification:
     confidence: float
     checks: dict
     seconds: float
+
+    @property
+    def f_status(self) -> str:
+        """"ok" when F is determined by the inliers, "degenerate" when one homography explains
+        them (planar/distant scene, pure rotation, identical views) or no F was found."""
+        return (self.checks.get("degeneracy") or {}).get("f_status", "degenerate")
 
     @property
     def n_inliers(self) -> int:
@@ -147,14 +175,38 @@ def coverage(x: Array, size: tuple[int, int], grid: int = 8, trim: float = 0.1) 
     return float(min(1.0, area / (w * h))), cells
 
 
-def bootstrap_stability(xa: Array, xb: Array, inliers: Array, conf: VerifyConf) -> tuple[float, list[float]]:
-    """Mean Jaccard index between the inlier set and the inlier sets (over all tentatives)
-    of F re-estimated on random subsets of the tentatives."""
+def epipoles(F: Array) -> tuple[Array, Array]:
+    """Unit homogeneous epipoles (e_a, e_b) of F: F e_a = 0 (in image a), F^T e_b = 0."""
+    _, _, vt = np.linalg.svd(F)
+    _, _, ut = np.linalg.svd(F.T)
+    return vt[-1], ut[-1]
+
+
+def epipole_angle_deg(e1: Array, e2: Array, size: tuple[int, int]) -> float:
+    """Angle (deg) between the viewing directions of two homogeneous epipoles [3] of an image
+    of size (width, height) through a nominal camera (focal = diagonal, centred principal
+    point); sign-invariant, finite for epipoles at infinity."""
+    w, h = size
+    Kinv = np.linalg.inv(np.array([[np.hypot(w, h), 0, w / 2], [0, np.hypot(w, h), h / 2], [0, 0, 1.0]]))
+    d1, d2 = Kinv @ e1, Kinv @ e2
+    c = abs(float(d1 @ d2)) / (np.linalg.norm(d1) * np.linalg.norm(d2))
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def bootstrap_stability(xa: Array, xb: Array, inliers: Array, conf: VerifyConf, F: Array | None = None,
+                        size_a: tuple[int, int] | None = None, size_b: tuple[int, int] | None = None) -> dict:
+    """Re-estimate F on `n_bootstrap` random subsets of the tentatives. Returns a dict with
+    `stability` (mean Jaccard index between the inlier set and each subset F's inlier set over
+    all tentatives), `bootstrap_jaccard` [B], and when F and the sizes are given
+    `bootstrap_sampson_px` (median over subsets of the median Sampson distance (px) of the full
+    inlier set to the subset's F) and `bootstrap_epipole_deg` (median over subsets of the larger
+    of the two epipole direction changes, see epipole_angle_deg)."""
     r = conf.reliability
     rng = np.random.default_rng(conf.seed)
     n = len(xa)
     m = max(8, int(round(r.bootstrap_fraction * n)))
-    jac = []
+    jac, samp, epi = [], [], []
+    e_full = epipoles(F) if F is not None else None
     for b in range(r.n_bootstrap):
         sub = rng.choice(n, size=min(n, m), replace=False)
         Fb, _ = estimate_fundamental(xa[sub], xb[sub], VerifyConf(
@@ -162,11 +214,65 @@ def bootstrap_stability(xa: Array, xb: Array, inliers: Array, conf: VerifyConf) 
             max_iters=conf.max_iters, seed=conf.seed + 1 + b))
         if Fb is None:
             jac.append(0.0)
+            samp.append(np.inf)
+            epi.append(90.0)
             continue
-        ib = sampson_distance(Fb, xa, xb) < conf.threshold_px
+        db = sampson_distance(Fb, xa, xb)
+        ib = db < conf.threshold_px
         union = np.sum(ib | inliers)
         jac.append(float(np.sum(ib & inliers) / union) if union else 0.0)
-    return (float(np.mean(jac)) if jac else 0.0), jac
+        samp.append(float(np.median(db[inliers])) if inliers.any() else np.inf)
+        if e_full is not None and size_a is not None and size_b is not None:
+            ea, eb = epipoles(Fb)
+            epi.append(max(epipole_angle_deg(ea, e_full[0], size_a), epipole_angle_deg(eb, e_full[1], size_b)))
+    out = {"stability": float(np.mean(jac)) if jac else 0.0, "bootstrap_jaccard": jac}
+    if F is not None:
+        out["bootstrap_sampson_px"] = float(np.median(samp)) if samp else None
+        out["bootstrap_epipole_deg"] = float(np.median(epi)) if epi else None
+    return out
+
+
+def homography_support(xa: Array, xb: Array, threshold_px: float, seed: int = 0) -> tuple[Array | None, Array]:
+    """The dominant homography of correspondences xa, xb [N x 2] (x_b ~ H x_a): (H [3 x 3]
+    or None, inlier mask [N] at `threshold_px` transfer error (px, in image b))."""
+    n = len(xa)
+    if n < 4:
+        return None, np.zeros(n, bool)
+    cv2.setRNGSeed(seed)
+    try:
+        H, mask = cv2.findHomography(np.ascontiguousarray(xa, np.float64), np.ascontiguousarray(xb, np.float64),
+                                     cv2.USAC_MAGSAC, threshold_px, maxIters=10000, confidence=0.9999)
+    except cv2.error as exc:
+        log.debug("findHomography failed: %s", exc)
+        return None, np.zeros(n, bool)
+    if H is None or mask is None:
+        return None, np.zeros(n, bool)
+    return H / H[2, 2] if abs(H[2, 2]) > 1e-12 else H, mask.ravel().astype(bool)
+
+
+def degeneracy(xa: Array, xb: Array, inliers: Array, conf: VerifyConf) -> dict:
+    """Is F determined by its inliers? Fits one homography to the inliers (at twice the F
+    threshold, to allow for F's one-sided Sampson error) and reports `homography_fraction`
+    (inliers it explains / F inliers), `H`, `zero_parallax` (H is the identity within the
+    threshold: identical views) and `f_status` "degenerate" / "ok" with `f_reason`."""
+    r = conf.reliability
+    k = int(inliers.sum())
+    if k < 8:
+        return {"f_status": "degenerate", "f_reason": f"only {k} inliers: F undetermined", "H": None,
+                "homography_fraction": None, "zero_parallax": False}
+    ya, yb = xa[inliers], xb[inliers]
+    H, hm = homography_support(ya, yb, 2.0 * conf.threshold_px, conf.seed)
+    frac = float(hm.mean()) if H is not None else 0.0
+    zero = bool(np.median(np.linalg.norm(yb - ya, axis=1)) < conf.threshold_px
+                and np.mean(np.linalg.norm(yb - ya, axis=1) < 2.0 * conf.threshold_px) >= r.max_homography_fraction)
+    out = {"H": H, "homography_fraction": frac, "zero_parallax": zero, "f_status": "ok", "f_reason": ""}
+    if zero:
+        out |= {"f_status": "degenerate", "f_reason": "zero parallax: the matched points do not move between the "
+                "images (identical views), F undetermined"}
+    elif frac >= r.max_homography_fraction:
+        out |= {"f_status": "degenerate", "f_reason": f"homography explains {frac * 100:.0f} % of the {k} inliers "
+                "(planar or distant scene, or pure rotation): F degenerate"}
+    return out
 
 
 def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, int], size_b: tuple[int, int],
@@ -177,12 +283,14 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
     nfa = max(log10_nfa(n, k, conf.threshold_px, size_a), log10_nfa(n, k, conf.threshold_px, size_b))
     hull_a, cells_a = coverage(xa[inliers], size_a, r.grid)
     hull_b, cells_b = coverage(xb[inliers], size_b, r.grid)
-    stab, jac = bootstrap_stability(xa, xb, inliers, conf) if k >= 8 else (0.0, [])
+    boot = bootstrap_stability(xa, xb, inliers, conf, F, size_a, size_b) if k >= 8 else \
+        {"stability": 0.0, "bootstrap_jaccard": [], "bootstrap_sampson_px": None, "bootstrap_epipole_deg": None}
+    stab = boot["stability"]
     res = sampson_distance(F, xa[inliers], xb[inliers]) if k else np.zeros(0)
     checks = {
         "n_tentative": n, "n_inliers": k, "inlier_ratio": k / n if n else 0.0, "log10_nfa": nfa,
         "hull_fraction_a": hull_a, "hull_fraction_b": hull_b, "grid_cells_a": cells_a, "grid_cells_b": cells_b,
-        "stability": stab, "bootstrap_jaccard": jac,
+        **boot,
         "median_sampson_px": float(np.median(res)) if k else None,
     }
     problems = []
@@ -190,18 +298,34 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
         problems.append(f"only {k} inliers (< {r.min_inliers})")
     if not nfa <= r.max_log10_nfa:
         problems.append(f"{k} inliers of {n} tentatives could be chance (log10 NFA {nfa:.1f} > {r.max_log10_nfa})")
+    if n and k / n < r.min_inlier_ratio and k < r.min_inliers_any_ratio:
+        problems.append(f"{k} inliers are only {k / n * 100:.0f} % of {n} tentatives (< {r.min_inlier_ratio * 100:.0f} % "
+                        f"with fewer than {r.min_inliers_any_ratio} inliers)")
     if min(hull_a, hull_b) < r.min_hull_fraction or min(cells_a, cells_b) < r.min_grid_cells:
         problems.append(f"inliers clustered (hull {hull_a:.3f}/{hull_b:.3f} of the images, "
                         f"{cells_a}/{cells_b} of {r.grid * r.grid} grid cells)")
     if stab < r.min_stability:
         problems.append(f"unstable under resampling (mean Jaccard {stab:.2f} < {r.min_stability})")
+    bs, be = boot.get("bootstrap_sampson_px"), boot.get("bootstrap_epipole_deg")
+    if k >= 8 and (bs is None or not bs <= r.max_bootstrap_sampson_px):
+        problems.append(f"F unstable under resampling (inliers' median Sampson {bs:.1f} px to resampled F > "
+                        f"{r.max_bootstrap_sampson_px} px)")
+    deg = degeneracy(xa, xb, inliers, conf)
+    checks |= {key: deg[key] for key in ("f_status", "homography_fraction", "zero_parallax")}
+    if k >= 8 and deg["f_status"] == "ok" and (be is None or not be <= r.max_bootstrap_epipole_deg):
+        # (a degenerate F has no determined epipoles: reported by f_status, not a match problem)
+        problems.append(f"epipoles unstable under resampling (moved {be:.1f} deg > {r.max_bootstrap_epipole_deg} deg)")
     # confidence: product of soft scores of each check, each 1 when comfortably passed
     c_count = 1.0 / (1.0 + 10.0 ** ((nfa - r.max_log10_nfa) / 4.0)) if np.isfinite(nfa) else 0.0
-    c_cov = min(1.0, min(hull_a, hull_b) / (2 * r.min_hull_fraction)) * min(1.0, min(cells_a, cells_b) / (2 * r.min_grid_cells))
+    c_cov = (min(1.0, min(hull_a, hull_b) / max(2 * r.min_hull_fraction, 1e-12))
+             * min(1.0, min(cells_a, cells_b) / max(2 * r.min_grid_cells, 1e-12)))
     confidence = float(np.clip(c_count * c_cov * stab, 0.0, 1.0))
+    checks["degeneracy"] = deg
+    note = f"; {deg['f_reason']}" if deg["f_status"] != "ok" else ""
     if problems:
-        return "unreliable", "; ".join(problems), confidence, checks
-    return "ok", f"{k} inliers, log10 NFA {nfa:.0f}, hull {min(hull_a, hull_b):.2f}, stability {stab:.2f}", confidence, checks
+        return "unreliable", "; ".join(problems) + note, confidence, checks
+    return "ok", (f"{k} inliers, log10 NFA {nfa:.0f}, hull {min(hull_a, hull_b):.2f}, stability {stab:.2f}, "
+                  f"resampled F {bs:.2f} px / {be:.1f} deg{note}"), confidence, checks
 
 
 # ---------------------------------------------------------------- entry points
@@ -246,6 +370,8 @@ def verify_matches(m: pd.DataFrame, size_a: tuple[int, int], size_b: tuple[int, 
     v = verify_points(xa_u, xb_u, size_a, size_b, conf)
     out = m.loc[v.inliers].reset_index(drop=True) if len(m) else empty_matches()
     out["sampson_px"] = sampson_distance(v.F, xa_u[v.inliers], xb_u[v.inliers]) if v.F is not None else np.zeros(len(out))
+    deg = v.checks.get("degeneracy") or {"f_status": "degenerate", "f_reason": "no F estimated", "H": None,
+                                         "homography_fraction": None, "zero_parallax": False}
     record = {
         "estimator": conf.estimator,
         "threshold_px": conf.threshold_px,
@@ -258,8 +384,15 @@ def verify_matches(m: pd.DataFrame, size_a: tuple[int, int], size_b: tuple[int, 
         "frame": "undistorted" if use_calib else "distorted",
         "intrinsics_a": intr_a.params if use_calib else None,
         "intrinsics_b": intr_b.params if use_calib else None,
-        "checks": v.checks,
+        "checks": {key: val for key, val in v.checks.items() if key != "degeneracy"},
         "seconds": v.seconds,
+        # added in session 3 (F degeneracy; status/F above keep their meaning): consumers of F
+        # check f_status; H is in the same pixels (frame) as F
+        "f_status": deg["f_status"],
+        "f_reason": deg["f_reason"],
+        "homography_fraction": deg["homography_fraction"],
+        "zero_parallax": deg["zero_parallax"],
+        "H": deg["H"],
     }
     return out, record
 

@@ -143,12 +143,12 @@ properties:
       sift: &matcher_section
         type: object
         additionalProperties: false
-        default: {presets: [sift], resolutions: [null]}
+        default: {presets: [sift-mutual], resolutions: [null]}
         properties:
           presets:
             type: array
             minItems: 1
-            items: {type: string, enum: [sift, sift-plus, aliked+lightglue, aliked+lightglue-1024, disk+lightglue, aliked+lightglue-ms]}
+            items: {type: string, enum: [sift, sift-plus, sift-mutual, aliked+lightglue, aliked+lightglue-1024, disk+lightglue, aliked+lightglue-ms]}
             description: matcher presets (webcam3d.matching.CONFS), their matches pooled
           resolutions:
             type: array
@@ -219,9 +219,14 @@ properties:
           min_hull_fraction: {type: number, minimum: 0, maximum: 1, default: 0.02}
           grid: {type: integer, minimum: 1, default: 8}
           min_grid_cells: {type: integer, minimum: 0, default: 4}
+          min_inlier_ratio: {type: number, minimum: 0, maximum: 1, default: 0.25}
+          min_inliers_any_ratio: {type: integer, minimum: 0, default: 150}
           n_bootstrap: {type: integer, minimum: 0, default: 6}
           bootstrap_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.7}
           min_stability: {type: number, minimum: 0, maximum: 1, default: 0.6}
+          max_bootstrap_sampson_px: {type: number, exclusiveMinimum: 0, default: 2.0}
+          max_bootstrap_epipole_deg: {type: number, exclusiveMinimum: 0, maximum: 90, default: 25.0}
+          max_homography_fraction: {type: number, minimum: 0, maximum: 1, default: 0.9}
   calibration:
     type: object
     additionalProperties: false
