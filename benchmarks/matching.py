@@ -32,7 +32,7 @@ REPO = Path(__file__).resolve().parents[1]
 REAL = REPO.parent / "shared" / "data" / "real"
 if not REAL.is_dir():
     REAL = Path("/work/shared/data/real")
-CACHE = Path(os.environ.get("WEBCAM3D_BENCH_CACHE", "/tmp/webcam3d_bench_matching"))
+CACHE = Path(os.environ.get("WEBCAM3D_BENCH_CACHE", REPO / ".cache" / "bench_matching"))  # git-ignored scratch
 
 
 # ---------------------------------------------------------------- helpers
@@ -91,6 +91,7 @@ WT_MATCHERS = {
     "aliked 1024 (baseline)": [mt.match_conf("aliked+lightglue", resolutions=(1024,), learned=mt.LearnedConf(
         detection_threshold=0.2, max_keypoints=-1, depth_confidence=0.95, width_confidence=0.99))],
     "sift-plus": [mt.CONFS["sift-plus"]],
+    "sift-mutual (default)": [mt.CONFS["sift-mutual"]],
     "aliked full (default)": [mt.CONFS["aliked+lightglue"]],
     "aliked full + sift": [mt.CONFS["aliked+lightglue"], mt.CONFS["sift"]],
 }
@@ -148,6 +149,7 @@ def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | N
     pairs = list(itertools.combinations(sorted(WT_CAMS), 2))
     size = (1920, 1080)
     vconf = verify_conf or vf.VerifyConf(estimator="magsac", threshold_px=1.5)
+    c7 = wildtrack_c7_check()["C7 re-posed"] if (CACHE / f"wt-{_conf_id(mt.CONFS['aliked+lightglue'])}-C1-C7.parquet").is_file() else None
     rows = []
     for name, confs in (matchers or WT_MATCHERS).items():
         ms = _match_all(name, confs, imgs, pairs)
@@ -157,6 +159,10 @@ def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | N
             xa, xb = mt.matches_array(m)
             ua, ub = wt_undistort(xa, cal[a]), wt_undistort(xb, cal[b])
             d_all = sampson_distance(F_true, ua, ub) if len(m) else np.zeros(0)
+            d_c7 = None
+            if c7 is not None and "C7" in (a, b):
+                fixed = {c: (c7 if c == "C7" else cal[c]) for c in (a, b)}
+                d_c7 = sampson_distance(wt_fundamental(fixed[a], fixed[b]), ua, ub) if len(m) else np.zeros(0)
             for calib in calib_modes:
                 v = vf.verify_points(ua, ub, size, size, vconf) if calib else vf.verify_points(xa, xb, size, size, vconf)
                 d = d_all[v.inliers]
@@ -168,7 +174,11 @@ def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | N
                              "conf": v.confidence, "log10_nfa": c.get("log10_nfa"),
                              "hull": min(c.get("hull_fraction_a", 0), c.get("hull_fraction_b", 0)),
                              "cells": min(c.get("grid_cells_a", 0), c.get("grid_cells_b", 0)),
-                             "stab": c.get("stability"), "reason": v.reason})
+                             "stab": c.get("stability"), "boot_px": c.get("bootstrap_sampson_px"),
+                             "boot_epi": c.get("bootstrap_epipole_deg"), "H_frac": c.get("homography_fraction"),
+                             "f_status": v.f_status, "reason": v.reason,
+                             # truth with C7's pose re-estimated (wildtrack_c7_check): the given one is wrong
+                             "correct_c7fix": int(np.sum(d_c7[v.inliers] < 3.0)) if d_c7 is not None else corr})
     return pd.DataFrame(rows)
 
 
@@ -203,18 +213,91 @@ def wildtrack_triplet_check(conf: mt.MatchConf, cams=("C1", "C4", "C7")) -> dict
             "median px, given calibration": float(np.median(d_gt)), "median px, shuffled pairs": float(np.median(shuffled))}
 
 
-def wildtrack_summary(df: pd.DataFrame) -> pd.DataFrame:
+def wildtrack_summary(df: pd.DataFrame, correct: str = "correct") -> pd.DataFrame:
+    """Per matcher and verification frame. correct: the column that counts correct matches
+    ("correct": given calibration; "correct_c7fix": C7's pose re-estimated)."""
     rows = []
     for (name, calib), g in df.groupby(["matcher", "calib"], sort=False):
-        truly = g["precision"].fillna(0) >= 0.5
+        prec = g[correct] / g["verified"].where(g["verified"] > 0)
+        truly = prec.fillna(0) >= 0.5
         ok = g["status"] == "ok"
         rows.append({"matcher": name, "verify on": "undistorted (given K, dist)" if calib else "raw pixels",
-                     "pairs >= 30 correct": int((g["correct"] >= 30).sum()),
-                     "which": " ".join(g.loc[g["correct"] >= 30, "pair"]),
+                     "pairs >= 30 correct": int((g[correct] >= 30).sum()),
+                     "which": " ".join(g.loc[g[correct] >= 30, "pair"]),
                      "status ok": int(ok.sum()), "ok but wrong (prec < 0.5)": int((ok & ~truly).sum()),
                      "wrong passed": " ".join(g.loc[ok & ~truly, "pair"]),
-                     "correct & reliable missed": int((~ok & truly & (g["correct"] >= 30)).sum())})
+                     "correct & reliable missed": int((~ok & truly & (g[correct] >= 30)).sum()),
+                     "F degenerate (ok pairs)": int((ok & (g["f_status"] == "degenerate")).sum())})
     return pd.DataFrame(rows)
+
+
+def _ground_points(c: dict, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distorted px [N x 2] of a WILDTRACK camera (calibration dict) -> their rays' points on
+    the ground plane z = 0 (world cm) and the ray parameter (> 0: in front)."""
+    u = wt_undistort(x, c) - 0.5
+    d = (c["R"].T @ np.linalg.inv(c["K"]) @ np.column_stack([u, np.ones(len(u))]).T).T
+    C = -c["R"].T @ c["t"]
+    s = -C[2] / d[:, 2]
+    return C + s[:, None] * d, s
+
+
+def wildtrack_c7_check(conf: mt.MatchConf | None = None) -> dict:
+    """Is C7's given calibration (IDIAP3) what is wrong? With the trusted given calibration of
+    C1 (C1-C4: 870 matches agree with it), back-project the C1-C7 verified matches that lie
+    on one homography (the ground) onto z = 0, solve C7's pose from them by PnP with C7's
+    given intrinsics, then test that pose on matches it was NOT estimated from: all C1-C7
+    verified matches and the independent C4-C7 matches. Control: the same procedure
+    recovers C4's given pose from C1-C4. Returns the figures and the re-posed C7 (a
+    calibration dict usable by wt_fundamental)."""
+    conf = conf or mt.CONFS["aliked+lightglue"]
+    root = REAL / "wildtrack"
+    cal = wildtrack_calib(root)
+    size = (1920, 1080)
+
+    def verified(a, b):
+        m = pd.read_parquet(CACHE / f"wt-{_conf_id(conf)}-{a}-{b}.parquet")
+        xa, xb = mt.matches_array(m)
+        v = vf.verify_points(xa, xb, size, size, vf.VerifyConf())
+        return xa[v.inliers], xb[v.inliers]
+
+    def agree(ca, cb, xa, xb):
+        d = sampson_distance(wt_fundamental(ca, cb), wt_undistort(xa, ca), wt_undistort(xb, cb))
+        return float(np.median(d)), float(np.mean(d < 3.0))
+
+    out, reposed = {}, {}
+    for ref, tgt in (("C1", "C4"), ("C1", "C7")):
+        xa, xb = verified(ref, tgt)
+        cv2.setRNGSeed(0)
+        _, hm = cv2.findHomography(xa, xb, cv2.USAC_MAGSAC, 4.0)
+        hm = hm.ravel().astype(bool)
+        Xg, s = _ground_points(cal[ref], xa[hm])
+        Xg, xg = Xg[s > 0], xb[hm][s > 0] - 0.5
+        K, dist = cal[tgt]["K"], cal[tgt]["dist"]
+        _, rv, tv, inl = cv2.solvePnPRansac(Xg, xg, K, dist, reprojectionError=4.0, iterationsCount=20000,
+                                            confidence=0.9999)
+        inl = inl.ravel()
+        rv, tv = cv2.solvePnPRefineLM(Xg[inl], xg[inl], K, dist, rv, tv)
+        R, t = cv2.Rodrigues(rv)[0], tv.ravel()
+        e = np.linalg.norm(cv2.projectPoints(Xg[inl], rv, t, K, dist)[0].reshape(-1, 2) - xg[inl], axis=1)
+        new = {**cal[tgt], "R": R, "t": t}
+        reposed[tgt] = new
+        ang = np.degrees(np.arccos(np.clip((np.trace(R @ cal[tgt]["R"].T) - 1) / 2, -1, 1)))
+        dc = np.linalg.norm(-R.T @ t + cal[tgt]["R"].T @ cal[tgt]["t"])
+        out[f"{ref}-{tgt}"] = {
+            "verified": len(xa), "ground points (PnP inliers)": f"{int(hm.sum())} ({len(inl)})",
+            "PnP reprojection median px": round(float(np.median(e)), 2),
+            "re-posed vs given: rotation deg": round(float(ang), 2), "centre cm": round(float(dc), 0),
+            "all verified vs given calib: median px, frac < 3 px": tuple(round(x, 2) for x in agree(cal[ref], cal[tgt], xa, xb)),
+            "all verified vs re-posed: median px, frac < 3 px": tuple(round(x, 2) for x in agree(cal[ref], new, xa, xb)),
+        }
+    xa, xb = verified("C4", "C7")
+    out["C4-C7 (independent of the re-posing)"] = {
+        "verified": len(xa),
+        "vs given calib: median px, frac < 3 px": tuple(round(x, 2) for x in agree(cal["C4"], cal["C7"], xa, xb)),
+        "vs C7 re-posed from C1-C7: median px, frac < 3 px": tuple(round(x, 2) for x in agree(cal["C4"], reposed["C7"], xa, xb)),
+    }
+    out["C7 re-posed"] = reposed["C7"]
+    return out
 
 # ---------------------------------------------------------------- twins
 TWINS = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
@@ -225,16 +308,50 @@ def _twin_background(twin_dir: Path, twin: str, cam: str) -> Path:
     return wf if wf.is_file() else twin_dir / f"background_{cam}.png"
 
 
-def bench_twins(twins_dirs: list[Path], sift_confs=None, learned_confs=None, vconf: dict | None = None,
-                use_true_calibration: bool = False) -> pd.DataFrame:
+def _twin_matches(twin_dir: Path, twin: str, a: str, b: str, mname: str, confs: list[mt.MatchConf], presets: list[str],
+                  img_a: np.ndarray, img_b: np.ndarray, matches_from: list[Path]) -> tuple[pd.DataFrame, float, str]:
+    """Tentative matches of a twin pair: the benchmark cache, else a workflow output under one
+    of `matches_from` (results/<twin>/pairs/<a>__<b>/matches_<mname>.parquet) made by the same
+    presets at the same resolutions on one frame pair, else computed (and cached).
+    Returns (matches, seconds to compute (nan when read), source)."""
+    key = CACHE / f"twinm-{twin}-{a}-{b}-{'+'.join(_conf_id(c) for c in confs)}.parquet"
+    if key.is_file():
+        return pd.read_parquet(key), np.nan, "cache"
+    for root in matches_from:
+        pdir = root / twin / "pairs" / f"{a}__{b}"
+        info = pdir / f"matches_{mname}.json"
+        if info.is_file():
+            import json
+
+            rec = json.loads(info.read_text())
+            same = rec.get("presets") == presets and rec.get("n_frame_pairs") == 1 and all(
+                tuple(pt.get("resolutions")) == c.resolutions for pt, c in zip(rec.get("parts", []), confs))
+            if same:
+                m = pd.read_parquet(pdir / f"matches_{mname}.parquet")
+                CACHE.mkdir(parents=True, exist_ok=True)
+                m.to_parquet(key)
+                return m, float(rec.get("seconds", np.nan)), f"workflow {pdir}"
+    t0 = time.perf_counter()
+    m, _ = mt.match_pooled([img_a], [img_b], confs)
+    sec = time.perf_counter() - t0
+    CACHE.mkdir(parents=True, exist_ok=True)
+    m.to_parquet(key)
+    return m, sec, "computed"
+
+
+def bench_twins(twins_dirs: list[Path], sift_presets=("sift-mutual",), learned_presets=("aliked+lightglue",),
+                vconf: dict | None = None, use_true_calibration: bool = False,
+                matches_from: list[Path] | None = None) -> pd.DataFrame:
     """Paper Table 2 layout per twin: tentative, verified and correct (Sampson < 2 px with the
-    true cameras, after undistorting with the TRUE intrinsics) per matcher and estimator.
-    Verification runs on raw pixels (no calibration estimate) unless use_true_calibration."""
+    true cameras, after undistorting with the TRUE intrinsics) per matcher and estimator,
+    with the reliability status and the F-degeneracy flag. Verification runs on raw pixels
+    (no calibration estimate, as in the workflow unless both single views are ok) unless
+    use_true_calibration. Tentative matches are cached (see _twin_matches); verification is
+    always recomputed with the current code."""
     from webcam3d import io
     from webcam3d.camera import fundamental_from_cameras
 
-    sift_confs = sift_confs or mt.confs_from_dict({"presets": ["sift"], "resolutions": [None]})
-    learned_confs = learned_confs or mt.confs_from_dict({"presets": ["aliked+lightglue"]})
+    matchers = {"sift": list(sift_presets), "learned": list(learned_presets)}
     rows = []
     for twin in TWINS:
         found = [t / twin for t in twins_dirs if (t / twin / "manifest.json").is_file()]
@@ -242,11 +359,6 @@ def bench_twins(twins_dirs: list[Path], sift_confs=None, learned_confs=None, vco
             print(f"  twin {twin}: not (yet) generated under {twins_dirs}, skipped", file=sys.stderr)
             continue
         d = found[0]
-        done = CACHE / f"twin-{twin}-{_conf_id(sift_confs[0])}-{_conf_id(learned_confs[0])}-{use_true_calibration}.csv"
-        if done.is_file():
-            rows.extend(pd.read_csv(done).to_dict("records"))
-            continue
-        n_before = len(rows)
         gt = io.read_gt_cameras(d / "ground_truth")
         names = sorted(gt)
         for a, b in itertools.combinations(names, 2):
@@ -257,10 +369,11 @@ def bench_twins(twins_dirs: list[Path], sift_confs=None, learned_confs=None, vco
             F_true = fundamental_from_cameras(ca, cb)
             size_a, size_b = (img_a.shape[1], img_a.shape[0]), (img_b.shape[1], img_b.shape[0])
             row = {"twin": twin, "pair": f"{a}-{b}"}
-            for mname, confs in (("sift", sift_confs), ("learned", learned_confs)):
-                t0 = time.perf_counter()
-                m, _ = mt.match_pooled([img_a], [img_b], confs)
-                row[f"{mname} s"] = time.perf_counter() - t0
+            for mname, presets in matchers.items():
+                confs = mt.confs_from_dict({"presets": presets})
+                m, sec, src = _twin_matches(d, twin, a, b, mname, confs, presets, img_a, img_b,
+                                            list(matches_from or []))
+                row[f"{mname} s"] = sec
                 row[f"{mname} tent"] = len(m)
                 for est in ("ransac", "magsac"):
                     conf = vf.conf_from_dict(vconf, est)
@@ -273,10 +386,9 @@ def bench_twins(twins_dirs: list[Path], sift_confs=None, learned_confs=None, vco
                     row[f"{mname} {est} corr"] = corr
                     row[f"{mname} {est} prec"] = corr / len(ver) if len(ver) else np.nan
                     row[f"{mname} {est} status"] = rec["status"]
+                    row[f"{mname} {est} F"] = rec["f_status"]
+                print(f"  twin {twin} {a}-{b} {mname}: {len(m)} tentative ({src})", file=sys.stderr)
             rows.append(row)
-            print(f"  twin {twin} {a}-{b} done", file=sys.stderr)
-        CACHE.mkdir(parents=True, exist_ok=True)
-        pd.DataFrame(rows[n_before:]).to_csv(done, index=False)
     return pd.DataFrame(rows)
 
 
@@ -284,8 +396,14 @@ def twins_verdict(df: pd.DataFrame) -> list[str]:
     if df.empty:
         return ["no twins available"]
     out = []
-    pm = df["learned magsac prec"].fillna(0).ge(0.95) & df["sift magsac prec"].fillna(1).ge(0.95)
-    out.append(f"MAGSAC++ precision >= 95 % (both matchers): {int(pm.sum())} of {len(df)} twins")
+    for mname in ("sift", "learned"):
+        prec, st = df[f"{mname} magsac prec"], df[f"{mname} magsac status"]
+        has = prec.notna()
+        met = prec.ge(0.95)
+        passed_low = has & ~met & (st == "ok")
+        out.append(f"MAGSAC++ precision >= 95 % ({mname}): {int(met.sum())} of {int(has.sum())} twins with verified matches "
+                   f"(below: {' '.join(f'{t} {p * 100:.0f} % ({s})' for t, p, s in zip(df.twin[has & ~met], prec[has & ~met], st[has & ~met])) or 'none'}); "
+                   f"below 95 % but passed as ok: {' '.join(df.twin[passed_low]) or 'none'}")
     ls = (df["learned magsac corr"] >= df["sift magsac corr"]).sum()
     out.append(f"learned >= SIFT correct verified (MAGSAC++): {ls} of {len(df)} twins (target >= 7 of 9)")
     for mname in ("sift", "learned"):
@@ -365,10 +483,13 @@ def bench_timing(repeats: int = 1) -> pd.DataFrame:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", nargs="?", default="all", choices=["twins", "magsac", "wildtrack", "timing", "all"])
+    ap.add_argument("what", nargs="?", default="all", choices=["twins", "magsac", "wildtrack", "c7", "timing", "all"])
     ap.add_argument("--twins-dir", action="append", help="folder(s) with twins (first holding a twin wins); "
                     "default results/twins")
     ap.add_argument("--true-calib", action="store_true", help="verify twins on pixels undistorted with the true intrinsics")
+    ap.add_argument("--matches-from", action="append", help="results folder(s) of a workflow run whose tentative twin "
+                    "matches (same presets) are reused instead of recomputed, e.g. /work/main/results")
+    ap.add_argument("--sift-preset", action="append", help="SIFT presets pooled for the twins (default sift-mutual)")
     args = ap.parse_args()
     pd.set_option("display.width", 250, "display.max_rows", 500, "display.max_columns", 30, "display.max_colwidth", 70)
     if args.what in ("wildtrack", "all"):
@@ -376,12 +497,25 @@ def main() -> None:
         df.to_csv(CACHE / "wildtrack.csv", index=False)
         print("\n## WILDTRACK, 21 pairs, MAGSAC++ 1.5 px: correct = Sampson < 3 px (given calibration)")
         print(df.drop(columns=["reason"]).round(3).to_string(index=False))
+        print("truth: the given calibration")
         print(wildtrack_summary(df).to_string(index=False))
+        print("truth: the given calibration with C7's pose re-estimated (wildtrack_c7_check)")
+        print(wildtrack_summary(df, "correct_c7fix").to_string(index=False))
+        print("\n## is C7's given calibration wrong? (C7 re-posed from C1-C7 ground matches, tested on C4-C7)")
+        for k, v in wildtrack_c7_check().items():
+            if k != "C7 re-posed":
+                print(f"  {k}: {v}")
         print("\n## three-view consistency of the C7 pairs (chained through C1's keypoints)")
         print(wildtrack_triplet_check(mt.CONFS["aliked+lightglue"]))
+    if args.what == "c7":
+        for k, v in wildtrack_c7_check().items():
+            if k != "C7 re-posed":
+                print(f"  {k}: {v}")
     if args.what in ("twins", "all"):
         df = bench_twins([Path(t) for t in (args.twins_dir or [REPO / "results" / "twins"])],
-                         use_true_calibration=args.true_calib)
+                         sift_presets=tuple(args.sift_preset or ["sift-mutual"]),
+                         use_true_calibration=args.true_calib, matches_from=[Path(p) for p in args.matches_from or []])
+        df.to_csv(CACHE / "twins.csv", index=False)
         print("\n## twins: tentative / verified / correct (Sampson < 2 px, true cameras)")
         print(df.round(3).to_string(index=False))
         print("\n".join(twins_verdict(df)))
