@@ -20,20 +20,20 @@ Reliability (status "ok" / "unreliable" / "failed" with a reason, plus a confide
   `min_inlier_ratio` unless k >= `min_inliers_any_ratio` (wrong pairs of real images give
   10-20 % chance inliers; correct webcam pairs give far more, or very many);
 - stability: re-estimation on `n_bootstrap` random subsets (`bootstrap_fraction` of the
-  tentatives) finds the same inlier set (mean Jaccard index >= `min_stability`) and the same
-  geometry: the full inlier set lies within `max_bootstrap_sampson_px` (median over the
-  subsets of the inliers' median Sampson distance to the subset's F) and the epipoles move
-  by at most `max_bootstrap_epipole_deg` (median angle between the epipole directions, seen
-  through a nominal camera with focal = image diagonal).
+  tentatives) finds the same inlier set (mean Jaccard index >= `min_stability`) and a
+  geometry that holds it: the full inlier set lies within `max_bootstrap_sampson_px` (median
+  over the subsets of the inliers' median Sampson distance to the subset's F).
 
-Degenerate geometry (separate from the status, never discards the matches): when one
-homography explains at least `max_homography_fraction` of the F inliers (planar scene,
-distant scene, pure rotation, identical views), F is not determined by the matches; the
-record then carries `f_status` "degenerate" with `f_reason` (else "ok"), the homography
-`H` (x_b ~ H x_a, same pixels as F) and `homography_fraction`; `zero_parallax` is true when
-H is the identity within the threshold (identical views). The matches stay verified (a
-planar or distant pair calibrates from H with two divisions); a consumer of F reads
-`f_status` before trusting F.
+Degenerate geometry (separate from the status, never discards the matches): `f_status`
+says whether F itself is determined, with `f_reason`: "degenerate" when one homography
+explains at least `max_homography_fraction` of the F inliers (planar scene, distant scene,
+pure rotation, identical views), "unstable" when the epipoles move by more than
+`max_bootstrap_epipole_deg` under resampling (median angle between the epipole directions
+through a nominal camera with focal = image diagonal), "none" without an F, else "ok". The
+record also carries the homography `H` (x_b ~ H x_a, same pixels as F),
+`homography_fraction` and `zero_parallax` (H is the identity within the threshold:
+identical views). The matches stay verified (a planar or distant pair calibrates from H
+with two divisions); a consumer of F reads `f_status` before trusting F.
 
 "failed" means no geometry could be estimated (too few tentatives, estimator returned
 nothing); the result is then valid and empty.
@@ -114,8 +114,9 @@ class Verification:
     @property
     def f_status(self) -> str:
         """"ok" when F is determined by the inliers, "degenerate" when one homography explains
-        them (planar/distant scene, pure rotation, identical views) or no F was found."""
-        return (self.checks.get("degeneracy") or {}).get("f_status", "degenerate")
+        them (planar/distant scene, pure rotation, identical views), "unstable" when its
+        epipoles move under resampling, "none" when no F was found."""
+        return (self.checks.get("degeneracy") or {}).get("f_status", "none")
 
     @property
     def n_inliers(self) -> int:
@@ -258,7 +259,7 @@ def degeneracy(xa: Array, xb: Array, inliers: Array, conf: VerifyConf) -> dict:
     r = conf.reliability
     k = int(inliers.sum())
     if k < 8:
-        return {"f_status": "degenerate", "f_reason": f"only {k} inliers: F undetermined", "H": None,
+        return {"f_status": "none", "f_reason": f"only {k} inliers: F undetermined", "H": None,
                 "homography_fraction": None, "zero_parallax": False}
     ya, yb = xa[inliers], xb[inliers]
     H, hm = homography_support(ya, yb, 2.0 * conf.threshold_px, conf.seed)
@@ -311,10 +312,12 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
         problems.append(f"F unstable under resampling (inliers' median Sampson {bs:.1f} px to resampled F > "
                         f"{r.max_bootstrap_sampson_px} px)")
     deg = degeneracy(xa, xb, inliers, conf)
-    checks |= {key: deg[key] for key in ("f_status", "homography_fraction", "zero_parallax")}
     if k >= 8 and deg["f_status"] == "ok" and (be is None or not be <= r.max_bootstrap_epipole_deg):
-        # (a degenerate F has no determined epipoles: reported by f_status, not a match problem)
-        problems.append(f"epipoles unstable under resampling (moved {be:.1f} deg > {r.max_bootstrap_epipole_deg} deg)")
+        # F poorly determined (narrow view, nearly planar or distant scene): a flag on F, not on
+        # the matches (correct matches of such pairs keep 99-100 % precision on the twins)
+        deg |= {"f_status": "unstable", "f_reason": f"epipoles move {be:.0f} deg under resampling "
+                f"(> {r.max_bootstrap_epipole_deg:.0f} deg): F poorly determined"}
+    checks |= {key: deg[key] for key in ("f_status", "homography_fraction", "zero_parallax")}
     # confidence: product of soft scores of each check, each 1 when comfortably passed
     c_count = 1.0 / (1.0 + 10.0 ** ((nfa - r.max_log10_nfa) / 4.0)) if np.isfinite(nfa) else 0.0
     c_cov = (min(1.0, min(hull_a, hull_b) / max(2 * r.min_hull_fraction, 1e-12))
@@ -370,7 +373,7 @@ def verify_matches(m: pd.DataFrame, size_a: tuple[int, int], size_b: tuple[int, 
     v = verify_points(xa_u, xb_u, size_a, size_b, conf)
     out = m.loc[v.inliers].reset_index(drop=True) if len(m) else empty_matches()
     out["sampson_px"] = sampson_distance(v.F, xa_u[v.inliers], xb_u[v.inliers]) if v.F is not None else np.zeros(len(out))
-    deg = v.checks.get("degeneracy") or {"f_status": "degenerate", "f_reason": "no F estimated", "H": None,
+    deg = v.checks.get("degeneracy") or {"f_status": "none", "f_reason": "no F estimated", "H": None,
                                          "homography_fraction": None, "zero_parallax": False}
     record = {
         "estimator": conf.estimator,
