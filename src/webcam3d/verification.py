@@ -29,7 +29,8 @@ says whether F itself is determined, with `f_reason`: "degenerate" when one homo
 explains at least `max_homography_fraction` of the F inliers (planar scene, distant scene,
 pure rotation, identical views), "unstable" when the epipoles move by more than
 `max_bootstrap_epipole_deg` under resampling (median angle between the epipole directions
-through a nominal camera with focal = image diagonal), "none" without an F, else "ok". The
+through a nominal camera with focal = image diagonal; with fewer than
+`min_inliers_unstable_f` inliers the pair is also unreliable), "none" without an F, else "ok". The
 record also carries the homography `H` (x_b ~ H x_a, same pixels as F),
 `homography_fraction` and `zero_parallax` (H is the identity within the threshold:
 identical views). The matches stay verified (a planar or distant pair calibrates from H
@@ -74,7 +75,8 @@ class ReliabilityConf:
     bootstrap_fraction: float = 0.7
     min_stability: float = 0.6  # mean Jaccard of bootstrap inlier sets with the full one
     max_bootstrap_sampson_px: float = 2.0  # inliers' median Sampson to bootstrap F (median over F's)
-    max_bootstrap_epipole_deg: float = 25.0  # epipole direction change under resampling (median)
+    max_bootstrap_epipole_deg: float = 25.0  # epipole direction change under resampling (median) ...
+    min_inliers_unstable_f: int = 100  # ... flags F "unstable"; with fewer inliers: unreliable
     max_homography_fraction: float = 0.9  # F inliers on one homography: F flagged degenerate
 
 
@@ -317,6 +319,9 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
         # the matches (correct matches of such pairs keep 99-100 % precision on the twins)
         deg |= {"f_status": "unstable", "f_reason": f"epipoles move {be:.0f} deg under resampling "
                 f"(> {r.max_bootstrap_epipole_deg:.0f} deg): F poorly determined"}
+        if k < r.min_inliers_unstable_f:  # few inliers and no stable geometry: not supported
+            problems.append(f"epipoles unstable under resampling ({be:.0f} deg) with only {k} inliers "
+                            f"(< {r.min_inliers_unstable_f})")
     checks |= {key: deg[key] for key in ("f_status", "homography_fraction", "zero_parallax")}
     # confidence: product of soft scores of each check, each 1 when comfortably passed
     c_count = 1.0 / (1.0 + 10.0 ** ((nfa - r.max_log10_nfa) / 4.0)) if np.isfinite(nfa) else 0.0
