@@ -452,10 +452,11 @@ def main(conf: dict, estimator: str, matches: str | Path, image_a: str | Path, i
     vconf = conf_from_dict(conf, estimator)
     out, rec = verify_matches(m, size_a, size_b, vconf, intr_a, intr_b)
     rec |= {"matches": str(matches), "calibration": [str(calib_a), str(calib_b)] if intr_a else None}
-    log.info("%s %s: %s (%s), %d of %d verified, confidence %.2f, %.1f s", matches, estimator, rec["status"],
-             rec["reason"], rec["n_inliers"], rec["n_tentative"], rec["confidence"], rec["seconds"])
+    log.info("%s %s: %s (%s), %d of %d verified, confidence %.2f, F %s, %.1f s", matches, estimator, rec["status"],
+             rec["reason"], rec["n_inliers"], rec["n_tentative"], rec["confidence"], rec["f_status"], rec["seconds"])
     if figure_output:
         title = f"{estimator}: {rec['n_inliers']}/{rec['n_tentative']} {rec['status']} conf {rec['confidence']:.2f}"
+        title += f", F {rec['f_status']}" if rec["f_status"] != "ok" else ""
         io.write_image(draw_matches(img_a, img_b, out, max_lines=int((conf or {}).get("draw_max", 300)),
                                     title=title), figure_output)
     io.write_json(rec, record_output)
@@ -464,7 +465,9 @@ def main(conf: dict, estimator: str, matches: str | Path, image_a: str | Path, i
 
 def summary_table(records: list[str | Path]) -> pd.DataFrame:
     """MATCHING_SUMMARY rows from verified_{matcher}_{estimator}.json records (the pair is the
-    record's folder name, matcher and estimator come from the file name)."""
+    record's folder name, matcher and estimator come from the file name), plus the extra
+    column f_status (F determined "ok" / "degenerate" / "unstable" / "none"; "" for records
+    written before it existed)."""
     from webcam3d import io
 
     rows = []
@@ -473,6 +476,7 @@ def summary_table(records: list[str | Path]) -> pd.DataFrame:
         _, matcher, estimator = p.stem.split("_", 2)
         rows.append({"pair": p.parent.name, "matcher": matcher, "estimator": estimator,
                      "tentative": int(rec["n_tentative"]), "verified": int(rec["n_inliers"]),
-                     "status": rec["status"], "confidence": float(rec["confidence"]), "reason": rec["reason"]})
-    cols = ["pair", "matcher", "estimator", "tentative", "verified", "status", "confidence", "reason"]
+                     "status": rec["status"], "confidence": float(rec["confidence"]), "reason": rec["reason"],
+                     "f_status": rec.get("f_status", "")})
+    cols = ["pair", "matcher", "estimator", "tentative", "verified", "status", "confidence", "reason", "f_status"]
     return pd.DataFrame(rows, columns=cols).astype({"tentative": "int64", "verified": "int64", "confidence": float})

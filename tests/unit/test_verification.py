@@ -196,3 +196,5 @@ def test_main_writes_valid_outputs_and_uses_calibration(tmp_path):
     table = summary_table(sorted(pair.glob("verified_*.json")))
     schemas.MATCHING_SUMMARY.validate(table)
     assert set(table["estimator"]) == {"ransac", "magsac"} and set(table["pair"]) == {"a__b"}
+    assert set(table["f_status"]) <= {"ok", "degenerate", "unstable", "none"}
+    assert {"f_status", "f_reason", "H", "homography_fraction", "zero_parallax"} <= set(rec)
