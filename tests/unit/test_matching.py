@@ -155,3 +155,16 @@ def test_main_and_confs_from_dict(tmp_path):
     m = io.read_table(out, MATCHES)
     info = io.read_json(tmp_path / "m.json")
     assert info["n_matches"] == len(m) > 50 and info["n_frame_pairs"] == 2 and info["size_a"] == [320, 240]
+
+
+def test_sift_mutual_preset_is_one_to_one_and_precise():
+    """The workflow's SIFT default (RootSIFT, ratio 0.8, mutual nearest neighbours): every
+    keypoint of either image is used at most once, and the matches are at least as precise
+    as the plain baseline's."""
+    a, b = _pair()
+    m, _ = mt.match_images(a, b, mt.CONFS["sift-mutual"])
+    base, _ = mt.match_images(a, b, mt.CONFS["sift"])
+    assert mt.CONFS["sift-mutual"].sift.mutual and len(m) > 50
+    for cols in (["xa", "ya"], ["xb", "yb"]):
+        assert not m.duplicated(subset=cols).any()
+    assert np.mean(_h_error(m) < 1.5) >= np.mean(_h_error(base) < 1.5) - 0.01
