@@ -145,3 +145,14 @@ def test_epipole_helpers():
     assert epipole_angle_deg(ea, -ea, (W, H)) < 1e-6  # sign-invariant
     assert epipole_angle_deg(np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), (W, H)) == np.float64(90.0) or \
         abs(epipole_angle_deg(np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), (W, H)) - 90.0) < 1e-9
+
+
+def test_unstable_epipoles_flag_f_and_only_few_inliers_make_the_pair_unreliable():
+    xa, xb, _ = _general(seed=8, noise=1.0)
+    strict = dict(max_bootstrap_epipole_deg=1e-9)
+    v = verify_points(xa, xb, (W, H), (W, H), VerifyConf(reliability=ReliabilityConf(**strict)))
+    assert v.f_status == "unstable" and v.status == "ok", v.reason  # many inliers: matches kept as reliable
+    assert "F poorly determined" in v.reason
+    w = verify_points(xa, xb, (W, H), (W, H),
+                      VerifyConf(reliability=ReliabilityConf(**strict, min_inliers_unstable_f=10_000)))
+    assert w.status == "unreliable" and "epipoles unstable" in w.reason
