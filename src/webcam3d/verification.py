@@ -405,6 +405,17 @@ def verify_matches(m: pd.DataFrame, size_a: tuple[int, int], size_b: tuple[int, 
     return out, record
 
 
+def usable_F(rec: dict | None, allow: tuple[str, ...] = ("ok",)) -> Array | None:
+    """F [3 x 3] of a verified_{matcher}_{estimator}.json record when its matches are reliable
+    (status "ok") and F itself is determined (f_status in `allow`; records written before
+    f_status existed count as "ok"), else None. Its pixels are rec["frame"]."""
+    if not rec or rec.get("status") != "ok" or rec.get("F") is None:
+        return None
+    if rec.get("f_status", "ok") not in allow:
+        return None
+    return np.asarray(rec["F"], float).reshape(3, 3)
+
+
 # ---------------------------------------------------------------- workflow entry
 def conf_from_dict(d: dict | None, estimator: str) -> VerifyConf:
     """`verification` config section (+ estimator wildcard) -> VerifyConf. Keys other than

@@ -13,6 +13,7 @@ from webcam3d.verification import (
     degeneracy,
     epipole_angle_deg,
     epipoles,
+    usable_F,
     verify_matches,
     verify_points,
 )
@@ -156,3 +157,13 @@ def test_unstable_epipoles_flag_f_and_only_few_inliers_make_the_pair_unreliable(
     w = verify_points(xa, xb, (W, H), (W, H),
                       VerifyConf(reliability=ReliabilityConf(**strict, min_inliers_unstable_f=10_000)))
     assert w.status == "unreliable" and "epipoles unstable" in w.reason
+
+
+def test_usable_f_reads_status_and_f_status():
+    F = np.eye(3).tolist()
+    assert usable_F({"status": "ok", "F": F}) is not None  # record from before f_status
+    assert usable_F({"status": "ok", "F": F, "f_status": "ok"}).shape == (3, 3)
+    assert usable_F({"status": "ok", "F": F, "f_status": "degenerate"}) is None
+    assert usable_F({"status": "ok", "F": F, "f_status": "unstable"}, allow=("ok", "unstable")) is not None
+    assert usable_F({"status": "unreliable", "F": F, "f_status": "ok"}) is None
+    assert usable_F(None) is None and usable_F({"status": "ok", "F": None}) is None
