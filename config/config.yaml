@@ -44,7 +44,7 @@ verification:                # per pair F + reliability (webcam3d.verification)
     min_stability: 0.6       # mean Jaccard of bootstrap inlier sets
     max_bootstrap_sampson_px: 2.0   # inliers' median Sampson distance to resampled F's
     max_bootstrap_epipole_deg: 25.0 # epipoles moving more under resampling -> f_status unstable (a flag) ...
-    min_inliers_unstable_f: 30      # ... and, with fewer inliers than this, status unreliable
+    min_inliers_unstable_f: 50      # ... and, with fewer inliers than this, status unreliable
     max_homography_fraction: 0.9    # F inliers on one homography -> f_status degenerate (a flag)
 
 calibration:                 # self-calibration (rules/calibration.smk, webcam3d.calib)

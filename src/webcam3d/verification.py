@@ -76,7 +76,7 @@ class ReliabilityConf:
     min_stability: float = 0.6  # mean Jaccard of bootstrap inlier sets with the full one
     max_bootstrap_sampson_px: float = 2.0  # inliers' median Sampson to bootstrap F (median over F's)
     max_bootstrap_epipole_deg: float = 25.0  # epipole direction change under resampling (median) ...
-    min_inliers_unstable_f: int = 30  # ... flags F "unstable"; with fewer inliers: unreliable (chance fit)
+    min_inliers_unstable_f: int = 50  # ... flags F "unstable"; with fewer inliers: unreliable
     max_homography_fraction: float = 0.9  # F inliers on one homography: F flagged degenerate
 
 

@@ -226,7 +226,7 @@ properties:
           min_stability: {type: number, minimum: 0, maximum: 1, default: 0.6}
           max_bootstrap_sampson_px: {type: number, exclusiveMinimum: 0, default: 2.0}
           max_bootstrap_epipole_deg: {type: number, exclusiveMinimum: 0, maximum: 90, default: 25.0}
-          min_inliers_unstable_f: {type: integer, minimum: 0, default: 30}
+          min_inliers_unstable_f: {type: integer, minimum: 0, default: 50}
           max_homography_fraction: {type: number, minimum: 0, maximum: 1, default: 0.9}
   calibration:
     type: object
