@@ -442,15 +442,17 @@ def bench_magsac(thresholds=(1.5, 3.0)) -> pd.DataFrame:
                "reference F": epipolar_line_distance(F_ref, va, vb).mean()}
         for th in thresholds:
             for est in ("ransac", "magsac"):
-                errs, inl, stat = [], [], []
+                errs, inl, stat, fst = [], [], [], []
                 for seed in range(5):  # mean over seeds: both estimators are randomised
                     v = vf.verify_points(tent[:, :2], tent[:, 3:5], sa, sb, vf.VerifyConf(estimator=est, threshold_px=th, seed=seed))
                     errs.append(epipolar_line_distance(v.F, va, vb).mean() if v.F is not None else np.nan)
                     inl.append(v.n_inliers)
                     stat.append(v.status)
+                    fst.append(v.f_status)
                 row[f"{est}@{th} err"] = float(np.nanmean(errs))
                 row[f"{est}@{th} inl"] = float(np.mean(inl))
                 row[f"{est}@{th} ok"] = f"{stat.count('ok')}/5"
+                row[f"{est}@{th} F ok"] = f"{fst.count('ok')}/5"  # f_status: F determined
         rows.append(row)
     df = pd.DataFrame(rows)
     mean = {"pair": "mean"} | {c: df[c].mean() for c in df.columns if c != "pair" and df[c].dtype.kind == "f"}
