@@ -468,7 +468,7 @@ def bench_timing(repeats: int = 1) -> pd.DataFrame:
     a, b = (cv2.resize(cv2.imread(str(root / f"{c}.jpg")), (1280, 720), interpolation=cv2.INTER_AREA) for c in ("C1", "C4"))
     cv2.setNumThreads(2)
     rows = []
-    for name in ["sift", "aliked+lightglue", "aliked+lightglue-1024"]:
+    for name in ["sift", "sift-mutual", "aliked+lightglue", "aliked+lightglue-1024"]:
         conf = mt.match_conf(name, threads=2)
         mt.match_images(a[:64, :64], b[:64, :64], conf) if conf.method == "learned" else None  # load models
         ts, cpu, n = [], [], 0
