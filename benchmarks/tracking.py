@@ -87,6 +87,7 @@ def bench_twin(tdir: Path, cfg: dict, overrides: dict) -> list[dict]:
         m_point = evaluate(tracks, vis[vis.camera == cam], fps, EvalConf(reference="point"))
         row = {"twin": tdir.name, "camera": cam, "status": info["status"]} | m
         row["median_error_point_px"] = m_point["median_error_px"]
+        row["idsw_fragment_swap_dup"] = f"{m['id_switches_fragment']}/{m['id_switches_swap']}/{m['id_switches_duplicate']}"
         row |= {k: info.get(k, float("nan")) for k in ("fps", "decode_fps", "fps_ratio", "cpu_ratio", "frames_processed")}
         row["width"], row["height"] = cams[cam]["width"], cams[cam]["height"]
         row["reason"] = info.get("reason", "")
@@ -121,7 +122,7 @@ def bench_vtest(conf: dict, out: Path) -> dict:
 
 
 COLS = ["twin", "camera", "width", "height", "n_gt_evaluated", "recall", "precision", "track_precision",
-        "median_error_px", "median_error_point_px", "id_switches_per_gt", "fps", "decode_fps", "fps_ratio", "cpu_ratio", "pass"]
+        "median_error_px", "median_error_point_px", "id_switches_per_gt", "idsw_fragment_swap_dup", "fps", "decode_fps", "fps_ratio", "cpu_ratio", "pass"]
 
 
 def markdown(df: pd.DataFrame) -> str:

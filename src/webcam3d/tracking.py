@@ -55,7 +55,9 @@ class TrackerConf:
     """Tracker options. Pixel quantities are full-resolution pixels; times in seconds."""
 
     method: str = "mog2"
-    """Detector/tracker: "mog2" or "knn" (background subtraction + Kalman/Hungarian) or "csrt"."""
+    """Detector/tracker: "mog2", "knn" or "gauss" (background subtraction: OpenCV MOG2 or KNN,
+    or GaussBackground, a single running Gaussian per pixel at a tenth of MOG2's cost; then
+    Kalman/Hungarian association) or "csrt"."""
     scale: float = 0.25
     """Background subtraction runs on frames resized by this factor (speed; centres are
     refined at full resolution when `refine` is set)."""
@@ -70,6 +72,8 @@ class TrackerConf:
     """MOG2 squared Mahalanobis threshold (KNN: `dist2_threshold` below)."""
     dist2_threshold: float = 400.0
     """KNN squared distance threshold."""
+    gauss_fg_rate: float = 0.1
+    """gauss: learning rate of foreground pixels' mean as a fraction of the background rate."""
     n_mixtures: int = 3
     """MOG2 Gaussians per pixel."""
     detect_shadows: bool = False
@@ -104,9 +108,9 @@ class TrackerConf:
     """Full-res refinement threshold in robust noise sigmas of the background difference."""
     refine_min_diff: float = 10.0
     """Lower bound of the refinement threshold, grey levels."""
-    bg_update_every: int = 10
+    bg_update_every: int = 25
     """Update the full-res background every this many frames (masked running average)."""
-    bg_alpha: float = 0.05
+    bg_alpha: float = 0.12
     """Running-average rate of the full-res background update."""
     gate_px: float = 20.0
     """Largest distance between a track's prediction and a detection it may take."""
@@ -156,15 +160,21 @@ class TrackerConf:
     BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."""
     reader_thread: bool = False
     """Decode in a second thread while the first one tracks (overlaps decode and work)."""
+    decode_threads: int = 1
+    """FFmpeg decoding threads of the tracker's own capture (0 = FFmpeg's default, one per
+    core): the rule runs on one core, where frame threading costs CPU without gaining time."""
     min_frames: int = 10
     """Videos with fewer frames are refused (status failed)."""
+    cv_threads: int = 1
+    """OpenCV worker threads while tracking (0 = OpenCV's default). The rule runs on one
+    core, and on these small images extra threads cost more CPU in hand-offs than they save."""
     decode_probe_frames: int = 300
     """Frames decoded without processing, in chunks of 25 interleaved with the tracking, to
     measure the decode-only frame rate under the same load (0 = off)."""
 
     def __post_init__(self) -> None:
-        if self.method not in ("mog2", "knn", "csrt"):
-            raise ValueError(f"tracking method must be mog2, knn or csrt, not {self.method!r}")
+        if self.method not in ("mog2", "knn", "gauss", "csrt"):
+            raise ValueError(f"tracking method must be mog2, knn, gauss or csrt, not {self.method!r}")
         if self.centre not in ("box", "moments"):
             raise ValueError(f"tracking centre must be box or moments, not {self.centre!r}")
         if self.downscale not in ("area", "linear", "nearest"):
@@ -176,6 +186,7 @@ class TrackerConf:
 CONFS: dict[str, dict[str, Any]] = {
     "mog2": {"method": "mog2"},
     "knn": {"method": "knn"},
+    "gauss": {"method": "gauss"},
     "csrt": {"method": "csrt", "min_area": 200.0, "min_motion_px": 5.0, "close_px": 3},
 }
 """Named presets: overrides of the TrackerConf defaults."""
@@ -208,6 +219,44 @@ def empty_tracks() -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------- detection
+class GaussBackground:
+    """Per-pixel running Gaussian background (Wren et al. 1997, "Pfinder"): a mean and a
+    variance per pixel, a pixel is foreground when its squared difference to the mean exceeds
+    var_threshold variances. Background pixels update mean and variance at the learning
+    rate, foreground pixels only the mean, at fg_rate x that rate (a passing object barely
+    leaves a trace; one that stays is absorbed slowly). Variances are kept in
+    [var_min, var_max] as in OpenCV's MOG2, whose apply(image, learningRate) -> mask (uint8,
+    255 = foreground) it mimics, at a tenth of its cost (a handful of whole-image OpenCV
+    operations on one channel). A single mode: flickering backgrounds (waves, leaves) are
+    better served by MOG2."""
+
+    def __init__(self, var_threshold: float = 16.0, *, var_init: float = 15.0, var_min: float = 4.0,
+                 var_max: float = 75.0, fg_rate: float = 0.1):
+        self.t = float(var_threshold)
+        self.var_init, self.var_min, self.var_max = var_init, var_min, var_max
+        self.fg_rate = fg_rate
+        self.mu: np.ndarray | None = None
+        self.tv: np.ndarray | None = None  # var_threshold x variance
+
+    def apply(self, image: np.ndarray, learningRate: float = -1) -> np.ndarray:  # noqa: N803 (OpenCV's name)
+        f = image.astype(np.float32)
+        if self.mu is None:
+            self.mu, self.tv = f, np.full_like(f, self.t * self.var_init)
+            return np.zeros(image.shape[:2], np.uint8)
+        d = cv2.absdiff(f, self.mu)
+        fg = cv2.compare(cv2.multiply(d, d), self.tv, cv2.CMP_GT)  # d^2 > var_threshold x var
+        rate = learningRate if learningRate >= 0 else 0.005
+        if rate > 0:
+            bg = cv2.bitwise_not(fg)
+            cv2.accumulateWeighted(f, self.mu, rate, mask=bg)
+            cv2.accumulateWeighted(cv2.multiply(d, d, scale=self.t), self.tv, rate, mask=bg)
+            if self.fg_rate > 0:
+                cv2.accumulateWeighted(f, self.mu, rate * self.fg_rate, mask=fg)
+            cv2.max(self.tv, self.t * self.var_min, dst=self.tv)
+            cv2.min(self.tv, self.t * self.var_max, dst=self.tv)
+        return fg
+
+
 def _kernel(r: int) -> np.ndarray | None:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)) if r > 0 else None
 
@@ -222,7 +271,9 @@ class Detector:
         self.small = (max(8, round(width * conf.scale)), max(8, round(height * conf.scale)))
         self.sx = width / self.small[0]
         self.sy = height / self.small[1]
-        if conf.method == "knn":
+        if conf.method == "gauss":
+            self.bs = GaussBackground(conf.var_threshold, fg_rate=conf.gauss_fg_rate)
+        elif conf.method == "knn":
             self.bs = cv2.createBackgroundSubtractorKNN(conf.history, conf.dist2_threshold, conf.detect_shadows)
         else:
             self.bs = cv2.createBackgroundSubtractorMOG2(conf.history, conf.var_threshold, conf.detect_shadows)
@@ -309,6 +360,8 @@ class Detector:
         self.bg8 = np.clip(self.bg + 0.5, 0, 255).astype(np.uint8)
 
     def detect(self, gray: np.ndarray, learn: bool = True) -> np.ndarray:
+        """Blobs of one frame (full-range grey or decoder luma, full resolution):
+        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey."""
         c = self.conf
         self.n += 1
         if self.bg is None:
@@ -327,21 +380,9 @@ class Detector:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_vclose)
         if self.k_hclose is not None:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_hclose)
-        n, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        area = stats[1:, cv2.CC_STAT_AREA] * (self.sx * self.sy)
-        idx = np.nonzero((area >= c.min_area) & (area <= self.max_area))[0] + 1
-        st, ce = stats[idx], cents[idx]
-        dets = np.full((len(idx), 5), np.nan)  # x, y, w, h, mean grey of the foreground
-        dets[:, 0] = (ce[:, 0] + 0.5) * self.sx
-        dets[:, 1] = (ce[:, 1] + 0.5) * self.sy
-        dets[:, 2] = st[:, 2] * self.sx
-        dets[:, 3] = st[:, 3] * self.sy
-        if len(idx):  # appearance: mean full-range grey over each blob's low-res pixels
-            fg = np.flatnonzero(labels)  # foreground only: a few % of the pixels
-            lab = labels.ravel()[fg]
-            dets[:, 4] = (np.bincount(lab, weights=small.ravel()[fg], minlength=n) / np.maximum(stats[:, 4], 1))[idx]
-        if c.refine and len(idx):
-            self._refine(gray, labels, idx, st, dets)
+        dets, labels, keep = self._blobs(mask, small)
+        if c.refine and len(dets):
+            self._refine(gray, labels, keep, dets)
         if learn and c.bg_update_every > 0 and self.n % c.bg_update_every == 0:
             fg = cv2.resize(cv2.dilate(mask, _kernel(2)), (self.width, self.height), interpolation=cv2.INTER_NEAREST)
             cv2.accumulateWeighted(gray, self.bg, c.bg_alpha, mask=cv2.bitwise_not(fg))
@@ -350,46 +391,99 @@ class Detector:
                 self._update_noise(gray)
         return dets
 
-    def _refine(self, gray: np.ndarray, labels: np.ndarray, idx: np.ndarray, st: np.ndarray, dets: np.ndarray) -> None:
-        """Replace the low-res centres (and boxes with centre="box") in `dets` by those of the full-res foreground
-        (difference to the full-res background above threshold) inside each blob's box grown
-        by one low-res pixel; where two such boxes overlap, only the blob's own (dilated)
-        low-res pixels count. Blobs with too little full-res foreground keep their values."""
+    def _blobs(self, mask: np.ndarray, small: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Connected components of the low-res mask, with their statistics computed from the
+        foreground pixels only (a few % of the image; cheaper than OpenCV's full-image stats
+        pass). Returns dets [N x 5] (x, y, w, h full-res, mean low-res grey), the label image
+        and keep [n_labels] (label -> row of dets, -1 = dropped by area)."""
+        n, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+        if n <= 1:
+            return np.zeros((0, 5)), labels, np.full(max(n, 1), -1)
+        pts = cv2.findNonZero(mask).reshape(-1, 2)
+        px, py = pts[:, 0], pts[:, 1]
+        lab = labels[py, px]
+        order = np.argsort(lab, kind="stable")
+        lab, px, py = lab[order], px[order], py[order]
+        starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
+        cnt = np.diff(np.r_[starts, len(lab)])
+        x0, x1 = np.minimum.reduceat(px, starts), np.maximum.reduceat(px, starts)
+        y0, y1 = np.minimum.reduceat(py, starts), np.maximum.reduceat(py, starts)
+        sxm = np.add.reduceat(px.astype(np.float64), starts) / cnt
+        sym = np.add.reduceat(py.astype(np.float64), starts) / cnt
+        grey = np.add.reduceat(small[py, px].astype(np.float64), starts) / cnt
+        area = cnt * (self.sx * self.sy)
+        ok = (area >= self.conf.min_area) & (area <= self.max_area)
+        keep = np.full(n, -1)
+        keep[lab[starts][ok]] = np.arange(int(ok.sum()))
+        dets = np.column_stack([
+            (sxm[ok] + 0.5) * self.sx, (sym[ok] + 0.5) * self.sy,
+            (x1 - x0 + 1)[ok] * self.sx, (y1 - y0 + 1)[ok] * self.sy, grey[ok],
+        ])
+        self._lbox = np.column_stack([x0[ok], y0[ok], x1[ok] + 1, y1[ok] + 1])  # low-res, exclusive
+        return dets, labels, keep
+
+    def _bands(self) -> list[tuple[int, int, int, int]]:
+        """Full-res regions (x0, y0, x1, y1) that hold every blob's box grown by one low-res
+        pixel: the boxes' row ranges merged into bands, each band as wide as its boxes."""
+        b = self._lbox
+        lo = np.maximum(np.floor((b[:, 1] - 1) * self.sy), 0).astype(int)
+        hi = np.minimum(np.ceil((b[:, 3] + 1) * self.sy), self.height).astype(int)
+        xl = np.maximum(np.floor((b[:, 0] - 1) * self.sx), 0).astype(int)
+        xh = np.minimum(np.ceil((b[:, 2] + 1) * self.sx), self.width).astype(int)
+        order = np.argsort(lo, kind="stable")
+        out: list[list[int]] = []
+        for k in order.tolist():
+            if out and lo[k] <= out[-1][3]:
+                r = out[-1]
+                r[0], r[2], r[3] = min(r[0], xl[k]), max(r[2], xh[k]), max(r[3], hi[k])
+            else:
+                out.append([int(xl[k]), int(lo[k]), int(xh[k]), int(hi[k])])
+        return [tuple(r) for r in out]
+
+    def _refine(self, gray: np.ndarray, labels: np.ndarray, keep: np.ndarray, dets: np.ndarray) -> None:
+        """Replace the low-res centres (and boxes with centre="box") in `dets` by those of the
+        full-res foreground (difference to the full-res background above threshold) lying
+        within one low-res pixel of the blob's own low-res pixels (where two blobs are that
+        close, the higher label takes the pixel). Blobs with too little full-res foreground
+        keep their values. Vectorised over all blobs (one pass over the foreground pixels)."""
+        lab = labels.astype(np.float32)
+        lab = np.where(labels > 0, lab, cv2.dilate(lab, self._k3))  # grow each blob by one pixel
+        parts = []
+        for x0, y0, x1, y1 in self._bands():
+            d = cv2.absdiff(gray[y0:y1, x0:x1], self.bg8[y0:y1, x0:x1])
+            p = cv2.findNonZero(cv2.threshold(d, self.thr, 255, cv2.THRESH_BINARY)[1])
+            if p is not None:
+                parts.append(p.reshape(-1, 2) + np.array([x0, y0], np.int32))
+        if not parts:
+            return
+        pts = np.concatenate(parts) if len(parts) > 1 else parts[0]
         lh, lw = labels.shape
-        lb = np.stack(
-            [np.maximum(st[:, 0] - 1, 0), np.maximum(st[:, 1] - 1, 0),
-             np.minimum(st[:, 0] + st[:, 2] + 1, lw), np.minimum(st[:, 1] + st[:, 3] + 1, lh)], axis=1
-        )
-        fb = np.round(lb * np.array([self.sx, self.sy, self.sx, self.sy])).astype(int)
-        fb[:, 2] = np.minimum(fb[:, 2], self.width)
-        fb[:, 3] = np.minimum(fb[:, 3], self.height)
-        over = (
-            (lb[:, None, 0] < lb[None, :, 2]) & (lb[None, :, 0] < lb[:, None, 2])
-            & (lb[:, None, 1] < lb[None, :, 3]) & (lb[None, :, 1] < lb[:, None, 3])
-        )
-        np.fill_diagonal(over, False)
-        shared = over.any(axis=1)
-        min_m00 = 0.25 * self.conf.min_area
-        # many blobs: one full-frame difference is cheaper than one per blob
-        full = cv2.threshold(cv2.absdiff(gray, self.bg8), self.thr, 1, cv2.THRESH_BINARY)[1] if len(idx) > 16 else None
-        for k in range(len(idx)):
-            x0, y0, x1, y1 = fb[k]
-            if full is not None:
-                roi = full[y0:y1, x0:x1]
-            else:
-                roi = cv2.threshold(cv2.absdiff(gray[y0:y1, x0:x1], self.bg8[y0:y1, x0:x1]), self.thr, 1, cv2.THRESH_BINARY)[1]
-            if shared[k]:
-                lx0, ly0, lx1, ly1 = lb[k]
-                blob = cv2.dilate((labels[ly0:ly1, lx0:lx1] == idx[k]).view(np.uint8), self._k3)
-                roi = cv2.bitwise_and(roi, cv2.resize(blob, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST))
-            mom = cv2.moments(roi, binaryImage=True)
-            if mom["m00"] < min_m00:
-                continue
-            if self.box_centre:
-                bx, by, bw, bh = cv2.boundingRect(roi)
-                dets[k, :4] = (x0 + bx + bw / 2, y0 + by + bh / 2, bw, bh)
-            else:
-                dets[k, :2] = (mom["m10"] / mom["m00"] + 0.5 + x0, mom["m01"] / mom["m00"] + 0.5 + y0)
+        lx = np.minimum((pts[:, 0] * (1.0 / self.sx)).astype(np.int32), lw - 1)
+        ly = np.minimum((pts[:, 1] * (1.0 / self.sy)).astype(np.int32), lh - 1)
+        row = keep[lab[ly, lx].astype(np.int64)]
+        sel = row >= 0
+        row, px, py = row[sel], pts[sel, 0], pts[sel, 1]
+        if not len(row):
+            return
+        m = len(dets)
+        m00 = np.bincount(row, minlength=m)
+        good = m00 >= 0.25 * self.conf.min_area
+        if self.box_centre:
+            order = np.argsort(row, kind="stable")
+            row, px, py = row[order], px[order], py[order]
+            starts = np.flatnonzero(np.r_[True, row[1:] != row[:-1]])
+            r = row[starts]
+            x0, x1 = np.minimum.reduceat(px, starts), np.maximum.reduceat(px, starts) + 1
+            y0, y1 = np.minimum.reduceat(py, starts), np.maximum.reduceat(py, starts) + 1
+            g = good[r]
+            r, x0, x1, y0, y1 = r[g], x0[g], x1[g], y0[g], y1[g]
+            dets[r, 0], dets[r, 1] = (x0 + x1) / 2, (y0 + y1) / 2
+            dets[r, 2], dets[r, 3] = x1 - x0, y1 - y0
+        else:
+            mx = np.bincount(row, weights=px, minlength=m)
+            my = np.bincount(row, weights=py, minlength=m)
+            dets[good, 0] = mx[good] / m00[good] + 0.5
+            dets[good, 1] = my[good] / m00[good] + 0.5
 
     def background(self) -> np.ndarray | None:
         """The full-res background, full-range grey (uint8), or None before any frame."""
@@ -455,24 +549,27 @@ class MultiTracker:
             # confirmed tracks updates none of them (they coast through the merge; splitting
             # the blob's pixels among them was tried and kept duplicate tracks alive)
             confirmed = self.hits >= c.min_hits
-            inside = np.all(np.abs(self.x[:, None, :2] - dets[None, :, :2]) <= dets[None, :, 2:4] / 2, axis=2)
+            dx = self.x[:, None, 0] - dets[None, :, 0]
+            dy = self.x[:, None, 1] - dets[None, :, 1]
+            inside = (np.abs(dx) <= 0.5 * dets[None, :, 2]) & (np.abs(dy) <= 0.5 * dets[None, :, 3])
             inside &= confirmed[:, None]
             merged_d = inside.sum(axis=0) >= 2
             merged_t = inside[:, merged_d].any(axis=1)
             self.merged[merged_t] += 1
             matched_t |= merged_t
             matched_d |= merged_d
-            S = self.P[:, :2, :2] + self.R
-            sig = np.sqrt(np.maximum(S[:, 0, 0], S[:, 1, 1]))
+            sig = np.sqrt(np.maximum(self.P[:, 0, 0], self.P[:, 1, 1]) + c.measurement_noise**2)
             gate = np.clip(c.gate_sigma * sig, c.min_gate_px, c.gate_px)
             # a young track does not know its velocity yet: fast objects need a wider gate
             gate = np.where(confirmed, gate, np.maximum(gate, c.birth_gate_px))
-            d = np.linalg.norm(self.x[:, None, :2] - dets[None, :, :2], axis=2)
+            d = np.hypot(dx, dy)
             # confirmed tracks first: tentative ones pay a penalty larger than any gate
             cost = d + np.where(confirmed, 0.0, 2 * c.gate_px)[:, None]
             if c.appearance_weight > 0 and dets.shape[1] > 4:
                 dg = np.abs(self.app[:, None] - dets[None, :, 4])
-                cost = cost + c.appearance_weight * np.nan_to_num(dg, nan=0.0)
+                if np.isnan(dg).any():
+                    dg[np.isnan(dg)] = 0.0
+                cost += c.appearance_weight * dg
             big = 1e6
             cost = np.where((d <= gate[:, None]) & ~merged_t[:, None] & ~merged_d[None, :], cost, big)
             ti, di = linear_sum_assignment(cost)
@@ -842,10 +939,14 @@ def luma_mapping(video: Path) -> tuple[float, float] | None:
     return (float(a), float(b)) if 0.8 < a < 1.4 else None
 
 
-def read_frames(video: Path, gray: bool, threaded: bool):
+def read_frames(video: Path, gray: bool, threaded: bool, decode_threads: int = 0):
     """Yield decoded frames in order (grey if `gray`, else BGR); with `threaded`, a second
-    thread decodes ahead into a bounded queue (OpenCV releases the GIL while decoding)."""
-    cap = cv2.VideoCapture(str(video))
+    thread decodes ahead into a bounded queue (OpenCV releases the GIL while decoding);
+    decode_threads > 0 sets FFmpeg's decoding threads (0 = its default)."""
+    params = [cv2.CAP_PROP_N_THREADS, decode_threads] if decode_threads > 0 else []
+    cap = cv2.VideoCapture(str(video), cv2.CAP_FFMPEG, params) if params else cv2.VideoCapture(str(video))
+    if params and not cap.isOpened():  # another backend
+        cap = cv2.VideoCapture(str(video))
     if gray:
         cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)
     if not threaded:
@@ -912,6 +1013,19 @@ def track_video(
     base |= {"video_fps": fps, "width": vi["width"], "height": vi["height"]}
     if 0 < vi["frames"] < conf.min_frames:
         return _failed(f"{video}: only {vi['frames']} frames; tracking needs at least {conf.min_frames}", **base)
+    cv_threads = cv2.getNumThreads()
+    if conf.cv_threads > 0:
+        cv2.setNumThreads(conf.cv_threads)
+    try:
+        return _track_video(video, conf, vi, base, fps, progress)
+    finally:
+        cv2.setNumThreads(cv_threads)
+
+
+def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: float, progress: bool) -> tuple[pd.DataFrame, dict]:
+    """track_video after the input checks (same returns)."""
+    from tqdm import tqdm
+
     t0, c0 = time.perf_counter(), time.process_time()  # tracking: all but the decode-only probe
     det = Detector(conf, vi["width"], vi["height"])
     mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" else None
@@ -919,7 +1033,7 @@ def track_video(
     if use_gray:
         det.set_input_mapping(*mapping)
     base["decoded_as"] = "luma" if use_gray else "bgr"
-    frames = read_frames(video, use_gray, conf.reader_thread)
+    frames = read_frames(video, use_gray, conf.reader_thread, conf.decode_threads)
     # warm-up frames come from the one decoding pass: the first ones are kept and tracked after
     head = _head_frames(frames, conf.warmup_frames, vi["width"] * vi["height"] * (1 if use_gray else 3))
     det.warmup(_warm_grays(head, conf.warmup_frames, det.lut if use_gray else None, use_gray))
@@ -1040,4 +1154,4 @@ def main(
     return Path(output_tracks)
 
 
-__all__ = ["CONFS", "TrackerConf", "make_conf", "track_video", "draw_tracks", "main"]
+__all__ = ["CONFS", "GaussBackground", "TrackerConf", "make_conf", "track_video", "draw_tracks", "main"]

@@ -16,6 +16,7 @@ from webcam3d.evaluation.tracking import EvalConf, evaluate, match_frames, meets
 from webcam3d.schemas import TRACKS
 from webcam3d.tracking import (
     CONFS,
+    GaussBackground,
     TrackerConf,
     bridge_gaps,
     drop_duplicates,
@@ -115,7 +116,7 @@ def two_discs(tmp_path_factory):
 
 # ---------------------------------------------------------------- conf
 def test_presets_and_conf():
-    assert set(CONFS) == {"mog2", "knn", "csrt"}
+    assert set(CONFS) == {"mog2", "knn", "gauss", "csrt"}
     assert make_conf("knn").method == "knn"
     assert make_conf({"preset": "csrt", "max_gap": 3}).max_gap == 3
     assert make_conf({"method": "csrt"}).min_area == CONFS["csrt"]["min_area"]
@@ -131,7 +132,7 @@ def test_presets_and_conf():
 
 
 # ---------------------------------------------------------------- accuracy
-@pytest.mark.parametrize("method", ["mog2", "knn"])
+@pytest.mark.parametrize("method", ["mog2", "knn", "gauss"])
 def test_two_discs_accuracy(two_discs, method):
     path, gt = two_discs
     tracks, info = track_video(path, {"method": method} | FAST, progress=False)
@@ -149,6 +150,55 @@ def test_two_discs_accuracy(two_discs, method):
     mm = match_frames(tracks, gt)
     mm = mm[mm.object_id >= 0].merge(gt, on=["object_id", "frame"], suffixes=("", "_gt"))
     assert abs(np.median(mm.x - mm.x_gt)) < 0.3 and abs(np.median(mm.y - mm.y_gt)) < 0.3
+
+
+def test_gauss_background_model():
+    """GaussBackground: noise stays background, a contrasting patch is foreground, the mask
+    has OpenCV's layout, a passing object leaves (almost) no trace in the mean."""
+    rng = np.random.default_rng(1)
+    bg = rng.integers(40, 200, (60, 80)).astype(np.uint8)
+    model = GaussBackground(16.0)
+    noisy = [np.clip(bg + rng.normal(0, 2, bg.shape), 0, 255).astype(np.uint8) for _ in range(60)]
+    for f in noisy:
+        model.apply(f, learningRate=0.05)
+    mask = model.apply(noisy[0], learningRate=0.0)
+    assert mask.dtype == np.uint8 and mask.shape == bg.shape and set(np.unique(mask)) <= {0, 255}
+    assert (mask > 0).mean() < 0.01
+    obj = noisy[1].copy()
+    obj[20:30, 30:40] = 255 - obj[20:30, 30:40] // 4
+    for _ in range(20):  # an object sitting for 20 frames
+        m = model.apply(obj, learningRate=0.002)
+    assert (m[20:30, 30:40] > 0).mean() > 0.95 and (m > 0).sum() < 1.2 * 100
+    after = model.apply(noisy[2], learningRate=0.002)
+    assert (after[20:30, 30:40] > 0).mean() < 0.05, "no trail once the object has gone"
+
+
+def test_switch_kinds():
+    """Identity switches by kind: a track that ends (fragment), two tracks on one object
+    (duplicate), a track that leaves for another object (swap)."""
+    frames = np.arange(20)
+    gt = pd.DataFrame({"camera": "cam0", "object_id": np.repeat([0, 1], 20), "frame": np.tile(frames, 2),
+                       "x": np.r_[frames * 2.0 + 10, frames * 2.0 + 10], "y": np.r_[np.full(20, 20.0), np.full(20, 80.0)]})
+    gt = gt.assign(x0=gt.x - 3, x1=gt.x + 3, y0=gt.y - 3, y1=gt.y + 3, visible_fraction=1.0)
+
+    def tr(tid, fr, y):
+        return pd.DataFrame({"track_id": tid, "frame": fr, "x": fr * 2.0 + 10, "y": y, "w": 6.0, "h": 6.0, "score": 1.0})
+
+    # object 0: track 0 frames 0-9, track 1 from 10 (fragment); object 1: track 2 then track 3
+    # while track 2 jumps to the far corner (swap)
+    t2 = tr(2, frames, 80.0)
+    t2.loc[t2.frame >= 12, "y"] = 150.0
+    tracks = pd.concat([tr(0, frames[:10], 20.0), tr(1, frames[10:], 20.0), t2, tr(3, frames[12:], 80.0)])
+    m = evaluate(tracks, gt, fps=5.0)
+    assert (m["id_switches_fragment"], m["id_switches_swap"], m["id_switches_duplicate"]) == (1, 1, 0)
+    assert m["id_switches"] == 2
+    # a duplicate track riding on object 0, closer than track 0 (still within the radius):
+    # the match stays with track 0 (CLEAR-MOT continuity), no switch, no flipping
+    t0 = tr(0, frames, 20.0)
+    t0.loc[t0.frame >= 10, "x"] += 2.5
+    dup = tr(4, frames[10:], 20.0)
+    m = evaluate(pd.concat([t0, dup]), gt[gt.object_id == 0], fps=5.0)
+    assert m["id_switches"] == 0
 
 
 def test_gap_bridged_through_occluder(tmp_path):

@@ -8,13 +8,14 @@ definitions:
     additionalProperties: false
     description: tracker settings (webcam3d.tracking.TrackerConf; unset keys take the preset's values)
     properties:
-      preset: {type: string, enum: [mog2, knn, csrt], description: "named preset (webcam3d.tracking.CONFS)"}
-      method: {type: string, enum: [mog2, knn, csrt], description: "Detector/tracker: 'mog2' or 'knn' (background subtraction + Kalman/Hungarian) or 'csrt'."}
+      preset: {type: string, enum: [mog2, knn, gauss, csrt], description: "named preset (webcam3d.tracking.CONFS)"}
+      method: {type: string, enum: [mog2, knn, gauss, csrt], description: "Detector/tracker: mog2, knn or gauss (background subtraction: MOG2, KNN or one running Gaussian per pixel, then Kalman/Hungarian) or csrt."}
       scale: {type: number, description: "Background subtraction runs on frames resized by this factor (speed; centres are refined at full resolution when `refine` is set)."}
       downscale: {type: string, enum: [area, linear, nearest], description: "Interpolation of the downscaling: 'area' (averages, least noise, slowest), 'linear', 'nearest' (fastest, full-res noise)."}
       history: {type: integer, description: "Frames of history of the background model."}
       var_threshold: {type: number, description: "MOG2 squared Mahalanobis threshold (KNN: `dist2_threshold` below)."}
       dist2_threshold: {type: number, description: "KNN squared distance threshold."}
+      gauss_fg_rate: {type: number, minimum: 0, description: "gauss: learning rate of foreground pixels mean as a fraction of the background rate."}
       n_mixtures: {type: integer, description: "MOG2 Gaussians per pixel."}
       detect_shadows: {type: boolean, description: "Let MOG2/KNN mark shadows (then removed from the foreground); slower."}
       warmup_frames: {type: integer, description: "Frames (every third of the first 3 x this many) used to learn the background first."}
@@ -55,6 +56,8 @@ definitions:
       decode_gray: {type: boolean, description: "Take the decoder's luma plane directly (FFmpeg, planar YUV; checked against the BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."}
       reader_thread: {type: boolean, description: "Decode in a second thread while the first one tracks (overlaps decode and work)."}
       min_frames: {type: integer, description: "Videos with fewer frames are refused (status failed)."}
+      decode_threads: {type: integer, minimum: 0, description: "FFmpeg decoding threads of the tracker capture (0 = FFmpeg default); the rule runs on one core."}
+      cv_threads: {type: integer, minimum: 0, description: "OpenCV worker threads while tracking (0 = OpenCV default); the rule runs on one core."}
       decode_probe_frames: {type: integer, description: "Frames decoded without processing, in chunks of 25 interleaved with the tracking, to measure the decode-only frame rate under the same load (0 = off)."}
   camera:
     type: object

@@ -23,7 +23,12 @@ of max(`min_radius_px`, `radius_fraction` x the ground-truth box diagonal). Metr
 - median_error_px: median centre distance of matched points (measured points only, bridged
   points are scored separately as median_error_bridged_px);
 - id_switches_per_gt: identity switches (changes of the matched track id along a ground-truth
-  object's matched frames) summed over the evaluated objects, divided by their number.
+  object's matched frames, as in CLEAR-MOT: a change after frames without a match counts
+  too) summed over the evaluated objects, divided by their number. Each switch from track a
+  to track b at frame f is also classed (switch_kinds): "fragment" when a has no point at f
+  or later (the object's track ended and a new one took over), "duplicate" when a still has
+  a point at f within the matching radius of the object (two tracks on one object), else
+  "swap" (a lives on elsewhere: the identities were exchanged or a drifted off).
 """
 
 from __future__ import annotations
@@ -116,11 +121,8 @@ def evaluate(tracks: pd.DataFrame, gt: pd.DataFrame, fps: float, conf: EvalConf 
     hit = vis_keys.merge(matched[["object_id", "frame"]].drop_duplicates(), how="left", indicator=True)
     cover = (hit._merge == "both").groupby(hit.object_id).mean() if len(hit) else pd.Series(dtype=float)
     recalled = int((cover >= conf.covered_fraction).sum())
-    # identity switches along each evaluated object's matched frames
-    sw = 0
-    for _, g in matched[matched.object_id.isin(evaluated)].sort_values("frame").groupby("object_id"):
-        ids = g.track_id.to_numpy()
-        sw += int((ids[1:] != ids[:-1]).sum())
+    kinds = switch_kinds(m, gt, evaluated, conf)
+    sw = sum(kinds.values())
     # track-level precision: majority of a track's points on one object
     tp_tracks = 0
     for _, g in m.groupby("track_id"):
@@ -145,7 +147,40 @@ def evaluate(tracks: pd.DataFrame, gt: pd.DataFrame, fps: float, conf: EvalConf 
         "median_error_bridged_px": float(bridged.error.median()) if len(bridged) else float("nan"),
         "id_switches": sw,
         "id_switches_per_gt": sw / n_eval if n_eval else float("nan"),
+        "id_switches_fragment": kinds["fragment"],
+        "id_switches_swap": kinds["swap"],
+        "id_switches_duplicate": kinds["duplicate"],
     }
+
+
+def switch_kinds(m: pd.DataFrame, gt: pd.DataFrame, objects, conf: EvalConf = EvalConf()) -> dict[str, int]:
+    """Identity switches of the ground-truth objects `objects` in match_frames output `m`,
+    counted by kind (module docstring): {"fragment", "swap", "duplicate"} -> count."""
+    out = {"fragment": 0, "swap": 0, "duplicate": 0}
+    matched = m[(m.object_id >= 0) & m.object_id.isin(objects)].sort_values("frame", kind="stable")
+    if matched.empty:
+        return out
+    last = m.groupby("track_id").frame.max()
+    pos = m.set_index(["track_id", "frame"])[["x", "y"]]
+    g_all = gt[gt.visible_fraction > 0]
+    c = reference_centres(g_all, conf.reference)
+    diag = np.hypot(g_all.x1 - g_all.x0, g_all.y1 - g_all.y0).to_numpy()
+    ref = pd.DataFrame({"cx": c[:, 0], "cy": c[:, 1], "r": np.maximum(conf.min_radius_px, conf.radius_fraction * diag)},
+                       index=pd.MultiIndex.from_arrays([g_all.object_id.to_numpy(), g_all.frame.to_numpy()]))
+    for oid, g in matched.groupby("object_id"):
+        ids, frames = g.track_id.to_numpy(), g.frame.to_numpy()
+        for k in np.flatnonzero(ids[1:] != ids[:-1]) + 1:
+            a, f = int(ids[k - 1]), int(frames[k])
+            if last[a] < f:
+                out["fragment"] += 1
+                continue
+            near = False
+            if (a, f) in pos.index and (oid, f) in ref.index:
+                xa, ya = pos.loc[(a, f)]
+                cx, cy, r = ref.loc[(oid, f)]
+                near = bool(np.hypot(xa - cx, ya - cy) <= r)
+            out["duplicate" if near else "swap"] += 1
+    return out
 
 
 TARGETS = {"recall": 0.80, "precision": 0.90, "median_error_px": 2.0, "id_switches_per_gt": 0.2, "fps_ratio": 0.5}
