@@ -168,15 +168,18 @@ def main() -> int:
         rows += bench_twin(tdir, cfg, overrides)
     if rows:
         df = pd.DataFrame(rows)
+        # throughput is judged on the CPU ratio (process CPU time per frame, tracking vs
+        # decode-only): on a shared machine the wall-clock ratio measures the scheduler
         df["pass"] = [
-            ",".join(k for k, ok in meets_targets(r).items() if not ok) or "all"
+            ",".join(k for k, ok in meets_targets(r | {"fps_ratio": r["cpu_ratio"]}).items() if not ok) or "all"
             for r in df.to_dict("records")
         ]
         df["pass"] = df["pass"].map(lambda s: "yes" if s == "all" else "miss: " + s)
         df.to_csv(args.out / "twins.csv", index=False)
         md = markdown(df)
         (args.out / "twins.md").write_text(md)
-        print("\nTargets: " + ", ".join(f"{k} {'<=' if k == 'median_error_px' else '<' if k == 'id_switches_per_gt' else '>='} {v}" for k, v in TARGETS.items()))
+        print("\nTargets: " + ", ".join(f"{k} {'<=' if k == 'median_error_px' else '<' if k == 'id_switches_per_gt' else '>='} {v}" for k, v in TARGETS.items())
+              + " (throughput judged on cpu_ratio; idsw_fragment_swap_dup: identity switches by kind)")
         print(md)
     if missing:
         print(f"twins not found in {args.twins_dir}: {', '.join(missing)} "

@@ -129,6 +129,10 @@ class TrackerConf:
     grey and the track's running mean, added to the distance (px); 0 = position only."""
     min_hits: int = 3
     """Detections a new track needs before it is confirmed."""
+    detect_every: int = 1
+    """Detect and associate on every this many-th frame only (the others are decoded but not
+    processed; their positions are interpolated like bridged gaps, score 0). 1 = every frame.
+    Cuts the per-frame cost roughly by this factor, at the price of temporal resolution."""
     max_gap: int = 10
     """Missed frames a confirmed track survives (coasting); such gaps are bridged."""
     link_gap: int = 30
@@ -179,6 +183,8 @@ class TrackerConf:
             raise ValueError(f"tracking centre must be box or moments, not {self.centre!r}")
         if self.downscale not in ("area", "linear", "nearest"):
             raise ValueError(f"tracking downscale must be area, linear or nearest, not {self.downscale!r}")
+        if self.detect_every < 1:
+            raise ValueError(f"tracking detect_every must be >= 1, not {self.detect_every}")
         if not 0 < self.scale <= 1:
             raise ValueError(f"tracking scale must be in (0, 1], not {self.scale}")
 
@@ -369,7 +375,7 @@ class Detector:
         small = self._small(gray)
         # constant rate 1 / history (OpenCV's -1 uses 1 / frames seen, i.e. fast at the start):
         # a slow ship covering a pixel for hundreds of frames must not become background
-        mask = self.bs.apply(small, learningRate=1.0 / max(c.history, 1) if learn else 0)
+        mask = self.bs.apply(small, learningRate=min(1.0, c.detect_every / max(c.history, 1)) if learn else 0)
         if c.detect_shadows:
             mask = cv2.threshold(mask, 200, 255, cv2.THRESH_BINARY)[1]
         if self.k_open is not None:
@@ -502,7 +508,10 @@ class MultiTracker:
 
     def __init__(self, conf: TrackerConf):
         self.c = conf
-        q = conf.process_noise**2
+        k = conf.detect_every  # one step = k frames: velocities per step, gaps in steps
+        self.max_gap = max(1, -(-conf.max_gap // k))
+        self.v_var = 25.0 * k * k
+        q = (conf.process_noise * k * k) ** 2
         G = np.array([[0.5, 0], [0, 0.5], [1, 0], [0, 1]])
         self.Q = G @ G.T * q
         self.R = np.eye(2) * conf.measurement_noise**2
@@ -581,10 +590,10 @@ class MultiTracker:
                 matched_t[ti] = True
                 matched_d[di] = True
             # a track merged for too long counts as missing
-            self.misses[merged_t & (self.merged > 3 * c.max_gap)] += 1
+            self.misses[merged_t & (self.merged > 3 * self.max_gap)] += 1
         self.misses[~matched_t] += 1
         # death: tentative tracks die at their first miss, confirmed ones after max_gap
-        dead = (~matched_t) & ((self.hits < c.min_hits) | (self.misses > c.max_gap))
+        dead = (~matched_t) & ((self.hits < c.min_hits) | (self.misses > self.max_gap))
         self.confirmed.update(self.ids[self.hits >= c.min_hits].tolist())
         keep = ~dead
         self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
@@ -596,7 +605,7 @@ class MultiTracker:
             m = len(new)
             x = np.zeros((m, 4))
             x[:, :2] = new[:, :2]
-            P = np.tile(np.diag([c.measurement_noise**2, c.measurement_noise**2, 25.0, 25.0]), (m, 1, 1))
+            P = np.tile(np.diag([c.measurement_noise**2, c.measurement_noise**2, self.v_var, self.v_var]), (m, 1, 1))
             ids = np.arange(self.next_id, self.next_id + m)
             self.next_id += m
             self.out.append(np.column_stack([ids, np.full(m, frame), new[:, :4]]))
@@ -875,7 +884,10 @@ def _warm_grays(head: list, n_warm: int, lut: np.ndarray | None, gray: bool) -> 
     through `lut` when given; BGR frames converted)."""
     if not head or n_warm <= 0:
         return []
-    keep = np.unique(np.linspace(0, len(head) - 1, min(n_warm, len(head))).round().astype(int))
+    have = [k for k, f in enumerate(head) if f is not None]
+    if not have:
+        return []
+    keep = [have[k] for k in np.unique(np.linspace(0, len(have) - 1, min(n_warm, len(have))).round().astype(int))]
     if not gray:
         return [cv2.cvtColor(head[k], cv2.COLOR_BGR2GRAY) for k in keep]
     return [head[k] if lut is None else cv2.LUT(head[k], lut) for k in keep]
@@ -939,10 +951,11 @@ def luma_mapping(video: Path) -> tuple[float, float] | None:
     return (float(a), float(b)) if 0.8 < a < 1.4 else None
 
 
-def read_frames(video: Path, gray: bool, threaded: bool, decode_threads: int = 0):
+def read_frames(video: Path, gray: bool, threaded: bool, decode_threads: int = 0, every: int = 1):
     """Yield decoded frames in order (grey if `gray`, else BGR); with `threaded`, a second
     thread decodes ahead into a bounded queue (OpenCV releases the GIL while decoding);
-    decode_threads > 0 sets FFmpeg's decoding threads (0 = its default)."""
+    decode_threads > 0 sets FFmpeg's decoding threads (0 = its default). With every > 1 only
+    every every-th frame is retrieved; the others are decoded (grabbed) and yielded as None."""
     params = [cv2.CAP_PROP_N_THREADS, decode_threads] if decode_threads > 0 else []
     cap = cv2.VideoCapture(str(video), cv2.CAP_FFMPEG, params) if params else cv2.VideoCapture(str(video))
     if params and not cap.isOpened():  # another backend
@@ -951,7 +964,12 @@ def read_frames(video: Path, gray: bool, threaded: bool, decode_threads: int = 0
         cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)
     if not threaded:
         try:
-            while True:
+            for j in itertools.count():
+                if j % every:
+                    if not cap.grab():
+                        return
+                    yield None
+                    continue
                 ok, img = cap.read()
                 if not ok:
                     return
@@ -961,17 +979,24 @@ def read_frames(video: Path, gray: bool, threaded: bool, decode_threads: int = 0
     q: queue.Queue = queue.Queue(maxsize=32)
     stop = threading.Event()
 
+    end = object()
+
     def work() -> None:
-        while not stop.is_set():
-            ok, img = cap.read()
-            q.put(img if ok else None)
+        for j in itertools.count():
+            if stop.is_set():
+                return
+            if j % every:
+                ok, img = cap.grab(), None
+            else:
+                ok, img = cap.read()
+            q.put(img if ok else end)
             if not ok:
                 return
 
     th = threading.Thread(target=work, name="decode", daemon=True)
     th.start()
     try:
-        while (img := q.get()) is not None:
+        while (img := q.get()) is not end:
             yield img
     finally:
         stop.set()
@@ -1033,11 +1058,12 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
     if use_gray:
         det.set_input_mapping(*mapping)
     base["decoded_as"] = "luma" if use_gray else "bgr"
-    frames = read_frames(video, use_gray, conf.reader_thread, conf.decode_threads)
+    every = conf.detect_every if conf.method != "csrt" else 1
+    frames = read_frames(video, use_gray, conf.reader_thread, conf.decode_threads, every)
     # warm-up frames come from the one decoding pass: the first ones are kept and tracked after
     head = _head_frames(frames, conf.warmup_frames, vi["width"] * vi["height"] * (1 if use_gray else 3))
     det.warmup(_warm_grays(head, conf.warmup_frames, det.lut if use_gray else None, use_gray))
-    base |= {"open_px_used": det.open_px, "speck_fraction": det.speck_fraction}
+    base |= {"open_px_used": det.open_px, "speck_fraction": det.speck_fraction, "detect_every": every}
     mt = MultiTracker(conf) if conf.method != "csrt" else None
     cs = CsrtTracks(conf) if conf.method == "csrt" else None
     n_det = 0
@@ -1049,6 +1075,10 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
         for img in itertools.chain(head, frames):
             if j % chunk == 0:
                 probe.run(chunk)
+            if img is None:  # decoded, not processed (detect_every)
+                j += 1
+                bar.update()
+                continue
             if img.shape[0] != vi["height"] or img.shape[1] != vi["width"]:
                 return _failed(f"{video}: frame {j} has size {img.shape[1]}x{img.shape[0]}", **base)
             gray = img if use_gray else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)

@@ -269,6 +269,24 @@ def test_deterministic(two_discs):
     pd.testing.assert_frame_equal(a, b)
 
 
+@pytest.mark.parametrize("threaded", [False, True])
+def test_detect_every_second_frame(two_discs, threaded):
+    """detect_every=2: measured points on even frames only, odd frames interpolated
+    (score 0) on the straight paths; accuracy as at full rate."""
+    path, gt = two_discs
+    tracks, info = track_video(path, FAST | {"detect_every": 2, "reader_thread": threaded}, progress=False)
+    assert info["status"] == "ok" and info["n_tracks"] == 2 and info["frames_processed"] == 80
+    assert info["detect_every"] == 2
+    measured = tracks[tracks.score > 0]
+    assert (measured.frame % 2 == 0).all()
+    assert set(tracks[tracks.score == 0].frame % 2) == {1}
+    m = evaluate(tracks, gt, fps=20.0)
+    assert m["recall"] == 1.0 and m["precision"] >= 0.95 and m["id_switches"] == 0
+    assert m["median_error_px"] < 1.0 and m["median_error_bridged_px"] < 1.0
+    with pytest.raises(ValueError, match="detect_every"):
+        TrackerConf(detect_every=0)
+
+
 def test_throughput_info(two_discs):
     path, _ = two_discs
     _, info = track_video(path, {"warmup_frames": 30, "decode_probe_frames": 80}, progress=False)
