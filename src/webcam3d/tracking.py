@@ -292,6 +292,10 @@ class Detector:
         r = conf.close_horizontal_px
         self.k_hclose = np.ones((1, 2 * r + 1), np.uint8) if r > 0 else None
         self._k3 = _kernel(1)
+        # full-res column / row -> low-res pixel (flat index parts)
+        lw, lh = self.small
+        self._col_of = np.minimum((np.arange(width) / self.sx).astype(np.intp), lw - 1)
+        self._row_of = np.minimum((np.arange(height) / self.sy).astype(np.intp), lh - 1) * lw
         self.bg: np.ndarray | None = None  # full-res grey background, float32
         self.bg8: np.ndarray | None = None  # the same, uint8
         self.noise = 2.0
@@ -437,14 +441,13 @@ class Detector:
         xl = np.maximum(np.floor((b[:, 0] - 1) * self.sx), 0).astype(int)
         xh = np.minimum(np.ceil((b[:, 2] + 1) * self.sx), self.width).astype(int)
         order = np.argsort(lo, kind="stable")
-        out: list[list[int]] = []
-        for k in order.tolist():
-            if out and lo[k] <= out[-1][3]:
-                r = out[-1]
-                r[0], r[2], r[3] = min(r[0], xl[k]), max(r[2], xh[k]), max(r[3], hi[k])
-            else:
-                out.append([int(xl[k]), int(lo[k]), int(xh[k]), int(hi[k])])
-        return [tuple(r) for r in out]
+        lo, hi, xl, xh = lo[order], hi[order], xl[order], xh[order]
+        reach = np.maximum.accumulate(hi)  # a band ends where no earlier box reaches further
+        starts = np.flatnonzero(np.r_[True, lo[1:] > reach[:-1]])
+        ends = np.r_[starts[1:], len(lo)] - 1
+        bands = np.column_stack([np.minimum.reduceat(xl, starts), lo[starts],
+                                 np.maximum.reduceat(xh, starts), reach[ends]])
+        return [tuple(r) for r in bands.tolist()]
 
     def _refine(self, gray: np.ndarray, labels: np.ndarray, keep: np.ndarray, dets: np.ndarray) -> None:
         """Replace the low-res centres (and boxes with centre="box") in `dets` by those of the
@@ -463,10 +466,7 @@ class Detector:
         if not parts:
             return
         pts = np.concatenate(parts) if len(parts) > 1 else parts[0]
-        lh, lw = labels.shape
-        lx = np.minimum((pts[:, 0] * (1.0 / self.sx)).astype(np.int32), lw - 1)
-        ly = np.minimum((pts[:, 1] * (1.0 / self.sy)).astype(np.int32), lh - 1)
-        row = keep[lab[ly, lx].astype(np.int64)]
+        row = keep[lab.ravel()[self._row_of[pts[:, 1]] + self._col_of[pts[:, 0]]].astype(np.intp)]
         sel = row >= 0
         row, px, py = row[sel], pts[sel, 0], pts[sel, 1]
         if not len(row):
