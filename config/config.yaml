@@ -10,8 +10,11 @@ frames:
 
 tracking:                    # per camera 2D tracks (webcam3d.tracking); override per dataset
   preset: mog2               # with datasets.<ds>.tracking or per camera with
-                             # datasets.<ds>.cameras.<cam>.tracking; presets mog2 | knn | csrt,
+                             # datasets.<ds>.cameras.<cam>.tracking; presets mog2 | knn | gauss | csrt,
                              # any webcam3d.tracking.TrackerConf key may be set (e.g. max_gap: 10)
+  detect_every: 2            # detect on every 2nd frame, interpolate the others (score 0): halves
+                             # the cost at the same accuracy on the twins (benchmarks/tracking.py);
+                             # 1 = every frame
 
 matching:                    # per pair tentative matches (rules/matching.smk, webcam3d.matching)
   dedup_px: 1.5              # pooled matches closer than this in both images count once
