@@ -6,13 +6,18 @@ Default tracker (presets "mog2", "knn"), per frame:
    on the frame downscaled by `scale`, after a warm-up on median-cleaned copies of the first
    frames, which are decoded once and then tracked (slow objects are not learnt as background);
 3. morphology (vertical-only closing joins a person's stacked parts but not neighbours;
-   opening only where the warm-up shows speckle noise) and connected components -> blobs;
+   opening only where the warm-up shows speckle noise) and connected components -> blobs
+   (statistics from the foreground pixels only);
 4. each blob's centre and box refined at full resolution against a slowly updated
-   full-resolution background;
+   full-resolution background (one vectorised pass over the full-res foreground pixels of
+   the row bands that hold blobs);
 5. association: constant-velocity Kalman filters, Hungarian assignment
    (scipy.optimize.linear_sum_assignment) on distance plus a grey-level appearance term,
    gated by the innovation; births confirmed after `min_hits`; deaths after `max_gap`
    missed frames; a blob holding two tracks' predictions (a merge) updates neither.
+With detect_every = k > 1 only every k-th frame is processed (the others are grabbed, not
+retrieved); the tracker steps in units of k frames. One OpenCV thread and one FFmpeg
+decoding thread by default (the rule runs on one core).
 After the last frame: track pieces are joined across gaps (constant-velocity
 extrapolation from full-size anchors), duplicate tracks dropped, stationary and too-short
 tracks dropped, gaps bridged by linear interpolation (score 0).
