@@ -14,6 +14,6 @@ datasets:
   texair:
     twin: texair
     cameras:                 # tracker per camera: tiny distant jets in cam0, fast big ones in the 10x zoom
-      cam0: {tracking: {scale: 0.5, open_px: 0, min_area: 4}}
+      cam0: {tracking: {scale: 0.5, open_px: 0, min_area: 4, method: gauss}}  # gauss: a tenth of MOG2 cost, same accuracy here
       cam1: {tracking: {birth_gate_px: 150, gate_px: 60, centre: box}}
   lauwhav: {twin: lauwhav}
