@@ -10,14 +10,17 @@ frames:
 
 tracking:                    # per camera 2D tracks (webcam3d.tracking); override per dataset
   preset: mog2               # with datasets.<ds>.tracking or per camera with
-                             # datasets.<ds>.cameras.<cam>.tracking; presets mog2 | knn | csrt,
+                             # datasets.<ds>.cameras.<cam>.tracking; presets mog2 | knn | gauss | csrt,
                              # any webcam3d.tracking.TrackerConf key may be set (e.g. max_gap: 10)
+  detect_every: 2            # detect on every 2nd frame, interpolate the others (score 0): halves
+                             # the cost at the same accuracy on the twins (benchmarks/tracking.py);
+                             # 1 = every frame
 
 matching:                    # per pair tentative matches (rules/matching.smk, webcam3d.matching)
   dedup_px: 1.5              # pooled matches closer than this in both images count once
   extra_frames: 0            # also match this many sampled video frames per pair (pooled)
   sift:                      # the `sift` matcher: presets pooled, see webcam3d.matching.CONFS
-    presets: [sift]
+    presets: [sift-mutual]   # RootSIFT, ratio 0.8, mutual NN ([sift]: the plain OpenCV baseline)
     resolutions: [null]      # long image side per scale (null = original size), pooled
   learned:                   # the `learned` matcher (ALIKED+LightGlue default, weights offline)
     presets: [aliked+lightglue]
@@ -37,9 +40,15 @@ verification:                # per pair F + reliability (webcam3d.verification)
     min_hull_fraction: 0.02  # robust convex hull of inliers / image area, each image
     grid: 8
     min_grid_cells: 4        # grid cells holding >= 2 inliers, each image
+    min_inlier_ratio: 0.25   # inliers / tentatives below this -> unreliable ...
+    min_inliers_any_ratio: 150  # ... unless at least this many inliers
     n_bootstrap: 6
     bootstrap_fraction: 0.7
     min_stability: 0.6       # mean Jaccard of bootstrap inlier sets
+    max_bootstrap_sampson_px: 2.0   # inliers' median Sampson distance to resampled F's
+    max_bootstrap_epipole_deg: 25.0 # epipoles moving more under resampling -> f_status unstable (a flag) ...
+    min_inliers_unstable_f: 50      # ... and, with fewer inliers than this, status unreliable
+    max_homography_fraction: 0.9    # F inliers on one homography -> f_status degenerate (a flag)
 
 calibration:                 # self-calibration (rules/calibration.smk, webcam3d.calib)
   matcher: learned           # verified matches that feed two-view calibration: matcher ...
@@ -56,10 +65,14 @@ calibration:                 # self-calibration (rules/calibration.smk, webcam3d
     n_bootstrap: 40          # inlier resamples: focal spread (half 16-84 %) above
     max_bootstrap_spread: 0.10  # this -> unreliable
     homography_distortion: true # one homography explains the inliers: distortions from it
+    line_distortion_max_cost_increase: 0.25 # a camera's single-view (line) distortion replaces the pair's
+                             # when holding it raises the robust Sampson cost by less than this
   single:                    # webcam3d.calib.single_view.SingleViewConf (all keys optional)
     line_rms_px: 1.0         # an arc is straight when its rms residual is below this (px)
     vp_angle_deg: 1.5        # line to vanishing point consistency (degrees)
-    max_rel_focal_std: 0.05  # focal 1-sigma / focal above this -> unreliable
+    max_rel_focal_std: 0.04  # focal 1-sigma / focal above this -> unreliable (2.5 sigma within the 10 % target)
+    pp_radius_frac: 0.01     # plausible principal-point error (fraction of the long side), part of that 1-sigma
+    max_triplet_sigma: 2.5   # orthogonal triplet whose pairwise focals disagree by more sigma (~99 %) -> unreliable
 
 sync:                        # webcam3d.sync (trajectory-based synchronisation)
   static_F: {matcher: learned, estimator: magsac}  # verified static F used when its status is ok (null: trajectories only)
