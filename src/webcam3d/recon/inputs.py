@@ -48,6 +48,11 @@ def _ok(rec: dict | None) -> bool:
     return bool(rec) and rec.get("status", "ok") == "ok"
 
 
+def _positive(x) -> bool:
+    """A usable reported sigma: a finite number > 0 (records write NaN as null)."""
+    return isinstance(x, (int, float)) and np.isfinite(x) and x > 0
+
+
 def _read_json_opt(path: Path) -> dict | None:
     return io.read_json(path) if path.is_file() else None
 
@@ -84,9 +89,9 @@ def initial_intrinsics(ds_dir: Path, names: list[str], meta: dict[str, dict], in
             val = (0.8 * max(w, h), w / 2, h / 2, 0.0)
         out[n] = Intrinsics(w, h, *val)
         if sigmas is not None and val is not None:
-            if val is from_single and s.get("f_std"):
+            if val is from_single and _positive(s.get("f_std")):
                 sigmas[n] = float(s["f_std"]) / val[0]
-            elif val is from_two and all(sd for _, _, sd in two[n]):
+            elif val is from_two and all(_positive(sd) for _, _, sd in two[n]):
                 sigmas[n] = float(np.median([sd for _, _, sd in two[n]])) / val[0]
     return out
 

@@ -77,6 +77,10 @@ def test_focal_sigma_from_calibration(tmp_path):
     p, _ = load_problem(tmp_path, META, "single", "magsac", ["sift"])
     assert p.cams[0].f_sigma_rel == 10.0 / 500.0
     assert p.cams[1].f_sigma_rel is None and p.cams[2].f_sigma_rel is None  # two-view gave no f_b_std; guess
+    for bad in (float("nan"), 0.0, None):
+        io.write_json({"status": "ok", "f": 500.0, "f_std": bad, "cx": 320, "cy": 240, "k": 0.1},
+                      tmp_path / "cams/cam0/calib_single.json")
+        assert load_problem(tmp_path, META, "single", "magsac", ["sift"])[0].cams[0].f_sigma_rel is None
     # the prior factor on camera 0's intrinsics: sigma = 2 x 2 % of f; camera 2: 20 %
     from webcam3d.camera import Pose
 
