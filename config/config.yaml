@@ -130,13 +130,29 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   min_init_corr: 15          # fewest correspondences of an initial pair
   min_register: 12           # fewest PnP inliers to register a camera
   ba_rounds: 3               # final BA + outlier rejection rounds
-  max_iterations: 30         # Levenberg-Marquardt iteration cap of the final BAs
+  max_iterations: 30         # Levenberg-Marquardt iteration cap of the structure-only trajectory refinement (SO)
+  final_rel_tol: 1.0e-5      # the final BA rounds of SO stop when a step lowers the error by less than this fraction
+  final_rel_tol_dynamic: 1.0e-3  # ... of DO, SD_un, SD_sc (1e-5 let the weakly constrained focal drift: oracle aalshav DO 5 -> 11 %)
+  final_max_iterations: 100  # ... or after this many LM iterations
+  final_cpu_s: 8.0           # ... or after this many CPU seconds (each round)
   local_iterations: 5        # LM iteration cap of the intermediate BAs (after each camera registration)
-  rel_tol: 1.0e-3            # a BA stops when an LM step lowers the error by less than this fraction
+  rel_tol: 1.0e-3            # an intermediate BA stops when an LM step lowers the error by less than this fraction
   max_obs_per_span: 8        # spline observations kept per camera and knot span (evenly spaced); 0 = all
   sigma_px: 1.0              # observation noise
   loss: huber                # robust loss per observation: huber, cauchy, none
   loss_scale: 2.0            # robust loss scale (in sigmas)
   f_prior_rel: 0.2           # focal prior sigma, fraction of the initial focal
+  f_prior_from_calibration: true  # where the calibration reports a focal sigma (f_std), the prior uses it instead
+  f_prior_inflation: 2.0     # ... times this (floor 1 %, ceiling f_prior_rel)
   k_prior: 0.2               # distortion prior sigma (division k, focal-normalised)
   pp_prior_px: 0.0           # principal point prior sigma (px); 0 = held at the image centre
+  init_fit_tol: 1.25         # initial relative poses within this factor of the best Sampson median compete
+  ambiguity_cheirality_margin: 0.05  # ... and with as many points in front (within this fraction): unreliable (ambiguous)
+  ambiguity_fit_margin: 0.05 # both are grown to a full reconstruction; one wins if its median reprojection error is this much smaller
+  object_min_inlier_frac: 0.9  # an associated object with fewer observations within outlier_px is dropped (wrong association); 0 = off
+  object_max_median_px: 1.0  # ... or with a larger median reprojection error (and > 2 x the median over all objects)
+  sanity_max_e_cp_px: 10.0   # a variant whose mean control-point error exceeds this is failed
+  sanity_max_e_traj_px: 5.0  # ... whose median trajectory reprojection error exceeds this is failed
+  sanity_min_front: 0.9      # ... with less than this fraction of the structure in front of its cameras is failed
+  sanity_max_focal_sigmas: 4.0  # ... whose focal lies this many prior sigmas from a calibration that reported one is unreliable
+  sanity_max_scene_baseline: 10000.0  # ... whose median scene distance exceeds this many baselines is failed

@@ -191,6 +191,10 @@ properties:
       min_register: {type: integer, minimum: 6, default: 12}
       ba_rounds: {type: integer, minimum: 1, default: 3}
       max_iterations: {type: integer, minimum: 1, default: 30}
+      final_rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-5}
+      final_rel_tol_dynamic: {type: number, exclusiveMinimum: 0, default: 1.0e-3}
+      final_max_iterations: {type: integer, minimum: 1, default: 100}
+      final_cpu_s: {type: number, minimum: 0, default: 8.0}
       local_iterations: {type: integer, minimum: 1, default: 5}
       rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-3}
       max_obs_per_span: {type: integer, minimum: 0, default: 8}
@@ -198,8 +202,20 @@ properties:
       loss: {type: string, enum: [huber, cauchy, none], default: huber}
       loss_scale: {type: number, exclusiveMinimum: 0, default: 2.0}
       f_prior_rel: {type: number, exclusiveMinimum: 0, default: 0.2}
+      f_prior_from_calibration: {type: boolean, default: true}
+      f_prior_inflation: {type: number, exclusiveMinimum: 0, default: 2.0}
       k_prior: {type: number, exclusiveMinimum: 0, default: 0.2}
       pp_prior_px: {type: number, minimum: 0, default: 0.0}
+      init_fit_tol: {type: number, minimum: 1, default: 1.25}
+      ambiguity_cheirality_margin: {type: number, minimum: 0, maximum: 1, default: 0.05}
+      ambiguity_fit_margin: {type: number, minimum: 0, maximum: 1, default: 0.05}
+      object_min_inlier_frac: {type: number, minimum: 0, maximum: 1, default: 0.9}
+      object_max_median_px: {type: number, exclusiveMinimum: 0, default: 1.0}
+      sanity_max_e_cp_px: {type: number, exclusiveMinimum: 0, default: 10.0}
+      sanity_max_e_traj_px: {type: number, exclusiveMinimum: 0, default: 5.0}
+      sanity_min_front: {type: number, minimum: 0, maximum: 1, default: 0.9}
+      sanity_max_focal_sigmas: {type: number, exclusiveMinimum: 0, default: 4.0}
+      sanity_max_scene_baseline: {type: number, exclusiveMinimum: 0, default: 10000.0}
   verification:
     type: object
     additionalProperties: false
