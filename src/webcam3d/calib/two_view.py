@@ -611,6 +611,21 @@ def calibrate_two_view(
     rec["coverage_a"] = _coverage(xa[full_inl], wa, ha)
     rec["coverage_b"] = _coverage(xb[full_inl], wb, hb)
     rec["axes_distance"] = principal_axes_distance(F)
+
+    def refit_held(F: Array, la: float, lb: float) -> tuple[dict, Array, Array]:
+        """F refit on the inliers with the distortions la, lb held; the record's F, distortion
+        and Sampson fields follow. Returns (refinement, F, Sampson errors of all matches)."""
+        ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px, lam_bounds, fixed_lam=True)
+        F = ref["F"]
+        err = sampson_distorted(F, la, lb, qa, qb, sa, sb)
+        rec["rms_sampson_px"] = float(np.sqrt(np.mean(err[inl] ** 2)))
+        rec["lam_a"], rec["lam_b"] = la, lb
+        rec["k_pix_a"], rec["k_pix_b"] = la / sa**2, lb / sb**2
+        Fp = Tb.T @ F @ Ta
+        rec["F"], rec["F_scaled"] = Fp / np.linalg.norm(Fp), F
+        rec["axes_distance"] = principal_axes_distance(F)
+        return ref, F, err
+
     hthr = 2 * conf.threshold_px
     hmask = homography_inliers(qa[inl], qb[inl], la, lb, sa, sb, hthr, conf.seed)
     rec["distortion_source"] = "fundamental"
@@ -638,15 +653,7 @@ def calibrate_two_view(
         if hd["rms_px"] < 2 * conf.threshold_px and _valid_lam(np.array([hd["lam_a"]]), r2max[0], conf)[0] and \
                 _valid_lam(np.array([hd["lam_b"]]), r2max[1], conf)[0]:
             la, lb = hd["lam_a"], hd["lam_b"]
-            ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px, lam_bounds, fixed_lam=True)
-            F = ref["F"]
-            err = sampson_distorted(F, la, lb, qa, qb, sa, sb)
-            rec["rms_sampson_px"] = float(np.sqrt(np.mean(err[inl] ** 2)))
-            rec["lam_a"], rec["lam_b"] = la, lb
-            rec["k_pix_a"], rec["k_pix_b"] = la / sa**2, lb / sb**2
-            Fp = Tb.T @ F @ Ta
-            rec["F"], rec["F_scaled"] = Fp / np.linalg.norm(Fp), F
-            rec["axes_distance"] = principal_axes_distance(F)
+            ref, F, err = refit_held(F, la, lb)
             rec["distortion_source"] = (f"homography: one homography explains {rec['homography_fraction']:.0%} of the inliers, "
                                         f"distortions from it (rms {hd['rms_px']:.2f} px), F refit with them held")
 
@@ -662,15 +669,7 @@ def calibrate_two_view(
             F, la, lb = ad["F"], ad["lam_a"], ad["lam_b"]
             for t in ad["adopted"]:
                 rec[f"distortion_source_{t}"] = "lines (single view)"
-            ref = refine(F, la, lb, qa[inl], qb[inl], sa, sb, conf.threshold_px, lam_bounds, fixed_lam=True)
-            F = ref["F"]
-            err = sampson_distorted(F, la, lb, qa, qb, sa, sb)
-            rec["rms_sampson_px"] = float(np.sqrt(np.mean(err[inl] ** 2)))
-            rec["lam_a"], rec["lam_b"] = la, lb
-            rec["k_pix_a"], rec["k_pix_b"] = la / sa**2, lb / sb**2
-            Fp = Tb.T @ F @ Ta
-            rec["F"], rec["F_scaled"] = Fp / np.linalg.norm(Fp), F
-            rec["axes_distance"] = principal_axes_distance(F)
+            ref, F, err = refit_held(F, la, lb)
     f2a, f2b = bougnoux_f2(F)
     std, _fq = _focal_sensitivity(ref, sa, sb)
     geometry = []  # problems of the pair's geometry, whatever gives the focal lengths

@@ -54,26 +54,6 @@ def reprojection_errors(R: Array, t: Array, intr: Array, X: Array, uv: Array) ->
     return np.where(depth > 0, err, np.inf), depth
 
 
-def relative_pose(xa: Array, xb: Array, thr: float, estimator: str = "magsac", seed: int = 0) -> tuple[Pose, Array]:
-    """b_from_a from undistorted normalised correspondences [N x 2] (|t| = 1) and inlier mask.
-
-    thr: inlier threshold in normalised units (pixels / focal).
-    """
-    if len(xa) < 8:
-        raise ValueError(f"relative_pose: {len(xa)} correspondences, need at least 8")
-    cv2.setRNGSeed(seed)
-    try:
-        E, mask = cv2.findEssentialMat(xa, xb, np.eye(3), method=ESTIMATORS[estimator], prob=0.9999, threshold=thr)
-    except cv2.error as exc:  # degenerate input, e.g. zero parallax: the five-point polynomial vanishes
-        raise ValueError(f"relative_pose: degenerate correspondences (no parallax?): {exc.err}") from exc
-    if E is None or mask is None:
-        raise ValueError("relative_pose: no essential matrix found")
-    E = E[:3]
-    _, R, t, mask2 = cv2.recoverPose(E, xa, xb, np.eye(3), mask=mask.copy())
-    inl = mask2.ravel() > 0
-    return Pose(R, t.ravel() / np.linalg.norm(t)), inl
-
-
 def _skew(t: Array) -> Array:
     return np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
 
@@ -129,6 +109,26 @@ def _same_pose(a: Pose, b: Pose, deg: float) -> bool:
     return ang < deg and float(a.t @ b.t) > np.cos(np.radians(deg))
 
 
+def pure_rotation_fraction(xa: Array, xb: Array, thr: float) -> float:
+    """Fraction of normalised correspondences [N x 2] that the best rotation x_b ~ R x_a
+    (no translation: zero parallax) maps within thr of each other. R from the rays by
+    Kabsch, refit once on its own inliers."""
+    ra = np.c_[xa, np.ones(len(xa))]
+    rb = np.c_[xb, np.ones(len(xb))]
+    ra /= np.linalg.norm(ra, axis=1, keepdims=True)
+    rb /= np.linalg.norm(rb, axis=1, keepdims=True)
+    keep = np.ones(len(xa), bool)
+    for _ in range(2):
+        U, _, Vt = np.linalg.svd(rb[keep].T @ ra[keep])
+        R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+        p = ra @ R.T
+        err = np.linalg.norm(p[:, :2] / p[:, 2:3] - xb, axis=1)
+        keep = (err < thr) & (p[:, 2] > 0)
+        if keep.sum() < 3:
+            return float(keep.mean())
+    return float(keep.mean())
+
+
 def relative_pose_candidates(xa: Array, xb: Array, thr: float, estimator: str = "magsac", seed: int = 0,
                              max_refine: int = 2000) -> tuple[list[dict], Array]:
     """All distinct b_from_a hypotheses that explain the correspondences, with their fit and
@@ -147,6 +147,10 @@ def relative_pose_candidates(xa: Array, xb: Array, thr: float, estimator: str = 
     if len(xa) < 8:
         raise ValueError(f"relative_pose: {len(xa)} correspondences, need at least 8")
     cv2.setRNGSeed(seed)
+    rot = pure_rotation_fraction(xa, xb, thr)
+    if rot > 0.9:
+        raise ValueError(f"relative_pose: no parallax: one rotation about the camera centre explains {rot:.0%} "
+                         "of the correspondences (identical or purely rotated views)")
     try:
         E, mask = cv2.findEssentialMat(xa, xb, np.eye(3), method=ESTIMATORS[estimator], prob=0.9999, threshold=thr)
     except cv2.error as exc:  # degenerate input, e.g. zero parallax: the five-point polynomial vanishes

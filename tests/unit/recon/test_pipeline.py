@@ -173,12 +173,25 @@ def test_graph_grain_and_iterations_stay_small(synth, runs):
 
 def test_zero_parallax_pair_fails_cleanly():
     """Two cameras that see the same image (no parallax): OpenCV's five-point solver asserts;
-    relative_pose says why instead (found with two identical static videos, docs/bad_inputs.md)."""
-    from webcam3d.recon.geometry import relative_pose
+    relative_pose_candidates says why instead (found with two identical static videos, docs/bad_inputs.md)."""
+    from webcam3d.recon.geometry import relative_pose_candidates
 
     x = np.random.default_rng(0).uniform(-0.5, 0.5, (40, 2))
     for est in ("ransac", "magsac"):
-        try:
-            relative_pose(x, x.copy(), 1e-3, est)
-        except ValueError as exc:
-            assert "relative_pose" in str(exc)
+        with pytest.raises(ValueError, match="relative_pose"):
+            relative_pose_candidates(x, x.copy(), 1e-3, est)
+
+
+def test_pure_rotation_is_detected_and_parallax_is_not():
+    """A camera turned about its centre has no parallax (rotation explains every match); a
+    translated one does (the rotation explains few)."""
+    from webcam3d.recon.geometry import pure_rotation_fraction
+
+    rng = np.random.default_rng(1)
+    X = np.c_[rng.uniform(-2, 2, (60, 2)), rng.uniform(4, 8, 60)]
+    R = cv2.Rodrigues(np.array([0.05, -0.1, 0.02]))[0]
+    xa = X[:, :2] / X[:, 2:]
+    Xr = X @ R.T
+    assert pure_rotation_fraction(xa, Xr[:, :2] / Xr[:, 2:], 1e-3) == 1.0
+    Xt = Xr + [1.0, 0.0, 0.0]
+    assert pure_rotation_fraction(xa, Xt[:, :2] / Xt[:, 2:], 1e-3) < 0.2
