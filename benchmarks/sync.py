@@ -16,6 +16,7 @@ import json
 import logging
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import cv2
@@ -108,6 +109,10 @@ def main() -> None:
     ap.add_argument("--modes", nargs="*", default=None, help="twin modes to run (traj-raw traj-calib oracle-F static)")
     ap.add_argument("--workflow", nargs="*", default=None, help="twins whose workflow sync.json to score (end to end)")
     ap.add_argument("--twins-dir", type=Path, default=REPO / "results" / "twins", help="ground truth of the twins")
+    ap.add_argument("--stage", nargs="*", default=None,
+                    help="twins on which to re-run the sync stage from --results' upstream outputs (end to end)")
+    ap.add_argument("--results", type=Path, default=REPO / "results", help="results directory read by --stage")
+    ap.add_argument("--out", type=Path, default=REPO / "results" / "sync_benchmark", help="where --stage writes")
     ap.add_argument("-v", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO if args.v else logging.WARNING, stream=sys.stderr)
@@ -121,6 +126,8 @@ def main() -> None:
         run_proxies(conf)
     if args.workflow is not None:
         run_workflow(args.workflow or TWIN_NAMES, args.twins_dir)
+    if args.stage is not None:
+        run_stage(args.stage or TWIN_NAMES, args.results, args.twins_dir, args.out, asdict(conf))
 
 
 TWIN_NAMES = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
@@ -155,6 +162,28 @@ def _track_objects(tracks: pd.DataFrame, vis: pd.DataFrame, cam: str) -> dict[in
     if m.empty:
         return {}
     return m.groupby("track_id").object_id.agg(lambda s: int(s.mode().iloc[0])).to_dict()
+
+
+def _frame_objects(tracks: pd.DataFrame, vis: pd.DataFrame, cam: str) -> pd.DataFrame:
+    """Per track row: the nearest visible object within 15 px in that frame (track_id, frame, object_id)."""
+    v = vis[vis.camera == cam]
+    m = tracks[["track_id", "frame", "x", "y"]].merge(v[["frame", "object_id", "x", "y"]], on="frame", suffixes=("", "_gt"))
+    m["d"] = np.hypot(m.x - m.x_gt, m.y - m.y_gt)
+    m = m.sort_values("d").drop_duplicates(["track_id", "frame"])
+    return m[m.d < 15][["track_id", "frame", "object_id"]]
+
+
+def _pair_true_in_interval(q: dict, fo_a: pd.DataFrame, fo_b: pd.DataFrame, fps_a: float, a_true: float,
+                           b_true: float) -> bool:
+    """Whether the two tracks of an associated pair follow the same object over the pair's own interval
+    (t_a on a's clock; b's frames through the true mapping): a tracker's identity switch elsewhere
+    in a track does not make the association false."""
+    f0, f1 = q["t_a"][0] * fps_a, q["t_a"][1] * fps_a
+    ga = fo_a[(fo_a.track_id == q["track_a"]) & fo_a.frame.between(f0, f1)]
+    gb = fo_b[(fo_b.track_id == q["track_b"]) & fo_b.frame.between(a_true * f0 + b_true, a_true * f1 + b_true)]
+    if ga.empty or gb.empty:
+        return False
+    return int(ga.object_id.mode().iloc[0]) == int(gb.object_id.mode().iloc[0])
 
 
 def _analytic_twin(name: str, seed: int, noise_px: float, rng: np.random.Generator):
@@ -250,44 +279,81 @@ def run_twins(names, conf: SyncConf, noise_px: float = 0.5, seed: int = 0, modes
                     sys.stdout.flush()
 
 
+def _score_twin_record(r: dict, name: str, twins_dir: Path, results: Path, cpu: float) -> str:
+    """One table row: a pair's sync record against the twin's ground truth (fps, t0; visibility
+    for the track -> object assignment of the associated track pairs)."""
+    from webcam3d import io, schemas
+
+    gt = json.loads((twins_dir / name / "ground_truth" / "cameras.json").read_text())
+    ca, cb = r["camera_a"], r["camera_b"]
+    fa, fb = gt[ca]["fps"], gt[cb]["fps"]
+    a_true, b_true = fb / fa, fb * (gt[ca]["t0"] - gt[cb]["t0"])
+    head = (f"| {name} | {ca}__{cb} | {r['status']} | {r.get('pixels', '')} ({r.get('undistortion_source', '')}) | "
+            f"{r.get('F_source', '')} | {r.get('model', '')} | ")
+    if r["status"] != "ok":
+        return f"{head}- | - | - | {r.get('peak_ratio', float('nan')):.2f} | {cpu:.0f} | {r.get('reason', '')[:160]} |"
+    vis = pd.read_parquet(twins_dir / name / "ground_truth" / "visibility.parquet")
+    ta = io.read_table(results / name / "cams" / ca / "tracks.parquet", schemas.TRACKS)
+    tb = io.read_table(results / name / "cams" / cb / "tracks.parquet", schemas.TRACKS)
+    f = ta.frame.to_numpy(float)
+    fbt = a_true * f + b_true
+    f = f[(fbt >= tb.frame.min()) & (fbt <= tb.frame.max())]
+    err = np.abs((r["a"] - a_true) * f + r["b"] - b_true).max() * max(fa, fb) / fb
+    oa, ob = _track_objects(ta, vis, ca), _track_objects(tb, vis, cb)
+    pairs = r["track_pairs"]
+    true = sum(1 for q in pairs if oa.get(q["track_a"], -1) == ob.get(q["track_b"], -2))
+    fo_a, fo_b = _frame_objects(ta, vis, ca), _frame_objects(tb, vis, cb)
+    true_iv = sum(_pair_true_in_interval(q, fo_a, fo_b, fa, a_true, b_true) for q in pairs)
+    aerr = abs(r["a"] / a_true - 1) * 100
+    ok = err <= 0.25 and aerr <= 0.1 and (not pairs or true_iv / len(pairs) >= 0.9)
+    return (f"{head}{err:.3f} {'✓' if ok else '✗'} | {aerr:.4f} | {true}/{len(pairs)} ; {true_iv}/{len(pairs)} | "
+            f"{r['peak_ratio']:.2f} | {cpu:.0f} | |")
+
+
+TWIN_HEAD = ("| twin | pair | status | pixels | F source | model | beta err (frames fast) | alpha err % | "
+             "pairs true/assoc (track majority ; over the pair's interval) | peak ratio | cpu s | reason |\n|---|---|---|---|---|---|---|---|---|---|---|---|")
+
+
 def run_workflow(names, twins_dir: Path) -> None:
     """The workflow's results/<twin>/pairs/<pair>/sync.json (our own tracks, end to end) against the
     twin's ground truth (<twins_dir>/<twin>/ground_truth: cameras.json fps and t0, visibility.parquet
     for the track -> object assignment). CPU s from logs/benchmark/<twin>/sync/<pair>.tsv."""
-    from webcam3d import io, schemas
-
     print("\n## twins end to end (workflow sync.json on our own tracks): beta error = max over the overlap, "
           "frames of the faster camera")
-    print("| twin | pair | status | pixels | F source | model | beta err (frames fast) | alpha err % | pairs true/assoc | "
-          "peak ratio | cpu s | reason |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print(TWIN_HEAD)
     for name in names:
-        gt = json.loads((twins_dir / name / "ground_truth" / "cameras.json").read_text())
-        vis = pd.read_parquet(twins_dir / name / "ground_truth" / "visibility.parquet")
         for sj in sorted((REPO / "results" / name / "pairs").glob("*/sync.json")):
             r = json.loads(sj.read_text())
-            ca, cb = r["camera_a"], r["camera_b"]
-            fa, fb = gt[ca]["fps"], gt[cb]["fps"]
-            a_true, b_true = fb / fa, fb * (gt[ca]["t0"] - gt[cb]["t0"])
-            bench = REPO / "logs" / "benchmark" / name / "sync" / f"{ca}__{cb}.tsv"
+            bench = REPO / "logs" / "benchmark" / name / "sync" / f"{r['camera_a']}__{r['camera_b']}.tsv"
             cpu = pd.read_csv(bench, sep="\t").cpu_time.iloc[-1] if bench.is_file() else float("nan")
-            head = f"| {name} | {ca}__{cb} | {r['status']} | {r.get('pixels', '')} ({r.get('undistortion_source', '')}) | "
-            if r["status"] != "ok":
-                print(f"{head}{r.get('F_source', '')} | {r.get('model', '')} | - | - | - | {r.get('peak_ratio', float('nan')):.2f} | "
-                      f"{cpu:.0f} | {r.get('reason', '')[:160]} |")
-                continue
-            ta = io.read_table(REPO / "results" / name / "cams" / ca / "tracks.parquet", schemas.TRACKS)
-            tb = io.read_table(REPO / "results" / name / "cams" / cb / "tracks.parquet", schemas.TRACKS)
-            f = ta.frame.to_numpy(float)
-            fbt = a_true * f + b_true
-            f = f[(fbt >= tb.frame.min()) & (fbt <= tb.frame.max())]
-            err = np.abs((r["a"] - a_true) * f + r["b"] - b_true).max() * max(fa, fb) / fb
-            oa, ob = _track_objects(ta, vis, ca), _track_objects(tb, vis, cb)
-            pairs = r["track_pairs"]
-            true = sum(1 for q in pairs if oa.get(q["track_a"], -1) == ob.get(q["track_b"], -2))
-            ok = err <= 0.25 and abs(r["a"] / a_true - 1) * 100 <= 0.1 and (not pairs or true / len(pairs) >= 0.9)
-            print(f"{head}{r['F_source']} | {r['model']} | {err:.3f} {'✓' if ok else '✗'} | {abs(r['a'] / a_true - 1) * 100:.4f} | "
-                  f"{true}/{len(pairs)} | {r['peak_ratio']:.2f} | {cpu:.0f} | |")
+            print(_score_twin_record(r, name, twins_dir, REPO / "results", cpu))
+            sys.stdout.flush()
+
+
+def run_stage(names, results: Path, twins_dir: Path, out: Path, conf: dict) -> None:
+    """Run the sync stage (webcam3d.sync.main_pair, default config) on the upstream outputs of
+    another results directory (tracks, camera.json, verified matches, calib_single, calib_two_view;
+    read only) and score each pair against the twin's ground truth. CPU s = process time of the
+    pair (one process, single-threaded numpy advised: OMP_NUM_THREADS=1)."""
+    import os
+
+    from webcam3d.sync import main_pair
+
+    print(f"\n## twins, sync stage re-run on {results} (our own tracks and calibration), load {os.getloadavg()}")
+    print(TWIN_HEAD)
+    for name in names:
+        for pd_ in sorted((results / name / "pairs").glob("*__*")):
+            ca, cb = pd_.name.split("__")
+            cam = results / name / "cams"
+            o = out / name / pd_.name
+            o.mkdir(parents=True, exist_ok=True)
+            opt = lambda p: p if p.is_file() else None  # noqa: E731
+            c0 = time.process_time()
+            r = main_pair(conf, cam / ca / "tracks.parquet", cam / cb / "tracks.parquet", cam / ca / "camera.json",
+                          cam / cb / "camera.json", opt(pd_ / "verified_learned_magsac.json"), o / "sync.json",
+                          o / "sync.png", names=(ca, cb), calib_a=opt(cam / ca / "calib_single.json"),
+                          calib_b=opt(cam / cb / "calib_single.json"), calib_two_view=opt(pd_ / "calib_two_view.json"))
+            print(_score_twin_record(r, name, twins_dir, results, time.process_time() - c0))
             sys.stdout.flush()
 
 

@@ -96,9 +96,15 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   refine_max_samples: 2000    # correspondences used per refinement step (even subset)
   pair_hyp_multiplicity: 2.0  # candidates per sample of a above which track-pair H hypotheses replace MAGSAC++
   pair_hyp_max: 20           # track-pair hypotheses per offset (half on the coarse grid)
+  parallax: true             # plane + parallax model F = [e_b]_x H when a homography explains the static matches
+  parallax_hyp: 12           # plane + parallax: epipole hypotheses scored per offset (coarse grid)
+  parallax_hyp_fine: 4       # ... on the fine grids
+  parallax_fine_samples: 1500  # plane + parallax: samples of a used by the fine search
+  static_H_px: 2.0           # inlier threshold of the static homography fitted to the verified matches (px)
+  static_H_min_inliers: 30   # static matches a homography must explain to be used
   refine_rate: true          # refine the rate (alpha ratio) jointly with the offset
   max_rate_change: 0.01      # a refined rate further than this from nominal (relative) fails the pair
-  min_pair_inliers: 10       # samples for a track pair to be reported as associated
+  min_pair_inliers: 20       # inlier samples (at sample_hz) for a track pair to be reported as associated
   min_pair_ratio: 0.8        # inlier fraction of a track pair's overlapping samples
   pair_median_sigmas: 3.0    # a pair's median residual must be below this many fit sigmas
 

@@ -253,9 +253,9 @@ def sync_pair_inputs(wc):
     }
     sf = config["sync"].get("static_F")
     if sf and has_rule("verify_pair"):
-        out["verified"] = (
-            f"results/{wc.ds}/pairs/{wc.pair}/verified_{sf['matcher']}_{sf['estimator']}.json"
-        )
+        stem = f"results/{wc.ds}/pairs/{wc.pair}/verified_{sf['matcher']}_{sf['estimator']}"
+        out["verified"] = f"{stem}.json"
+        out["verified_matches"] = f"{stem}.parquet"
     if config["sync"]["use_calibration"] and has_rule("calib_single"):
         out["calib_a"] = f"results/{wc.ds}/cams/{a}/calib_single.json"
         out["calib_b"] = f"results/{wc.ds}/cams/{b}/calib_single.json"

@@ -32,6 +32,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import cv2  # noqa: F401  (import before pycolmap, see HELPERS)
@@ -74,6 +75,12 @@ class SyncConf:
     models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
     pair_hyp_multiplicity: float = 2.0  # candidates per sample of a above which track-pair H hypotheses are added
     pair_hyp_max: int = 20  # track-pair hypotheses per offset
+    parallax: bool = True  # plane + parallax model F = [e_b]_x H when a static homography H is given
+    parallax_hyp: int = 12  # epipole hypotheses (best candidate track pairs) scored per offset, coarse grid
+    parallax_hyp_fine: int = 4  # the same on the fine grids around the peaks
+    parallax_fine_samples: int = 1500  # samples of a used by the fine search of the plane + parallax model
+    static_H_px: float = 2.0  # inlier threshold of the static homography fitted to the verified matches (px)
+    static_H_min_inliers: int = 30  # static matches a homography must explain to be used
     check_static: bool = True  # vet a good static F: trajectory models fitted at its peak must not explain far more
     static_min_share: float = 0.25  # static F support must reach this share of the trajectory model's
     min_support: int = 20  # distinct cells with inliers at the best offset, else failed
@@ -81,7 +88,7 @@ class SyncConf:
     refine_max_samples: int = 2000  # correspondences used per refinement step (even subset)
     refine_rate: bool = True  # refine the rate (alpha ratio) jointly with the offset
     max_rate_change: float = 0.01  # a refined rate further than this from nominal (relative) fails the pair
-    min_pair_inliers: int = 10  # samples for a track pair to be reported as associated
+    min_pair_inliers: int = 20  # inlier samples (sample_hz) for a track pair to be reported as associated
     min_pair_ratio: float = 0.8  # inlier fraction of a track pair's overlapping samples
     pair_median_sigmas: float = 3.0  # a pair's median residual must be below this many fit sigmas
     seed: int = 0
@@ -299,6 +306,24 @@ def _fit_model(kind: str, xa: Array, xb: Array, thr: float, iters: int, rng: np.
     return M, model_distance(kind, M, xa, xb) < thr
 
 
+def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float):
+    """Every (sample of a, offset of an even grid) whose mapped time falls inside a segment of b,
+    one segment of b at a time: yields (kb, i [N] sample index, j [N] offset index, xb [N x 2] px)."""
+    n = len(offsets)
+    step = offsets[1] - offsets[0] if n > 1 else 1.0
+    for kb, s in enumerate(segs_b):
+        # offsets for which sample i maps into s: t0 <= rate t_i + o <= t1
+        lo = np.ceil((s.t0 - rate * sa.t - offsets[0]) / step - 1e-9).astype(int)
+        hi = np.floor((s.t1 - rate * sa.t - offsets[0]) / step + 1e-9).astype(int)
+        lo, hi = np.clip(lo, 0, n), np.clip(hi, -1, n - 1)
+        cnt = np.maximum(hi - lo + 1, 0)
+        if cnt.sum() == 0:
+            continue
+        i = np.repeat(np.arange(len(sa.t)), cnt)
+        j = np.repeat(lo, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+        yield kb, i, j, s.spline(rate * sa.t[i] + offsets[j])
+
+
 def score_offsets(
     sa: Samples,
     segs_b: list[Segment],
@@ -321,18 +346,7 @@ def score_offsets(
     if F is not None:
         groups, xas, xbs = [], [], []
         pg: list[Array] = []  # "pairs" score: offset index of each distinct cell of a consistent pair
-        step = offsets[1] - offsets[0] if n > 1 else 1.0
-        for kb, s in enumerate(segs_b):
-            # offsets for which sample i maps into s: t0 <= rate t_i + o <= t1
-            lo = np.ceil((s.t0 - rate * sa.t - offsets[0]) / step - 1e-9).astype(int)
-            hi = np.floor((s.t1 - rate * sa.t - offsets[0]) / step + 1e-9).astype(int)
-            lo, hi = np.clip(lo, 0, n), np.clip(hi, -1, n - 1)
-            cnt = np.maximum(hi - lo + 1, 0)
-            if cnt.sum() == 0:
-                continue
-            i = np.repeat(np.arange(len(sa.t)), cnt)
-            j = np.repeat(lo, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
-            xb = s.spline(rate * sa.t[i] + offsets[j])
+        for kb, i, j, xb in _grid_correspondences(sa, segs_b, offsets, rate):
             d = np.abs(sampson_signed(F, sa.xy[i], xb))
             ok = d < thr
             if conf.score == "pairs":  # one segment of b: pairs keyed by (offset, segment of a), bincount
@@ -380,6 +394,155 @@ def score_offsets(
             scores[j] = _support(xa[inl], xb[inl], conf.cell_px)
         Ms[j] = M
     return scores, Ms
+
+
+# ---------------------------------------------------------------- plane + parallax (static H, epipole unknown)
+def skew(e: Array) -> Array:
+    """[e]_x [3 x 3] of a 3-vector: skew(e) @ v = e x v."""
+    return np.array([[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]])
+
+
+def parallax_F(e: Array, H: Array) -> Array:
+    """Fundamental matrix [e_b]_x H of a static homography H (x_b ~ H x_a on its plane) and the
+    epipole e_b [3] (homogeneous px of b): x_b^T F x_a = 0 for every point, on the plane or off it."""
+    F = skew(np.asarray(e, float)) @ np.asarray(H, float)
+    return F / np.linalg.norm(F)
+
+
+def _epipole_terms(y: Array, xb: Array, H: Array) -> tuple[Array, Array]:
+    """Per-row terms of the Sampson distance under F = [e]_x H as functions of the epipole e:
+    numerator x_b^T [e]_x H x_a = L . e and squared gradient norm e^T Q e (Q symmetric, stored as
+    [N x 6]: q00 q01 q02 q11 q12 q22). y = H x_a [N x 3] (homogeneous, not dehomogenised), xb
+    [N x 2] px of b. The epipolar line in b is e x y = -[y]_x e; in a, H^T (x_b x e) = H^T [x_b]_x e."""
+    u, v = xb[:, 0], xb[:, 1]
+    y0, y1, y2 = y[:, 0], y[:, 1], y[:, 2]
+    L = np.column_stack([y1 - y2 * v, y2 * u - y0, y0 * v - y1 * u])  # y x (u, v, 1)
+    # -[y]_x rows 0, 1: (0, y2, -y1), (-y2, 0, y0); H^T [x_b]_x rows k = 0, 1:
+    # (H1k - v H2k, u H2k - H0k, v H0k - u H1k)
+    Q = np.zeros((len(xb), 6))
+    Q[:, 0], Q[:, 2], Q[:, 3], Q[:, 4], Q[:, 5] = y2 * y2, -y0 * y2, y2 * y2, -y1 * y2, y0 * y0 + y1 * y1
+    for k in range(2):
+        a0 = H[1, k] - v * H[2, k]
+        a1 = u * H[2, k] - H[0, k]
+        a2 = v * H[0, k] - u * H[1, k]
+        Q[:, 0] += a0 * a0
+        Q[:, 1] += a0 * a1
+        Q[:, 2] += a0 * a2
+        Q[:, 3] += a1 * a1
+        Q[:, 4] += a1 * a2
+        Q[:, 5] += a2 * a2
+    return L, Q
+
+
+def _sampson_epipole(E: Array, L: Array, Q: Array) -> Array:
+    """|Sampson distance| (px) of rows under F_r = [E_r]_x H from _epipole_terms (L, Q) and the
+    epipole E_r [N x 3] of each row; non-finite -> inf."""
+    e0, e1, e2 = E[:, 0], E[:, 1], E[:, 2]
+    num = L[:, 0] * e0 + L[:, 1] * e1 + L[:, 2] * e2
+    den = (Q[:, 0] * e0 * e0 + Q[:, 3] * e1 * e1 + Q[:, 5] * e2 * e2
+           + 2.0 * (Q[:, 1] * e0 * e1 + Q[:, 2] * e0 * e2 + Q[:, 4] * e1 * e2))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d = np.abs(num) / np.sqrt(den)
+    return np.where(np.isfinite(d), d, np.inf)
+
+
+def score_offsets_parallax(
+    sa: Samples,
+    segs_b: list[Segment],
+    offsets: Array,
+    rate: float,
+    thr: float,
+    conf: SyncConf,
+    H: Array,
+    n_hyp: int | None = None,
+) -> tuple[Array, list]:
+    """Support score per offset (s) under the plane + parallax model F = [e_b]_x H (static
+    homography H known, only the 2-dof epipole e_b free), vectorised over the offsets.
+
+    Every (segment a, segment b, offset) candidate pair with >= 2 score_pair_min samples proposes
+    the epipole that fits its own samples best (least squares on the lines x_b x H x_a, which all
+    pass through e_b); the n_hyp (default conf.parallax_hyp) pairs per offset with the most own inliers are scored on
+    all correspondences of their offset with the "pairs" support (cells of consistent pairs). A
+    chance pairing of two different objects does not have concurrent lines, so it neither proposes
+    a consistent epipole nor agrees with one, unlike a free 7-dof F fitted to chance points.
+    Returns (scores [len(offsets)], per offset the epipole [3] (homogeneous px of b) or None)."""
+    offsets = np.asarray(offsets, float)
+    n = len(offsets)
+    parts = list(_grid_correspondences(sa, segs_b, offsets, rate))
+    if not parts:
+        return np.zeros(n), [None] * n
+    kb = np.concatenate([np.full(len(p[1]), p[0]) for p in parts])
+    i = np.concatenate([p[1] for p in parts])
+    j = np.concatenate([p[2] for p in parts])
+    xb = np.concatenate([p[3] for p in parts])
+    del parts
+    na, nb = int(sa.seg.max()) + 1, len(segs_b)
+    key = (j.astype(np.int64) * na + sa.seg[i]) * nb + kb
+    uk, inv, tot = np.unique(key, return_inverse=True, return_counts=True)
+    # only candidate pairs with enough samples can ever count (score_pair_min inliers)
+    kp = tot >= conf.score_pair_min
+    keep = kp[inv]
+    i, j, kb, xb = i[keep], j[keep], kb[keep], xb[keep]
+    inv = (np.cumsum(kp) - 1)[inv[keep]]
+    uk, tot = uk[kp], tot[kp]
+    del key, keep
+    ya_all = np.column_stack([sa.xy, np.ones(len(sa.t))]) @ H.T  # H x_a, homogeneous
+    y = ya_all[i]
+    Lr, Qr = _epipole_terms(y, xb, H)
+    # per candidate pair: least-squares epipole from its lines (normalised coordinates)
+    c = xb.mean(0)
+    s = 1.0 / max(float(np.std(xb - c)), 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        yn = (y[:, :2] / y[:, 2:3] - c) * s
+    ln = np.cross(np.column_stack([(xb - c) * s, np.ones(len(xb))]), np.column_stack([yn, np.ones(len(yn))]))
+    ln = np.where(np.isfinite(ln), ln, 0.0)
+    big = tot >= 2 * conf.score_pair_min
+    S = np.zeros((len(uk), 3, 3))
+    for a_ in range(3):
+        for b_ in range(a_, 3):
+            S[:, a_, b_] = S[:, b_, a_] = np.bincount(inv, weights=ln[:, a_] * ln[:, b_], minlength=len(uk))
+    e_n = np.full((len(uk), 3), np.nan)
+    if big.any():
+        e_n[big] = np.linalg.eigh(S[big])[1][:, :, 0]
+    Tinv = np.array([[1 / s, 0, c[0]], [0, 1 / s, c[1]], [0, 0, 1.0]])
+    e_px = e_n @ Tinv.T  # normalised -> homogeneous px of b
+    e_px /= np.linalg.norm(e_px, axis=1, keepdims=True)
+    # own inliers of each pair under its own epipole, then the best pairs per offset propose
+    d_own = _sampson_epipole(e_px[inv], Lr, Qr)
+    n_own = np.bincount(inv, weights=(d_own < thr).astype(float), minlength=len(uk))
+    cand = big & (n_own >= conf.score_pair_ratio * tot) & (n_own >= 2 * conf.score_pair_min)
+    pj = uk // (na * nb)
+    ci = np.flatnonzero(cand)
+    ci = ci[np.lexsort((-n_own[ci], pj[ci]))]
+    rank = np.arange(len(ci)) - np.searchsorted(pj[ci], pj[ci])
+    n_hyp = conf.parallax_hyp if n_hyp is None else n_hyp
+    ci = ci[rank < n_hyp]
+    rank = rank[rank < n_hyp]
+    M = int(rank.max()) + 1 if len(rank) else 0
+    E = np.full((n, max(M, 1), 3), np.nan)
+    E[pj[ci], rank] = e_px[ci]
+    scores = np.zeros(n)
+    best = np.full(n, -1)
+    cells = np.floor(sa.xy[i] / conf.cell_px).astype(np.int64)
+    for m in range(M):
+        Er = E[j, m]
+        valid = np.isfinite(Er[:, 0])
+        if not valid.any():
+            continue
+        d = np.full(len(j), np.inf)
+        d[valid] = _sampson_epipole(Er[valid], Lr[valid], Qr[valid])
+        ok = d < thr
+        n_in = np.bincount(inv[ok], minlength=len(uk))
+        good = (n_in >= conf.score_pair_min) & (n_in >= conf.score_pair_ratio * tot)
+        mm = ok & good[inv]
+        if not mm.any():
+            continue
+        ck = np.unique(np.column_stack([inv[mm], cells[mm]]), axis=0)
+        sc = np.bincount(pj[ck[:, 0]], minlength=n).astype(float)
+        better = sc > scores
+        scores[better], best[better] = sc[better], m
+    eps = [E[q, best[q]] if best[q] >= 0 else None for q in range(n)]
+    return scores, eps
 
 
 def _pair_hypotheses_H(xa: Array, xb: Array, pair_id: Array, thr: float, rng: np.random.Generator, max_hyp: int,
@@ -472,8 +635,9 @@ def _associate(sa: Samples, segs_b: list[Segment], rate: float, offset: float, M
     allowed: optional set of (track_a, track_b) pairs to which the association is restricted."""
     i, k, xb = correspondences(sa, segs_b, rate, offset)
     if allowed is not None and len(i):
-        tb = np.array([s.track_id for s in segs_b])[k]
-        keep = np.array([(int(x), int(y)) in allowed for x, y in zip(sa.track[i], tb)], bool)
+        tb = np.array([s.track_id for s in segs_b], np.int64)[k]
+        ok_keys = np.array([(int(x) << 32) + int(y) for x, y in allowed], np.int64)
+        keep = np.isin((sa.track[i].astype(np.int64) << 32) + tb, ok_keys)
         i, k, xb = i[keep], k[keep], xb[keep]
     if len(i) == 0:
         return i, k, xb, np.zeros(0)
@@ -494,10 +658,13 @@ def refine(
     fix_model: bool,
     kind: str = "F",
     allowed: set[tuple[int, int]] | None = None,
+    H: Array | None = None,
 ) -> dict:
     """Robust joint refinement of (rate, offset[, model]) on spline-interpolated correspondences.
 
-    kind "F": signed Sampson residuals; kind "H": 2D transfer residuals (planar motion).
+    kind "F": signed Sampson residuals; kind "H": 2D transfer residuals (planar motion); kind "P":
+    plane + parallax, M is the epipole e_b [3] and F = [e_b]_x H with the static H given
+    (Sampson residuals, 2-dof model).
     Alternates re-association (best segment of b per sample of a) with soft-L1 least squares.
     Returns dict rate, offset, model, cov ([2 x 2] of rate, offset), sigma_px, n_inliers and
     per associated sample i, k, d."""
@@ -506,8 +673,14 @@ def refine(
     cov = np.full((2, 2), np.nan)
     sigma = np.nan
     gate = 2.0 * thr
+
+    def assoc(M, rate, offset):
+        if kind == "P":
+            return _associate(sa, segs_b, rate, offset, parallax_F(M, H), "F", allowed)
+        return _associate(sa, segs_b, rate, offset, M, kind, allowed)
+
     for _ in range(conf.refine_iters):
-        i, k, xb, d = _associate(sa, segs_b, rate, offset, M, kind, allowed)
+        i, k, xb, d = assoc(M, rate, offset)
         inl = d < gate
         if inl.sum() < 8:
             break
@@ -518,8 +691,11 @@ def refine(
         xa = sa.xy[i]
         ta = sa.t[i]
         Ta, Tb = _hartley(xa), _hartley(xbi)
-        Mn = np.linalg.inv(Tb).T @ M @ np.linalg.inv(Ta) if kind == "F" else Tb @ M @ np.linalg.inv(Ta)
-        Mn /= np.linalg.norm(Mn)
+        if kind == "P":
+            Mn = np.eye(3)
+        else:
+            Mn = np.linalg.inv(Tb).T @ M @ np.linalg.inv(Ta) if kind == "F" else Tb @ M @ np.linalg.inv(Ta)
+            Mn /= np.linalg.norm(Mn)
         uk, inv = np.unique(k, return_inverse=True)
 
         def xb_at(p, ta=ta, uk=uk, inv=inv):
@@ -538,7 +714,9 @@ def refine(
 
         def Mof(p, Ta=Ta, Tb=Tb, U0=U0, V0t=V0t):
             if fix_model:
-                return M
+                return parallax_F(M, H) if kind == "P" else M
+            if kind == "P":
+                return parallax_F(p[2:5], H)
             if kind == "F":  # rank 2 by construction: (R_u U0) diag(1, e^s, 0) (R_v V0)^T
                 Fn_ = (
                     Rotation.from_rotvec(p[2:5]).as_matrix() @ U0 @ np.diag([1.0, np.exp(p[8]), 0.0])
@@ -548,7 +726,7 @@ def refine(
             return np.linalg.inv(Tb) @ p[2:].reshape(3, 3) @ Ta
 
         def res(p, xa=xa):
-            if kind == "F":
+            if kind in ("F", "P"):
                 r = sampson_signed(Mof(p), xa, xb_at(p))
             else:
                 r = transfer_error(Mof(p), xa, xb_at(p)).ravel()
@@ -559,6 +737,8 @@ def refine(
 
         if fix_model:
             p0 = np.r_[rate, offset]
+        elif kind == "P":
+            p0 = np.r_[rate, offset, M / np.linalg.norm(M)]
         elif kind == "F":
             p0 = np.r_[rate, offset, np.zeros(6), s0]
         else:
@@ -570,7 +750,7 @@ def refine(
             sol = least_squares(lambda q: res(np.r_[rate, q]), p0[1:], loss="cauchy", f_scale=gate / 4, x_scale="jac")
             p = np.r_[rate, sol.x]
             J = np.column_stack([np.zeros(len(sol.fun)), sol.jac])
-        nres = len(xa) * (1 if kind == "F" else 2)
+        nres = len(xa) * (2 if kind == "H" else 1)
         r = res(p)[:nres]
         good = np.abs(r) < thr
         sigma = 1.4826 * np.median(np.abs(r[good])) if good.sum() > 8 else np.nan
@@ -579,16 +759,18 @@ def refine(
         cov = C[:2, :2]
         moved = abs(p[1] - offset) + abs(p[0] - rate) * max(float(np.abs(sa.t).max()), 1.0)
         rate, offset = float(p[0]), float(p[1])
-        if not fix_model:
+        if not fix_model and kind == "P":
+            M = p[2:5] / np.linalg.norm(p[2:5])
+        elif not fix_model:
             M = Mof(p)
             M = _rank2(M) if kind == "F" else M / np.linalg.norm(M)
         if np.isfinite(sigma):
             gate = float(np.clip(4.0 * sigma, 0.5, 2.0 * thr))
         if moved < 1e-5:
             break
-    i, k, xb, d = _associate(sa, segs_b, rate, offset, M, kind, allowed)
+    i, k, xb, d = assoc(M, rate, offset)
     return dict(rate=rate, offset=offset, model=M, cov=cov, sigma_px=sigma, i=i, k=k, d=d,
-                n_inliers=int((d < thr).sum()))
+                n_inliers=int((d < thr).sum()), F=parallax_F(M, H) if kind == "P" else (M if kind == "F" else None))
 
 
 def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array, conf: SyncConf,
@@ -640,14 +822,23 @@ def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array
 
 
 def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate: float, conf: SyncConf,
-            F: Array | None, rng: np.random.Generator, kind: str) -> dict:
-    """Coarse score curve over offs, then a fine search around the best peaks."""
-    sc, _ = score_offsets(sa_c, segs_b, offs, rate, conf.coarse_inlier_px, conf, F, rng, kind, coarse=True)
+            F: Array | None, rng: np.random.Generator, kind: str, H: Array | None = None) -> dict:
+    """Coarse score curve over offs, then a fine search around the best peaks (kind "P": plane +
+    parallax with the static homography H, score_offsets_parallax)."""
+    def score(smp, o, thr, coarse):
+        if kind == "P":
+            return score_offsets_parallax(smp, segs_b, o, rate, thr, conf, H,
+                                          conf.parallax_hyp if coarse else conf.parallax_hyp_fine)
+        return score_offsets(smp, segs_b, o, rate, thr, conf, F, rng, kind, coarse=coarse)
+
+    sc, _ = score(sa_c, offs, conf.coarse_inlier_px, True)
+    if kind == "P":
+        sa = subsample(sa, conf.parallax_fine_samples)
     peaks = _peaks(offs, sc, conf.n_peaks, conf.peak_nms_s)
     fine = []
     for j in peaks:
         o = offs[j] + np.arange(-1.5 * conf.coarse_step_s, 1.5 * conf.coarse_step_s + 1e-9, conf.fine_step_s)
-        s2, Ms = score_offsets(sa, segs_b, o, rate, conf.inlier_px, conf, F, rng, kind)
+        s2, Ms = score(sa, o, conf.inlier_px, False)
         b = int(np.argmax(s2))
         fine.append((float(s2[b]), float(o[b]), Ms[b]))
     fine.sort(key=lambda x: -x[0])
@@ -682,11 +873,15 @@ def sync_pair(
     undistort_a: Callable[[Array], Array] | None = None,
     undistort_b: Callable[[Array], Array] | None = None,
     names: tuple[str, str] = ("a", "b"),
+    H_static: Array | None = None,
 ) -> dict:
     """Synchronise camera b to camera a from their 2D tracks (schemas.TRACKS tables).
 
     fps_*: nominal frame rates; F: static fundamental matrix (x_b^T F x_a = 0 on the track
     pixels, after undistort_* when given) or None to estimate it from the trajectories.
+    H_static: homography x_b ~ H x_a of the static scene (planar or distant, same pixels) or
+    None; when given (and conf.parallax) and no static F is good, the plane + parallax model
+    F = [e_b]_x H_static (only the epipole free) is searched before the free trajectory models.
     Returns the sync record (see module docstring; keys a, b, alpha_*, beta_*, sigma_*,
     track_pairs, score_curve, status, reason). Deterministic for a given conf.seed.
     """
@@ -703,6 +898,7 @@ def sync_pair(
         ),
         F_source="static" if F is not None else "trajectories",
         static_F_given=F is not None,
+        static_H_given=H_static is not None,
         conf=asdict(conf),
         track_pairs=[],
         score_curve={"offset_s": [], "score": []},
@@ -741,22 +937,27 @@ def sync_pair(
                      for kk in conf.models}
             base["static_vet"] = {"offset_s": o0, "static_score": searches["static"]["peak_score"], "trajectory": local}
             vet_failed = searches["static"]["peak_score"] < conf.static_min_share * max(local.values(), default=0.0)
-    if F is None or vet_failed or not good(searches["static"]):
+    static_good = F is not None and not vet_failed and good(searches["static"])
+    if H_static is not None and conf.parallax and not static_good:
+        searches["P"] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, "P", np.asarray(H_static, float))
+    if not static_good and not ("P" in searches and good(searches["P"])):
         for kk in conf.models:
             searches[kk] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, kk)
     # the model with the most distinct peak wins (planar motion: H; 3D motion: F); a good static F
     # is preferred unless the trajectories' own model explains far more (then the static F is wrong)
-    traj_models = [k for k in searches if k != "static"]
+    traj_models = [k for k in searches if k not in ("static", "P")]
     traj_best = max([searches[k]["peak_score"] for k in traj_models if good(searches[k])], default=0.0)
     static_ok = "static" in searches and good(searches["static"]) and (
         searches["static"]["peak_score"] >= conf.static_min_share * traj_best
     )
-    key = max(searches, key=lambda kk: (kk == "static" and static_ok, good(searches[kk]) and kk != "static",
+    key = max(searches, key=lambda kk: (kk == "static" and static_ok, kk == "P" and good(searches[kk]),
+                                        good(searches[kk]) and kk != "static",
                                         searches[kk]["peak_score"] * min(searches[kk]["peak_ratio"], 3.0)))
     srch = searches[key]
     kind = "F" if key == "static" else key
     static = key == "static"
-    base["F_source"] = "static" if static else "trajectories"
+    base["F_source"] = "static" if static else ("static homography + trajectory epipole" if kind == "P"
+                                                else "trajectories")
     base["score_curve"] = {"offset_s": offs, "score": srch["coarse"]}
     base["model"] = kind
     base["searches"] = {kk: {x: v for x, v in sv.items() if x not in ("coarse", "M")} for kk, sv in searches.items()}
@@ -779,12 +980,14 @@ def sync_pair(
     offset0, M0 = srch["offset_s"], srch["M"]
     if M0 is None:
         return _failed("no model could be estimated at the best offset", base)
-    ref = refine(sa, segs_b, rate0, offset0, np.asarray(M0, float), conf, fix_model=static, kind=kind)
+    Hs = np.asarray(H_static, float) if kind == "P" else None
+    ref = refine(sa, segs_b, rate0, offset0, np.asarray(M0, float), conf, fix_model=static, kind=kind, H=Hs)
     pairs = track_pairs(sa, segs_b, ref["i"], ref["k"], ref["d"], conf, ref["sigma_px"])
     if pairs:  # second pass restricted to the associated track pairs (no cross-object outliers)
         allowed = {(p["track_a"], p["track_b"]) for p in pairs}
-        ref = refine(sa, segs_b, ref["rate"], ref["offset"], ref["model"], conf, static, kind, allowed)
-        i_all, k_all, _, d_all = _associate(sa, segs_b, ref["rate"], ref["offset"], ref["model"], kind)
+        ref = refine(sa, segs_b, ref["rate"], ref["offset"], ref["model"], conf, static, kind, allowed, H=Hs)
+        mk, mm = ("F", ref["F"]) if kind == "P" else (kind, ref["model"])
+        i_all, k_all, _, d_all = _associate(sa, segs_b, ref["rate"], ref["offset"], mm, mk)
         pairs = track_pairs(sa, segs_b, i_all, k_all, d_all, conf, ref["sigma_px"])
     rate, offset = ref["rate"], ref["offset"]
     a = rate * fps_b / fps_a
@@ -809,8 +1012,10 @@ def sync_pair(
         alpha_b=alpha_b,
         beta_b=-b * alpha_b,
         sigma_beta_b_s=sd_off / rate,
-        F=ref["model"] if kind == "F" else None,
+        F=ref["F"] if kind in ("F", "P") else None,
         H=ref["model"] if kind == "H" else None,
+        H_static=Hs,
+        epipole_b=ref["model"] if kind == "P" else None,
         n_inliers=ref["n_inliers"],
         n_associated_samples=int(len(ref["d"])),
         residual_px=ref["sigma_px"],
@@ -1101,9 +1306,27 @@ def two_view_undistortion(rec: dict | None, sizes: tuple[tuple[int, int], tuple[
     return out[0], out[1], F, note + "; its F as the static F"
 
 
+def static_homography(xa: Array, xb: Array, conf: SyncConf = SyncConf()) -> tuple[Array | None, int, str]:
+    """Homography x_b ~ H x_a of the static matches xa, xb [N x 2] (same pixels as the tracks) by
+    MAGSAC++ (static_H_px, seeded); (H, n_inliers, note), H None below static_H_min_inliers.
+    The plane it belongs to need not hold the trajectories: F = [e_b]_x H holds for any point."""
+    if len(xa) < max(conf.static_H_min_inliers, 4):
+        return None, 0, f"{len(xa)} static matches < {conf.static_H_min_inliers}"
+    cv2.setRNGSeed(conf.seed)
+    H, inl = cv2.findHomography(np.asarray(xa, np.float64), np.asarray(xb, np.float64), cv2.USAC_MAGSAC,
+                                conf.static_H_px, maxIters=5000, confidence=0.999)
+    if H is None or not np.all(np.isfinite(H)):
+        return None, 0, "no homography fits the static matches"
+    n = int(np.asarray(inl).ravel().astype(bool).sum())
+    note = f"static homography: {n}/{len(xa)} matches within {conf.static_H_px} px"
+    if n < conf.static_H_min_inliers:
+        return None, n, note + f" (< {conf.static_H_min_inliers}: not used)"
+    return H / H[2, 2], n, note
+
+
 def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, verified, out_json, out_png,
               names: tuple[str, str], calib_a=None, calib_b=None, use_calibration: bool = True,
-              calib_two_view=None, use_two_view: bool = True) -> dict:
+              calib_two_view=None, use_two_view: bool = True, verified_matches=None) -> dict:
     """File-level entry of one pair: TRACKS tables, camera.json (fps, width, height), optional
     verified-match JSON (F, status "ok" = reliable, frame "distorted"/"undistorted"), optional
     calib_single.json per camera and optional calib_two_view.json -> sync.json and sync.png.
@@ -1116,7 +1339,10 @@ def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, ver
        undistorted with its k_a / k_b, its F as the static F (the verified F in distorted pixels
        does not fit distorted trajectories when |k| is large);
     3. else raw distorted pixels, with the verified F when it is in "distorted" pixels.
-    Whatever the static F, the trajectory models vet it (SyncConf.check_static)."""
+    Whatever the static F, the trajectory models vet it (SyncConf.check_static).
+    verified_matches: the verified matches table (xa, ya, xb, yb in distorted px; default: the
+    verified JSON's sibling .parquet). With undistorted tracks, a homography fitted to these
+    matches (static_homography) gives the plane + parallax model (sync_pair's H_static)."""
     from webcam3d import io, schemas
 
     conf = conf if isinstance(conf, SyncConf) else SyncConf.from_dict(conf)
@@ -1150,13 +1376,24 @@ def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, ver
             note = f"static F from {verified} ({frame} pixels)"
         if two_note:
             note += f"; two-view calibration not used: {two_note}"
+    H, h_note = None, "no verified matches"
+    if verified_matches is None and verified:
+        cand = Path(verified).with_suffix(".parquet")
+        verified_matches = cand if cand.is_file() else None
+    if verified_matches is not None and conf.parallax:
+        if not undistort:
+            h_note = "static homography not used: tracks in distorted pixels (no calibration)"
+        else:
+            m = pd.read_parquet(verified_matches)
+            H, _, h_note = static_homography(ia.undistort_pixels(m[["xa", "ya"]].to_numpy(float)),
+                                             ib.undistort_pixels(m[["xb", "yb"]].to_numpy(float)), conf)
     if undistort:
         ta = ta.assign(**dict(zip("xy", ia.undistort_pixels(ta[["x", "y"]].to_numpy(float)).T)))
         tb = tb.assign(**dict(zip("xy", ib.undistort_pixels(tb[["x", "y"]].to_numpy(float)).T)))
-    log.info("sync %s__%s: %d + %d track rows, fps %.3f / %.3f, %s, %s pixels", *names, len(ta), len(tb), fa, fb,
-             note, "undistorted" if undistort else "distorted")
-    rec = sync_pair(ta, tb, fa, fb, conf, F=F, names=names)
-    rec |= {"static_F_note": note, "pixels": "undistorted" if undistort else "distorted",
+    log.info("sync %s__%s: %d + %d track rows, fps %.3f / %.3f, %s, %s, %s pixels", *names, len(ta), len(tb), fa, fb,
+             note, h_note, "undistorted" if undistort else "distorted")
+    rec = sync_pair(ta, tb, fa, fb, conf, F=F, names=names, H_static=H)
+    rec |= {"static_F_note": note, "static_H_note": h_note, "pixels": "undistorted" if undistort else "distorted",
             "undistortion_source": source}
     io.write_json(rec, out_json)
     plot_pair(rec, ta, tb, out_png)

@@ -310,6 +310,12 @@ properties:
       refine_max_samples: {type: integer, exclusiveMinimum: 0, default: 2000, description: "correspondences used per refinement step (even subset)"}
       pair_hyp_multiplicity: {type: number, exclusiveMinimum: 0, default: 2.0, description: "candidates per sample of a above which track-pair H hypotheses replace MAGSAC++"}
       pair_hyp_max: {type: integer, exclusiveMinimum: 0, default: 20, description: "track-pair hypotheses per offset (half on the coarse grid)"}
+      parallax: {type: boolean, default: true, description: "plane + parallax model F = [e_b]_x H when a homography explains the verified static matches"}
+      parallax_hyp: {type: integer, exclusiveMinimum: 0, default: 12, description: "plane + parallax: epipole hypotheses (best candidate track pairs) scored per offset, coarse grid"}
+      parallax_hyp_fine: {type: integer, exclusiveMinimum: 0, default: 4, description: "plane + parallax: the same on the fine grids"}
+      parallax_fine_samples: {type: integer, exclusiveMinimum: 0, default: 1500, description: "plane + parallax: samples of a used by the fine search"}
+      static_H_px: {type: number, exclusiveMinimum: 0, default: 2.0, description: "inlier threshold of the static homography fitted to the verified matches (px)"}
+      static_H_min_inliers: {type: integer, exclusiveMinimum: 0, default: 30, description: "static matches a homography must explain to be used"}
       coarse_max_samples: {type: integer, exclusiveMinimum: 0, default: 500, description: "samples of a used on the coarse grid (even subset)"}
       fine_max_samples: {type: integer, exclusiveMinimum: 0, default: 2500, description: "samples of a used by the fine search (even subset)"}
       max_rate_change: {type: number, exclusiveMinimum: 0, default: 0.01, description: "a refined rate further than this from nominal (relative) fails the pair"}
@@ -319,7 +325,7 @@ properties:
       min_support: {type: integer, exclusiveMinimum: 0, default: 20, description: "distinct cells with inliers at the best offset, else failed"}
       refine_iters: {type: integer, exclusiveMinimum: 0, default: 4, description: ""}
       refine_rate: {type: boolean, default: true, description: "refine the rate (alpha ratio) jointly with the offset"}
-      min_pair_inliers: {type: integer, exclusiveMinimum: 0, default: 10, description: "samples for a track pair to be reported as associated"}
+      min_pair_inliers: {type: integer, exclusiveMinimum: 0, default: 20, description: "inlier samples (at sample_hz) for a track pair to be reported as associated"}
       min_pair_ratio: {type: number, exclusiveMinimum: 0, default: 0.8, description: "inlier fraction of a track pair's overlapping samples"}
       pair_median_sigmas: {type: number, exclusiveMinimum: 0, default: 3.0, description: "a pair's median residual must be below this many fit sigmas"}
   datasets:
