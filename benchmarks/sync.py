@@ -291,7 +291,9 @@ def _score_twin_record(r: dict, name: str, twins_dir: Path, results: Path, cpu: 
     head = (f"| {name} | {ca}__{cb} | {r['status']} | {r.get('pixels', '')} ({r.get('undistortion_source', '')}) | "
             f"{r.get('F_source', '')} | {r.get('model', '')} | ")
     if r["status"] != "ok":
-        return f"{head}- | - | - | {r.get('peak_ratio', float('nan')):.2f} | {cpu:.0f} | {r.get('reason', '')[:160]} |"
+        return f"{head}- | - | - | - | {r.get('peak_ratio', float('nan')):.2f} | {cpu:.0f} | {r.get('reason', '')[:160]} |"
+    # results/all_datasets/sync.md's metric: |beta_b - beta_b true| (s, reference a) x the faster fps
+    e0 = abs(r["beta_b"] - (gt[cb]["t0"] - gt[ca]["t0"])) * max(fa, fb)
     vis = pd.read_parquet(twins_dir / name / "ground_truth" / "visibility.parquet")
     ta = io.read_table(results / name / "cams" / ca / "tracks.parquet", schemas.TRACKS)
     tb = io.read_table(results / name / "cams" / cb / "tracks.parquet", schemas.TRACKS)
@@ -306,12 +308,14 @@ def _score_twin_record(r: dict, name: str, twins_dir: Path, results: Path, cpu: 
     true_iv = sum(_pair_true_in_interval(q, fo_a, fo_b, fa, a_true, b_true) for q in pairs)
     aerr = abs(r["a"] / a_true - 1) * 100
     ok = err <= 0.25 and aerr <= 0.1 and (not pairs or true_iv / len(pairs) >= 0.9)
-    return (f"{head}{err:.3f} {'✓' if ok else '✗'} | {aerr:.4f} | {true}/{len(pairs)} ; {true_iv}/{len(pairs)} | "
+    return (f"{head}{err:.3f} {'✓' if ok else '✗'} | {e0:.3f} | {aerr:.4f} | {true}/{len(pairs)} ; {true_iv}/{len(pairs)} | "
             f"{r['peak_ratio']:.2f} | {cpu:.0f} | |")
 
 
-TWIN_HEAD = ("| twin | pair | status | pixels | F source | model | beta err (frames fast) | alpha err % | "
-             "pairs true/assoc (track majority ; over the pair's interval) | peak ratio | cpu s | reason |\n|---|---|---|---|---|---|---|---|---|---|---|---|")
+TWIN_HEAD = ("| twin | pair | status | pixels | F source | model | beta err, max over overlap (frames fast) | "
+             "beta err at frame 0 (sync.md metric) | alpha err % | "
+             "pairs true/assoc (track majority ; over the pair's interval) | peak ratio | cpu s | reason |\n"
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def run_workflow(names, twins_dir: Path) -> None:

@@ -102,6 +102,9 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   parallax_fine_samples: 1500  # plane + parallax: samples of a used by the fine search
   static_H_px: 2.0           # inlier threshold of the static homography fitted to the verified matches (px)
   static_H_min_inliers: 30   # static matches a homography must explain to be used
+  peak_hill_share: 0.8       # plane + parallax: the best peak's hill is where the coarse score >= this share of it
+  max_hill_s: 8.0            # plane + parallax: a hill wider than this (s) is a flat score curve: the pair fails
+  rate_hold_z: 3.0           # a refined rate within this many sigmas of the nominal fps ratio is held at nominal (0: never)
   refine_rate: true          # refine the rate (alpha ratio) jointly with the offset
   max_rate_change: 0.01      # a refined rate further than this from nominal (relative) fails the pair
   min_pair_inliers: 20       # inlier samples (at sample_hz) for a track pair to be reported as associated

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -79,6 +79,8 @@ class SyncConf:
     parallax_hyp: int = 12  # epipole hypotheses (best candidate track pairs) scored per offset, coarse grid
     parallax_hyp_fine: int = 4  # the same on the fine grids around the peaks
     parallax_fine_samples: int = 1500  # samples of a used by the fine search of the plane + parallax model
+    peak_hill_share: float = 0.8  # plane + parallax: the best peak's hill is where the coarse score >= this share
+    max_hill_s: float = 8.0  # plane + parallax: a hill wider than this (s) is a flat score curve: ambiguous
     static_H_px: float = 2.0  # inlier threshold of the static homography fitted to the verified matches (px)
     static_H_min_inliers: int = 30  # static matches a homography must explain to be used
     check_static: bool = True  # vet a good static F: trajectory models fitted at its peak must not explain far more
@@ -88,6 +90,7 @@ class SyncConf:
     refine_max_samples: int = 2000  # correspondences used per refinement step (even subset)
     refine_rate: bool = True  # refine the rate (alpha ratio) jointly with the offset
     max_rate_change: float = 0.01  # a refined rate further than this from nominal (relative) fails the pair
+    rate_hold_z: float = 3.0  # a refined rate within this many sigmas of nominal is held at nominal (0: never)
     min_pair_inliers: int = 20  # inlier samples (sample_hz) for a track pair to be reported as associated
     min_pair_ratio: float = 0.8  # inlier fraction of a track pair's overlapping samples
     pair_median_sigmas: float = 3.0  # a pair's median residual must be below this many fit sigmas
@@ -832,9 +835,25 @@ def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate
         return score_offsets(smp, segs_b, o, rate, thr, conf, F, rng, kind, coarse=coarse)
 
     sc, _ = score(sa_c, offs, conf.coarse_inlier_px, True)
+    hill_s = float("nan")
     if kind == "P":
         sa = subsample(sa, conf.parallax_fine_samples)
-    peaks = _peaks(offs, sc, conf.n_peaks, conf.peak_nms_s)
+        # slow objects (ships) make one broad hill of support around the true offset; its flanks
+        # are not alternative offsets: rivals are peaks outside the hill (the contiguous offsets
+        # around the best with >= peak_hill_share of its coarse score)
+        jb = int(np.argmax(sc))
+        on = sc >= conf.peak_hill_share * sc[jb]
+        lo_, hi_ = jb, jb
+        while lo_ > 0 and on[lo_ - 1]:
+            lo_ -= 1
+        while hi_ < len(sc) - 1 and on[hi_ + 1]:
+            hi_ += 1
+        hill_s = float(offs[hi_] - offs[lo_])
+        rest = sc.copy()
+        rest[lo_:hi_ + 1] = 0.0
+        peaks = [jb] + _peaks(offs, rest, conf.n_peaks - 1, conf.peak_nms_s)
+    else:
+        peaks = _peaks(offs, sc, conf.n_peaks, conf.peak_nms_s)
     fine = []
     for j in peaks:
         o = offs[j] + np.arange(-1.5 * conf.coarse_step_s, 1.5 * conf.coarse_step_s + 1e-9, conf.fine_step_s)
@@ -854,6 +873,7 @@ def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate
         second_offset_s=second[1],
         peak_ratio=fine[0][0] / max(second[0], 1.0),
         coarse_peaks_s=[float(offs[j]) for j in peaks],
+        hill_width_s=hill_s,
     )
 
 
@@ -922,7 +942,8 @@ def sync_pair(
         return _failed("no overlapping motion: the tracks cannot overlap in time within the search range", base)
     offs = np.arange(np.floor(lo / conf.coarse_step_s), np.ceil(hi / conf.coarse_step_s) + 1) * conf.coarse_step_s
     def good(sv):
-        return sv["peak_ratio"] >= conf.min_peak_ratio and sv["peak_score"] >= conf.min_support
+        return (sv["peak_ratio"] >= conf.min_peak_ratio and sv["peak_score"] >= conf.min_support
+                and not sv.get("hill_width_s", 0.0) > conf.max_hill_s)
 
     searches = {}
     vet_failed = False
@@ -971,6 +992,12 @@ def sync_pair(
             "(single short track or no common motion)",
             base,
         )
+    if srch.get("hill_width_s", 0.0) > conf.max_hill_s:
+        return _failed(
+            f"flat score curve ({kind}): the support stays >= {conf.peak_hill_share:.0%} of the best over "
+            f"{srch['hill_width_s']:.1f} s (> {conf.max_hill_s} s): too little motion to fix the offset",
+            base,
+        )
     if ratio < conf.min_peak_ratio:
         return _failed(
             f"ambiguous offset ({kind}): best peak {best:.0f} at {srch['offset_s']:.2f} s vs {second:.0f} at "
@@ -989,6 +1016,24 @@ def sync_pair(
         mk, mm = ("F", ref["F"]) if kind == "P" else (kind, ref["model"])
         i_all, k_all, _, d_all = _associate(sa, segs_b, ref["rate"], ref["offset"], mm, mk)
         pairs = track_pairs(sa, segs_b, i_all, k_all, d_all, conf, ref["sigma_px"])
+    # a rate that does not differ significantly from the nominal fps ratio is held at it: its
+    # noise (tracking errors) would otherwise tilt the mapping, which is extrapolated from the
+    # middle of the overlap to frame 0 and to the ends
+    rate_free = dict(rate=ref["rate"], sigma_rate=float(np.sqrt(ref["cov"][0, 0])) if np.isfinite(ref["cov"][0, 0]) else None)
+    base["rate_free_fit"] = rate_free
+    held = (conf.refine_rate and conf.rate_hold_z > 0 and rate_free["sigma_rate"] is not None
+            and abs(ref["rate"] - rate0) < conf.rate_hold_z * rate_free["sigma_rate"])
+    if held:
+        allowed = {(p["track_a"], p["track_b"]) for p in pairs} or None
+        ref_h = refine(sa, segs_b, rate0, ref["offset"] + (ref["rate"] - rate0) * float(np.median(sa.t[ref["i"]])),
+                       ref["model"], replace(conf, refine_rate=False), static, kind, allowed, H=Hs)
+        if ref_h["n_inliers"] >= conf.min_support:
+            cov_h = ref_h["cov"].copy()
+            cov_h[0, 0] = rate_free["sigma_rate"] ** 2  # the rate's uncertainty stays that of the free fit
+            ref = ref_h | {"cov": cov_h}
+        else:
+            held = False
+    base["rate_held_nominal"] = bool(held)
     rate, offset = ref["rate"], ref["offset"]
     a = rate * fps_b / fps_a
     b = offset * fps_b

@@ -316,6 +316,9 @@ properties:
       parallax_fine_samples: {type: integer, exclusiveMinimum: 0, default: 1500, description: "plane + parallax: samples of a used by the fine search"}
       static_H_px: {type: number, exclusiveMinimum: 0, default: 2.0, description: "inlier threshold of the static homography fitted to the verified matches (px)"}
       static_H_min_inliers: {type: integer, exclusiveMinimum: 0, default: 30, description: "static matches a homography must explain to be used"}
+      peak_hill_share: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.8, description: "plane + parallax: the best peak's hill is where the coarse score >= this share of it"}
+      max_hill_s: {type: number, exclusiveMinimum: 0, default: 8.0, description: "plane + parallax: a hill wider than this (s) is a flat score curve: the pair fails"}
+      rate_hold_z: {type: number, minimum: 0, default: 3.0, description: "a refined rate within this many sigmas of the nominal fps ratio is held at nominal (0: never)"}
       coarse_max_samples: {type: integer, exclusiveMinimum: 0, default: 500, description: "samples of a used on the coarse grid (even subset)"}
       fine_max_samples: {type: integer, exclusiveMinimum: 0, default: 2500, description: "samples of a used by the fine search (even subset)"}
       max_rate_change: {type: number, exclusiveMinimum: 0, default: 0.01, description: "a refined rate further than this from nominal (relative) fails the pair"}
