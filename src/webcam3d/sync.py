@@ -10,14 +10,20 @@ cross-camera track association and sub-frame accuracy):
    time is a tentative correspondence. For each offset of a coarse grid covering the whole
    search range, the epipolar consistency of these correspondences is scored: with the static
    fundamental matrix when a reliable one is given (vectorised over all offsets), otherwise with
-   an F estimated by MAGSAC++ from the pooled trajectory correspondences themselves. The score
+   an F estimated by MAGSAC++ from the pooled trajectory correspondences themselves. When the
+   static scene is planar or distant (one homography H explains the static matches, so F is
+   ill-conditioned), the plane + parallax model F = [e_b]_x H leaves only the 2-dof epipole free
+   (score_offsets_parallax): chance correspondences between different objects, which a free 7-dof
+   F fits at every offset, do not fit it. The score
    is the number of distinct image cells (in both views) covered by inliers, which is immune to
    a hovering or stopped object piling up inliers. The result is a score curve over the offset.
 3. The best peaks of the curve are searched again on a fine grid; the best must beat the second
    by `min_peak_ratio` (an obvious peak), else the pair fails as ambiguous.
 4. rate, offset (and F when it is not given) are refined jointly by robust least squares on the
    spline-interpolated correspondences (continuous, sub-frame), alternating with re-association
-   of each sample of a to its best track of b. Uncertainty from the Gauss-Newton covariance.
+   of each sample of a to its best track of b, then once more on the associated track pairs only.
+   Uncertainty from the Gauss-Newton covariance. A rate within rate_hold_z sigmas of the nominal
+   fps ratio is held at nominal (its noise would tilt the mapping away from the overlap).
 5. Track pairs whose correspondences are mostly epipolar inliers are reported as associated.
 
 Conventions: pair mapping frame_b = a * frame_a + b (a = rate * fps_b / fps_a, b = offset * fps_b);
@@ -986,6 +992,10 @@ def sync_pair(
     if srch["peak_score"] <= 0:
         return _failed("no overlapping motion: no epipolar-consistent trajectory correspondences at any offset", base)
     best, second, ratio = srch["peak_score"], srch["second_peak_score"], srch["peak_ratio"]
+    tried = "; models tried: " + ", ".join(
+        f"{kk} peak {sv['offset_s']:.2f} s ratio {sv['peak_ratio']:.2f}"
+        + (f" hill {sv['hill_width_s']:.1f} s" if np.isfinite(sv.get("hill_width_s", np.nan)) else "")
+        for kk, sv in searches.items())
     if best < conf.min_support:
         return _failed(
             f"too little trajectory support: {best:.0f} distinct inlier cells < {conf.min_support} "
@@ -995,13 +1005,13 @@ def sync_pair(
     if srch.get("hill_width_s", 0.0) > conf.max_hill_s:
         return _failed(
             f"flat score curve ({kind}): the support stays >= {conf.peak_hill_share:.0%} of the best over "
-            f"{srch['hill_width_s']:.1f} s (> {conf.max_hill_s} s): too little motion to fix the offset",
+            f"{srch['hill_width_s']:.1f} s (> {conf.max_hill_s} s): too little motion to fix the offset" + tried,
             base,
         )
     if ratio < conf.min_peak_ratio:
         return _failed(
             f"ambiguous offset ({kind}): best peak {best:.0f} at {srch['offset_s']:.2f} s vs {second:.0f} at "
-            f"{srch['second_offset_s']:.2f} s (ratio {ratio:.2f} < {conf.min_peak_ratio})",
+            f"{srch['second_offset_s']:.2f} s (ratio {ratio:.2f} < {conf.min_peak_ratio})" + tried,
             base,
         )
     offset0, M0 = srch["offset_s"], srch["M"]
@@ -1071,7 +1081,7 @@ def sync_pair(
         return _failed(f"refinement kept only {ref['n_inliers']} inliers", out)
     if abs(rate - 1.0) > conf.max_rate_change:
         return _failed(f"refinement moved the frame-rate ratio by {100 * (rate - 1):+.2f} % from the nominal fps "
-                       f"(more than {100 * conf.max_rate_change:.1f} %): not trusted", out)
+                       f"(more than {100 * conf.max_rate_change:.1f} %): not trusted" + tried, out)
     log.info(
         "sync %s__%s: frame_b = %.6f frame_a + %.3f (+-%.3f frames), %d inliers, %d track pairs, %.1f s",
         names[0], names[1], a, b, out["sigma_b"], ref["n_inliers"], len(pairs), out["time_s"],
