@@ -1,9 +1,10 @@
 """Reconstruction benchmark (issue 7).
 
-    PYTHONPATH=src nice -n 10 python benchmarks/reconstruction.py [twins|oracle|drone|all] [--sync gt|estimated]
+    PYTHONPATH=src nice -n 10 python benchmarks/reconstruction.py [twins|oracle|rerun|drone|all] [--sync gt|estimated]
 
-`oracle` runs the twins with perturbed ground truth standing in for tracking, sync and
-calibration (see oracle_inputs) while the matching stage is real; `twins` reads the
+`rerun` reconstructs every variant again on a finished job's stage outputs (--results, e.g.
+/work/main/results) into --work with this checkout's code; `oracle` runs the twins with
+perturbed ground truth standing in for tracking, sync and calibration (see oracle_inputs) while the matching stage is real; `twins` reads the
 workflow's own results.
 
 (1) twins: every variant of every twin from results/<twin>/variants/*/metrics.json (run the
@@ -48,7 +49,8 @@ GT_ALPHA = [1.0000, 0.5005, 0.4960, 0.4171, 0.5000, 0.8341]
 GT_BETA = [0.00, 1013.95, 546.98, 251.16, 961.02, 137.51]
 CALIB = {"gopro3": "gopro3/gopro3.json", "mate7": "mate7/mate7.json", "mate10": "mate10/mate10_2.json",
          "sony5n_1440x1080": "sony5n_1440x1080/sony5n_1440x1080.json", "sony5100": "sony5100/sony5100.json",
-         "sonyG": "sonyG/sonyG_2.json"}
+         "sonyG": "sonyG/sonyG_2.json", "iphone6": "iphone6/iphone6.json", "p20pro": "p20pro/p20pro.json",
+         "sony5n_1920x1080": "sony5n_1920x1080/sony5n_1920x1080.json"}
 CAMPOS_ROWS = [0, 3, 2, 4, 1, 5]  # README note: campos.txt rows are cams 0, 3, 2, 4, 1, 5
 
 
@@ -139,6 +141,8 @@ def drone_eval(problem: Problem, res, ds: Path) -> dict:
     d = polyline_distance(s * X @ R.T + t, rtk)
     out = {"traj_samples": len(X), "rtk_median_m": float(np.median(d)), "rtk_mean_m": float(d.mean()),
            "rtk_p90_m": float(np.percentile(d, 90))}
+    if not (ds / "camera-locations").is_dir():  # dataset1/2: no surveyed cameras, no sync tables
+        return out
     campos = np.loadtxt(ds / "camera-locations" / "campos.txt")
     names = problem.names
     reg = sorted(st.poses)
@@ -167,14 +171,49 @@ def drone_eval(problem: Problem, res, ds: Path) -> dict:
     return out
 
 
-def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: dict | None = None) -> pd.DataFrame:
-    ds = DRONE / "dataset3"
+def estimated_sync(ds: Path, names: list[str]) -> list[tuple[float, float]]:
+    """(alpha, beta) per camera on cam0's clock, estimated by webcam3d.sync from the detections
+    alone (no offsets given): the pairs with cam0 first, as benchmarks/sync.py --pairs ref, and all
+    other pairs too when a camera has no successful pair with cam0.
+    A camera whose sync failed stops the benchmark with the reason: the issue asks for all six."""
+    from webcam3d.sync import SyncConf, solve_cameras, sync_pair
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from sync import drone_camera  # noqa: E402  (benchmarks/sync.py: detections + undistortion)
+
+    models = [ln.split("-")[1].strip() for ln in (ds / "cameras.txt").read_text().splitlines() if ln.strip()]
+    data = {c: drone_camera(ds, k, m) for k, (c, m) in enumerate(zip(names, models))}
+    conf, fps = SyncConf(), {c: data[c][1] for c in names}
+
+    def run(a: str, b: str) -> dict:
+        return sync_pair(data[a][0], data[b][0], fps[a], fps[b], conf, None, data[a][2], data[b][2], names=(a, b))
+
+    pairs = {(names[0], b): run(names[0], b) for b in names[1:]}
+    glob = solve_cameras(names, fps, pairs)
+    if any(g["status"] != "ok" for g in glob["cameras"].values()):  # chain through the other pairs
+        pairs |= {(a, b): run(a, b) for i, a in enumerate(names[1:], 1) for b in names[i + 1:]}
+        glob = solve_cameras(names, fps, pairs)
+    bad = {c: g["reason"] for c, g in glob["cameras"].items() if g["status"] != "ok"}
+    if bad:
+        raise SystemExit(f"estimated sync failed for {bad}")
+    return [(glob["cameras"][c]["alpha"], glob["cameras"][c]["beta"]) for c in names]
+
+
+def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: dict | None = None,
+          dataset: int = 3) -> pd.DataFrame:
+    ds = DRONE / f"dataset{dataset}"
+    if sync_mode == "gt" and dataset != 3:
+        raise SystemExit(f"dataset{dataset} has no ground-truth synchronisation: run with --sync estimated")
     cams = drone_cameras(ds)
     fps0 = float(cams[0][1]["fps"])
+    sync_s = {"wall": 0.0, "cpu": 0.0}
     if sync_mode == "gt":
         sync = gt_sync(fps0)
     else:
-        raise SystemExit("estimated sync needs webcam3d.sync (branch sync), not merged yet: run with --sync gt")
+        t, c = time.perf_counter(), time.process_time()
+        sync = estimated_sync(ds, [name for name, _ in cams])
+        sync_s = {"wall": time.perf_counter() - t, "cpu": time.process_time() - c}
+        print(f"estimated sync: {sync_s['wall']:.1f} s wall, {sync_s['cpu']:.1f} s CPU", flush=True)
     rows = []
     for prior in priors or ("fixed", "weak"):
         p = drone_problem(ds, prior, sync)
@@ -190,9 +229,10 @@ def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: di
         ev = drone_eval(p, res, ds)
         rows.append({"intrinsics": prior, "status": m["status"], "registered": len(m["registered"]),
                      "median_3d_m": ev["rtk_median_m"], "mean_3d_m": ev["rtk_mean_m"],
-                     "cam_centre_mean_m": ev["camera_centre_mean_m"],
-                     "max_sync_err_frames": max(ev["sync_error_frames_vs_readme"].values()),
+                     "cam_centre_mean_m": ev.get("camera_centre_mean_m"),
+                     "max_sync_err_frames": max(ev.get("sync_error_frames_vs_readme", {"-": np.nan}).values()),
                      "e_traj_median_px": m["e_traj"]["all"]["median"], "seconds": wall,
+                     "sync_seconds": sync_s["wall"], "sync_cpu_seconds": sync_s["cpu"],
                      "cpu_seconds": m.get("cpu_seconds"),
                      "detail": ev, "focal": {k: v[0] for k, v in m["intrinsics"].items()}})
         print(json.dumps(rows[-1], indent=1, default=float), flush=True)
@@ -228,6 +268,7 @@ def twins(results: Path, inputs: str = "workflow", variant_glob: str = "*") -> p
                          "rot_deg": g.get("rotation_error_deg"), "tdir_deg": g.get("translation_direction_error_deg"),
                          "focal_pct": g.get("focal_error_pct"), "sync_s": g.get("sync_error_s"),
                          "traj3d_pct": g.get("trajectory_3d_error_pct"), "static3d_pct": g.get("static_3d_error_pct"),
+                         "dropped": len((m.get("reconstruction") or {}).get("objects_dropped") or []),
                          "seconds": m.get("seconds"), "cpu_s": m.get("cpu_seconds"),
                          "reason": m.get("reason", "")[:60]})
     df = pd.DataFrame(rows)
@@ -236,7 +277,7 @@ def twins(results: Path, inputs: str = "workflow", variant_glob: str = "*") -> p
         return df
     ok = df.status == "ok"
     df["pass"] = ok & (df.rot_deg <= 0.5) & (df.tdir_deg <= 2) & (df.focal_pct <= 3) & (df.e_cp <= 2) & \
-        (df.e_traj_med <= 1) & (df.traj3d_pct <= 1) & (df.seconds <= 60)
+        (df.e_traj_med <= 1) & (df.traj3d_pct <= 1) & (df.cpu_s <= 60)
     return df
 
 
@@ -312,9 +353,37 @@ def twins_oracle(twins_dir: Path, work: Path, names: list[str], settings: list[s
     return twins(work, "oracle", f"{tag}-*")
 
 
+def rerun(stage_results: Path, out: Path, names: list[str], variants: list[str] | None, twins_dir: Path) -> pd.DataFrame:
+    """Every variant of every twin on existing stage outputs (tracks, matches, calibration,
+    sync under stage_results/<twin>/, e.g. a finished main job's results/) with this
+    checkout's reconstruction and its config/config.yaml; writes out/<twin>/variants/* and
+    out/<twin>/reconstruction, then returns the twins table."""
+    import yaml
+
+    from webcam3d.recon import main as recon
+
+    conf = yaml.safe_load((REPO / "config" / "config.yaml").read_text())["reconstruction"]
+    for name in names:
+        tw = twins_dir / name
+        if not (stage_results / name).is_dir() or not (tw / "ground_truth").is_dir():
+            print(f"{name}: no stage outputs under {stage_results} or no twin under {twins_dir}, skipped", flush=True)
+            continue
+        cams = sorted(p.name for p in (stage_results / name / "cams").iterdir())
+        entry = {"cameras": {c: {} for c in cams}, "control_points": str(tw / "control_points.csv"),
+                 "ground_truth": str(tw / "ground_truth"), "reference": cams[0]}
+        for v in variants or conf["variants"]:
+            t0 = time.perf_counter()
+            recon.main(conf, entry, stage_results / name, v, out / name / "variants" / v)
+            m = io.read_json(out / name / "variants" / v / "metrics.json")
+            print(f"{name} {v}: {m['status']} in {time.perf_counter() - t0:.1f} s wall, {m.get('cpu_seconds', 0):.1f} s CPU "
+                  f"{m.get('reason', '')[:100]}", flush=True)
+        recon.choose_recommended(sorted((out / name / "variants").glob("*")), out / name / "reconstruction")
+    return twins(out, "rerun")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", nargs="?", default="all", choices=["twins", "oracle", "drone", "all"])
+    ap.add_argument("what", nargs="?", default="all", choices=["twins", "oracle", "rerun", "drone", "all"])
     ap.add_argument("--twins-dir", default=str(REPO / "results" / "twins"))
     ap.add_argument("--work", default="/tmp/webcam3d_recon_oracle")
     ap.add_argument("--names", default=",".join(TWINS))
@@ -323,15 +392,20 @@ def main() -> None:
     ap.add_argument("--tag", default="single-magsac", help="variant-name prefix of the oracle runs")
     ap.add_argument("--sync", default="gt", choices=["gt", "estimated"])
     ap.add_argument("--knot", type=float, default=0.2)
+    ap.add_argument("--dataset", type=int, default=3, choices=[1, 2, 3], help="drone dataset")
     ap.add_argument("--priors", default="fixed,weak", help="drone: intrinsics held fixed and/or as a prior")
     ap.add_argument("--results", default=str(REPO / "results"))
+    ap.add_argument("--variants", default="", help="rerun: comma-separated variants (default: the config's)")
     ap.add_argument("-v", action="store_true")
     a = ap.parse_args()
     logging.basicConfig(level=logging.INFO if a.v else logging.WARNING, stream=sys.stderr)
     pd.set_option("display.width", 250)
     pd.set_option("display.max_columns", 30)
-    if a.what in ("twins", "oracle", "all"):
-        if a.what == "oracle":
+    if a.what in ("twins", "oracle", "rerun", "all"):
+        if a.what == "rerun":
+            df = rerun(Path(a.results), Path(a.work), a.names.split(","), [v for v in a.variants.split(",") if v],
+                       Path(a.twins_dir))
+        elif a.what == "oracle":
             df = twins_oracle(Path(a.twins_dir), Path(a.work), a.names.split(","), a.settings.split(","),
                               json.loads(a.conf), a.tag)
         else:
@@ -345,10 +419,10 @@ def main() -> None:
                 if "SD_sc" in e and "SO" in e:
                     print(ds, "e_traj SD_sc <= SO:", e["SD_sc"] <= e["SO"])
     if a.what in ("drone", "all"):
-        df = drone(a.sync, a.knot, a.priors.split(","), json.loads(a.conf))
+        df = drone(a.sync, a.knot, a.priors.split(","), json.loads(a.conf), a.dataset)
         print(df.drop(columns=["detail", "focal"], errors="ignore").to_string(index=False))
         print(f"(sync: {'ground truth from dataset3/README.md' if a.sync == 'gt' else 'estimated'}; "
-              "peer mvus: 0.19 m median, 22.5 min)")
+              "peer mvus: dataset3 0.19 m median in 22.5 min, dataset1 0.031 m in 56 s)")
 
 
 if __name__ == "__main__":

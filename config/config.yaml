@@ -10,14 +10,17 @@ frames:
 
 tracking:                    # per camera 2D tracks (webcam3d.tracking); override per dataset
   preset: mog2               # with datasets.<ds>.tracking or per camera with
-                             # datasets.<ds>.cameras.<cam>.tracking; presets mog2 | knn | csrt,
+                             # datasets.<ds>.cameras.<cam>.tracking; presets mog2 | knn | gauss | csrt,
                              # any webcam3d.tracking.TrackerConf key may be set (e.g. max_gap: 10)
+  detect_every: 2            # detect on every 2nd frame, interpolate the others (score 0): halves
+                             # the cost at the same accuracy on the twins (benchmarks/tracking.py);
+                             # 1 = every frame
 
 matching:                    # per pair tentative matches (rules/matching.smk, webcam3d.matching)
   dedup_px: 1.5              # pooled matches closer than this in both images count once
   extra_frames: 0            # also match this many sampled video frames per pair (pooled)
   sift:                      # the `sift` matcher: presets pooled, see webcam3d.matching.CONFS
-    presets: [sift]
+    presets: [sift-mutual]   # RootSIFT, ratio 0.8, mutual NN ([sift]: the plain OpenCV baseline)
     resolutions: [null]      # long image side per scale (null = original size), pooled
   learned:                   # the `learned` matcher (ALIKED+LightGlue default, weights offline)
     presets: [aliked+lightglue]
@@ -37,9 +40,15 @@ verification:                # per pair F + reliability (webcam3d.verification)
     min_hull_fraction: 0.02  # robust convex hull of inliers / image area, each image
     grid: 8
     min_grid_cells: 4        # grid cells holding >= 2 inliers, each image
+    min_inlier_ratio: 0.25   # inliers / tentatives below this -> unreliable ...
+    min_inliers_any_ratio: 150  # ... unless at least this many inliers
     n_bootstrap: 6
     bootstrap_fraction: 0.7
     min_stability: 0.6       # mean Jaccard of bootstrap inlier sets
+    max_bootstrap_sampson_px: 2.0   # inliers' median Sampson distance to resampled F's
+    max_bootstrap_epipole_deg: 25.0 # epipoles moving more under resampling -> f_status unstable (a flag) ...
+    min_inliers_unstable_f: 50      # ... and, with fewer inliers than this, status unreliable
+    max_homography_fraction: 0.9    # F inliers on one homography -> f_status degenerate (a flag)
 
 calibration:                 # self-calibration (rules/calibration.smk, webcam3d.calib)
   matcher: learned           # verified matches that feed two-view calibration: matcher ...
@@ -56,10 +65,14 @@ calibration:                 # self-calibration (rules/calibration.smk, webcam3d
     n_bootstrap: 40          # inlier resamples: focal spread (half 16-84 %) above
     max_bootstrap_spread: 0.10  # this -> unreliable
     homography_distortion: true # one homography explains the inliers: distortions from it
+    line_distortion_max_cost_increase: 0.25 # a camera's single-view (line) distortion replaces the pair's
+                             # when holding it raises the robust Sampson cost by less than this
   single:                    # webcam3d.calib.single_view.SingleViewConf (all keys optional)
     line_rms_px: 1.0         # an arc is straight when its rms residual is below this (px)
     vp_angle_deg: 1.5        # line to vanishing point consistency (degrees)
-    max_rel_focal_std: 0.05  # focal 1-sigma / focal above this -> unreliable
+    max_rel_focal_std: 0.04  # focal 1-sigma / focal above this -> unreliable (2.5 sigma within the 10 % target)
+    pp_radius_frac: 0.01     # plausible principal-point error (fraction of the long side), part of that 1-sigma
+    max_triplet_sigma: 2.5   # orthogonal triplet whose pairwise focals disagree by more sigma (~99 %) -> unreliable
 
 sync:                        # webcam3d.sync (trajectory-based synchronisation)
   static_F: {matcher: learned, estimator: magsac}  # verified static F used when its status is ok (null: trajectories only)
@@ -126,13 +139,29 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   min_init_corr: 15          # fewest correspondences of an initial pair
   min_register: 12           # fewest PnP inliers to register a camera
   ba_rounds: 3               # final BA + outlier rejection rounds
-  max_iterations: 30         # Levenberg-Marquardt iteration cap of the final BAs
+  max_iterations: 30         # Levenberg-Marquardt iteration cap of the structure-only trajectory refinement (SO)
+  final_rel_tol: 1.0e-5      # the final BA rounds of SO stop when a step lowers the error by less than this fraction
+  final_rel_tol_dynamic: 1.0e-3  # ... of DO, SD_un, SD_sc (1e-5 let the weakly constrained focal drift: oracle aalshav DO 5 -> 11 %)
+  final_max_iterations: 100  # ... or after this many LM iterations
+  final_cpu_s: 8.0           # ... or after this many CPU seconds (each round)
   local_iterations: 5        # LM iteration cap of the intermediate BAs (after each camera registration)
-  rel_tol: 1.0e-3            # a BA stops when an LM step lowers the error by less than this fraction
+  rel_tol: 1.0e-3            # an intermediate BA stops when an LM step lowers the error by less than this fraction
   max_obs_per_span: 8        # spline observations kept per camera and knot span (evenly spaced); 0 = all
   sigma_px: 1.0              # observation noise
   loss: huber                # robust loss per observation: huber, cauchy, none
   loss_scale: 2.0            # robust loss scale (in sigmas)
   f_prior_rel: 0.2           # focal prior sigma, fraction of the initial focal
+  f_prior_from_calibration: true  # where the calibration reports a focal sigma (f_std), the prior uses it instead
+  f_prior_inflation: 2.0     # ... times this (floor 1 %, ceiling f_prior_rel)
   k_prior: 0.2               # distortion prior sigma (division k, focal-normalised)
   pp_prior_px: 0.0           # principal point prior sigma (px); 0 = held at the image centre
+  init_fit_tol: 1.25         # initial relative poses within this factor of the best Sampson median compete
+  ambiguity_cheirality_margin: 0.05  # ... and with as many points in front (within this fraction): unreliable (ambiguous)
+  ambiguity_fit_margin: 0.05 # both are grown to a full reconstruction; one wins if its median reprojection error is this much smaller
+  object_min_inlier_frac: 0.9  # an associated object with fewer observations within outlier_px is dropped (wrong association); 0 = off
+  object_max_median_px: 1.0  # ... or with a larger median reprojection error (and > 2 x the median over all objects)
+  sanity_max_e_cp_px: 10.0   # a variant whose mean control-point error exceeds this is failed
+  sanity_max_e_traj_px: 5.0  # ... whose median trajectory reprojection error exceeds this is failed
+  sanity_min_front: 0.9      # ... with less than this fraction of the structure in front of its cameras is failed
+  sanity_max_focal_sigmas: 4.0  # ... whose focal lies this many prior sigmas from a calibration that reported one is unreliable
+  sanity_max_scene_baseline: 10000.0  # ... whose median scene distance exceeds this many baselines is failed

@@ -8,13 +8,14 @@ definitions:
     additionalProperties: false
     description: tracker settings (webcam3d.tracking.TrackerConf; unset keys take the preset's values)
     properties:
-      preset: {type: string, enum: [mog2, knn, csrt], description: "named preset (webcam3d.tracking.CONFS)"}
-      method: {type: string, enum: [mog2, knn, csrt], description: "Detector/tracker: 'mog2' or 'knn' (background subtraction + Kalman/Hungarian) or 'csrt'."}
+      preset: {type: string, enum: [mog2, knn, gauss, csrt], description: "named preset (webcam3d.tracking.CONFS)"}
+      method: {type: string, enum: [mog2, knn, gauss, csrt], description: "Detector/tracker: mog2, knn or gauss (background subtraction: MOG2, KNN or one running Gaussian per pixel, then Kalman/Hungarian) or csrt."}
       scale: {type: number, description: "Background subtraction runs on frames resized by this factor (speed; centres are refined at full resolution when `refine` is set)."}
       downscale: {type: string, enum: [area, linear, nearest], description: "Interpolation of the downscaling: 'area' (averages, least noise, slowest), 'linear', 'nearest' (fastest, full-res noise)."}
       history: {type: integer, description: "Frames of history of the background model."}
       var_threshold: {type: number, description: "MOG2 squared Mahalanobis threshold (KNN: `dist2_threshold` below)."}
       dist2_threshold: {type: number, description: "KNN squared distance threshold."}
+      gauss_fg_rate: {type: number, minimum: 0, description: "gauss: learning rate of foreground pixels mean as a fraction of the background rate."}
       n_mixtures: {type: integer, description: "MOG2 Gaussians per pixel."}
       detect_shadows: {type: boolean, description: "Let MOG2/KNN mark shadows (then removed from the foreground); slower."}
       warmup_frames: {type: integer, description: "Frames (every third of the first 3 x this many) used to learn the background first."}
@@ -39,6 +40,7 @@ definitions:
       measurement_noise: {type: number, description: "Kalman measurement noise, px."}
       appearance_weight: {type: number, description: "Association cost per grey level of difference between a detection's mean foreground grey and the track's running mean, added to the distance (px); 0 = position only."}
       min_hits: {type: integer, description: "Detections a new track needs before it is confirmed."}
+      detect_every: {type: integer, minimum: 1, description: "Detect and associate on every this many-th frame only (the others are decoded, their positions interpolated, score 0); 1 = every frame."}
       max_gap: {type: integer, description: "Missed frames a confirmed track survives (coasting); such gaps are bridged."}
       link_gap: {type: integer, description: "Track pieces separated by up to this many frames may be joined (0 = off)."}
       link_px: {type: number, description: "Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."}
@@ -55,6 +57,8 @@ definitions:
       decode_gray: {type: boolean, description: "Take the decoder's luma plane directly (FFmpeg, planar YUV; checked against the BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."}
       reader_thread: {type: boolean, description: "Decode in a second thread while the first one tracks (overlaps decode and work)."}
       min_frames: {type: integer, description: "Videos with fewer frames are refused (status failed)."}
+      decode_threads: {type: integer, minimum: 0, description: "FFmpeg decoding threads of the tracker capture (0 = FFmpeg default); the rule runs on one core."}
+      cv_threads: {type: integer, minimum: 0, description: "OpenCV worker threads while tracking (0 = OpenCV default); the rule runs on one core."}
       decode_probe_frames: {type: integer, description: "Frames decoded without processing, in chunks of 25 interleaved with the tracking, to measure the decode-only frame rate under the same load (0 = off)."}
   camera:
     type: object
@@ -143,12 +147,12 @@ properties:
       sift: &matcher_section
         type: object
         additionalProperties: false
-        default: {presets: [sift], resolutions: [null]}
+        default: {presets: [sift-mutual], resolutions: [null]}
         properties:
           presets:
             type: array
             minItems: 1
-            items: {type: string, enum: [sift, sift-plus, aliked+lightglue, aliked+lightglue-1024, disk+lightglue, aliked+lightglue-ms]}
+            items: {type: string, enum: [sift, sift-plus, sift-mutual, aliked+lightglue, aliked+lightglue-1024, disk+lightglue, aliked+lightglue-ms]}
             description: matcher presets (webcam3d.matching.CONFS), their matches pooled
           resolutions:
             type: array
@@ -187,6 +191,10 @@ properties:
       min_register: {type: integer, minimum: 6, default: 12}
       ba_rounds: {type: integer, minimum: 1, default: 3}
       max_iterations: {type: integer, minimum: 1, default: 30}
+      final_rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-5}
+      final_rel_tol_dynamic: {type: number, exclusiveMinimum: 0, default: 1.0e-3}
+      final_max_iterations: {type: integer, minimum: 1, default: 100}
+      final_cpu_s: {type: number, minimum: 0, default: 8.0}
       local_iterations: {type: integer, minimum: 1, default: 5}
       rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-3}
       max_obs_per_span: {type: integer, minimum: 0, default: 8}
@@ -194,8 +202,20 @@ properties:
       loss: {type: string, enum: [huber, cauchy, none], default: huber}
       loss_scale: {type: number, exclusiveMinimum: 0, default: 2.0}
       f_prior_rel: {type: number, exclusiveMinimum: 0, default: 0.2}
+      f_prior_from_calibration: {type: boolean, default: true}
+      f_prior_inflation: {type: number, exclusiveMinimum: 0, default: 2.0}
       k_prior: {type: number, exclusiveMinimum: 0, default: 0.2}
       pp_prior_px: {type: number, minimum: 0, default: 0.0}
+      init_fit_tol: {type: number, minimum: 1, default: 1.25}
+      ambiguity_cheirality_margin: {type: number, minimum: 0, maximum: 1, default: 0.05}
+      ambiguity_fit_margin: {type: number, minimum: 0, maximum: 1, default: 0.05}
+      object_min_inlier_frac: {type: number, minimum: 0, maximum: 1, default: 0.9}
+      object_max_median_px: {type: number, exclusiveMinimum: 0, default: 1.0}
+      sanity_max_e_cp_px: {type: number, exclusiveMinimum: 0, default: 10.0}
+      sanity_max_e_traj_px: {type: number, exclusiveMinimum: 0, default: 5.0}
+      sanity_min_front: {type: number, minimum: 0, maximum: 1, default: 0.9}
+      sanity_max_focal_sigmas: {type: number, exclusiveMinimum: 0, default: 4.0}
+      sanity_max_scene_baseline: {type: number, exclusiveMinimum: 0, default: 10000.0}
   verification:
     type: object
     additionalProperties: false
@@ -219,9 +239,15 @@ properties:
           min_hull_fraction: {type: number, minimum: 0, maximum: 1, default: 0.02}
           grid: {type: integer, minimum: 1, default: 8}
           min_grid_cells: {type: integer, minimum: 0, default: 4}
+          min_inlier_ratio: {type: number, minimum: 0, maximum: 1, default: 0.25}
+          min_inliers_any_ratio: {type: integer, minimum: 0, default: 150}
           n_bootstrap: {type: integer, minimum: 0, default: 6}
           bootstrap_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.7}
           min_stability: {type: number, minimum: 0, maximum: 1, default: 0.6}
+          max_bootstrap_sampson_px: {type: number, exclusiveMinimum: 0, default: 2.0}
+          max_bootstrap_epipole_deg: {type: number, exclusiveMinimum: 0, maximum: 90, default: 25.0}
+          min_inliers_unstable_f: {type: integer, minimum: 0, default: 50}
+          max_homography_fraction: {type: number, minimum: 0, maximum: 1, default: 0.9}
   calibration:
     type: object
     additionalProperties: false
@@ -255,6 +281,7 @@ properties:
           n_bootstrap: {type: integer, minimum: 0, default: 40, description: inlier resamples for the focal stability check (0 off)}
           max_distortion_disagreement: {type: number, exclusiveMinimum: 0, default: 0.02, description: two-view vs single-view (status ok) distortion at the image corner / long side above this -> unreliable}
           max_bootstrap_spread: {type: number, exclusiveMinimum: 0, default: 0.10, description: half 16-84 % range of bootstrap focals / focal above this -> unreliable}
+          line_distortion_max_cost_increase: {type: number, minimum: 0, default: 0.25, description: "a camera's line-based (single-view) distortion replaces the pair's when holding it raises the robust Sampson cost by less than this (relative; 0: never)"}
       single:
         type: object
         additionalProperties: false
@@ -270,7 +297,9 @@ properties:
           min_arcs: {type: integer, minimum: 2, default: 8}
           vp_angle_deg: {type: number, exclusiveMinimum: 0, default: 1.5}
           ortho_tol_deg: {type: number, exclusiveMinimum: 0, default: 4.0}
-          max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.05}
+          max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.04, description: focal 1-sigma (vanishing points and principal point) / focal above this -> unreliable}
+          pp_radius_frac: {type: number, minimum: 0, maximum: 0.2, default: 0.01, description: plausible principal-point error (fraction of the long side) included in the focal 1-sigma}
+          max_triplet_sigma: {type: number, exclusiveMinimum: 0, default: 2.5, description: orthogonal triplet whose pairwise focals disagree by more than this many sigma -> unreliable}
 
   sync:
     type: object

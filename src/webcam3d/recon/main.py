@@ -55,7 +55,7 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
         log.warning("reconstruction failed: %s", exc)
         return None, {"status": "failed", "reason": str(exc), "setting": opts.setting,
                       "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
-    except (cv2.error, np.linalg.LinAlgError, RuntimeError) as exc:  # numerics (OpenCV, GTSAM): fail this variant only
+    except (cv2.error, np.linalg.LinAlgError, RuntimeError, IndexError) as exc:  # numerics (OpenCV, GTSAM): fail this variant only
         log.exception("reconstruction failed in the optimisation")
         return None, {"status": "failed", "reason": f"numerical failure: {type(exc).__name__}: {exc}"[:300],
                       "setting": opts.setting, "seconds": time.perf_counter() - t0,
@@ -78,9 +78,31 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
         # name, with a synchronisation nobody measured: say so instead of passing it as ok
         metrics["status"] = "unreliable"
         metrics["reason"] = "no associated trajectories (synchronisation failed or found no track pairs): static only"
+    elif opts.setting in ("SD_un", "SD_sc") and not st.splines:
+        # every associated object was dropped as inconsistent (or none could be triangulated)
+        metrics["status"] = "unreliable"
+        metrics["reason"] = (f"no trajectory left ({len(res.info.get('objects_dropped') or [])} associated objects "
+                             "dropped as inconsistent): static only")
     if len(res.info["registered"]) < len(problem.cams):
         missing = sorted(set(problem.names) - set(res.info["registered"]))
         metrics["reason"] = f"cameras not registered: {missing}"
+    front, ratio = ev.front_fraction(problem, st), ev.scene_baseline_ratio(st)
+    metrics["sanity"] = {"front_fraction": front, "scene_baseline_ratio": ratio}
+    broken = ev.sanity(metrics, front, ratio, opts.sanity_max_e_cp_px, opts.sanity_max_e_traj_px,
+                       opts.sanity_min_front, opts.sanity_max_scene_baseline)
+    drift = focal_drift(problem, st, opts)
+    metrics["sanity"]["focal_drift_sigmas"] = drift
+    far = {n: z for n, z in drift.items() if z > opts.sanity_max_focal_sigmas}
+    if broken:
+        metrics["status"] = "failed"
+        metrics["reason"] = "sanity check: " + "; ".join(broken)
+    elif far:
+        metrics["status"] = "unreliable"
+        metrics["reason"] = "; ".join(r for r in (metrics["reason"], "the focal moved " + ", ".join(
+            f"{n} {z:.1f} sigma" for n, z in far.items()) + f" (> {opts.sanity_max_focal_sigmas:g}) from its calibration") if r)
+    elif res.info.get("ambiguous"):
+        metrics["status"] = "unreliable"
+        metrics["reason"] = "; ".join(r for r in (metrics["reason"], "ambiguous: " + res.info["ambiguous"]) if r)
     if gt is not None:
         traj = trajectories_table(problem, st)
         metrics["ground_truth"] = ev.gt_errors(problem, st, gt["cameras"], gt.get("objects"), gt.get("points"), traj,
@@ -88,6 +110,22 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     metrics["seconds"] = time.perf_counter() - t0
     metrics["cpu_seconds"] = time.process_time() - c0  # this process's CPU time: wall time without contention
     return res, metrics
+
+
+def focal_drift(problem: Problem, state, opts: ReconOptions) -> dict[str, float]:
+    """Per registered camera whose calibration reported a focal sigma: how many prior sigmas
+    (as the BA used them) the optimised focal lies from the calibrated one. A large drift means
+    the reconstruction contradicts an independent calibration (in the focal/depth valley of
+    near-degenerate pairs, trajectory errors can pull the focal far)."""
+    out = {}
+    for c in state.poses:
+        cam = problem.cams[c]
+        if cam.prior != "weak" or not cam.f_sigma_rel or not opts.f_prior_from_calibration:
+            continue
+        f0 = cam.intrinsics.f
+        sig = float(np.clip(opts.f_prior_inflation * cam.f_sigma_rel, 0.01, opts.f_prior_rel)) * f0
+        out[cam.name] = float(abs(state.intr[c][0] - f0) / sig)
+    return out
 
 
 def write_variant(out_dir: str | Path, problem: Problem, res: Result | None, metrics: dict) -> Path:
@@ -150,7 +188,9 @@ def choose_recommended(variant_dirs: list[str | Path], out_dir: str | Path) -> P
     best = dict(best)
     best["recommended"] = best_dir.name
     best["ranking"] = [{"variant": d.name, "status": m.get("status"), "score": list(variant_score(m))} for d, m in ranked]
-    best["rule"] = "fewest unregistered cameras, then smallest mean e_cp + median e_traj (px); no ground truth used"
+    best["rule"] = ("only ok variants (not failed, not unreliable: sanity checks on e_cp, e_traj, cheirality and scale, "
+                    "and no unresolved two-view ambiguity); fewest unregistered cameras, then smallest mean e_cp + "
+                    "median e_traj (px); no ground truth used")
     io.write_json(best, out_dir / "metrics.json")
     return out_dir
 

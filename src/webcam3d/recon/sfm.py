@@ -11,7 +11,7 @@ import numpy as np
 
 from webcam3d.camera import Pose
 from webcam3d.recon import geometry as geo
-from webcam3d.recon.ba import BAOptions, marginal_covariances, optimise, reject_outliers
+from webcam3d.recon.ba import BAOptions, marginal_covariances, optimise, reject_outliers, residuals
 from webcam3d.recon.factors import Robust
 from webcam3d.recon.problem import Problem, State
 from webcam3d.recon.spline import fit_spline
@@ -47,14 +47,30 @@ class ReconOptions:
     ba_rounds: int = 3
     max_iterations: int = 30
     local_iterations: int = 5  # LM iteration cap of the intermediate BAs (after each registration)
-    rel_tol: float = 1e-3
+    rel_tol: float = 1e-3  # intermediate BAs stop when a step lowers the error by less than this fraction
+    final_rel_tol: float = 1e-5  # the final BA rounds of SO (focal and depth trade off along a flat valley)
+    final_rel_tol_dynamic: float = 1e-3  # ... of settings with trajectories (tighter let the focal drift on oracle DO)
+    final_max_iterations: int = 100
+    final_cpu_s: float = 8.0  # CPU budget of each final BA round
     max_obs_per_span: int = 8
     sigma_px: float = 1.0
     loss: str = "huber"
     loss_scale: float = 2.0
     f_prior_rel: float = 0.2
+    f_prior_from_calibration: bool = True  # focal prior sigma from the calibration's f_std (x inflation) where it gives one
+    f_prior_inflation: float = 2.0
     k_prior: float = 0.2
     pp_prior_px: float = 0.0
+    init_fit_tol: float = 1.25  # relative-pose hypotheses within this factor of the best Sampson median compete
+    ambiguity_cheirality_margin: float = 0.05  # ... and as many points in front (within this fraction): ambiguous
+    object_min_inlier_frac: float = 0.9  # an associated object with fewer observations within outlier_px is dropped
+    object_max_median_px: float = 1.0  # ... or with a larger median error (and > 2 x the median of all objects)
+    ambiguity_fit_margin: float = 0.05  # both grown to the end; one wins if its fit_score is this much smaller
+    sanity_max_e_cp_px: float = 10.0  # mean control-point error above this: failed
+    sanity_max_e_traj_px: float = 5.0  # median trajectory reprojection error above this: failed
+    sanity_min_front: float = 0.9  # fraction of structure in front of the cameras that see it, below: failed
+    sanity_max_scene_baseline: float = 1.0e4  # median scene distance / largest baseline above this: failed
+    sanity_max_focal_sigmas: float = 4.0  # a focal this many prior sigmas from its calibration: unreliable
     optimise_sync: bool | None = None  # None: as the setting says
     seed: int = 0
 
@@ -68,7 +84,8 @@ class ReconOptions:
     def ba(self, **kw) -> BAOptions:
         s, d, y = self.flags
         base = dict(use_static=s, use_dynamic=d, optimise_sync=y, robust=Robust(self.sigma_px, self.loss, self.loss_scale),
-                    f_prior_rel=self.f_prior_rel, k_prior=self.k_prior, pp_prior_px=self.pp_prior_px,
+                    f_prior_rel=self.f_prior_rel, f_prior_from_calibration=self.f_prior_from_calibration,
+                    f_prior_inflation=self.f_prior_inflation, k_prior=self.k_prior, pp_prior_px=self.pp_prior_px,
                     max_iterations=self.max_iterations, rel_tol=self.rel_tol, max_obs_per_span=self.max_obs_per_span)
         base.update(kw)
         return BAOptions(**base)
@@ -294,17 +311,31 @@ def initialise(problem: Problem, tracks: Tracks2D, opts: ReconOptions) -> tuple[
     xa, xb = geo.to_normalized(intr[a], ua), geo.to_normalized(intr[b], ub)
     ok = np.isfinite(xa).all(1) & np.isfinite(xb).all(1)
     fmean = 0.5 * (intr[a][0] + intr[b][0])
+    thr = opts.init_thr_px / fmean
     try:
-        b_from_a, inl = geo.relative_pose(xa[ok], xb[ok], opts.init_thr_px / fmean, opts.estimator, opts.seed)
+        cands, _ = geo.relative_pose_candidates(xa[ok], xb[ok], thr, opts.estimator, opts.seed)
     except ValueError as exc:
         raise InitError(f"initial pair {problem.names[a]}-{problem.names[b]}: {exc}") from exc
+    chosen, rival = geo.choose_relative_pose(cands, opts.init_fit_tol, opts.ambiguity_cheirality_margin)
+    b_from_a = chosen["pose"]
+    za, zb = geo.two_view_depths(b_from_a, xa[ok], xb[ok])
+    inl = (geo.sampson_normalized(b_from_a, xa[ok], xb[ok]) < thr) & (za > 0) & (zb > 0)
     if inl.sum() < opts.min_init_corr:
         raise InitError(f"initial pair {problem.names[a]}-{problem.names[b]}: only {int(inl.sum())} essential-matrix "
                         f"inliers (need {opts.min_init_corr})")
     state = State(poses={a: Pose(), b: b_from_a}, intr=intr, sync=sync0,
                   static_inlier=np.ones(len(problem.static), bool), dynamic_inlier=np.ones(len(problem.dynamic), bool))
     info = {"initial_pair": [problem.names[a], problem.names[b]], "initial_kind": kind,
-            "initial_correspondences": int(ok.sum()), "initial_inliers": int(inl.sum())}
+            "initial_correspondences": int(ok.sum()), "initial_inliers": int(inl.sum()),
+            "initial_candidates": [{"sampson_median_px": c["sampson_median"] * fmean, "cheirality": c["cheirality"],
+                                    "inliers": c["inliers"], "quat_wxyz": list(c["pose"].quat_wxyz),
+                                    "t": list(c["pose"].t), "chosen": c is chosen} for c in cands]}
+    if rival is not None:
+        info["_rival_pose"] = rival["pose"]
+        info["ambiguous"] = (f"initial pair {problem.names[a]}-{problem.names[b]}: two distinct relative poses fit "
+                             f"equally well (Sampson median {chosen['sampson_median'] * fmean:.3g} / "
+                             f"{rival['sampson_median'] * fmean:.3g} px) with {chosen['cheirality']:.0%} / "
+                             f"{rival['cheirality']:.0%} of the correspondences in front of both cameras")
     return state, (a, b, 1.0), info
 
 
@@ -325,6 +356,9 @@ def _ba_rounds(problem: Problem, state: State, opts: ReconOptions, gauge, rounds
     bo = opts.ba(motion_sigma=opts.motion_sigma_rel * scale)
     if not final:
         bo = replace(bo, max_iterations=min(bo.max_iterations, opts.local_iterations), rel_tol=max(bo.rel_tol, 1e-3))
+    else:
+        tol = opts.final_rel_tol_dynamic if opts.flags[1] else opts.final_rel_tol
+        bo = replace(bo, max_iterations=opts.final_max_iterations, rel_tol=tol, max_cpu_s=opts.final_cpu_s)
     for r in range(rounds):
         state, info = optimise(problem, state, bo, gauge)
         # loose first, then tight
@@ -373,12 +407,11 @@ def register_next(problem: Problem, state: State, opts: ReconOptions) -> int | N
     return best[0]
 
 
-def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
-    """Run the incremental reconstruction for one setting; raises InitError if it cannot start."""
-    t0 = time.perf_counter()
-    opts.flags  # validates the setting
-    tracks = Tracks2D(problem, opts.interp_max_gap_s)
-    state, gauge, info = initialise(problem, tracks, opts)
+def _grow(problem: Problem, state: State, tracks: Tracks2D, opts: ReconOptions, gauge,
+          info: dict) -> tuple[State, list, list, list]:
+    """From an initial pair to the final BA: structure, BA rounds, PnP registrations,
+    rejection of inconsistent objects. Returns (state, BA infos, registration order, dropped
+    object ids)."""
     thr = opts.outlier_px * 2
     _refresh_structure(problem, state, tracks, opts, thr)
     use_s, use_d, _ = opts.flags
@@ -395,9 +428,96 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
         order.append(problem.names[c])
         _refresh_structure(problem, state, tracks, opts, thr)
         state = _ba_rounds(problem, state, opts, gauge, 2, ba_infos)
+    dropped = reject_inconsistent_objects(problem, state, opts) if use_d else []
+    if use_d and not use_s and not state.splines:
+        raise InitError(f"no trajectory left: {len(dropped)} associated objects dropped as inconsistent, nothing to "
+                        "reconstruct from")
     # final BA rounds over everything (structure was last triangulated with all cameras;
     # outlier flags are kept: resetting them re-admits gross outliers into a converged graph)
     state = _ba_rounds(problem, state, opts, gauge, opts.ba_rounds, ba_infos, final=True)
+    return state, ba_infos, order, dropped
+
+
+def reject_inconsistent_objects(problem: Problem, state: State, opts: ReconOptions) -> list[int]:
+    """Drop associated objects whose observations do not fit one 3D trajectory: fewer than
+    object_min_inlier_frac of their spline-covered observations within outlier_px, or a median
+    reprojection error above max(object_max_median_px, 2 x the median over all objects). Such
+    objects are (mostly) track pairs that synchronisation associated wrongly (two different
+    pedestrians); their triangulated trajectories are garbage in 3D even though the splines
+    fit the surviving samples. Their observations are flagged as outliers and their splines
+    removed. Returns the dropped object ids."""
+    if not state.splines or opts.object_min_inlier_frac <= 0:
+        return []
+    _, ed = residuals(problem, state)
+    dyn = problem.dynamic
+    inl = state.dynamic_inlier if state.dynamic_inlier is not None else np.ones(len(dyn), bool)
+    covered = ~np.isnan(ed)
+    if not covered.any():
+        return []
+    objects = np.unique(dyn.object_id[covered])
+    if len(objects) < 2:
+        return []  # a single object (a drone): nothing to tell a wrong association from noisy tracks
+    limit = max(opts.object_max_median_px, 2.0 * float(np.median(ed[covered & inl])))
+    dropped = []
+    for obj in objects:
+        e = ed[covered & (dyn.object_id == obj)]
+        if np.mean(e < opts.outlier_px) < opts.object_min_inlier_frac or np.median(e) > limit:
+            dropped.append(int(obj))
+    if dropped:
+        state.dynamic_inlier = inl & ~np.isin(dyn.object_id, dropped)
+        for sid in [k for k, o in state.spline_object.items() if o in dropped]:
+            del state.splines[sid], state.spline_object[sid]
+    return dropped
+
+
+def fit_score(problem: Problem, state: State) -> float:
+    """Median reprojection error (px) over every static and trajectory observation of the
+    registered cameras, outliers included (comparable between two reconstructions of the
+    same problem); inf if none."""
+    es, ed = residuals(problem, state)
+    e = np.concatenate([es, ed])
+    e = e[~np.isnan(e)]  # behind a camera (inf) counts as a bad fit
+    return float(np.median(e)) if len(e) else float("inf")
+
+
+def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
+    """Run the incremental reconstruction for one setting; raises InitError if it cannot start.
+
+    When two distinct initial relative poses explain the initial pair equally well
+    (geometry.choose_relative_pose), the reconstruction is grown from both and the one with
+    the clearly smaller fit_score is kept; if they stay within ambiguity_fit_margin of each
+    other, info["ambiguous"] says so."""
+    t0 = time.perf_counter()
+    opts.flags  # validates the setting
+    tracks = Tracks2D(problem, opts.interp_max_gap_s)
+    state, gauge, info = initialise(problem, tracks, opts)
+    rival_pose = info.pop("_rival_pose", None)
+    rival_state = None
+    if rival_pose is not None:
+        a, b = (problem.names.index(n) for n in info["initial_pair"])
+        rival_state = State(poses={a: Pose(), b: rival_pose}, intr={k: v.copy() for k, v in state.intr.items()},
+                            sync=dict(state.sync), static_inlier=state.static_inlier.copy(),
+                            dynamic_inlier=state.dynamic_inlier.copy())
+    state, ba_infos, order, dropped = _grow(problem, state, tracks, opts, gauge, info)
+    if rival_state is not None:
+        try:
+            rival_state, rival_infos, rival_order, rival_dropped = _grow(problem, rival_state, tracks, opts, gauge, info)
+        except InitError:
+            rival_state = None
+    if rival_state is not None:
+        mine, theirs = fit_score(problem, state), fit_score(problem, rival_state)
+        info["ambiguity_fit_scores_px"] = [mine, theirs]
+        if theirs < (1 - opts.ambiguity_fit_margin) * mine:
+            state, ba_infos, order, dropped = rival_state, rival_infos, rival_order, rival_dropped
+            info["ambiguity_resolved"] = f"the rival initial pose fits better after BA ({theirs:.3g} vs {mine:.3g} px)"
+            info.pop("ambiguous")
+        elif mine < (1 - opts.ambiguity_fit_margin) * theirs:
+            info["ambiguity_resolved"] = f"the chosen initial pose fits better after BA ({mine:.3g} vs {theirs:.3g} px)"
+            info.pop("ambiguous")
+        else:
+            info["ambiguous"] += f"; after BA both fit within {opts.ambiguity_fit_margin:.0%} ({mine:.3g} / {theirs:.3g} px)"
+    use_s, use_d, _ = opts.flags
+    thr = opts.outlier_px * 2
     covariances = marginal_covariances(state)
     if not use_d:
         # static-only: trajectories triangulated and refined with the cameras held fixed
@@ -409,8 +529,9 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
                          motion_sigma=opts.motion_sigma_rel * scene_scale(state))
             state, _ = optimise(problem, state, bo, gauge)
             state, _ = reject_outliers(problem, state, opts.outlier_px, bo)
+            dropped = reject_inconsistent_objects(problem, state, opts)
     state.covariances = covariances
-    info.update({"registration_order": order, "registered": [problem.names[c] for c in sorted(state.poses)],
+    info.update({"objects_dropped": dropped, "registration_order": order, "registered": [problem.names[c] for c in sorted(state.poses)],
                  "ba": ba_infos, "seconds": time.perf_counter() - t0, "static_points": len(state.points),
                  "splines": len(state.splines)})
     return Result(state, info)
