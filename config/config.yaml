@@ -101,6 +101,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   n_peaks: 5
   peak_nms_s: 1.0            # peaks closer than this are one peak
   min_peak_ratio: 1.3        # best peak / second peak (fine scores), else ambiguous
+  min_peak_ratio_trajectory: 2.0  # ... for F or H fitted to the trajectories alone (chance pairings reach 1.3-1.5)
   models: [F, H]             # trajectory-only models tried when no static F (H: planar motion)
   check_static: true         # vet a good static F: trajectory models fitted at its peak must not explain far more
   static_min_share: 0.25     # static F support must reach this share of the trajectory model's

@@ -78,6 +78,7 @@ class SyncConf:
     n_peaks: int = 5
     peak_nms_s: float = 1.0  # peaks closer than this are one peak
     min_peak_ratio: float = 1.3  # best peak / second peak (fine scores), else ambiguous
+    min_peak_ratio_trajectory: float = 2.0  # the same for models fitted to the trajectories alone (F, H)
     models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
     pair_hyp_multiplicity: float = 2.0  # candidates per sample of a above which track-pair H hypotheses are added
     pair_hyp_max: int = 20  # track-pair hypotheses per offset
@@ -947,15 +948,18 @@ def sync_pair(
     if hi <= lo:
         return _failed("no overlapping motion: the tracks cannot overlap in time within the search range", base)
     offs = np.arange(np.floor(lo / conf.coarse_step_s), np.ceil(hi / conf.coarse_step_s) + 1) * conf.coarse_step_s
-    def good(sv):
-        return (sv["peak_ratio"] >= conf.min_peak_ratio and sv["peak_score"] >= conf.min_support
+    def need(kk: str) -> float:  # a free trajectory model fits chance pairings too: it needs a clearer peak
+        return conf.min_peak_ratio if kk in ("static", "P") else conf.min_peak_ratio_trajectory
+
+    def good(sv, kk):
+        return (sv["peak_ratio"] >= need(kk) and sv["peak_score"] >= conf.min_support
                 and not sv.get("hill_width_s", 0.0) > conf.max_hill_s)
 
     searches = {}
     vet_failed = False
     if F is not None:
         searches["static"] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, F, rng, "F")
-        if conf.check_static and good(searches["static"]):
+        if conf.check_static and good(searches["static"], "static"):
             # vet the static F where it peaks: the trajectories' own models, fitted at the same
             # offsets, must not explain far more (else the static F is wrong and all models run)
             o0 = searches["static"]["offset_s"]
@@ -964,21 +968,21 @@ def sync_pair(
                      for kk in conf.models}
             base["static_vet"] = {"offset_s": o0, "static_score": searches["static"]["peak_score"], "trajectory": local}
             vet_failed = searches["static"]["peak_score"] < conf.static_min_share * max(local.values(), default=0.0)
-    static_good = F is not None and not vet_failed and good(searches["static"])
+    static_good = F is not None and not vet_failed and good(searches["static"], "static")
     if H_static is not None and conf.parallax and not static_good:
         searches["P"] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, "P", np.asarray(H_static, float))
-    if not static_good and not ("P" in searches and good(searches["P"])):
+    if not static_good and not ("P" in searches and good(searches["P"], "P")):
         for kk in conf.models:
             searches[kk] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, kk)
     # the model with the most distinct peak wins (planar motion: H; 3D motion: F); a good static F
     # is preferred unless the trajectories' own model explains far more (then the static F is wrong)
     traj_models = [k for k in searches if k not in ("static", "P")]
-    traj_best = max([searches[k]["peak_score"] for k in traj_models if good(searches[k])], default=0.0)
-    static_ok = "static" in searches and good(searches["static"]) and (
+    traj_best = max([searches[k]["peak_score"] for k in traj_models if good(searches[k], k)], default=0.0)
+    static_ok = "static" in searches and good(searches["static"], "static") and (
         searches["static"]["peak_score"] >= conf.static_min_share * traj_best
     )
-    key = max(searches, key=lambda kk: (kk == "static" and static_ok, kk == "P" and good(searches[kk]),
-                                        good(searches[kk]) and kk != "static",
+    key = max(searches, key=lambda kk: (kk == "static" and static_ok, kk == "P" and good(searches[kk], kk),
+                                        good(searches[kk], kk) and kk != "static",
                                         searches[kk]["peak_score"] * min(searches[kk]["peak_ratio"], 3.0)))
     srch = searches[key]
     kind = "F" if key == "static" else key
@@ -1008,10 +1012,11 @@ def sync_pair(
             f"{srch['hill_width_s']:.1f} s (> {conf.max_hill_s} s): too little motion to fix the offset" + tried,
             base,
         )
-    if ratio < conf.min_peak_ratio:
+    if ratio < need(key):
         return _failed(
-            f"ambiguous offset ({kind}): best peak {best:.0f} at {srch['offset_s']:.2f} s vs {second:.0f} at "
-            f"{srch['second_offset_s']:.2f} s (ratio {ratio:.2f} < {conf.min_peak_ratio})" + tried,
+            f"ambiguous offset ({kind}{'' if key in ('static', 'P') else ' from the trajectories alone'}): best peak "
+            f"{best:.0f} at {srch['offset_s']:.2f} s vs {second:.0f} at "
+            f"{srch['second_offset_s']:.2f} s (ratio {ratio:.2f} < {need(key)})" + tried,
             base,
         )
     offset0, M0 = srch["offset_s"], srch["M"]

@@ -335,3 +335,23 @@ def test_two_view_planar_scene_keeps_only_distortion():
     assert ia is not None and ib is not None and F is None and "ill-conditioned" in note
     ia, ib, F, note = two_view_undistortion(rec | {"homography_fraction": 0.5}, ((1280, 720), (1280, 720)))
     assert F is not None
+
+
+def test_trajectory_only_models_need_their_own_clearer_peak(result_free, data_few, result_static, data):
+    """min_peak_ratio_trajectory gates F/H fitted to the trajectories alone (a free model also
+    fits chance pairings: newyork passed at 1.31 with a wrong offset); a static F is judged by
+    min_peak_ratio only."""
+    from dataclasses import replace
+
+    ratio = result_free["peak_ratio"]
+    assert result_free["status"] == "ok" and ratio >= CONF.min_peak_ratio_trajectory
+    ta, tb, fa, fb, _ = data_few
+    strict = replace(CONF, min_peak_ratio_trajectory=ratio * 1.05)
+    r = sync_pair(ta, tb, fa, fb, strict, names=("cam0", "cam1"))
+    assert r["status"] == "failed" and "trajectories alone" in r["reason"]
+    ta, tb, fa, fb, _ = data
+    ca, cb = two_cameras()
+    r = sync_pair(ta, tb, fa, fb, replace(CONF, min_peak_ratio_trajectory=1e6), F=fundamental_from_cameras(ca, cb),
+                  names=("cam0", "cam1"))
+    assert r["status"] == "ok" and r["F_source"] == "static"
+    assert r["b"] == pytest.approx(result_static["b"])

@@ -336,6 +336,7 @@ properties:
       n_peaks: {type: integer, exclusiveMinimum: 0, default: 5, description: ""}
       peak_nms_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "peaks closer than this are one peak"}
       min_peak_ratio: {type: number, exclusiveMinimum: 0, default: 1.3, description: "best peak / second peak (fine scores), else ambiguous"}
+      min_peak_ratio_trajectory: {type: number, exclusiveMinimum: 0, default: 2.0, description: "the same for F or H fitted to the trajectories alone"}
       refine_max_samples: {type: integer, exclusiveMinimum: 0, default: 2000, description: "correspondences used per refinement step (even subset)"}
       pair_hyp_multiplicity: {type: number, exclusiveMinimum: 0, default: 2.0, description: "candidates per sample of a above which track-pair H hypotheses replace MAGSAC++"}
       pair_hyp_max: {type: integer, exclusiveMinimum: 0, default: 20, description: "track-pair hypotheses per offset (half on the coarse grid)"}
