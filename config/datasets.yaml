@@ -6,7 +6,9 @@ datasets:
     twin: newyork
     cameras:                 # distant planes of a few pixels in the wide cam1: finer detection
       cam1: {tracking: {scale: 0.5, open_px: 0, min_area: 4}}
-  timesq: {twin: timesq}
+  timesq:                    # detections on every frame: with detect_every 2 (interpolated crowd positions)
+    twin: timesq             # the recommended SO's 3D trajectory error was 3.3 %, with 1 it is 0.30 %
+    tracking: {detect_every: 1}
   aalshav: {twin: aalshav}
   branhot: {twin: branhot}
   branpor: {twin: branpor}
