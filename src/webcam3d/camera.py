@@ -168,12 +168,15 @@ class Camera:
         )
 
 
+def skew(v: Array) -> Array:
+    """[v]_x [3 x 3] of a 3-vector: skew(v) @ w = v x w."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
 def fundamental_from_cameras(a: Camera, b: Camera) -> Array:
     """F with x_b^T F x_a = 0 for undistorted pinhole pixels of a and b."""
     b_from_a = b.pose.compose(a.pose.inverse())
-    t = b_from_a.t
-    tx = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
-    E = tx @ b_from_a.R
+    E = skew(b_from_a.t) @ b_from_a.R
     F = np.linalg.inv(b.intrinsics.K).T @ E @ np.linalg.inv(a.intrinsics.K)
     return F / np.linalg.norm(F)
 

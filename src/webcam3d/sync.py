@@ -48,6 +48,8 @@ from scipy.interpolate import make_smoothing_spline
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+from webcam3d.camera import skew
+
 log = logging.getLogger(__name__)
 Array = np.ndarray
 
@@ -355,28 +357,17 @@ def score_offsets(
     n = len(offsets)
     if F is not None:
         groups, xas, xbs = [], [], []
-        pg: list[Array] = []  # "pairs" score: offset index of each distinct cell of a consistent pair
-        for kb, i, j, xb in _grid_correspondences(sa, segs_b, offsets, rate):
-            d = np.abs(sampson_signed(F, sa.xy[i], xb))
-            ok = d < thr
-            if conf.score == "pairs":  # one segment of b: pairs keyed by (offset, segment of a), bincount
-                na = int(sa.seg.max()) + 1
-                key = j.astype(np.int64) * na + sa.seg[i]
-                tot = np.bincount(key, minlength=n * na)
-                n_in = np.bincount(key[ok], minlength=n * na)
-                good = (n_in >= conf.score_pair_min) & (n_in >= conf.score_pair_ratio * tot)
-                m = ok & good[key]
-                if m.any():
-                    c = np.floor(sa.xy[i[m]] / conf.cell_px).astype(np.int64)
-                    ck = np.unique(np.column_stack([key[m], c[:, 0], c[:, 1]]), axis=0)
-                    pg.append(ck[:, 0] // na)
+        pair_sc = np.zeros(n)  # "pairs" score, summed over the segments of b (one at a time)
+        for _, i, j, xb in _grid_correspondences(sa, segs_b, offsets, rate):
+            ok = np.abs(sampson_signed(F, sa.xy[i], xb)) < thr
+            if conf.score == "pairs":
+                pair_sc += _pair_support_grouped(j, sa.seg[i], np.zeros(len(i), np.int64), ok, sa.xy[i], conf, n)
                 continue
             groups.append(j[ok])
             xas.append(sa.xy[i[ok]])
             xbs.append(xb[ok])
         if conf.score == "pairs":
-            sc = np.bincount(np.concatenate(pg), minlength=n).astype(float) if pg else np.zeros(n)
-            return sc, [F] * n
+            return pair_sc, [F] * n
         if not groups:
             return np.zeros(n), [F] * n
         sc = _support_grouped(np.concatenate(groups), np.concatenate(xas), np.concatenate(xbs), conf.cell_px, n)
@@ -407,11 +398,6 @@ def score_offsets(
 
 
 # ---------------------------------------------------------------- plane + parallax (static H, epipole unknown)
-def skew(e: Array) -> Array:
-    """[e]_x [3 x 3] of a 3-vector: skew(e) @ v = e x v."""
-    return np.array([[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]])
-
-
 def parallax_F(e: Array, H: Array) -> Array:
     """Fundamental matrix [e_b]_x H of a static homography H (x_b ~ H x_a on its plane) and the
     epipole e_b [3] (homogeneous px of b): x_b^T F x_a = 0 for every point, on the plane or off it."""

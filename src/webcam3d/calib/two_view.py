@@ -31,6 +31,8 @@ import numpy as np
 from scipy.optimize import least_squares, minimize_scalar
 from scipy.spatial.transform import Rotation
 
+from webcam3d.camera import skew
+
 Array = np.ndarray
 log = logging.getLogger(__name__)
 
@@ -270,10 +272,6 @@ def refine(F: Array, lam_a: float, lam_b: float, qa: Array, qb: Array, sa: float
 
 
 # ---------------------------------------------------------------- focal lengths
-def _skew(v: Array) -> Array:
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-
-
 def bougnoux_f2(F: Array) -> tuple[float, float]:
     """Squared focal lengths (f_a^2, f_b^2) from F with x_b^T F x_a = 0, principal points at
     the origin of both coordinate systems (Bougnoux 1998; Hartley & Zisserman). Units are those
@@ -285,8 +283,8 @@ def bougnoux_f2(F: Array) -> tuple[float, float]:
         II = np.diag([1.0, 1.0, 0.0])
         _, _, Vt = np.linalg.svd(G.T)
         e2 = Vt[-1]  # G^T e2 = 0: epipole in image 2
-        num = -(p @ _skew(e2) @ II @ G @ p) * (p @ G.T @ p)
-        den = p @ _skew(e2) @ II @ G @ II @ G.T @ p
+        num = -(p @ skew(e2) @ II @ G @ p) * (p @ G.T @ p)
+        den = p @ skew(e2) @ II @ G @ II @ G.T @ p
         return float(num / den) if abs(den) > 1e-300 else float("nan")
 
     return f2_first(F), f2_first(F.T)

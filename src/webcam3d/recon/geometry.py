@@ -6,7 +6,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from webcam3d.camera import Pose, undistort_normalized
+from webcam3d.camera import Pose, skew, undistort_normalized
 from webcam3d.recon.factors import project
 
 Array = np.ndarray
@@ -54,14 +54,10 @@ def reprojection_errors(R: Array, t: Array, intr: Array, X: Array, uv: Array) ->
     return np.where(depth > 0, err, np.inf), depth
 
 
-def _skew(t: Array) -> Array:
-    return np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
-
-
 def sampson_normalized(pose: Pose, xa: Array, xb: Array) -> Array:
     """Sampson distance [N] (normalised units) of correspondences xa, xb [N x 2] to the
     essential matrix [t]x R of b_from_a `pose`."""
-    E = _skew(pose.t) @ pose.R
+    E = skew(pose.t) @ pose.R
     ha, hb = np.c_[xa, np.ones(len(xa))], np.c_[xb, np.ones(len(xb))]
     Ex, Etx = ha @ E.T, hb @ E
     den = np.sqrt(Ex[:, 0] ** 2 + Ex[:, 1] ** 2 + Etx[:, 0] ** 2 + Etx[:, 1] ** 2)
