@@ -1390,6 +1390,7 @@ def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, ver
     verified JSON's sibling .parquet). With undistorted tracks, a homography fitted to these
     matches (static_homography) gives the plane + parallax model (sync_pair's H_static)."""
     from webcam3d import io, schemas
+    from webcam3d.verification import usable_F
 
     conf = conf if isinstance(conf, SyncConf) else SyncConf.from_dict(conf)
     ta = io.read_table(tracks_a, schemas.TRACKS)
@@ -1411,12 +1412,14 @@ def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, ver
             note = f"undistorted with {calib_two_view}: {two_note}"
     if source != "calib_two_view" and v is not None:
         frame = v.get("frame", "distorted")
-        if v.get("status") != "ok" or v.get("F") is None:
+        # any F of reliable matches, whatever its f_status: sync vets a static F itself (check_static)
+        Fv = usable_F(v, allow=("ok", "degenerate", "unstable", "none"))
+        if Fv is None:
             note = f"static F of {verified} not used: status {v.get('status')} ({v.get('reason', '')})"
         elif frame == "undistorted" and not have_calib:
             note = f"static F of {verified} not used: it is in undistorted pixels and no calibration is available"
         else:
-            F = np.asarray(v["F"], float).reshape(3, 3)
+            F = Fv
             undistort = frame == "undistorted"
             source = "calib_single" if undistort else "none"
             note = f"static F from {verified} ({frame} pixels)"
