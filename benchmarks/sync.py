@@ -113,6 +113,10 @@ def main() -> None:
                     help="twins on which to re-run the sync stage from --results' upstream outputs (end to end)")
     ap.add_argument("--results", type=Path, default=REPO / "results", help="results directory read by --stage")
     ap.add_argument("--out", type=Path, default=REPO / "results" / "sync_benchmark", help="where --stage writes")
+    ap.add_argument("--truth", nargs="*", default=None,
+                    help="twins: is the offset determinable from --results' tracks? score curve with the TRUE F")
+    ap.add_argument("--truth-gt-tracks", action="store_true",
+                    help="--truth on ground-truth object centres + 0.5 px noise instead of our tracks")
     ap.add_argument("-v", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO if args.v else logging.WARNING, stream=sys.stderr)
@@ -126,6 +130,8 @@ def main() -> None:
         run_proxies(conf)
     if args.workflow is not None:
         run_workflow(args.workflow or TWIN_NAMES, args.twins_dir)
+    if args.truth is not None:
+        run_truth(args.truth or TWIN_NAMES, args.results, args.twins_dir, conf, args.truth_gt_tracks)
     if args.stage is not None:
         run_stage(args.stage or TWIN_NAMES, args.results, args.twins_dir, args.out, asdict(conf))
 
@@ -359,6 +365,103 @@ def run_stage(names, results: Path, twins_dir: Path, out: Path, conf: dict) -> N
                           calib_b=opt(cam / cb / "calib_single.json"), calib_two_view=opt(pd_ / "calib_two_view.json"))
             print(_score_twin_record(r, name, twins_dir, results, time.process_time() - c0))
             sys.stdout.flush()
+
+
+def _covisible_s(vis: pd.DataFrame, gt: dict, ca: str, cb: str, dt: float = 0.1) -> float:
+    """Object-seconds during which an object is visible in both cameras at the same world time."""
+    keys = []
+    for c in (ca, cb):
+        v = vis[vis.camera == c]
+        t = gt[c]["t0"] + v.frame.to_numpy(float) / gt[c]["fps"]
+        keys.append(set(zip(v.object_id.to_numpy(), np.round(t / dt).astype(np.int64))))
+    return len(keys[0] & keys[1]) * dt
+
+
+def _visibility_tracks(vis: pd.DataFrame, cam: str, rng: np.random.Generator, noise_px: float = 0.5) -> pd.DataFrame:
+    """Ground-truth tracks of one camera: visible object centres (visibility.parquet, distorted px)
+    + noise, one track per object (perfect detection and identity)."""
+    v = vis[vis.camera == cam]
+    xy = v[["x", "y"]].to_numpy(float) + rng.normal(0, noise_px, (len(v), 2))
+    return pd.DataFrame({"track_id": v.object_id.to_numpy(np.int64), "frame": v.frame.to_numpy(np.int64),
+                         "x": xy[:, 0], "y": xy[:, 1], "w": 0.0, "h": 0.0, "score": 1.0})
+
+
+def run_truth(names, results: Path, twins_dir: Path, conf: SyncConf, gt_tracks: bool = False) -> None:
+    """Is the offset determinable at all from the tracks we have? Per twin pair: the tracking
+    stage's tracks (results/<twin>/cams), undistorted with the TRUE intrinsics, scored with the
+    TRUE F (webcam3d.camera.fundamental_from_cameras) over the whole search range exactly as
+    sync_pair scores a static F (coarse curve, fine search around the peaks, peak ratio), then
+    sync_pair itself with that F. Also: object speed (median |d xy / dt| of a's tracks, px/s),
+    co-visible object-seconds (ground truth) and the share of a's track samples that have a
+    track of b at the true mapped time."""
+    from webcam3d import io, schemas
+    from webcam3d.camera import fundamental_from_cameras
+    from webcam3d.sync import _search, epipolar_motion, fit_segments, sample_segments, subsample
+
+    src = "ground-truth object centres + 0.5 px noise (visibility.parquet)" if gt_tracks else f"our own tracks ({results})"
+    print(f"\n## twins: sync determinability with the TRUE F on {src}; offsets on the camera clocks tau_b = tau_a + offset")
+    print("| twin | pair | true offset s | speed a px/s (median) | co-visible obj-s | a samples with b at truth | "
+          "speed along / across epipolar lines px/s (median, true F, true offset) | across share | "
+          "true-F peak s | peak err s | peak ratio | 2nd peak s | hill 80% s | sync_pair(true F) | beta err frames | "
+          "alpha err % | cpu s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for name in names:
+        gtd = twins_dir / name / "ground_truth"
+        gt = json.loads((gtd / "cameras.json").read_text())
+        cams = io.read_gt_cameras(gtd)
+        vis = pd.read_parquet(gtd / "visibility.parquet")
+        names_c = sorted(gt)
+        for i, ca in enumerate(names_c):
+            for cb in names_c[i + 1:]:
+                c0 = time.process_time()
+                (cam_a, fa, t0a), (cam_b, fb, t0b) = cams[ca], cams[cb]
+                if gt_tracks:
+                    rng = np.random.default_rng(0)
+                    ta, tb = _visibility_tracks(vis, ca, rng), _visibility_tracks(vis, cb, rng)
+                else:
+                    ta = io.read_table(results / name / "cams" / ca / "tracks.parquet", schemas.TRACKS)
+                    tb = io.read_table(results / name / "cams" / cb / "tracks.parquet", schemas.TRACKS)
+                F = fundamental_from_cameras(cam_a, cam_b)
+                ua, ub = cam_a.intrinsics.undistort_pixels, cam_b.intrinsics.undistort_pixels
+                segs_a, segs_b = fit_segments(ta, fa, conf, ua), fit_segments(tb, fb, conf, ub)
+                off_true = t0a - t0b
+                sa = sample_segments(segs_a, conf.sample_hz)
+                sp = []
+                for s in segs_a:
+                    t = np.arange(s.t0 + 0.05, s.t1 - 0.05, 1.0 / conf.sample_hz)
+                    if len(t):
+                        sp.append(np.linalg.norm(s.spline(t + 0.05) - s.spline(t - 0.05), axis=1) / 0.1)
+                speed = float(np.median(np.concatenate(sp))) if sp else float("nan")
+                tbm = sa.t + off_true
+                have = np.zeros(len(sa.t), bool)
+                for s in segs_b:
+                    have |= (tbm >= s.t0) & (tbm <= s.t1)
+                lo = max(-conf.search_range_s, min(s.t0 for s in segs_b) - max(s.t1 for s in segs_a))
+                hi = min(conf.search_range_s, max(s.t1 for s in segs_b) - min(s.t0 for s in segs_a))
+                offs = np.arange(np.floor(lo / conf.coarse_step_s), np.ceil(hi / conf.coarse_step_s) + 1) * conf.coarse_step_s
+                sv = _search(subsample(sa, conf.coarse_max_samples), subsample(sa, conf.fine_max_samples), segs_b, offs,
+                             1.0, conf, F, np.random.default_rng(conf.seed), "F")
+                sc = sv["coarse"]
+                jb = int(np.argmax(sc))
+                on = sc >= 0.8 * sc[jb]
+                lo_, hi_ = jb, jb
+                while lo_ > 0 and on[lo_ - 1]:
+                    lo_ -= 1
+                while hi_ < len(sc) - 1 and on[hi_ + 1]:
+                    hi_ += 1
+                em = epipolar_motion(sa, segs_b, 1.0, off_true, F, conf)
+                r = sync_pair(ta, tb, fa, fb, conf, F, ua, ub, names=(ca, cb))
+                if r["status"] == "ok":
+                    e0 = abs(r["beta_b"] - (t0b - t0a)) * max(fa, fb)
+                    res = f"ok | {e0:.3f} | {abs(r['a'] / (fb / fa) - 1) * 100:.4f}"
+                else:
+                    res = f"failed: {r['reason'][:90]} | - | -"
+                print(f"| {name} | {ca}__{cb} | {off_true:+.2f} | {speed:.1f} | {_covisible_s(vis, gt, ca, cb):.0f} | "
+                      f"{have.mean():.0%} | {em['along_px_s']:.1f} / {em['across_px_s']:.2f} | {em['across_share']:.2f} | "
+                      f"{sv['offset_s']:+.2f} | {sv['offset_s'] - off_true:+.2f} | "
+                      f"{sv['peak_ratio']:.2f} | {sv['second_offset_s']:+.2f} | {offs[hi_] - offs[lo_]:.1f} | {res} | "
+                      f"{time.process_time() - c0:.0f} |")
+                sys.stdout.flush()
 
 
 TWIN_FPS = [(15, 10), (30, 25), (29, 29), (20, 18), (15, 15), (20, 15), (25, 15), (10, 10), (20, 20)]

@@ -107,7 +107,8 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   static_min_share: 0.25     # static F support must reach this share of the trajectory model's
   min_support: 20            # distinct cells with inliers at the best offset, else failed
   refine_iters: 4
-  refine_max_samples: 2000    # correspondences used per refinement step (even subset)
+  refine_rounds: 4           # refinements on the associated track pairs, until they no longer change
+  refine_max_samples: 4000   # correspondences used per refinement step (even subset)
   pair_hyp_multiplicity: 2.0  # candidates per sample of a above which track-pair H hypotheses replace MAGSAC++
   pair_hyp_max: 20           # track-pair hypotheses per offset (half on the coarse grid)
   parallax: true             # plane + parallax model F = [e_b]_x H when a homography explains the static matches

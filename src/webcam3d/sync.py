@@ -96,7 +96,8 @@ class SyncConf:
     static_min_share: float = 0.25  # static F support must reach this share of the trajectory model's
     min_support: int = 20  # distinct cells with inliers at the best offset, else failed
     refine_iters: int = 4
-    refine_max_samples: int = 2000  # correspondences used per refinement step (even subset)
+    refine_rounds: int = 4  # refinements on the associated track pairs, until they no longer change
+    refine_max_samples: int = 4000  # correspondences used per refinement step (even subset)
     refine_rate: bool = True  # refine the rate (alpha ratio) jointly with the offset
     max_rate_change: float = 0.01  # a refined rate further than this from nominal (relative) fails the pair
     rate_hold_z: float = 3.0  # a refined rate within this many sigmas of nominal is held at nominal (0: never)
@@ -234,6 +235,18 @@ def _support(xa: Array, xb: Array, cell: float) -> int:
     return int(min(len(ca), len(cb)))
 
 
+def _distinct_cells(group: Array, cells: Array, n_groups: int) -> Array:
+    """Number of distinct integer cells [N x 2] per group id [N] (< n_groups), [n_groups]: one
+    1-D unique of a combined int64 key (unique rows of a stacked array are several times slower)."""
+    if len(group) == 0:
+        return np.zeros(n_groups, np.int64)
+    c0, c1 = cells[:, 0] - cells[:, 0].min(), cells[:, 1] - cells[:, 1].min()
+    ncell = (int(c0.max()) + 1) * (int(c1.max()) + 1)
+    key = group.astype(np.int64) * ncell + c0 * (int(c1.max()) + 1) + c1
+    u = np.unique(key)
+    return np.bincount(u // ncell, minlength=n_groups)
+
+
 def _support_grouped(group: Array, xa: Array, xb: Array, cell: float, n_groups: int) -> Array:
     """_support per group id (vectorised over the offsets of a grid)."""
     out = np.zeros(n_groups, int)
@@ -271,9 +284,7 @@ def _pair_support_grouped(group: Array, seg_a: Array, seg_b: Array, inl: Array, 
     m = inl & good[inv]
     if not m.any():
         return out
-    c = np.floor(xa[m] / conf.cell_px).astype(np.int64)
-    ck = np.unique(np.column_stack([inv[m], c[:, 0], c[:, 1]]), axis=0)
-    cells = np.bincount(ck[:, 0], minlength=len(uk))
+    cells = _distinct_cells(inv[m], np.floor(xa[m] / conf.cell_px).astype(np.int64), len(uk))
     np.add.at(out, uk // (na * nb), cells)
     return out
 
@@ -318,22 +329,54 @@ def _fit_model(kind: str, xa: Array, xb: Array, thr: float, iters: int, rng: np.
     return M, model_distance(kind, M, xa, xb) < thr
 
 
-def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float):
+def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float, exact: bool = False):
     """Every (sample of a, offset of an even grid) whose mapped time falls inside a segment of b,
-    one segment of b at a time: yields (kb, i [N] sample index, j [N] offset index, xb [N x 2] px)."""
+    one segment of b at a time: yields (kb, i [N] sample index, j [N] offset index, xb [N x 2] px).
+    exact: the same rows as `correspondences` at each offset (t0 <= rate t + o <= t1 tested on
+    the mapped times themselves, not on the grid index)."""
     n = len(offsets)
     step = offsets[1] - offsets[0] if n > 1 else 1.0
+    pad = 1 if exact else 0
     for kb, s in enumerate(segs_b):
         # offsets for which sample i maps into s: t0 <= rate t_i + o <= t1
-        lo = np.ceil((s.t0 - rate * sa.t - offsets[0]) / step - 1e-9).astype(int)
-        hi = np.floor((s.t1 - rate * sa.t - offsets[0]) / step + 1e-9).astype(int)
+        lo = np.ceil((s.t0 - rate * sa.t - offsets[0]) / step - 1e-9).astype(int) - pad
+        hi = np.floor((s.t1 - rate * sa.t - offsets[0]) / step + 1e-9).astype(int) + pad
         lo, hi = np.clip(lo, 0, n), np.clip(hi, -1, n - 1)
         cnt = np.maximum(hi - lo + 1, 0)
         if cnt.sum() == 0:
             continue
         i = np.repeat(np.arange(len(sa.t)), cnt)
         j = np.repeat(lo, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
-        yield kb, i, j, s.spline(rate * sa.t[i] + offsets[j])
+        tb = rate * sa.t[i] + offsets[j]
+        if exact:
+            m = (tb >= s.t0) & (tb <= s.t1)
+            i, j, tb = i[m], j[m], tb[m]
+            if len(i) == 0:
+                continue
+        yield kb, i, j, s.spline(tb)
+
+
+def _correspondences_per_offset(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float, chunk: int = 48):
+    """`correspondences` at every offset of an even grid, in the same row order, computed a chunk of
+    offsets at a time (one spline evaluation per segment of b and chunk instead of per offset):
+    yields (j, i [N], k [N], xb [N x 2])."""
+    for c0 in range(0, len(offsets), chunk):
+        offs = offsets[c0:c0 + chunk]
+        parts = list(_grid_correspondences(sa, segs_b, offs, rate, exact=True))
+        if not parts:
+            for jj in range(len(offs)):
+                yield c0 + jj, np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2))
+            continue
+        k = np.concatenate([np.full(len(p[1]), p[0]) for p in parts])
+        i = np.concatenate([p[1] for p in parts])
+        j = np.concatenate([p[2] for p in parts])
+        xb = np.concatenate([p[3] for p in parts])
+        order = np.argsort(j, kind="stable")  # by offset, then segment of b, then sample (as correspondences)
+        k, i, j, xb = k[order], i[order], j[order], xb[order]
+        cuts = np.searchsorted(j, np.arange(len(offs) + 1))
+        for jj in range(len(offs)):
+            q = slice(cuts[jj], cuts[jj + 1])
+            yield c0 + jj, i[q], k[q], xb[q]
 
 
 def score_offsets(
@@ -374,8 +417,7 @@ def score_offsets(
         return sc.astype(float), [F] * n
     scores = np.zeros(n)
     Ms: list = [None] * n
-    for j, o in enumerate(offsets):
-        i, k, xb = correspondences(sa, segs_b, rate, o)
+    for j, i, k, xb in _correspondences_per_offset(sa, segs_b, offsets, rate):
         if len(i) < 15:
             continue
         xa = sa.xy[i]
@@ -533,8 +575,8 @@ def score_offsets_parallax(
         mm = ok & good[inv]
         if not mm.any():
             continue
-        ck = np.unique(np.column_stack([inv[mm], cells[mm]]), axis=0)
-        sc = np.bincount(pj[ck[:, 0]], minlength=n).astype(float)
+        per_pair = _distinct_cells(inv[mm], cells[mm], len(uk))
+        sc = np.bincount(pj, weights=per_pair, minlength=n)
         better = sc > scores
         scores[better], best[better] = sc[better], m
     eps = [E[q, best[q]] if best[q] >= 0 else None for q in range(n)]
@@ -556,7 +598,8 @@ def _pair_hypotheses_H(xa: Array, xb: Array, pair_id: Array, thr: float, rng: np
         for _ in range(max_hyp - len(hyps)):
             g1, g2 = rng.choice(order, 2, replace=False)
             hyps.append((g1, g2))
-    members = [np.flatnonzero(inv == g) for g in range(len(ids))]
+    by_id = np.argsort(inv, kind="stable")
+    members = np.split(by_id, np.cumsum(counts)[:-1])  # sample indices of each pair id
     ev = np.arange(len(xa)) if len(xa) <= max_eval else np.sort(rng.choice(len(xa), max_eval, replace=False))
     xa_e, xb_e = xa[ev], xb[ev]
     best, best_n = None, 0
@@ -767,6 +810,40 @@ def refine(
     i, k, xb, d = assoc(M, rate, offset)
     return dict(rate=rate, offset=offset, model=M, cov=cov, sigma_px=sigma, i=i, k=k, d=d,
                 n_inliers=int((d < thr).sum()), F=parallax_F(M, H) if kind == "P" else (M if kind == "F" else None))
+
+
+def epipolar_motion(sa: Samples, segs_b: list[Segment], rate: float, offset: float, F: Array,
+                    conf: SyncConf) -> dict:
+    """How much the time offset moves points off their epipolar lines, at a candidate mapping.
+
+    Each sample of a is associated with its best segment of b under F (inliers within inlier_px);
+    for those, the velocity of b's spline at the mapped time is split into the component across
+    the epipolar line F x_a (the only one an epipolar score can see: an offset error dt moves the
+    point |v_across| dt off its line) and the one along it. Objects moving parallel to the
+    baseline (ships along a quay filmed from the quay) stay on their epipolar lines: no F, however
+    good, fixes the offset. Returns n (associated inlier samples), median speed along / across
+    (px/s), across_share (median |v_across| / |v|) and across_rms (px/s): a 1 s offset error
+    moves points by across_rms px in rms. NaN when nothing is associated."""
+    i, k, xb, d = _associate(sa, segs_b, rate, offset, F, "F")
+    m = d < conf.inlier_px
+    out = dict(n=int(m.sum()), along_px_s=float("nan"), across_px_s=float("nan"), across_share=float("nan"),
+               across_rms_px_s=float("nan"))
+    if m.sum() < 8:
+        return out
+    i, k = i[m], k[m]
+    tb = rate * sa.t[i] + offset
+    v = np.empty((len(i), 2))
+    for kk in np.unique(k):
+        q = k == kk
+        v[q] = segs_b[kk].spline.derivative()(tb[q])
+    ln = np.column_stack([sa.xy[i], np.ones(len(i))]) @ F.T  # epipolar lines in b
+    n = ln[:, :2] / np.maximum(np.linalg.norm(ln[:, :2], axis=1, keepdims=True), 1e-300)
+    across = np.abs(np.sum(v * n, axis=1))
+    speed = np.linalg.norm(v, axis=1)
+    along = np.sqrt(np.maximum(speed**2 - across**2, 0.0))
+    return dict(n=int(len(i)), along_px_s=float(np.median(along)), across_px_s=float(np.median(across)),
+                across_share=float(np.median(across / np.maximum(speed, 1e-9))),
+                across_rms_px_s=float(np.sqrt(np.mean(across**2))))
 
 
 def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array, conf: SyncConf,
@@ -992,17 +1069,22 @@ def sync_pair(
             "(single short track or no common motion)",
             base,
         )
-    if srch.get("hill_width_s", 0.0) > conf.max_hill_s:
+    flat = srch.get("hill_width_s", 0.0) > conf.max_hill_s
+    if flat or ratio < need(key):
+        motion = _motion_note(searches, sa_f, segs_b, rate0, F, H_static, conf, max(fps_a, fps_b))
+        base["epipolar_motion"] = motion[0]
+    if flat:
         return _failed(
             f"flat score curve ({kind}): the support stays >= {conf.peak_hill_share:.0%} of the best over "
-            f"{srch['hill_width_s']:.1f} s (> {conf.max_hill_s} s): too little motion to fix the offset" + tried,
+            f"{srch['hill_width_s']:.1f} s (> {conf.max_hill_s} s): too little motion to fix the offset"
+            + motion[1] + tried,
             base,
         )
     if ratio < need(key):
         return _failed(
             f"ambiguous offset ({kind}{'' if key in ('static', 'P') else ' from the trajectories alone'}): best peak "
             f"{best:.0f} at {srch['offset_s']:.2f} s vs {second:.0f} at "
-            f"{srch['second_offset_s']:.2f} s (ratio {ratio:.2f} < {need(key)})" + tried,
+            f"{srch['second_offset_s']:.2f} s (ratio {ratio:.2f} < {need(key)})" + motion[1] + tried,
             base,
         )
     offset0, M0 = srch["offset_s"], srch["M"]
@@ -1011,12 +1093,19 @@ def sync_pair(
     Hs = np.asarray(H_static, float) if kind == "P" else None
     ref = refine(sa, segs_b, rate0, offset0, np.asarray(M0, float), conf, fix_model=static, kind=kind, H=Hs)
     pairs = track_pairs(sa, segs_b, ref["i"], ref["k"], ref["d"], conf, ref["sigma_px"])
-    if pairs:  # second pass restricted to the associated track pairs (no cross-object outliers)
+    # further passes restricted to the associated track pairs (no cross-object outliers), until the
+    # associated pairs no longer change (the estimate and the association agree)
+    rounds = 0
+    while pairs and rounds < conf.refine_rounds:
+        rounds += 1
         allowed = {(p["track_a"], p["track_b"]) for p in pairs}
         ref = refine(sa, segs_b, ref["rate"], ref["offset"], ref["model"], conf, static, kind, allowed, H=Hs)
         mk, mm = ("F", ref["F"]) if kind == "P" else (kind, ref["model"])
         i_all, k_all, _, d_all = _associate(sa, segs_b, ref["rate"], ref["offset"], mm, mk)
         pairs = track_pairs(sa, segs_b, i_all, k_all, d_all, conf, ref["sigma_px"])
+        if {(p["track_a"], p["track_b"]) for p in pairs} == allowed:
+            break
+    base["association_rounds"] = rounds
     # a rate that does not differ significantly from the nominal fps ratio is held at it: its
     # noise (tracking errors) would otherwise tilt the mapping, which is extrapolated from the
     # middle of the overlap to frame 0 and to the ends
@@ -1078,6 +1167,29 @@ def sync_pair(
         names[0], names[1], a, b, out["sigma_b"], ref["n_inliers"], len(pairs), out["time_s"],
     )
     return out
+
+
+def _motion_note(searches: dict, sa: Samples, segs_b: list[Segment], rate: float, F: Array | None,
+                 H_static: Array | None, conf: SyncConf, fps_fast: float) -> tuple[dict, str]:
+    """epipolar_motion at the best peak of the most trusted epipolar model searched (static F,
+    plane + parallax, trajectory F), and a sentence for a failure reason: how far a one-frame
+    offset error moves the associated points off their epipolar lines. ({} , "") when no
+    epipolar model was searched."""
+    for kk in ("static", "P", "F"):
+        sv = searches.get(kk)
+        if sv is None or sv.get("M") is None or not np.isfinite(sv.get("offset_s", np.nan)):
+            continue
+        Fm = F if kk == "static" else (parallax_F(sv["M"], H_static) if kk == "P" else sv["M"])
+        if Fm is None:
+            continue
+        em = epipolar_motion(sa, segs_b, rate, sv["offset_s"], np.asarray(Fm, float), conf) | {"model": kk}
+        if not np.isfinite(em["across_px_s"]):
+            continue
+        px = em["across_rms_px_s"] / fps_fast
+        return em, (f"; objects move along their epipolar lines ({kk} at {sv['offset_s']:.2f} s, {em['n']} samples): "
+                    f"median speed {em['along_px_s']:.1f} px/s along vs {em['across_px_s']:.2f} px/s across, so a "
+                    f"one-frame offset error moves points {px:.3f} px (rms) off their lines")
+    return {}, ""
 
 
 def invert_pair(rec: dict) -> tuple[float, float]:

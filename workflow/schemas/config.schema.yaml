@@ -337,7 +337,7 @@ properties:
       peak_nms_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "peaks closer than this are one peak"}
       min_peak_ratio: {type: number, exclusiveMinimum: 0, default: 1.3, description: "best peak / second peak (fine scores), else ambiguous"}
       min_peak_ratio_trajectory: {type: number, exclusiveMinimum: 0, default: 2.0, description: "the same for F or H fitted to the trajectories alone"}
-      refine_max_samples: {type: integer, exclusiveMinimum: 0, default: 2000, description: "correspondences used per refinement step (even subset)"}
+      refine_max_samples: {type: integer, exclusiveMinimum: 0, default: 4000, description: "correspondences used per refinement step (even subset)"}
       pair_hyp_multiplicity: {type: number, exclusiveMinimum: 0, default: 2.0, description: "candidates per sample of a above which track-pair H hypotheses replace MAGSAC++"}
       pair_hyp_max: {type: integer, exclusiveMinimum: 0, default: 20, description: "track-pair hypotheses per offset (half on the coarse grid)"}
       parallax: {type: boolean, default: true, description: "plane + parallax model F = [e_b]_x H when a homography explains the verified static matches"}
@@ -356,7 +356,8 @@ properties:
       static_min_share: {type: number, exclusiveMinimum: 0, default: 0.25, description: "static F support must reach this share of the trajectory model's"}
       models: {type: array, items: {enum: [F, H]}, minItems: 1, default: [F, H], description: "trajectory-only models tried when no static F (H: planar motion)"}
       min_support: {type: integer, exclusiveMinimum: 0, default: 20, description: "distinct cells with inliers at the best offset, else failed"}
-      refine_iters: {type: integer, exclusiveMinimum: 0, default: 4, description: ""}
+      refine_iters: {type: integer, exclusiveMinimum: 0, default: 4, description: "robust least-squares rounds per refinement"}
+      refine_rounds: {type: integer, minimum: 0, default: 4, description: "refinements on the associated track pairs, until they no longer change"}
       refine_rate: {type: boolean, default: true, description: "refine the rate (alpha ratio) jointly with the offset"}
       min_pair_inliers: {type: integer, exclusiveMinimum: 0, default: 20, description: "inlier samples (at sample_hz) for a track pair to be reported as associated"}
       min_pair_ratio: {type: number, exclusiveMinimum: 0, default: 0.8, description: "inlier fraction of a track pair's overlapping samples"}
