@@ -450,10 +450,11 @@ def run_truth(names, results: Path, twins_dir: Path, conf: SyncConf, gt_tracks: 
                 while hi_ < len(sc) - 1 and on[hi_ + 1]:
                     hi_ += 1
                 em = epipolar_motion(sa, segs_b, 1.0, off_true, F, conf)
-                r = sync_pair(ta, tb, fa, fb, conf, F, ua, ub, names=(ca, cb))
+                r = {"status": "not run", "reason": "(ground-truth tracks: score curve only)"} if gt_tracks else \
+                    sync_pair(ta, tb, fa, fb, conf, F, ua, ub, names=(ca, cb))
                 if r["status"] == "ok":
                     e0 = abs(r["beta_b"] - (t0b - t0a)) * max(fa, fb)
-                    res = f"ok | {e0:.3f} | {abs(r['a'] / (fb / fa) - 1) * 100:.4f}"
+                    res = f"ok ({r['model']}) | {e0:.3f} | {abs(r['a'] / (fb / fa) - 1) * 100:.4f}"
                 else:
                     res = f"failed: {r['reason'][:90]} | - | -"
                 print(f"| {name} | {ca}__{cb} | {off_true:+.2f} | {speed:.1f} | {_covisible_s(vis, gt, ca, cb):.0f} | "

@@ -114,7 +114,8 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   parallax: true             # plane + parallax model F = [e_b]_x H when a homography explains the static matches
   parallax_hyp: 12           # plane + parallax: epipole hypotheses scored per offset (coarse grid)
   parallax_hyp_fine: 4       # ... on the fine grids
-  parallax_fine_samples: 1500  # plane + parallax: samples of a used by the fine search
+  parallax_fine_samples: 1000  # plane + parallax: samples of a used by the fine search
+  parallax_fine_peaks: 3     # plane + parallax: coarse peaks searched again on the fine grid (best and rivals)
   static_H_px: 2.0           # inlier threshold of the static homography fitted to the verified matches (px)
   static_H_min_inliers: 30   # static matches a homography must explain to be used
   peak_hill_share: 0.8       # plane + parallax: the best peak's hill is where the coarse score >= this share of it

@@ -87,7 +87,8 @@ class SyncConf:
     parallax: bool = True  # plane + parallax model F = [e_b]_x H when a static homography H is given
     parallax_hyp: int = 12  # epipole hypotheses (best candidate track pairs) scored per offset, coarse grid
     parallax_hyp_fine: int = 4  # the same on the fine grids around the peaks
-    parallax_fine_samples: int = 1500  # samples of a used by the fine search of the plane + parallax model
+    parallax_fine_samples: int = 1000  # samples of a used by the fine search of the plane + parallax model
+    parallax_fine_peaks: int = 3  # plane + parallax: coarse peaks searched again on the fine grid (best and rivals)
     peak_hill_share: float = 0.8  # plane + parallax: the best peak's hill is where the coarse score >= this share
     max_hill_s: float = 8.0  # plane + parallax: a hill wider than this (s) is a flat score curve: ambiguous
     static_H_px: float = 2.0  # inlier threshold of the static homography fitted to the verified matches (px)
@@ -598,13 +599,13 @@ def _pair_hypotheses_H(xa: Array, xb: Array, pair_id: Array, thr: float, rng: np
         for _ in range(max_hyp - len(hyps)):
             g1, g2 = rng.choice(order, 2, replace=False)
             hyps.append((g1, g2))
-    by_id = np.argsort(inv, kind="stable")
-    members = np.split(by_id, np.cumsum(counts)[:-1])  # sample indices of each pair id
+    by_id = np.argsort(inv, kind="stable")  # sample indices grouped by pair id
+    start = np.cumsum(counts) - counts
     ev = np.arange(len(xa)) if len(xa) <= max_eval else np.sort(rng.choice(len(xa), max_eval, replace=False))
     xa_e, xb_e = xa[ev], xb[ev]
     best, best_n = None, 0
     for h in hyps:
-        idx = np.concatenate([members[g][:: max(1, len(members[g]) // 25)] for g in h])
+        idx = np.concatenate([by_id[start[g]:start[g] + counts[g]][:: max(1, counts[g] // 25)] for g in h])
         if len(idx) < 8:
             continue
         H = homography_dlt(xa[idx], xb[idx])
@@ -922,6 +923,8 @@ def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate
         rest = sc.copy()
         rest[lo_:hi_ + 1] = 0.0
         peaks = [jb] + _peaks(offs, rest, conf.n_peaks - 1, conf.peak_nms_s)
+        # a flat curve fails whatever the fine scores: best and first rival only
+        peaks = peaks[:2] if hill_s > conf.max_hill_s else peaks[:conf.parallax_fine_peaks]
     else:
         peaks = _peaks(offs, sc, conf.n_peaks, conf.peak_nms_s)
     fine = []

@@ -343,7 +343,8 @@ properties:
       parallax: {type: boolean, default: true, description: "plane + parallax model F = [e_b]_x H when a homography explains the verified static matches"}
       parallax_hyp: {type: integer, exclusiveMinimum: 0, default: 12, description: "plane + parallax: epipole hypotheses (best candidate track pairs) scored per offset, coarse grid"}
       parallax_hyp_fine: {type: integer, exclusiveMinimum: 0, default: 4, description: "plane + parallax: the same on the fine grids"}
-      parallax_fine_samples: {type: integer, exclusiveMinimum: 0, default: 1500, description: "plane + parallax: samples of a used by the fine search"}
+      parallax_fine_samples: {type: integer, exclusiveMinimum: 0, default: 1000, description: "plane + parallax: samples of a used by the fine search"}
+      parallax_fine_peaks: {type: integer, exclusiveMinimum: 0, default: 3, description: "plane + parallax: coarse peaks searched again on the fine grid (best and rivals)"}
       static_H_px: {type: number, exclusiveMinimum: 0, default: 2.0, description: "inlier threshold of the static homography fitted to the verified matches (px)"}
       static_H_min_inliers: {type: integer, exclusiveMinimum: 0, default: 30, description: "static matches a homography must explain to be used"}
       peak_hill_share: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.8, description: "plane + parallax: the best peak's hill is where the coarse score >= this share of it"}
