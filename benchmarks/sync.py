@@ -117,6 +117,7 @@ def main() -> None:
                     help="twins: is the offset determinable from --results' tracks? score curve with the TRUE F")
     ap.add_argument("--truth-gt-tracks", action="store_true",
                     help="--truth on ground-truth object centres + 0.5 px noise instead of our tracks")
+    ap.add_argument("--truth-no-sync", action="store_true", help="--truth: score curve only (no sync_pair with the true F)")
     ap.add_argument("-v", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO if args.v else logging.WARNING, stream=sys.stderr)
@@ -131,7 +132,8 @@ def main() -> None:
     if args.workflow is not None:
         run_workflow(args.workflow or TWIN_NAMES, args.twins_dir)
     if args.truth is not None:
-        run_truth(args.truth or TWIN_NAMES, args.results, args.twins_dir, conf, args.truth_gt_tracks)
+        run_truth(args.truth or TWIN_NAMES, args.results, args.twins_dir, conf, args.truth_gt_tracks,
+                  not args.truth_no_sync)
     if args.stage is not None:
         run_stage(args.stage or TWIN_NAMES, args.results, args.twins_dir, args.out, asdict(conf))
 
@@ -386,7 +388,8 @@ def _visibility_tracks(vis: pd.DataFrame, cam: str, rng: np.random.Generator, no
                          "x": xy[:, 0], "y": xy[:, 1], "w": 0.0, "h": 0.0, "score": 1.0})
 
 
-def run_truth(names, results: Path, twins_dir: Path, conf: SyncConf, gt_tracks: bool = False) -> None:
+def run_truth(names, results: Path, twins_dir: Path, conf: SyncConf, gt_tracks: bool = False,
+              with_sync: bool = True) -> None:
     """Is the offset determinable at all from the tracks we have? Per twin pair: the tracking
     stage's tracks (results/<twin>/cams), undistorted with the TRUE intrinsics, scored with the
     TRUE F (webcam3d.camera.fundamental_from_cameras) over the whole search range exactly as
@@ -450,7 +453,7 @@ def run_truth(names, results: Path, twins_dir: Path, conf: SyncConf, gt_tracks: 
                 while hi_ < len(sc) - 1 and on[hi_ + 1]:
                     hi_ += 1
                 em = epipolar_motion(sa, segs_b, 1.0, off_true, F, conf)
-                r = {"status": "not run", "reason": "(ground-truth tracks: score curve only)"} if gt_tracks else \
+                r = {"status": "not run", "reason": "(score curve only)"} if gt_tracks or not with_sync else \
                     sync_pair(ta, tb, fa, fb, conf, F, ua, ub, names=(ca, cb))
                 if r["status"] == "ok":
                     e0 = abs(r["beta_b"] - (t0b - t0a)) * max(fa, fb)

@@ -82,6 +82,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   search_range_s: 180.0      # offsets searched: |offset| <= this (s)
   coarse_step_s: 0.2         # grid step of the coarse offset search (s)
   fine_step_s: 0.02          # grid step around each peak (s)
+  fine_coarsen: 1            # fine search: first every n-th step, then fine_step_s around its best (3 saves ~15 % CPU but lowers rival peaks: less conservative peak ratios)
   sample_hz: 10.0            # samples per second of camera a's tracks
   coarse_max_samples: 500    # samples of a used on the coarse grid (even subset)
   fine_max_samples: 2500     # samples of a used by the fine search (even subset)
@@ -114,6 +115,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   parallax: true             # plane + parallax model F = [e_b]_x H when a homography explains the static matches
   parallax_hyp: 12           # plane + parallax: epipole hypotheses scored per offset (coarse grid)
   parallax_hyp_fine: 4       # ... on the fine grids
+  parallax_coarse_samples: 500  # plane + parallax: samples of a used by the coarse search (250 leaves no candidate pair on the twins)
   parallax_fine_samples: 1000  # plane + parallax: samples of a used by the fine search
   parallax_fine_peaks: 3     # plane + parallax: coarse peaks searched again on the fine grid (best and rivals)
   static_H_px: 2.0           # inlier threshold of the static homography fitted to the verified matches (px)

@@ -61,6 +61,7 @@ class SyncConf:
     search_range_s: float = 180.0  # offsets searched: |offset| <= this (s)
     coarse_step_s: float = 0.2  # grid step of the coarse offset search (s)
     fine_step_s: float = 0.02  # grid step around each peak (s)
+    fine_coarsen: int = 1  # fine search: first every fine_coarsen-th step, then fine_step_s around its best (1: every step)
     sample_hz: float = 10.0  # samples per second of camera a's tracks
     coarse_max_samples: int = 500  # samples of a used on the coarse grid (even subset)
     fine_max_samples: int = 2500  # samples of a used by the fine search (even subset)
@@ -87,6 +88,7 @@ class SyncConf:
     parallax: bool = True  # plane + parallax model F = [e_b]_x H when a static homography H is given
     parallax_hyp: int = 12  # epipole hypotheses (best candidate track pairs) scored per offset, coarse grid
     parallax_hyp_fine: int = 4  # the same on the fine grids around the peaks
+    parallax_coarse_samples: int = 500  # samples of a used by the coarse search of the plane + parallax model (candidate pairs need 2 score_pair_min samples: 250 leaves none on the twins)
     parallax_fine_samples: int = 1000  # samples of a used by the fine search of the plane + parallax model
     parallax_fine_peaks: int = 3  # plane + parallax: coarse peaks searched again on the fine grid (best and rivals)
     peak_hill_share: float = 0.8  # plane + parallax: the best peak's hill is where the coarse score >= this share
@@ -905,7 +907,9 @@ def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate
                                           conf.parallax_hyp if coarse else conf.parallax_hyp_fine)
         return score_offsets(smp, segs_b, o, rate, thr, conf, F, rng, kind, coarse=coarse)
 
+    c0 = time.process_time()
     sc, _ = score(sa_c, offs, conf.coarse_inlier_px, True)
+    c1 = time.process_time()
     hill_s = float("nan")
     if kind == "P":
         sa = subsample(sa, conf.parallax_fine_samples)
@@ -929,9 +933,17 @@ def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate
         peaks = _peaks(offs, sc, conf.n_peaks, conf.peak_nms_s)
     fine = []
     for j in peaks:
-        o = offs[j] + np.arange(-1.5 * conf.coarse_step_s, 1.5 * conf.coarse_step_s + 1e-9, conf.fine_step_s)
+        # two stages: fine_coarsen x fine_step_s over +-1.5 coarse steps, then fine_step_s around the best
+        st = conf.fine_step_s * max(int(conf.fine_coarsen), 1)
+        o = offs[j] + np.arange(-1.5 * conf.coarse_step_s, 1.5 * conf.coarse_step_s + 1e-9, st)
         s2, Ms = score(sa, o, conf.inlier_px, False)
         b = int(np.argmax(s2))
+        if st > conf.fine_step_s:
+            h = int(round(st / conf.fine_step_s)) - 1
+            o3 = o[b] + np.arange(-h, h + 1) * conf.fine_step_s  # an even grid (the vectorised scores need one)
+            s3, M3 = score(sa, o3, conf.inlier_px, False)
+            o, s2, Ms = np.r_[o, o3], np.r_[s2, s3], list(Ms) + list(M3)
+            b = int(np.argmax(s2))
         fine.append((float(s2[b]), float(o[b]), Ms[b]))
     fine.sort(key=lambda x: -x[0])
     if not fine:
@@ -947,6 +959,7 @@ def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate
         peak_ratio=fine[0][0] / max(second[0], 1.0),
         coarse_peaks_s=[float(offs[j]) for j in peaks],
         hill_width_s=hill_s,
+        cpu_s=dict(coarse=c1 - c0, fine=time.process_time() - c1),
     )
 
 
@@ -1036,7 +1049,8 @@ def sync_pair(
             vet_failed = searches["static"]["peak_score"] < conf.static_min_share * max(local.values(), default=0.0)
     static_good = F is not None and not vet_failed and good(searches["static"], "static")
     if H_static is not None and conf.parallax and not static_good:
-        searches["P"] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, "P", np.asarray(H_static, float))
+        searches["P"] = _search(subsample(sa, conf.parallax_coarse_samples), sa_f, segs_b, offs, rate0, conf, None, rng,
+                                "P", np.asarray(H_static, float))
     if not static_good and not ("P" in searches and good(searches["P"], "P")):
         for kk in conf.models:
             searches[kk] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, kk)
@@ -1189,9 +1203,10 @@ def _motion_note(searches: dict, sa: Samples, segs_b: list[Segment], rate: float
         if not np.isfinite(em["across_px_s"]):
             continue
         px = em["across_rms_px_s"] / fps_fast
-        return em, (f"; objects move along their epipolar lines ({kk} at {sv['offset_s']:.2f} s, {em['n']} samples): "
-                    f"median speed {em['along_px_s']:.1f} px/s along vs {em['across_px_s']:.2f} px/s across, so a "
-                    f"one-frame offset error moves points {px:.3f} px (rms) off their lines")
+        head = "objects move mostly along their epipolar lines" if em["across_share"] < 0.25 else "epipolar motion"
+        return em, (f"; {head} ({kk} at {sv['offset_s']:.2f} s, {em['n']} samples): median speed "
+                    f"{em['along_px_s']:.1f} px/s along vs {em['across_px_s']:.2f} px/s across, so a one-frame offset "
+                    f"error moves points {px:.3f} px (rms) off their lines (inlier threshold {conf.inlier_px} px)")
     return {}, ""
 
 

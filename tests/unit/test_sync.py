@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from synthetic_sync import scene, two_cameras  # noqa: E402
+from synthetic_sync import project_tracks, scene, two_cameras  # noqa: E402
 
 from webcam3d.camera import fundamental_from_cameras  # noqa: E402
 from webcam3d.sync import (  # noqa: E402
@@ -355,3 +355,54 @@ def test_trajectory_only_models_need_their_own_clearer_peak(result_free, data_fe
                   names=("cam0", "cam1"))
     assert r["status"] == "ok" and r["F_source"] == "static"
     assert r["b"] == pytest.approx(result_static["b"])
+
+
+def _line_objects(direction, n, rng):
+    """n objects moving at 1.5-3 m/s along a fixed horizontal direction (constant height)."""
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    objs = []
+    for o in range(n):
+        p0 = np.r_[rng.uniform(-8, 8, 2), rng.uniform(0.5, 3.0)]
+        v = rng.uniform(1.5, 3.0) * rng.choice([-1, 1])
+        objs.append((o, 0.0, 30.0, lambda t, p0=p0, v=v: p0 + np.outer(t, d * v)))
+    return objs
+
+
+def test_epipolar_motion_across_and_along():
+    """Objects moving parallel to the baseline stay on their epipolar lines (no F can fix the
+    offset from them): epipolar_motion measures ~0 px/s across; motion across the baseline does not."""
+    from webcam3d.sync import epipolar_motion
+
+    ca, cb = two_cameras()
+    F = fundamental_from_cameras(ca, cb)
+    base = cb.pose.centre - ca.pose.centre
+    base[2] = 0.0  # horizontal part of the baseline (the cameras' heights differ by 3 m)
+    perp = np.array([-base[1], base[0], 0.0])
+    out = {}
+    for name, d in (("parallel", cb.pose.centre - ca.pose.centre), ("perpendicular", perp)):
+        rng = np.random.default_rng(3)
+        objs = _line_objects(d, 6, rng)
+        ta = project_tracks(ca, 15.0, 0.0, 450, objs, rng, noise_px=0.0)
+        tb = project_tracks(cb, 15.0, 0.0, 450, objs, rng, noise_px=0.0, id_offset=100)
+        sa = sample_segments(fit_segments(ta, 15.0, CONF), CONF.sample_hz)
+        out[name] = epipolar_motion(sa, fit_segments(tb, 15.0, CONF), 1.0, 0.0, F, CONF)
+    par, per = out["parallel"], out["perpendicular"]
+    assert par["n"] > 100 and per["n"] > 100
+    assert par["across_px_s"] < 0.02 * par["along_px_s"], par
+    assert per["across_share"] > 0.3, per
+
+
+def test_correspondences_per_offset_equals_correspondences(data_few):
+    """The chunked grid version returns exactly the rows of `correspondences` at every offset."""
+    from webcam3d.sync import _correspondences_per_offset, correspondences
+
+    ta, tb, fa, fb, _ = data_few
+    sa = sample_segments(fit_segments(ta, fa, CONF), CONF.sample_hz)
+    sb = fit_segments(tb, fb, CONF)
+    offs = np.arange(-150, 151) * 0.2
+    n = 0
+    for j, i, k, xb in _correspondences_per_offset(sa, sb, offs, 1.0002, chunk=37):
+        i2, k2, x2 = correspondences(sa, sb, 1.0002, offs[j])
+        assert np.array_equal(i, i2) and np.array_equal(k, k2) and np.array_equal(xb, x2)
+        n += 1
+    assert n == len(offs)

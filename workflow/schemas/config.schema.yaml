@@ -319,6 +319,7 @@ properties:
       search_range_s: {type: number, exclusiveMinimum: 0, default: 180.0, description: "offsets searched: |offset| <= this (s)"}
       coarse_step_s: {type: number, exclusiveMinimum: 0, default: 0.2, description: "grid step of the coarse offset search (s)"}
       fine_step_s: {type: number, exclusiveMinimum: 0, default: 0.02, description: "grid step around each peak (s)"}
+      fine_coarsen: {type: integer, minimum: 1, default: 1, description: "fine search: first every fine_coarsen-th step, then fine_step_s around its best"}
       sample_hz: {type: number, exclusiveMinimum: 0, default: 10.0, description: "samples per second of camera a's tracks"}
       smooth_s: {type: number, exclusiveMinimum: 0, default: 0.1, description: "time scale of the smoothing splines (s)"}
       max_gap_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "split tracks at gaps longer than this (s)"}
@@ -343,6 +344,7 @@ properties:
       parallax: {type: boolean, default: true, description: "plane + parallax model F = [e_b]_x H when a homography explains the verified static matches"}
       parallax_hyp: {type: integer, exclusiveMinimum: 0, default: 12, description: "plane + parallax: epipole hypotheses (best candidate track pairs) scored per offset, coarse grid"}
       parallax_hyp_fine: {type: integer, exclusiveMinimum: 0, default: 4, description: "plane + parallax: the same on the fine grids"}
+      parallax_coarse_samples: {type: integer, exclusiveMinimum: 0, default: 500, description: "plane + parallax: samples of a used by the coarse search"}
       parallax_fine_samples: {type: integer, exclusiveMinimum: 0, default: 1000, description: "plane + parallax: samples of a used by the fine search"}
       parallax_fine_peaks: {type: integer, exclusiveMinimum: 0, default: 3, description: "plane + parallax: coarse peaks searched again on the fine grid (best and rivals)"}
       static_H_px: {type: number, exclusiveMinimum: 0, default: 2.0, description: "inlier threshold of the static homography fitted to the verified matches (px)"}
