@@ -42,13 +42,17 @@ verification:                # per pair F + reliability (webcam3d.verification)
     min_grid_cells: 4        # grid cells holding >= 2 inliers, each image
     min_inlier_ratio: 0.25   # inliers / tentatives below this -> unreliable ...
     min_inliers_any_ratio: 150  # ... unless at least this many inliers
-    n_bootstrap: 6
+    n_bootstrap: 20            # resampled F's (also give each inlier's acceptance frequency)
     bootstrap_fraction: 0.7
     min_stability: 0.6       # mean Jaccard of bootstrap inlier sets
     max_bootstrap_sampson_px: 2.0   # inliers' median Sampson distance to resampled F's
     max_bootstrap_epipole_deg: 25.0 # epipoles moving more under resampling -> f_status unstable (a flag) ...
     min_inliers_unstable_f: 50      # ... and, with fewer inliers than this, status unreliable
     max_homography_fraction: 0.9    # F inliers on one homography -> f_status degenerate (a flag)
+    min_confirm_frequency: 0.5      # inliers accepted by fewer of the resampled F's are dropped (not verified)
+    stable_frequency: 0.8           # inliers off the dominant homography accepted by fewer are "contested" ...
+    max_contested_parallax: 0.35    # ... this share of them (or more): F ambiguous -> unreliable ...
+    min_parallax_inliers: 5         # ... when at least this many inliers lie off the homography
 
 calibration:                 # self-calibration (rules/calibration.smk, webcam3d.calib)
   matcher: learned           # verified matches that feed two-view calibration: matcher ...

@@ -22,7 +22,19 @@ Reliability (status "ok" / "unreliable" / "failed" with a reason, plus a confide
 - stability: re-estimation on `n_bootstrap` random subsets (`bootstrap_fraction` of the
   tentatives) finds the same inlier set (mean Jaccard index >= `min_stability`) and a
   geometry that holds it: the full inlier set lies within `max_bootstrap_sampson_px` (median
-  over the subsets of the inliers' median Sampson distance to the subset's F).
+  over the subsets of the inliers' median Sampson distance to the subset's F);
+- unambiguous parallax: the F inliers off the dominant homography (the parallax inliers: the
+  only ones that fix the epipoles, and the only ones where wrong matches were found on the
+  twins) are not mostly contested, i.e. accepted by only some of the resampled F's
+  (bootstrap inlier frequency below `stable_frequency`); a share of contested parallax
+  inliers of at least `max_contested_parallax` (with >= `min_parallax_inliers` of them)
+  means several F's explain the data about equally well but disagree on which parallax
+  matches are right (e.g. features along a horizon that the epipolar lines run along).
+
+Confirmed inliers: an inlier of the estimator's F is kept as verified only when at least
+`min_confirm_frequency` of the resampled F's accept it too (bagging; an F fitted through a
+few wrong matches accepts them, F's from subsets without them do not). The estimator's own
+count is kept in checks["n_inliers_estimator"].
 
 Degenerate geometry (separate from the status, never discards the matches): `f_status`
 says whether F itself is determined, with `f_reason`: "degenerate" when one homography
@@ -71,13 +83,17 @@ class ReliabilityConf:
     min_grid_cells: int = 4  # occupied cells of the grid x grid partition, each image
     min_inlier_ratio: float = 0.25  # inliers / tentatives, unless ...
     min_inliers_any_ratio: int = 150  # ... at least this many inliers
-    n_bootstrap: int = 6
+    n_bootstrap: int = 20
     bootstrap_fraction: float = 0.7
     min_stability: float = 0.6  # mean Jaccard of bootstrap inlier sets with the full one
     max_bootstrap_sampson_px: float = 2.0  # inliers' median Sampson to bootstrap F (median over F's)
     max_bootstrap_epipole_deg: float = 25.0  # epipole direction change under resampling (median) ...
     min_inliers_unstable_f: int = 50  # ... flags F "unstable"; with fewer inliers: unreliable
     max_homography_fraction: float = 0.9  # F inliers on one homography: F flagged degenerate
+    min_confirm_frequency: float = 0.5  # inliers accepted by fewer of the resampled F's are dropped
+    stable_frequency: float = 0.8  # parallax inliers accepted by fewer resampled F's are "contested" ...
+    max_contested_parallax: float = 0.35  # ... and this share of them (or more) makes the pair unreliable
+    min_parallax_inliers: int = 5  # ... when there are at least this many parallax inliers
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -200,7 +216,8 @@ def bootstrap_stability(xa: Array, xb: Array, inliers: Array, conf: VerifyConf, 
                         size_a: tuple[int, int] | None = None, size_b: tuple[int, int] | None = None) -> dict:
     """Re-estimate F on `n_bootstrap` random subsets of the tentatives. Returns a dict with
     `stability` (mean Jaccard index between the inlier set and each subset F's inlier set over
-    all tentatives), `bootstrap_jaccard` [B], and when F and the sizes are given
+    all tentatives), `bootstrap_jaccard` [B], `frequency` [N] (share of the subset F's whose
+    inliers, at threshold_px over all tentatives, include each tentative), and when F and the sizes are given
     `bootstrap_sampson_px` (median over subsets of the median Sampson distance (px) of the full
     inlier set to the subset's F) and `bootstrap_epipole_deg` (median over subsets of the larger
     of the two epipole direction changes, see epipole_angle_deg)."""
@@ -209,6 +226,7 @@ def bootstrap_stability(xa: Array, xb: Array, inliers: Array, conf: VerifyConf, 
     n = len(xa)
     m = max(8, int(round(r.bootstrap_fraction * n)))
     jac, samp, epi = [], [], []
+    hits = np.zeros(n)
     e_full = epipoles(F) if F is not None else None
     for b in range(r.n_bootstrap):
         sub = rng.choice(n, size=min(n, m), replace=False)
@@ -222,13 +240,15 @@ def bootstrap_stability(xa: Array, xb: Array, inliers: Array, conf: VerifyConf, 
             continue
         db = sampson_distance(Fb, xa, xb)
         ib = db < conf.threshold_px
+        hits += ib
         union = np.sum(ib | inliers)
         jac.append(float(np.sum(ib & inliers) / union) if union else 0.0)
         samp.append(float(np.median(db[inliers])) if inliers.any() else np.inf)
         if e_full is not None and size_a is not None and size_b is not None:
             ea, eb = epipoles(Fb)
             epi.append(max(epipole_angle_deg(ea, e_full[0], size_a), epipole_angle_deg(eb, e_full[1], size_b)))
-    out = {"stability": float(np.mean(jac)) if jac else 0.0, "bootstrap_jaccard": jac}
+    out = {"stability": float(np.mean(jac)) if jac else 0.0, "bootstrap_jaccard": jac,
+           "frequency": hits / r.n_bootstrap if r.n_bootstrap else np.ones(n)}  # no resampling: all confirmed
     if F is not None:
         out["bootstrap_sampson_px"] = float(np.median(samp)) if samp else None
         out["bootstrap_epipole_deg"] = float(np.median(epi)) if epi else None
@@ -278,20 +298,48 @@ def degeneracy(xa: Array, xb: Array, inliers: Array, conf: VerifyConf) -> dict:
     return out
 
 
-def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, int], size_b: tuple[int, int],
-           conf: VerifyConf) -> tuple[str, str, float, dict]:
-    """Reliability of an estimated F: (status, reason, confidence, checks)."""
+def contested_parallax(xa: Array, xb: Array, inliers: Array, frequency: Array, H: Array | None,
+                       conf: VerifyConf) -> dict:
+    """Parallax inliers (inliers farther than 2 threshold_px from the homography H [3 x 3],
+    x_b ~ H x_a, in image b; all inliers when H is None) and how many of them are contested:
+    accepted by fewer than `stable_frequency` of the resampled F's (`frequency` [N] from
+    bootstrap_stability). Returns n_parallax, n_contested and contested_share (None without
+    parallax inliers)."""
     r = conf.reliability
-    n, k = len(xa), int(inliers.sum())
+    idx = np.flatnonzero(inliers)
+    par = np.ones(len(idx), bool)
+    if H is not None and len(idx):
+        hx = np.column_stack([xa[idx], np.ones(len(idx))]) @ H.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            hx = hx[:, :2] / hx[:, 2:]
+        par = ~(np.linalg.norm(hx - xb[idx], axis=1) < 2.0 * conf.threshold_px)
+    n_par = int(par.sum())
+    n_con = int(np.sum(frequency[idx[par]] < r.stable_frequency))
+    return {"n_parallax": n_par, "n_contested": n_con, "contested_share": n_con / n_par if n_par else None}
+
+
+def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, int], size_b: tuple[int, int],
+           conf: VerifyConf) -> tuple[str, str, float, dict, Array]:
+    """Reliability of an estimated F: (status, reason, confidence, checks, confirmed inlier
+    mask [N]: the inliers that at least `min_confirm_frequency` of the resampled F's accept).
+    The count, coverage and degeneracy checks are on the confirmed inliers; the resampling
+    checks compare the estimator's inlier set with the resampled F's."""
+    r = conf.reliability
+    n, k_est = len(xa), int(inliers.sum())
+    boot = bootstrap_stability(xa, xb, inliers, conf, F, size_a, size_b) if k_est >= 8 else \
+        {"stability": 0.0, "bootstrap_jaccard": [], "bootstrap_sampson_px": None, "bootstrap_epipole_deg": None,
+         "frequency": np.zeros(n)}
+    freq = boot.pop("frequency")
+    confirmed = inliers & (freq >= r.min_confirm_frequency) if k_est >= 8 else inliers.copy()
+    k = int(confirmed.sum())
     nfa = max(log10_nfa(n, k, conf.threshold_px, size_a), log10_nfa(n, k, conf.threshold_px, size_b))
-    hull_a, cells_a = coverage(xa[inliers], size_a, r.grid)
-    hull_b, cells_b = coverage(xb[inliers], size_b, r.grid)
-    boot = bootstrap_stability(xa, xb, inliers, conf, F, size_a, size_b) if k >= 8 else \
-        {"stability": 0.0, "bootstrap_jaccard": [], "bootstrap_sampson_px": None, "bootstrap_epipole_deg": None}
+    hull_a, cells_a = coverage(xa[confirmed], size_a, r.grid)
+    hull_b, cells_b = coverage(xb[confirmed], size_b, r.grid)
     stab = boot["stability"]
-    res = sampson_distance(F, xa[inliers], xb[inliers]) if k else np.zeros(0)
+    res = sampson_distance(F, xa[confirmed], xb[confirmed]) if k else np.zeros(0)
     checks = {
-        "n_tentative": n, "n_inliers": k, "inlier_ratio": k / n if n else 0.0, "log10_nfa": nfa,
+        "n_tentative": n, "n_inliers": k, "n_inliers_estimator": k_est, "inlier_ratio": k / n if n else 0.0,
+        "log10_nfa": nfa,
         "hull_fraction_a": hull_a, "hull_fraction_b": hull_b, "grid_cells_a": cells_a, "grid_cells_b": cells_b,
         **boot,
         "median_sampson_px": float(np.median(res)) if k else None,
@@ -310,10 +358,17 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
     if stab < r.min_stability:
         problems.append(f"unstable under resampling (mean Jaccard {stab:.2f} < {r.min_stability})")
     bs, be = boot.get("bootstrap_sampson_px"), boot.get("bootstrap_epipole_deg")
-    if k >= 8 and (bs is None or not bs <= r.max_bootstrap_sampson_px):
+    if k_est >= 8 and (bs is None or not bs <= r.max_bootstrap_sampson_px):
         problems.append(f"F unstable under resampling (inliers' median Sampson {bs:.1f} px to resampled F > "
                         f"{r.max_bootstrap_sampson_px} px)")
-    deg = degeneracy(xa, xb, inliers, conf)
+    deg = degeneracy(xa, xb, confirmed, conf)
+    con = contested_parallax(xa, xb, confirmed, freq, deg["H"], conf)
+    checks |= con
+    if (con["n_parallax"] >= r.min_parallax_inliers and con["contested_share"] is not None
+            and con["contested_share"] >= r.max_contested_parallax):
+        problems.append(f"F ambiguous: {con['n_contested']} of the {con['n_parallax']} inliers off the dominant "
+                        f"homography are accepted by fewer than {r.stable_frequency * 100:.0f} % of the resampled F's "
+                        f"({con['contested_share'] * 100:.0f} % >= {r.max_contested_parallax * 100:.0f} %)")
     if k >= 8 and deg["f_status"] == "ok" and (be is None or not be <= r.max_bootstrap_epipole_deg):
         # F poorly determined (narrow view, nearly planar or distant scene): a flag on F, not on
         # the matches (correct matches of such pairs keep 99-100 % precision on the twins)
@@ -331,9 +386,10 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
     checks["degeneracy"] = deg
     note = f"; {deg['f_reason']}" if deg["f_status"] != "ok" else ""
     if problems:
-        return "unreliable", "; ".join(problems) + note, confidence, checks
-    return "ok", (f"{k} inliers, log10 NFA {nfa:.0f}, hull {min(hull_a, hull_b):.2f}, stability {stab:.2f}, "
-                  f"resampled F {bs:.2f} px / {be:.1f} deg{note}"), confidence, checks
+        return "unreliable", "; ".join(problems) + note, confidence, checks, confirmed
+    return "ok", (f"{k} inliers ({k_est - k} of the estimator's unconfirmed), log10 NFA {nfa:.0f}, hull "
+                  f"{min(hull_a, hull_b):.2f}, stability {stab:.2f}, resampled F {bs:.2f} px / {be:.1f} deg, "
+                  f"{con['n_contested']}/{con['n_parallax']} parallax inliers contested{note}"), confidence, checks, confirmed
 
 
 # ---------------------------------------------------------------- entry points
@@ -355,9 +411,9 @@ def verify_points(xa: Array, xb: Array, size_a: tuple[int, int], size_b: tuple[i
     if F is None:
         return Verification(None, np.zeros(n, bool), "failed", f"{conf.estimator} found no fundamental matrix",
                             0.0, {"n_tentative": n, "n_inliers": 0}, time.perf_counter() - t0)
+    status, reason, confidence, checks, confirmed = assess(xa[ok], xb[ok], F, mask_ok, size_a, size_b, conf)
     inliers = np.zeros(n, bool)
-    inliers[np.flatnonzero(ok)] = mask_ok
-    status, reason, confidence, checks = assess(xa[ok], xb[ok], F, mask_ok, size_a, size_b, conf)
+    inliers[np.flatnonzero(ok)] = confirmed
     return Verification(F, inliers, status, reason, confidence, checks, time.perf_counter() - t0)
 
 

@@ -241,13 +241,17 @@ properties:
           min_grid_cells: {type: integer, minimum: 0, default: 4}
           min_inlier_ratio: {type: number, minimum: 0, maximum: 1, default: 0.25}
           min_inliers_any_ratio: {type: integer, minimum: 0, default: 150}
-          n_bootstrap: {type: integer, minimum: 0, default: 6}
+          n_bootstrap: {type: integer, minimum: 0, default: 20}
           bootstrap_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.7}
           min_stability: {type: number, minimum: 0, maximum: 1, default: 0.6}
           max_bootstrap_sampson_px: {type: number, exclusiveMinimum: 0, default: 2.0}
           max_bootstrap_epipole_deg: {type: number, exclusiveMinimum: 0, maximum: 90, default: 25.0}
           min_inliers_unstable_f: {type: integer, minimum: 0, default: 50}
           max_homography_fraction: {type: number, minimum: 0, maximum: 1, default: 0.9}
+          min_confirm_frequency: {type: number, minimum: 0, maximum: 1, default: 0.5}
+          stable_frequency: {type: number, minimum: 0, maximum: 1, default: 0.8}
+          max_contested_parallax: {type: number, minimum: 0, maximum: 1, default: 0.35}
+          min_parallax_inliers: {type: integer, minimum: 0, default: 5}
   calibration:
     type: object
     additionalProperties: false
