@@ -29,7 +29,8 @@ Reliability (status "ok" / "unreliable" / "failed" with a reason, plus a confide
   (bootstrap inlier frequency below `stable_frequency`); a share of contested parallax
   inliers of at least `max_contested_parallax` (with >= `min_parallax_inliers` of them)
   means several F's explain the data about equally well but disagree on which parallax
-  matches are right (e.g. features along a horizon that the epipolar lines run along).
+  matches are right (e.g. features along a horizon that the epipolar lines run along); the
+  contested ones are then dropped from the verified matches too (the pair stays unreliable).
 
 Confirmed inliers: an inlier of the estimator's F is kept as verified only when at least
 `min_confirm_frequency` of the resampled F's accept it too (bagging; an F fitted through a
@@ -303,8 +304,8 @@ def contested_parallax(xa: Array, xb: Array, inliers: Array, frequency: Array, H
     """Parallax inliers (inliers farther than 2 threshold_px from the homography H [3 x 3],
     x_b ~ H x_a, in image b; all inliers when H is None) and how many of them are contested:
     accepted by fewer than `stable_frequency` of the resampled F's (`frequency` [N] from
-    bootstrap_stability). Returns n_parallax, n_contested and contested_share (None without
-    parallax inliers)."""
+    bootstrap_stability). Returns n_parallax, n_contested, contested_share (None without
+    parallax inliers) and mask [N] (the contested parallax inliers)."""
     r = conf.reliability
     idx = np.flatnonzero(inliers)
     par = np.ones(len(idx), bool)
@@ -314,14 +315,18 @@ def contested_parallax(xa: Array, xb: Array, inliers: Array, frequency: Array, H
             hx = hx[:, :2] / hx[:, 2:]
         par = ~(np.linalg.norm(hx - xb[idx], axis=1) < 2.0 * conf.threshold_px)
     n_par = int(par.sum())
-    n_con = int(np.sum(frequency[idx[par]] < r.stable_frequency))
-    return {"n_parallax": n_par, "n_contested": n_con, "contested_share": n_con / n_par if n_par else None}
+    contested = idx[par][frequency[idx[par]] < r.stable_frequency]
+    mask = np.zeros(len(inliers), bool)
+    mask[contested] = True
+    return {"n_parallax": n_par, "n_contested": len(contested), "contested_share": len(contested) / n_par if n_par else None,
+            "mask": mask}
 
 
 def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, int], size_b: tuple[int, int],
            conf: VerifyConf) -> tuple[str, str, float, dict, Array]:
     """Reliability of an estimated F: (status, reason, confidence, checks, confirmed inlier
-    mask [N]: the inliers that at least `min_confirm_frequency` of the resampled F's accept).
+    mask [N]: the inliers that at least `min_confirm_frequency` of the resampled F's accept,
+    less the contested parallax inliers when F is ambiguous, see the module docstring).
     The count, coverage and degeneracy checks are on the confirmed inliers; the resampling
     checks compare the estimator's inlier set with the resampled F's."""
     r = conf.reliability
@@ -331,6 +336,16 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
          "frequency": np.zeros(n)}
     freq = boot.pop("frequency")
     confirmed = inliers & (freq >= r.min_confirm_frequency) if k_est >= 8 else inliers.copy()
+    # parallax inliers (off the dominant homography of the confirmed inliers) that only some
+    # resampled F's accept; when they are a large share, F is ambiguous and they are not verified
+    H0 = degeneracy(xa, xb, confirmed, conf)["H"] if confirmed.sum() >= 8 else None
+    con = contested_parallax(xa, xb, confirmed, freq, H0, conf)
+    ambiguous = (con["n_parallax"] >= r.min_parallax_inliers and con["contested_share"] is not None
+                 and con["contested_share"] >= r.max_contested_parallax)
+    if ambiguous:
+        confirmed &= ~con.pop("mask")
+    else:
+        con.pop("mask")
     k = int(confirmed.sum())
     nfa = max(log10_nfa(n, k, conf.threshold_px, size_a), log10_nfa(n, k, conf.threshold_px, size_b))
     hull_a, cells_a = coverage(xa[confirmed], size_a, r.grid)
@@ -341,7 +356,7 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
         "n_tentative": n, "n_inliers": k, "n_inliers_estimator": k_est, "inlier_ratio": k / n if n else 0.0,
         "log10_nfa": nfa,
         "hull_fraction_a": hull_a, "hull_fraction_b": hull_b, "grid_cells_a": cells_a, "grid_cells_b": cells_b,
-        **boot,
+        **boot, **con,
         "median_sampson_px": float(np.median(res)) if k else None,
     }
     problems = []
@@ -361,14 +376,11 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
     if k_est >= 8 and (bs is None or not bs <= r.max_bootstrap_sampson_px):
         problems.append(f"F unstable under resampling (inliers' median Sampson {bs:.1f} px to resampled F > "
                         f"{r.max_bootstrap_sampson_px} px)")
-    deg = degeneracy(xa, xb, confirmed, conf)
-    con = contested_parallax(xa, xb, confirmed, freq, deg["H"], conf)
-    checks |= con
-    if (con["n_parallax"] >= r.min_parallax_inliers and con["contested_share"] is not None
-            and con["contested_share"] >= r.max_contested_parallax):
+    if ambiguous:
         problems.append(f"F ambiguous: {con['n_contested']} of the {con['n_parallax']} inliers off the dominant "
                         f"homography are accepted by fewer than {r.stable_frequency * 100:.0f} % of the resampled F's "
-                        f"({con['contested_share'] * 100:.0f} % >= {r.max_contested_parallax * 100:.0f} %)")
+                        f"({con['contested_share'] * 100:.0f} % >= {r.max_contested_parallax * 100:.0f} %; dropped)")
+    deg = degeneracy(xa, xb, confirmed, conf)
     if k >= 8 and deg["f_status"] == "ok" and (be is None or not be <= r.max_bootstrap_epipole_deg):
         # F poorly determined (narrow view, nearly planar or distant scene): a flag on F, not on
         # the matches (correct matches of such pairs keep 99-100 % precision on the twins)

@@ -10,6 +10,8 @@ from webcam3d.camera import Camera, Intrinsics, Pose, fundamental_from_cameras, 
 from webcam3d.verification import (
     ReliabilityConf,
     VerifyConf,
+    bootstrap_stability,
+    contested_parallax,
     coverage,
     estimate_fundamental,
     log10_nfa,
@@ -72,7 +74,8 @@ def test_magsac_not_worse_than_ransac_on_noisy_data():
         err = []
         for seed in range(4):
             xa, xb, truth, F_true, _ = _scene(n_in=200, n_out=400, noise=1.5, seed=10 + seed)
-            v = verify_points(xa, xb, (W, H), (W, H), VerifyConf(estimator=est, threshold_px=3.0))
+            v = verify_points(xa, xb, (W, H), (W, H), VerifyConf(estimator=est, threshold_px=3.0,
+                                                                 reliability=ReliabilityConf(n_bootstrap=2)))
             # distance of the noise-free geometry: error of F on the true inliers
             err.append(np.median(sampson_distance(v.F, xa[truth], xb[truth])))
         scores[est] = np.mean(err)
@@ -198,3 +201,90 @@ def test_main_writes_valid_outputs_and_uses_calibration(tmp_path):
     assert set(table["estimator"]) == {"ransac", "magsac"} and set(table["pair"]) == {"a__b"}
     assert set(table["f_status"]) <= {"ok", "degenerate", "unstable", "none"}
     assert {"f_status", "f_reason", "H", "homography_fraction", "zero_parallax"} <= set(rec)
+
+
+# SIFT-mutual tentative matches of the rottpor twin (backgrounds 1280x720 and 960x540, session-3
+# main job): xa, ya, xb, yb (distorted px) and whether the true cameras accept the match
+# (Sampson < 2 px). Sky points at infinity (one homography) plus a row of harbour features
+# along the horizon, which the epipolar lines run along: MAGSAC++ finds an F with as many
+# inliers as the true one that takes 3 wrong horizon matches (90 % precision, was "ok").
+ROTTPOR_SIFT = np.array([
+    [608.51, 88.45, 658.90, 119.54, 1],
+    [625.41, 122.81, 671.51, 139.68, 1],
+    [1092.29, 458.51, 832.36, 343.82, 0],
+    [1170.11, 446.68, 420.32, 332.53, 0],
+    [951.69, 170.07, 883.09, 161.96, 1],
+    [486.97, 185.23, 596.04, 182.31, 1],
+    [328.57, 136.16, 496.62, 156.20, 1],
+    [580.80, 115.65, 643.10, 137.08, 1],
+    [425.14, 46.53, 541.32, 100.84, 1],
+    [933.18, 74.40, 856.77, 101.20, 1],
+    [833.83, 180.23, 807.82, 169.07, 1],
+    [430.56, 257.36, 582.14, 227.11, 0],
+    [402.30, 457.96, 888.82, 342.44, 0],
+    [1135.29, 449.74, 859.07, 337.15, 0],
+    [1034.85, 16.06, 909.17, 63.81, 1],
+    [874.94, 101.61, 815.69, 121.11, 1],
+    [266.80, 445.68, 321.57, 334.22, 1],
+    [479.61, 108.92, 580.40, 137.11, 1],
+    [697.21, 210.54, 736.62, 192.47, 1],
+    [401.13, 44.89, 525.60, 100.96, 1],
+    [275.66, 444.63, 326.37, 333.58, 1],
+    [637.70, 233.61, 689.19, 208.79, 1],
+    [407.05, 105.65, 537.16, 136.58, 1],
+    [439.15, 479.28, 563.04, 356.33, 1],
+    [1100.28, 439.44, 836.44, 327.80, 1],
+    [448.80, 478.93, 566.90, 355.80, 1],
+    [833.02, 119.96, 798.25, 133.11, 1],
+    [973.27, 52.99, 878.64, 87.39, 1],
+    [796.17, 95.71, 769.48, 119.58, 1],
+    [857.93, 72.00, 803.79, 102.77, 1],
+    [148.29, 475.48, 256.10, 351.55, 1],
+    [273.13, 488.93, 490.32, 355.79, 0],
+    [547.95, 189.83, 635.50, 179.52, 0],
+    [769.13, 87.97, 753.72, 114.40, 1],
+    [150.38, 494.51, 257.37, 359.40, 1],
+    [662.10, 477.11, 559.56, 352.66, 1],
+    [402.30, 457.96, 331.42, 344.14, 0],
+    [750.20, 115.54, 534.64, 17.94, 0],
+    [110.63, 189.49, 387.29, 37.19, 0],
+    [397.79, 74.98, 529.19, 118.15, 1],
+    [882.83, 491.73, 251.20, 358.49, 0],
+    [407.85, 64.14, 535.32, 111.87, 1],
+])
+
+
+def test_ambiguous_parallax_is_unreliable_and_not_verified():
+    xa, xb, truth = ROTTPOR_SIFT[:, :2], ROTTPOR_SIFT[:, 2:4], ROTTPOR_SIFT[:, 4].astype(bool)
+    v = verify_points(xa, xb, (1280, 720), (960, 540), VerifyConf(estimator="magsac"))
+    assert v.status == "unreliable" and "F ambiguous" in v.reason, v.reason
+    c = v.checks
+    assert c["n_parallax"] >= 5 and c["contested_share"] >= 0.35
+    assert c["n_inliers"] == v.n_inliers < c["n_inliers_estimator"]
+    # what stays verified is what every plausible F accepts: the sky homography and stable points
+    assert v.n_inliers >= 15 and np.mean(truth[v.inliers]) >= 0.95
+    # without the ambiguity gate and the confirmation the estimator's inliers pass with wrong matches
+    off = VerifyConf(estimator="magsac", reliability=ReliabilityConf(max_contested_parallax=1.01, min_confirm_frequency=0.0))
+    w = verify_points(xa, xb, (1280, 720), (960, 540), off)
+    assert w.n_inliers == c["n_inliers_estimator"] and np.mean(truth[w.inliers]) < 0.95
+
+
+def test_bootstrap_frequency_and_contested_parallax():
+    xa, xb, truth, _, _ = _scene(n_in=150, n_out=150, seed=6)
+    conf = VerifyConf()
+    F, inl = estimate_fundamental(xa, xb, conf)
+    b = bootstrap_stability(xa, xb, inl, conf, F, (W, H), (W, H))
+    f = b["frequency"]
+    assert f.shape == (len(xa),) and f.min() >= 0.0 and f.max() <= 1.0
+    assert np.median(f[truth]) >= 0.9 and np.median(f[~truth]) <= 0.1  # true matches accepted by nearly all
+    # no homography given: every inlier is a parallax inlier; contested = frequency below stable_frequency
+    freq = np.where(np.arange(len(xa)) % 2 == 0, 1.0, 0.5)
+    c = contested_parallax(xa, xb, inl, freq, None, conf)
+    assert c["n_parallax"] == inl.sum() and c["n_contested"] == np.sum(inl & (freq < 0.8))
+    assert c["mask"].dtype == bool and not (c["mask"] & ~inl).any()
+    # with the identity homography of identical points nothing is parallax
+    c = contested_parallax(xa, xa, inl, freq, np.eye(3), conf)
+    assert c["n_parallax"] == 0 and c["contested_share"] is None
+    # no resampling: everything confirmed (frequency 1)
+    b0 = bootstrap_stability(xa, xb, inl, VerifyConf(reliability=ReliabilityConf(n_bootstrap=0)), F, (W, H), (W, H))
+    assert (b0["frequency"] == 1.0).all()
