@@ -176,6 +176,7 @@ def bench_wildtrack(matchers: dict | None = None, verify_conf: vf.VerifyConf | N
                              "cells": min(c.get("grid_cells_a", 0), c.get("grid_cells_b", 0)),
                              "stab": c.get("stability"), "boot_px": c.get("bootstrap_sampson_px"),
                              "boot_epi": c.get("bootstrap_epipole_deg"), "H_frac": c.get("homography_fraction"),
+                             "est_inl": c.get("n_inliers_estimator"), "contested": c.get("contested_share"),
                              "f_status": v.f_status, "reason": v.reason,
                              # truth with C7's pose re-estimated (wildtrack_c7_check): the given one is wrong
                              "correct_c7fix": int(np.sum(d_c7[v.inliers] < 3.0)) if d_c7 is not None else corr})

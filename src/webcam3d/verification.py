@@ -93,7 +93,7 @@ class ReliabilityConf:
     max_homography_fraction: float = 0.9  # F inliers on one homography: F flagged degenerate
     min_confirm_frequency: float = 0.5  # inliers accepted by fewer of the resampled F's are dropped
     stable_frequency: float = 0.8  # parallax inliers accepted by fewer resampled F's are "contested" ...
-    max_contested_parallax: float = 0.35  # ... and this share of them (or more) makes the pair unreliable
+    max_contested_parallax: float = 0.5  # ... and this share of them (or more: most) makes the pair unreliable
     min_parallax_inliers: int = 5  # ... when there are at least this many parallax inliers
 
 

@@ -259,7 +259,7 @@ def test_ambiguous_parallax_is_unreliable_and_not_verified():
     v = verify_points(xa, xb, (1280, 720), (960, 540), VerifyConf(estimator="magsac"))
     assert v.status == "unreliable" and "F ambiguous" in v.reason, v.reason
     c = v.checks
-    assert c["n_parallax"] >= 5 and c["contested_share"] >= 0.35
+    assert c["n_parallax"] >= 5 and c["contested_share"] >= 0.5
     assert c["n_inliers"] == v.n_inliers < c["n_inliers_estimator"]
     # what stays verified is what every plausible F accepts: the sky homography and stable points
     assert v.n_inliers >= 15 and np.mean(truth[v.inliers]) >= 0.95

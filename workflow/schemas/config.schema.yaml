@@ -250,7 +250,7 @@ properties:
           max_homography_fraction: {type: number, minimum: 0, maximum: 1, default: 0.9}
           min_confirm_frequency: {type: number, minimum: 0, maximum: 1, default: 0.5}
           stable_frequency: {type: number, minimum: 0, maximum: 1, default: 0.8}
-          max_contested_parallax: {type: number, minimum: 0, maximum: 1, default: 0.35}
+          max_contested_parallax: {type: number, minimum: 0, maximum: 1, default: 0.5}
           min_parallax_inliers: {type: integer, minimum: 0, default: 5}
   calibration:
     type: object
