@@ -42,7 +42,7 @@ verification:                # per pair F + reliability (webcam3d.verification)
     min_grid_cells: 4        # grid cells holding >= 2 inliers, each image
     min_inlier_ratio: 0.25   # inliers / tentatives below this -> unreliable ...
     min_inliers_any_ratio: 150  # ... unless at least this many inliers
-    n_bootstrap: 20            # resampled F's (also give each inlier's acceptance frequency)
+    n_bootstrap: 50            # resampled F's (also give each inlier's acceptance frequency)
     bootstrap_fraction: 0.7
     min_stability: 0.6       # mean Jaccard of bootstrap inlier sets
     max_bootstrap_sampson_px: 2.0   # inliers' median Sampson distance to resampled F's

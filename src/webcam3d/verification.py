@@ -30,7 +30,8 @@ Reliability (status "ok" / "unreliable" / "failed" with a reason, plus a confide
   inliers of at least `max_contested_parallax` (with >= `min_parallax_inliers` of them)
   means several F's explain the data about equally well but disagree on which parallax
   matches are right (e.g. features along a horizon that the epipolar lines run along); the
-  contested ones are then dropped from the verified matches too (the pair stays unreliable).
+  contested ones are then dropped from the verified matches too. When F is degenerate anyway
+  (`max_homography_fraction`: the matches rest on the homography), only the drop applies.
 
 Confirmed inliers: an inlier of the estimator's F is kept as verified only when at least
 `min_confirm_frequency` of the resampled F's accept it too (bagging; an F fitted through a
@@ -84,7 +85,7 @@ class ReliabilityConf:
     min_grid_cells: int = 4  # occupied cells of the grid x grid partition, each image
     min_inlier_ratio: float = 0.25  # inliers / tentatives, unless ...
     min_inliers_any_ratio: int = 150  # ... at least this many inliers
-    n_bootstrap: int = 20
+    n_bootstrap: int = 50
     bootstrap_fraction: float = 0.7
     min_stability: float = 0.6  # mean Jaccard of bootstrap inlier sets with the full one
     max_bootstrap_sampson_px: float = 2.0  # inliers' median Sampson to bootstrap F (median over F's)
@@ -338,14 +339,17 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
     confirmed = inliers & (freq >= r.min_confirm_frequency) if k_est >= 8 else inliers.copy()
     # parallax inliers (off the dominant homography of the confirmed inliers) that only some
     # resampled F's accept; when they are a large share, F is ambiguous and they are not verified
-    H0 = degeneracy(xa, xb, confirmed, conf)["H"] if confirmed.sum() >= 8 else None
-    con = contested_parallax(xa, xb, confirmed, freq, H0, conf)
+    deg0 = degeneracy(xa, xb, confirmed, conf)
+    con = contested_parallax(xa, xb, confirmed, freq, deg0["H"], conf)
     ambiguous = (con["n_parallax"] >= r.min_parallax_inliers and con["contested_share"] is not None
                  and con["contested_share"] >= r.max_contested_parallax)
-    if ambiguous:
-        confirmed &= ~con.pop("mask")
-    else:
-        con.pop("mask")
+    contested = con.pop("mask")
+    if ambiguous:  # the contested parallax matches are not verified
+        confirmed &= ~contested
+    # a degenerate F (one homography explains the inliers) has a poorly determined parallax part
+    # by definition: its matches rest on the homography, so ambiguity only drops the contested ones
+    ambiguous_f = ambiguous and deg0["f_status"] == "ok"
+    con["n_contested_dropped"] = int(contested.sum()) if ambiguous else 0
     k = int(confirmed.sum())
     nfa = max(log10_nfa(n, k, conf.threshold_px, size_a), log10_nfa(n, k, conf.threshold_px, size_b))
     hull_a, cells_a = coverage(xa[confirmed], size_a, r.grid)
@@ -376,7 +380,7 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
     if k_est >= 8 and (bs is None or not bs <= r.max_bootstrap_sampson_px):
         problems.append(f"F unstable under resampling (inliers' median Sampson {bs:.1f} px to resampled F > "
                         f"{r.max_bootstrap_sampson_px} px)")
-    if ambiguous:
+    if ambiguous_f:
         problems.append(f"F ambiguous: {con['n_contested']} of the {con['n_parallax']} inliers off the dominant "
                         f"homography are accepted by fewer than {r.stable_frequency * 100:.0f} % of the resampled F's "
                         f"({con['contested_share'] * 100:.0f} % >= {r.max_contested_parallax * 100:.0f} %; dropped)")
@@ -401,7 +405,8 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
         return "unreliable", "; ".join(problems) + note, confidence, checks, confirmed
     return "ok", (f"{k} inliers ({k_est - k} of the estimator's unconfirmed), log10 NFA {nfa:.0f}, hull "
                   f"{min(hull_a, hull_b):.2f}, stability {stab:.2f}, resampled F {bs:.2f} px / {be:.1f} deg, "
-                  f"{con['n_contested']}/{con['n_parallax']} parallax inliers contested{note}"), confidence, checks, confirmed
+                  f"{con['n_contested']}/{con['n_parallax']} parallax inliers contested"
+                  f"{' (dropped)' if con['n_contested_dropped'] else ''}{note}"), confidence, checks, confirmed
 
 
 # ---------------------------------------------------------------- entry points

@@ -241,7 +241,7 @@ properties:
           min_grid_cells: {type: integer, minimum: 0, default: 4}
           min_inlier_ratio: {type: number, minimum: 0, maximum: 1, default: 0.25}
           min_inliers_any_ratio: {type: integer, minimum: 0, default: 150}
-          n_bootstrap: {type: integer, minimum: 0, default: 20}
+          n_bootstrap: {type: integer, minimum: 0, default: 50}
           bootstrap_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.7}
           min_stability: {type: number, minimum: 0, maximum: 1, default: 0.6}
           max_bootstrap_sampson_px: {type: number, exclusiveMinimum: 0, default: 2.0}
