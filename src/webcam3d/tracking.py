@@ -138,6 +138,12 @@ class TrackerConf:
     """Detect and associate on every this many-th frame only (the others are decoded but not
     processed; their positions are interpolated like bridged gaps, score 0). 1 = every frame.
     Cuts the per-frame cost roughly by this factor, at the price of temporal resolution."""
+    segment_every: int = 1
+    """Segment (background subtraction, morphology, connected components) only every this
+    many-th processed frame; the processed frames between re-measure the last segmentation's
+    blobs at full resolution (positions measured on every processed frame, score 1; blob
+    membership, boxes and births carried over). Sound for objects that move less than one
+    low-res pixel (1 / scale full-res pixels) per frame. Needs `refine`. 1 = every frame."""
     max_gap: int = 10
     """Missed frames a confirmed track survives (coasting); such gaps are bridged."""
     link_gap: int = 30
@@ -188,6 +194,8 @@ class TrackerConf:
             raise ValueError(f"tracking centre must be box or moments, not {self.centre!r}")
         if self.downscale not in ("area", "linear", "nearest"):
             raise ValueError(f"tracking downscale must be area, linear or nearest, not {self.downscale!r}")
+        if self.segment_every < 1:
+            raise ValueError(f"tracking segment_every must be >= 1, not {self.segment_every}")
         if self.detect_every < 1:
             raise ValueError(f"tracking detect_every must be >= 1, not {self.detect_every}")
         if not 0 < self.scale <= 1:
@@ -312,6 +320,8 @@ class Detector:
         self.interp = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR, "nearest": cv2.INTER_NEAREST}[conf.downscale]
         self.gain = 1.0
         self.mapping = (1.0, 0.0)  # grey = a * input + b
+        self.mask: np.ndarray | None = None  # low-res foreground of the last segmentation
+        self._seg: tuple | None = None  # last segmentation: dets, grown label rows, bands
 
     def set_input_mapping(self, a: float, b: float) -> None:
         """Frames come as decoder luma y with grey = a * y + b (limited-range video): the
@@ -374,17 +384,30 @@ class Detector:
         self.bg = bg.astype(np.float32)
         self.bg8 = np.clip(self.bg + 0.5, 0, 255).astype(np.uint8)
 
-    def detect(self, gray: np.ndarray, learn: bool = True) -> np.ndarray:
+    def detect(self, gray: np.ndarray, learn: bool = True, segment: bool = True) -> np.ndarray:
         """Blobs of one frame (full-range grey or decoder luma, full resolution):
-        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey."""
+        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey.
+        segment=False (the frames between segmentations, TrackerConf.segment_every) reuses
+        the last frame's low-res segmentation (blobs, their grown label regions) and only
+        re-measures each blob at full resolution in this frame; blobs with too little
+        full-res foreground there are dropped. Without refinement it always segments."""
         c = self.conf
         self.n += 1
         if self.bg is None:
             self._set_bg(gray)
+        if not segment and c.refine and self._seg is not None:
+            dets, lab, bands = self._seg
+            if not len(dets):
+                return dets
+            dets = dets.copy()
+            good = self._refine(gray, lab, dets, bands)
+            self._bg_update(gray, learn)
+            return dets[good]
         small = self._small(gray)
         # constant rate 1 / history (OpenCV's -1 uses 1 / frames seen, i.e. fast at the start):
         # a slow ship covering a pixel for hundreds of frames must not become background
-        mask = self.bs.apply(small, learningRate=min(1.0, c.detect_every / max(c.history, 1)) if learn else 0)
+        every = c.detect_every * (c.segment_every if c.refine else 1)
+        mask = self.bs.apply(small, learningRate=min(1.0, every / max(c.history, 1)) if learn else 0)
         if c.detect_shadows:
             mask = cv2.threshold(mask, 200, 255, cv2.THRESH_BINARY)[1]
         if self.k_open is not None:
@@ -395,16 +418,30 @@ class Detector:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_vclose)
         if self.k_hclose is not None:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_hclose)
+        self.mask = mask
         dets, labels, keep = self._blobs(mask, small)
         if c.refine and len(dets):
-            self._refine(gray, labels, keep, dets)
-        if learn and c.bg_update_every > 0 and self.n % c.bg_update_every == 0:
-            fg = cv2.resize(cv2.dilate(mask, _kernel(2)), (self.width, self.height), interpolation=cv2.INTER_NEAREST)
+            lab = labels.astype(np.float32)
+            lab = np.where(labels > 0, lab, cv2.dilate(lab, self._k3))  # grow each blob by one pixel
+            lab = keep[lab.ravel().astype(np.intp)]  # low-res pixel (flat) -> row of dets, -1 = none
+            bands = self._bands()
+            self._seg = (dets.copy(), lab, bands)
+            self._refine(gray, lab, dets, bands)
+        else:
+            self._seg = (dets[:0], None, [])
+        self._bg_update(gray, learn)
+        return dets
+
+    def _bg_update(self, gray: np.ndarray, learn: bool) -> None:
+        """Masked running-average update of the full-res background every bg_update_every
+        frames (the last segmentation's foreground, dilated, is left out)."""
+        c = self.conf
+        if learn and c.bg_update_every > 0 and self.n % c.bg_update_every == 0 and self.mask is not None:
+            fg = cv2.resize(cv2.dilate(self.mask, _kernel(2)), (self.width, self.height), interpolation=cv2.INTER_NEAREST)
             cv2.accumulateWeighted(gray, self.bg, c.bg_alpha, mask=cv2.bitwise_not(fg))
             self.bg8 = cv2.convertScaleAbs(self.bg)
             if self.n % (10 * c.bg_update_every) == 0:
                 self._update_noise(gray)
-        return dets
 
     def _blobs(self, mask: np.ndarray, small: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Connected components of the low-res mask, with their statistics computed from the
@@ -454,29 +491,31 @@ class Detector:
                                  np.maximum.reduceat(xh, starts), reach[ends]])
         return [tuple(r) for r in bands.tolist()]
 
-    def _refine(self, gray: np.ndarray, labels: np.ndarray, keep: np.ndarray, dets: np.ndarray) -> None:
+    def _refine(self, gray: np.ndarray, lab: np.ndarray, dets: np.ndarray,
+                bands: list[tuple[int, int, int, int]]) -> np.ndarray:
         """Replace the low-res centres (and boxes with centre="box") in `dets` by those of the
         full-res foreground (difference to the full-res background above threshold) lying
-        within one low-res pixel of the blob's own low-res pixels (where two blobs are that
-        close, the higher label takes the pixel). Blobs with too little full-res foreground
-        keep their values. Vectorised over all blobs (one pass over the foreground pixels)."""
-        lab = labels.astype(np.float32)
-        lab = np.where(labels > 0, lab, cv2.dilate(lab, self._k3))  # grow each blob by one pixel
+        within one low-res pixel of the blob's own low-res pixels (`lab`: per low-res pixel,
+        flat, the row of `dets` whose blob grown by one pixel holds it, -1 = none; where two
+        blobs are that close, the higher label takes the pixel; `bands`: full-res regions
+        holding the blobs, _bands()).
+        Blobs with too little full-res foreground keep their values. Vectorised over all
+        blobs (one pass over the foreground pixels). Returns [N] bool: refined."""
         parts = []
-        for x0, y0, x1, y1 in self._bands():
+        for x0, y0, x1, y1 in bands:
             d = cv2.absdiff(gray[y0:y1, x0:x1], self.bg8[y0:y1, x0:x1])
             p = cv2.findNonZero(cv2.threshold(d, self.thr, 255, cv2.THRESH_BINARY)[1])
             if p is not None:
                 parts.append(p.reshape(-1, 2) + np.array([x0, y0], np.int32))
+        m = len(dets)
         if not parts:
-            return
+            return np.zeros(m, bool)
         pts = np.concatenate(parts) if len(parts) > 1 else parts[0]
-        row = keep[lab.ravel()[self._row_of[pts[:, 1]] + self._col_of[pts[:, 0]]].astype(np.intp)]
+        row = lab[self._row_of[pts[:, 1]] + self._col_of[pts[:, 0]]]
         sel = row >= 0
         row, px, py = row[sel], pts[sel, 0], pts[sel, 1]
         if not len(row):
-            return
-        m = len(dets)
+            return np.zeros(m, bool)
         m00 = np.bincount(row, minlength=m)
         good = m00 >= 0.25 * self.conf.min_area
         if self.box_centre:
@@ -495,6 +534,7 @@ class Detector:
             my = np.bincount(row, weights=py, minlength=m)
             dets[good, 0] = mx[good] / m00[good] + 0.5
             dets[good, 1] = my[good] / m00[good] + 0.5
+        return good
 
     def background(self) -> np.ndarray | None:
         """The full-res background, full-range grey (uint8), or None before any frame."""
@@ -552,10 +592,15 @@ class MultiTracker:
     def step(self, frame: int, dets: np.ndarray) -> None:
         """One frame: dets [N x 4] x, y (centre), w, h, full-res pixels."""
         c = self.c
-        # predict
-        self.x = self.x @ self.F.T
-        self.P = self.F @ self.P @ self.F.T + self.Q
         n = len(self.x)
+        if not n and not len(dets):
+            return
+        # predict: x += v; P = F P F^T + Q in closed form (F = [[I, I], [0, I]], 2 x 2 blocks)
+        self.x[:, :2] += self.x[:, 2:]
+        P = self.P
+        P[:, :2, :] += P[:, 2:, :]
+        P[:, :, :2] += P[:, :, 2:]
+        P += self.Q
         matched_t = np.zeros(n, bool)
         matched_d = np.zeros(len(dets), bool)
         if n and len(dets):
@@ -1071,7 +1116,7 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
     base |= {"open_px_used": det.open_px, "speck_fraction": det.speck_fraction, "detect_every": every}
     mt = MultiTracker(conf) if conf.method != "csrt" else None
     cs = CsrtTracks(conf) if conf.method == "csrt" else None
-    n_det = 0
+    n_det, n_proc = 0, 0
     bar = tqdm(total=vi["frames"] or None, disable=not progress, unit="frame", desc=f"track {video.name}")
     j = 0
     probe = DecodeProbe(video, conf.decode_probe_frames)
@@ -1088,8 +1133,9 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
                 return _failed(f"{video}: frame {j} has size {img.shape[1]}x{img.shape[0]}", **base)
             gray = img if use_gray else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             if mt is not None:
-                dets = det.detect(gray)
+                dets = det.detect(gray, segment=n_proc % conf.segment_every == 0)
                 mt.step(j, dets)
+                n_proc += 1
             else:
                 dets = det.detect(gray)[:, :4] if j % conf.csrt_detect_every == 0 else None
                 cs.step(j, img, dets)

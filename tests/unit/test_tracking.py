@@ -287,6 +287,45 @@ def test_detect_every_second_frame(two_discs, threaded):
         TrackerConf(detect_every=0)
 
 
+def test_segment_every_second_frame(two_discs):
+    """segment_every=2: background subtraction on every second frame only; the frames between
+    re-measure the blobs at full resolution, so every frame is measured (score 1) and the
+    accuracy is that of full-rate segmentation; the blob of a disc that is gone is dropped."""
+    path, gt = two_discs
+    full, _ = track_video(path, FAST, progress=False)
+    tracks, info = track_video(path, FAST | {"segment_every": 2}, progress=False)
+    assert info["status"] == "ok" and info["n_tracks"] == 2 and info["frames_processed"] == 80
+    assert set(tracks.frame[tracks.score > 0] % 2) == {0, 1}
+    m = evaluate(tracks, gt, fps=20.0)
+    assert m["recall"] == 1.0 and m["precision"] >= 0.95 and m["id_switches"] == 0
+    assert m["median_error_px"] < 1.0
+    both = full.merge(tracks, on=["track_id", "frame"], suffixes=("", "_s"))
+    assert len(both) >= 0.95 * len(full)
+    assert np.median(np.hypot(both.x - both.x_s, both.y - both.y_s)) < 0.3
+    with pytest.raises(ValueError, match="segment_every"):
+        TrackerConf(segment_every=0)
+
+
+def test_segment_every_drops_a_vanished_blob():
+    """Between segmentations a blob without full-res foreground in the new frame is dropped,
+    not repeated at its old position."""
+    from webcam3d.tracking import Detector
+
+    conf = TrackerConf(segment_every=2, warmup_frames=0, open_px=0)
+    det = Detector(conf, 160, 120)
+    bg = np.full((120, 160), 100, np.uint8)
+    det.warmup([bg] * 10)
+    img = bg.copy()
+    img[40:60, 60:80] = 220
+    first = det.detect(img, segment=True)
+    assert len(first) == 1 and abs(first[0, 0] - 70) < 1 and abs(first[0, 1] - 50) < 1
+    moved = bg.copy()
+    moved[40:60, 61:81] = 220  # one pixel to the right: re-measured there
+    second = det.detect(moved, segment=False)
+    assert len(second) == 1 and abs(second[0, 0] - 71) < 0.5
+    assert len(det.detect(bg, segment=False)) == 0
+
+
 def test_throughput_info(two_discs):
     path, _ = two_discs
     _, info = track_video(path, {"warmup_frames": 30, "decode_probe_frames": 80}, progress=False)

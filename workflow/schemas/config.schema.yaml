@@ -41,6 +41,7 @@ definitions:
       appearance_weight: {type: number, description: "Association cost per grey level of difference between a detection's mean foreground grey and the track's running mean, added to the distance (px); 0 = position only."}
       min_hits: {type: integer, description: "Detections a new track needs before it is confirmed."}
       detect_every: {type: integer, minimum: 1, description: "Detect and associate on every this many-th frame only (the others are decoded, their positions interpolated, score 0); 1 = every frame."}
+      segment_every: {type: integer, minimum: 1, description: "Segment (background subtraction, morphology, connected components) only every this many-th processed frame; the frames between re-measure the last segmentation's blobs at full resolution (positions measured every frame, score 1). For objects moving less than one low-res pixel per frame; needs refine. 1 = every frame."}
       max_gap: {type: integer, description: "Missed frames a confirmed track survives (coasting); such gaps are bridged."}
       link_gap: {type: integer, description: "Track pieces separated by up to this many frames may be joined (0 = off)."}
       link_px: {type: number, description: "Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."}
