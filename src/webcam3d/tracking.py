@@ -152,6 +152,19 @@ class TrackerConf:
     """Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."""
     link_px_per_frame: float = 0.5
     """Joining tolerance growth per frame of gap, pixels."""
+    group_px: float = 0.0
+    """Join tracks that are parts of one rigid object (a ship's hull and superstructure as
+    separate blobs): two tracks whose boxes lie within this many pixels of each other and
+    keep a constant offset over their common frames become one track, the union of their
+    boxes (0 = off). Objects travelling side by side at one speed would be joined too, so
+    it is meant for sparse large objects (ships), not crowds."""
+    group_tol_px: float = 3.0
+    """Grouping: largest change of the offset between the two tracks (90th percentile of the
+    distance to its median over the common frames), pixels."""
+    group_min_s: float = 1.0
+    """Grouping: shortest time two tracks must share, seconds."""
+    group_min_overlap: float = 0.5
+    """Grouping: the shared frames must cover at least this fraction of the shorter track."""
     dup_px: float = 4.0
     """A track within this distance of a longer one over most of its frames is a duplicate."""
     dup_fraction: float = 0.7
@@ -612,8 +625,8 @@ class MultiTracker:
             dy = self.x[:, None, 1] - dets[None, :, 1]
             inside = (np.abs(dx) <= 0.5 * dets[None, :, 2]) & (np.abs(dy) <= 0.5 * dets[None, :, 3])
             inside &= confirmed[:, None]
-            merged_d = inside.sum(axis=0) >= 2
-            merged_t = inside[:, merged_d].any(axis=1)
+            merged_d = np.count_nonzero(inside, axis=0) >= 2
+            merged_t = np.count_nonzero(inside[:, merged_d], axis=1) > 0 if merged_d.any() else np.zeros(n, bool)
             self.merged[merged_t] += 1
             matched_t |= merged_t
             matched_d |= merged_d
@@ -804,6 +817,68 @@ def link_tracklets(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFram
     out = tracks.assign(track_id=tracks.track_id.map(mapping).astype(np.int64))
     out = out.sort_values(["track_id", "frame"]).drop_duplicates(["track_id", "frame"]).reset_index(drop=True)
     return out, int(keep.sum())
+
+
+def group_tracks(tracks: pd.DataFrame, fps: float, conf: TrackerConf) -> tuple[pd.DataFrame, int]:
+    """Join the tracks of one rigid object's parts (TrackerConf.group_*): tracks A and B are
+    parts of one object when, over their common frames (at least group_min_s seconds and
+    group_min_overlap of the shorter track), their boxes are within group_px of each other
+    (gap between the boxes; in 80 % of the frames) and the offset between their centres
+    stays within group_tol_px of its median (90th percentile). Pairs are joined
+    transitively (connected components); a group's box per frame is the union of its
+    members' boxes there, its centre the middle of that box, its score the members' best.
+    Returns the tracks with each group as one track (id of its first member) and the
+    number of tracks joined into another."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if tracks.empty or conf.group_px <= 0:
+        return tracks, 0
+    t = tracks[["track_id", "frame", "x", "y", "w", "h"]]
+    pairs = t.merge(t, on="frame", suffixes=("_a", "_b"))
+    pairs = pairs[pairs.track_id_a < pairs.track_id_b]
+    if pairs.empty:
+        return tracks, 0
+    dx = (pairs.x_b - pairs.x_a).to_numpy()
+    dy = (pairs.y_b - pairs.y_a).to_numpy()
+    gap = np.maximum(np.abs(dx) - 0.5 * (pairs.w_a + pairs.w_b).to_numpy(),
+                     np.abs(dy) - 0.5 * (pairs.h_a + pairs.h_b).to_numpy())
+    p = pd.DataFrame({"a": pairs.track_id_a.to_numpy(), "b": pairs.track_id_b.to_numpy(), "dx": dx, "dy": dy,
+                      "near": gap <= conf.group_px})
+    # only pairs that are near at all; then per pair: common frames, nearness, offset drift
+    near_any = p.groupby(["a", "b"]).near.transform("any").to_numpy()
+    p = p[near_any]
+    if p.empty:
+        return tracks, 0
+    g = p.groupby(["a", "b"])
+    med = g[["dx", "dy"]].transform("median")
+    p = p.assign(dev=np.hypot(p.dx - med.dx, p.dy - med.dy))
+    g = p.groupby(["a", "b"])
+    st = pd.DataFrame({"n": g.size(), "near": g.near.mean(), "dev": g.dev.quantile(0.9)})
+    length = tracks.groupby("track_id").size()
+    shorter = np.minimum(length.reindex(st.index.get_level_values(0)).to_numpy(),
+                         length.reindex(st.index.get_level_values(1)).to_numpy())
+    every = max(1, conf.detect_every)
+    ok = ((st.n.to_numpy() * every >= conf.group_min_s * fps) & (st.n.to_numpy() >= conf.group_min_overlap * shorter)
+          & (st.near.to_numpy() >= 0.8) & (st.dev.to_numpy() <= conf.group_tol_px))
+    if not ok.any():
+        return tracks, 0
+    ids = length.index.to_numpy()
+    pos = {int(v): k for k, v in enumerate(ids)}
+    a = np.array([pos[int(v)] for v in st.index.get_level_values(0)[ok]])
+    b = np.array([pos[int(v)] for v in st.index.get_level_values(1)[ok]])
+    n_comp, comp = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(len(ids), len(ids))), directed=False)
+    root = pd.Series(ids, index=ids).groupby(comp).transform("min")  # smallest id of each group
+    gid = tracks.track_id.map(root).astype(np.int64)
+    x0, x1 = tracks.x - tracks.w / 2, tracks.x + tracks.w / 2
+    y0, y1 = tracks.y - tracks.h / 2, tracks.y + tracks.h / 2
+    u = pd.DataFrame({"track_id": gid, "frame": tracks.frame, "x0": x0, "x1": x1, "y0": y0, "y1": y1,
+                      "score": tracks.score}).groupby(["track_id", "frame"], sort=True)
+    u = u.agg(x0=("x0", "min"), x1=("x1", "max"), y0=("y0", "min"), y1=("y1", "max"), score=("score", "max")).reset_index()
+    out = pd.DataFrame({"track_id": u.track_id.astype(np.int64), "frame": u.frame.astype(np.int64),
+                        "x": (u.x0 + u.x1) / 2, "y": (u.y0 + u.y1) / 2, "w": u.x1 - u.x0, "h": u.y1 - u.y0,
+                        "score": u.score.astype(float)})
+    return out, int(len(ids) - n_comp)
 
 
 def drop_duplicates(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFrame, int]:
@@ -1153,9 +1228,10 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
         return _failed(f"{video}: only {j} frames decoded; tracking needs at least {conf.min_frames}", **base)
     raw = mt.finish() if mt is not None else cs.finish()
     linked, n_links = link_tracklets(raw, conf)
+    linked, n_grouped = group_tracks(linked, fps, conf)
     linked, n_dups = drop_duplicates(linked, conf)
     tracks, dropped = filter_tracks(linked, fps, conf)
-    dropped |= {"links": n_links, "duplicates": n_dups}
+    dropped |= {"links": n_links, "grouped": n_grouped, "duplicates": n_dups}
     tracks = bridge_gaps(tracks)
     # throughput: warm-up, the pass over all frames and post-processing (not the probe)
     seconds = time.perf_counter() - t0 - probe.seconds

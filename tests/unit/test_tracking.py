@@ -394,6 +394,34 @@ def test_link_tracklets_joins_pieces_of_one_path():
     assert link_tracklets(pd.concat([a, far]), conf)[1] == 0
 
 
+def test_group_tracks_joins_the_parts_of_one_ship():
+    """Hull and superstructure of one ship as two tracks at a constant offset become one track,
+    the union of their boxes; a second ship passing close by at another speed stays apart;
+    off by default."""
+    from webcam3d.tracking import group_tracks
+
+    fps = 20.0
+    hull = _line(1, range(0, 100), 100.0, 0.5, y=60.0, size=20.0)  # box x 90..110 + 0.5 f, y 50..70
+    top = _line(2, range(10, 90), 118.0, 0.5, y=52.0, size=12.0)  # 2 px right of the hull box
+    other = _line(3, range(0, 100), 140.0, 0.2, y=60.0, size=20.0)  # another ship, slower
+    tracks = pd.concat([hull, top, other], ignore_index=True)
+    assert group_tracks(tracks, fps, TrackerConf())[1] == 0  # group_px 0: off
+    out, n = group_tracks(tracks, fps, TrackerConf(group_px=4.0))
+    assert n == 1
+    assert sorted(out.track_id.unique()) == [1, 3]
+    ship = out[out.track_id == 1].set_index("frame")
+    assert len(ship) == 100
+    f = 50  # union of hull (90..110, 50..70) and top (112..124, 46..58), shifted by 0.5 f
+    assert ship.loc[f, "x"] == pytest.approx((90 + 124) / 2 + 0.5 * f)
+    assert ship.loc[f, "w"] == pytest.approx(34) and ship.loc[f, "h"] == pytest.approx(24)
+    assert ship.loc[5, "w"] == pytest.approx(20)  # before the top appears: the hull alone
+    pd.testing.assert_frame_equal(out[out.track_id == 3].reset_index(drop=True),
+                                  other.reset_index(drop=True), check_dtype=False)
+    # too short a common stretch: not joined
+    brief = _line(2, range(10, 25), 118.0, 0.5, y=52.0, size=12.0)
+    assert group_tracks(pd.concat([hull, brief], ignore_index=True), fps, TrackerConf(group_px=4.0))[1] == 0
+
+
 def test_drop_duplicates_keeps_the_longer_track():
     main_t = _line(0, range(0, 40), 10.0, 1.5)
     dup = _line(1, range(5, 30), 11.0, 1.5)  # 1 px beside it

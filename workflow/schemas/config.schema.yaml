@@ -46,6 +46,10 @@ definitions:
       link_gap: {type: integer, description: "Track pieces separated by up to this many frames may be joined (0 = off)."}
       link_px: {type: number, description: "Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."}
       link_px_per_frame: {type: number, description: "Joining tolerance growth per frame of gap, pixels."}
+      group_px: {type: number, minimum: 0, description: "Join tracks that are parts of one rigid object (a ship's hull and superstructure as separate blobs): boxes within this many pixels and a constant offset over their common frames give one track, the union of their boxes (0 = off; for sparse large objects, not crowds)."}
+      group_tol_px: {type: number, minimum: 0, description: "Grouping: largest change of the offset between the two tracks (90th percentile), pixels."}
+      group_min_s: {type: number, minimum: 0, description: "Grouping: shortest time two tracks must share, seconds."}
+      group_min_overlap: {type: number, minimum: 0, maximum: 1, description: "Grouping: the shared frames must cover at least this fraction of the shorter track."}
       dup_px: {type: number, description: "A track within this distance of a longer one over most of its frames is a duplicate."}
       dup_fraction: {type: number, description: "Fraction of a track's frames that must be close to a longer track to drop it."}
       min_duration_s: {type: number, description: "Tracks shorter than this are dropped."}
