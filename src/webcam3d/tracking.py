@@ -16,11 +16,18 @@ Default tracker (presets "mog2", "knn"), per frame:
    gated by the innovation; births confirmed after `min_hits`; deaths after `max_gap`
    missed frames; a blob holding two tracks' predictions (a merge) updates neither.
 With detect_every = k > 1 only every k-th frame is processed (the others are grabbed, not
-retrieved); the tracker steps in units of k frames. One OpenCV thread and one FFmpeg
-decoding thread by default (the rule runs on one core).
+retrieved); the tracker steps in units of k frames. With segment_every = m > 1 steps 2-3
+run on every m-th processed frame only; the processed frames between re-measure the last
+segmentation's blobs at full resolution (step 4 in the blobs' grown label regions; a blob
+without foreground there is dropped), so every processed frame is still measured (score 1)
+at a lower cost (timesq, m = 3: about 25 % less CPU per frame); meant for objects slower than
+one low-res pixel per segmentation interval.
+One OpenCV thread and one FFmpeg decoding thread by default (the rule runs on one core).
 After the last frame: track pieces are joined across gaps (constant-velocity
-extrapolation from full-size anchors), duplicate tracks dropped, stationary and too-short
-tracks dropped, gaps bridged by linear interpolation (score 0).
+extrapolation from full-size anchors), optionally the part tracks of one rigid object
+(a ship's hull and superstructure at a constant offset, group_px > 0) joined into the
+union of their boxes, duplicate tracks dropped, stationary and too-short tracks dropped,
+gaps bridged by linear interpolation (score 0).
 
 Second tracker (preset "csrt"): OpenCV's CSRT correlation tracker, one per object,
 initialised from the same background-subtraction detections; meant for large slow objects
@@ -1311,4 +1318,4 @@ def main(
     return Path(output_tracks)
 
 
-__all__ = ["CONFS", "GaussBackground", "TrackerConf", "make_conf", "track_video", "draw_tracks", "main"]
+__all__ = ["CONFS", "GaussBackground", "TrackerConf", "make_conf", "track_video", "group_tracks", "draw_tracks", "main"]
