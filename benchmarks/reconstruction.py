@@ -9,10 +9,11 @@ workflow's own results.
 
 (1) twins: every variant of every twin from results/<twin>/variants/*/metrics.json (run the
     workflow first: snakemake --cores 2 results/<twin>/reconstruction), with the acceptance
-    checks; (2) drone dataset3 (6 cameras, real detections), dynamic only (DO), once with the
-    given intrinsics held fixed and once with them as a prior: registered cameras, median 3D
-    error against RTK after a similarity alignment, camera centres against the surveyed ones,
-    sync error, runtime.
+    checks; (2) drone dataset3 (6 cameras, real detections; --dataset 1: 4 cameras), dynamic only
+    (DO), once with the given intrinsics held fixed and once with them as a prior: registered
+    cameras, median 3D error against RTK after a time-aware similarity alignment (rtk.txt has no
+    time column: 5 Hz samples, rate and offset to the reference clock fitted, see
+    rtk_time_alignment), camera centres against the surveyed ones, sync error, runtime.
 """
 
 from __future__ import annotations
@@ -132,15 +133,186 @@ def polyline_distance(P: np.ndarray, line: np.ndarray) -> np.ndarray:
     return best
 
 
+RTK_HZ = 5.0  # nominal RTK rate: rtk.txt has no time column; the peer's config maps one sample to 5.95
+# frames of a 29.75 fps camera (gps_alpha), and the drone speeds only fit 5 Hz (steps <= 1.45 m)
+
+
+def spline_sampler(problem: Problem, state) -> tuple:
+    """(sample(t) -> [N x 3] positions at reference-clock times t, NaN where no spline is supported by
+    inlier observations of registered cameras; list of (t_start, t_end) of those supports)."""
+    from webcam3d.recon.ba import spline_assignment
+
+    sid, t = spline_assignment(problem, state)
+    inl = state.dynamic_inlier if state.dynamic_inlier is not None else np.ones(len(t), bool)
+    spans = []
+    for s, sp in state.splines.items():
+        ts = t[(sid == s) & inl & np.isin(problem.dynamic.cam, list(state.poses))]
+        if len(ts) >= 2:
+            spans.append((s, max(ts.min(), sp.t0), min(ts.max(), sp.t_end)))
+
+    def sample(tq: np.ndarray) -> np.ndarray:
+        out = np.full((len(tq), 3), np.nan)
+        for s, a, b in spans:
+            m = (tq >= a) & (tq <= b)
+            if m.any():
+                out[m] = state.splines[s].evaluate(tq[m])
+        return out
+    return sample, [(a, b) for _, a, b in spans]
+
+
+def _sim_errors(P: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, tuple]:
+    s, R, t = umeyama(P, G)
+    return np.linalg.norm(s * P @ R.T + t - G, axis=1), (s, R, t)
+
+
+def sliding_similarity_rms(P: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For every offset k of G [M x 3] along P [L x 3] (NaN rows = no data, L >= M): the number of
+    valid pairs (P[k + i], G[i]) and the RMS residual of the least-squares similarity of P onto G over
+    them (Umeyama in closed form from sliding moments, FFT correlations). Returns (n [K], rms [K]),
+    K = L - M + 1."""
+    from scipy.signal import correlate
+
+    w = (~np.isnan(P[:, 0])).astype(float)
+    Pz = np.where(w[:, None] > 0, P, 0.0)
+    one = np.ones(len(G))
+
+    def corr(a, v):
+        return correlate(a, v, mode="valid", method="fft")
+    n = np.maximum(np.rint(corr(w, one)), 0)
+    nn = np.maximum(n, 1)
+    mp = np.stack([corr(Pz[:, i], one) for i in range(3)], 1) / nn[:, None]
+    mg = np.stack([corr(w, G[:, i]) for i in range(3)], 1) / nn[:, None]
+    vp = corr((Pz**2).sum(1), one) / nn - (mp**2).sum(1)
+    vg = corr(w, (G**2).sum(1)) / nn - (mg**2).sum(1)
+    S = np.stack([np.stack([corr(Pz[:, j], G[:, i]) for j in range(3)], 1) for i in range(3)], 1) / nn[:, None, None]
+    S -= mg[:, :, None] * mp[:, None, :]
+    U, D, Vt = np.linalg.svd(S)
+    D[:, 2] *= np.sign(np.linalg.det(U) * np.linalg.det(Vt))
+    rms = np.sqrt(np.maximum(vg - D.sum(1) ** 2 / np.maximum(vp, 1e-300), 0))
+    return n, rms
+
+
+def rtk_time_alignment(sample, spans: list[tuple[float, float]], rtk: np.ndarray, rate0: float = RTK_HZ,
+                       min_overlap: float = 0.5, candidates: int = 12) -> dict:
+    """Align the reconstructed trajectory to the RTK track in time and space, as the peer's align_gt:
+    RTK sample i is at reference-clock time t_i = i / rate + offset. Coarse: for each offset on a
+    1/(4 rate0) grid whose overlap covers >= min_overlap of the reconstructed time, the RMS of the
+    similarity fit of the spline points at t_i onto rtk[i] (sliding_similarity_rms); the best
+    `candidates` offsets (>= 2 s apart) are scored by the median error of their fit (umeyama), and
+    the best median is refined over (rate, offset) by robust least squares. Returns point-to-point
+    errors at the overlapping samples (metres) with the rate, offset, similarity and sample count.
+    sample(t) -> [N x 3] (NaN outside the reconstruction); rtk [M x 3] metres."""
+    from scipy.optimize import least_squares
+
+    t_lo, t_hi = min(a for a, _ in spans), max(b for _, b in spans)
+    covered = sum(b - a for a, b in spans)
+    idx = np.arange(len(rtk))
+    offs, rmss = [], []
+    for phase in range(4):  # a grid of step 1/rate0 per phase
+        g0 = t_lo - len(rtk) / rate0 + phase / (4 * rate0)
+        grid = g0 + np.arange(int((t_hi - g0) * rate0) + len(rtk) + 2) / rate0
+        n, rms = sliding_similarity_rms(sample(grid), rtk)
+        good = n >= max(10, min_overlap * covered * rate0)
+        offs.append(grid[: len(n)][good])
+        rmss.append(rms[good])
+    offs, rmss = np.concatenate(offs), np.concatenate(rmss)
+    if not len(offs):
+        return {"status": "failed", "reason": "no RTK offset overlaps half the reconstruction"}
+    best, tried = None, []
+    for k in np.argsort(rmss):
+        if len(tried) == candidates:
+            break
+        if any(abs(offs[k] - o) < 2.0 for o in tried):
+            continue
+        tried.append(offs[k])
+        P = sample(idx / rate0 + offs[k])
+        v = ~np.isnan(P[:, 0])
+        med = float(np.median(_sim_errors(P[v], rtk[v])[0]))
+        if best is None or med < best[0]:
+            best = (med, offs[k])
+    keep0 = ~np.isnan(sample(idx / rate0 + best[1])[:, 0])
+
+    def errors(x):
+        P = sample(idx / x[0] + x[1])
+        v = keep0 & ~np.isnan(P[:, 0])
+        e, sim = _sim_errors(P[v], rtk[v])
+        return e, v, sim
+
+    def resid(x):
+        e, v, _ = errors(x)
+        r = np.zeros(len(rtk))
+        r[v] = e
+        r[keep0 & ~v] = np.median(e)  # a sample that leaves the support costs a typical error
+        return r[keep0]
+    ls = least_squares(resid, [rate0, best[1]], loss="soft_l1", f_scale=0.1, diff_step=[1e-6, 1e-5],
+                       x_scale=[1e-3, 0.1])
+    e, v, sim = errors(ls.x)
+    return {"status": "ok", "rate_hz": float(ls.x[0]), "offset_s": float(ls.x[1]), "samples": int(v.sum()),
+            "coarse_median_m": best[0], "scale": sim[0], "similarity": sim, "errors": e, "rtk_index": idx[v],
+            "median_m": float(np.median(e)), "mean_m": float(e.mean()), "p90_m": float(np.percentile(e, 90))}
+
+
+def rtk_reprojection(problem: Problem, state, al: dict, rtk: np.ndarray,
+                     shifts_frames: np.ndarray = np.arange(-10, 10.01, 0.5)) -> dict[str, dict]:
+    """Per registered camera: median pixel distance between the RTK positions (mapped into the
+    reconstruction by the inverse of the alignment similarity) projected by the estimated camera and
+    the detections interpolated to the same time (within 0.1 s of a detection, undistorted pinhole
+    px), and the shift of that camera's clock (frames, on shifts_frames) that minimises it.
+    Independent of the spline: it says whether RTK and the 2D labels agree under our cameras and
+    sync (the shift is biased towards 0, the poses were fitted with this sync)."""
+    from webcam3d.camera import Camera
+
+    s, R, t = al["similarity"]
+    i = al["rtk_index"]
+    X = (rtk[i] - t) @ R / s
+    ti = i / al["rate_hz"] + al["offset_s"]
+    dyn = problem.dynamic
+    out = {}
+    for c in sorted(state.poses):
+        m = dyn.cam == c
+        if state.dynamic_inlier is not None:
+            m &= state.dynamic_inlier
+        a, b = state.sync[c]
+        f, cx, cy, _ = state.intr[c]
+        cam = Camera(problem.names[c], Intrinsics(problem.cams[c].intrinsics.width, problem.cams[c].intrinsics.height,
+                                                  f, cx, cy, 0.0), state.poses[c])
+        uvp, depth = cam.project(X)
+        med = []
+        for sh in shifts_frames:
+            tc = a * dyn.frame[m] + b + sh / problem.cams[c].fps
+            o = np.argsort(tc)
+            tc, uv = tc[o], dyn.uv[m][o]
+            j = np.clip(np.searchsorted(tc, ti), 1, len(tc) - 1)
+            near = np.minimum(np.abs(tc[j] - ti), np.abs(tc[j - 1] - ti)) <= 0.1
+            w = np.clip((ti - tc[j - 1]) / np.maximum(tc[j] - tc[j - 1], 1e-9), 0, 1)[:, None]
+            d = np.linalg.norm(uvp - ((1 - w) * uv[j - 1] + w * uv[j]), axis=1)[near & (depth > 0)]
+            med.append(np.median(d) if len(d) else np.inf)
+        k0 = int(np.argmin(np.abs(shifts_frames)))
+        out[problem.names[c]] = {"median_px": float(med[k0]), "best_shift_frames": float(shifts_frames[np.argmin(med)]),
+                                 "median_px_at_best": float(min(med))}
+    return out
+
+
 def drone_eval(problem: Problem, res, ds: Path) -> dict:
+    """3D error against RTK after a time-aware similarity alignment (rtk_time_alignment), the RTK
+    reprojection per camera; on dataset3 also camera centres against the surveyed positions and
+    sync against the README tables. The old time-free ICP + polyline distance is kept as
+    icp_polyline_median_m for comparison: on dataset1 (RTK 11 min long, the cameras see 2.5 min of
+    it) its multi-start ICP lands in a wrong minimum (scale 16.8 vs 22.8) and reads 0.56 m."""
     st = res.state
+    rtk = np.loadtxt(ds / "trajectory" / "rtk.txt", comments="#")
+    sample, spans = spline_sampler(problem, st)
+    al = rtk_time_alignment(sample, spans, rtk)
+    if al["status"] != "ok":
+        raise SystemExit(f"RTK alignment failed: {al['reason']}")
     traj = trajectories_table(problem, st)
     X = traj[["x", "y", "z"]].to_numpy(float)
-    rtk = np.loadtxt(ds / "trajectory" / "rtk.txt", comments="#")
-    s, R, t, _ = icp_similarity(X, rtk)
-    d = polyline_distance(s * X @ R.T + t, rtk)
-    out = {"traj_samples": len(X), "rtk_median_m": float(np.median(d)), "rtk_mean_m": float(d.mean()),
-           "rtk_p90_m": float(np.percentile(d, 90))}
+    s_icp, R_icp, t_icp, _ = icp_similarity(X, rtk)
+    d_icp = polyline_distance(s_icp * X @ R_icp.T + t_icp, rtk)
+    out = {"rtk_samples": al["samples"], "rtk_median_m": al["median_m"], "rtk_mean_m": al["mean_m"],
+           "rtk_p90_m": al["p90_m"], "rtk_rate_hz": al["rate_hz"], "rtk_offset_s": al["offset_s"],
+           "rtk_scale": al["scale"], "rtk_reprojection_px": rtk_reprojection(problem, st, al, rtk),
+           "icp_polyline_median_m": float(np.median(d_icp)), "icp_scale": float(s_icp)}
     if not (ds / "camera-locations").is_dir():  # dataset1/2: no surveyed cameras, no sync tables
         return out
     campos = np.loadtxt(ds / "camera-locations" / "campos.txt")
@@ -171,11 +343,12 @@ def drone_eval(problem: Problem, res, ds: Path) -> dict:
     return out
 
 
-def estimated_sync(ds: Path, names: list[str]) -> list[tuple[float, float]]:
+def estimated_sync(ds: Path, names: list[str], sync_conf: dict | None = None) -> list[tuple[float, float]]:
     """(alpha, beta) per camera on cam0's clock, estimated by webcam3d.sync from the detections
     alone (no offsets given): the pairs with cam0 first, as benchmarks/sync.py --pairs ref, and all
     other pairs too when a camera has no successful pair with cam0.
-    A camera whose sync failed stops the benchmark with the reason: the issue asks for all six."""
+    A camera whose sync failed stops the benchmark with the reason: the issue asks for all six.
+    sync_conf: SyncConf overrides (e.g. {"min_peak_ratio_trajectory": 1.3})."""
     from webcam3d.sync import SyncConf, solve_cameras, sync_pair
 
     sys.path.insert(0, str(REPO / "benchmarks"))
@@ -183,7 +356,7 @@ def estimated_sync(ds: Path, names: list[str]) -> list[tuple[float, float]]:
 
     models = [ln.split("-")[1].strip() for ln in (ds / "cameras.txt").read_text().splitlines() if ln.strip()]
     data = {c: drone_camera(ds, k, m) for k, (c, m) in enumerate(zip(names, models))}
-    conf, fps = SyncConf(), {c: data[c][1] for c in names}
+    conf, fps = SyncConf(**(sync_conf or {})), {c: data[c][1] for c in names}
 
     def run(a: str, b: str) -> dict:
         return sync_pair(data[a][0], data[b][0], fps[a], fps[b], conf, None, data[a][2], data[b][2], names=(a, b))
@@ -200,7 +373,7 @@ def estimated_sync(ds: Path, names: list[str]) -> list[tuple[float, float]]:
 
 
 def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: dict | None = None,
-          dataset: int = 3) -> pd.DataFrame:
+          dataset: int = 3, sync_conf: dict | None = None) -> pd.DataFrame:
     ds = DRONE / f"dataset{dataset}"
     if sync_mode == "gt" and dataset != 3:
         raise SystemExit(f"dataset{dataset} has no ground-truth synchronisation: run with --sync estimated")
@@ -211,7 +384,7 @@ def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: di
         sync = gt_sync(fps0)
     else:
         t, c = time.perf_counter(), time.process_time()
-        sync = estimated_sync(ds, [name for name, _ in cams])
+        sync = estimated_sync(ds, [name for name, _ in cams], sync_conf)
         sync_s = {"wall": time.perf_counter() - t, "cpu": time.process_time() - c}
         print(f"estimated sync: {sync_s['wall']:.1f} s wall, {sync_s['cpu']:.1f} s CPU", flush=True)
     rows = []
@@ -226,11 +399,15 @@ def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: di
         if res is None:
             rows.append({"intrinsics": prior, "status": m["status"], "reason": m["reason"], "seconds": wall})
             continue
+        te = time.perf_counter()
         ev = drone_eval(p, res, ds)
+        ev["eval_seconds"] = time.perf_counter() - te
         rows.append({"intrinsics": prior, "status": m["status"], "registered": len(m["registered"]),
                      "median_3d_m": ev["rtk_median_m"], "mean_3d_m": ev["rtk_mean_m"],
                      "cam_centre_mean_m": ev.get("camera_centre_mean_m"),
                      "max_sync_err_frames": max(ev.get("sync_error_frames_vs_readme", {"-": np.nan}).values()),
+                     "icp_polyline_median_m": ev["icp_polyline_median_m"],
+                     "rtk_reproj_px_max": max(v["median_px"] for v in ev["rtk_reprojection_px"].values()),
                      "e_traj_median_px": m["e_traj"]["all"]["median"], "seconds": wall,
                      "sync_seconds": sync_s["wall"], "sync_cpu_seconds": sync_s["cpu"],
                      "cpu_seconds": m.get("cpu_seconds"),
@@ -394,6 +571,7 @@ def main() -> None:
     ap.add_argument("--knot", type=float, default=0.2)
     ap.add_argument("--dataset", type=int, default=3, choices=[1, 2, 3], help="drone dataset")
     ap.add_argument("--priors", default="fixed,weak", help="drone: intrinsics held fixed and/or as a prior")
+    ap.add_argument("--sync-conf", default="{}", help="drone --sync estimated: JSON overrides of SyncConf")
     ap.add_argument("--results", default=str(REPO / "results"))
     ap.add_argument("--variants", default="", help="rerun: comma-separated variants (default: the config's)")
     ap.add_argument("-v", action="store_true")
@@ -419,7 +597,7 @@ def main() -> None:
                 if "SD_sc" in e and "SO" in e:
                     print(ds, "e_traj SD_sc <= SO:", e["SD_sc"] <= e["SO"])
     if a.what in ("drone", "all"):
-        df = drone(a.sync, a.knot, a.priors.split(","), json.loads(a.conf), a.dataset)
+        df = drone(a.sync, a.knot, a.priors.split(","), json.loads(a.conf), a.dataset, json.loads(a.sync_conf))
         print(df.drop(columns=["detail", "focal"], errors="ignore").to_string(index=False))
         print(f"(sync: {'ground truth from dataset3/README.md' if a.sync == 'gt' else 'estimated'}; "
               "peer mvus: dataset3 0.19 m median in 22.5 min, dataset1 0.031 m in 56 s)")
