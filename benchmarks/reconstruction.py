@@ -48,10 +48,16 @@ DRONE = REAL / "drone"
 # dataset3/README.md, row "Ref. camera 0": frame i of cam0 <-> frame alpha * i + beta of cam k
 GT_ALPHA = [1.0000, 0.5005, 0.4960, 0.4171, 0.5000, 0.8341]
 GT_BETA = [0.00, 1013.95, 546.98, 251.16, 961.02, 137.51]
-CALIB = {"gopro3": "gopro3/gopro3.json", "mate7": "mate7/mate7.json", "mate10": "mate10/mate10_2.json",
+CALIB = {"gopro3": "gopro3/gopro3.json", "mate7": "mate7/mate7.json", "mate10": "mate10/mate10_1.json",
          "sony5n_1440x1080": "sony5n_1440x1080/sony5n_1440x1080.json", "sony5100": "sony5100/sony5100.json",
          "sonyG": "sonyG/sonyG_2.json", "iphone6": "iphone6/iphone6.json", "p20pro": "p20pro/p20pro.json",
          "sony5n_1920x1080": "sony5n_1920x1080/sony5n_1920x1080.json"}
+# Two calibrations of a camera: mate10_1 and _2 differ only in fps (_1's 29.73 agrees with the
+# dataset3 tables, as in benchmarks/sync.py). sonyG_1 (f 1506) and _2 (f 1462) differ by 3 % in focal: with
+# the intrinsics as a prior the data pull sonyG's focal to 1497-1512 on dataset1 and to 1451 on
+# dataset3, so dataset1/2 (the same four cameras) take _1 and dataset3 _2. The RTK errors agree (fixed
+# intrinsics: dataset1 0.028 m with _1 vs 0.031 m with _2; dataset3 0.176 m with _1 vs 0.161 m with _2).
+CALIB_BY_DATASET = {1: {"sonyG": "sonyG/sonyG_1.json"}, 2: {"sonyG": "sonyG/sonyG_1.json"}}
 CAMPOS_ROWS = [0, 3, 2, 4, 1, 5]  # README note: campos.txt rows are cams 0, 3, 2, 4, 1, 5
 
 
@@ -61,7 +67,8 @@ def drone_cameras(ds: Path) -> list[tuple[str, dict]]:
     for line in (ds / "cameras.txt").read_text().splitlines():
         if "-" in line:
             cam, model = (s.strip() for s in line.split("-", 1))
-            out.append((cam, json.loads((DRONE / "calibration" / CALIB[model]).read_text())))
+            calib = CALIB | CALIB_BY_DATASET.get(int(ds.name.removeprefix("dataset")), {})
+            out.append((cam, json.loads((DRONE / "calibration" / calib[model]).read_text())))
     return out
 
 
@@ -293,6 +300,73 @@ def rtk_reprojection(problem: Problem, state, al: dict, rtk: np.ndarray,
     return out
 
 
+def rtk_resection(problem: Problem, state, al: dict, rtk: np.ndarray, window_s: float = 2.0) -> dict[str, dict]:
+    """Per registered camera, a reference built from the RTK track and that camera's 2D labels alone,
+    with the given intrinsics: its pose by PnP (RANSAC + LM) onto the RTK positions at the labels'
+    times, and the correction (delta s, rate epsilon) of its clock t = alpha (1 + eps) j + beta + delta
+    that minimises the PnP reprojection error (mean of squares truncated at 4 px; delta on a 0.05 s grid within window_s of our
+    sync, then Nelder-Mead). RTK positions at reference time t: linear interpolation of rtk at index
+    (t - offset) * rate (al). Reports delta in frames at the camera's median label, the same relative to
+    the reference camera (our sync error against this reference), the PnP median px, and the distance
+    of our camera centre (through al's similarity) from the resected one (m, RTK frame)."""
+    from scipy.optimize import minimize
+
+    s, R, t = al["similarity"]
+    dyn = problem.dynamic
+    out = {}
+
+    def rtk_at(tq):
+        x = (tq - al["offset_s"]) * al["rate_hz"]
+        X = np.full((len(tq), 3), np.nan)
+        ok = (x >= 0) & (x <= len(rtk) - 1)
+        i = np.clip(np.floor(x[ok]).astype(int), 0, len(rtk) - 2)
+        w = (x[ok] - i)[:, None]
+        X[ok] = (1 - w) * rtk[i] + w * rtk[i + 1]
+        return X
+    for c in sorted(state.poses):
+        m = dyn.cam == c
+        j, uv = dyn.frame[m], dyn.uv[m]
+        a, b = state.sync[c]
+        ci = problem.cams[c].intrinsics
+        K = np.array([[ci.f, 0, ci.cx], [0, ci.f, ci.cy], [0, 0, 1.0]])
+        jm = float(np.median(j))
+
+        def pnp(x, full=False):
+            X = rtk_at(a * (1 + x[1] * 1e-4) * (j - jm) + a * jm + b + x[0])
+            ok = np.flatnonzero(~np.isnan(X[:, 0]))
+            if len(ok) < 0.5 * len(j) or len(ok) < 20:
+                return (np.inf,) if not full else None
+            sub = ok[:: max(1, len(ok) // 800)]
+            r = cv2.solvePnPRansac(X[sub], uv[sub], K, None, iterationsCount=200, reprojectionError=4.0,
+                                   flags=cv2.SOLVEPNP_EPNP)
+            if not r[0] or r[3] is None or len(r[3]) < 6:
+                return (np.inf,) if not full else None
+            inl = sub[r[3][:, 0]]
+            rv, tv = cv2.solvePnPRefineLM(X[inl], uv[inl], K, None, r[1], r[2])
+            e = np.linalg.norm(cv2.projectPoints(X[ok], rv, tv, K, None)[0][:, 0] - uv[ok], axis=1)
+            return float(np.mean(np.minimum(e, 4.0) ** 2)), rv, tv, float(np.median(e))
+        grid = np.arange(-window_s, window_s + 1e-9, 0.05)
+        d0 = grid[int(np.argmin([pnp([d, 0.0])[0] for d in grid]))]
+        o = minimize(lambda x: pnp(x)[0], [d0, 0.0], method="Nelder-Mead",
+                     options={"xatol": 1e-4, "fatol": 1e-4, "initial_simplex": [[d0, 0], [d0 + 0.03, 0], [d0, 1.0]]})
+        r = pnp(o.x, full=True)
+        if r is None:
+            out[problem.names[c]] = {"status": "failed"}
+            continue
+        Rc = cv2.Rodrigues(r[1])[0]
+        C_res = (-Rc.T @ r[2]).ravel()
+        C_our = s * R @ state.poses[c].centre + t
+        out[problem.names[c]] = {"delta_frames": float(o.x[0] / a), "rate_eps": float(o.x[1] * 1e-4),
+                                 "at_window_edge": bool(abs(o.x[0]) > window_s - 0.05), "pnp_median_px": r[3],
+                                 "centre_m": float(np.linalg.norm(C_our - C_res)), "delta_s": float(o.x[0])}
+    ref = out.get(problem.names[problem.ref], {}).get("delta_s")
+    for c in sorted(state.poses):
+        v = out[problem.names[c]]
+        if "delta_s" in v and ref is not None:
+            v["sync_err_frames"] = float((ref - v["delta_s"]) / state.sync[c][0])  # ours minus the reference
+    return out
+
+
 def drone_eval(problem: Problem, res, ds: Path) -> dict:
     """3D error against RTK after a time-aware similarity alignment (rtk_time_alignment), the RTK
     reprojection per camera; on dataset3 also camera centres against the surveyed positions and
@@ -312,6 +386,7 @@ def drone_eval(problem: Problem, res, ds: Path) -> dict:
     out = {"rtk_samples": al["samples"], "rtk_median_m": al["median_m"], "rtk_mean_m": al["mean_m"],
            "rtk_p90_m": al["p90_m"], "rtk_rate_hz": al["rate_hz"], "rtk_offset_s": al["offset_s"],
            "rtk_scale": al["scale"], "rtk_reprojection_px": rtk_reprojection(problem, st, al, rtk),
+           "rtk_resection": rtk_resection(problem, st, al, rtk),
            "icp_polyline_median_m": float(np.median(d_icp)), "icp_scale": float(s_icp)}
     if not (ds / "camera-locations").is_dir():  # dataset1/2: no surveyed cameras, no sync tables
         return out
