@@ -483,6 +483,8 @@ def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: di
                      "max_sync_err_frames": max(ev.get("sync_error_frames_vs_readme", {"-": np.nan}).values()),
                      "icp_polyline_median_m": ev["icp_polyline_median_m"],
                      "rtk_reproj_px_max": max(v["median_px"] for v in ev["rtk_reprojection_px"].values()),
+                     "sync_err_vs_resection_frames": float(np.nanmax([abs(v.get("sync_err_frames", np.nan)) for v in ev["rtk_resection"].values()])),
+                     "centre_vs_resection_m": float(np.nanmean([v.get("centre_m", np.nan) for v in ev["rtk_resection"].values()])),
                      "e_traj_median_px": m["e_traj"]["all"]["median"], "seconds": wall,
                      "sync_seconds": sync_s["wall"], "sync_cpu_seconds": sync_s["cpu"],
                      "cpu_seconds": m.get("cpu_seconds"),
