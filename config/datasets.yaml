@@ -19,6 +19,8 @@ datasets:
   rottpor:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput)
     twin: rottpor
     tracking: {segment_every: 2}
+    cameras:                 # not in cam1: its ID switches rose (5.4 -> 7.3 per track), its throughput was met
+      cam1: {tracking: {segment_every: 1}}
   texair:
     twin: texair
     cameras:                 # tracker per camera: tiny distant jets in cam0, fast big ones in the 10x zoom
