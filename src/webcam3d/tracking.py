@@ -16,11 +16,18 @@ Default tracker (presets "mog2", "knn"), per frame:
    gated by the innovation; births confirmed after `min_hits`; deaths after `max_gap`
    missed frames; a blob holding two tracks' predictions (a merge) updates neither.
 With detect_every = k > 1 only every k-th frame is processed (the others are grabbed, not
-retrieved); the tracker steps in units of k frames. One OpenCV thread and one FFmpeg
-decoding thread by default (the rule runs on one core).
+retrieved); the tracker steps in units of k frames. With segment_every = m > 1 steps 2-3
+run on every m-th processed frame only; the processed frames between re-measure the last
+segmentation's blobs at full resolution (step 4 in the blobs' grown label regions; a blob
+without foreground there is dropped), so every processed frame is still measured (score 1)
+at a lower cost (timesq, m = 3: about 25 % less CPU per frame); meant for objects slower than
+one low-res pixel per segmentation interval.
+One OpenCV thread and one FFmpeg decoding thread by default (the rule runs on one core).
 After the last frame: track pieces are joined across gaps (constant-velocity
-extrapolation from full-size anchors), duplicate tracks dropped, stationary and too-short
-tracks dropped, gaps bridged by linear interpolation (score 0).
+extrapolation from full-size anchors), optionally the part tracks of one rigid object
+(a ship's hull and superstructure at a constant offset, group_px > 0) joined into the
+union of their boxes, duplicate tracks dropped, stationary and too-short tracks dropped,
+gaps bridged by linear interpolation (score 0).
 
 Second tracker (preset "csrt"): OpenCV's CSRT correlation tracker, one per object,
 initialised from the same background-subtraction detections; meant for large slow objects
@@ -138,6 +145,12 @@ class TrackerConf:
     """Detect and associate on every this many-th frame only (the others are decoded but not
     processed; their positions are interpolated like bridged gaps, score 0). 1 = every frame.
     Cuts the per-frame cost roughly by this factor, at the price of temporal resolution."""
+    segment_every: int = 1
+    """Segment (background subtraction, morphology, connected components) only every this
+    many-th processed frame; the processed frames between re-measure the last segmentation's
+    blobs at full resolution (positions measured on every processed frame, score 1; blob
+    membership, boxes and births carried over). Sound for objects that move less than one
+    low-res pixel (1 / scale full-res pixels) per frame. Needs `refine`. 1 = every frame."""
     max_gap: int = 10
     """Missed frames a confirmed track survives (coasting); such gaps are bridged."""
     link_gap: int = 30
@@ -146,6 +159,19 @@ class TrackerConf:
     """Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."""
     link_px_per_frame: float = 0.5
     """Joining tolerance growth per frame of gap, pixels."""
+    group_px: float = 0.0
+    """Join tracks that are parts of one rigid object (a ship's hull and superstructure as
+    separate blobs): two tracks whose boxes lie within this many pixels of each other and
+    keep a constant offset over their common frames become one track, the union of their
+    boxes (0 = off). Objects travelling side by side at one speed would be joined too, so
+    it is meant for sparse large objects (ships), not crowds."""
+    group_tol_px: float = 3.0
+    """Grouping: largest change of the offset between the two tracks (90th percentile of the
+    distance to its median over the common frames), pixels."""
+    group_min_s: float = 1.0
+    """Grouping: shortest time two tracks must share, seconds."""
+    group_min_overlap: float = 0.5
+    """Grouping: the shared frames must cover at least this fraction of the shorter track."""
     dup_px: float = 4.0
     """A track within this distance of a longer one over most of its frames is a duplicate."""
     dup_fraction: float = 0.7
@@ -188,6 +214,8 @@ class TrackerConf:
             raise ValueError(f"tracking centre must be box or moments, not {self.centre!r}")
         if self.downscale not in ("area", "linear", "nearest"):
             raise ValueError(f"tracking downscale must be area, linear or nearest, not {self.downscale!r}")
+        if self.segment_every < 1:
+            raise ValueError(f"tracking segment_every must be >= 1, not {self.segment_every}")
         if self.detect_every < 1:
             raise ValueError(f"tracking detect_every must be >= 1, not {self.detect_every}")
         if not 0 < self.scale <= 1:
@@ -312,6 +340,8 @@ class Detector:
         self.interp = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR, "nearest": cv2.INTER_NEAREST}[conf.downscale]
         self.gain = 1.0
         self.mapping = (1.0, 0.0)  # grey = a * input + b
+        self.mask: np.ndarray | None = None  # low-res foreground of the last segmentation
+        self._seg: tuple | None = None  # last segmentation: dets, grown label rows, bands
 
     def set_input_mapping(self, a: float, b: float) -> None:
         """Frames come as decoder luma y with grey = a * y + b (limited-range video): the
@@ -374,17 +404,30 @@ class Detector:
         self.bg = bg.astype(np.float32)
         self.bg8 = np.clip(self.bg + 0.5, 0, 255).astype(np.uint8)
 
-    def detect(self, gray: np.ndarray, learn: bool = True) -> np.ndarray:
+    def detect(self, gray: np.ndarray, learn: bool = True, segment: bool = True) -> np.ndarray:
         """Blobs of one frame (full-range grey or decoder luma, full resolution):
-        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey."""
+        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey.
+        segment=False (the frames between segmentations, TrackerConf.segment_every) reuses
+        the last frame's low-res segmentation (blobs, their grown label regions) and only
+        re-measures each blob at full resolution in this frame; blobs with too little
+        full-res foreground there are dropped. Without refinement it always segments."""
         c = self.conf
         self.n += 1
         if self.bg is None:
             self._set_bg(gray)
+        if not segment and c.refine and self._seg is not None:
+            dets, lab, bands = self._seg
+            if not len(dets):
+                return dets
+            dets = dets.copy()
+            good = self._refine(gray, lab, dets, bands)
+            self._bg_update(gray, learn)
+            return dets[good]
         small = self._small(gray)
         # constant rate 1 / history (OpenCV's -1 uses 1 / frames seen, i.e. fast at the start):
         # a slow ship covering a pixel for hundreds of frames must not become background
-        mask = self.bs.apply(small, learningRate=min(1.0, c.detect_every / max(c.history, 1)) if learn else 0)
+        every = c.detect_every * (c.segment_every if c.refine else 1)
+        mask = self.bs.apply(small, learningRate=min(1.0, every / max(c.history, 1)) if learn else 0)
         if c.detect_shadows:
             mask = cv2.threshold(mask, 200, 255, cv2.THRESH_BINARY)[1]
         if self.k_open is not None:
@@ -395,16 +438,30 @@ class Detector:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_vclose)
         if self.k_hclose is not None:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_hclose)
+        self.mask = mask
         dets, labels, keep = self._blobs(mask, small)
         if c.refine and len(dets):
-            self._refine(gray, labels, keep, dets)
-        if learn and c.bg_update_every > 0 and self.n % c.bg_update_every == 0:
-            fg = cv2.resize(cv2.dilate(mask, _kernel(2)), (self.width, self.height), interpolation=cv2.INTER_NEAREST)
+            lab = labels.astype(np.float32)
+            lab = np.where(labels > 0, lab, cv2.dilate(lab, self._k3))  # grow each blob by one pixel
+            lab = keep[lab.ravel().astype(np.intp)]  # low-res pixel (flat) -> row of dets, -1 = none
+            bands = self._bands()
+            self._seg = (dets.copy(), lab, bands)
+            self._refine(gray, lab, dets, bands)
+        else:
+            self._seg = (dets[:0], None, [])
+        self._bg_update(gray, learn)
+        return dets
+
+    def _bg_update(self, gray: np.ndarray, learn: bool) -> None:
+        """Masked running-average update of the full-res background every bg_update_every
+        frames (the last segmentation's foreground, dilated, is left out)."""
+        c = self.conf
+        if learn and c.bg_update_every > 0 and self.n % c.bg_update_every == 0 and self.mask is not None:
+            fg = cv2.resize(cv2.dilate(self.mask, _kernel(2)), (self.width, self.height), interpolation=cv2.INTER_NEAREST)
             cv2.accumulateWeighted(gray, self.bg, c.bg_alpha, mask=cv2.bitwise_not(fg))
             self.bg8 = cv2.convertScaleAbs(self.bg)
             if self.n % (10 * c.bg_update_every) == 0:
                 self._update_noise(gray)
-        return dets
 
     def _blobs(self, mask: np.ndarray, small: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Connected components of the low-res mask, with their statistics computed from the
@@ -454,29 +511,31 @@ class Detector:
                                  np.maximum.reduceat(xh, starts), reach[ends]])
         return [tuple(r) for r in bands.tolist()]
 
-    def _refine(self, gray: np.ndarray, labels: np.ndarray, keep: np.ndarray, dets: np.ndarray) -> None:
+    def _refine(self, gray: np.ndarray, lab: np.ndarray, dets: np.ndarray,
+                bands: list[tuple[int, int, int, int]]) -> np.ndarray:
         """Replace the low-res centres (and boxes with centre="box") in `dets` by those of the
         full-res foreground (difference to the full-res background above threshold) lying
-        within one low-res pixel of the blob's own low-res pixels (where two blobs are that
-        close, the higher label takes the pixel). Blobs with too little full-res foreground
-        keep their values. Vectorised over all blobs (one pass over the foreground pixels)."""
-        lab = labels.astype(np.float32)
-        lab = np.where(labels > 0, lab, cv2.dilate(lab, self._k3))  # grow each blob by one pixel
+        within one low-res pixel of the blob's own low-res pixels (`lab`: per low-res pixel,
+        flat, the row of `dets` whose blob grown by one pixel holds it, -1 = none; where two
+        blobs are that close, the higher label takes the pixel; `bands`: full-res regions
+        holding the blobs, _bands()).
+        Blobs with too little full-res foreground keep their values. Vectorised over all
+        blobs (one pass over the foreground pixels). Returns [N] bool: refined."""
         parts = []
-        for x0, y0, x1, y1 in self._bands():
+        for x0, y0, x1, y1 in bands:
             d = cv2.absdiff(gray[y0:y1, x0:x1], self.bg8[y0:y1, x0:x1])
             p = cv2.findNonZero(cv2.threshold(d, self.thr, 255, cv2.THRESH_BINARY)[1])
             if p is not None:
                 parts.append(p.reshape(-1, 2) + np.array([x0, y0], np.int32))
+        m = len(dets)
         if not parts:
-            return
+            return np.zeros(m, bool)
         pts = np.concatenate(parts) if len(parts) > 1 else parts[0]
-        row = keep[lab.ravel()[self._row_of[pts[:, 1]] + self._col_of[pts[:, 0]]].astype(np.intp)]
+        row = lab[self._row_of[pts[:, 1]] + self._col_of[pts[:, 0]]]
         sel = row >= 0
         row, px, py = row[sel], pts[sel, 0], pts[sel, 1]
         if not len(row):
-            return
-        m = len(dets)
+            return np.zeros(m, bool)
         m00 = np.bincount(row, minlength=m)
         good = m00 >= 0.25 * self.conf.min_area
         if self.box_centre:
@@ -495,6 +554,7 @@ class Detector:
             my = np.bincount(row, weights=py, minlength=m)
             dets[good, 0] = mx[good] / m00[good] + 0.5
             dets[good, 1] = my[good] / m00[good] + 0.5
+        return good
 
     def background(self) -> np.ndarray | None:
         """The full-res background, full-range grey (uint8), or None before any frame."""
@@ -552,10 +612,15 @@ class MultiTracker:
     def step(self, frame: int, dets: np.ndarray) -> None:
         """One frame: dets [N x 4] x, y (centre), w, h, full-res pixels."""
         c = self.c
-        # predict
-        self.x = self.x @ self.F.T
-        self.P = self.F @ self.P @ self.F.T + self.Q
         n = len(self.x)
+        if not n and not len(dets):
+            return
+        # predict: x += v; P = F P F^T + Q in closed form (F = [[I, I], [0, I]], 2 x 2 blocks)
+        self.x[:, :2] += self.x[:, 2:]
+        P = self.P
+        P[:, :2, :] += P[:, 2:, :]
+        P[:, :, :2] += P[:, :, 2:]
+        P += self.Q
         matched_t = np.zeros(n, bool)
         matched_d = np.zeros(len(dets), bool)
         if n and len(dets):
@@ -567,8 +632,8 @@ class MultiTracker:
             dy = self.x[:, None, 1] - dets[None, :, 1]
             inside = (np.abs(dx) <= 0.5 * dets[None, :, 2]) & (np.abs(dy) <= 0.5 * dets[None, :, 3])
             inside &= confirmed[:, None]
-            merged_d = inside.sum(axis=0) >= 2
-            merged_t = inside[:, merged_d].any(axis=1)
+            merged_d = np.count_nonzero(inside, axis=0) >= 2
+            merged_t = np.count_nonzero(inside[:, merged_d], axis=1) > 0 if merged_d.any() else np.zeros(n, bool)
             self.merged[merged_t] += 1
             matched_t |= merged_t
             matched_d |= merged_d
@@ -759,6 +824,68 @@ def link_tracklets(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFram
     out = tracks.assign(track_id=tracks.track_id.map(mapping).astype(np.int64))
     out = out.sort_values(["track_id", "frame"]).drop_duplicates(["track_id", "frame"]).reset_index(drop=True)
     return out, int(keep.sum())
+
+
+def group_tracks(tracks: pd.DataFrame, fps: float, conf: TrackerConf) -> tuple[pd.DataFrame, int]:
+    """Join the tracks of one rigid object's parts (TrackerConf.group_*): tracks A and B are
+    parts of one object when, over their common frames (at least group_min_s seconds and
+    group_min_overlap of the shorter track), their boxes are within group_px of each other
+    (gap between the boxes; in 80 % of the frames) and the offset between their centres
+    stays within group_tol_px of its median (90th percentile). Pairs are joined
+    transitively (connected components); a group's box per frame is the union of its
+    members' boxes there, its centre the middle of that box, its score the members' best.
+    Returns the tracks with each group as one track (id of its first member) and the
+    number of tracks joined into another."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if tracks.empty or conf.group_px <= 0:
+        return tracks, 0
+    t = tracks[["track_id", "frame", "x", "y", "w", "h"]]
+    pairs = t.merge(t, on="frame", suffixes=("_a", "_b"))
+    pairs = pairs[pairs.track_id_a < pairs.track_id_b]
+    if pairs.empty:
+        return tracks, 0
+    dx = (pairs.x_b - pairs.x_a).to_numpy()
+    dy = (pairs.y_b - pairs.y_a).to_numpy()
+    gap = np.maximum(np.abs(dx) - 0.5 * (pairs.w_a + pairs.w_b).to_numpy(),
+                     np.abs(dy) - 0.5 * (pairs.h_a + pairs.h_b).to_numpy())
+    p = pd.DataFrame({"a": pairs.track_id_a.to_numpy(), "b": pairs.track_id_b.to_numpy(), "dx": dx, "dy": dy,
+                      "near": gap <= conf.group_px})
+    # only pairs that are near at all; then per pair: common frames, nearness, offset drift
+    near_any = p.groupby(["a", "b"]).near.transform("any").to_numpy()
+    p = p[near_any]
+    if p.empty:
+        return tracks, 0
+    g = p.groupby(["a", "b"])
+    med = g[["dx", "dy"]].transform("median")
+    p = p.assign(dev=np.hypot(p.dx - med.dx, p.dy - med.dy))
+    g = p.groupby(["a", "b"])
+    st = pd.DataFrame({"n": g.size(), "near": g.near.mean(), "dev": g.dev.quantile(0.9)})
+    length = tracks.groupby("track_id").size()
+    shorter = np.minimum(length.reindex(st.index.get_level_values(0)).to_numpy(),
+                         length.reindex(st.index.get_level_values(1)).to_numpy())
+    every = max(1, conf.detect_every)
+    ok = ((st.n.to_numpy() * every >= conf.group_min_s * fps) & (st.n.to_numpy() >= conf.group_min_overlap * shorter)
+          & (st.near.to_numpy() >= 0.8) & (st.dev.to_numpy() <= conf.group_tol_px))
+    if not ok.any():
+        return tracks, 0
+    ids = length.index.to_numpy()
+    pos = {int(v): k for k, v in enumerate(ids)}
+    a = np.array([pos[int(v)] for v in st.index.get_level_values(0)[ok]])
+    b = np.array([pos[int(v)] for v in st.index.get_level_values(1)[ok]])
+    n_comp, comp = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(len(ids), len(ids))), directed=False)
+    root = pd.Series(ids, index=ids).groupby(comp).transform("min")  # smallest id of each group
+    gid = tracks.track_id.map(root).astype(np.int64)
+    x0, x1 = tracks.x - tracks.w / 2, tracks.x + tracks.w / 2
+    y0, y1 = tracks.y - tracks.h / 2, tracks.y + tracks.h / 2
+    u = pd.DataFrame({"track_id": gid, "frame": tracks.frame, "x0": x0, "x1": x1, "y0": y0, "y1": y1,
+                      "score": tracks.score}).groupby(["track_id", "frame"], sort=True)
+    u = u.agg(x0=("x0", "min"), x1=("x1", "max"), y0=("y0", "min"), y1=("y1", "max"), score=("score", "max")).reset_index()
+    out = pd.DataFrame({"track_id": u.track_id.astype(np.int64), "frame": u.frame.astype(np.int64),
+                        "x": (u.x0 + u.x1) / 2, "y": (u.y0 + u.y1) / 2, "w": u.x1 - u.x0, "h": u.y1 - u.y0,
+                        "score": u.score.astype(float)})
+    return out, int(len(ids) - n_comp)
 
 
 def drop_duplicates(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFrame, int]:
@@ -1071,7 +1198,7 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
     base |= {"open_px_used": det.open_px, "speck_fraction": det.speck_fraction, "detect_every": every}
     mt = MultiTracker(conf) if conf.method != "csrt" else None
     cs = CsrtTracks(conf) if conf.method == "csrt" else None
-    n_det = 0
+    n_det, n_proc = 0, 0
     bar = tqdm(total=vi["frames"] or None, disable=not progress, unit="frame", desc=f"track {video.name}")
     j = 0
     probe = DecodeProbe(video, conf.decode_probe_frames)
@@ -1088,8 +1215,9 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
                 return _failed(f"{video}: frame {j} has size {img.shape[1]}x{img.shape[0]}", **base)
             gray = img if use_gray else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             if mt is not None:
-                dets = det.detect(gray)
+                dets = det.detect(gray, segment=n_proc % conf.segment_every == 0)
                 mt.step(j, dets)
+                n_proc += 1
             else:
                 dets = det.detect(gray)[:, :4] if j % conf.csrt_detect_every == 0 else None
                 cs.step(j, img, dets)
@@ -1107,9 +1235,10 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
         return _failed(f"{video}: only {j} frames decoded; tracking needs at least {conf.min_frames}", **base)
     raw = mt.finish() if mt is not None else cs.finish()
     linked, n_links = link_tracklets(raw, conf)
+    linked, n_grouped = group_tracks(linked, fps, conf)
     linked, n_dups = drop_duplicates(linked, conf)
     tracks, dropped = filter_tracks(linked, fps, conf)
-    dropped |= {"links": n_links, "duplicates": n_dups}
+    dropped |= {"links": n_links, "grouped": n_grouped, "duplicates": n_dups}
     tracks = bridge_gaps(tracks)
     # throughput: warm-up, the pass over all frames and post-processing (not the probe)
     seconds = time.perf_counter() - t0 - probe.seconds
@@ -1189,4 +1318,4 @@ def main(
     return Path(output_tracks)
 
 
-__all__ = ["CONFS", "GaussBackground", "TrackerConf", "make_conf", "track_video", "draw_tracks", "main"]
+__all__ = ["CONFS", "GaussBackground", "TrackerConf", "make_conf", "track_video", "group_tracks", "draw_tracks", "main"]
