@@ -287,6 +287,45 @@ def test_detect_every_second_frame(two_discs, threaded):
         TrackerConf(detect_every=0)
 
 
+def test_segment_every_second_frame(two_discs):
+    """segment_every=2: background subtraction on every second frame only; the frames between
+    re-measure the blobs at full resolution, so every frame is measured (score 1) and the
+    accuracy is that of full-rate segmentation; the blob of a disc that is gone is dropped."""
+    path, gt = two_discs
+    full, _ = track_video(path, FAST, progress=False)
+    tracks, info = track_video(path, FAST | {"segment_every": 2}, progress=False)
+    assert info["status"] == "ok" and info["n_tracks"] == 2 and info["frames_processed"] == 80
+    assert set(tracks.frame[tracks.score > 0] % 2) == {0, 1}
+    m = evaluate(tracks, gt, fps=20.0)
+    assert m["recall"] == 1.0 and m["precision"] >= 0.95 and m["id_switches"] == 0
+    assert m["median_error_px"] < 1.0
+    both = full.merge(tracks, on=["track_id", "frame"], suffixes=("", "_s"))
+    assert len(both) >= 0.95 * len(full)
+    assert np.median(np.hypot(both.x - both.x_s, both.y - both.y_s)) < 0.3
+    with pytest.raises(ValueError, match="segment_every"):
+        TrackerConf(segment_every=0)
+
+
+def test_segment_every_drops_a_vanished_blob():
+    """Between segmentations a blob without full-res foreground in the new frame is dropped,
+    not repeated at its old position."""
+    from webcam3d.tracking import Detector
+
+    conf = TrackerConf(segment_every=2, warmup_frames=0, open_px=0)
+    det = Detector(conf, 160, 120)
+    bg = np.full((120, 160), 100, np.uint8)
+    det.warmup([bg] * 10)
+    img = bg.copy()
+    img[40:60, 60:80] = 220
+    first = det.detect(img, segment=True)
+    assert len(first) == 1 and abs(first[0, 0] - 70) < 1 and abs(first[0, 1] - 50) < 1
+    moved = bg.copy()
+    moved[40:60, 61:81] = 220  # one pixel to the right: re-measured there
+    second = det.detect(moved, segment=False)
+    assert len(second) == 1 and abs(second[0, 0] - 71) < 0.5
+    assert len(det.detect(bg, segment=False)) == 0
+
+
 def test_throughput_info(two_discs):
     path, _ = two_discs
     _, info = track_video(path, {"warmup_frames": 30, "decode_probe_frames": 80}, progress=False)
@@ -353,6 +392,34 @@ def test_link_tracklets_joins_pieces_of_one_path():
     # too long a gap: not joined
     far = _line(8, range(20 + conf.link_gap + 5, 80), 10.0, 2.0)
     assert link_tracklets(pd.concat([a, far]), conf)[1] == 0
+
+
+def test_group_tracks_joins_the_parts_of_one_ship():
+    """Hull and superstructure of one ship as two tracks at a constant offset become one track,
+    the union of their boxes; a second ship passing close by at another speed stays apart;
+    off by default."""
+    from webcam3d.tracking import group_tracks
+
+    fps = 20.0
+    hull = _line(1, range(0, 100), 100.0, 0.5, y=60.0, size=20.0)  # box x 90..110 + 0.5 f, y 50..70
+    top = _line(2, range(10, 90), 118.0, 0.5, y=52.0, size=12.0)  # 2 px right of the hull box
+    other = _line(3, range(0, 100), 140.0, 0.2, y=60.0, size=20.0)  # another ship, slower
+    tracks = pd.concat([hull, top, other], ignore_index=True)
+    assert group_tracks(tracks, fps, TrackerConf())[1] == 0  # group_px 0: off
+    out, n = group_tracks(tracks, fps, TrackerConf(group_px=4.0))
+    assert n == 1
+    assert sorted(out.track_id.unique()) == [1, 3]
+    ship = out[out.track_id == 1].set_index("frame")
+    assert len(ship) == 100
+    f = 50  # union of hull (90..110, 50..70) and top (112..124, 46..58), shifted by 0.5 f
+    assert ship.loc[f, "x"] == pytest.approx((90 + 124) / 2 + 0.5 * f)
+    assert ship.loc[f, "w"] == pytest.approx(34) and ship.loc[f, "h"] == pytest.approx(24)
+    assert ship.loc[5, "w"] == pytest.approx(20)  # before the top appears: the hull alone
+    pd.testing.assert_frame_equal(out[out.track_id == 3].reset_index(drop=True),
+                                  other.reset_index(drop=True), check_dtype=False)
+    # too short a common stretch: not joined
+    brief = _line(2, range(10, 25), 118.0, 0.5, y=52.0, size=12.0)
+    assert group_tracks(pd.concat([hull, brief], ignore_index=True), fps, TrackerConf(group_px=4.0))[1] == 0
 
 
 def test_drop_duplicates_keeps_the_longer_track():

@@ -41,10 +41,15 @@ definitions:
       appearance_weight: {type: number, description: "Association cost per grey level of difference between a detection's mean foreground grey and the track's running mean, added to the distance (px); 0 = position only."}
       min_hits: {type: integer, description: "Detections a new track needs before it is confirmed."}
       detect_every: {type: integer, minimum: 1, description: "Detect and associate on every this many-th frame only (the others are decoded, their positions interpolated, score 0); 1 = every frame."}
+      segment_every: {type: integer, minimum: 1, description: "Segment (background subtraction, morphology, connected components) only every this many-th processed frame; the frames between re-measure the last segmentation's blobs at full resolution (positions measured every frame, score 1). For objects moving less than one low-res pixel per frame; needs refine. 1 = every frame."}
       max_gap: {type: integer, description: "Missed frames a confirmed track survives (coasting); such gaps are bridged."}
       link_gap: {type: integer, description: "Track pieces separated by up to this many frames may be joined (0 = off)."}
       link_px: {type: number, description: "Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."}
       link_px_per_frame: {type: number, description: "Joining tolerance growth per frame of gap, pixels."}
+      group_px: {type: number, minimum: 0, description: "Join tracks that are parts of one rigid object (a ship's hull and superstructure as separate blobs): boxes within this many pixels and a constant offset over their common frames give one track, the union of their boxes (0 = off; for sparse large objects, not crowds)."}
+      group_tol_px: {type: number, minimum: 0, description: "Grouping: largest change of the offset between the two tracks (90th percentile), pixels."}
+      group_min_s: {type: number, minimum: 0, description: "Grouping: shortest time two tracks must share, seconds."}
+      group_min_overlap: {type: number, minimum: 0, maximum: 1, description: "Grouping: the shared frames must cover at least this fraction of the shorter track."}
       dup_px: {type: number, description: "A track within this distance of a longer one over most of its frames is a duplicate."}
       dup_fraction: {type: number, description: "Fraction of a track's frames that must be close to a longer track to drop it."}
       min_duration_s: {type: number, description: "Tracks shorter than this are dropped."}
@@ -241,13 +246,17 @@ properties:
           min_grid_cells: {type: integer, minimum: 0, default: 4}
           min_inlier_ratio: {type: number, minimum: 0, maximum: 1, default: 0.25}
           min_inliers_any_ratio: {type: integer, minimum: 0, default: 150}
-          n_bootstrap: {type: integer, minimum: 0, default: 6}
+          n_bootstrap: {type: integer, minimum: 0, default: 50}
           bootstrap_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.7}
           min_stability: {type: number, minimum: 0, maximum: 1, default: 0.6}
           max_bootstrap_sampson_px: {type: number, exclusiveMinimum: 0, default: 2.0}
           max_bootstrap_epipole_deg: {type: number, exclusiveMinimum: 0, maximum: 90, default: 25.0}
           min_inliers_unstable_f: {type: integer, minimum: 0, default: 50}
           max_homography_fraction: {type: number, minimum: 0, maximum: 1, default: 0.9}
+          min_confirm_frequency: {type: number, minimum: 0, maximum: 1, default: 0.5}
+          stable_frequency: {type: number, minimum: 0, maximum: 1, default: 0.8}
+          max_contested_parallax: {type: number, minimum: 0, maximum: 1, default: 0.5}
+          min_parallax_inliers: {type: integer, minimum: 0, default: 5}
   calibration:
     type: object
     additionalProperties: false
