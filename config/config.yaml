@@ -106,7 +106,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   n_peaks: 5
   peak_nms_s: 1.0            # peaks closer than this are one peak
   min_peak_ratio: 1.3        # best peak / second peak (fine scores), else ambiguous
-  min_peak_ratio_trajectory: 2.0  # ... for F or H fitted to the trajectories alone (chance pairings reach 1.3-1.5)
+  min_peak_ratio_trajectory: 2.0  # ... for F, H and the plane + parallax epipole fitted to the trajectories (chance pairings reach 1.3-1.5)
   models: [F, H]             # trajectory-only models tried when no static F (H: planar motion)
   check_static: true         # vet a good static F: trajectory models fitted at its peak must not explain far more
   static_min_share: 0.25     # static F support must reach this share of the trajectory model's
@@ -115,7 +115,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   refine_rounds: 4           # refinements on the associated track pairs, until they no longer change
   refine_max_samples: 4000   # correspondences used per refinement step (even subset)
   pair_hyp_multiplicity: 2.0  # candidates per sample of a above which track-pair H hypotheses replace MAGSAC++
-  pair_hyp_max: 20           # track-pair hypotheses per offset (half on the coarse grid)
+  pair_hyp_max: 40           # track-pair hypotheses per offset (half on the coarse grid; 20 missed branhot with one seed in three)
   parallax: true             # plane + parallax model F = [e_b]_x H when a homography explains the static matches
   parallax_hyp: 12           # plane + parallax: epipole hypotheses scored per offset (coarse grid)
   parallax_hyp_fine: 4       # ... on the fine grids

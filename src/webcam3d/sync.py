@@ -81,10 +81,10 @@ class SyncConf:
     n_peaks: int = 5
     peak_nms_s: float = 1.0  # peaks closer than this are one peak
     min_peak_ratio: float = 1.3  # best peak / second peak (fine scores), else ambiguous
-    min_peak_ratio_trajectory: float = 2.0  # the same for models fitted to the trajectories alone (F, H)
+    min_peak_ratio_trajectory: float = 2.0  # the same for models fitted to the trajectories (F, H; P's epipole)
     models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
     pair_hyp_multiplicity: float = 2.0  # candidates per sample of a above which track-pair H hypotheses are added
-    pair_hyp_max: int = 20  # track-pair hypotheses per offset
+    pair_hyp_max: int = 40  # track-pair hypotheses per offset (half on the coarse grid; 20 missed branhot with one seed in three)
     parallax: bool = True  # plane + parallax model F = [e_b]_x H when a static homography H is given
     parallax_hyp: int = 12  # epipole hypotheses (best candidate track pairs) scored per offset, coarse grid
     parallax_hyp_fine: int = 4  # the same on the fine grids around the peaks
@@ -1028,7 +1028,8 @@ def sync_pair(
         return _failed("no overlapping motion: the tracks cannot overlap in time within the search range", base)
     offs = np.arange(np.floor(lo / conf.coarse_step_s), np.ceil(hi / conf.coarse_step_s) + 1) * conf.coarse_step_s
     def need(kk: str) -> float:  # a free trajectory model fits chance pairings too: it needs a clearer peak
-        return conf.min_peak_ratio if kk in ("static", "P") else conf.min_peak_ratio_trajectory
+        # the plane + parallax epipole is fitted to the trajectories too: wrong P peaks reached 1.46 (branpor)
+        return conf.min_peak_ratio if kk == "static" else conf.min_peak_ratio_trajectory
 
     def good(sv, kk):
         return (sv["peak_ratio"] >= need(kk) and sv["peak_score"] >= conf.min_support
@@ -1099,7 +1100,7 @@ def sync_pair(
         )
     if ratio < need(key):
         return _failed(
-            f"ambiguous offset ({kind}{'' if key in ('static', 'P') else ' from the trajectories alone'}): best peak "
+            f"ambiguous offset ({kind}{' from the trajectories alone' if key in ('F', 'H') else ''}): best peak "
             f"{best:.0f} at {srch['offset_s']:.2f} s vs {second:.0f} at "
             f"{srch['second_offset_s']:.2f} s (ratio {ratio:.2f} < {need(key)})" + motion[1] + tried,
             base,

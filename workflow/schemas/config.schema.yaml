@@ -349,7 +349,7 @@ properties:
       min_peak_ratio_trajectory: {type: number, exclusiveMinimum: 0, default: 2.0, description: "the same for F or H fitted to the trajectories alone"}
       refine_max_samples: {type: integer, exclusiveMinimum: 0, default: 4000, description: "correspondences used per refinement step (even subset)"}
       pair_hyp_multiplicity: {type: number, exclusiveMinimum: 0, default: 2.0, description: "candidates per sample of a above which track-pair H hypotheses replace MAGSAC++"}
-      pair_hyp_max: {type: integer, exclusiveMinimum: 0, default: 20, description: "track-pair hypotheses per offset (half on the coarse grid)"}
+      pair_hyp_max: {type: integer, exclusiveMinimum: 0, default: 40, description: "track-pair hypotheses per offset (half on the coarse grid)"}
       parallax: {type: boolean, default: true, description: "plane + parallax model F = [e_b]_x H when a homography explains the verified static matches"}
       parallax_hyp: {type: integer, exclusiveMinimum: 0, default: 12, description: "plane + parallax: epipole hypotheses (best candidate track pairs) scored per offset, coarse grid"}
       parallax_hyp_fine: {type: integer, exclusiveMinimum: 0, default: 4, description: "plane + parallax: the same on the fine grids"}
