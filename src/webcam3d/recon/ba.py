@@ -40,6 +40,7 @@ class BAOptions:
     rel_tol: float = 1e-5  # stop when the error falls by less than this fraction
     fix_cameras: bool = False  # hold poses, intrinsics and sync (structure-only refinement)
     max_cpu_s: float = 0.0  # CPU-time budget of one optimisation (0 = none)
+    hold_focal: tuple = ()  # ((camera, focal px, sigma as a fraction of it), ...): an extra prior on those focals
 
 
 GAUGE_SIGMA = 1e-2  # gauge priors (anchor pose, scale): any value fixes the gauge; moderate keeps GN well conditioned
@@ -107,6 +108,10 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
                 f_rel = float(np.clip(opts.f_prior_inflation * init.f_sigma_rel, 0.01, opts.f_prior_rel))
             sig = np.array([f_rel * i0[0], pp, pp, opts.k_prior])
         add_rest(gtsam.PriorFactorVector(F.intr_key(c), i0, gtsam.noiseModel.Diagonal.Sigmas(sig)))
+    for c, f, rel in opts.hold_focal if not opts.fix_cameras else ():
+        # focal only: the other components get sigmas so large that they carry no information
+        add_rest(gtsam.PriorFactorVector(F.intr_key(c), np.array([f, 0.0, 0.0, 0.0]),
+                                         gtsam.noiseModel.Diagonal.Sigmas([rel * f, 1e9, 1e9, 1e9])))
     if not opts.fix_cameras:
         P = state.poses[anchor]
         add_rest(gtsam.PriorFactorPose3(F.pose_key(anchor), gtsam.Pose3(gtsam.Rot3(P.R), P.t),

@@ -103,6 +103,10 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     elif res.info.get("ambiguous"):
         metrics["status"] = "unreliable"
         metrics["reason"] = "; ".join(r for r in (metrics["reason"], "ambiguous: " + res.info["ambiguous"]) if r)
+    why = plane_prior_verdict(res.info.get("plane_prior"), opts)
+    if why and metrics["status"] == "ok":
+        metrics["status"] = "unreliable"
+        metrics["reason"] = "; ".join(r for r in (metrics["reason"], why) if r)
     if gt is not None:
         traj = trajectories_table(problem, st)
         metrics["ground_truth"] = ev.gt_errors(problem, st, gt["cameras"], gt.get("objects"), gt.get("points"), traj,
@@ -110,6 +114,27 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     metrics["seconds"] = time.perf_counter() - t0
     metrics["cpu_seconds"] = time.process_time() - c0  # this process's CPU time: wall time without contention
     return res, metrics
+
+
+def plane_prior_verdict(rec: dict | None, opts: ReconOptions) -> str:
+    """Why a variant is unreliable after the ground-plane prior (sfm.plane_prior), or "": the
+    relation is still violated, the prior did not pin the focal down, or (no relation) the
+    BA cost is flat along the focal family so nothing determines the focal."""
+    if not rec:
+        return ""
+    if rec.get("applied"):
+        if rec["deviation_after_deg"] > opts.plane_prior_max_residual_deg:
+            return (f"ground-plane prior not met: trajectory plane {rec['deviation_after_deg']:.1f} deg from its relation "
+                    f"to the static planes (> {opts.plane_prior_max_residual_deg:g})")
+        if rec["sigma_rel"] > opts.plane_prior_max_sigma_rel:
+            return (f"focal not determined: {rec['sigma_rel']:.1%} 1-sigma after the ground-plane prior "
+                    f"(> {opts.plane_prior_max_sigma_rel:.0%})")
+        return ""
+    if rec.get("focal_observable") is False:
+        return (f"focal not observable: the BA cost rises only {rec['cost_rise_rel']:.2%} over "
+                f"+-{rec['probe_step_rel']:.0%} focal (a family of reconstructions fits equally) and no ground-plane "
+                f"prior ({rec['reason']})")
+    return ""
 
 
 def focal_drift(problem: Problem, state, opts: ReconOptions) -> dict[str, float]:

@@ -10,7 +10,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from webcam3d.camera import Pose
+from webcam3d.recon import family
 from webcam3d.recon import geometry as geo
+from webcam3d.recon import planes
 from webcam3d.recon.ba import BAOptions, marginal_covariances, optimise, reject_outliers, residuals
 from webcam3d.recon.factors import Robust
 from webcam3d.recon.problem import Problem, State
@@ -72,6 +74,16 @@ class ReconOptions:
     sanity_max_scene_baseline: float = 1.0e4  # median scene distance / largest baseline above this: failed
     sanity_max_focal_sigmas: float = 4.0  # a focal this many prior sigmas from its calibration: unreliable
     optimise_sync: bool | None = None  # None: as the setting says
+    plane_prior: bool = True  # static + dynamic settings: trajectory plane parallel/perpendicular to dominant static planes
+    plane_prior_sigma_deg: float = 1.0  # how far ground and walls are believed to be from level / plumb
+    plane_prior_max_dev_deg: float = 15.0  # a static plane this close to parallel (perpendicular) is taken as such
+    plane_prior_thr_rel: float = 0.005  # plane inlier threshold, fraction of the scene distance
+    plane_prior_step: float = 0.05  # first focal probe step (relative)
+    plane_prior_max_iter: int = 4  # probe rounds of the focal search
+    plane_prior_cpu_s: float = 3.0  # CPU budget of each probe BA
+    plane_prior_max_residual_deg: float = 2.0  # relation still violated by more after the search: unreliable
+    plane_prior_max_sigma_rel: float = 0.05  # focal 1-sigma after the search above this: unreliable (prior not decisive)
+    plane_prior_min_cost_rise: float = 0.01  # without a relation: BA cost rising less over +-10 % focal = focal unobservable
     seed: int = 0
 
     @property
@@ -470,6 +482,90 @@ def reject_inconsistent_objects(problem: Problem, state: State, opts: ReconOptio
     return dropped
 
 
+def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tuple[State, dict]:
+    """Resolve the focal/structure family of a near-degenerate reconstruction with the
+    ground-plane prior (webcam3d.recon.planes): the trajectory plane is parallel or
+    perpendicular to the dominant static planes, within plane_prior_sigma_deg.
+
+    The focal of the gauge's anchor camera parametrises the family. Each probe moves the
+    reconstruction to a member with that focal (webcam3d.recon.family.transfer) and polishes
+    it by a BA with that focal held (everything else free, outlier flags kept); it gives the
+    BA cost E and the deviation d from the relation. The minimiser of E + 0.5 |d|^2 / sigma^2
+    (planes.combine on the three probes nearest the centre, re-centred until it moves < 0.5 %)
+    is kept, with a final BA whose anchor focal prior has the combined 1-sigma. Where E is well
+    curved (a well-posed pair) it dominates and the focal hardly moves; on a flat valley the
+    relation alone decides.
+
+    Without a relation, E is still probed at +-plane_prior_step * 2: the record then says
+    whether the focal is observable at all (`cost_rise_rel`, `focal_observable`).
+    Returns (state, record); record["applied"] says whether the state changed."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    if not state.splines or len(state.points) < 3:
+        return state, {"applied": False, "reason": "no static points or no trajectories"}
+    scale = scene_scale(state)
+    rel, why = planes.find_relation(state, scale, opts.plane_prior_thr_rel, max_dev_deg=opts.plane_prior_max_dev_deg,
+                                    seed=opts.seed)
+    cam = gauge[0]
+    sigma = np.radians(opts.plane_prior_sigma_deg)
+    bo = replace(opts.ba(motion_sigma=opts.motion_sigma_rel * scale), max_iterations=opts.final_max_iterations,
+                 rel_tol=1e-4, max_cpu_s=opts.plane_prior_cpu_s)
+    samples: dict[float, tuple[State, float, Array | None]] = {}
+
+    def at(f: float, start: State, rel_sigma: float = 1e-5) -> tuple[State, float, Array | None]:
+        st, _ = family.transfer(start, cam, f, gauge[1], gauge[2])
+        new, inf = optimise(problem, st, replace(bo, hold_focal=((cam, f, rel_sigma),)), gauge)
+        return new, float(inf["error_after"]), planes.deviation(rel, new) if rel is not None else None
+
+    f0 = float(state.intr[cam][0])
+    rec: dict = {"camera": problem.names[cam], "focal_before": f0}
+    if rel is None:
+        step = 2 * opts.plane_prior_step
+        for f in (f0 * (1 - step), f0, f0 * (1 + step)):
+            samples[f] = at(f, state)
+        fs = sorted(samples)
+        E = np.array([samples[g][1] for g in fs])
+        rise = float((E.max() - E.min()) / max(E.min(), 1e-12))
+        rec |= {"applied": False, "reason": why, "cost_rise_rel": rise, "probe_step_rel": step,
+                "focal_observable": bool(rise >= opts.plane_prior_min_cost_rise),
+                "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
+        return state, rec
+    dev0 = planes.deviation(rel, state)
+    centre, start, step = f0, state, opts.plane_prior_step
+    x, sig, fit, rounds = 0.0, float("inf"), {}, 0
+    for rounds in range(1, opts.plane_prior_max_iter + 1):
+        for f in (centre * (1 - step), centre, centre * (1 + step)):
+            if not any(abs(np.log(f / g)) < 1e-6 for g in samples):
+                samples[f] = at(f, start)
+        fs = sorted(samples, key=lambda g: abs(np.log(g / centre)))[:3]
+        d = np.log(np.array(fs) / centre)
+        x, sig, fit = planes.combine(d, [samples[g][1] for g in fs], np.array([samples[g][2] for g in fs]), sigma)
+        if not np.isfinite(x):
+            break
+        x = float(np.clip(x, -0.25, 0.25))
+        nearest = min(samples, key=lambda g: abs(np.log(g / (centre * np.exp(x)))))
+        centre, start = centre * np.exp(x), samples[nearest][0]
+        if abs(x) < 0.005:
+            break
+        step = float(np.clip(abs(x) / 2, 0.02, 0.1))
+    fs = sorted(samples)
+    E = np.array([samples[g][1] for g in fs])
+    rec |= {"cost_rise_rel": float((E.max() - E.min()) / max(E.min(), 1e-12)),
+            "probes": [{"focal": g, "cost": samples[g][1], "deviation_deg": np.degrees(samples[g][2]).tolist()} for g in fs],
+            **rel.summary()}
+    if not np.isfinite(x):
+        return state, rec | {"applied": False, "reason": "the focal search found no minimum",
+                             "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
+    new, _, dev = at(centre, start, float(np.clip(sig, 0.005, opts.f_prior_rel)))
+    rec |= {"applied": True, "focal_after": float(new.intr[cam][0]), "change_rel": float(new.intr[cam][0] / f0 - 1),
+            "sigma_rel": sig, "rounds": rounds, "deviation_before_deg": float(np.degrees(np.abs(dev0).max())),
+            "deviation_after_deg": float(np.degrees(np.abs(dev).max())), **fit,
+            "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
+    log.info("plane prior: %s focal %.1f -> %.1f (%.1f %%, sigma %.1f %%, %s), deviation %.2f -> %.2f deg, %d probes, "
+             "%.1f s", rec["camera"], f0, rec["focal_after"], 100 * rec["change_rel"], 100 * sig, fit.get("cost_role"),
+             rec["deviation_before_deg"], rec["deviation_after_deg"], len(samples), rec["seconds"])
+    return new, rec
+
+
 def fit_score(problem: Problem, state: State) -> float:
     """Median reprojection error (px) over every static and trajectory observation of the
     registered cameras, outliers included (comparable between two reconstructions of the
@@ -517,6 +613,8 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
         else:
             info["ambiguous"] += f"; after BA both fit within {opts.ambiguity_fit_margin:.0%} ({mine:.3g} / {theirs:.3g} px)"
     use_s, use_d, _ = opts.flags
+    if use_s and use_d and opts.plane_prior:
+        state, info["plane_prior"] = plane_prior(problem, state, opts, gauge)
     thr = opts.outlier_px * 2
     covariances = marginal_covariances(state)
     if not use_d:
