@@ -166,3 +166,17 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   sanity_min_front: 0.9      # ... with less than this fraction of the structure in front of its cameras is failed
   sanity_max_focal_sigmas: 4.0  # ... whose focal lies this many prior sigmas from a calibration that reported one is unreliable
   sanity_max_scene_baseline: 10000.0  # ... whose median scene distance exceeds this many baselines is failed
+  # ground-plane prior (SD_un, SD_sc; webcam3d.recon.planes): objects move on the ground, which is level, and the
+  # dominant static planes are the ground or plumb walls, so the trajectory plane is parallel or perpendicular to each;
+  # fixes the focal along the family of equally fitting reconstructions of near-degenerate pairs (croatia, branhot)
+  plane_prior: true
+  plane_prior_sigma_deg: 1.0       # how far ground and walls are believed to be from level / plumb
+  plane_prior_max_dev_deg: 15.0    # a static plane this close to parallel (perpendicular) to the trajectory plane is taken as such
+  plane_prior_thr_rel: 0.005       # plane inlier threshold, fraction of the scene distance
+  plane_prior_step: 0.05           # first relative focal step of the probe BAs
+  plane_prior_max_iter: 4          # probe rounds
+  plane_prior_cpu_s: 3.0           # CPU budget of each probe BA
+  plane_prior_max_residual_deg: 2.0  # relation still violated by more after the search: unreliable
+  plane_prior_max_change: 0.4      # the focal search goes at most this far (log-relative) from the BA's focal
+  plane_prior_max_sigma_rel: 0.05  # focal 1-sigma after the search above this: unreliable (the prior is not decisive)
+  plane_prior_min_cost_rise: 0.01  # the BA cost rises less than this (of itself) over +-10 % focal: a flat valley (focal unobservable from reprojections; unreliable without a relation)

@@ -122,10 +122,9 @@ def plane_prior_verdict(rec: dict | None, opts: ReconOptions) -> str:
     BA cost is flat along the focal family so nothing determines the focal."""
     if not rec:
         return ""
+    if rec.get("met") is False:
+        return f"focal not determined: ground-plane prior not met ({rec['reason']})"
     if rec.get("applied"):
-        if rec["deviation_after_deg"] > opts.plane_prior_max_residual_deg:
-            return (f"ground-plane prior not met: trajectory plane {rec['deviation_after_deg']:.1f} deg from its relation "
-                    f"to the static planes (> {opts.plane_prior_max_residual_deg:g})")
         if rec["sigma_rel"] > opts.plane_prior_max_sigma_rel:
             return (f"focal not determined: {rec['sigma_rel']:.1%} 1-sigma after the ground-plane prior "
                     f"(> {opts.plane_prior_max_sigma_rel:.0%})")

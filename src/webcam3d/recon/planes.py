@@ -166,15 +166,15 @@ def deviation(rel: PlaneRelation, state: State) -> Array:
 
 
 def combine(deltas: Array, errors: Array, devs: Array | None, sigma_rad: float,
-            flat_ratio: float = 0.1) -> tuple[float, float, dict]:
+            flat_curvature: float = 0.0) -> tuple[float, float, dict]:
     """Minimiser of J(delta) = E(delta) + 0.5 |d(delta)|^2 / sigma^2 from samples at log-focal
     offsets `deltas`: E (the BA cost, 0.5 chi^2) fitted by a parabola (curvature clamped >= 0),
     d (deviation vectors [K x D], None: no prior) by a line.
 
-    When the cost curvature is below flat_ratio x the prior's, the pair is on a flat valley
-    (the focal is not observable from the reprojections): the cost's slope there comes from
-    model errors (principal point held at the centre, distortion model, tracking bias), not
-    from the focal, so the minimiser is the prior's root alone. Returns (delta*, 1-sigma of
+    When the cost curvature (d^2 E / d delta^2) is below flat_curvature, the pair is on a flat
+    valley (the focal is not observable from the reprojections): the cost's slope there comes
+    from model errors (principal point held at the centre, distortion model, tracking bias),
+    not from the focal, so the minimiser is the prior's root alone. Returns (delta*, 1-sigma of
     delta*, fit details); (nan, inf, ...) when neither term is curved."""
     deltas, errors = np.asarray(deltas, float), np.asarray(errors, float)
     A = np.column_stack([np.ones_like(deltas), deltas, deltas**2])
@@ -189,7 +189,7 @@ def combine(deltas: Array, errors: Array, devs: Array | None, sigma_rad: float,
         w = 1.0 / sigma_rad**2
         prior_c, pd1 = w * float(d1 @ d1), w * float(d0 @ d1)
         fit |= {"prior_curvature": prior_c, "deviation_slope_deg_per_pct": float(np.degrees(np.linalg.norm(d1)) / 100)}
-    flat = cost_c < flat_ratio * prior_c
+    flat = cost_c < flat_curvature
     fit["cost_role"] = "flat valley: cost slope ignored" if flat else "combined"
     H = prior_c if flat else cost_c + prior_c
     if H <= 0:

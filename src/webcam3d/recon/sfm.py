@@ -81,9 +81,10 @@ class ReconOptions:
     plane_prior_step: float = 0.05  # first focal probe step (relative)
     plane_prior_max_iter: int = 4  # probe rounds of the focal search
     plane_prior_cpu_s: float = 3.0  # CPU budget of each probe BA
-    plane_prior_max_residual_deg: float = 2.0  # relation still violated by more after the search: unreliable
+    plane_prior_max_residual_deg: float = 2.0  # relation still violated by more after the search: not met (state kept, unreliable)
+    plane_prior_max_change: float = 0.4  # the focal search goes at most this far (log-relative) from the BA's focal
     plane_prior_max_sigma_rel: float = 0.05  # focal 1-sigma after the search above this: unreliable (prior not decisive)
-    plane_prior_min_cost_rise: float = 0.01  # without a relation: BA cost rising less over +-10 % focal = focal unobservable
+    plane_prior_min_cost_rise: float = 0.01  # BA cost rising less (of itself) over +-10 % focal (curvature): flat valley, focal unobservable
     seed: int = 0
 
     @property
@@ -496,8 +497,10 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
     curved (a well-posed pair) it dominates and the focal hardly moves; on a flat valley the
     relation alone decides.
 
-    Without a relation, E is still probed at +-plane_prior_step * 2: the record then says
-    whether the focal is observable at all (`cost_rise_rel`, `focal_observable`).
+    "Flat" is measured by the cost's curvature: moving the focal by 10 % raises the cost by
+    less than plane_prior_min_cost_rise of itself (`cost_rise_rel`). Without a relation, E is
+    still probed at +-plane_prior_step * 2: the record then says whether the focal is
+    observable at all (`focal_observable`).
     Returns (state, record); record["applied"] says whether the state changed."""
     t0, c0 = time.perf_counter(), time.process_time()
     if not state.splines or len(state.points) < 3:
@@ -516,15 +519,20 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
         new, inf = optimise(problem, st, replace(bo, hold_focal=((cam, f, rel_sigma),)), gauge)
         return new, float(inf["error_after"]), planes.deviation(rel, new) if rel is not None else None
 
+    def flat_curvature(e: float) -> float:
+        # the curvature at which moving the focal by 10 % raises the cost by plane_prior_min_cost_rise of itself
+        return 2 * opts.plane_prior_min_cost_rise * e / 0.1**2
+
     f0 = float(state.intr[cam][0])
     rec: dict = {"camera": problem.names[cam], "focal_before": f0}
     if rel is None:
         step = 2 * opts.plane_prior_step
-        for f in (f0 * (1 - step), f0, f0 * (1 + step)):
+        fs = [f0 * (1 - step), f0, f0 * (1 + step)]
+        for f in fs:
             samples[f] = at(f, state)
-        fs = sorted(samples)
         E = np.array([samples[g][1] for g in fs])
-        rise = float((E.max() - E.min()) / max(E.min(), 1e-12))
+        _, _, fit = planes.combine(np.log(np.array(fs) / f0), E, None, sigma)
+        rise = 0.5 * fit["cost_curvature"] * 0.1**2 / max(E.min(), 1e-12)
         rec |= {"applied": False, "reason": why, "cost_rise_rel": rise, "probe_step_rel": step,
                 "focal_observable": bool(rise >= opts.plane_prior_min_cost_rise),
                 "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
@@ -538,10 +546,14 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
                 samples[f] = at(f, start)
         fs = sorted(samples, key=lambda g: abs(np.log(g / centre)))[:3]
         d = np.log(np.array(fs) / centre)
-        x, sig, fit = planes.combine(d, [samples[g][1] for g in fs], np.array([samples[g][2] for g in fs]), sigma)
+        E = [samples[g][1] for g in fs]
+        x, sig, fit = planes.combine(d, E, np.array([samples[g][2] for g in fs]), sigma, flat_curvature(min(E)))
         if not np.isfinite(x):
             break
         x = float(np.clip(x, -0.25, 0.25))
+        if abs(np.log(centre / f0) + x) > opts.plane_prior_max_change:
+            centre = centre * np.exp(x)
+            break
         nearest = min(samples, key=lambda g: abs(np.log(g / (centre * np.exp(x)))))
         centre, start = centre * np.exp(x), samples[nearest][0]
         if abs(x) < 0.005:
@@ -549,14 +561,26 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
         step = float(np.clip(abs(x) / 2, 0.02, 0.1))
     fs = sorted(samples)
     E = np.array([samples[g][1] for g in fs])
-    rec |= {"cost_rise_rel": float((E.max() - E.min()) / max(E.min(), 1e-12)),
+    rec |= {"cost_rise_rel": 0.5 * fit.get("cost_curvature", np.nan) * 0.1**2 / max(E.min(), 1e-12),
             "probes": [{"focal": g, "cost": samples[g][1], "deviation_deg": np.degrees(samples[g][2]).tolist()} for g in fs],
             **rel.summary()}
     if not np.isfinite(x):
         return state, rec | {"applied": False, "reason": "the focal search found no minimum",
                              "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
+    if abs(np.log(centre / f0)) > opts.plane_prior_max_change:
+        return state, rec | {"applied": False, "met": False, "focal_searched": centre,
+                             "reason": (f"the relation has no root within {opts.plane_prior_max_change:.0%} of the focal "
+                                        f"(search reached {centre / f0 - 1:+.0%}; deviation {np.degrees(np.abs(dev0).max()):.1f} "
+                                        "deg at the start)"),
+                             "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
     new, _, dev = at(centre, start, float(np.clip(sig, 0.005, opts.f_prior_rel)))
-    rec |= {"applied": True, "focal_after": float(new.intr[cam][0]), "change_rel": float(new.intr[cam][0] / f0 - 1),
+    if np.degrees(np.abs(dev).max()) > opts.plane_prior_max_residual_deg:
+        return state, rec | {"applied": False, "met": False, "focal_searched": centre,
+                             "reason": (f"the relation cannot be met along the focal family: {np.degrees(np.abs(dev).max()):.1f} "
+                                        f"deg left at focal {centre / f0 - 1:+.1%} (> {opts.plane_prior_max_residual_deg:g}; "
+                                        f"{np.degrees(np.abs(dev0).max()):.1f} deg at the start)"),
+                             "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
+    rec |= {"applied": True, "met": True, "focal_after": float(new.intr[cam][0]), "change_rel": float(new.intr[cam][0] / f0 - 1),
             "sigma_rel": sig, "rounds": rounds, "deviation_before_deg": float(np.degrees(np.abs(dev0).max())),
             "deviation_after_deg": float(np.degrees(np.abs(dev).max())), **fit,
             "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}

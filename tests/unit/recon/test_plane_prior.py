@@ -87,10 +87,10 @@ def test_combine_flat_valley_takes_the_prior_root_and_curved_cost_dominates():
     d = np.array([-0.05, 0.0, 0.05])
     devs = (0.01 + 0.5 * d)[:, None]  # root at -0.02
     flat = 100 + 30 * d  # a slope but no curvature: model error, ignored
-    x, sig, fit = planes.combine(d, flat, devs, np.radians(1.0))
+    x, sig, fit = planes.combine(d, flat, devs, np.radians(1.0), flat_curvature=200.0)
     assert x == pytest.approx(-0.02, abs=1e-9) and fit["cost_role"].startswith("flat")
     curved = 100 + 1e6 * (d - 0.01) ** 2  # a well-posed pair: minimum at +0.01
-    x, sig, fit = planes.combine(d, curved, devs, np.radians(1.0))
+    x, sig, fit = planes.combine(d, curved, devs, np.radians(1.0), flat_curvature=200.0)
     assert x == pytest.approx(0.01, abs=2e-3) and fit["cost_role"] == "combined"
 
 
