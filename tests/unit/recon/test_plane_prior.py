@@ -132,3 +132,20 @@ def test_without_a_relation_the_unobservable_focal_is_reported():
     assert not rec["applied"] and new is wrong
     assert rec["focal_observable"] is False
     assert "focal not observable" in plane_prior_verdict(rec, ReconOptions())
+
+
+def test_static_only_variant_of_a_facing_pair_reports_the_unobservable_focal():
+    """Cameras facing each other (principal axes nearly coplanar): the SO variant is
+    unreliable with the reason, not ok with a focal nobody determined."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_sanity import facing_pair
+
+    from webcam3d.recon.main import run_variant
+
+    problem, _ = facing_pair(2)
+    m = run_variant(problem, ReconOptions(setting="SO"))[1]
+    assert m["status"] == "unreliable" and "focal not observable" in m["reason"], m["reason"]
+    assert m["reconstruction"]["plane_prior"]["focal_observable"] is False

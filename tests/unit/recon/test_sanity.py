@@ -130,9 +130,12 @@ def test_broken_reconstruction_is_not_ok():
     from webcam3d.recon.main import run_variant, variant_score
 
     problem, _ = facing_pair(2)
-    m_ok = run_variant(problem, ReconOptions(setting="SO", sanity_max_scene_baseline=1e4))[1]
+    # cameras facing each other have (nearly) coplanar principal axes, so their focal is not
+    # observable and the focal probe (plane_prior) would rightly mark the variant unreliable;
+    # this test is about the scale sanity check, so the probe is off
+    m_ok = run_variant(problem, ReconOptions(setting="SO", sanity_max_scene_baseline=1e4, plane_prior=False))[1]
     assert m_ok["status"] == "ok", m_ok.get("reason")
-    m_bad = run_variant(problem, ReconOptions(setting="SO", sanity_max_scene_baseline=0.01))[1]
+    m_bad = run_variant(problem, ReconOptions(setting="SO", sanity_max_scene_baseline=0.01, plane_prior=False))[1]
     assert m_bad["status"] == "failed" and "degenerate scale" in m_bad["reason"]
     assert variant_score(m_bad) == (np.inf,)
     with pytest.raises(InitError):
