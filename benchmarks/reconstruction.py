@@ -247,6 +247,19 @@ ORACLE_NOTE = ("oracle inputs: tracks = true projections + 0.5 px noise, true as
                "(beta +-0.1 s, alpha +-0.1 %), intrinsics = truth (f +-5 %, k +-0.05); static matches real (SIFT)")
 
 
+def plane_note(rec: dict | None) -> str:
+    """Short note on the ground-plane prior / focal probe of a variant (sfm.plane_prior)."""
+    if not rec:
+        return ""
+    if rec.get("applied"):
+        return f"f {rec['change_rel']:+.0%} ({rec['sigma_rel']:.1%})"
+    if rec.get("met") is False:
+        return "not met"
+    if "focal_observable" in rec:
+        return "f observable" if rec["focal_observable"] else "f unobservable"
+    return "n/a"
+
+
 def twins(results: Path, inputs: str = "workflow", variant_glob: str = "*") -> pd.DataFrame:
     rows = []
     for ds in TWINS:
@@ -269,6 +282,7 @@ def twins(results: Path, inputs: str = "workflow", variant_glob: str = "*") -> p
                          "focal_pct": g.get("focal_error_pct"), "sync_s": g.get("sync_error_s"),
                          "traj3d_pct": g.get("trajectory_3d_error_pct"), "static3d_pct": g.get("static_3d_error_pct"),
                          "dropped": len((m.get("reconstruction") or {}).get("objects_dropped") or []),
+                         "plane": plane_note((m.get("reconstruction") or {}).get("plane_prior")),
                          "seconds": m.get("seconds"), "cpu_s": m.get("cpu_seconds"),
                          "reason": m.get("reason", "")[:60]})
     df = pd.DataFrame(rows)

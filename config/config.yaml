@@ -166,7 +166,7 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   sanity_min_front: 0.9      # ... with less than this fraction of the structure in front of its cameras is failed
   sanity_max_focal_sigmas: 4.0  # ... whose focal lies this many prior sigmas from a calibration that reported one is unreliable
   sanity_max_scene_baseline: 10000.0  # ... whose median scene distance exceeds this many baselines is failed
-  # ground-plane prior (SD_un, SD_sc; SO only probes whether the focal is observable; webcam3d.recon.planes): objects move on the ground, which is level, and the
+  # ground-plane prior (SD_un, SD_sc; SO and DO only probe whether the focal is observable; webcam3d.recon.planes): objects move on the ground, which is level, and the
   # dominant static planes are the ground or plumb walls, so the trajectory plane is parallel or perpendicular to each;
   # fixes the focal along the family of equally fitting reconstructions of near-degenerate pairs (croatia, branhot)
   plane_prior: true

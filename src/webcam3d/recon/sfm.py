@@ -74,7 +74,7 @@ class ReconOptions:
     sanity_max_scene_baseline: float = 1.0e4  # median scene distance / largest baseline above this: failed
     sanity_max_focal_sigmas: float = 4.0  # a focal this many prior sigmas from its calibration: unreliable
     optimise_sync: bool | None = None  # None: as the setting says
-    plane_prior: bool = True  # SD settings: trajectory plane parallel/perpendicular to dominant static planes; SO, SD: focal observability probe
+    plane_prior: bool = True  # SD settings: trajectory plane parallel/perpendicular to dominant static planes; SO, DO: focal observability probe
     plane_prior_sigma_deg: float = 1.0  # how far ground and walls are believed to be from level / plumb
     plane_prior_max_dev_deg: float = 15.0  # a static plane this close to parallel (perpendicular) is taken as such
     plane_prior_thr_rel: float = 0.005  # plane inlier threshold, fraction of the scene distance
@@ -503,12 +503,15 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
     observable at all (`focal_observable`).
     Returns (state, record); record["applied"] says whether the state changed."""
     t0, c0 = time.perf_counter(), time.process_time()
-    if len(state.points) < 3 or len(state.poses) < 2:
-        return state, {"applied": False, "reason": "fewer than 3 static points or 2 cameras"}
+    use_s, use_d, _ = opts.flags
+    if len(state.poses) < 2 or not (state.points or state.splines):
+        return state, {"applied": False, "reason": "fewer than 2 cameras or no structure"}
     scale = scene_scale(state)
-    if opts.flags[1] and state.splines:
+    if use_s and use_d and state.splines:
         rel, why = planes.find_relation(state, scale, opts.plane_prior_thr_rel, max_dev_deg=opts.plane_prior_max_dev_deg,
                                         seed=opts.seed)
+    elif use_d:
+        rel, why = None, "no static points in the BA (dynamic only)"
     else:
         rel, why = None, "no trajectories in the BA (static only)"
     cam = gauge[0]
@@ -640,7 +643,7 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
         else:
             info["ambiguous"] += f"; after BA both fit within {opts.ambiguity_fit_margin:.0%} ({mine:.3g} / {theirs:.3g} px)"
     use_s, use_d, _ = opts.flags
-    if use_s and opts.plane_prior:
+    if opts.plane_prior:
         state, info["plane_prior"] = plane_prior(problem, state, opts, gauge)
     thr = opts.outlier_px * 2
     covariances = marginal_covariances(state)
