@@ -43,7 +43,8 @@ def project(K, R, t, X):
     return uv[:, :2] / uv[:, 2:], Xc[:, 2]
 
 
-def correspondences(twin: Path, dt: float = 0.2, seed: int = 0):
+def correspondences(twin: Path, dt: float = 0.2, seed: int = 0, wall_y: float = 52.0, wall_x: float = 62.0,
+                    wall_h: float = 14.0, ground: tuple = (-70, 70, -60, 90, 0.0)):
     gt = io.read_gt_cameras(twin / "ground_truth")
     (na, (ca, _, _)), (nb, (cb, _, _)) = sorted(gt.items())[:2]
     rng = np.random.default_rng(seed)
@@ -57,11 +58,11 @@ def correspondences(twin: Path, dt: float = 0.2, seed: int = 0):
         return ok, ua, ub
 
     n = 20000
-    G = np.column_stack([rng.uniform(-70, 70, n), rng.uniform(-60, 90, n), np.zeros(n)])
+    G = np.column_stack([rng.uniform(ground[0], ground[1], n), rng.uniform(ground[2], ground[3], n), np.full(n, ground[4])])
     ok, ua, ub = visible(G)
     G = G[ok][:800]
     # facade points (croatia: back row at y = 52, side rows at x = -/+ 42; other twins: none seen)
-    W = np.column_stack([rng.uniform(-62, 62, n), np.full(n, 52.0), rng.uniform(0, 14, n)])
+    W = np.column_stack([rng.uniform(-wall_x, wall_x, n), np.full(n, wall_y), rng.uniform(0, wall_h, n)])
     ok, _, _ = visible(W)
     W = W[ok][:400]
     obj = pd.read_parquet(twin / "ground_truth" / "objects.parquet")
@@ -154,9 +155,13 @@ def main() -> None:
     ap.add_argument("--pp-centre", action="store_true", help="fit the family with the principal points at the image centre")
     ap.add_argument("--noise", type=float, default=0.0, help="pixel noise on the correspondences")
     ap.add_argument("--dt", type=float, default=0.2)
+    ap.add_argument("--wall", default="52,62,14", help="facade y, half width, height (croatia: 52,62,14; branhot: 172,350,20)")
+    ap.add_argument("--ground", default="-70,70,-60,90,0", help="ground box x0,x1,y0,y1,z (branhot quay: -300,300,166,250,0)")
     a = ap.parse_args()
     twin = Path(a.twins_dir) / a.twin
-    ca, cb, G, W, obj = correspondences(twin, a.dt)
+    wy, wx, wh = (float(v) for v in a.wall.split(","))
+    ca, cb, G, W, obj = correspondences(twin, a.dt, wall_y=wy, wall_x=wx, wall_h=wh,
+                                        ground=tuple(float(v) for v in a.ground.split(",")))
     Xo_true = obj[["x", "y", "z"]].to_numpy()
     X_all = np.vstack([G, W, Xo_true])
     xa, _ = project(ca.intrinsics.K, ca.pose.R, ca.pose.t, X_all)
