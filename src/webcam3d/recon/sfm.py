@@ -644,7 +644,11 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
             info["ambiguous"] += f"; after BA both fit within {opts.ambiguity_fit_margin:.0%} ({mine:.3g} / {theirs:.3g} px)"
     use_s, use_d, _ = opts.flags
     if opts.plane_prior:
-        state, info["plane_prior"] = plane_prior(problem, state, opts, gauge)
+        try:
+            state, info["plane_prior"] = plane_prior(problem, state, opts, gauge)
+        except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:  # a probe BA failed: keep the reconstruction
+            log.warning("plane prior skipped: %s", exc)
+            info["plane_prior"] = {"applied": False, "reason": f"probe failed: {type(exc).__name__}: {exc}"[:300]}
     thr = opts.outlier_px * 2
     covariances = marginal_covariances(state)
     if not use_d:
