@@ -176,6 +176,7 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   plane_prior_step: 0.05           # first relative focal step of the probe BAs
   plane_prior_max_iter: 4          # probe rounds
   plane_prior_cpu_s: 3.0           # CPU budget of each probe BA
+  plane_prior_probe_obs_per_span: 3  # trajectory observations per camera and knot span in the probe BAs (the final BA uses max_obs_per_span)
   plane_prior_max_residual_deg: 2.0  # relation still violated by more after the search: unreliable
   plane_prior_max_change: 0.4      # the focal search goes at most this far (log-relative) from the BA's focal
   plane_prior_max_sigma_rel: 0.05  # focal 1-sigma after the search above this: unreliable (the prior is not decisive)

@@ -227,6 +227,7 @@ properties:
       plane_prior_thr_rel: {type: number, exclusiveMinimum: 0, default: 0.005}
       plane_prior_step: {type: number, exclusiveMinimum: 0, maximum: 0.5, default: 0.05}
       plane_prior_max_iter: {type: integer, minimum: 1, default: 4}
+      plane_prior_probe_obs_per_span: {type: integer, minimum: 0, default: 3}
       plane_prior_cpu_s: {type: number, exclusiveMinimum: 0, default: 3.0}
       plane_prior_max_residual_deg: {type: number, exclusiveMinimum: 0, default: 2.0}
       plane_prior_max_change: {type: number, exclusiveMinimum: 0, default: 0.4}

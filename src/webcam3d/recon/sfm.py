@@ -81,6 +81,7 @@ class ReconOptions:
     plane_prior_step: float = 0.05  # first focal probe step (relative)
     plane_prior_max_iter: int = 4  # probe rounds of the focal search
     plane_prior_cpu_s: float = 3.0  # CPU budget of each probe BA
+    plane_prior_probe_obs_per_span: int = 3  # trajectory observations per camera and knot span in the probe BAs
     plane_prior_max_residual_deg: float = 2.0  # relation still violated by more after the search: not met (state kept, unreliable)
     plane_prior_max_change: float = 0.4  # the focal search goes at most this far (log-relative) from the BA's focal
     plane_prior_max_sigma_rel: float = 0.05  # focal 1-sigma after the search above this: unreliable (prior not decisive)
@@ -518,11 +519,15 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
     sigma = np.radians(opts.plane_prior_sigma_deg)
     bo = replace(opts.ba(motion_sigma=opts.motion_sigma_rel * scale), max_iterations=opts.final_max_iterations,
                  rel_tol=1e-4, max_cpu_s=opts.plane_prior_cpu_s)
+    # probes: fewer trajectory observations per knot span (the search needs the valley, not every frame)
+    probe_obs = opts.plane_prior_probe_obs_per_span
+    bo_probe = replace(bo, max_obs_per_span=probe_obs) if probe_obs and (not bo.max_obs_per_span or
+                                                                         probe_obs < bo.max_obs_per_span) else bo
     samples: dict[float, tuple[State, float, Array | None]] = {}
 
-    def at(f: float, start: State, rel_sigma: float = 1e-5) -> tuple[State, float, Array | None]:
+    def at(f: float, start: State, rel_sigma: float = 1e-5, final: bool = False) -> tuple[State, float, Array | None]:
         st, _ = family.transfer(start, cam, f, gauge[1], gauge[2])
-        new, inf = optimise(problem, st, replace(bo, hold_focal=((cam, f, rel_sigma),)), gauge)
+        new, inf = optimise(problem, st, replace(bo if final else bo_probe, hold_focal=((cam, f, rel_sigma),)), gauge)
         return new, float(inf["error_after"]), planes.deviation(rel, new) if rel is not None else None
 
     def flat_curvature(e: float) -> float:
@@ -556,7 +561,7 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
         x, sig, fit = planes.combine(d, E, np.array([samples[g][2] for g in fs]), sigma, flat_curvature(min(E)))
         if not np.isfinite(x):
             break
-        x = float(np.clip(x, -0.25, 0.25))
+        x = float(np.clip(x, -0.3, 0.3))
         if abs(np.log(centre / f0) + x) > opts.plane_prior_max_change:
             centre = centre * np.exp(x)
             break
@@ -579,7 +584,7 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
                                         f"(search reached {centre / f0 - 1:+.0%}; deviation {np.degrees(np.abs(dev0).max()):.1f} "
                                         "deg at the start)"),
                              "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
-    new, _, dev = at(centre, start, float(np.clip(sig, 0.005, opts.f_prior_rel)))
+    new, _, dev = at(centre, start, float(np.clip(sig, 0.005, opts.f_prior_rel)), final=True)
     if np.degrees(np.abs(dev).max()) > opts.plane_prior_max_residual_deg:
         return state, rec | {"applied": False, "met": False, "focal_searched": centre,
                              "reason": (f"the relation cannot be met along the focal family: {np.degrees(np.abs(dev).max()):.1f} "
