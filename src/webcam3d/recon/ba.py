@@ -140,8 +140,8 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
         rows = rows[ok]
         rows = rows[np.lexsort((st.cam[rows], st.point_id[rows]))]
         pids = st.point_id[rows]
-        starts = np.flatnonzero(np.r_[True, pids[1:] != pids[:-1]])
-        ends = np.r_[starts[1:], len(rows)]
+        starts = np.flatnonzero(np.r_[True, pids[1:] != pids[:-1]]) if len(pids) else np.zeros(0, np.int64)
+        ends = np.r_[starts[1:], len(rows)] if len(starts) else starts  # no static row left: no factor
         view = np.arange(len(rows)) - np.repeat(starts, ends - starts)
         keys = np.array([F.point_key(int(p)) for p in pids], np.int64)
         batch.static = StaticRows(st.cam[rows].astype(np.int64), keys, st.uv[rows], view)
