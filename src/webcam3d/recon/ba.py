@@ -40,6 +40,7 @@ class BAOptions:
     rel_tol: float = 1e-5  # stop when the error falls by less than this fraction
     fix_cameras: bool = False  # hold poses, intrinsics and sync (structure-only refinement)
     max_cpu_s: float = 0.0  # CPU-time budget of one optimisation (0 = none)
+    hold_focal: tuple = ()  # ((camera, focal px, sigma as a fraction of it), ...): an extra prior on those focals
 
 
 GAUGE_SIGMA = 1e-2  # gauge priors (anchor pose, scale): any value fixes the gauge; moderate keeps GN well conditioned
@@ -107,6 +108,10 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
                 f_rel = float(np.clip(opts.f_prior_inflation * init.f_sigma_rel, 0.01, opts.f_prior_rel))
             sig = np.array([f_rel * i0[0], pp, pp, opts.k_prior])
         add_rest(gtsam.PriorFactorVector(F.intr_key(c), i0, gtsam.noiseModel.Diagonal.Sigmas(sig)))
+    for c, f, rel in opts.hold_focal if not opts.fix_cameras else ():
+        # focal only: the other components get sigmas so large that they carry no information
+        add_rest(gtsam.PriorFactorVector(F.intr_key(c), np.array([f, 0.0, 0.0, 0.0]),
+                                         gtsam.noiseModel.Diagonal.Sigmas([rel * f, 1e9, 1e9, 1e9])))
     if not opts.fix_cameras:
         P = state.poses[anchor]
         add_rest(gtsam.PriorFactorPose3(F.pose_key(anchor), gtsam.Pose3(gtsam.Rot3(P.R), P.t),
@@ -135,8 +140,8 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
         rows = rows[ok]
         rows = rows[np.lexsort((st.cam[rows], st.point_id[rows]))]
         pids = st.point_id[rows]
-        starts = np.flatnonzero(np.r_[True, pids[1:] != pids[:-1]])
-        ends = np.r_[starts[1:], len(rows)]
+        starts = np.flatnonzero(np.r_[True, pids[1:] != pids[:-1]]) if len(pids) else np.zeros(0, np.int64)
+        ends = np.r_[starts[1:], len(rows)] if len(starts) else starts  # no static row left: no factor
         view = np.arange(len(rows)) - np.repeat(starts, ends - starts)
         keys = np.array([F.point_key(int(p)) for p in pids], np.int64)
         batch.static = StaticRows(st.cam[rows].astype(np.int64), keys, st.uv[rows], view)
