@@ -484,6 +484,29 @@ def reject_inconsistent_objects(problem: Problem, state: State, opts: ReconOptio
     return dropped
 
 
+def probe_cost_rise(x: Array, E: Array, sigma: float, max_ratio: float = 1e3) -> tuple[float, int]:
+    """Relative rise of the BA cost over a 10 % focal change, from probe BAs at log-focal
+    offsets x (shape (3,), the middle one 0) with final costs E (shape (3,)).
+
+    A probe whose cost exceeds max_ratio times the middle one diverged (its start, moved along
+    the focal family, did not converge) and says nothing about the valley: it is dropped, and
+    the rise comes from the other side alone, (E_s - E_0) / E_0 * (0.1 / s)^2, which equals the
+    parabola's for a minimum at 0. Returns (rise, number of diverged probes); rise is nan when
+    both sides diverged (observability unknown)."""
+    x, E = np.asarray(x, float), np.asarray(E, float)
+    mid = int(np.argmin(np.abs(x)))
+    ok = np.isfinite(E) & (E <= max_ratio * E[mid])
+    n_diverged = int((~ok).sum())
+    if ok.all():
+        _, _, fit = planes.combine(x, E, None, sigma)
+        return float(0.5 * fit["cost_curvature"] * 0.1**2 / max(E.min(), 1e-12)), 0
+    side = [i for i in range(len(x)) if i != mid and ok[i]]
+    if not ok[mid] or not side:
+        return float("nan"), n_diverged
+    i = side[0]
+    return float((E[i] - E[mid]) / max(E[mid], 1e-12) * (0.1 / abs(x[i])) ** 2), n_diverged
+
+
 def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tuple[State, dict]:
     """Resolve the focal/structure family of a near-degenerate reconstruction with the
     ground-plane prior (webcam3d.recon.planes): the trajectory plane is parallel or
@@ -542,10 +565,10 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
         for f in fs:
             samples[f] = at(f, state)
         E = np.array([samples[g][1] for g in fs])
-        _, _, fit = planes.combine(np.log(np.array(fs) / f0), E, None, sigma)
-        rise = 0.5 * fit["cost_curvature"] * 0.1**2 / max(E.min(), 1e-12)
+        rise, n_diverged = probe_cost_rise(np.log(np.array(fs) / f0), E, sigma)
         rec |= {"applied": False, "reason": why, "cost_rise_rel": rise, "probe_step_rel": step,
-                "focal_observable": bool(rise >= opts.plane_prior_min_cost_rise),
+                "probe_costs": E.tolist(), "probes_diverged": n_diverged,
+                "focal_observable": bool(rise >= opts.plane_prior_min_cost_rise) if np.isfinite(rise) else None,
                 "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
         return state, rec
     dev0 = planes.deviation(rel, state)

@@ -149,3 +149,21 @@ def test_static_only_variant_of_a_facing_pair_reports_the_unobservable_focal():
     m = run_variant(problem, ReconOptions(setting="SO"))[1]
     assert m["status"] == "unreliable" and "focal not observable" in m["reason"], m["reason"]
     assert m["reconstruction"]["plane_prior"]["focal_observable"] is False
+
+
+def test_probe_cost_rise_drops_a_diverged_probe():
+    from webcam3d.recon.sfm import probe_cost_rise
+    x = np.log(np.array([0.9, 1.0, 1.1]))
+    # a flat valley (0.4 % over +10 %) with the -10 % probe diverged (branhot single-magsac-SO, main job of session 4)
+    E = np.array([4.27e14, 280.39, 281.42])
+    rise, n = probe_cost_rise(x, E, np.radians(1.0))
+    assert n == 1 and 0 < rise < 0.01
+    # a parabola with its minimum at 0: the one-sided rise equals the three-probe one
+    c = 50.0
+    Ep = 100.0 + 0.5 * c * x**2
+    full, n0 = probe_cost_rise(x, Ep, np.radians(1.0))
+    one, _ = probe_cost_rise(x, np.array([1e9, Ep[1], Ep[2]]), np.radians(1.0))
+    assert n0 == 0 and full == pytest.approx(0.5 * c * 0.01 / 100.0, rel=0.05)
+    assert one == pytest.approx(full, rel=0.1)
+    # both sides diverged: unknown
+    assert np.isnan(probe_cost_rise(x, np.array([1e9, 100.0, 1e9]), np.radians(1.0))[0])
