@@ -33,6 +33,7 @@ from scipy.spatial.transform import Rotation
 
 from webcam3d import io
 from webcam3d.camera import skew
+from webcam3d.recon.planes import fit_plane
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -111,17 +112,11 @@ def triangulate(Ka, Kb, R, t, xa, xb):
     return X[:, :3] / X[:, 3:]
 
 
-def plane(X):
-    c = X.mean(0)
-    n = np.linalg.svd(X - c, full_matrices=False)[2][-1]
-    return c, n
-
-
 def priors(Xg, Xw, Xo, obj: pd.DataFrame, dt: float) -> dict:
-    cg, ng = plane(Xg)
-    co, no = plane(Xo)
+    cg, ng = fit_plane(Xg)
+    co, no = fit_plane(Xo)
     ang = np.degrees(np.arccos(min(1.0, abs(ng @ no))))
-    wall = np.degrees(np.arcsin(min(1.0, abs(plane(Xw)[1] @ no)))) if len(Xw) > 10 else np.nan
+    wall = np.degrees(np.arcsin(min(1.0, abs(fit_plane(Xw)[1] @ no)))) if len(Xw) > 10 else np.nan
     h = (Xo - cg) @ ng
     acc, cv = [], []
     for _, g in obj.assign(i=np.arange(len(obj))).groupby("object_id"):

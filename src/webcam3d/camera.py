@@ -173,6 +173,18 @@ def skew(v: Array) -> Array:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+def apply_homography(H: Array, x: Array) -> Array:
+    """H [3 x 3] applied to points x [N x 2] -> [N x 2] (NaN/inf at the line at infinity)."""
+    h = x @ H[:, :2].T + H[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return h[:, :2] / h[:, 2:3]
+
+
+def transfer_error(H: Array, xa: Array, xb: Array) -> Array:
+    """Transfer residual x_b - H(x_a) [N x 2] (px of b) of x_b ~ H x_a."""
+    return xb - apply_homography(H, xa)
+
+
 def fundamental_from_cameras(a: Camera, b: Camera) -> Array:
     """F with x_b^T F x_a = 0 for undistorted pinhole pixels of a and b."""
     b_from_a = b.pose.compose(a.pose.inverse())

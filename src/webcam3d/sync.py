@@ -48,7 +48,7 @@ from scipy.interpolate import make_smoothing_spline
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from webcam3d.camera import skew
+from webcam3d.camera import apply_homography, skew, transfer_error
 
 log = logging.getLogger(__name__)
 Array = np.ndarray
@@ -292,18 +292,6 @@ def _pair_support_grouped(group: Array, seg_a: Array, seg_b: Array, inl: Array, 
     return out
 
 
-def apply_homography(H: Array, x: Array) -> Array:
-    """H applied to points x [N x 2] -> [N x 2] (NaN/inf at the line at infinity)."""
-    h = x @ H[:, :2].T + H[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return h[:, :2] / h[:, 2:3]
-
-
-def transfer_error(H: Array, xa: Array, xb: Array) -> Array:
-    """Transfer residual x_b - H(x_a) [N x 2] (px of b)."""
-    return xb - apply_homography(H, xa)
-
-
 def model_distance(kind: str, M: Array, xa: Array, xb: Array) -> Array:
     """|Sampson| (kind "F") or transfer distance (kind "H") in px, [N]."""
     if kind == "F":
@@ -359,6 +347,16 @@ def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, ra
         yield kb, i, j, s.spline(tb)
 
 
+def _stack_grid(parts: list) -> tuple[Array, Array, Array, Array]:
+    """Concatenate _grid_correspondences' per-segment parts: (kb [N] segment of b, i [N] sample
+    of a, j [N] offset index, xb [N x 2] px)."""
+    kb = np.concatenate([np.full(len(p[1]), p[0]) for p in parts])
+    i = np.concatenate([p[1] for p in parts])
+    j = np.concatenate([p[2] for p in parts])
+    xb = np.concatenate([p[3] for p in parts])
+    return kb, i, j, xb
+
+
 def _correspondences_per_offset(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float, chunk: int = 48):
     """`correspondences` at every offset of an even grid, in the same row order, computed a chunk of
     offsets at a time (one spline evaluation per segment of b and chunk instead of per offset):
@@ -370,10 +368,7 @@ def _correspondences_per_offset(sa: Samples, segs_b: list[Segment], offsets: Arr
             for jj in range(len(offs)):
                 yield c0 + jj, np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2))
             continue
-        k = np.concatenate([np.full(len(p[1]), p[0]) for p in parts])
-        i = np.concatenate([p[1] for p in parts])
-        j = np.concatenate([p[2] for p in parts])
-        xb = np.concatenate([p[3] for p in parts])
+        k, i, j, xb = _stack_grid(parts)
         order = np.argsort(j, kind="stable")  # by offset, then segment of b, then sample (as correspondences)
         k, i, j, xb = k[order], i[order], j[order], xb[order]
         cuts = np.searchsorted(j, np.arange(len(offs) + 1))
@@ -512,10 +507,7 @@ def score_offsets_parallax(
     parts = list(_grid_correspondences(sa, segs_b, offsets, rate))
     if not parts:
         return np.zeros(n), [None] * n
-    kb = np.concatenate([np.full(len(p[1]), p[0]) for p in parts])
-    i = np.concatenate([p[1] for p in parts])
-    j = np.concatenate([p[2] for p in parts])
-    xb = np.concatenate([p[3] for p in parts])
+    kb, i, j, xb = _stack_grid(parts)
     del parts
     na, nb = int(sa.seg.max()) + 1, len(segs_b)
     key = (j.astype(np.int64) * na + sa.seg[i]) * nb + kb
@@ -1489,16 +1481,17 @@ def static_homography(xa: Array, xb: Array, conf: SyncConf = SyncConf()) -> tupl
     The plane it belongs to need not hold the trajectories: F = [e_b]_x H holds for any point."""
     if len(xa) < max(conf.static_H_min_inliers, 4):
         return None, 0, f"{len(xa)} static matches < {conf.static_H_min_inliers}"
-    cv2.setRNGSeed(conf.seed)
-    H, inl = cv2.findHomography(np.asarray(xa, np.float64), np.asarray(xb, np.float64), cv2.USAC_MAGSAC,
-                                conf.static_H_px, maxIters=5000, confidence=0.999)
+    from webcam3d.verification import homography_support
+
+    H, inl = homography_support(np.asarray(xa, np.float64), np.asarray(xb, np.float64), conf.static_H_px, conf.seed,
+                                max_iters=5000, confidence=0.999)
     if H is None or not np.all(np.isfinite(H)):
         return None, 0, "no homography fits the static matches"
-    n = int(np.asarray(inl).ravel().astype(bool).sum())
+    n = int(inl.sum())
     note = f"static homography: {n}/{len(xa)} matches within {conf.static_H_px} px"
     if n < conf.static_H_min_inliers:
         return None, n, note + f" (< {conf.static_H_min_inliers}: not used)"
-    return H / H[2, 2], n, note
+    return H, n, note
 
 
 def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, verified, out_json, out_png,

@@ -67,7 +67,7 @@ import pandas as pd
 from scipy.spatial import ConvexHull, QhullError
 from scipy.special import gammaln
 
-from webcam3d.camera import Intrinsics, sampson_distance
+from webcam3d.camera import Intrinsics, sampson_distance, transfer_error
 from webcam3d.matching import empty_matches, matches_array
 
 log = logging.getLogger(__name__)
@@ -257,16 +257,17 @@ def bootstrap_stability(xa: Array, xb: Array, inliers: Array, conf: VerifyConf, 
     return out
 
 
-def homography_support(xa: Array, xb: Array, threshold_px: float, seed: int = 0) -> tuple[Array | None, Array]:
-    """The dominant homography of correspondences xa, xb [N x 2] (x_b ~ H x_a): (H [3 x 3]
-    or None, inlier mask [N] at `threshold_px` transfer error (px, in image b))."""
+def homography_support(xa: Array, xb: Array, threshold_px: float, seed: int = 0, max_iters: int = 10000,
+                       confidence: float = 0.9999) -> tuple[Array | None, Array]:
+    """The dominant homography of correspondences xa, xb [N x 2] (x_b ~ H x_a) by seeded
+    MAGSAC++: (H [3 x 3] or None, inlier mask [N] at `threshold_px` transfer error (px, in image b))."""
     n = len(xa)
     if n < 4:
         return None, np.zeros(n, bool)
     cv2.setRNGSeed(seed)
     try:
         H, mask = cv2.findHomography(np.ascontiguousarray(xa, np.float64), np.ascontiguousarray(xb, np.float64),
-                                     cv2.USAC_MAGSAC, threshold_px, maxIters=10000, confidence=0.9999)
+                                     cv2.USAC_MAGSAC, threshold_px, maxIters=max_iters, confidence=confidence)
     except cv2.error as exc:
         log.debug("findHomography failed: %s", exc)
         return None, np.zeros(n, bool)
@@ -311,10 +312,7 @@ def contested_parallax(xa: Array, xb: Array, inliers: Array, frequency: Array, H
     idx = np.flatnonzero(inliers)
     par = np.ones(len(idx), bool)
     if H is not None and len(idx):
-        hx = np.column_stack([xa[idx], np.ones(len(idx))]) @ H.T
-        with np.errstate(divide="ignore", invalid="ignore"):
-            hx = hx[:, :2] / hx[:, 2:]
-        par = ~(np.linalg.norm(hx - xb[idx], axis=1) < 2.0 * conf.threshold_px)
+        par = ~(np.linalg.norm(transfer_error(H, xa[idx], xb[idx]), axis=1) < 2.0 * conf.threshold_px)
     n_par = int(par.sum())
     contested = idx[par][frequency[idx[par]] < r.stable_frequency]
     mask = np.zeros(len(inliers), bool)
@@ -384,7 +382,7 @@ def assess(xa: Array, xb: Array, F: Array, inliers: Array, size_a: tuple[int, in
         problems.append(f"F ambiguous: {con['n_contested']} of the {con['n_parallax']} inliers off the dominant "
                         f"homography are accepted by fewer than {r.stable_frequency * 100:.0f} % of the resampled F's "
                         f"({con['contested_share'] * 100:.0f} % >= {r.max_contested_parallax * 100:.0f} %; dropped)")
-    deg = degeneracy(xa, xb, confirmed, conf)
+    deg = degeneracy(xa, xb, confirmed, conf) if con["n_contested_dropped"] else deg0
     if k >= 8 and deg["f_status"] == "ok" and (be is None or not be <= r.max_bootstrap_epipole_deg):
         # F poorly determined (narrow view, nearly planar or distant scene): a flag on F, not on
         # the matches (correct matches of such pairs keep 99-100 % precision on the twins)
