@@ -174,6 +174,8 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   sanity_min_front: 0.9      # ... with less than this fraction of the structure in front of its cameras is failed
   sanity_max_focal_sigmas: 4.0  # ... whose focal lies this many prior sigmas from a calibration that reported one is unreliable
   sanity_max_scene_baseline: 10000.0  # ... whose median scene distance exceeds this many baselines is failed
+  sanity_max_tdir_sigma_deg: 3.0  # ... whose translation direction 1-sigma (final BA marginals at sigma_px) exceeds this is unreliable
+  sanity_max_focal_sigma_rel: 0.075  # ... or whose focal 1-sigma (same marginals, fraction of the focal) exceeds this
   # ground-plane prior (SD_un, SD_sc; SO and DO only probe whether the focal is observable; webcam3d.recon.planes): objects move on the ground, which is level, and the
   # dominant static planes are the ground or plumb walls, so the trajectory plane is parallel or perpendicular to each;
   # fixes the focal along the family of equally fitting reconstructions of near-degenerate pairs (croatia, branhot)
@@ -187,5 +189,6 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   plane_prior_probe_obs_per_span: 3  # trajectory observations per camera and knot span in the probe BAs (the final BA uses max_obs_per_span)
   plane_prior_max_residual_deg: 2.0  # relation still violated by more after the search: unreliable
   plane_prior_max_change: 0.4      # the focal search goes at most this far (log-relative) from the BA's focal
+  plane_prior_stop_change: 0.6     # ... and stops at once (prior not met) when its probes predict a minimiser beyond this
   plane_prior_max_sigma_rel: 0.05  # focal 1-sigma after the search above this: unreliable (the prior is not decisive)
   plane_prior_min_cost_rise: 0.01  # the BA cost rises less than this (of itself) over +-10 % focal: a flat valley (focal unobservable from reprojections; unreliable without a relation)

@@ -221,6 +221,8 @@ properties:
       sanity_min_front: {type: number, minimum: 0, maximum: 1, default: 0.9}
       sanity_max_focal_sigmas: {type: number, exclusiveMinimum: 0, default: 4.0}
       sanity_max_scene_baseline: {type: number, exclusiveMinimum: 0, default: 10000.0}
+      sanity_max_tdir_sigma_deg: {type: number, exclusiveMinimum: 0, default: 3.0}
+      sanity_max_focal_sigma_rel: {type: number, exclusiveMinimum: 0, default: 0.075}
       plane_prior: {type: boolean, default: true}
       plane_prior_sigma_deg: {type: number, exclusiveMinimum: 0, default: 1.0}
       plane_prior_max_dev_deg: {type: number, exclusiveMinimum: 0, maximum: 45, default: 15.0}
@@ -231,6 +233,7 @@ properties:
       plane_prior_cpu_s: {type: number, exclusiveMinimum: 0, default: 3.0}
       plane_prior_max_residual_deg: {type: number, exclusiveMinimum: 0, default: 2.0}
       plane_prior_max_change: {type: number, exclusiveMinimum: 0, default: 0.4}
+      plane_prior_stop_change: {type: number, exclusiveMinimum: 0, default: 0.6}
       plane_prior_max_sigma_rel: {type: number, exclusiveMinimum: 0, default: 0.05}
       plane_prior_min_cost_rise: {type: number, minimum: 0, default: 0.01}
   verification:

@@ -107,6 +107,10 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     if why and metrics["status"] == "ok":
         metrics["status"] = "unreliable"
         metrics["reason"] = "; ".join(r for r in (metrics["reason"], why) if r)
+    why = pose_sigma_verdict(res.info.get("pose_sigmas"), opts)
+    if why and metrics["status"] == "ok":
+        metrics["status"] = "unreliable"
+        metrics["reason"] = "; ".join(r for r in (metrics["reason"], why) if r)
     if gt is not None:
         traj = trajectories_table(problem, st)
         metrics["ground_truth"] = ev.gt_errors(problem, st, gt["cameras"], gt.get("objects"), gt.get("points"), traj,
@@ -134,6 +138,31 @@ def plane_prior_verdict(rec: dict | None, opts: ReconOptions) -> str:
                 f"+-{rec['probe_step_rel']:.0%} focal (a family of reconstructions fits equally) and no ground-plane "
                 f"prior ({rec['reason']})")
     return ""
+
+
+def pose_sigma_verdict(sigmas: dict | None, opts: ReconOptions) -> str:
+    """Why a variant is unreliable from the marginal 1-sigmas of its final BA
+    (ba.relative_pose_sigmas, {camera: {translation_direction_deg, rotation_deg, focal_rel}}),
+    or "": a translation direction or a focal that the data leave this uncertain is not a
+    result, however small the reprojection errors (a far scene with a short baseline, or
+    the focal family of a near-degenerate pair, fits a wide range of poses equally)."""
+    if not sigmas:
+        return ""
+    if "indeterminant" in sigmas:
+        return ""  # unknown (GTSAM marginals failed on a large problem): no verdict either way
+    why = []
+    tdir = {n: v["translation_direction_deg"] for n, v in sigmas.items() if "translation_direction_deg" in v}
+    far = {n: z for n, z in tdir.items() if z > opts.sanity_max_tdir_sigma_deg}
+    if far:
+        why.append("translation direction " + ", ".join(f"{n} {z:.1f} deg" for n, z in far.items())
+                   + f" 1-sigma (> {opts.sanity_max_tdir_sigma_deg:g})")
+    foc = {n: v["focal_rel"] for n, v in sigmas.items() if "focal_rel" in v}
+    far = {n: z for n, z in foc.items() if z > opts.sanity_max_focal_sigma_rel}
+    if far:
+        why.append("focal " + ", ".join(f"{n} {z:.1%}" for n, z in far.items())
+                   + f" 1-sigma (> {opts.sanity_max_focal_sigma_rel:.1%})")
+    return ("pose not determined by the data: " + "; ".join(why) + " from the BA marginals at sigma_px "
+            f"{opts.sigma_px:g}") if why else ""
 
 
 def focal_drift(problem: Problem, state, opts: ReconOptions) -> dict[str, float]:

@@ -13,7 +13,8 @@ from webcam3d.camera import Pose
 from webcam3d.recon import family
 from webcam3d.recon import geometry as geo
 from webcam3d.recon import planes
-from webcam3d.recon.ba import BAOptions, marginal_covariances, optimise, reject_outliers, residuals
+from webcam3d.recon.ba import (BAOptions, marginal_covariances, optimise, reject_outliers, relative_pose_sigmas,
+                               residuals)
 from webcam3d.recon.factors import Robust
 from webcam3d.recon.problem import Problem, State
 from webcam3d.recon.spline import fit_spline
@@ -73,6 +74,8 @@ class ReconOptions:
     sanity_min_front: float = 0.9  # fraction of structure in front of the cameras that see it, below: failed
     sanity_max_scene_baseline: float = 1.0e4  # median scene distance / largest baseline above this: failed
     sanity_max_focal_sigmas: float = 4.0  # a focal this many prior sigmas from its calibration: unreliable
+    sanity_max_tdir_sigma_deg: float = 3.0  # translation-direction 1-sigma (BA marginals) above this: pose not determined, unreliable
+    sanity_max_focal_sigma_rel: float = 0.075  # focal 1-sigma (BA marginals, fraction) above this: focal not determined, unreliable
     optimise_sync: bool | None = None  # None: as the setting says
     plane_prior: bool = True  # SD settings: trajectory plane parallel/perpendicular to dominant static planes; SO, DO: focal observability probe
     plane_prior_sigma_deg: float = 1.0  # how far ground and walls are believed to be from level / plumb
@@ -84,6 +87,7 @@ class ReconOptions:
     plane_prior_probe_obs_per_span: int = 3  # trajectory observations per camera and knot span in the probe BAs
     plane_prior_max_residual_deg: float = 2.0  # relation still violated by more after the search: not met (state kept, unreliable)
     plane_prior_max_change: float = 0.4  # the focal search goes at most this far (log-relative) from the BA's focal
+    plane_prior_stop_change: float = 0.6  # ... and stops at once (not met) when the probes predict a minimiser beyond this
     plane_prior_max_sigma_rel: float = 0.05  # focal 1-sigma after the search above this: unreliable (prior not decisive)
     plane_prior_min_cost_rise: float = 0.01  # BA cost rising less (of itself) over +-10 % focal (curvature): flat valley, focal unobservable
     seed: int = 0
@@ -573,7 +577,7 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
         return state, rec
     dev0 = planes.deviation(rel, state)
     centre, start, step = f0, state, opts.plane_prior_step
-    x, sig, fit, rounds = 0.0, float("inf"), {}, 0
+    x, sig, fit, rounds, early = 0.0, float("inf"), {}, 0, False
     for rounds in range(1, opts.plane_prior_max_iter + 1):
         for f in (centre * (1 - step), centre, centre * (1 + step)):
             if not any(abs(np.log(f / g)) < 1e-6 for g in samples):
@@ -583,6 +587,11 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
         E = [samples[g][1] for g in fs]
         x, sig, fit = planes.combine(d, E, np.array([samples[g][2] for g in fs]), sigma, flat_curvature(min(E)))
         if not np.isfinite(x):
+            break
+        if abs(np.log(centre / f0) + x) > opts.plane_prior_stop_change:
+            # the minimiser predicted from these probes lies far beyond the search range: no further
+            # probes (they only walk there 30 % at a time to the same verdict)
+            centre, early = centre * np.exp(x), True
             break
         x = float(np.clip(x, -0.3, 0.3))
         if abs(np.log(centre / f0) + x) > opts.plane_prior_max_change:
@@ -601,11 +610,12 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
     if not np.isfinite(x):
         return state, rec | {"applied": False, "reason": "the focal search found no minimum",
                              "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
-    if abs(np.log(centre / f0)) > opts.plane_prior_max_change:
+    if early or abs(np.log(centre / f0)) > opts.plane_prior_max_change:
         return state, rec | {"applied": False, "met": False, "focal_searched": centre,
+                             "stopped_early": early,
                              "reason": (f"the relation has no root within {opts.plane_prior_max_change:.0%} of the focal "
-                                        f"(search reached {centre / f0 - 1:+.0%}; deviation {np.degrees(np.abs(dev0).max()):.1f} "
-                                        "deg at the start)"),
+                                        f"(search {'predicted' if early else 'reached'} {centre / f0 - 1:+.0%}; deviation "
+                                        f"{np.degrees(np.abs(dev0).max()):.1f} deg at the start)"),
                              "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
     new, _, dev = at(centre, start, float(np.clip(sig, 0.005, opts.f_prior_rel)), final=True)
     if np.degrees(np.abs(dev).max()) > opts.plane_prior_max_residual_deg:
@@ -679,6 +689,10 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
             info["plane_prior"] = {"applied": False, "reason": f"probe failed: {type(exc).__name__}: {exc}"[:300]}
     thr = opts.outlier_px * 2
     covariances = marginal_covariances(state)
+    c_sig = time.process_time()
+    sig = relative_pose_sigmas(state, gauge[0])
+    info["pose_sigmas"] = sig if "indeterminant" in sig else {problem.names[c]: v for c, v in sig.items()}
+    info["pose_sigmas_cpu_seconds"] = time.process_time() - c_sig
     if not use_d:
         # static-only: trajectories triangulated and refined with the cameras held fixed
         state.dynamic_inlier = np.ones(len(problem.dynamic), bool)

@@ -132,10 +132,13 @@ def test_broken_reconstruction_is_not_ok():
     problem, _ = facing_pair(2)
     # cameras facing each other have (nearly) coplanar principal axes, so their focal is not
     # observable and the focal probe (plane_prior) would rightly mark the variant unreliable;
-    # this test is about the scale sanity check, so the probe is off
-    m_ok = run_variant(problem, ReconOptions(setting="SO", sanity_max_scene_baseline=1e4, plane_prior=False))[1]
+    # this test is about the scale sanity check, so the probe is off (and so is the check of the
+    # focal's marginal sigma, 20 % here: only the prior holds it)
+    m_ok = run_variant(problem, ReconOptions(setting="SO", sanity_max_scene_baseline=1e4, plane_prior=False,
+                                             sanity_max_focal_sigma_rel=1.0))[1]
     assert m_ok["status"] == "ok", m_ok.get("reason")
-    m_bad = run_variant(problem, ReconOptions(setting="SO", sanity_max_scene_baseline=0.01, plane_prior=False))[1]
+    m_bad = run_variant(problem, ReconOptions(setting="SO", sanity_max_scene_baseline=0.01, plane_prior=False,
+                                              sanity_max_focal_sigma_rel=1.0))[1]
     assert m_bad["status"] == "failed" and "degenerate scale" in m_bad["reason"]
     assert variant_score(m_bad) == (np.inf,)
     with pytest.raises(InitError):
@@ -203,10 +206,13 @@ def test_focal_far_from_its_calibration_is_unreliable():
 
     problem, _ = facing_pair(2)
     problem.cams[0] = dc_replace(problem.cams[0], f_sigma_rel=0.01)
-    res, m = run_variant(problem, ReconOptions(setting="SO"))
+    # cam1's focal has no calibrated sigma and its marginal 1-sigma stays at the 20 % prior: that
+    # check (pose_sigma_verdict) is off here, this test is about the drift from the calibration
+    res, m = run_variant(problem, ReconOptions(setting="SO", sanity_max_focal_sigma_rel=1.0))
     z = m["sanity"]["focal_drift_sigmas"]
     assert set(z) == {"cam0"} and z == focal_drift(problem, res.state, ReconOptions(setting="SO"))
-    _, m1 = run_variant(problem, ReconOptions(setting="SO", sanity_max_focal_sigmas=min(z["cam0"] / 2, 1.0)))
+    _, m1 = run_variant(problem, ReconOptions(setting="SO", sanity_max_focal_sigmas=min(z["cam0"] / 2, 1.0),
+                                              sanity_max_focal_sigma_rel=1.0))
     assert m1["status"] == "unreliable" and "cam0" in m1["reason"] and "sigma" in m1["reason"]
     assert m["status"] == ("ok" if z["cam0"] <= 4 else "unreliable")
 
