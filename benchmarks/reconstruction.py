@@ -514,6 +514,12 @@ def plane_note(rec: dict | None) -> str:
     return "n/a"
 
 
+def sigma_note(sigmas: dict | None, key: str, scale: float = 1.0) -> float | None:
+    """Largest marginal 1-sigma `key` over the cameras of a variant (sfm info["pose_sigmas"]), or None."""
+    vals = [v[key] * scale for v in (sigmas or {}).values() if isinstance(v, dict) and key in v]
+    return max(vals) if vals else None
+
+
 def twins(results: Path, inputs: str = "workflow", variant_glob: str = "*") -> pd.DataFrame:
     rows = []
     for ds in TWINS:
@@ -537,6 +543,8 @@ def twins(results: Path, inputs: str = "workflow", variant_glob: str = "*") -> p
                          "traj3d_pct": g.get("trajectory_3d_error_pct"), "static3d_pct": g.get("static_3d_error_pct"),
                          "dropped": len((m.get("reconstruction") or {}).get("objects_dropped") or []),
                          "plane": plane_note((m.get("reconstruction") or {}).get("plane_prior")),
+                         "sig_tdir": sigma_note((m.get("reconstruction") or {}).get("pose_sigmas"), "translation_direction_deg"),
+                         "sig_f_pct": sigma_note((m.get("reconstruction") or {}).get("pose_sigmas"), "focal_rel", 100.0),
                          "seconds": m.get("seconds"), "cpu_s": m.get("cpu_seconds"),
                          "reason": m.get("reason", "")[:60]})
     df = pd.DataFrame(rows)
