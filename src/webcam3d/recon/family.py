@@ -9,8 +9,7 @@ principal point): v and the other focals are fitted to that by least squares. On
 near-degenerate pair (principal axes nearly coplanar) the fit is (nearly) exact for any f';
 on a well-posed pair it is not, and the BA that follows raises the cost accordingly.
 Distortion k (focal-normalised) is rescaled so the distortion in pixels is unchanged.
-Structure (static points, spline control points) is mapped by H (points carried through the
-plane at infinity are mirrored back in front of `cam`, see to_a). The gauge scale (distance
+Structure (static points, spline control points) is mapped by H. The gauge scale (distance
 of camera `second` from `cam`) is kept.
 
 This gives the probe BAs of the ground-plane prior (webcam3d.recon.sfm.plane_prior) a start
@@ -33,19 +32,6 @@ Array = np.ndarray
 
 def _K(f: float, cx: float, cy: float) -> Array:
     return np.array([[f, 0, cx], [0, f, cy], [0, 0, 1.0]])
-
-
-def member_points(Xa: Array, Ainv: Array, v: Array) -> tuple[Array, Array]:
-    """Points Xa [N x 3] (camera `cam`'s frame) mapped into the member with H^-1 =
-    [[A, 0], [v^T, 1]]: Y = A^-1 Xa / w, w = 1 - v . A^-1 Xa. A (far) point that the map
-    carries through the plane at infinity (w < 0) lands behind the cameras: no member with
-    this focal has it in front, and a BA started there diverges (newyork's -10 % probe: cost
-    12000 instead of 26). It is mirrored back along its ray of `cam` (Y / |w|): in front, at
-    the same pixel of `cam`, off in the others, for the probe BA to move. Returns (Y [N x 3],
-    mirrored [N] bool)."""
-    Y = Xa @ Ainv.T
-    w = 1.0 - Y @ v
-    return Y / np.abs(w)[:, None], w < 0
 
 
 def transfer(state: State, cam: int, f_new: float, second: int, d0: float) -> tuple[State, float]:
@@ -99,7 +85,9 @@ def transfer(state: State, cam: int, f_new: float, second: int, d0: float) -> tu
     Ainv = np.linalg.inv(A)
 
     def to_a(X: Array) -> Array:  # world -> new member, in cam's frame (before the scale)
-        return member_points(X @ Ra.T + ta, Ainv, v)[0]
+        Xa = X @ Ra.T + ta
+        Y = Xa @ Ainv.T
+        return Y / (1.0 - Y @ v)[:, None]
 
     Cb = -cam_rel[second][0].T @ cam_rel[second][1]
     s = d0 / max(np.linalg.norm(Cb), 1e-12)

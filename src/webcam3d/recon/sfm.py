@@ -488,7 +488,8 @@ def reject_inconsistent_objects(problem: Problem, state: State, opts: ReconOptio
     return dropped
 
 
-def probe_cost_rise(x: Array, E: Array, sigma: float, max_ratio: float = 1e3) -> tuple[float, int]:
+def probe_cost_rise(x: Array, E: Array, sigma: float, max_ratio: float = 1e3, centre_is_minimum: bool = False,
+                    min_tol: float = 0.01) -> tuple[float, int]:
     """Relative rise of the BA cost over a 10 % focal change, from probe BAs at log-focal
     offsets x (shape (3,), the middle one 0) with final costs E (shape (3,)).
 
@@ -496,10 +497,21 @@ def probe_cost_rise(x: Array, E: Array, sigma: float, max_ratio: float = 1e3) ->
     the focal family, did not converge) and says nothing about the valley: it is dropped, and
     the rise comes from the other side alone, (E_s - E_0) / E_0 * (0.1 / s)^2, which equals the
     parabola's for a minimum at 0. Returns (rise, number of diverged probes); rise is nan when
-    both sides diverged (observability unknown)."""
+    both sides diverged (observability unknown).
+
+    centre_is_minimum (static only: the middle probe is the converged free-focal BA on the same
+    observations): a parabola through the three probes whose minimum lies more than min_tol
+    of E_mid below E_mid contradicts that; the costlier side probe then converged into another
+    basin (newyork single-magsac-SO: 12265 against 25.6) and is dropped like a diverged one."""
     x, E = np.asarray(x, float), np.asarray(E, float)
     mid = int(np.argmin(np.abs(x)))
     ok = np.isfinite(E) & (E <= max_ratio * E[mid])
+    if centre_is_minimum and ok.all() and len(x) == 3:
+        a, b, c = np.polyfit(x, E, 2)
+        lowest = c - b * b / (4 * a) if a > 0 else -np.inf
+        if lowest < (1 - min_tol) * E[mid]:
+            side = [i for i in range(len(x)) if i != mid]
+            ok[max(side, key=lambda i: E[i])] = False
     n_diverged = int((~ok).sum())
     if ok.all():
         _, _, fit = planes.combine(x, E, None, sigma)
@@ -569,7 +581,7 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
         for f in fs:
             samples[f] = at(f, state)
         E = np.array([samples[g][1] for g in fs])
-        rise, n_diverged = probe_cost_rise(np.log(np.array(fs) / f0), E, sigma)
+        rise, n_diverged = probe_cost_rise(np.log(np.array(fs) / f0), E, sigma, centre_is_minimum=not use_d)
         rec |= {"applied": False, "reason": why, "cost_rise_rel": rise, "probe_step_rel": step,
                 "probe_costs": E.tolist(), "probes_diverged": n_diverged,
                 "focal_observable": bool(rise >= opts.plane_prior_min_cost_rise) if np.isfinite(rise) else None,

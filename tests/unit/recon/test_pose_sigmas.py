@@ -1,6 +1,6 @@
 """Marginal 1-sigmas of the relative poses (webcam3d.recon.ba.relative_pose_sigmas), the
-verdict built on them (main.pose_sigma_verdict), the family transfer of points beyond the
-plane at infinity (family.transfer) and the early stop of the plane-prior search."""
+verdict built on them (main.pose_sigma_verdict), the observability probe's consistency rule
+(sfm.probe_cost_rise) and the early stop of the plane-prior search."""
 
 from __future__ import annotations
 
@@ -16,12 +16,10 @@ sys.path.insert(0, str(Path(__file__).parent))
 from synthetic import scene  # noqa: E402
 from test_plane_prior import degenerate_scene, wrong_member  # noqa: E402
 
-from webcam3d.recon import family  # noqa: E402
 from webcam3d.recon.ba import optimise, relative_pose_sigmas  # noqa: E402
-from webcam3d.recon.factors import project  # noqa: E402
 from webcam3d.recon.main import pose_sigma_verdict  # noqa: E402
 from webcam3d.recon.problem import Problem, State, StaticObs  # noqa: E402
-from webcam3d.recon.sfm import ReconOptions, plane_prior  # noqa: E402
+from webcam3d.recon.sfm import ReconOptions, plane_prior, probe_cost_rise  # noqa: E402
 
 
 def _static_state(gt, problem):
@@ -79,45 +77,6 @@ def test_pose_sigma_verdict_thresholds_and_wording():
     assert pose_sigma_verdict({"indeterminant": "x"}, o) == ""  # unknown: no verdict
 
 
-def test_transfer_mirrors_points_carried_through_the_plane_at_infinity():
-    """Far points (a skyline) that the projective move along the focal family carries
-    through the plane at infinity come back in front of the cameras, on the same ray (pixel)
-    of the anchor camera; the near structure is untouched."""
-    _, problem, state, gauge = degenerate_scene(noise_px=0.0)
-    rng = np.random.default_rng(3)
-    C0 = state.poses[0].centre
-    far = {1000 + i: C0 + 2e5 * d / np.linalg.norm(d) for i, d in enumerate(rng.normal([0, 1, 0.05], [0.3, 0.1, 0.05], (40, 3)))}
-    state = replace(state, points=dict(state.points) | far)
-    X = np.array(list(far.values()))
-    mirrored = []
-    orig = family.member_points
-
-    def counting(*a):
-        out = orig(*a)
-        mirrored.append(int(out[1].sum()))
-        return out
-
-    family.member_points = counting
-    for s in (0.7, 0.8, 1.25, 1.4):
-        try:
-            new, _ = family.transfer(state, 0, s * state.intr[0][0], gauge[1], gauge[2])
-        finally:
-            family.member_points = orig if s == 1.4 else counting
-        Xn = np.array([new.points[i] for i in far])
-        for c in (0, 1):
-            depth = Xn @ new.poses[c].R[2] + new.poses[c].t[2]
-            assert (depth > 0).all(), (s, c)
-        uv = project(state.poses[0].R, state.poses[0].t, state.intr[0], X)
-        uvn = project(new.poses[0].R, new.poses[0].t, new.intr[0], Xn)
-        assert np.abs(uv - uvn).max() < 1e-6
-        near = np.array([state.points[i] for i in range(200)])
-        uvs = project(state.poses[1].R, state.poses[1].t, state.intr[1], near)
-        uvs_n = project(new.poses[1].R, new.poses[1].t, new.intr[1], np.array([new.points[i] for i in range(200)]))
-        assert np.abs(uvs - uvs_n).max() < 1e-6
-    family.member_points = orig
-    assert sum(mirrored) > 0  # the scene does carry points through infinity (else the test says nothing)
-
-
 def test_plane_prior_search_stops_when_the_minimiser_is_predicted_beyond_range():
     cams, problem, state, gauge = degenerate_scene()
     problem_w, wrong, _ = wrong_member(problem, state, gauge)  # root about -18 %
@@ -129,3 +88,22 @@ def test_plane_prior_search_stops_when_the_minimiser_is_predicted_beyond_range()
     # within range, the search goes on as before (and finds the focal: test_plane_prior)
     _, rec = plane_prior(problem_w, wrong, replace(opts, plane_prior_max_change=0.4, plane_prior_stop_change=0.6), gauge)
     assert rec["applied"] and len(rec["probes"]) > 3
+
+
+def test_probe_cost_rise_drops_a_probe_off_the_valley_when_the_centre_is_a_minimum():
+    """newyork single-magsac-SO (session-4 main job): the -10 % probe BA converged into another
+    basin (12265 against 25.6; below the 1000x divergence rule) and read as a steep valley. The
+    centre is the free-focal BA minimum, so a parabola through the probes whose minimum lies
+    far below it is impossible: that probe is off the valley, the rise comes from the other side."""
+    x = np.log(np.array([0.9, 1.0, 1.1]))
+    E = np.array([12265.5, 25.6, 25.99])
+    rise_old, _ = probe_cost_rise(x, E, np.radians(1.0))
+    assert rise_old > 100  # as the main job read it: observable
+    rise, n = probe_cost_rise(x, E, np.radians(1.0), centre_is_minimum=True)
+    assert n == 1 and rise == pytest.approx((25.99 - 25.6) / 25.6 * (0.1 / np.log(1.1)) ** 2, rel=1e-6)
+    # a consistent valley (timesq single-ransac-SO: parabola minimum 0.5 % below the centre) is kept as it was
+    Et = np.array([104.92, 93.49, 96.37])
+    assert probe_cost_rise(x, Et, np.radians(1.0), centre_is_minimum=True) == probe_cost_rise(x, Et, np.radians(1.0))
+    # branhot single-magsac-SO with a probe in a local minimum (539.7 against 280.4): dropped, flat valley
+    rise_b, n_b = probe_cost_rise(x, np.array([539.66, 280.39, 281.42]), np.radians(1.0), centre_is_minimum=True)
+    assert n_b == 1 and 0 < rise_b < 0.01
