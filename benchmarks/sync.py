@@ -48,7 +48,7 @@ def drone_camera(ds: Path, k: int, model: str):
     return tracks, float(js["fps"]), undistort
 
 
-def run_drone(n: int, conf: SyncConf, pair_mode: str) -> None:
+def run_drone(n: int, conf: SyncConf, pair_mode: str, cycle_tol: float = 1.0) -> None:
     ds = DRONE / f"dataset{n}"
     models = [ln.split("-")[1].strip() for ln in (ds / "cameras.txt").read_text().splitlines() if ln.strip()]
     cams = [f"cam{k}" for k in range(len(models))]
@@ -67,12 +67,18 @@ def run_drone(n: int, conf: SyncConf, pair_mode: str) -> None:
         r = sync_pair(ta, tb, fa, fb, conf, None, ua, ub, names=(a, b))
         dt, dc = time.perf_counter() - t, time.process_time() - c
         results[(a, b)] = r
-        print(f"| {a}__{b} | {r['status']} | {r.get('a', float('nan')):.6f} | {r.get('b', float('nan')):.2f} | "
-              f"{r.get('sigma_b', float('nan')):.3f} | {r.get('model', '')} | {r.get('peak_ratio', float('nan')):.2f} | "
-              f"{r.get('n_inliers', 0)} | {dt:.1f} | {dc:.1f} | {r.get('reason', '')} |")
+        q = r if r["status"] == "ok" else (r.get("candidate") or r)  # an ambiguous pair: its candidate
+        st = r["status"] + (f" (candidate {q['status']})" if q is not r else "")
+        print(f"| {a}__{b} | {st} | {q.get('a', float('nan')):.6f} | {q.get('b', float('nan')):.2f} | "
+              f"{q.get('sigma_b', float('nan')):.3f} | {r.get('model', '')} | {r.get('peak_ratio', float('nan')):.2f} | "
+              f"{q.get('n_inliers', 0)} | {dt:.1f} | {dc:.1f} | {r.get('reason', '')[:150]} |")
     fps = {c: data[c][1] for c in cams}
-    glob = solve_cameras(cams, fps, results)
+    glob = solve_cameras(cams, fps, results, cycle_tol_frames=cycle_tol)
     print(f"\njoint solve: status {glob['status']}, pairs used {len(glob['pairs_used'])}, rejected {glob['pairs_rejected']}")
+    print(f"candidate edges accepted by cycle consistency (tolerance {cycle_tol} frames): "
+          f"{glob['pairs_accepted_by_cycles'] or 'none'}")
+    for k, v in glob["candidates"].items():
+        print(f"- candidate {k} (peak ratio {v['peak_ratio']:.2f}): {'accepted' if v['accepted'] else 'rejected'}, {v['reason']}")
     if glob["cycle_residuals"]:
         cr = np.array([abs(c["offset_residual_frames"]) for c in glob["cycle_residuals"]])
         print(f"cycle residuals (|offset|, frames of the third camera): median {np.median(cr):.2f}, max {cr.max():.2f}"
@@ -105,6 +111,8 @@ def main() -> None:
     ap.add_argument("--drone", type=int, nargs="*", default=[])
     ap.add_argument("--twins", nargs="*", default=None)
     ap.add_argument("--pairs", default="all", choices=["all", "ref"])
+    ap.add_argument("--sync-conf", default="{}", help="JSON overrides of SyncConf (drone and twins)")
+    ap.add_argument("--cycle-tol", type=float, default=1.0, help="drone: solve_cameras cycle_tol_frames")
     ap.add_argument("--proxies", action="store_true", help="synthetic stand-ins at the twins' fps pairs")
     ap.add_argument("--modes", nargs="*", default=None, help="twin modes to run (traj-raw traj-calib oracle-F static)")
     ap.add_argument("--workflow", nargs="*", default=None, help="twins whose workflow sync.json to score (end to end)")
@@ -121,10 +129,10 @@ def main() -> None:
     ap.add_argument("-v", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO if args.v else logging.WARNING, stream=sys.stderr)
-    conf = SyncConf()
-    print(f"sync benchmark; conf: search ±{conf.search_range_s} s, coarse {conf.coarse_step_s} s, fine {conf.fine_step_s} s")
+    conf = SyncConf.from_dict(json.loads(args.sync_conf))
+    print(f"sync benchmark; conf overrides {args.sync_conf}; search ±{conf.search_range_s} s, coarse {conf.coarse_step_s} s, fine {conf.fine_step_s} s")
     for n in args.drone:
-        run_drone(n, conf, args.pairs)
+        run_drone(n, conf, args.pairs, args.cycle_tol)
     if args.twins is not None:
         run_twins(args.twins, conf, modes_wanted=args.modes)
     if args.proxies:

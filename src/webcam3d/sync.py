@@ -107,6 +107,7 @@ class SyncConf:
     min_pair_inliers: int = 20  # inlier samples (sample_hz) for a track pair to be reported as associated
     min_pair_ratio: float = 0.8  # inlier fraction of a track pair's overlapping samples
     pair_median_sigmas: float = 3.0  # a pair's median residual must be below this many fit sigmas
+    candidates: bool = True  # an ambiguous pair is still refined at its best peak: a candidate for the cycle check of >2 cameras
     seed: int = 0
 
     @classmethod
@@ -961,6 +962,26 @@ def _failed(reason: str, base: dict) -> dict:
     return base | {"status": "failed", "reason": reason}
 
 
+CANDIDATE_KEYS = ("status", "reason", "a", "b", "sigma_a", "sigma_b", "rate", "offset_s", "tau_mid_a", "sigma_rate",
+                  "sigma_offset_s", "alpha_a", "beta_a", "alpha_b", "beta_b", "sigma_beta_b_s", "peak_ratio",
+                  "peak_score", "second_peak_score", "model", "n_inliers", "residual_px", "rate_held_nominal",
+                  "track_pairs")
+
+
+def _with_candidate(ambiguous: dict | None, rec: dict) -> dict:
+    """An ambiguous pair (ambiguous: its failed record) keeps that record unchanged and gains
+    `candidate`: its refined best peak (rec; status "unreliable", or "failed" when the refinement
+    failed), for the multi-camera solve to accept only when it closes cycles (solve_cameras).
+    Without ambiguity rec itself."""
+    if ambiguous is None:
+        return rec
+    cand = {k: rec[k] for k in CANDIDATE_KEYS if k in rec}
+    if rec["status"] == "unreliable":
+        log.info("sync %s__%s: candidate frame_b = %.6f frame_a + %.3f (peak ratio %.2f), for the cycle check",
+                 rec["camera_a"], rec["camera_b"], rec["a"], rec["b"], rec["peak_ratio"])
+    return ambiguous | {"candidate": cand}
+
+
 def sync_pair(
     tracks_a: pd.DataFrame,
     tracks_b: pd.DataFrame,
@@ -1090,16 +1111,19 @@ def sync_pair(
             + motion[1] + tried,
             base,
         )
+    ambiguous = None  # the failed record of an ambiguous pair; its best peak is still refined as a candidate
     if ratio < need(key):
-        return _failed(
+        ambiguous = _failed(
             f"ambiguous offset ({kind}{' from the trajectories alone' if key in ('F', 'H') else ''}): best peak "
             f"{best:.0f} at {srch['offset_s']:.2f} s vs {second:.0f} at "
             f"{srch['second_offset_s']:.2f} s (ratio {ratio:.2f} < {need(key)})" + motion[1] + tried,
             base,
         )
+        if not conf.candidates:
+            return ambiguous
     offset0, M0 = srch["offset_s"], srch["M"]
     if M0 is None:
-        return _failed("no model could be estimated at the best offset", base)
+        return _with_candidate(ambiguous, _failed("no model could be estimated at the best offset", base))
     Hs = np.asarray(H_static, float) if kind == "P" else None
     ref = refine(sa, segs_b, rate0, offset0, np.asarray(M0, float), conf, fix_model=static, kind=kind, H=Hs)
     pairs = track_pairs(sa, segs_b, ref["i"], ref["k"], ref["d"], conf, ref["sigma_px"])
@@ -1168,10 +1192,13 @@ def sync_pair(
     )
     out["time_s"] = time.perf_counter() - t_start
     if ref["n_inliers"] < conf.min_support:
-        return _failed(f"refinement kept only {ref['n_inliers']} inliers", out)
+        return _with_candidate(ambiguous, _failed(f"refinement kept only {ref['n_inliers']} inliers", out))
     if abs(rate - 1.0) > conf.max_rate_change:
-        return _failed(f"refinement moved the frame-rate ratio by {100 * (rate - 1):+.2f} % from the nominal fps "
-                       f"(more than {100 * conf.max_rate_change:.1f} %): not trusted" + tried, out)
+        return _with_candidate(ambiguous, _failed(
+            f"refinement moved the frame-rate ratio by {100 * (rate - 1):+.2f} % from the nominal fps "
+            f"(more than {100 * conf.max_rate_change:.1f} %): not trusted" + tried, out))
+    if ambiguous is not None:
+        return _with_candidate(ambiguous, out | {"status": "unreliable", "reason": ambiguous["reason"]})
     log.info(
         "sync %s__%s: frame_b = %.6f frame_a + %.3f (+-%.3f frames), %d inliers, %d track pairs, %.1f s",
         names[0], names[1], a, b, out["sigma_b"], ref["n_inliers"], len(pairs), out["time_s"],
@@ -1209,23 +1236,92 @@ def invert_pair(rec: dict) -> tuple[float, float]:
 
 
 # ---------------------------------------------------------------- many cameras
+def _edge(E: dict, ci: str, cj: str) -> tuple[float, float] | None:
+    """(rate, offset) of tau_j = rate tau_i + offset from the pair records E (either direction)."""
+    if (ci, cj) in E:
+        return E[(ci, cj)]["rate"], E[(ci, cj)]["offset_s"]
+    if (cj, ci) in E:
+        r = E[(cj, ci)]
+        return 1.0 / r["rate"], -r["offset_s"] / r["rate"]
+    return None
+
+
+def check_candidates(fps: dict[str, float], ok: dict[tuple[str, str], dict], cand: dict[tuple[str, str], dict],
+                     tol_frames: float = 1.0) -> dict[tuple[str, str], dict]:
+    """Cycle-consistency check of candidate edges (the refined best peaks of ambiguous pairs).
+
+    ok / cand: {(camera_a, camera_b): record with rate, offset_s (tau_b = rate tau_a + offset, own
+    clocks in s) and tau_mid_a (middle of the pair's overlap on a's clock)}. For a candidate (i, j)
+    every third camera k with edges (i, k) and (k, j) in ok or cand closes a triangle: the mapping
+    i -> k -> j against i -> j at tau_mid_a, in frames of the triangle's fastest camera. A wrong
+    peak closes a triangle only if another edge is wrong by the opposite amount. Accepted: at
+    least one triangle closes within tol_frames and no triangle whose two other edges are both
+    "ok" misses it. Two cameras: no triangle, nothing accepted.
+    Returns {pair: {accepted, reason, peak_ratio, triangles: [{via, residual_frames, closes,
+    other_edges_ok}]}}."""
+    E = ok | cand
+    out = {}
+    for (ci, cj), r in cand.items():
+        tri = []
+        t = float(r.get("tau_mid_a", 0.0))
+        direct = r["rate"] * t + r["offset_s"]
+        for ck in sorted({c for e in E for c in e} - {ci, cj}):
+            e1, e2 = _edge(E, ci, ck), _edge(E, ck, cj)
+            if e1 is None or e2 is None:
+                continue
+            via = e2[0] * (e1[0] * t + e1[1]) + e2[1]
+            res = (via - direct) * max(fps[ci], fps[cj], fps[ck])
+            others_ok = _edge(ok, ci, ck) is not None and _edge(ok, ck, cj) is not None
+            tri.append(dict(via=ck, residual_frames=float(res), closes=bool(abs(res) <= tol_frames),
+                            other_edges_ok=bool(others_ok)))
+        closes = [x for x in tri if x["closes"]]
+        contra = [x for x in tri if not x["closes"] and x["other_edges_ok"]]
+        if not tri:
+            why = "no triangle with other edges: the candidate cannot be checked"
+        elif contra:
+            why = ("contradicts the ok pairs via " + ", ".join(f"{x['via']}: {x['residual_frames']:+.2f}" for x in contra)
+                   + f" frames (> {tol_frames})")
+        elif not closes:
+            why = (f"closes no triangle within {tol_frames} frames (via "
+                   + ", ".join(f"{x['via']}: {x['residual_frames']:+.2f}" for x in tri) + ")")
+        else:
+            why = ("closes the triangles via " + ", ".join(f"{x['via']} ({x['residual_frames']:+.3f} frames)"
+                                                          for x in closes) + f" within {tol_frames} frames")
+        acc = bool(closes) and not contra
+        log.info("sync candidate %s__%s (peak ratio %.2f): %s, %s", ci, cj, r.get("peak_ratio", float("nan")),
+                 "accepted" if acc else "rejected", why)
+        out[(ci, cj)] = dict(accepted=acc, reason=why, peak_ratio=r.get("peak_ratio"), triangles=tri)
+    return out
+
+
 def solve_cameras(
     cameras: list[str],
     fps: dict[str, float],
     pairs: dict[tuple[str, str], dict],
     max_residual_frames: float = 2.0,
+    cycle_tol_frames: float = 1.0,
 ) -> dict:
     """One clock mapping per camera from the pairwise results (reference = cameras[0]).
 
     Camera clocks tau_i = frame / fps_i; reference time T = A_i tau_i + B_i (A_ref = 1, B_ref = 0).
     A pair (i, j) with tau_j = rate tau_i + offset gives A_i = A_j rate and B_i = A_j offset + B_j.
-    log A and then B are solved by weighted linear least squares over the "ok" pairs; pairs whose
+    log A and then B are solved by weighted linear least squares over the "ok" pairs and the
+    candidate edges accepted by cycle consistency (check_candidates: the refined best peak of an
+    ambiguous pair, sync_pair's `candidate`, is used only when it closes a triangle with other
+    edges within cycle_tol_frames and contradicts no triangle of two "ok" pairs); pairs whose
     residual exceeds max_residual_frames (frames of the faster camera) are dropped one at a time.
     Returns per camera alpha (= A_i / fps_i), beta (= B_i), sigma_beta, status, reason, plus the
-    pairs used and rejected, per-pair residuals and the cycle residuals of every triangle.
+    pairs used and rejected, the candidates with their triangles, per-pair residuals and the
+    cycle residuals of every triangle.
     """
     idx = {c: n for n, c in enumerate(cameras)}
     ok = {k: v for k, v in pairs.items() if v.get("status") == "ok" and k[0] in idx and k[1] in idx}
+    cand = {k: v["candidate"] for k, v in pairs.items()
+            if v.get("status") != "ok" and k[0] in idx and k[1] in idx
+            and (v.get("candidate") or {}).get("status") == "unreliable"}
+    checks = check_candidates(fps, ok, cand, cycle_tol_frames)
+    accepted = {k: cand[k] for k, c in checks.items() if c["accepted"]}
+    ok = ok | accepted
     used = dict(ok)
     rejected: dict[str, str] = {}
 
@@ -1310,14 +1406,8 @@ def solve_cameras(
             per_cam[c] = dict(alpha=None, beta=None, fps=fps[c], status="failed",
                               reason=f"no successful sync chain to the reference camera {cameras[0]}")
     # cycle residuals over triangles of successful pairs (i -> j -> k vs i -> k), at tau_i = 0
-    def mapping(ci, cj):  # over all successful pairs, rejected ones included
-        if (ci, cj) in ok:
-            r = ok[(ci, cj)]
-            return r["rate"], r["offset_s"]
-        if (cj, ci) in ok:
-            r = ok[(cj, ci)]
-            return 1.0 / r["rate"], -r["offset_s"] / r["rate"]
-        return None
+    def mapping(ci, cj):  # over all successful pairs (accepted candidates too), rejected ones included
+        return _edge(ok, ci, cj)
 
     cycles = []
     for n1 in range(len(cameras)):
@@ -1335,12 +1425,19 @@ def solve_cameras(
                     offset_residual_frames=float((off - m_ik[1]) * fps[ck]),
                     rate_residual=float(rate - m_ik[0]),
                 ))
+    for c in cameras:
+        if per_cam[c]["status"] == "ok" and c != cameras[0] and not (connected({k: v for k, v in used.items()
+                                                                               if k not in accepted}) >= {c}):
+            per_cam[c]["reason"] = "synchronised through candidate edges accepted by cycle consistency"
     return dict(
         reference=cameras[0],
         cameras=per_cam,
         pairs_used=sorted("__".join(k) for k in used),
         pairs_rejected=rejected,
         pairs_failed={"__".join(k): v.get("reason", "") for k, v in pairs.items() if v.get("status") != "ok"},
+        pairs_accepted_by_cycles=sorted("__".join(k) for k in accepted if k in used),
+        candidates={"__".join(k): v for k, v in checks.items()},
+        cycle_tol_frames=cycle_tol_frames,
         pair_residuals={"__".join(k): v for k, v in pair_residuals(A, B, used).items()},
         cycle_residuals=cycles,
         status="ok" if all(v["status"] == "ok" for v in per_cam.values()) else ("failed" if len(reach) == 1 else "unreliable"),
@@ -1574,8 +1671,9 @@ def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, ver
 
 
 def main_dataset(pair_jsons: list, camera_jsons: dict, cameras: list[str], out_json,
-                 max_residual_frames: float = 2.0) -> dict:
-    """File-level entry of a dataset: pair sync.json files -> one mapping per camera."""
+                 max_residual_frames: float = 2.0, cycle_tol_frames: float = 1.0) -> dict:
+    """File-level entry of a dataset: pair sync.json files -> one mapping per camera (solve_cameras;
+    candidate edges of ambiguous pairs count only when they close cycles within cycle_tol_frames)."""
     from webcam3d import io
 
     fps = {c: float(io.read_json(camera_jsons[c])["fps"]) for c in cameras}
@@ -1583,6 +1681,8 @@ def main_dataset(pair_jsons: list, camera_jsons: dict, cameras: list[str], out_j
     for p in pair_jsons:
         r = io.read_json(p)
         pairs[(r["camera_a"], r["camera_b"])] = r
-    out = solve_cameras(cameras, fps, pairs, max_residual_frames)
+    out = solve_cameras(cameras, fps, pairs, max_residual_frames, cycle_tol_frames)
+    if out["pairs_accepted_by_cycles"]:
+        log.info("sync: candidate edges accepted by cycle consistency: %s", ", ".join(out["pairs_accepted_by_cycles"]))
     io.write_json(out, out_json)
     return out

@@ -406,3 +406,92 @@ def test_correspondences_per_offset_equals_correspondences(data_few):
         assert np.array_equal(i, i2) and np.array_equal(k, k2) and np.array_equal(xb, x2)
         n += 1
     assert n == len(offs)
+
+
+def _four_cameras():
+    """True clocks T = A_i tau_i + B_i of four cameras, and the exact pair mapping rel(i, j)."""
+    A = {"c0": 1.0, "c1": 1.0005, "c2": 0.9995, "c3": 1.0}
+    B = {"c0": 0.0, "c1": 12.5, "c2": -40.0, "c3": 3.25}
+    fps = {"c0": 30.0, "c1": 30.0, "c2": 29.97, "c3": 25.0}
+
+    def rel(i, j, extra_s=0.0, status="ok"):  # tau_j = rate tau_i + offset (+ an error)
+        return _pair(A[i] / A[j], (B[i] - B[j]) / A[j] + extra_s) | {"status": status}
+    return A, B, fps, rel
+
+
+def _candidate(rec, peak_ratio=1.5):
+    """A failed (ambiguous) pair record carrying rec as its candidate, as sync_pair writes it."""
+    return {"status": "failed", "reason": "ambiguous offset", "candidate": rec | {"status": "unreliable",
+                                                                               "peak_ratio": peak_ratio}}
+
+
+def test_check_candidates_accepts_right_rejects_wrong():
+    """One right and one wrong candidate among ok pairs: the right one closes its triangles, the
+    wrong one (3 s off) contradicts a triangle of two ok pairs."""
+    from webcam3d.sync import check_candidates
+
+    A, B, fps, rel = _four_cameras()
+    ok = {("c0", "c1"): rel("c0", "c1"), ("c1", "c2"): rel("c1", "c2"), ("c0", "c3"): rel("c0", "c3"),
+          ("c2", "c3"): rel("c2", "c3")}
+    cand = {("c0", "c2"): rel("c0", "c2", 0.01, "unreliable"), ("c1", "c3"): rel("c1", "c3", 3.0, "unreliable")}
+    out = check_candidates(fps, ok, cand, tol_frames=1.0)
+    right, wrong = out[("c0", "c2")], out[("c1", "c3")]
+    assert right["accepted"] and "closes" in right["reason"]
+    assert {t["via"] for t in right["triangles"]} == {"c1", "c3"}
+    # 0.01 s of error is 0.3 frames at 30 fps, in every triangle
+    assert all(abs(t["residual_frames"]) == pytest.approx(0.3, abs=1e-6) for t in right["triangles"])
+    assert not wrong["accepted"] and "contradicts" in wrong["reason"]
+    assert max(abs(t["residual_frames"]) for t in wrong["triangles"]) == pytest.approx(90.0, rel=1e-6)
+    # the tolerance is in frames: 0.3 frames is too much for 0.2
+    assert not check_candidates(fps, ok, cand, tol_frames=0.2)[("c0", "c2")]["accepted"]
+
+
+def test_check_candidates_needs_a_triangle():
+    """Two cameras (every twin): no triangle, a candidate is never accepted."""
+    from webcam3d.sync import check_candidates
+
+    A, B, fps, rel = _four_cameras()
+    out = check_candidates(fps, {}, {("c0", "c1"): rel("c0", "c1", 0.0, "unreliable")})
+    assert not out[("c0", "c1")]["accepted"] and out[("c0", "c1")]["triangles"] == []
+
+
+def test_solve_cameras_cycle_consistent_candidates():
+    """Dataset1's situation: every pair of four cameras only a candidate (peaks below the
+    threshold), one of them wrong. The five right ones close triangles among themselves and sync
+    every camera exactly; the wrong one is rejected and reported; two cameras stay failed."""
+    A, B, fps, rel = _four_cameras()
+    cams = ["c0", "c1", "c2", "c3"]
+    pairs = {(a, b): _candidate(rel(a, b)) for i, a in enumerate(cams) for b in cams[i + 1:]}
+    pairs[("c1", "c3")] = _candidate(rel("c1", "c3", -7.5))  # a wrong peak
+    out = solve_cameras(cams, fps, pairs)
+    assert out["status"] == "ok"
+    assert out["pairs_accepted_by_cycles"] == ["c0__c1", "c0__c2", "c0__c3", "c1__c2", "c2__c3"]
+    assert not out["candidates"]["c1__c3"]["accepted"] and "c1__c3" not in out["pairs_used"]
+    for c in cams:
+        assert out["cameras"][c]["alpha"] == pytest.approx(A[c] / fps[c], rel=1e-9)
+        assert out["cameras"][c]["beta"] == pytest.approx(B[c], abs=1e-6)
+    assert "cycle consistency" in out["cameras"]["c1"]["reason"]
+    # the twins' case: one pair, a candidate only -> nothing accepted, camera failed as before
+    two = solve_cameras(["c0", "c1"], fps, {("c0", "c1"): pairs[("c0", "c1")]})
+    assert two["status"] == "failed" and two["cameras"]["c1"]["status"] == "failed"
+    assert two["pairs_accepted_by_cycles"] == [] and not two["candidates"]["c0__c1"]["accepted"]
+    plain = solve_cameras(["c0", "c1"], fps, {("c0", "c1"): {"status": "failed", "reason": "ambiguous offset"}})
+    assert {k: two[k] for k in ("cameras", "status", "pairs_used")} == {k: plain[k] for k in ("cameras", "status", "pairs_used")}
+
+
+def test_ambiguous_pair_keeps_its_failed_record_and_adds_a_candidate(data_few, result_free):
+    """sync_pair below the trajectory peak ratio: status, reason and every other key as before
+    (candidates off), plus `candidate` = the refined best peak (status unreliable)."""
+    from dataclasses import replace
+
+    ta, tb, fa, fb, _ = data_few
+    strict = replace(CONF, min_peak_ratio_trajectory=result_free["peak_ratio"] * 1.05)
+    r = sync_pair(ta, tb, fa, fb, strict, names=("cam0", "cam1"))
+    r0 = sync_pair(ta, tb, fa, fb, replace(strict, candidates=False), names=("cam0", "cam1"))
+    assert r["status"] == r0["status"] == "failed" and r["reason"] == r0["reason"]
+    assert set(r) - set(r0) == {"candidate"} and set(r0) <= set(r)
+    assert r["peak_ratio"] == r0["peak_ratio"] and r["score_curve"]["offset_s"].tolist() == r0["score_curve"]["offset_s"].tolist()
+    c = r["candidate"]
+    assert c["status"] == "unreliable" and c["reason"] == r["reason"]
+    assert c["b"] == pytest.approx(result_free["b"], abs=1e-6) and c["a"] == pytest.approx(result_free["a"])
+    assert c["peak_ratio"] == pytest.approx(result_free["peak_ratio"])
