@@ -530,6 +530,8 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
     use_s, use_d, _ = opts.flags
     if len(state.poses) < 2 or not (state.points or state.splines):
         return state, {"applied": False, "reason": "fewer than 2 cameras or no structure"}
+    if all(problem.cams[c].prior == "fixed" for c in state.poses):  # probe BAs would only hold what is held
+        return state, {"applied": False, "reason": "intrinsics held fixed: no focal to resolve or probe"}
     scale = scene_scale(state)
     if use_s and use_d and state.splines:
         rel, why = planes.find_relation(state, scale, opts.plane_prior_thr_rel, max_dev_deg=opts.plane_prior_max_dev_deg,
