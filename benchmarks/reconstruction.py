@@ -22,6 +22,7 @@ import argparse
 import itertools
 import json
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -418,37 +419,65 @@ def drone_eval(problem: Problem, res, ds: Path) -> dict:
     return out
 
 
-def estimated_sync(ds: Path, names: list[str], sync_conf: dict | None = None) -> list[tuple[float, float]]:
+# drone data (one object, labels on every frame), measured on dataset1 (docs/benchmarks/): the
+# search at a coarser grid (0.4 s) and cheaper model fits on the coarse and fine grids, F only (the
+# drone's path is not planar); the refinement (sub-frame accuracy) as in the defaults
+DRONE_FAST_SYNC = {"models": ["F"], "coarse_step_s": 0.4, "coarse_ransac_iters": 30, "coarse_max_points": 80,
+                   "coarse_max_samples": 200, "fine_coarsen": 3, "ransac_iters": 100, "max_points": 300,
+                   "fine_max_samples": 1000}
+_SYNC_DATA: dict = {}  # detections per camera for the forked sync workers (undistort closures do not pickle)
+
+
+def _sync_one(job: tuple) -> tuple:
+    from webcam3d.sync import sync_pair
+
+    a, b, conf = job
+    (ta, fa, ua), (tb, fb, ub) = _SYNC_DATA[a], _SYNC_DATA[b]
+    c0 = time.process_time()
+    r = sync_pair(ta, tb, fa, fb, conf, None, ua, ub, names=(a, b))
+    return (a, b), r | {"benchmark_cpu_s": time.process_time() - c0}
+
+
+def estimated_sync(ds: Path, names: list[str], sync_conf: dict | None = None, jobs: int = 1,
+                   cycle_tol_frames: float = 2.0) -> tuple[list[tuple[float, float]], dict]:
     """(alpha, beta) per camera on cam0's clock, estimated by webcam3d.sync from the detections
-    alone (no offsets given): the pairs with cam0 first, as benchmarks/sync.py --pairs ref, and all
-    other pairs too when a camera has no successful pair with cam0.
-    A camera whose sync failed stops the benchmark with the reason: the issue asks for all six.
-    sync_conf: SyncConf overrides (e.g. {"min_peak_ratio_trajectory": 1.3})."""
-    from webcam3d.sync import SyncConf, solve_cameras, sync_pair
+    alone (no offsets given), and the joint solve's record. Every pair, as the workflow does
+    (config: all pairs), so that ambiguous pairs' candidates can be checked around cycles
+    (solve_cameras); `jobs` pairs at a time (processes, as snakemake --cores).
+    A camera whose sync failed stops the benchmark with the reason: the issue asks for all.
+    sync_conf: SyncConf overrides (e.g. DRONE_FAST_SYNC)."""
+    import multiprocessing as mp
+
+    from webcam3d.sync import SyncConf, solve_cameras
 
     sys.path.insert(0, str(REPO / "benchmarks"))
     from sync import drone_camera  # noqa: E402  (benchmarks/sync.py: detections + undistortion)
 
     models = [ln.split("-")[1].strip() for ln in (ds / "cameras.txt").read_text().splitlines() if ln.strip()]
-    data = {c: drone_camera(ds, k, m) for k, (c, m) in enumerate(zip(names, models))}
-    conf, fps = SyncConf(**(sync_conf or {})), {c: data[c][1] for c in names}
-
-    def run(a: str, b: str) -> dict:
-        return sync_pair(data[a][0], data[b][0], fps[a], fps[b], conf, None, data[a][2], data[b][2], names=(a, b))
-
-    pairs = {(names[0], b): run(names[0], b) for b in names[1:]}
-    glob = solve_cameras(names, fps, pairs)
-    if any(g["status"] != "ok" for g in glob["cameras"].values()):  # chain through the other pairs
-        pairs |= {(a, b): run(a, b) for i, a in enumerate(names[1:], 1) for b in names[i + 1:]}
-        glob = solve_cameras(names, fps, pairs)
+    _SYNC_DATA.clear()
+    _SYNC_DATA.update({c: drone_camera(ds, k, m) for k, (c, m) in enumerate(zip(names, models))})
+    conf, fps = SyncConf.from_dict(sync_conf), {c: _SYNC_DATA[c][1] for c in names}
+    todo = [(a, b, conf) for i, a in enumerate(names) for b in names[i + 1:]]
+    if jobs > 1:
+        with mp.get_context("fork").Pool(jobs) as pool:
+            pairs = dict(pool.map(_sync_one, todo, chunksize=1))
+    else:
+        pairs = dict(map(_sync_one, todo))
+    glob = solve_cameras(names, fps, pairs, cycle_tol_frames=cycle_tol_frames)
+    glob["pairs_cpu_s"] = sum(r["benchmark_cpu_s"] for r in pairs.values()) if jobs > 1 else 0.0
+    print(f"sync pairs: " + ", ".join(f"{a}__{b} {r['status']}" + (f" (candidate {r['candidate']['status']}, "
+                                                                   f"peak ratio {r['peak_ratio']:.2f})" if "candidate" in r else "")
+                                      for (a, b), r in pairs.items()), flush=True)
+    print(f"candidate edges accepted by cycle consistency: {glob['pairs_accepted_by_cycles'] or 'none'}; "
+          f"rejected in the joint solve: {glob['pairs_rejected'] or 'none'}", flush=True)
     bad = {c: g["reason"] for c, g in glob["cameras"].items() if g["status"] != "ok"}
     if bad:
         raise SystemExit(f"estimated sync failed for {bad}")
-    return [(glob["cameras"][c]["alpha"], glob["cameras"][c]["beta"]) for c in names]
+    return [(glob["cameras"][c]["alpha"], glob["cameras"][c]["beta"]) for c in names], glob
 
 
 def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: dict | None = None,
-          dataset: int = 3, sync_conf: dict | None = None) -> pd.DataFrame:
+          dataset: int = 3, sync_conf: dict | None = None, jobs: int = 1, evaluate: bool = True) -> pd.DataFrame:
     ds = DRONE / f"dataset{dataset}"
     if sync_mode == "gt" and dataset != 3:
         raise SystemExit(f"dataset{dataset} has no ground-truth synchronisation: run with --sync estimated")
@@ -459,9 +488,10 @@ def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: di
         sync = gt_sync(fps0)
     else:
         t, c = time.perf_counter(), time.process_time()
-        sync = estimated_sync(ds, [name for name, _ in cams], sync_conf)
-        sync_s = {"wall": time.perf_counter() - t, "cpu": time.process_time() - c}
-        print(f"estimated sync: {sync_s['wall']:.1f} s wall, {sync_s['cpu']:.1f} s CPU", flush=True)
+        sync, glob = estimated_sync(ds, [name for name, _ in cams], sync_conf, jobs)
+        sync_s = {"wall": time.perf_counter() - t, "cpu": time.process_time() - c + glob["pairs_cpu_s"]}  # + workers
+        print(f"estimated sync: {sync_s['wall']:.1f} s wall, {sync_s['cpu']:.1f} s CPU ({jobs} jobs), "
+              f"load {os.getloadavg()[0]:.2f}", flush=True)
     rows = []
     for prior in priors or ("fixed", "weak"):
         p = drone_problem(ds, prior, sync)
@@ -471,6 +501,8 @@ def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: di
         t0 = time.perf_counter()
         res, m = run_variant(p, opts)
         wall = time.perf_counter() - t0
+        print(f"BA ({prior} intrinsics): {wall:.1f} s wall, {m.get('cpu_seconds', float('nan')):.1f} s CPU; "
+              f"sync + BA {sync_s['wall'] + wall:.1f} s wall, load {os.getloadavg()[0]:.2f}", flush=True)
         if res is None:
             rows.append({"intrinsics": prior, "status": m["status"], "reason": m["reason"], "seconds": wall})
             continue
@@ -662,7 +694,9 @@ def main() -> None:
     ap.add_argument("--knot", type=float, default=0.2)
     ap.add_argument("--dataset", type=int, default=3, choices=[1, 2, 3], help="drone dataset")
     ap.add_argument("--priors", default="fixed,weak", help="drone: intrinsics held fixed and/or as a prior")
-    ap.add_argument("--sync-conf", default="{}", help="drone --sync estimated: JSON overrides of SyncConf")
+    ap.add_argument("--sync-conf", default="{}", help="drone --sync estimated: JSON overrides of SyncConf, or 'fast' "
+                    "(DRONE_FAST_SYNC)")
+    ap.add_argument("--jobs", type=int, default=1, help="drone --sync estimated: pairs synchronised in parallel")
     ap.add_argument("--results", default=str(REPO / "results"))
     ap.add_argument("--variants", default="", help="rerun: comma-separated variants (default: the config's)")
     ap.add_argument("-v", action="store_true")
@@ -688,7 +722,8 @@ def main() -> None:
                 if "SD_sc" in e and "SO" in e:
                     print(ds, "e_traj SD_sc <= SO:", e["SD_sc"] <= e["SO"])
     if a.what in ("drone", "all"):
-        df = drone(a.sync, a.knot, a.priors.split(","), json.loads(a.conf), a.dataset, json.loads(a.sync_conf))
+        sc = DRONE_FAST_SYNC if a.sync_conf == "fast" else json.loads(a.sync_conf)
+        df = drone(a.sync, a.knot, a.priors.split(","), json.loads(a.conf), a.dataset, sc, a.jobs)
         print(df.drop(columns=["detail", "focal"], errors="ignore").to_string(index=False))
         print(f"(sync: {'ground truth from dataset3/README.md' if a.sync == 'gt' else 'estimated'}; "
               "peer mvus: dataset3 0.19 m median in 22.5 min, dataset1 0.031 m in 56 s)")

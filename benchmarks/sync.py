@@ -48,7 +48,7 @@ def drone_camera(ds: Path, k: int, model: str):
     return tracks, float(js["fps"]), undistort
 
 
-def run_drone(n: int, conf: SyncConf, pair_mode: str, cycle_tol: float = 1.0) -> None:
+def run_drone(n: int, conf: SyncConf, pair_mode: str, cycle_tol: float = 2.0) -> None:
     ds = DRONE / f"dataset{n}"
     models = [ln.split("-")[1].strip() for ln in (ds / "cameras.txt").read_text().splitlines() if ln.strip()]
     cams = [f"cam{k}" for k in range(len(models))]
@@ -112,7 +112,7 @@ def main() -> None:
     ap.add_argument("--twins", nargs="*", default=None)
     ap.add_argument("--pairs", default="all", choices=["all", "ref"])
     ap.add_argument("--sync-conf", default="{}", help="JSON overrides of SyncConf (drone and twins)")
-    ap.add_argument("--cycle-tol", type=float, default=1.0, help="drone: solve_cameras cycle_tol_frames")
+    ap.add_argument("--cycle-tol", type=float, default=2.0, help="drone: solve_cameras cycle_tol_frames")
     ap.add_argument("--proxies", action="store_true", help="synthetic stand-ins at the twins' fps pairs")
     ap.add_argument("--modes", nargs="*", default=None, help="twin modes to run (traj-raw traj-calib oracle-F static)")
     ap.add_argument("--workflow", nargs="*", default=None, help="twins whose workflow sync.json to score (end to end)")

@@ -83,6 +83,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   use_calibration: true      # undistort tracks with calib_single.json when present and ok
   use_two_view: true         # else undistort with calib_two_view.json's k_a/k_b and use its F as the static F
   max_residual_frames: 2.0   # joint solve: drop pairs whose residual exceeds this (frames of the faster camera)
+  cycle_tol_frames: 2.0      # joint solve: an ambiguous pair's candidate is used only when it closes a triangle within this (frames of the fastest camera; > 2 cameras)
   search_range_s: 180.0      # offsets searched: |offset| <= this (s)
   coarse_step_s: 0.2         # grid step of the coarse offset search (s)
   fine_step_s: 0.02          # grid step around each peak (s)
@@ -132,6 +133,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   min_pair_inliers: 20       # inlier samples (at sample_hz) for a track pair to be reported as associated
   min_pair_ratio: 0.8        # inlier fraction of a track pair's overlapping samples
   pair_median_sigmas: 3.0    # a pair's median residual must be below this many fit sigmas
+  candidates: true           # an ambiguous pair still refines its best peak as a candidate edge (status unreliable) for the cycle check
 
 reconstruction:              # per dataset and variant: GTSAM factor graph (rules/reconstruction.smk, webcam3d.recon)
   variants: [single-ransac-SO, single-ransac-DO, single-ransac-SD_un, single-ransac-SD_sc,

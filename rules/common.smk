@@ -236,7 +236,7 @@ def sync_conf(wc):
         k: v
         for k, v in config["sync"].items()
         if k
-        not in ("static_F", "max_residual_frames", "use_calibration", "use_two_view")
+        not in ("static_F", "max_residual_frames", "cycle_tol_frames", "use_calibration", "use_two_view")
     } | {"seed": config["seed"]}
 
 

@@ -40,6 +40,7 @@ rule sync_dataset:
     params:
         cameras=sync_camera_order,
         max_residual_frames=config["sync"]["max_residual_frames"],
+        cycle_tol_frames=config["sync"].get("cycle_tol_frames", 2.0),
         code=code_version("sync", "io"),
     script:
         "../workflow/scripts/sync_dataset.py"

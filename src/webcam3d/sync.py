@@ -1247,7 +1247,7 @@ def _edge(E: dict, ci: str, cj: str) -> tuple[float, float] | None:
 
 
 def check_candidates(fps: dict[str, float], ok: dict[tuple[str, str], dict], cand: dict[tuple[str, str], dict],
-                     tol_frames: float = 1.0) -> dict[tuple[str, str], dict]:
+                     tol_frames: float = 2.0) -> dict[tuple[str, str], dict]:
     """Cycle-consistency check of candidate edges (the refined best peaks of ambiguous pairs).
 
     ok / cand: {(camera_a, camera_b): record with rate, offset_s (tau_b = rate tau_a + offset, own
@@ -1299,7 +1299,7 @@ def solve_cameras(
     fps: dict[str, float],
     pairs: dict[tuple[str, str], dict],
     max_residual_frames: float = 2.0,
-    cycle_tol_frames: float = 1.0,
+    cycle_tol_frames: float = 2.0,
 ) -> dict:
     """One clock mapping per camera from the pairwise results (reference = cameras[0]).
 
@@ -1671,7 +1671,7 @@ def main_pair(conf: dict | SyncConf, tracks_a, tracks_b, camera_a, camera_b, ver
 
 
 def main_dataset(pair_jsons: list, camera_jsons: dict, cameras: list[str], out_json,
-                 max_residual_frames: float = 2.0, cycle_tol_frames: float = 1.0) -> dict:
+                 max_residual_frames: float = 2.0, cycle_tol_frames: float = 2.0) -> dict:
     """File-level entry of a dataset: pair sync.json files -> one mapping per camera (solve_cameras;
     candidate edges of ambiguous pairs count only when they close cycles within cycle_tol_frames)."""
     from webcam3d import io

@@ -337,6 +337,8 @@ properties:
       use_calibration: {type: boolean, default: true, description: undistort tracks with calib_single.json when present and ok}
       use_two_view: {type: boolean, default: true, description: "when calib_single is not ok for both cameras: undistort tracks with calib_two_view.json's k_a / k_b and use its F as the static F"}
       max_residual_frames: {type: number, exclusiveMinimum: 0, default: 2.0, description: joint solve pair rejection (frames of the faster camera)}
+      cycle_tol_frames: {type: number, exclusiveMinimum: 0, default: 2.0, description: "joint solve: an ambiguous pair's candidate edge is used only when it closes a triangle of pairs within this (frames of the triangle's fastest camera)"}
+      candidates: {type: boolean, default: true, description: "an ambiguous pair still refines its best peak as a candidate edge for the cycle check (more than two cameras)"}
       search_range_s: {type: number, exclusiveMinimum: 0, default: 180.0, description: "offsets searched: |offset| <= this (s)"}
       coarse_step_s: {type: number, exclusiveMinimum: 0, default: 0.2, description: "grid step of the coarse offset search (s)"}
       fine_step_s: {type: number, exclusiveMinimum: 0, default: 0.02, description: "grid step around each peak (s)"}

@@ -7,4 +7,5 @@ from webcam3d import sync
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
 cams = snakemake.params.cameras
 by_cam = {Path(p).parent.name: p for p in snakemake.input.cameras}
-sync.main_dataset(list(snakemake.input.pairs), by_cam, cams, snakemake.output.json, snakemake.params.max_residual_frames)
+sync.main_dataset(list(snakemake.input.pairs), by_cam, cams, snakemake.output.json, snakemake.params.max_residual_frames,
+                  snakemake.params.cycle_tol_frames)
