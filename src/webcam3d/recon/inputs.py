@@ -191,10 +191,15 @@ def dynamic_observations(ds_dir: Path, names: list[str], notes: list[str],
             if p.is_file():
                 tracks[n] = io.read_table(p, TRACKS)
     uf = UnionFind()
+    # an ambiguous pair's candidate counts where the dataset's joint solve accepted it by cycle
+    # consistency (webcam3d.sync.solve_cameras)
+    accepted = set((_read_json_opt(ds_dir / "sync.json") or {}).get("pairs_accepted_by_cycles") or [])
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
             lo, hi = sorted((a, b))
             rec = _read_json_opt(ds_dir / "pairs" / pair_id(a, b) / "sync.json")
+            if rec is not None and pair_id(a, b) in accepted and isinstance(rec.get("candidate"), dict):
+                rec = rec["candidate"]
             if rec is None or rec.get("status", "ok") == "failed":
                 continue
             for ta, tb in _associations(rec):

@@ -96,3 +96,18 @@ def test_focal_sigma_from_calibration(tmp_path):
             if isinstance(f, gtsam.PriorFactorVector):
                 sig[gtsam.Symbol(f.keys()[0]).index()] = f.noiseModel().sigmas()[0]
         assert np.isclose(sig[0], expect * 500.0) and np.isclose(sig[2], 0.2 * 0.8 * 640)
+
+
+def test_candidate_associations_only_when_accepted_by_cycles(tmp_path):
+    """An ambiguous pair's candidate (sync_pair: status failed + `candidate`) gives dynamic
+    observations only where the dataset sync.json lists it in pairs_accepted_by_cycles."""
+    _write_dataset(tmp_path)
+    io.write_json({"status": "failed", "reason": "ambiguous offset",
+                   "candidate": {"status": "unreliable", "track_pairs": [{"track_a": 3, "track_b": 7}]}},
+                  tmp_path / "pairs/cam0__cam1/sync.json")
+    p, _ = load_problem(tmp_path, META, "single", "magsac", ["sift"])
+    assert sorted(np.unique(p.dynamic.cam)) == [0, 2]  # cam0__cam1 not accepted: cam1's track unused
+    sj = io.read_json(tmp_path / "sync.json") | {"pairs_accepted_by_cycles": ["cam0__cam1"]}
+    io.write_json(sj, tmp_path / "sync.json")
+    p, _ = load_problem(tmp_path, META, "single", "magsac", ["sift"])
+    assert len(np.unique(p.dynamic.object_id)) == 1 and sorted(np.unique(p.dynamic.cam)) == [0, 1, 2]
