@@ -314,7 +314,7 @@ def rtk_resection(problem: Problem, state, al: dict, rtk: np.ndarray, window_s: 
 
     s, R, t = al["similarity"]
     dyn = problem.dynamic
-    out = {}
+    out, fit = {}, {}
 
     def rtk_at(tq):
         x = (tq - al["offset_s"]) * al["rate_hz"]
@@ -357,6 +357,7 @@ def rtk_resection(problem: Problem, state, al: dict, rtk: np.ndarray, window_s: 
         Rc = cv2.Rodrigues(r[1])[0]
         C_res = (-Rc.T @ r[2]).ravel()
         C_our = s * R @ state.poses[c].centre + t
+        fit[c] = (a, b, jm, float(o.x[0]), float(o.x[1] * 1e-4), j)
         out[problem.names[c]] = {"delta_frames": float(o.x[0] / a), "rate_eps": float(o.x[1] * 1e-4),
                                  "at_window_edge": bool(abs(o.x[0]) > window_s - 0.05), "pnp_median_px": r[3],
                                  "centre_m": float(np.linalg.norm(C_our - C_res)), "delta_s": float(o.x[0])}
@@ -365,6 +366,14 @@ def rtk_resection(problem: Problem, state, al: dict, rtk: np.ndarray, window_s: 
         v = out[problem.names[c]]
         if "delta_s" in v and ref is not None:
             v["sync_err_frames"] = float((ref - v["delta_s"]) / state.sync[c][0])  # ours minus the reference
+        if c in fit and problem.ref in fit:
+            # over every label of the camera: its clock correction (offset + rate) minus the reference
+            # camera's at the same time, in frames of the camera
+            a, b, jm, d, eps, j = fit[c]
+            a0, b0, jm0, d0, eps0, _ = fit[problem.ref]
+            t = a * j + b
+            e = ((d0 + a0 * eps0 * ((t - b0) / a0 - jm0)) - (d + a * eps * (j - jm))) / a
+            v["sync_err_frames_mean"], v["sync_err_frames_max"] = float(np.abs(e).mean()), float(np.abs(e).max())
     return out
 
 
@@ -522,6 +531,9 @@ def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: di
                      "cpu_seconds": m.get("cpu_seconds"),
                      "detail": ev, "focal": {k: v[0] for k, v in m["intrinsics"].items()}})
         print(json.dumps(rows[-1], indent=1, default=float), flush=True)
+        print("sync against the RTK resection clock fit (frames of each camera, over its labels; ours minus the fit): "
+              + "; ".join(f"{k} mean {v.get('sync_err_frames_mean', float('nan')):.3f} max {v.get('sync_err_frames_max', float('nan')):.3f}"
+                          for k, v in ev["rtk_resection"].items()), flush=True)
     return pd.DataFrame(rows)
 
 

@@ -18,7 +18,10 @@ cross-camera track association and sub-frame accuracy):
    is the number of distinct image cells (in both views) covered by inliers, which is immune to
    a hovering or stopped object piling up inliers. The result is a score curve over the offset.
 3. The best peaks of the curve are searched again on a fine grid; the best must beat the second
-   by `min_peak_ratio` (an obvious peak), else the pair fails as ambiguous.
+   by `min_peak_ratio` (an obvious peak), else the pair fails as ambiguous. An ambiguous pair
+   still refines its best peak and keeps it as `candidate` (status "unreliable") beside its
+   unchanged failed record: with more than two cameras, solve_cameras uses a candidate edge only
+   when it closes a triangle of pairs within cycle_tol_frames (check_candidates).
 4. rate, offset (and F when it is not given) are refined jointly by robust least squares on the
    spline-interpolated correspondences (continuous, sub-frame), alternating with re-association
    of each sample of a to its best track of b, then once more on the associated track pairs only.
