@@ -448,8 +448,14 @@ def _svg_curve(xs: list[float], ys: list[float], label: str, mark: float | None 
 def sync_section(c: dict) -> str:
     gts = gt_sync(c["gt"], c["info"].get("reference"))
     rows, figs = [], []
+    ds_sync = _json(c["dir"] / "sync.json") or {}
+    accepted = list(ds_sync.get("pairs_accepted_by_cycles") or [])
     for p in c["pairs"]:
         rec = c["pair_json"].get(p, {}).get("sync")
+        if rec is not None and p in accepted and isinstance(rec.get("candidate"), dict):
+            # an ambiguous pair whose candidate the joint solve accepted by cycle consistency
+            why = ((ds_sync.get("candidates") or {}).get(p) or {}).get("reason", "")
+            rec = rec | rec["candidate"] | {"reason": f"candidate accepted by cycle consistency: {why}; pair: {rec.get('reason', '')}"}
         a, b = p.split("__")
         ga, gb = gts.get(a), gts.get(b)
         # ground truth of b on a's clock: frame j of b at t = alpha_b * j + beta_b (s)
@@ -470,6 +476,9 @@ def sync_section(c: dict) -> str:
     return ('<section id="sync"><h2>Synchronisation</h2>'
             + _table("sync-table", ["pair", "status", "alpha_b (s/frame)", "beta_b (s)", "score", "GT alpha_b (s/frame)", "GT beta_b (s)", "beta error (s)"],
                      rows, gt_cols={"GT alpha_b (s/frame)", "GT beta_b (s)", "beta error (s)"}, raw={1})
+            + (f"<p>Candidate edges (ambiguous pairs) accepted by cycle consistency: {html.escape(', '.join(accepted))} "
+               f"(within {ds_sync.get('cycle_tol_frames')} frames around triangles of pairs, results/…/sync.json).</p>"
+               if accepted else "")
             + _src(c["dir"] / "pairs/*/sync.json", c["gt_dir"] and Path(c["gt_dir"]) / "cameras.json")
             + "".join(figs) + "</section>")
 
