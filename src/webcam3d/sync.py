@@ -997,6 +997,33 @@ def sync_pair(
     names: tuple[str, str] = ("a", "b"),
     H_static: Array | None = None,
 ) -> dict:
+    """Synchronise camera b to camera a from their 2D tracks (schemas.TRACKS tables); see
+    _sync_pair. An ambiguous pair whose candidate refinement breaks down numerically (a wrong
+    peak can diverge) keeps its failed record, with a failed candidate that says why."""
+    hold: dict = {}
+    try:
+        return _sync_pair(tracks_a, tracks_b, fps_a, fps_b, conf, F, undistort_a, undistort_b, names, H_static, hold)
+    except (np.linalg.LinAlgError, ValueError, cv2.error) as exc:
+        if "ambiguous" not in hold:
+            raise
+        why = f"candidate refinement failed: {type(exc).__name__}: {exc}"
+        log.info("sync %s__%s: %s", names[0], names[1], why)
+        return _with_candidate(hold["ambiguous"], {"status": "failed", "reason": why})
+
+
+def _sync_pair(
+    tracks_a: pd.DataFrame,
+    tracks_b: pd.DataFrame,
+    fps_a: float,
+    fps_b: float,
+    conf: SyncConf = SyncConf(),
+    F: Array | None = None,
+    undistort_a: Callable[[Array], Array] | None = None,
+    undistort_b: Callable[[Array], Array] | None = None,
+    names: tuple[str, str] = ("a", "b"),
+    H_static: Array | None = None,
+    hold: dict | None = None,
+) -> dict:
     """Synchronise camera b to camera a from their 2D tracks (schemas.TRACKS tables).
 
     fps_*: nominal frame rates; F: static fundamental matrix (x_b^T F x_a = 0 on the track
@@ -1005,7 +1032,8 @@ def sync_pair(
     None; when given (and conf.parallax) and no static F is good, the plane + parallax model
     F = [e_b]_x H_static (only the epipole free) is searched before the free trajectory models.
     Returns the sync record (see module docstring; keys a, b, alpha_*, beta_*, sigma_*,
-    track_pairs, score_curve, status, reason). Deterministic for a given conf.seed.
+    track_pairs, score_curve, status, reason; `candidate` for an ambiguous pair). Deterministic
+    for a given conf.seed. hold: receives the failed record of an ambiguous pair ("ambiguous").
     """
     t_start = time.perf_counter()
     rng = np.random.default_rng(conf.seed)
@@ -1124,6 +1152,8 @@ def sync_pair(
         )
         if not conf.candidates:
             return ambiguous
+        if hold is not None:
+            hold["ambiguous"] = ambiguous
     offset0, M0 = srch["offset_s"], srch["M"]
     if M0 is None:
         return _with_candidate(ambiguous, _failed("no model could be estimated at the best offset", base))
