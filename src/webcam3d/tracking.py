@@ -441,9 +441,11 @@ class Detector:
         self.mask = mask
         dets, labels, keep = self._blobs(mask, small)
         if c.refine and len(dets):
-            lab = labels.astype(np.float32)
-            lab = np.where(labels > 0, lab, cv2.dilate(lab, self._k3))  # grow each blob by one pixel
-            lab = keep[lab.ravel().astype(np.intp)]  # low-res pixel (flat) -> row of dets, -1 = none
+            # grow each blob by one pixel (the higher label wins where two meet); kept as
+            # (grown labels, flat; label -> row of dets) and looked up at refined pixels only
+            grown = cv2.dilate(labels, self._k3)
+            np.copyto(grown, labels, where=labels > 0)
+            lab = (grown.reshape(-1), keep)
             bands = self._bands()
             self._seg = (dets.copy(), lab, bands)
             self._refine(gray, lab, dets, bands)
@@ -468,12 +470,17 @@ class Detector:
         foreground pixels only (a few % of the image; cheaper than OpenCV's full-image stats
         pass). Returns dets [N x 5] (x, y, w, h full-res, mean low-res grey), the label image
         and keep [n_labels] (label -> row of dets, -1 = dropped by area)."""
-        n, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+        # 16-bit labels where they fit (8-connected components: at most a quarter of the
+        # pixels); else 32-bit, as float32 (exact to 2^24) since dilate() takes no int32
+        small16 = mask.size <= 4 * 65535
+        n, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_16U if small16 else cv2.CV_32S)
+        if not small16:
+            labels = labels.astype(np.float32)
         if n <= 1:
             return np.zeros((0, 5)), labels, np.full(max(n, 1), -1)
         pts = cv2.findNonZero(mask).reshape(-1, 2)
         px, py = pts[:, 0], pts[:, 1]
-        lab = labels[py, px]
+        lab = labels[py, px].astype(np.intp)
         order = np.argsort(lab, kind="stable")
         lab, px, py = lab[order], px[order], py[order]
         starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
@@ -511,13 +518,14 @@ class Detector:
                                  np.maximum.reduceat(xh, starts), reach[ends]])
         return [tuple(r) for r in bands.tolist()]
 
-    def _refine(self, gray: np.ndarray, lab: np.ndarray, dets: np.ndarray,
+    def _refine(self, gray: np.ndarray, lab: tuple[np.ndarray, np.ndarray], dets: np.ndarray,
                 bands: list[tuple[int, int, int, int]]) -> np.ndarray:
         """Replace the low-res centres (and boxes with centre="box") in `dets` by those of the
         full-res foreground (difference to the full-res background above threshold) lying
-        within one low-res pixel of the blob's own low-res pixels (`lab`: per low-res pixel,
-        flat, the row of `dets` whose blob grown by one pixel holds it, -1 = none; where two
-        blobs are that close, the higher label takes the pixel; `bands`: full-res regions
+        within one low-res pixel of the blob's own low-res pixels (`lab`: (grown, keep): per
+        low-res pixel, flat, the label of the blob grown by one pixel that holds it (0 = none;
+        where two blobs are that close, the higher label takes the pixel), and per label the
+        row of `dets` (-1 = none); `bands`: full-res regions
         holding the blobs, _bands()).
         Blobs with too little full-res foreground keep their values. Vectorised over all
         blobs (one pass over the foreground pixels). Returns [N] bool: refined."""
@@ -531,7 +539,8 @@ class Detector:
         if not parts:
             return np.zeros(m, bool)
         pts = np.concatenate(parts) if len(parts) > 1 else parts[0]
-        row = lab[self._row_of[pts[:, 1]] + self._col_of[pts[:, 0]]]
+        grown, keep = lab
+        row = keep[grown[self._row_of[pts[:, 1]] + self._col_of[pts[:, 0]]].astype(np.intp)]
         sel = row >= 0
         row, px, py = row[sel], pts[sel, 0], pts[sel, 1]
         if not len(row):
