@@ -121,7 +121,7 @@ def bench_vtest(conf: dict, out: Path) -> dict:
     }
 
 
-COLS = ["twin", "camera", "width", "height", "n_gt_evaluated", "recall", "precision", "track_precision",
+COLS = ["twin", "camera", "width", "height", "n_gt_evaluated", "recall", "precision", "precision_on_object", "track_precision",
         "median_error_px", "median_error_point_px", "id_switches_per_gt", "idsw_fragment_swap_dup", "fps", "decode_fps", "fps_ratio", "cpu_ratio", "pass"]
 
 

@@ -201,6 +201,33 @@ def test_switch_kinds():
     assert m["id_switches"] == 0
 
 
+
+def test_evaluation_continuity_is_per_object():
+    """CLEAR-MOT continuity: an object keeps the track it was last matched to. Track B
+    (closest) covers object 0 in frames 0-4 and from 10 on, track A (2 px off) all along:
+    A takes over in frames 5-9 (one switch) and keeps the object afterwards although B is
+    closer (per-track continuity, before session 5, gave B its old claim back: two switches).
+    B's later points are unmatched but on the object; a far track is off any object."""
+    frames = np.arange(30)
+    gt = pd.DataFrame({"camera": "cam0", "object_id": 0, "frame": frames, "x": frames * 2.0 + 10, "y": 20.0})
+    gt = gt.assign(x0=gt.x - 4, x1=gt.x + 4, y0=gt.y - 4, y1=gt.y + 4, visible_fraction=1.0)
+
+    def tr(tid, fr, dy):
+        return pd.DataFrame({"track_id": tid, "frame": fr, "x": fr * 2.0 + 10, "y": 20.0 + dy, "w": 8.0, "h": 8.0, "score": 1.0})
+
+    b_frames = np.r_[frames[:5], frames[10:]]
+    clutter = tr(2, frames, 0.0).assign(y=300.0)
+    tracks = pd.concat([tr(0, frames, 2.0), tr(1, b_frames, 0.5), clutter])
+    m = evaluate(tracks, gt, fps=5.0)
+    assert m["id_switches"] == 1 and m["id_switches_fragment"] == 0
+    mm = match_frames(tracks, gt)
+    late = mm[mm.frame >= 10]
+    assert (late[late.track_id == 0].object_id == 0).all() and (late[late.track_id == 1].object_id == -1).all()
+    assert late[late.track_id == 1].on_object.all() and not mm[mm.track_id == 2].on_object.any()
+    n = len(tracks)
+    assert m["precision"] == pytest.approx((25 + 5) / n)  # A from frame 5, B in frames 0-4
+    assert m["precision_on_object"] == pytest.approx((30 + len(b_frames)) / n)
+
 def test_gap_bridged_through_occluder(tmp_path):
     p = tmp_path / "occ.mp4"
     objs = [{"p0": (15.0, 80.0), "v": (2.5, 0.0), "r": 7, "colour": 240, "frames": (0, 79)}]

@@ -9,15 +9,24 @@ the box (x0, y0)-(x1, y1) around its visible pixels. The projected object refere
 above the waterline while its visible hull, superstructure and mast extend about 4 m x size
 above that (up to ~20 px in the ship twins), and a half-occluded object's visible middle is
 not its 3D centre. `reference="point"` scores against (x, y) instead. For each frame,
-track points and ground-truth centres are matched one-to-one (Hungarian, distance cost,
-keeping the previous frame's pairs where they still fit, as in CLEAR-MOT) within a radius
-of max(`min_radius_px`, `radius_fraction` x the ground-truth box diagonal). Metrics:
+track points and ground-truth centres are matched one-to-one within a radius
+of max(`min_radius_px`, `radius_fraction` x the ground-truth box diagonal), as in CLEAR-MOT
+(Bernardin & Stiefelhagen 2008; py-motmetrics): an object keeps the track it was last matched
+to while that track is within the radius, the rest are matched by Hungarian assignment on the
+distance. (Before session 5 the continuity was kept per track instead of per object: a track
+that had once been matched to an object kept a claim on it, so two tracks on one object could
+take turns and each turn counted as an identity switch.) Metrics:
 
 - recall: fraction of the ground-truth objects visible (visible_fraction >= `min_visible`)
   for at least `min_visible_s` seconds that are matched in at least `covered_fraction` of
   those visible frames;
 - precision: fraction of track points matched to any ground-truth object that is in view
   (any visible_fraction > 0: points on half-occluded objects are not false positives);
+- precision_on_object (diagnostic, no target): fraction of track points within the matching
+  radius of some object in view, matched or not; precision_on_object - precision is the share
+  of points that are extra tracks on an object (a duplicate, a part of a big object: false
+  positives under one-to-one matching, as in CLEAR-MOT), 1 - precision_on_object the share
+  off any object (clutter);
 - track_precision: fraction of tracks whose points are matched, for the most part
   (> 50 %), to one ground-truth object;
 - median_error_px: median centre distance of matched points (measured points only, bridged
@@ -70,10 +79,13 @@ def reference_centres(gt: pd.DataFrame, reference: str = "box") -> np.ndarray:
 
 
 def match_frames(tracks: pd.DataFrame, gt: pd.DataFrame, conf: EvalConf = EvalConf()) -> pd.DataFrame:
-    """One row per track point: track_id, frame, score, object_id (-1 = unmatched), error (px)."""
+    """One row per track point: track_id, frame, score, object_id (-1 = unmatched), error (px),
+    on_object (the point lies within the matching radius of some object in view, matched or
+    not: a second track on an object or a part of a big one)."""
     out = tracks[["track_id", "frame", "x", "y", "score"]].copy()
     out["object_id"] = -1
     out["error"] = np.nan
+    out["on_object"] = False
     if out.empty or gt.empty:
         return out
     gt = gt[gt.visible_fraction > 0]
@@ -83,9 +95,10 @@ def match_frames(tracks: pd.DataFrame, gt: pd.DataFrame, conf: EvalConf = EvalCo
     gt_by_frame = {f: g for f, g in gt.groupby("frame")}
     obj = out.object_id.to_numpy().copy()
     err = out.error.to_numpy().copy()
+    on = out.on_object.to_numpy().copy()
     xy = out[["x", "y"]].to_numpy()
     tid = out.track_id.to_numpy()
-    last: dict[int, int] = {}  # track -> object it was last matched to (CLEAR-MOT continuity)
+    last: dict[int, int] = {}  # object -> track it was last matched to (CLEAR-MOT continuity)
     for f, idx in sorted(out.groupby("frame").indices.items()):
         g = gt_by_frame.get(f)
         if g is None:
@@ -94,15 +107,20 @@ def match_frames(tracks: pd.DataFrame, gt: pd.DataFrame, conf: EvalConf = EvalCo
         gid = g.object_id.to_numpy()
         d = np.linalg.norm(xy[idx][:, None] - gp[None], axis=2)
         ok_gate = d <= g.radius.to_numpy()[None]
-        prev = np.array([last.get(t, -2) for t in tid[idx]])
-        cost = np.where(ok_gate, d - 1e3 * (prev[:, None] == gid[None]), 1e6)
+        on[idx] = ok_gate.any(axis=1)
+        # an object keeps the track it was last matched to while that track is within the
+        # radius (CLEAR-MOT; py-motmetrics keeps it across frames without a match too); the
+        # other objects and tracks are matched by Hungarian assignment on the distance
+        prev = np.array([last.get(o, -2) for o in gid.tolist()])
+        keep = ok_gate & (tid[idx][:, None] == prev[None, :])
+        cost = np.where(ok_gate, d - 1e3 * keep, 1e6)
         ti, gi = linear_sum_assignment(cost)
         ok = cost[ti, gi] < 1e6
         ti, gi = ti[ok], gi[ok]
         obj[idx[ti]] = gid[gi]
         err[idx[ti]] = d[ti, gi]
-        last.update(zip(tid[idx[ti]].tolist(), gid[gi].tolist()))
-    out["object_id"], out["error"] = obj, err
+        last.update(zip(gid[gi].tolist(), tid[idx[ti]].tolist()))
+    out["object_id"], out["error"], out["on_object"] = obj, err, on
     return out
 
 
@@ -142,6 +160,7 @@ def evaluate(tracks: pd.DataFrame, gt: pd.DataFrame, fps: float, conf: EvalConf 
         "n_tracks": int(tracks.track_id.nunique()) if len(tracks) else 0,
         "n_points": len(m),
         "precision": len(matched) / len(m) if len(m) else float("nan"),
+        "precision_on_object": float(m.on_object.mean()) if len(m) else float("nan"),
         "track_precision": tp_tracks / m.track_id.nunique() if len(m) else float("nan"),
         "median_error_px": float(measured.error.median()) if len(measured) else float("nan"),
         "median_error_bridged_px": float(bridged.error.median()) if len(bridged) else float("nan"),
