@@ -640,9 +640,16 @@ class MultiTracker:
         P[:, :, :2] += P[:, :, 2:]
         P += self.Q
         if c.part_merge_px > 0 and n and len(dets) > 1:
-            big = (self.hits >= c.min_hits) & (self.wh[:, 0] * self.wh[:, 1] >= c.part_min_area)
+            conf_t = self.hits >= c.min_hits
+            big = conf_t & (self.wh[:, 0] * self.wh[:, 1] >= c.part_min_area)
             if big.any():
-                dets = merge_parts(dets, np.column_stack([self.x[big, :2], self.wh[big]]), c.part_merge_px)
+                # a blob whose nearest confirmed prediction (within gate_px) is a small
+                # track's belongs to that track (a boat passing a ship), not to the ship
+                d = np.hypot(self.x[:, None, 0] - dets[None, :, 0], self.x[:, None, 1] - dets[None, :, 1])
+                d[~conf_t] = np.inf
+                near = d.argmin(axis=0)
+                claimed = (d[near, np.arange(len(dets))] <= c.gate_px) & ~big[near]
+                dets = merge_parts(dets, np.column_stack([self.x[big, :2], self.wh[big]]), c.part_merge_px, claimed)
         matched_t = np.zeros(n, bool)
         matched_d = np.zeros(len(dets), bool)
         if n and len(dets):
@@ -721,7 +728,7 @@ class MultiTracker:
         return _table(a)
 
 
-def merge_parts(dets: np.ndarray, boxes: np.ndarray, pad: float) -> np.ndarray:
+def merge_parts(dets: np.ndarray, boxes: np.ndarray, pad: float, claimed: np.ndarray | None = None) -> np.ndarray:
     """Join the detections that are parts of one tracked object (TrackerConf.part_merge_px).
 
     dets: [N x 4+] x, y (centre), w, h (, more columns: area-weighted means) of the blobs;
@@ -729,13 +736,17 @@ def merge_parts(dets: np.ndarray, boxes: np.ndarray, pad: float) -> np.ndarray:
     box lies wholly inside exactly one track box grown by `pad` on each side belongs to
     that track; two or more detections of one track become one row, the union of their
     boxes (centre: its middle). Other detections are returned unchanged, in order, the
-    joined rows after them. Returns [M x 4+], M <= N."""
+    joined rows after them. claimed: [N] bool, detections that another track follows (the
+    nearest prediction within its gate is not of a box owner): never joined. Returns
+    [M x 4+], M <= N."""
     if len(dets) < 2 or not len(boxes):
         return dets
     lo_d, hi_d = dets[:, :2] - dets[:, 2:4] / 2, dets[:, :2] + dets[:, 2:4] / 2
     lo_t, hi_t = boxes[:, :2] - boxes[:, 2:4] / 2 - pad, boxes[:, :2] + boxes[:, 2:4] / 2 + pad
     inside = ((lo_d[None] >= lo_t[:, None]) & (hi_d[None] <= hi_t[:, None])).all(axis=2)  # [T x N]
     single = inside.sum(axis=0) == 1
+    if claimed is not None:
+        single &= ~claimed
     owner = np.where(single, inside.argmax(axis=0), -1)
     counts = np.bincount(owner[owner >= 0], minlength=len(boxes))
     join = (owner >= 0) & (counts[np.maximum(owner, 0)] >= 2)

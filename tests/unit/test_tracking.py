@@ -581,6 +581,9 @@ def test_merge_parts():
     np.testing.assert_allclose(out[:3], dets[2:])
     x0, x1, y0, y1 = 75.0, 125.0, 42.0, 55.0
     np.testing.assert_allclose(out[3], [(x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0, (100 * 10 + 240 * 40) / 340])
+    # a blob another track follows (claimed) is never joined
+    claimed = np.array([False, True, False, False, False])
+    np.testing.assert_allclose(merge_parts(dets, track, 2.0, claimed), dets)
     # inside two (overlapping) track boxes: ambiguous, left alone
     both = np.vstack([track[0], track[0] + [5, 0, 0, 0]])
     np.testing.assert_allclose(merge_parts(dets[:2], both, pad=2.0), dets[:2])
