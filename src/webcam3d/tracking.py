@@ -180,13 +180,6 @@ class TrackerConf:
     """Tracks shorter than this are dropped."""
     min_motion_px: float = 10.0
     """Tracks whose centre never moves further than this from its median are dropped."""
-    part_merge_px: float = 0.0
-    """Merge the part blobs of one large object before association: detections whose boxes
-    lie wholly inside one confirmed track's predicted box (its last measured size) grown by
-    this many pixels, and inside no other's, become one detection, the union of their boxes
-    (a ship's hull, superstructure and stern as separate blobs stay one track); 0 = off."""
-    part_min_area: float = 150.0
-    """Part merging: only tracks whose box is at least this large (px^2) gather parts."""
     csrt_detect_every: int = 5
     """CSRT: run the detector every this many frames to start and check trackers."""
     csrt_min_area: float = 200.0
@@ -603,7 +596,6 @@ class MultiTracker:
         self.misses = np.zeros(0, int)
         self.merged = np.zeros(0, int)
         self.app = np.zeros(0)  # running mean grey of each track's foreground
-        self.wh = np.zeros((0, 2))  # last measured box size of each track
         self.next_id = 0
         self.out: list[np.ndarray] = []  # per step: [k x 6] track id, frame, x, y, w, h
         self.confirmed: set[int] = set()
@@ -623,7 +615,6 @@ class MultiTracker:
             g = meas[:, 4]
             old = self.app[ti]
             self.app[ti] = np.where(np.isfinite(old), 0.8 * old + 0.2 * g, g)
-        self.wh[ti] = meas[:, 2:4]
         self.hits[ti] += 1
         self.misses[ti] = 0
 
@@ -639,17 +630,6 @@ class MultiTracker:
         P[:, :2, :] += P[:, 2:, :]
         P[:, :, :2] += P[:, :, 2:]
         P += self.Q
-        if c.part_merge_px > 0 and n and len(dets) > 1:
-            conf_t = self.hits >= c.min_hits
-            big = conf_t & (self.wh[:, 0] * self.wh[:, 1] >= c.part_min_area)
-            if big.any():
-                # a blob whose nearest confirmed prediction (within gate_px) is a small
-                # track's belongs to that track (a boat passing a ship), not to the ship
-                d = np.hypot(self.x[:, None, 0] - dets[None, :, 0], self.x[:, None, 1] - dets[None, :, 1])
-                d[~conf_t] = np.inf
-                near = d.argmin(axis=0)
-                claimed = (d[near, np.arange(len(dets))] <= c.gate_px) & ~big[near]
-                dets = merge_parts(dets, np.column_stack([self.x[big, :2], self.wh[big]]), c.part_merge_px, claimed)
         matched_t = np.zeros(n, bool)
         matched_d = np.zeros(len(dets), bool)
         if n and len(dets):
@@ -698,7 +678,6 @@ class MultiTracker:
         self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
         self.hits, self.misses, self.merged = self.hits[keep], self.misses[keep], self.merged[keep]
         self.app = self.app[keep]
-        self.wh = self.wh[keep]
         # birth
         new = dets[~matched_d]
         if len(new):
@@ -716,7 +695,6 @@ class MultiTracker:
             self.misses = np.concatenate([self.misses, np.zeros(m, int)])
             self.merged = np.concatenate([self.merged, np.zeros(m, int)])
             self.app = np.concatenate([self.app, new[:, 4] if new.shape[1] > 4 else np.full(m, np.nan)])
-            self.wh = np.concatenate([self.wh, new[:, 2:4]])
 
     def finish(self) -> pd.DataFrame:
         """All confirmed tracks as a raw table (measured rows only, score 1)."""
@@ -726,43 +704,6 @@ class MultiTracker:
         a = np.concatenate(self.out)
         a = a[np.isin(a[:, 0], np.fromiter(self.confirmed, float, len(self.confirmed)))]
         return _table(a)
-
-
-def merge_parts(dets: np.ndarray, boxes: np.ndarray, pad: float, claimed: np.ndarray | None = None) -> np.ndarray:
-    """Join the detections that are parts of one tracked object (TrackerConf.part_merge_px).
-
-    dets: [N x 4+] x, y (centre), w, h (, more columns: area-weighted means) of the blobs;
-    boxes: [T x 4] x, y, w, h of the tracks' predicted boxes, full-res px. A detection whose
-    box lies wholly inside exactly one track box grown by `pad` on each side belongs to
-    that track; two or more detections of one track become one row, the union of their
-    boxes (centre: its middle). Other detections are returned unchanged, in order, the
-    joined rows after them. claimed: [N] bool, detections that another track follows (the
-    nearest prediction within its gate is not of a box owner): never joined. Returns
-    [M x 4+], M <= N."""
-    if len(dets) < 2 or not len(boxes):
-        return dets
-    lo_d, hi_d = dets[:, :2] - dets[:, 2:4] / 2, dets[:, :2] + dets[:, 2:4] / 2
-    lo_t, hi_t = boxes[:, :2] - boxes[:, 2:4] / 2 - pad, boxes[:, :2] + boxes[:, 2:4] / 2 + pad
-    inside = ((lo_d[None] >= lo_t[:, None]) & (hi_d[None] <= hi_t[:, None])).all(axis=2)  # [T x N]
-    single = inside.sum(axis=0) == 1
-    if claimed is not None:
-        single &= ~claimed
-    owner = np.where(single, inside.argmax(axis=0), -1)
-    counts = np.bincount(owner[owner >= 0], minlength=len(boxes))
-    join = (owner >= 0) & (counts[np.maximum(owner, 0)] >= 2)
-    if not join.any():
-        return dets
-    rows = []
-    for t in np.unique(owner[join]):
-        k = owner == t
-        lo, hi = lo_d[k].min(axis=0), hi_d[k].max(axis=0)
-        row = np.empty(dets.shape[1])
-        row[:2], row[2:4] = (lo + hi) / 2, hi - lo
-        if dets.shape[1] > 4:
-            a = dets[k, 2] * dets[k, 3]
-            row[4:] = (a[:, None] * dets[k, 4:]).sum(axis=0) / max(a.sum(), 1e-9)
-        rows.append(row)
-    return np.vstack([dets[~join], np.array(rows)])
 
 
 def rows_to_table(rows: dict[int, list[tuple]], score: float = 1.0) -> pd.DataFrame:
@@ -1386,4 +1327,4 @@ def main(
     return Path(output_tracks)
 
 
-__all__ = ["CONFS", "GaussBackground", "TrackerConf", "make_conf", "track_video", "group_tracks", "merge_parts", "draw_tracks", "main"]
+__all__ = ["CONFS", "GaussBackground", "TrackerConf", "make_conf", "track_video", "group_tracks", "draw_tracks", "main"]

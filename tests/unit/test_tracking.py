@@ -21,7 +21,6 @@ from webcam3d.tracking import (
     bridge_gaps,
     drop_duplicates,
     filter_tracks,
-    merge_parts,
     link_tracklets,
     luma_mapping,
     main,
@@ -562,33 +561,3 @@ def test_slow_long_object_is_not_learnt_into_the_background(tmp_path):
         widths[history] = float(np.median(late.w)) if len(late) else 0.0
     assert widths[3000] >= 45, widths
     assert widths[100] < 35, widths
-
-
-def test_merge_parts():
-    """Part blobs wholly inside one track's (grown) box become one detection, the union of
-    their boxes with area-weighted extra columns; a blob inside two tracks' boxes, a blob
-    sticking out and a lone blob stay as they are; shapes and edge cases."""
-    track = np.array([[100.0, 50.0, 60.0, 20.0], [300.0, 50.0, 40.0, 20.0]])
-    dets = np.array([
-        [80.0, 50.0, 10.0, 10.0, 10.0],   # bow of track 0
-        [115.0, 48.0, 20.0, 12.0, 40.0],  # superstructure of track 0
-        [300.0, 50.0, 10.0, 10.0, 99.0],  # the only part of track 1: unchanged
-        [140.0, 50.0, 30.0, 10.0, 7.0],   # sticks out of track 0's box: not a part
-        [500.0, 50.0, 10.0, 10.0, 5.0],   # far away
-    ])
-    out = merge_parts(dets, track, pad=2.0)
-    assert out.shape == (4, 5)
-    np.testing.assert_allclose(out[:3], dets[2:])
-    x0, x1, y0, y1 = 75.0, 125.0, 42.0, 55.0
-    np.testing.assert_allclose(out[3], [(x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0, (100 * 10 + 240 * 40) / 340])
-    # a blob another track follows (claimed) is never joined
-    claimed = np.array([False, True, False, False, False])
-    np.testing.assert_allclose(merge_parts(dets, track, 2.0, claimed), dets)
-    # inside two (overlapping) track boxes: ambiguous, left alone
-    both = np.vstack([track[0], track[0] + [5, 0, 0, 0]])
-    np.testing.assert_allclose(merge_parts(dets[:2], both, pad=2.0), dets[:2])
-    # nothing to do
-    assert merge_parts(dets[:1], track, 2.0) is dets[:1] or np.array_equal(merge_parts(dets[:1], track, 2.0), dets[:1])
-    np.testing.assert_allclose(merge_parts(dets, np.zeros((0, 4)), 2.0), dets)
-    # off by default
-    assert TrackerConf().part_merge_px == 0.0

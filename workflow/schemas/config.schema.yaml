@@ -54,8 +54,6 @@ definitions:
       dup_fraction: {type: number, description: "Fraction of a track's frames that must be close to a longer track to drop it."}
       min_duration_s: {type: number, description: "Tracks shorter than this are dropped."}
       min_motion_px: {type: number, description: "Tracks whose centre never moves further than this from its median are dropped."}
-      part_merge_px: {type: number, minimum: 0, description: "Merge the part blobs of one large object before association: detections wholly inside one confirmed track's predicted box grown by this many pixels (and no other's) become their union (0 = off)."}
-      part_min_area: {type: number, minimum: 0, description: "Part merging: only tracks whose box is at least this large (px^2) gather parts."}
       csrt_detect_every: {type: integer, description: "CSRT: run the detector every this many frames to start and check trackers."}
       csrt_min_area: {type: number, description: "CSRT: smallest blob area that starts a tracker, full-res pixels."}
       csrt_max_unsupported: {type: integer, description: "CSRT: detection rounds without a supporting blob after which a tracker stops."}
