@@ -13,7 +13,8 @@ from webcam3d.camera import Pose
 from webcam3d.recon import family
 from webcam3d.recon import geometry as geo
 from webcam3d.recon import planes
-from webcam3d.recon.ba import BAOptions, marginal_covariances, optimise, reject_outliers, residuals
+from webcam3d.recon.ba import (BAOptions, marginal_covariances, optimise, reject_outliers, relative_pose_sigmas,
+                               residuals)
 from webcam3d.recon.factors import Robust
 from webcam3d.recon.problem import Problem, State
 from webcam3d.recon.spline import fit_spline
@@ -73,6 +74,8 @@ class ReconOptions:
     sanity_min_front: float = 0.9  # fraction of structure in front of the cameras that see it, below: failed
     sanity_max_scene_baseline: float = 1.0e4  # median scene distance / largest baseline above this: failed
     sanity_max_focal_sigmas: float = 4.0  # a focal this many prior sigmas from its calibration: unreliable
+    sanity_max_tdir_sigma_deg: float = 3.0  # translation-direction 1-sigma (BA marginals) above this: pose not determined, unreliable
+    sanity_max_focal_sigma_rel: float = 0.075  # focal 1-sigma (BA marginals, fraction) above this: focal not determined, unreliable
     optimise_sync: bool | None = None  # None: as the setting says
     plane_prior: bool = True  # SD settings: trajectory plane parallel/perpendicular to dominant static planes; SO, DO: focal observability probe
     plane_prior_sigma_deg: float = 1.0  # how far ground and walls are believed to be from level / plumb
@@ -84,6 +87,7 @@ class ReconOptions:
     plane_prior_probe_obs_per_span: int = 3  # trajectory observations per camera and knot span in the probe BAs
     plane_prior_max_residual_deg: float = 2.0  # relation still violated by more after the search: not met (state kept, unreliable)
     plane_prior_max_change: float = 0.4  # the focal search goes at most this far (log-relative) from the BA's focal
+    plane_prior_stop_change: float = 0.6  # ... and stops at once (not met) when the probes predict a minimiser beyond this
     plane_prior_max_sigma_rel: float = 0.05  # focal 1-sigma after the search above this: unreliable (prior not decisive)
     plane_prior_min_cost_rise: float = 0.01  # BA cost rising less (of itself) over +-10 % focal (curvature): flat valley, focal unobservable
     seed: int = 0
@@ -484,7 +488,8 @@ def reject_inconsistent_objects(problem: Problem, state: State, opts: ReconOptio
     return dropped
 
 
-def probe_cost_rise(x: Array, E: Array, sigma: float, max_ratio: float = 1e3) -> tuple[float, int]:
+def probe_cost_rise(x: Array, E: Array, sigma: float, max_ratio: float = 1e3, centre_is_minimum: bool = False,
+                    min_tol: float = 0.01) -> tuple[float, int]:
     """Relative rise of the BA cost over a 10 % focal change, from probe BAs at log-focal
     offsets x (shape (3,), the middle one 0) with final costs E (shape (3,)).
 
@@ -492,10 +497,21 @@ def probe_cost_rise(x: Array, E: Array, sigma: float, max_ratio: float = 1e3) ->
     the focal family, did not converge) and says nothing about the valley: it is dropped, and
     the rise comes from the other side alone, (E_s - E_0) / E_0 * (0.1 / s)^2, which equals the
     parabola's for a minimum at 0. Returns (rise, number of diverged probes); rise is nan when
-    both sides diverged (observability unknown)."""
+    both sides diverged (observability unknown).
+
+    centre_is_minimum (static only: the middle probe is the converged free-focal BA on the same
+    observations): a parabola through the three probes whose minimum lies more than min_tol
+    of E_mid below E_mid contradicts that; the costlier side probe then converged into another
+    basin (newyork single-magsac-SO: 12265 against 25.6) and is dropped like a diverged one."""
     x, E = np.asarray(x, float), np.asarray(E, float)
     mid = int(np.argmin(np.abs(x)))
     ok = np.isfinite(E) & (E <= max_ratio * E[mid])
+    if centre_is_minimum and ok.all() and len(x) == 3:
+        a, b, c = np.polyfit(x, E, 2)
+        lowest = c - b * b / (4 * a) if a > 0 else -np.inf
+        if lowest < (1 - min_tol) * E[mid]:
+            side = [i for i in range(len(x)) if i != mid]
+            ok[max(side, key=lambda i: E[i])] = False
     n_diverged = int((~ok).sum())
     if ok.all():
         _, _, fit = planes.combine(x, E, None, sigma)
@@ -567,7 +583,7 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
         for f in fs:
             samples[f] = at(f, state)
         E = np.array([samples[g][1] for g in fs])
-        rise, n_diverged = probe_cost_rise(np.log(np.array(fs) / f0), E, sigma)
+        rise, n_diverged = probe_cost_rise(np.log(np.array(fs) / f0), E, sigma, centre_is_minimum=not use_d)
         rec |= {"applied": False, "reason": why, "cost_rise_rel": rise, "probe_step_rel": step,
                 "probe_costs": E.tolist(), "probes_diverged": n_diverged,
                 "focal_observable": bool(rise >= opts.plane_prior_min_cost_rise) if np.isfinite(rise) else None,
@@ -575,7 +591,7 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
         return state, rec
     dev0 = planes.deviation(rel, state)
     centre, start, step = f0, state, opts.plane_prior_step
-    x, sig, fit, rounds = 0.0, float("inf"), {}, 0
+    x, sig, fit, rounds, early = 0.0, float("inf"), {}, 0, False
     for rounds in range(1, opts.plane_prior_max_iter + 1):
         for f in (centre * (1 - step), centre, centre * (1 + step)):
             if not any(abs(np.log(f / g)) < 1e-6 for g in samples):
@@ -585,6 +601,11 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
         E = [samples[g][1] for g in fs]
         x, sig, fit = planes.combine(d, E, np.array([samples[g][2] for g in fs]), sigma, flat_curvature(min(E)))
         if not np.isfinite(x):
+            break
+        if abs(np.log(centre / f0) + x) > opts.plane_prior_stop_change:
+            # the minimiser predicted from these probes lies far beyond the search range: no further
+            # probes (they only walk there 30 % at a time to the same verdict)
+            centre, early = centre * np.exp(x), True
             break
         x = float(np.clip(x, -0.3, 0.3))
         if abs(np.log(centre / f0) + x) > opts.plane_prior_max_change:
@@ -603,11 +624,12 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
     if not np.isfinite(x):
         return state, rec | {"applied": False, "reason": "the focal search found no minimum",
                              "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
-    if abs(np.log(centre / f0)) > opts.plane_prior_max_change:
+    if early or abs(np.log(centre / f0)) > opts.plane_prior_max_change:
         return state, rec | {"applied": False, "met": False, "focal_searched": centre,
+                             "stopped_early": early,
                              "reason": (f"the relation has no root within {opts.plane_prior_max_change:.0%} of the focal "
-                                        f"(search reached {centre / f0 - 1:+.0%}; deviation {np.degrees(np.abs(dev0).max()):.1f} "
-                                        "deg at the start)"),
+                                        f"(search {'predicted' if early else 'reached'} {centre / f0 - 1:+.0%}; deviation "
+                                        f"{np.degrees(np.abs(dev0).max()):.1f} deg at the start)"),
                              "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
     new, _, dev = at(centre, start, float(np.clip(sig, 0.005, opts.f_prior_rel)), final=True)
     if np.degrees(np.abs(dev).max()) > opts.plane_prior_max_residual_deg:
@@ -681,6 +703,10 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
             info["plane_prior"] = {"applied": False, "reason": f"probe failed: {type(exc).__name__}: {exc}"[:300]}
     thr = opts.outlier_px * 2
     covariances = marginal_covariances(state)
+    c_sig = time.process_time()
+    sig = relative_pose_sigmas(state, gauge[0])
+    info["pose_sigmas"] = sig if "indeterminant" in sig else {problem.names[c]: v for c, v in sig.items()}
+    info["pose_sigmas_cpu_seconds"] = time.process_time() - c_sig
     if not use_d:
         # static-only: trajectories triangulated and refined with the cameras held fixed
         state.dynamic_inlier = np.ones(len(problem.dynamic), bool)
