@@ -320,11 +320,14 @@ def _fit_model(kind: str, xa: Array, xb: Array, thr: float, iters: int, rng: np.
     return M, model_distance(kind, M, xa, xb) < thr
 
 
-def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float, exact: bool = False):
+def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float, exact: bool = False,
+                          min_rows: int = 0):
     """Every (sample of a, offset of an even grid) whose mapped time falls inside a segment of b,
     one segment of b at a time: yields (kb, i [N] sample index, j [N] offset index, xb [N x 2] px).
     exact: the same rows as `correspondences` at each offset (t0 <= rate t + o <= t1 tested on
-    the mapped times themselves, not on the grid index)."""
+    the mapped times themselves, not on the grid index). min_rows: drop the rows of every
+    (offset, segment of a, segment of b) triple with fewer rows than this (before the spline is
+    evaluated; the other rows and their order are unchanged)."""
     n = len(offsets)
     step = offsets[1] - offsets[0] if n > 1 else 1.0
     pad = 1 if exact else 0
@@ -344,6 +347,14 @@ def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, ra
             i, j, tb = i[m], j[m], tb[m]
             if len(i) == 0:
                 continue
+        if min_rows > 1:
+            _, g_inv, g_cnt = np.unique(j.astype(np.int64) * (int(sa.seg.max()) + 1) + sa.seg[i], return_inverse=True,
+                                        return_counts=True)
+            m = g_cnt[g_inv] >= min_rows
+            if not m.all():
+                i, j, tb = i[m], j[m], tb[m]
+                if len(i) == 0:
+                    continue
         yield kb, i, j, s.spline(tb)
 
 
@@ -369,7 +380,9 @@ def _correspondences_per_offset(sa: Samples, segs_b: list[Segment], offsets: Arr
                 yield c0 + jj, np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2))
             continue
         k, i, j, xb = _stack_grid(parts)
-        order = np.argsort(j, kind="stable")  # by offset, then segment of b, then sample (as correspondences)
+        # by offset, then segment of b, then sample (as correspondences); a stable sort of small
+        # integers is a radix sort
+        order = np.argsort(j.astype(np.int16 if len(offs) < (1 << 15) else np.int64), kind="stable")
         k, i, j, xb = k[order], i[order], j[order], xb[order]
         cuts = np.searchsorted(j, np.arange(len(offs) + 1))
         for jj in range(len(offs)):
@@ -445,29 +458,43 @@ def parallax_F(e: Array, H: Array) -> Array:
     return F / np.linalg.norm(F)
 
 
+def _epipole_columns(y0: Array, y1: Array, y2: Array, u: Array, v: Array, H: Array) -> tuple[Array, ...]:
+    """_epipole_terms as nine 1-D arrays [N] (L0, L1, L2, Q0 ... Q5): contiguous columns are several
+    times faster to build and to combine than the columns of stacked [N x 3] / [N x 6] arrays."""
+    L = (y1 - y2 * v, y2 * u - y0, y0 * v - y1 * u)  # y x (u, v, 1)
+    # -[y]_x rows 0, 1: (0, y2, -y1), (-y2, 0, y0); H^T [x_b]_x rows k = 0, 1:
+    # (H1k - v H2k, u H2k - H0k, v H0k - u H1k)
+    q0, q1, q2, q3, q4, q5 = y2 * y2, np.zeros(len(u)), -y0 * y2, y2 * y2, -y1 * y2, y0 * y0 + y1 * y1
+    for k in range(2):
+        a0 = H[1, k] - v * H[2, k]
+        a1 = u * H[2, k] - H[0, k]
+        a2 = v * H[0, k] - u * H[1, k]
+        q0 += a0 * a0
+        q1 += a0 * a1
+        q2 += a0 * a2
+        q3 += a1 * a1
+        q4 += a1 * a2
+        q5 += a2 * a2
+    return (*L, q0, q1, q2, q3, q4, q5)
+
+
 def _epipole_terms(y: Array, xb: Array, H: Array) -> tuple[Array, Array]:
     """Per-row terms of the Sampson distance under F = [e]_x H as functions of the epipole e:
     numerator x_b^T [e]_x H x_a = L . e and squared gradient norm e^T Q e (Q symmetric, stored as
     [N x 6]: q00 q01 q02 q11 q12 q22). y = H x_a [N x 3] (homogeneous, not dehomogenised), xb
     [N x 2] px of b. The epipolar line in b is e x y = -[y]_x e; in a, H^T (x_b x e) = H^T [x_b]_x e."""
-    u, v = xb[:, 0], xb[:, 1]
-    y0, y1, y2 = y[:, 0], y[:, 1], y[:, 2]
-    L = np.column_stack([y1 - y2 * v, y2 * u - y0, y0 * v - y1 * u])  # y x (u, v, 1)
-    # -[y]_x rows 0, 1: (0, y2, -y1), (-y2, 0, y0); H^T [x_b]_x rows k = 0, 1:
-    # (H1k - v H2k, u H2k - H0k, v H0k - u H1k)
-    Q = np.zeros((len(xb), 6))
-    Q[:, 0], Q[:, 2], Q[:, 3], Q[:, 4], Q[:, 5] = y2 * y2, -y0 * y2, y2 * y2, -y1 * y2, y0 * y0 + y1 * y1
-    for k in range(2):
-        a0 = H[1, k] - v * H[2, k]
-        a1 = u * H[2, k] - H[0, k]
-        a2 = v * H[0, k] - u * H[1, k]
-        Q[:, 0] += a0 * a0
-        Q[:, 1] += a0 * a1
-        Q[:, 2] += a0 * a2
-        Q[:, 3] += a1 * a1
-        Q[:, 4] += a1 * a2
-        Q[:, 5] += a2 * a2
-    return L, Q
+    c = _epipole_columns(y[:, 0], y[:, 1], y[:, 2], xb[:, 0], xb[:, 1], H)
+    return np.column_stack(c[:3]), np.column_stack(c[3:])
+
+
+def _sampson_epipole_columns(e0: Array, e1: Array, e2: Array, c: tuple[Array, ...]) -> tuple[Array, Array]:
+    """(numerator, squared gradient norm) of the Sampson distance per row under epipoles (e0, e1, e2)
+    [N] each, from _epipole_columns c; |Sampson| = |num| / sqrt(den)."""
+    L0, L1, L2, Q0, Q1, Q2, Q3, Q4, Q5 = c
+    num = L0 * e0 + L1 * e1 + L2 * e2
+    den = (Q0 * e0 * e0 + Q3 * e1 * e1 + Q5 * e2 * e2
+           + 2.0 * (Q1 * e0 * e1 + Q2 * e0 * e2 + Q4 * e1 * e2))
+    return num, den
 
 
 def _sampson_epipole(E: Array, L: Array, Q: Array) -> Array:
@@ -504,36 +531,38 @@ def score_offsets_parallax(
     Returns (scores [len(offsets)], per offset the epipole [3] (homogeneous px of b) or None)."""
     offsets = np.asarray(offsets, float)
     n = len(offsets)
-    parts = list(_grid_correspondences(sa, segs_b, offsets, rate))
+    # only candidate pairs with enough samples can ever count (score_pair_min inliers): the others'
+    # rows are dropped per segment of b, before the splines are evaluated
+    parts = list(_grid_correspondences(sa, segs_b, offsets, rate, min_rows=conf.score_pair_min))
     if not parts:
         return np.zeros(n), [None] * n
     kb, i, j, xb = _stack_grid(parts)
     del parts
     na, nb = int(sa.seg.max()) + 1, len(segs_b)
-    key = (j.astype(np.int64) * na + sa.seg[i]) * nb + kb
-    uk, inv, tot = np.unique(key, return_inverse=True, return_counts=True)
-    # only candidate pairs with enough samples can ever count (score_pair_min inliers)
-    kp = tot >= conf.score_pair_min
-    keep = kp[inv]
-    i, j, kb, xb = i[keep], j[keep], kb[keep], xb[keep]
-    inv = (np.cumsum(kp) - 1)[inv[keep]]
-    uk, tot = uk[kp], tot[kp]
-    del key, keep
+    uk, inv, tot = np.unique((j.astype(np.int64) * na + sa.seg[i]) * nb + kb, return_inverse=True, return_counts=True)
     ya_all = np.column_stack([sa.xy, np.ones(len(sa.t))]) @ H.T  # H x_a, homogeneous
-    y = ya_all[i]
-    Lr, Qr = _epipole_terms(y, xb, H)
+    y0, y1, y2 = (np.ascontiguousarray(ya_all[:, q])[i] for q in range(3))
+    u, v = np.ascontiguousarray(xb[:, 0]), np.ascontiguousarray(xb[:, 1])
+    cols = tuple(np.empty(len(u)) for _ in range(9))
+    for q0 in range(0, len(u), 1 << 16):  # in cache-sized chunks (the temporaries dominate otherwise)
+        q = slice(q0, q0 + (1 << 16))
+        for dst, src in zip(cols, _epipole_columns(y0[q], y1[q], y2[q], u[q], v[q], H)):
+            dst[q] = src
     # per candidate pair: least-squares epipole from its lines (normalised coordinates)
     c = xb.mean(0)
     s = 1.0 / max(float(np.std(xb - c)), 1.0)
+    un, vn = (u - c[0]) * s, (v - c[1]) * s
     with np.errstate(invalid="ignore", divide="ignore"):
-        yn = (y[:, :2] / y[:, 2:3] - c) * s
-    ln = np.cross(np.column_stack([(xb - c) * s, np.ones(len(xb))]), np.column_stack([yn, np.ones(len(yn))]))
-    ln = np.where(np.isfinite(ln), ln, 0.0)
+        yn0, yn1 = (y0 / y2 - c[0]) * s, (y1 / y2 - c[1]) * s
+    # (un, vn, 1) x (yn0, yn1, 1), non-finite -> 0
+    ln = [np.where(np.isfinite(z), z, 0.0) for z in (vn - yn1, yn0 - un, un * yn1 - vn * yn0)]
+    del un, vn, yn0, yn1
     big = tot >= 2 * conf.score_pair_min
     S = np.zeros((len(uk), 3, 3))
     for a_ in range(3):
         for b_ in range(a_, 3):
-            S[:, a_, b_] = S[:, b_, a_] = np.bincount(inv, weights=ln[:, a_] * ln[:, b_], minlength=len(uk))
+            S[:, a_, b_] = S[:, b_, a_] = np.bincount(inv, weights=ln[a_] * ln[b_], minlength=len(uk))
+    del ln
     e_n = np.full((len(uk), 3), np.nan)
     if big.any():
         e_n[big] = np.linalg.eigh(S[big])[1][:, :, 0]
@@ -541,8 +570,11 @@ def score_offsets_parallax(
     e_px = e_n @ Tinv.T  # normalised -> homogeneous px of b
     e_px /= np.linalg.norm(e_px, axis=1, keepdims=True)
     # own inliers of each pair under its own epipole, then the best pairs per offset propose
-    d_own = _sampson_epipole(e_px[inv], Lr, Qr)
+    num, den = _sampson_epipole_columns(*(np.ascontiguousarray(e_px[:, q])[inv] for q in range(3)), cols)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d_own = np.abs(num) / np.sqrt(den)
     n_own = np.bincount(inv, weights=(d_own < thr).astype(float), minlength=len(uk))
+    del num, den, d_own
     cand = big & (n_own >= conf.score_pair_ratio * tot) & (n_own >= 2 * conf.score_pair_min)
     pj = uk // (na * nb)
     ci = np.flatnonzero(cand)
@@ -556,21 +588,37 @@ def score_offsets_parallax(
     E[pj[ci], rank] = e_px[ci]
     scores = np.zeros(n)
     best = np.full(n, -1)
-    cells = np.floor(sa.xy[i] / conf.cell_px).astype(np.int64)
+    if M == 0:
+        return scores, [None] * n
+    # rows ordered by their offset's number of hypotheses (descending): hypothesis m applies to a
+    # prefix of the rows (no masked copies); (pair, cell) ids once, so that each hypothesis counts
+    # distinct cells per pair without a sort
+    n_hyp_off = np.bincount(pj[ci], minlength=n)
+    order = np.argsort(-n_hyp_off[j], kind="stable")
+    j, inv = j[order], inv[order]
+    cols = tuple(z[order] for z in cols)
+    n_rows = np.searchsorted(-n_hyp_off[j], -np.arange(M), side="left")  # rows whose offset has > m hypotheses
+    cells = np.floor(sa.xy[i[order]] / conf.cell_px).astype(np.int64)
+    c0_, c1_ = cells[:, 0] - cells[:, 0].min(), cells[:, 1] - cells[:, 1].min()
+    ncell = (int(c0_.max()) + 1) * (int(c1_.max()) + 1)
+    pc_key, pc_id = np.unique(inv.astype(np.int64) * ncell + c0_ * (int(c1_.max()) + 1) + c1_, return_inverse=True)
+    pc_pair = pc_key // ncell
+    del cells, c0_, c1_, order
+    thr2 = float(thr) ** 2
     for m in range(M):
-        Er = E[j, m]
-        valid = np.isfinite(Er[:, 0])
-        if not valid.any():
-            continue
-        d = np.full(len(j), np.inf)
-        d[valid] = _sampson_epipole(Er[valid], Lr[valid], Qr[valid])
-        ok = d < thr
-        n_in = np.bincount(inv[ok], minlength=len(uk))
+        q = slice(0, int(n_rows[m]))
+        Er = E[:, m][j[q]]
+        num, den = _sampson_epipole_columns(Er[:, 0], Er[:, 1], Er[:, 2], tuple(z[q] for z in cols))
+        ok = num * num < thr2 * den  # |Sampson| < thr (den = 0 or NaN: not an inlier)
+        n_in = np.bincount(inv[q][ok], minlength=len(uk))
         good = (n_in >= conf.score_pair_min) & (n_in >= conf.score_pair_ratio * tot)
-        mm = ok & good[inv]
-        if not mm.any():
+        mm = np.flatnonzero(ok)
+        mm = mm[good[inv[mm]]]
+        if len(mm) == 0:
             continue
-        per_pair = _distinct_cells(inv[mm], cells[mm], len(uk))
+        hit = np.zeros(len(pc_key), bool)
+        hit[pc_id[mm]] = True
+        per_pair = np.bincount(pc_pair[hit], minlength=len(uk))
         sc = np.bincount(pj, weights=per_pair, minlength=n)
         better = sc > scores
         scores[better], best[better] = sc[better], m
