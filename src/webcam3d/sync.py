@@ -83,6 +83,7 @@ class SyncConf:
     min_peak_ratio: float = 1.3  # best peak / second peak (fine scores), else ambiguous
     min_peak_ratio_trajectory: float = 2.0  # the same for models fitted to the trajectories (F, H; P's epipole)
     models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
+    stop_at_good_model: bool = True  # trajectory models searched H first; a good (distinct) peak ends the search
     pair_hyp_multiplicity: float = 2.0  # candidates per sample of a above which track-pair H hypotheses are added
     pair_hyp_max: int = 40  # track-pair hypotheses per offset (half on the coarse grid; 20 missed branhot with one seed in three)
     parallax: bool = True  # plane + parallax model F = [e_b]_x H when a static homography H is given
@@ -368,10 +369,11 @@ def _stack_grid(parts: list) -> tuple[Array, Array, Array, Array]:
     return kb, i, j, xb
 
 
-def _correspondences_per_offset(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float, chunk: int = 48):
+def _correspondences_per_offset(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float, chunk: int = 16):
     """`correspondences` at every offset of an even grid, in the same row order, computed a chunk of
     offsets at a time (one spline evaluation per segment of b and chunk instead of per offset):
-    yields (j, i [N], k [N], xb [N x 2])."""
+    yields (j, i [N], k [N], xb [N x 2]). 16 offsets per chunk were 2.5x faster than 48 on croatia's
+    fine windows (smaller temporaries), 1.3x on its coarse grid."""
     for c0 in range(0, len(offsets), chunk):
         offs = offsets[c0:c0 + chunk]
         parts = list(_grid_correspondences(sa, segs_b, offs, rate, exact=True))
@@ -712,21 +714,35 @@ def _rank2(F: Array) -> Array:
 
 def _associate(sa: Samples, segs_b: list[Segment], rate: float, offset: float, M: Array, kind: str = "F",
                allowed: set[tuple[int, int]] | None = None):
-    """Best segment of b per sample of a (smallest model distance): (i, k, xb, d), one row per sample.
+    """Best segment of b per sample of a (smallest model distance; ties: the first in
+    `correspondences` order): (i, k, xb, d), one row per sample, ascending i.
 
-    allowed: optional set of (track_a, track_b) pairs to which the association is restricted."""
-    i, k, xb = correspondences(sa, segs_b, rate, offset)
-    if allowed is not None and len(i):
-        tb = np.array([s.track_id for s in segs_b], np.int64)[k]
-        ok_keys = np.array([(int(x) << 32) + int(y) for x, y in allowed], np.int64)
-        keep = np.isin((sa.track[i].astype(np.int64) << 32) + tb, ok_keys)
-        i, k, xb = i[keep], k[keep], xb[keep]
+    allowed: optional set of (track_a, track_b) pairs to which the association is restricted (only
+    the samples of their tracks of a and the segments of their tracks of b are interpolated)."""
+    if allowed is not None:
+        ta_ok = np.array(sorted({int(x) for x, _ in allowed}), np.int64)
+        tb_ok = {int(y) for _, y in allowed}
+        ia = np.flatnonzero(np.isin(sa.track, ta_ok))
+        kb = [kk for kk, s in enumerate(segs_b) if s.track_id in tb_ok]
+        sub = Samples(sa.t[ia], sa.xy[ia], sa.seg[ia], sa.track[ia])
+        i, k, xb = correspondences(sub, [segs_b[kk] for kk in kb], rate, offset)
+        i, k = ia[i], np.asarray(kb, int)[k] if len(k) else k
+        if len(i):
+            tb = np.array([s.track_id for s in segs_b], np.int64)[k]
+            ok_keys = np.array([(int(x) << 32) + int(y) for x, y in allowed], np.int64)
+            keep = np.isin((sa.track[i].astype(np.int64) << 32) + tb, ok_keys)
+            i, k, xb = i[keep], k[keep], xb[keep]
+    else:
+        i, k, xb = correspondences(sa, segs_b, rate, offset)
     if len(i) == 0:
         return i, k, xb, np.zeros(0)
     d = model_distance(kind, M, sa.xy[i], xb)
-    order = np.lexsort((d, i))
-    first = np.r_[True, np.diff(i[order]) != 0]
-    sel = order[first]
+    d = np.where(np.isnan(d), np.inf, d)
+    best = np.full(len(sa.t), np.inf)
+    np.minimum.at(best, i, d)
+    cand = np.flatnonzero(d == best[i])
+    _, first = np.unique(i[cand], return_index=True)  # first row per sample among its minima
+    sel = cand[first]
     return i[sel], k[sel], xb[sel], d[sel]
 
 
@@ -779,12 +795,14 @@ def refine(
             Mn = np.linalg.inv(Tb).T @ M @ np.linalg.inv(Ta) if kind == "F" else Tb @ M @ np.linalg.inv(Ta)
             Mn /= np.linalg.norm(Mn)
         uk, inv = np.unique(k, return_inverse=True)
+        by_seg = np.argsort(inv, kind="stable")  # rows of each segment of b: by_seg[cut[n]:cut[n + 1]]
+        cut = np.searchsorted(inv[by_seg], np.arange(len(uk) + 1))
 
-        def xb_at(p, ta=ta, uk=uk, inv=inv):
+        def xb_at(p, ta=ta, uk=uk, by_seg=by_seg, cut=cut):
             tb = p[0] * ta + p[1]
             out = np.empty((len(ta), 2))
             for n_, kk in enumerate(uk):
-                m = inv == n_
+                m = by_seg[cut[n_]:cut[n_ + 1]]
                 sg = segs_b[kk]
                 out[m] = sg.spline(np.clip(tb[m], sg.t0, sg.t1))
             return out
@@ -1004,6 +1022,15 @@ def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate
 
 
 # ---------------------------------------------------------------- one pair
+def model_order(conf: SyncConf) -> list[str]:
+    """The trajectory models of conf.models in search order: the most constrained first (H, planar
+    motion: point to point, then F: point to line). Planar motion satisfies every F = [e]_x H and a
+    free F also fits chance pairings, so once H has a good (distinct) peak, F cannot have a more
+    distinct one and is not searched (conf.stop_at_good_model)."""
+    rank = {"H": 0, "F": 1}
+    return sorted(conf.models, key=lambda m: rank.get(m, 2))
+
+
 def _failed(reason: str, base: dict) -> dict:
     log.warning("sync %s__%s failed: %s", base.get("camera_a"), base.get("camera_b"), reason)
     return base | {"status": "failed", "reason": reason}
@@ -1093,8 +1120,10 @@ def sync_pair(
         searches["P"] = _search(subsample(sa, conf.parallax_coarse_samples), sa_f, segs_b, offs, rate0, conf, None, rng,
                                 "P", np.asarray(H_static, float))
     if not static_good and not ("P" in searches and good(searches["P"], "P")):
-        for kk in conf.models:
+        for kk in model_order(conf):
             searches[kk] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, kk)
+            if conf.stop_at_good_model and good(searches[kk], kk):
+                break
     # the model with the most distinct peak wins (planar motion: H; 3D motion: F); a good static F
     # is preferred unless the trajectories' own model explains far more (then the static F is wrong)
     traj_models = [k for k in searches if k not in ("static", "P")]

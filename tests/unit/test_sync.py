@@ -406,3 +406,57 @@ def test_correspondences_per_offset_equals_correspondences(data_few):
         assert np.array_equal(i, i2) and np.array_equal(k, k2) and np.array_equal(xb, x2)
         n += 1
     assert n == len(offs)
+
+
+def test_model_order_most_constrained_first():
+    """H (point to point) is searched before F (point to line); unknown kinds last, order kept."""
+    from webcam3d.sync import model_order
+
+    assert model_order(SyncConf(models=("F", "H"))) == ["H", "F"]
+    assert model_order(SyncConf(models=("F",))) == ["F"]
+    assert model_order(SyncConf(models=())) == []
+
+
+def test_associate_is_the_best_candidate_per_sample(data_few):
+    """_associate (with and without `allowed`) returns, per sample of a, the smallest-distance
+    candidate of `correspondences` (first in row order on ties), in ascending sample order."""
+    from webcam3d.sync import _associate, correspondences, model_distance
+
+    ta, tb, fa, fb, _ = data_few
+    sa = sample_segments(fit_segments(ta, fa, CONF), CONF.sample_hz)
+    sb = fit_segments(tb, fb, CONF)
+    ca, cb = two_cameras()
+    F = fundamental_from_cameras(ca, cb)
+    tracks_a, tracks_b = np.unique(sa.track), sorted({s.track_id for s in sb})
+    allowed = {(int(tracks_a[0]), int(tracks_b[0])), (int(tracks_a[1]), int(tracks_b[1]))}
+    for al in (None, allowed):
+        i, k, xb, d = _associate(sa, sb, 1.0, -23.71, F, "F", al)
+        i0, k0, x0 = correspondences(sa, sb, 1.0, -23.71)
+        tid = np.array([s.track_id for s in sb])
+        if al is not None:
+            keep = np.array([(int(sa.track[a]), int(tid[b])) in al for a, b in zip(i0, k0)], bool)
+            i0, k0, x0 = i0[keep], k0[keep], x0[keep]
+        d0 = model_distance("F", F, sa.xy[i0], x0)
+        assert np.array_equal(i, np.unique(i0))
+        for n_, s in enumerate(i):
+            m = np.flatnonzero(i0 == s)
+            assert k[n_] == k0[m[np.argmin(d0[m])]] and d[n_] == d0[m].min()
+
+
+def test_grid_correspondences_min_rows_drops_short_pairs_only(data_few):
+    """min_rows keeps exactly the rows of (offset, segment a, segment b) triples with >= min_rows rows."""
+    from webcam3d.sync import _grid_correspondences
+
+    ta, tb, fa, fb, _ = data_few
+    sa = sample_segments(fit_segments(ta, fa, CONF), 1.0)
+    sb = fit_segments(tb, fb, CONF)
+    offs = np.arange(-100, 101) * 0.2
+    full = {kb: (i, j, x) for kb, i, j, x in _grid_correspondences(sa, sb, offs, 1.0)}
+    some_dropped = False
+    for kb, i, j, x in _grid_correspondences(sa, sb, offs, 1.0, min_rows=5):
+        i0, j0, x0 = full[kb]
+        _, inv, cnt = np.unique(j0 * 1000 + sa.seg[i0], return_inverse=True, return_counts=True)
+        m = cnt[inv] >= 5
+        some_dropped |= not m.all()
+        assert np.array_equal(i, i0[m]) and np.array_equal(j, j0[m]) and np.array_equal(x, x0[m])
+    assert some_dropped

@@ -114,3 +114,19 @@ def test_rate_held_at_nominal_only_when_insignificant():
     r2 = sync_pair(ta, tb, fa, fb * 1.003, CONF, F=F)  # b's true rate is 0.3 % below the nominal one
     assert r2["status"] == "ok" and not r2["rate_held_nominal"]
     assert abs(r2["rate"] * 1.003 - 1.0) < 2e-4
+
+
+def test_epipole_columns_equal_the_stacked_terms():
+    """_epipole_columns / _sampson_epipole_columns: the same numbers as _epipole_terms / _sampson_epipole."""
+    from webcam3d.sync import _epipole_columns, _sampson_epipole_columns
+
+    rng = np.random.default_rng(1)
+    H = np.array([[1.1, 0.05, 20.0], [-0.03, 0.95, -10.0], [1e-4, -2e-4, 1.0]])
+    xa, xb = rng.uniform(0, 1000, (50, 2)), rng.uniform(0, 1000, (50, 2))
+    y = np.column_stack([xa, np.ones(50)]) @ H.T
+    L, Q = _epipole_terms(y, xb, H)
+    cols = _epipole_columns(y[:, 0], y[:, 1], y[:, 2], xb[:, 0], xb[:, 1], H)
+    assert np.array_equal(np.column_stack(cols[:3]), L) and np.array_equal(np.column_stack(cols[3:]), Q)
+    E = rng.normal(size=(50, 3))
+    num, den = _sampson_epipole_columns(E[:, 0], E[:, 1], E[:, 2], cols)
+    assert np.allclose(np.abs(num) / np.sqrt(den), _sampson_epipole(E, L, Q), rtol=1e-12)
