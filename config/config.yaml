@@ -108,6 +108,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   min_peak_ratio: 1.3        # best peak / second peak (fine scores), else ambiguous
   min_peak_ratio_trajectory: 2.0  # ... for F, H and the plane + parallax epipole fitted to the trajectories (chance pairings reach 1.3-1.5)
   models: [F, H]             # trajectory-only models tried when no static F (H: planar motion)
+  stop_at_good_model: true   # trajectory models searched H first; a good (distinct) H peak ends the search (F degenerate for planar motion)
   check_static: true         # vet a good static F: trajectory models fitted at its peak must not explain far more
   static_min_share: 0.25     # static F support must reach this share of the trajectory model's
   min_support: 20            # distinct cells with inliers at the best offset, else failed

@@ -379,6 +379,7 @@ properties:
       check_static: {type: boolean, default: true, description: "also run the trajectory models when a static F is given, to vet it"}
       static_min_share: {type: number, exclusiveMinimum: 0, default: 0.25, description: "static F support must reach this share of the trajectory model's"}
       models: {type: array, items: {enum: [F, H]}, minItems: 1, default: [F, H], description: "trajectory-only models tried when no static F (H: planar motion)"}
+      stop_at_good_model: {type: boolean, default: true, description: "trajectory models searched H first; a good H peak ends the search (F is degenerate for planar motion)"}
       min_support: {type: integer, exclusiveMinimum: 0, default: 20, description: "distinct cells with inliers at the best offset, else failed"}
       refine_iters: {type: integer, exclusiveMinimum: 0, default: 4, description: "robust least-squares rounds per refinement"}
       refine_rounds: {type: integer, minimum: 0, default: 4, description: "refinements on the associated track pairs, until they no longer change"}
