@@ -647,19 +647,22 @@ def _pair_hypotheses_H(xa: Array, xb: Array, pair_id: Array, thr: float, rng: np
     start = np.cumsum(counts) - counts
     ev = np.arange(len(xa)) if len(xa) <= max_eval else np.sort(rng.choice(len(xa), max_eval, replace=False))
     xa_e, xb_e = xa[ev], xb[ev]
-    best, best_n = None, 0
-    for h in hyps:
-        idx = np.concatenate([by_id[start[g]:start[g] + counts[g]][:: max(1, counts[g] // 25)] for g in h])
-        if len(idx) < 8:
-            continue
-        H = homography_dlt(xa[idx], xb[idx])
-        if H is None:
-            continue
-        nin = int((model_distance("H", H, xa_e, xb_e) < thr).sum())
-        if nin > best_n:
-            best, best_n = H, nin
-    if best is None:
+    sets = [np.concatenate([by_id[start[g]:start[g] + counts[g]][:: max(1, counts[g] // 25)] for g in h]) for h in hyps]
+    sets = [q for q in sets if len(q) >= 8]
+    if not sets:
         return None, np.zeros(len(xa), bool)
+    Hs, ok = homographies_dlt([xa[q] for q in sets], [xb[q] for q in sets])
+    if not ok.any():
+        return None, np.zeros(len(xa), bool)
+    Hs = Hs[ok]
+    h = np.einsum("kij,ej->kei", Hs[:, :, :2], xa_e) + Hs[:, None, :, 2]  # [K x E x 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dist = np.linalg.norm(xb_e[None] - h[:, :, :2] / h[:, :, 2:3], axis=2)
+    nin = (dist < thr).sum(1)  # non-finite: not an inlier
+    kb = int(np.argmax(nin))  # the first hypothesis with the most inliers
+    if nin[kb] == 0:
+        return None, np.zeros(len(xa), bool)
+    best = Hs[kb]
     inl = model_distance("H", best, xa, xb) < thr
     H2 = homography_dlt(xa[inl], xb[inl])  # polish on all inliers
     if H2 is not None:
@@ -667,6 +670,51 @@ def _pair_hypotheses_H(xa: Array, xb: Array, pair_id: Array, thr: float, rng: np
         if inl2.sum() >= inl.sum():
             best, inl = H2, inl2
     return best, inl
+
+
+def homographies_dlt(xas: list[Array], xbs: list[Array]) -> tuple[Array, Array]:
+    """homography_dlt of K point sets at once (one batched SVD; sets zero-padded to the longest,
+    zero rows leave the solution unchanged): (H [K x 3 x 3] normalised H[2, 2] = 1, valid [K])."""
+    K = len(xas)
+    n = np.array([len(x) for x in xas])
+    P = int(n.max()) if K else 0
+    out = np.full((K, 3, 3), np.nan)
+    valid = n >= 4
+    if not valid.any():
+        return out, np.zeros(K, bool)
+    m = np.arange(P)[None, :] < n[:, None]  # [K x P]
+    A_, B_ = np.zeros((K, P, 2)), np.zeros((K, P, 2))
+    for q, (a, b) in enumerate(zip(xas, xbs)):
+        A_[q, :len(a)], B_[q, :len(b)] = a, b
+    nn = np.maximum(n, 1)[:, None]
+
+    def norm(X):  # Hartley normalisation per set: centre c, scale s
+        c = X.sum(1) / nn
+        r = np.linalg.norm(X - c[:, None], axis=2) * m
+        s = np.sqrt(2) / np.maximum(r.sum(1) / nn[:, 0], 1e-9)
+        return (X - c[:, None]) * s[:, None, None] * m[:, :, None], c, s
+
+    a, ca, sa_ = norm(A_)
+    b, cb, sb = norm(B_)
+    z, o = np.zeros((K, P)), m.astype(float)
+    A = np.concatenate([
+        np.stack([-a[..., 0], -a[..., 1], -o, z, z, z, b[..., 0] * a[..., 0], b[..., 0] * a[..., 1], b[..., 0] * o], -1),
+        np.stack([z, z, z, -a[..., 0], -a[..., 1], -o, b[..., 1] * a[..., 0], b[..., 1] * a[..., 1], b[..., 1] * o], -1),
+    ], axis=1)
+    _, S, Vt = np.linalg.svd(A, full_matrices=False)
+    valid &= S[:, -2] >= 1e-9 * S[:, 0]
+    Hn = Vt[:, -1].reshape(K, 3, 3)
+    Ta = np.zeros((K, 3, 3))
+    Ta[:, 0, 0] = Ta[:, 1, 1] = sa_
+    Ta[:, 0, 2], Ta[:, 1, 2], Ta[:, 2, 2] = -sa_ * ca[:, 0], -sa_ * ca[:, 1], 1.0
+    Tbi = np.zeros((K, 3, 3))  # inverse of b's normalisation
+    Tbi[:, 0, 0] = Tbi[:, 1, 1] = 1.0 / sb
+    Tbi[:, 0, 2], Tbi[:, 1, 2], Tbi[:, 2, 2] = cb[:, 0], cb[:, 1], 1.0
+    H = Tbi @ Hn @ Ta
+    h22 = H[:, 2, 2]
+    valid &= (np.abs(h22) > 1e-12) & np.all(np.isfinite(H), axis=(1, 2))
+    out[valid] = H[valid] / h22[valid, None, None]
+    return out, valid
 
 
 def homography_dlt(xa: Array, xb: Array) -> Array | None:
@@ -907,13 +955,29 @@ def epipolar_motion(sa: Samples, segs_b: list[Segment], rate: float, offset: flo
                 across_rms_px_s=float(np.sqrt(np.mean(across**2))))
 
 
+MEDIAN_OVER_SIGMA = {1: 0.6745, 2: 1.1774}  # median |r| / sigma of Gaussian residuals: 1-D (Sampson), 2-D norm (transfer)
+
+
+def pair_median_max(conf: SyncConf, sigma_px: float, residual_dims: int = 2) -> float:
+    """Largest median residual (px) of an associated track pair: pair_median_sigmas * sigma_px for
+    the 2-D transfer distance (H, sigma per component), the same multiple of the Gaussian expected
+    median for the 1-D Sampson distance (F, plane + parallax): 0.6745 / 1.1774 of it; at least 0.5 px;
+    conf.inlier_px when sigma_px is not finite."""
+    if not np.isfinite(sigma_px):
+        return conf.inlier_px
+    scale = MEDIAN_OVER_SIGMA[residual_dims] / MEDIAN_OVER_SIGMA[2]
+    return max(conf.pair_median_sigmas * scale * sigma_px, 0.5)
+
+
 def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array, conf: SyncConf,
-                sigma_px: float = float("nan")) -> list[dict]:
+                sigma_px: float = float("nan"), residual_dims: int = 2) -> list[dict]:
     """Associated track pairs (track_a, track_b) from per-sample associations (best b per sample).
 
     A pair is kept when it has >= min_pair_inliers inlier samples, an inlier fraction >=
-    min_pair_ratio over its samples, a median residual <= max(pair_median_sigmas * sigma_px,
-    0.5 px) (sigma_px: residual scale of the fit), and, greedily by inlier count, neither of its
+    min_pair_ratio over its samples, a median residual <= pair_median_max(conf, sigma_px,
+    residual_dims) (sigma_px: residual scale of the fit; residual_dims 1: d are Sampson distances,
+    2: transfer distances; the median of a chance pairing that fits within the inlier threshold is
+    not that of Gaussian noise), and, greedily by inlier count, neither of its
     tracks is already paired with another track over an overlapping time interval (one object
     per track at any time; sequential fragments of one object are allowed).
     Returns rows sorted by inlier count: track_a, track_b, n_samples, n_inliers, inlier_ratio,
@@ -922,7 +986,7 @@ def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array
         return []
     ta, tb = sa.track[i], np.array([segs_b[kk].track_id for kk in k])
     df = pd.DataFrame({"a": ta, "b": tb, "d": d, "t": sa.t[i], "inl": d < conf.inlier_px})
-    med_max = max(conf.pair_median_sigmas * sigma_px, 0.5) if np.isfinite(sigma_px) else conf.inlier_px
+    med_max = pair_median_max(conf, sigma_px, residual_dims)
     cand = []
     for (a, b), g in df.groupby(["a", "b"], sort=True):
         n_inl = int(g.inl.sum())
@@ -953,6 +1017,19 @@ def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array
         if not clash:
             rows.append(c)
     return rows
+
+
+def reported_pairs(pairs: list[dict], conf: SyncConf, sigma_px: float, residual_dims: int) -> list[dict]:
+    """The associated track pairs (track_pairs rows) that are reported: median residual <=
+    pair_median_max(conf, sigma_px, residual_dims) for the model's residual kind (1: Sampson
+    distances of F / plane + parallax, 2: transfer distances of H). The association rounds of
+    sync_pair constrain the robust refinement with the lenient 2-D test (a few chance pairings cost
+    the soft-L1 fit little, dropping true pairs costs data); a reported pair claims one object, and
+    a chance pairing of two slow objects near the same epipolar line fits within the inlier
+    threshold with a median residual larger than Gaussian noise gives (timesq: 9 of the 18 false
+    pairs above 1.72 sigma, 7 of the 149 true ones)."""
+    med_max = pair_median_max(conf, sigma_px, residual_dims)
+    return [p for p in pairs if p["median_px"] <= med_max]
 
 
 def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate: float, conf: SyncConf,
@@ -1193,6 +1270,7 @@ def sync_pair(
         if {(p["track_a"], p["track_b"]) for p in pairs} == allowed:
             break
     base["association_rounds"] = rounds
+    sigma_assoc = ref["sigma_px"]
     # a rate that does not differ significantly from the nominal fps ratio is held at it: its
     # noise (tracking errors) would otherwise tilt the mapping, which is extrapolated from the
     # middle of the overlap to frame 0 and to the ends
@@ -1241,7 +1319,9 @@ def sync_pair(
         n_inliers=ref["n_inliers"],
         n_associated_samples=int(len(ref["d"])),
         residual_px=ref["sigma_px"],
-        track_pairs=pairs,
+        track_pairs=reported_pairs(pairs, conf, sigma_assoc, 2 if kind == "H" else 1),
+        n_track_pairs_refined=len(pairs),
+        pair_median_max_px=pair_median_max(conf, sigma_assoc, 2 if kind == "H" else 1),
     )
     out["time_s"] = time.perf_counter() - t_start
     if ref["n_inliers"] < conf.min_support:

@@ -460,3 +460,45 @@ def test_grid_correspondences_min_rows_drops_short_pairs_only(data_few):
         some_dropped |= not m.all()
         assert np.array_equal(i, i0[m]) and np.array_equal(j, j0[m]) and np.array_equal(x, x0[m])
     assert some_dropped
+
+
+def test_pair_median_max_same_gaussian_multiple_for_both_residual_kinds():
+    """2-D transfer residuals keep pair_median_sigmas * sigma; 1-D Sampson residuals get the same
+    multiple of their Gaussian expected median (0.6745 vs 1.1774 sigma); floor 0.5 px; no sigma:
+    the inlier threshold."""
+    from webcam3d.sync import pair_median_max
+
+    c = SyncConf(pair_median_sigmas=3.0)
+    assert pair_median_max(c, 1.0, 2) == pytest.approx(3.0)
+    assert pair_median_max(c, 1.0, 1) == pytest.approx(3.0 * 0.6745 / 1.1774)
+    assert pair_median_max(c, 0.01, 1) == 0.5
+    assert pair_median_max(c, float("nan"), 1) == c.inlier_px
+    # Gaussian noise: the median |r| of 1-D and the median norm of 2-D residuals sit at the same
+    # fraction of their bound
+    rng = np.random.default_rng(0)
+    m1 = np.median(np.abs(rng.normal(0, 1, 200000)))
+    m2 = np.median(np.linalg.norm(rng.normal(0, 1, (200000, 2)), axis=1))
+    assert m1 / pair_median_max(c, 1.0, 1) == pytest.approx(m2 / pair_median_max(c, 1.0, 2), rel=0.01)
+
+
+def test_reported_pairs_drop_only_high_median_pairs():
+    from webcam3d.sync import reported_pairs
+
+    rows = [dict(track_a=1, track_b=2, median_px=0.3), dict(track_a=3, track_b=4, median_px=0.9),
+            dict(track_a=5, track_b=6, median_px=1.6)]
+    c = SyncConf(pair_median_sigmas=3.0)
+    got = reported_pairs(rows, c, 0.5, 1)  # bound 0.859 px
+    assert [r["track_a"] for r in got] == [1]
+    assert [r["track_a"] for r in reported_pairs(rows, c, 0.5, 2)] == [1, 3]  # bound 1.5 px
+    assert reported_pairs([], c, 0.5, 1) == []
+
+
+def test_sync_pair_reports_pairs_within_the_median_bound(result_static):
+    """The reported pairs of a static-F (Sampson) record all pass the 1-D median bound; the
+    refinement's pair count is recorded beside them."""
+    from webcam3d.sync import pair_median_max
+
+    r = result_static
+    assert r["n_track_pairs_refined"] >= len(r["track_pairs"]) > 0
+    assert 0.5 <= r["pair_median_max_px"] < pair_median_max(CONF, 1.0, 1)  # 0.5 px noise: sigma < 1 px
+    assert all(p["median_px"] <= r["pair_median_max_px"] for p in r["track_pairs"])
