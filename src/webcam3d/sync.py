@@ -655,7 +655,7 @@ def _pair_hypotheses_H(xa: Array, xb: Array, pair_id: Array, thr: float, rng: np
     if not ok.any():
         return None, np.zeros(len(xa), bool)
     Hs = Hs[ok]
-    h = np.einsum("kij,ej->kei", Hs[:, :, :2], xa_e) + Hs[:, None, :, 2]  # [K x E x 3]
+    h = xa_e @ Hs[:, :, :2].transpose(0, 2, 1) + Hs[:, None, :, 2]  # [K x E x 3], as apply_homography
     with np.errstate(divide="ignore", invalid="ignore"):
         dist = np.linalg.norm(xb_e[None] - h[:, :, :2] / h[:, :, 2:3], axis=2)
     nin = (dist < thr).sum(1)  # non-finite: not an inlier
