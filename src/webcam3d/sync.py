@@ -24,7 +24,10 @@ cross-camera track association and sub-frame accuracy):
    of each sample of a to its best track of b, then once more on the associated track pairs only.
    Uncertainty from the Gauss-Newton covariance. A rate within rate_hold_z sigmas of the nominal
    fps ratio is held at nominal (its noise would tilt the mapping away from the overlap).
-5. Track pairs whose correspondences are mostly epipolar inliers are reported as associated.
+5. Track pairs whose correspondences are mostly epipolar inliers are reported as associated, when
+   their median residual is within the bound of the model's residual kind (reported_pairs).
+Without a good static F or plane + parallax peak, the trajectory models are searched H first
+(model_order); a good H peak ends the search (stop_at_good_model).
 
 Conventions: pair mapping frame_b = a * frame_a + b (a = rate * fps_b / fps_a, b = offset * fps_b);
 in DESIGN.md form with camera a as reference: alpha_a = 1 / fps_a, beta_a = 0,
