@@ -27,7 +27,10 @@ cross-camera track association and sub-frame accuracy):
    of each sample of a to its best track of b, then once more on the associated track pairs only.
    Uncertainty from the Gauss-Newton covariance. A rate within rate_hold_z sigmas of the nominal
    fps ratio is held at nominal (its noise would tilt the mapping away from the overlap).
-5. Track pairs whose correspondences are mostly epipolar inliers are reported as associated.
+5. Track pairs whose correspondences are mostly epipolar inliers are reported as associated, when
+   their median residual is within the bound of the model's residual kind (reported_pairs).
+Without a good static F or plane + parallax peak, the trajectory models are searched H first
+(model_order); a good H peak ends the search (stop_at_good_model).
 
 Conventions: pair mapping frame_b = a * frame_a + b (a = rate * fps_b / fps_a, b = offset * fps_b);
 in DESIGN.md form with camera a as reference: alpha_a = 1 / fps_a, beta_a = 0,
@@ -86,6 +89,7 @@ class SyncConf:
     min_peak_ratio: float = 1.3  # best peak / second peak (fine scores), else ambiguous
     min_peak_ratio_trajectory: float = 2.0  # the same for models fitted to the trajectories (F, H; P's epipole)
     models: tuple[str, ...] = ("F", "H")  # trajectory-only models tried when no static F (H: planar motion)
+    stop_at_good_model: bool = True  # trajectory models searched H first; a good (distinct) peak ends the search
     pair_hyp_multiplicity: float = 2.0  # candidates per sample of a above which track-pair H hypotheses are added
     pair_hyp_max: int = 40  # track-pair hypotheses per offset (half on the coarse grid; 20 missed branhot with one seed in three)
     parallax: bool = True  # plane + parallax model F = [e_b]_x H when a static homography H is given
@@ -324,11 +328,14 @@ def _fit_model(kind: str, xa: Array, xb: Array, thr: float, iters: int, rng: np.
     return M, model_distance(kind, M, xa, xb) < thr
 
 
-def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float, exact: bool = False):
+def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float, exact: bool = False,
+                          min_rows: int = 0):
     """Every (sample of a, offset of an even grid) whose mapped time falls inside a segment of b,
     one segment of b at a time: yields (kb, i [N] sample index, j [N] offset index, xb [N x 2] px).
     exact: the same rows as `correspondences` at each offset (t0 <= rate t + o <= t1 tested on
-    the mapped times themselves, not on the grid index)."""
+    the mapped times themselves, not on the grid index). min_rows: drop the rows of every
+    (offset, segment of a, segment of b) triple with fewer rows than this (before the spline is
+    evaluated; the other rows and their order are unchanged)."""
     n = len(offsets)
     step = offsets[1] - offsets[0] if n > 1 else 1.0
     pad = 1 if exact else 0
@@ -348,6 +355,14 @@ def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, ra
             i, j, tb = i[m], j[m], tb[m]
             if len(i) == 0:
                 continue
+        if min_rows > 1:
+            _, g_inv, g_cnt = np.unique(j.astype(np.int64) * (int(sa.seg.max()) + 1) + sa.seg[i], return_inverse=True,
+                                        return_counts=True)
+            m = g_cnt[g_inv] >= min_rows
+            if not m.all():
+                i, j, tb = i[m], j[m], tb[m]
+                if len(i) == 0:
+                    continue
         yield kb, i, j, s.spline(tb)
 
 
@@ -361,10 +376,11 @@ def _stack_grid(parts: list) -> tuple[Array, Array, Array, Array]:
     return kb, i, j, xb
 
 
-def _correspondences_per_offset(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float, chunk: int = 48):
+def _correspondences_per_offset(sa: Samples, segs_b: list[Segment], offsets: Array, rate: float, chunk: int = 16):
     """`correspondences` at every offset of an even grid, in the same row order, computed a chunk of
     offsets at a time (one spline evaluation per segment of b and chunk instead of per offset):
-    yields (j, i [N], k [N], xb [N x 2])."""
+    yields (j, i [N], k [N], xb [N x 2]). 16 offsets per chunk were 2.5x faster than 48 on croatia's
+    fine windows (smaller temporaries), 1.3x on its coarse grid."""
     for c0 in range(0, len(offsets), chunk):
         offs = offsets[c0:c0 + chunk]
         parts = list(_grid_correspondences(sa, segs_b, offs, rate, exact=True))
@@ -373,7 +389,9 @@ def _correspondences_per_offset(sa: Samples, segs_b: list[Segment], offsets: Arr
                 yield c0 + jj, np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2))
             continue
         k, i, j, xb = _stack_grid(parts)
-        order = np.argsort(j, kind="stable")  # by offset, then segment of b, then sample (as correspondences)
+        # by offset, then segment of b, then sample (as correspondences); a stable sort of small
+        # integers is a radix sort
+        order = np.argsort(j.astype(np.int16 if len(offs) < (1 << 15) else np.int64), kind="stable")
         k, i, j, xb = k[order], i[order], j[order], xb[order]
         cuts = np.searchsorted(j, np.arange(len(offs) + 1))
         for jj in range(len(offs)):
@@ -449,29 +467,43 @@ def parallax_F(e: Array, H: Array) -> Array:
     return F / np.linalg.norm(F)
 
 
+def _epipole_columns(y0: Array, y1: Array, y2: Array, u: Array, v: Array, H: Array) -> tuple[Array, ...]:
+    """_epipole_terms as nine 1-D arrays [N] (L0, L1, L2, Q0 ... Q5): contiguous columns are several
+    times faster to build and to combine than the columns of stacked [N x 3] / [N x 6] arrays."""
+    L = (y1 - y2 * v, y2 * u - y0, y0 * v - y1 * u)  # y x (u, v, 1)
+    # -[y]_x rows 0, 1: (0, y2, -y1), (-y2, 0, y0); H^T [x_b]_x rows k = 0, 1:
+    # (H1k - v H2k, u H2k - H0k, v H0k - u H1k)
+    q0, q1, q2, q3, q4, q5 = y2 * y2, np.zeros(len(u)), -y0 * y2, y2 * y2, -y1 * y2, y0 * y0 + y1 * y1
+    for k in range(2):
+        a0 = H[1, k] - v * H[2, k]
+        a1 = u * H[2, k] - H[0, k]
+        a2 = v * H[0, k] - u * H[1, k]
+        q0 += a0 * a0
+        q1 += a0 * a1
+        q2 += a0 * a2
+        q3 += a1 * a1
+        q4 += a1 * a2
+        q5 += a2 * a2
+    return (*L, q0, q1, q2, q3, q4, q5)
+
+
 def _epipole_terms(y: Array, xb: Array, H: Array) -> tuple[Array, Array]:
     """Per-row terms of the Sampson distance under F = [e]_x H as functions of the epipole e:
     numerator x_b^T [e]_x H x_a = L . e and squared gradient norm e^T Q e (Q symmetric, stored as
     [N x 6]: q00 q01 q02 q11 q12 q22). y = H x_a [N x 3] (homogeneous, not dehomogenised), xb
     [N x 2] px of b. The epipolar line in b is e x y = -[y]_x e; in a, H^T (x_b x e) = H^T [x_b]_x e."""
-    u, v = xb[:, 0], xb[:, 1]
-    y0, y1, y2 = y[:, 0], y[:, 1], y[:, 2]
-    L = np.column_stack([y1 - y2 * v, y2 * u - y0, y0 * v - y1 * u])  # y x (u, v, 1)
-    # -[y]_x rows 0, 1: (0, y2, -y1), (-y2, 0, y0); H^T [x_b]_x rows k = 0, 1:
-    # (H1k - v H2k, u H2k - H0k, v H0k - u H1k)
-    Q = np.zeros((len(xb), 6))
-    Q[:, 0], Q[:, 2], Q[:, 3], Q[:, 4], Q[:, 5] = y2 * y2, -y0 * y2, y2 * y2, -y1 * y2, y0 * y0 + y1 * y1
-    for k in range(2):
-        a0 = H[1, k] - v * H[2, k]
-        a1 = u * H[2, k] - H[0, k]
-        a2 = v * H[0, k] - u * H[1, k]
-        Q[:, 0] += a0 * a0
-        Q[:, 1] += a0 * a1
-        Q[:, 2] += a0 * a2
-        Q[:, 3] += a1 * a1
-        Q[:, 4] += a1 * a2
-        Q[:, 5] += a2 * a2
-    return L, Q
+    c = _epipole_columns(y[:, 0], y[:, 1], y[:, 2], xb[:, 0], xb[:, 1], H)
+    return np.column_stack(c[:3]), np.column_stack(c[3:])
+
+
+def _sampson_epipole_columns(e0: Array, e1: Array, e2: Array, c: tuple[Array, ...]) -> tuple[Array, Array]:
+    """(numerator, squared gradient norm) of the Sampson distance per row under epipoles (e0, e1, e2)
+    [N] each, from _epipole_columns c; |Sampson| = |num| / sqrt(den)."""
+    L0, L1, L2, Q0, Q1, Q2, Q3, Q4, Q5 = c
+    num = L0 * e0 + L1 * e1 + L2 * e2
+    den = (Q0 * e0 * e0 + Q3 * e1 * e1 + Q5 * e2 * e2
+           + 2.0 * (Q1 * e0 * e1 + Q2 * e0 * e2 + Q4 * e1 * e2))
+    return num, den
 
 
 def _sampson_epipole(E: Array, L: Array, Q: Array) -> Array:
@@ -508,36 +540,38 @@ def score_offsets_parallax(
     Returns (scores [len(offsets)], per offset the epipole [3] (homogeneous px of b) or None)."""
     offsets = np.asarray(offsets, float)
     n = len(offsets)
-    parts = list(_grid_correspondences(sa, segs_b, offsets, rate))
+    # only candidate pairs with enough samples can ever count (score_pair_min inliers): the others'
+    # rows are dropped per segment of b, before the splines are evaluated
+    parts = list(_grid_correspondences(sa, segs_b, offsets, rate, min_rows=conf.score_pair_min))
     if not parts:
         return np.zeros(n), [None] * n
     kb, i, j, xb = _stack_grid(parts)
     del parts
     na, nb = int(sa.seg.max()) + 1, len(segs_b)
-    key = (j.astype(np.int64) * na + sa.seg[i]) * nb + kb
-    uk, inv, tot = np.unique(key, return_inverse=True, return_counts=True)
-    # only candidate pairs with enough samples can ever count (score_pair_min inliers)
-    kp = tot >= conf.score_pair_min
-    keep = kp[inv]
-    i, j, kb, xb = i[keep], j[keep], kb[keep], xb[keep]
-    inv = (np.cumsum(kp) - 1)[inv[keep]]
-    uk, tot = uk[kp], tot[kp]
-    del key, keep
+    uk, inv, tot = np.unique((j.astype(np.int64) * na + sa.seg[i]) * nb + kb, return_inverse=True, return_counts=True)
     ya_all = np.column_stack([sa.xy, np.ones(len(sa.t))]) @ H.T  # H x_a, homogeneous
-    y = ya_all[i]
-    Lr, Qr = _epipole_terms(y, xb, H)
+    y0, y1, y2 = (np.ascontiguousarray(ya_all[:, q])[i] for q in range(3))
+    u, v = np.ascontiguousarray(xb[:, 0]), np.ascontiguousarray(xb[:, 1])
+    cols = tuple(np.empty(len(u)) for _ in range(9))
+    for q0 in range(0, len(u), 1 << 16):  # in cache-sized chunks (the temporaries dominate otherwise)
+        q = slice(q0, q0 + (1 << 16))
+        for dst, src in zip(cols, _epipole_columns(y0[q], y1[q], y2[q], u[q], v[q], H)):
+            dst[q] = src
     # per candidate pair: least-squares epipole from its lines (normalised coordinates)
     c = xb.mean(0)
     s = 1.0 / max(float(np.std(xb - c)), 1.0)
+    un, vn = (u - c[0]) * s, (v - c[1]) * s
     with np.errstate(invalid="ignore", divide="ignore"):
-        yn = (y[:, :2] / y[:, 2:3] - c) * s
-    ln = np.cross(np.column_stack([(xb - c) * s, np.ones(len(xb))]), np.column_stack([yn, np.ones(len(yn))]))
-    ln = np.where(np.isfinite(ln), ln, 0.0)
+        yn0, yn1 = (y0 / y2 - c[0]) * s, (y1 / y2 - c[1]) * s
+    # (un, vn, 1) x (yn0, yn1, 1), non-finite -> 0
+    ln = [np.where(np.isfinite(z), z, 0.0) for z in (vn - yn1, yn0 - un, un * yn1 - vn * yn0)]
+    del un, vn, yn0, yn1
     big = tot >= 2 * conf.score_pair_min
     S = np.zeros((len(uk), 3, 3))
     for a_ in range(3):
         for b_ in range(a_, 3):
-            S[:, a_, b_] = S[:, b_, a_] = np.bincount(inv, weights=ln[:, a_] * ln[:, b_], minlength=len(uk))
+            S[:, a_, b_] = S[:, b_, a_] = np.bincount(inv, weights=ln[a_] * ln[b_], minlength=len(uk))
+    del ln
     e_n = np.full((len(uk), 3), np.nan)
     if big.any():
         e_n[big] = np.linalg.eigh(S[big])[1][:, :, 0]
@@ -545,8 +579,11 @@ def score_offsets_parallax(
     e_px = e_n @ Tinv.T  # normalised -> homogeneous px of b
     e_px /= np.linalg.norm(e_px, axis=1, keepdims=True)
     # own inliers of each pair under its own epipole, then the best pairs per offset propose
-    d_own = _sampson_epipole(e_px[inv], Lr, Qr)
+    num, den = _sampson_epipole_columns(*(np.ascontiguousarray(e_px[:, q])[inv] for q in range(3)), cols)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d_own = np.abs(num) / np.sqrt(den)
     n_own = np.bincount(inv, weights=(d_own < thr).astype(float), minlength=len(uk))
+    del num, den, d_own
     cand = big & (n_own >= conf.score_pair_ratio * tot) & (n_own >= 2 * conf.score_pair_min)
     pj = uk // (na * nb)
     ci = np.flatnonzero(cand)
@@ -560,21 +597,37 @@ def score_offsets_parallax(
     E[pj[ci], rank] = e_px[ci]
     scores = np.zeros(n)
     best = np.full(n, -1)
-    cells = np.floor(sa.xy[i] / conf.cell_px).astype(np.int64)
+    if M == 0:
+        return scores, [None] * n
+    # rows ordered by their offset's number of hypotheses (descending): hypothesis m applies to a
+    # prefix of the rows (no masked copies); (pair, cell) ids once, so that each hypothesis counts
+    # distinct cells per pair without a sort
+    n_hyp_off = np.bincount(pj[ci], minlength=n)
+    order = np.argsort(-n_hyp_off[j], kind="stable")
+    j, inv = j[order], inv[order]
+    cols = tuple(z[order] for z in cols)
+    n_rows = np.searchsorted(-n_hyp_off[j], -np.arange(M), side="left")  # rows whose offset has > m hypotheses
+    cells = np.floor(sa.xy[i[order]] / conf.cell_px).astype(np.int64)
+    c0_, c1_ = cells[:, 0] - cells[:, 0].min(), cells[:, 1] - cells[:, 1].min()
+    ncell = (int(c0_.max()) + 1) * (int(c1_.max()) + 1)
+    pc_key, pc_id = np.unique(inv.astype(np.int64) * ncell + c0_ * (int(c1_.max()) + 1) + c1_, return_inverse=True)
+    pc_pair = pc_key // ncell
+    del cells, c0_, c1_, order
+    thr2 = float(thr) ** 2
     for m in range(M):
-        Er = E[j, m]
-        valid = np.isfinite(Er[:, 0])
-        if not valid.any():
-            continue
-        d = np.full(len(j), np.inf)
-        d[valid] = _sampson_epipole(Er[valid], Lr[valid], Qr[valid])
-        ok = d < thr
-        n_in = np.bincount(inv[ok], minlength=len(uk))
+        q = slice(0, int(n_rows[m]))
+        Er = E[:, m][j[q]]
+        num, den = _sampson_epipole_columns(Er[:, 0], Er[:, 1], Er[:, 2], tuple(z[q] for z in cols))
+        ok = num * num < thr2 * den  # |Sampson| < thr (den = 0 or NaN: not an inlier)
+        n_in = np.bincount(inv[q][ok], minlength=len(uk))
         good = (n_in >= conf.score_pair_min) & (n_in >= conf.score_pair_ratio * tot)
-        mm = ok & good[inv]
-        if not mm.any():
+        mm = np.flatnonzero(ok)
+        mm = mm[good[inv[mm]]]
+        if len(mm) == 0:
             continue
-        per_pair = _distinct_cells(inv[mm], cells[mm], len(uk))
+        hit = np.zeros(len(pc_key), bool)
+        hit[pc_id[mm]] = True
+        per_pair = np.bincount(pc_pair[hit], minlength=len(uk))
         sc = np.bincount(pj, weights=per_pair, minlength=n)
         better = sc > scores
         scores[better], best[better] = sc[better], m
@@ -601,19 +654,22 @@ def _pair_hypotheses_H(xa: Array, xb: Array, pair_id: Array, thr: float, rng: np
     start = np.cumsum(counts) - counts
     ev = np.arange(len(xa)) if len(xa) <= max_eval else np.sort(rng.choice(len(xa), max_eval, replace=False))
     xa_e, xb_e = xa[ev], xb[ev]
-    best, best_n = None, 0
-    for h in hyps:
-        idx = np.concatenate([by_id[start[g]:start[g] + counts[g]][:: max(1, counts[g] // 25)] for g in h])
-        if len(idx) < 8:
-            continue
-        H = homography_dlt(xa[idx], xb[idx])
-        if H is None:
-            continue
-        nin = int((model_distance("H", H, xa_e, xb_e) < thr).sum())
-        if nin > best_n:
-            best, best_n = H, nin
-    if best is None:
+    sets = [np.concatenate([by_id[start[g]:start[g] + counts[g]][:: max(1, counts[g] // 25)] for g in h]) for h in hyps]
+    sets = [q for q in sets if len(q) >= 8]
+    if not sets:
         return None, np.zeros(len(xa), bool)
+    Hs, ok = homographies_dlt([xa[q] for q in sets], [xb[q] for q in sets])
+    if not ok.any():
+        return None, np.zeros(len(xa), bool)
+    Hs = Hs[ok]
+    h = xa_e @ Hs[:, :, :2].transpose(0, 2, 1) + Hs[:, None, :, 2]  # [K x E x 3], as apply_homography
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dist = np.linalg.norm(xb_e[None] - h[:, :, :2] / h[:, :, 2:3], axis=2)
+    nin = (dist < thr).sum(1)  # non-finite: not an inlier
+    kb = int(np.argmax(nin))  # the first hypothesis with the most inliers
+    if nin[kb] == 0:
+        return None, np.zeros(len(xa), bool)
+    best = Hs[kb]
     inl = model_distance("H", best, xa, xb) < thr
     H2 = homography_dlt(xa[inl], xb[inl])  # polish on all inliers
     if H2 is not None:
@@ -621,6 +677,51 @@ def _pair_hypotheses_H(xa: Array, xb: Array, pair_id: Array, thr: float, rng: np
         if inl2.sum() >= inl.sum():
             best, inl = H2, inl2
     return best, inl
+
+
+def homographies_dlt(xas: list[Array], xbs: list[Array]) -> tuple[Array, Array]:
+    """homography_dlt of K point sets at once (one batched SVD; sets zero-padded to the longest,
+    zero rows leave the solution unchanged): (H [K x 3 x 3] normalised H[2, 2] = 1, valid [K])."""
+    K = len(xas)
+    n = np.array([len(x) for x in xas])
+    P = int(n.max()) if K else 0
+    out = np.full((K, 3, 3), np.nan)
+    valid = n >= 4
+    if not valid.any():
+        return out, np.zeros(K, bool)
+    m = np.arange(P)[None, :] < n[:, None]  # [K x P]
+    A_, B_ = np.zeros((K, P, 2)), np.zeros((K, P, 2))
+    for q, (a, b) in enumerate(zip(xas, xbs)):
+        A_[q, :len(a)], B_[q, :len(b)] = a, b
+    nn = np.maximum(n, 1)[:, None]
+
+    def norm(X):  # Hartley normalisation per set: centre c, scale s
+        c = X.sum(1) / nn
+        r = np.linalg.norm(X - c[:, None], axis=2) * m
+        s = np.sqrt(2) / np.maximum(r.sum(1) / nn[:, 0], 1e-9)
+        return (X - c[:, None]) * s[:, None, None] * m[:, :, None], c, s
+
+    a, ca, sa_ = norm(A_)
+    b, cb, sb = norm(B_)
+    z, o = np.zeros((K, P)), m.astype(float)
+    A = np.concatenate([
+        np.stack([-a[..., 0], -a[..., 1], -o, z, z, z, b[..., 0] * a[..., 0], b[..., 0] * a[..., 1], b[..., 0] * o], -1),
+        np.stack([z, z, z, -a[..., 0], -a[..., 1], -o, b[..., 1] * a[..., 0], b[..., 1] * a[..., 1], b[..., 1] * o], -1),
+    ], axis=1)
+    _, S, Vt = np.linalg.svd(A, full_matrices=False)
+    valid &= S[:, -2] >= 1e-9 * S[:, 0]
+    Hn = Vt[:, -1].reshape(K, 3, 3)
+    Ta = np.zeros((K, 3, 3))
+    Ta[:, 0, 0] = Ta[:, 1, 1] = sa_
+    Ta[:, 0, 2], Ta[:, 1, 2], Ta[:, 2, 2] = -sa_ * ca[:, 0], -sa_ * ca[:, 1], 1.0
+    Tbi = np.zeros((K, 3, 3))  # inverse of b's normalisation
+    Tbi[:, 0, 0] = Tbi[:, 1, 1] = 1.0 / sb
+    Tbi[:, 0, 2], Tbi[:, 1, 2], Tbi[:, 2, 2] = cb[:, 0], cb[:, 1], 1.0
+    H = Tbi @ Hn @ Ta
+    h22 = H[:, 2, 2]
+    valid &= (np.abs(h22) > 1e-12) & np.all(np.isfinite(H), axis=(1, 2))
+    out[valid] = H[valid] / h22[valid, None, None]
+    return out, valid
 
 
 def homography_dlt(xa: Array, xb: Array) -> Array | None:
@@ -668,21 +769,35 @@ def _rank2(F: Array) -> Array:
 
 def _associate(sa: Samples, segs_b: list[Segment], rate: float, offset: float, M: Array, kind: str = "F",
                allowed: set[tuple[int, int]] | None = None):
-    """Best segment of b per sample of a (smallest model distance): (i, k, xb, d), one row per sample.
+    """Best segment of b per sample of a (smallest model distance; ties: the first in
+    `correspondences` order): (i, k, xb, d), one row per sample, ascending i.
 
-    allowed: optional set of (track_a, track_b) pairs to which the association is restricted."""
-    i, k, xb = correspondences(sa, segs_b, rate, offset)
-    if allowed is not None and len(i):
-        tb = np.array([s.track_id for s in segs_b], np.int64)[k]
-        ok_keys = np.array([(int(x) << 32) + int(y) for x, y in allowed], np.int64)
-        keep = np.isin((sa.track[i].astype(np.int64) << 32) + tb, ok_keys)
-        i, k, xb = i[keep], k[keep], xb[keep]
+    allowed: optional set of (track_a, track_b) pairs to which the association is restricted (only
+    the samples of their tracks of a and the segments of their tracks of b are interpolated)."""
+    if allowed is not None:
+        ta_ok = np.array(sorted({int(x) for x, _ in allowed}), np.int64)
+        tb_ok = {int(y) for _, y in allowed}
+        ia = np.flatnonzero(np.isin(sa.track, ta_ok))
+        kb = [kk for kk, s in enumerate(segs_b) if s.track_id in tb_ok]
+        sub = Samples(sa.t[ia], sa.xy[ia], sa.seg[ia], sa.track[ia])
+        i, k, xb = correspondences(sub, [segs_b[kk] for kk in kb], rate, offset)
+        i, k = ia[i], np.asarray(kb, int)[k] if len(k) else k
+        if len(i):
+            tb = np.array([s.track_id for s in segs_b], np.int64)[k]
+            ok_keys = np.array([(int(x) << 32) + int(y) for x, y in allowed], np.int64)
+            keep = np.isin((sa.track[i].astype(np.int64) << 32) + tb, ok_keys)
+            i, k, xb = i[keep], k[keep], xb[keep]
+    else:
+        i, k, xb = correspondences(sa, segs_b, rate, offset)
     if len(i) == 0:
         return i, k, xb, np.zeros(0)
     d = model_distance(kind, M, sa.xy[i], xb)
-    order = np.lexsort((d, i))
-    first = np.r_[True, np.diff(i[order]) != 0]
-    sel = order[first]
+    d = np.where(np.isnan(d), np.inf, d)
+    best = np.full(len(sa.t), np.inf)
+    np.minimum.at(best, i, d)
+    cand = np.flatnonzero(d == best[i])
+    _, first = np.unique(i[cand], return_index=True)  # first row per sample among its minima
+    sel = cand[first]
     return i[sel], k[sel], xb[sel], d[sel]
 
 
@@ -735,12 +850,14 @@ def refine(
             Mn = np.linalg.inv(Tb).T @ M @ np.linalg.inv(Ta) if kind == "F" else Tb @ M @ np.linalg.inv(Ta)
             Mn /= np.linalg.norm(Mn)
         uk, inv = np.unique(k, return_inverse=True)
+        by_seg = np.argsort(inv, kind="stable")  # rows of each segment of b: by_seg[cut[n]:cut[n + 1]]
+        cut = np.searchsorted(inv[by_seg], np.arange(len(uk) + 1))
 
-        def xb_at(p, ta=ta, uk=uk, inv=inv):
+        def xb_at(p, ta=ta, uk=uk, by_seg=by_seg, cut=cut):
             tb = p[0] * ta + p[1]
             out = np.empty((len(ta), 2))
             for n_, kk in enumerate(uk):
-                m = inv == n_
+                m = by_seg[cut[n_]:cut[n_ + 1]]
                 sg = segs_b[kk]
                 out[m] = sg.spline(np.clip(tb[m], sg.t0, sg.t1))
             return out
@@ -845,13 +962,29 @@ def epipolar_motion(sa: Samples, segs_b: list[Segment], rate: float, offset: flo
                 across_rms_px_s=float(np.sqrt(np.mean(across**2))))
 
 
+MEDIAN_OVER_SIGMA = {1: 0.6745, 2: 1.1774}  # median |r| / sigma of Gaussian residuals: 1-D (Sampson), 2-D norm (transfer)
+
+
+def pair_median_max(conf: SyncConf, sigma_px: float, residual_dims: int = 2) -> float:
+    """Largest median residual (px) of an associated track pair: pair_median_sigmas * sigma_px for
+    the 2-D transfer distance (H, sigma per component), the same multiple of the Gaussian expected
+    median for the 1-D Sampson distance (F, plane + parallax): 0.6745 / 1.1774 of it; at least 0.5 px;
+    conf.inlier_px when sigma_px is not finite."""
+    if not np.isfinite(sigma_px):
+        return conf.inlier_px
+    scale = MEDIAN_OVER_SIGMA[residual_dims] / MEDIAN_OVER_SIGMA[2]
+    return max(conf.pair_median_sigmas * scale * sigma_px, 0.5)
+
+
 def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array, conf: SyncConf,
-                sigma_px: float = float("nan")) -> list[dict]:
+                sigma_px: float = float("nan"), residual_dims: int = 2) -> list[dict]:
     """Associated track pairs (track_a, track_b) from per-sample associations (best b per sample).
 
     A pair is kept when it has >= min_pair_inliers inlier samples, an inlier fraction >=
-    min_pair_ratio over its samples, a median residual <= max(pair_median_sigmas * sigma_px,
-    0.5 px) (sigma_px: residual scale of the fit), and, greedily by inlier count, neither of its
+    min_pair_ratio over its samples, a median residual <= pair_median_max(conf, sigma_px,
+    residual_dims) (sigma_px: residual scale of the fit; residual_dims 1: d are Sampson distances,
+    2: transfer distances; the median of a chance pairing that fits within the inlier threshold is
+    not that of Gaussian noise), and, greedily by inlier count, neither of its
     tracks is already paired with another track over an overlapping time interval (one object
     per track at any time; sequential fragments of one object are allowed).
     Returns rows sorted by inlier count: track_a, track_b, n_samples, n_inliers, inlier_ratio,
@@ -860,7 +993,7 @@ def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array
         return []
     ta, tb = sa.track[i], np.array([segs_b[kk].track_id for kk in k])
     df = pd.DataFrame({"a": ta, "b": tb, "d": d, "t": sa.t[i], "inl": d < conf.inlier_px})
-    med_max = max(conf.pair_median_sigmas * sigma_px, 0.5) if np.isfinite(sigma_px) else conf.inlier_px
+    med_max = pair_median_max(conf, sigma_px, residual_dims)
     cand = []
     for (a, b), g in df.groupby(["a", "b"], sort=True):
         n_inl = int(g.inl.sum())
@@ -891,6 +1024,19 @@ def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array
         if not clash:
             rows.append(c)
     return rows
+
+
+def reported_pairs(pairs: list[dict], conf: SyncConf, sigma_px: float, residual_dims: int) -> list[dict]:
+    """The associated track pairs (track_pairs rows) that are reported: median residual <=
+    pair_median_max(conf, sigma_px, residual_dims) for the model's residual kind (1: Sampson
+    distances of F / plane + parallax, 2: transfer distances of H). The association rounds of
+    sync_pair constrain the robust refinement with the lenient 2-D test (a few chance pairings cost
+    the soft-L1 fit little, dropping true pairs costs data); a reported pair claims one object, and
+    a chance pairing of two slow objects near the same epipolar line fits within the inlier
+    threshold with a median residual larger than Gaussian noise gives (timesq: 9 of the 18 false
+    pairs above 1.72 sigma, 7 of the 149 true ones)."""
+    med_max = pair_median_max(conf, sigma_px, residual_dims)
+    return [p for p in pairs if p["median_px"] <= med_max]
 
 
 def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate: float, conf: SyncConf,
@@ -960,6 +1106,15 @@ def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate
 
 
 # ---------------------------------------------------------------- one pair
+def model_order(conf: SyncConf) -> list[str]:
+    """The trajectory models of conf.models in search order: the most constrained first (H, planar
+    motion: point to point, then F: point to line). Planar motion satisfies every F = [e]_x H and a
+    free F also fits chance pairings, so once H has a good (distinct) peak, F cannot have a more
+    distinct one and is not searched (conf.stop_at_good_model)."""
+    rank = {"H": 0, "F": 1}
+    return sorted(conf.models, key=lambda m: rank.get(m, 2))
+
+
 def _failed(reason: str, base: dict) -> dict:
     log.warning("sync %s__%s failed: %s", base.get("camera_a"), base.get("camera_b"), reason)
     return base | {"status": "failed", "reason": reason}
@@ -1097,8 +1252,10 @@ def _sync_pair(
         searches["P"] = _search(subsample(sa, conf.parallax_coarse_samples), sa_f, segs_b, offs, rate0, conf, None, rng,
                                 "P", np.asarray(H_static, float))
     if not static_good and not ("P" in searches and good(searches["P"], "P")):
-        for kk in conf.models:
+        for kk in model_order(conf):
             searches[kk] = _search(sa_c, sa_f, segs_b, offs, rate0, conf, None, rng, kk)
+            if conf.stop_at_good_model and good(searches[kk], kk):
+                break
     # the model with the most distinct peak wins (planar motion: H; 3D motion: F); a good static F
     # is preferred unless the trajectories' own model explains far more (then the static F is wrong)
     traj_models = [k for k in searches if k not in ("static", "P")]
@@ -1173,6 +1330,7 @@ def _sync_pair(
         if {(p["track_a"], p["track_b"]) for p in pairs} == allowed:
             break
     base["association_rounds"] = rounds
+    sigma_assoc = ref["sigma_px"]
     # a rate that does not differ significantly from the nominal fps ratio is held at it: its
     # noise (tracking errors) would otherwise tilt the mapping, which is extrapolated from the
     # middle of the overlap to frame 0 and to the ends
@@ -1221,7 +1379,9 @@ def _sync_pair(
         n_inliers=ref["n_inliers"],
         n_associated_samples=int(len(ref["d"])),
         residual_px=ref["sigma_px"],
-        track_pairs=pairs,
+        track_pairs=reported_pairs(pairs, conf, sigma_assoc, 2 if kind == "H" else 1),
+        n_track_pairs_refined=len(pairs),
+        pair_median_max_px=pair_median_max(conf, sigma_assoc, 2 if kind == "H" else 1),
     )
     out["time_s"] = time.perf_counter() - t_start
     if ref["n_inliers"] < conf.min_support:
