@@ -155,7 +155,7 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   final_rel_tol: 1.0e-5      # the final BA rounds of SO stop when a step lowers the error by less than this fraction
   final_rel_tol_dynamic: 1.0e-3  # ... of DO, SD_un, SD_sc (1e-5 let the weakly constrained focal drift: oracle aalshav DO 5 -> 11 %)
   final_max_iterations: 100  # ... or after this many LM iterations
-  final_cpu_s: 8.0           # ... or after this many CPU seconds (each round)
+  final_work: 0.5            # ... or after this many million residual rows x LM iterations (each round; 0 = none): a deterministic budget, not CPU seconds
   local_iterations: 5        # LM iteration cap of the intermediate BAs (after each camera registration)
   rel_tol: 1.0e-3            # an intermediate BA stops when an LM step lowers the error by less than this fraction
   max_obs_per_span: 8        # spline observations kept per camera and knot span (evenly spaced); 0 = all
@@ -188,7 +188,7 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   plane_prior_thr_rel: 0.005       # plane inlier threshold, fraction of the scene distance
   plane_prior_step: 0.05           # first relative focal step of the probe BAs
   plane_prior_max_iter: 4          # probe rounds
-  plane_prior_cpu_s: 3.0           # CPU budget of each probe BA
+  plane_prior_work: 0.2            # work budget of each probe BA (million residual rows x LM iterations; 0 = none)
   plane_prior_probe_obs_per_span: 3  # trajectory observations per camera and knot span in the probe BAs (the final BA uses max_obs_per_span)
   plane_prior_max_residual_deg: 2.0  # relation still violated by more after the search: unreliable
   plane_prior_max_change: 0.4      # the focal search goes at most this far (log-relative) from the BA's focal

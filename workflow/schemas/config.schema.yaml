@@ -199,7 +199,7 @@ properties:
       final_rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-5}
       final_rel_tol_dynamic: {type: number, exclusiveMinimum: 0, default: 1.0e-3}
       final_max_iterations: {type: integer, minimum: 1, default: 100}
-      final_cpu_s: {type: number, minimum: 0, default: 8.0}
+      final_work: {type: number, minimum: 0, default: 0.5}
       local_iterations: {type: integer, minimum: 1, default: 5}
       rel_tol: {type: number, exclusiveMinimum: 0, default: 1.0e-3}
       max_obs_per_span: {type: integer, minimum: 0, default: 8}
@@ -230,7 +230,7 @@ properties:
       plane_prior_step: {type: number, exclusiveMinimum: 0, maximum: 0.5, default: 0.05}
       plane_prior_max_iter: {type: integer, minimum: 1, default: 4}
       plane_prior_probe_obs_per_span: {type: integer, minimum: 0, default: 3}
-      plane_prior_cpu_s: {type: number, exclusiveMinimum: 0, default: 3.0}
+      plane_prior_work: {type: number, minimum: 0, default: 0.2}
       plane_prior_max_residual_deg: {type: number, exclusiveMinimum: 0, default: 2.0}
       plane_prior_max_change: {type: number, exclusiveMinimum: 0, default: 0.4}
       plane_prior_stop_change: {type: number, exclusiveMinimum: 0, default: 0.6}

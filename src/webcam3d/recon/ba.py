@@ -39,7 +39,8 @@ class BAOptions:
     max_iterations: int = 60
     rel_tol: float = 1e-5  # stop when the error falls by less than this fraction
     fix_cameras: bool = False  # hold poses, intrinsics and sync (structure-only refinement)
-    max_cpu_s: float = 0.0  # CPU-time budget of one optimisation (0 = none)
+    max_work: float = 0.0  # work budget of one optimisation: million residual rows linearised, summed over LM
+    # iterations (0 = none); deterministic, unlike a CPU-time budget (results must not depend on machine load)
     hold_focal: tuple = ()  # ((camera, focal px, sigma as a fraction of it), ...): an extra prior on those focals
 
 
@@ -60,6 +61,11 @@ class Graph:
     fixed_cameras: bool = False
     batch: Batch | None = None
     rest: gtsam.NonlinearFactorGraph | None = None
+
+    @property
+    def rows(self) -> int:
+        """Residual rows (observations) of the static and spline factors: the size of one linearisation."""
+        return int(sum(len(r) for r in self.static_rows) + sum(len(r) for r in self.dynamic_rows))
 
 
 def time_anchor(problem: Problem, state: State) -> int:
@@ -304,17 +310,18 @@ def _evaluate(G: "Graph", values: gtsam.Values, jac: bool) -> float:
 
 
 def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, rel_tol: float = 1e-4,
-                        lam0: float = 1e-4, max_cpu_s: float = 0.0) -> tuple[gtsam.Values, int, bool]:
+                        lam0: float = 1e-4, max_work: float = 0.0) -> tuple[gtsam.Values, int, bool]:
     """Levenberg-Marquardt (Marquardt scaling, Nielsen's damping update) with the batched
     linearisation of `G.batch` and GTSAM's sparse elimination, cameras eliminated last (a
     Schur complement on the cameras).
 
     Stops when an accepted step lowers the error by less than rel_tol (relative), when no
-    damping gives a lower error, after max_iterations linearisations, or (max_cpu_s > 0) once
-    this process has spent max_cpu_s CPU seconds in it. Returns (values, iterations, converged).
+    damping gives a lower error, after max_iterations linearisations, or (max_work > 0) once
+    iterations x residual rows reach max_work million (a budget that, unlike CPU time, gives
+    the same result on a loaded machine). Returns (values, iterations, converged).
     """
-    c_start = time.process_time()
     graph = G.graph
+    rows = G.rows
     err = _evaluate(G, values, False)
     last = [k for k in values.keys() if chr(gtsam.Symbol(k).chr()) in "xks"]
     dims: dict[int, list[int]] = {}
@@ -356,7 +363,7 @@ def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, r
         values, err = cand, e
         if rel < rel_tol:
             return values, it, True
-        if max_cpu_s > 0 and time.process_time() - c_start > max_cpu_s:
+        if max_work > 0 and it * rows >= max_work * 1e6:
             return values, it, False
     return values, max_iterations, False
 
@@ -367,16 +374,16 @@ def optimise(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, 
     G = build_graph(problem, state, opts, gauge)
     t_build = time.perf_counter() - t_start
     err0 = _evaluate(G, G.values, False)
-    res, iters, ok = levenberg_marquardt(G, G.values, opts.max_iterations, opts.rel_tol, max_cpu_s=opts.max_cpu_s)
+    res, iters, ok = levenberg_marquardt(G, G.values, opts.max_iterations, opts.rel_tol, max_work=opts.max_work)
     info = {"error_before": err0, "error_after": _evaluate(G, res, False), "iterations": iters,
             "method": "levenberg-marquardt", "converged": ok,
             "factors": G.graph.size(), "seconds": time.perf_counter() - t_start, "cpu_seconds": time.process_time() - c_start,
             "build_seconds": t_build,
             "static_factors": len(G.static_factors), "spline_factors": len(G.dynamic_factors),
-            "spline_observations": int(sum(len(r) for r in G.dynamic_rows))}
-    log.info("BA: %d factors (%d static, %d spline), error %.4g -> %.4g in %d LM iterations, %.2f s (%.2f s CPU)",
-             info["factors"], info["static_factors"], info["spline_factors"], err0, info["error_after"], iters,
-             info["seconds"], info["cpu_seconds"])
+            "spline_observations": int(sum(len(r) for r in G.dynamic_rows)), "rows": G.rows}
+    log.info("BA: %d factors (%d static, %d spline, %d residual rows), error %.4g -> %.4g in %d LM iterations, "
+             "%.2f s (%.2f s CPU)", info["factors"], info["static_factors"], info["spline_factors"], G.rows, err0,
+             info["error_after"], iters, info["seconds"], info["cpu_seconds"])
     new = _read_back(problem, state, G, res)
     new._graph = G  # kept for marginals
     new._result = res

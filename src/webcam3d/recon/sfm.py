@@ -54,7 +54,7 @@ class ReconOptions:
     final_rel_tol: float = 1e-5  # the final BA rounds of SO (focal and depth trade off along a flat valley)
     final_rel_tol_dynamic: float = 1e-3  # ... of settings with trajectories (tighter let the focal drift on oracle DO)
     final_max_iterations: int = 100
-    final_cpu_s: float = 8.0  # CPU budget of each final BA round
+    final_work: float = 0.5  # work budget of each final BA round (ba.BAOptions.max_work, million row-iterations; ~8 s CPU here)
     max_obs_per_span: int = 8
     sigma_px: float = 1.0
     loss: str = "huber"
@@ -83,7 +83,7 @@ class ReconOptions:
     plane_prior_thr_rel: float = 0.005  # plane inlier threshold, fraction of the scene distance
     plane_prior_step: float = 0.05  # first focal probe step (relative)
     plane_prior_max_iter: int = 4  # probe rounds of the focal search
-    plane_prior_cpu_s: float = 3.0  # CPU budget of each probe BA
+    plane_prior_work: float = 0.2  # work budget of each probe BA (million row-iterations; ~3 s CPU here)
     plane_prior_probe_obs_per_span: int = 3  # trajectory observations per camera and knot span in the probe BAs
     plane_prior_max_residual_deg: float = 2.0  # relation still violated by more after the search: not met (state kept, unreliable)
     plane_prior_max_change: float = 0.4  # the focal search goes at most this far (log-relative) from the BA's focal
@@ -376,7 +376,7 @@ def _ba_rounds(problem: Problem, state: State, opts: ReconOptions, gauge, rounds
         bo = replace(bo, max_iterations=min(bo.max_iterations, opts.local_iterations), rel_tol=max(bo.rel_tol, 1e-3))
     else:
         tol = opts.final_rel_tol_dynamic if opts.flags[1] else opts.final_rel_tol
-        bo = replace(bo, max_iterations=opts.final_max_iterations, rel_tol=tol, max_cpu_s=opts.final_cpu_s)
+        bo = replace(bo, max_iterations=opts.final_max_iterations, rel_tol=tol, max_work=opts.final_work)
     for r in range(rounds):
         state, info = optimise(problem, state, bo, gauge)
         # loose first, then tight
@@ -559,7 +559,7 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
     cam = gauge[0]
     sigma = np.radians(opts.plane_prior_sigma_deg)
     bo = replace(opts.ba(motion_sigma=opts.motion_sigma_rel * scale), max_iterations=opts.final_max_iterations,
-                 rel_tol=1e-4, max_cpu_s=opts.plane_prior_cpu_s)
+                 rel_tol=1e-4, max_work=opts.plane_prior_work)
     # probes: fewer trajectory observations per knot span (the search needs the valley, not every frame)
     probe_obs = opts.plane_prior_probe_obs_per_span
     bo_probe = replace(bo, max_obs_per_span=probe_obs) if probe_obs and (not bo.max_obs_per_span or

@@ -5,6 +5,7 @@ the DESIGN.md contract."""
 import sys
 from pathlib import Path
 
+import gtsam
 import numpy as np
 import cv2  # noqa: F401  (before pycolmap)
 import pandas as pd
@@ -169,6 +170,14 @@ def test_graph_grain_and_iterations_stay_small(synth, runs):
     assert G.batch.evaluations - before <= 3 * iters + 2
     # every BA of the pipeline converged within its iteration cap
     assert all(b["iterations"] <= 10 or b["converged"] for b in m["ba"])
+    # the work budget (rows x iterations) stops LM at the same iteration whatever the machine load
+    G2 = build_graph(p, st, replace(opts, rel_tol=1e-12), gauge)
+    pert = G2.values
+    for k in pert.keys():
+        if chr(gtsam.Symbol(k).chr()) == "p":
+            pert.update(k, pert.atPoint3(k) * 1.05)
+    _, iters_b, ok_b = levenberg_marquardt(G2, pert, 30, 1e-12, max_work=2.5 * G2.rows / 1e6)
+    assert (iters_b, ok_b) == (3, False)
 
 
 def test_zero_parallax_pair_fails_cleanly():
