@@ -236,10 +236,19 @@ def sync_conf(wc):
         k: v
         for k, v in config["sync"].items()
         if k
-        not in ("static_F", "max_residual_frames", "cycle_tol_frames", "use_calibration", "use_two_view")
-    } | {"seed": config["seed"],
-         # candidate edges of ambiguous pairs only serve the cycle check of > 2 cameras (their refinement costs CPU)
-         "candidates": config["sync"].get("candidates", True) and len(cameras(wc.ds)) > 2}
+        not in (
+            "static_F",
+            "max_residual_frames",
+            "cycle_tol_frames",
+            "use_calibration",
+            "use_two_view",
+        )
+    } | {
+        "seed": config["seed"],
+        # candidate edges of ambiguous pairs only serve the cycle check of > 2 cameras (their refinement costs CPU)
+        "candidates": config["sync"].get("candidates", True)
+        and len(cameras(wc.ds)) > 2,
+    }
 
 
 def sync_pair_inputs(wc):
