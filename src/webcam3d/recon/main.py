@@ -230,9 +230,10 @@ def variant_score(metrics: dict) -> tuple:
 
 def choose_recommended(variant_dirs: list[str | Path], out_dir: str | Path) -> Path:
     """Copy the best variant (variant_score) to out_dir, adding `recommended` and the ranking
-    to its metrics.json. If none succeeded, out_dir gets the first variant's failed record."""
+    to its metrics.json. If none is ok, out_dir gets the first unreliable variant (a
+    reconstruction with the reason it is not trusted), else the first variant's failed record."""
     recs = [(Path(d), io.read_json(Path(d) / "metrics.json")) for d in variant_dirs]
-    ranked = sorted(recs, key=lambda r: variant_score(r[1]))
+    ranked = sorted(recs, key=lambda r: (variant_score(r[1]), r[1].get("status") != "unreliable"))
     best_dir, best = ranked[0]
     out_dir = Path(out_dir)
     if out_dir.exists():
@@ -243,7 +244,7 @@ def choose_recommended(variant_dirs: list[str | Path], out_dir: str | Path) -> P
     best["ranking"] = [{"variant": d.name, "status": m.get("status"), "score": list(variant_score(m))} for d, m in ranked]
     best["rule"] = ("only ok variants (not failed, not unreliable: sanity checks on e_cp, e_traj, cheirality and scale, "
                     "and no unresolved two-view ambiguity); fewest unregistered cameras, then smallest mean e_cp + "
-                    "median e_traj (px); no ground truth used")
+                    "median e_traj (px); without an ok one the first unreliable one; no ground truth used")
     io.write_json(best, out_dir / "metrics.json")
     return out_dir
 

@@ -122,6 +122,12 @@ def test_recommended_variant(runs, synth, tmp_path):
     rec = io.read_json(out / "metrics.json")
     assert rec["recommended"] == "two-magsac-SD_sc"
     assert variant_score(m) == (np.inf,)
+    # without an ok variant: an unreliable one (a reconstruction with its reason) before a failed one
+    failed = write_variant(tmp_path / "single-ransac-SO", p, None, {"status": "failed", "reason": "no matches"})
+    m_unrel = dict(io.read_json(dirs[0] / "metrics.json"), status="unreliable", reason="focal not observable")
+    io.write_json(m_unrel, dirs[0] / "metrics.json")
+    rec = io.read_json(choose_recommended([failed, dirs[0]], tmp_path / "reconstruction") / "metrics.json")
+    assert rec["recommended"] == "two-magsac-SO" and rec["status"] == "unreliable"
 
 
 def test_parse_variant():
