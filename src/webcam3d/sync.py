@@ -1152,33 +1152,6 @@ def sync_pair(
     names: tuple[str, str] = ("a", "b"),
     H_static: Array | None = None,
 ) -> dict:
-    """Synchronise camera b to camera a from their 2D tracks (schemas.TRACKS tables); see
-    _sync_pair. An ambiguous pair whose candidate refinement breaks down numerically (a wrong
-    peak can diverge) keeps its failed record, with a failed candidate that says why."""
-    hold: dict = {}
-    try:
-        return _sync_pair(tracks_a, tracks_b, fps_a, fps_b, conf, F, undistort_a, undistort_b, names, H_static, hold)
-    except (np.linalg.LinAlgError, ValueError, cv2.error) as exc:
-        if "ambiguous" not in hold:
-            raise
-        why = f"candidate refinement failed: {type(exc).__name__}: {exc}"
-        log.info("sync %s__%s: %s", names[0], names[1], why)
-        return _with_candidate(hold["ambiguous"], {"status": "failed", "reason": why})
-
-
-def _sync_pair(
-    tracks_a: pd.DataFrame,
-    tracks_b: pd.DataFrame,
-    fps_a: float,
-    fps_b: float,
-    conf: SyncConf = SyncConf(),
-    F: Array | None = None,
-    undistort_a: Callable[[Array], Array] | None = None,
-    undistort_b: Callable[[Array], Array] | None = None,
-    names: tuple[str, str] = ("a", "b"),
-    H_static: Array | None = None,
-    hold: dict | None = None,
-) -> dict:
     """Synchronise camera b to camera a from their 2D tracks (schemas.TRACKS tables).
 
     fps_*: nominal frame rates; F: static fundamental matrix (x_b^T F x_a = 0 on the track
@@ -1188,7 +1161,8 @@ def _sync_pair(
     F = [e_b]_x H_static (only the epipole free) is searched before the free trajectory models.
     Returns the sync record (see module docstring; keys a, b, alpha_*, beta_*, sigma_*,
     track_pairs, score_curve, status, reason; `candidate` for an ambiguous pair). Deterministic
-    for a given conf.seed. hold: receives the failed record of an ambiguous pair ("ambiguous").
+    for a given conf.seed. An ambiguous pair whose candidate refinement breaks down numerically
+    (a wrong peak can diverge) keeps its failed record, with a failed candidate that says why.
     """
     t_start = time.perf_counter()
     rng = np.random.default_rng(conf.seed)
@@ -1309,94 +1283,103 @@ def _sync_pair(
         )
         if not conf.candidates:
             return ambiguous
-        if hold is not None:
-            hold["ambiguous"] = ambiguous
-    offset0, M0 = srch["offset_s"], srch["M"]
-    if M0 is None:
-        return _with_candidate(ambiguous, _failed("no model could be estimated at the best offset", base))
-    Hs = np.asarray(H_static, float) if kind == "P" else None
-    ref = refine(sa, segs_b, rate0, offset0, np.asarray(M0, float), conf, fix_model=static, kind=kind, H=Hs)
-    pairs = track_pairs(sa, segs_b, ref["i"], ref["k"], ref["d"], conf, ref["sigma_px"])
-    # further passes restricted to the associated track pairs (no cross-object outliers), until the
-    # associated pairs no longer change (the estimate and the association agree)
-    rounds = 0
-    while pairs and rounds < conf.refine_rounds:
-        rounds += 1
-        allowed = {(p["track_a"], p["track_b"]) for p in pairs}
-        ref = refine(sa, segs_b, ref["rate"], ref["offset"], ref["model"], conf, static, kind, allowed, H=Hs)
-        mk, mm = ("F", ref["F"]) if kind == "P" else (kind, ref["model"])
-        i_all, k_all, _, d_all = _associate(sa, segs_b, ref["rate"], ref["offset"], mm, mk)
-        pairs = track_pairs(sa, segs_b, i_all, k_all, d_all, conf, ref["sigma_px"])
-        if {(p["track_a"], p["track_b"]) for p in pairs} == allowed:
-            break
-    base["association_rounds"] = rounds
-    sigma_assoc = ref["sigma_px"]
-    # a rate that does not differ significantly from the nominal fps ratio is held at it: its
-    # noise (tracking errors) would otherwise tilt the mapping, which is extrapolated from the
-    # middle of the overlap to frame 0 and to the ends
-    rate_free = dict(rate=ref["rate"], sigma_rate=float(np.sqrt(ref["cov"][0, 0])) if np.isfinite(ref["cov"][0, 0]) else None)
-    base["rate_free_fit"] = rate_free
-    held = (conf.refine_rate and conf.rate_hold_z > 0 and rate_free["sigma_rate"] is not None
-            and abs(ref["rate"] - rate0) < conf.rate_hold_z * rate_free["sigma_rate"])
-    if held:
-        allowed = {(p["track_a"], p["track_b"]) for p in pairs} or None
-        ref_h = refine(sa, segs_b, rate0, ref["offset"] + (ref["rate"] - rate0) * float(np.median(sa.t[ref["i"]])),
-                       ref["model"], replace(conf, refine_rate=False), static, kind, allowed, H=Hs)
-        if ref_h["n_inliers"] >= conf.min_support:
-            cov_h = ref_h["cov"].copy()
-            cov_h[0, 0] = rate_free["sigma_rate"] ** 2  # the rate's uncertainty stays that of the free fit
-            ref = ref_h | {"cov": cov_h}
-        else:
-            held = False
-    base["rate_held_nominal"] = bool(held)
-    rate, offset = ref["rate"], ref["offset"]
-    a = rate * fps_b / fps_a
-    b = offset * fps_b
-    cov = ref["cov"]
-    sd_rate, sd_off = (float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1]))) if np.all(np.isfinite(cov)) else (np.nan, np.nan)
-    alpha_b = 1.0 / (a * fps_a)
-    out = base | dict(
-        status="ok",
-        reason="",
-        a=a,
-        b=b,
-        sigma_a=sd_rate * fps_b / fps_a,
-        sigma_b=sd_off * fps_b,
-        rate=rate,
-        offset_s=offset,
-        tau_mid_a=float(np.median(sa.t[ref["i"]])) if len(ref["i"]) else 0.0,
-        sigma_rate=sd_rate,
-        sigma_offset_s=sd_off,
-        alpha_a=1.0 / fps_a,
-        beta_a=0.0,
-        alpha_b=alpha_b,
-        beta_b=-b * alpha_b,
-        sigma_beta_b_s=sd_off / rate,
-        F=ref["F"] if kind in ("F", "P") else None,
-        H=ref["model"] if kind == "H" else None,
-        H_static=Hs,
-        epipole_b=ref["model"] if kind == "P" else None,
-        n_inliers=ref["n_inliers"],
-        n_associated_samples=int(len(ref["d"])),
-        residual_px=ref["sigma_px"],
-        track_pairs=reported_pairs(pairs, conf, sigma_assoc, 2 if kind == "H" else 1),
-        n_track_pairs_refined=len(pairs),
-        pair_median_max_px=pair_median_max(conf, sigma_assoc, 2 if kind == "H" else 1),
-    )
-    out["time_s"] = time.perf_counter() - t_start
-    if ref["n_inliers"] < conf.min_support:
-        return _with_candidate(ambiguous, _failed(f"refinement kept only {ref['n_inliers']} inliers", out))
-    if abs(rate - 1.0) > conf.max_rate_change:
-        return _with_candidate(ambiguous, _failed(
-            f"refinement moved the frame-rate ratio by {100 * (rate - 1):+.2f} % from the nominal fps "
-            f"(more than {100 * conf.max_rate_change:.1f} %): not trusted" + tried, out))
-    if ambiguous is not None:
-        return _with_candidate(ambiguous, out | {"status": "unreliable", "reason": ambiguous["reason"]})
-    log.info(
-        "sync %s__%s: frame_b = %.6f frame_a + %.3f (+-%.3f frames), %d inliers, %d track pairs, %.1f s",
-        names[0], names[1], a, b, out["sigma_b"], ref["n_inliers"], len(pairs), out["time_s"],
-    )
-    return out
+    def refine_best() -> dict:
+        """Refine the best peak into the record (the ambiguous pair's candidate)."""
+        offset0, M0 = srch["offset_s"], srch["M"]
+        if M0 is None:
+            return _with_candidate(ambiguous, _failed("no model could be estimated at the best offset", base))
+        Hs = np.asarray(H_static, float) if kind == "P" else None
+        ref = refine(sa, segs_b, rate0, offset0, np.asarray(M0, float), conf, fix_model=static, kind=kind, H=Hs)
+        pairs = track_pairs(sa, segs_b, ref["i"], ref["k"], ref["d"], conf, ref["sigma_px"])
+        # further passes restricted to the associated track pairs (no cross-object outliers), until the
+        # associated pairs no longer change (the estimate and the association agree)
+        rounds = 0
+        while pairs and rounds < conf.refine_rounds:
+            rounds += 1
+            allowed = {(p["track_a"], p["track_b"]) for p in pairs}
+            ref = refine(sa, segs_b, ref["rate"], ref["offset"], ref["model"], conf, static, kind, allowed, H=Hs)
+            mk, mm = ("F", ref["F"]) if kind == "P" else (kind, ref["model"])
+            i_all, k_all, _, d_all = _associate(sa, segs_b, ref["rate"], ref["offset"], mm, mk)
+            pairs = track_pairs(sa, segs_b, i_all, k_all, d_all, conf, ref["sigma_px"])
+            if {(p["track_a"], p["track_b"]) for p in pairs} == allowed:
+                break
+        base["association_rounds"] = rounds
+        sigma_assoc = ref["sigma_px"]
+        # a rate that does not differ significantly from the nominal fps ratio is held at it: its
+        # noise (tracking errors) would otherwise tilt the mapping, which is extrapolated from the
+        # middle of the overlap to frame 0 and to the ends
+        rate_free = dict(rate=ref["rate"], sigma_rate=float(np.sqrt(ref["cov"][0, 0])) if np.isfinite(ref["cov"][0, 0]) else None)
+        base["rate_free_fit"] = rate_free
+        held = (conf.refine_rate and conf.rate_hold_z > 0 and rate_free["sigma_rate"] is not None
+                and abs(ref["rate"] - rate0) < conf.rate_hold_z * rate_free["sigma_rate"])
+        if held:
+            allowed = {(p["track_a"], p["track_b"]) for p in pairs} or None
+            ref_h = refine(sa, segs_b, rate0, ref["offset"] + (ref["rate"] - rate0) * float(np.median(sa.t[ref["i"]])),
+                           ref["model"], replace(conf, refine_rate=False), static, kind, allowed, H=Hs)
+            if ref_h["n_inliers"] >= conf.min_support:
+                cov_h = ref_h["cov"].copy()
+                cov_h[0, 0] = rate_free["sigma_rate"] ** 2  # the rate's uncertainty stays that of the free fit
+                ref = ref_h | {"cov": cov_h}
+            else:
+                held = False
+        base["rate_held_nominal"] = bool(held)
+        rate, offset = ref["rate"], ref["offset"]
+        a = rate * fps_b / fps_a
+        b = offset * fps_b
+        cov = ref["cov"]
+        sd_rate, sd_off = (float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1]))) if np.all(np.isfinite(cov)) else (np.nan, np.nan)
+        alpha_b = 1.0 / (a * fps_a)
+        out = base | dict(
+            status="ok",
+            reason="",
+            a=a,
+            b=b,
+            sigma_a=sd_rate * fps_b / fps_a,
+            sigma_b=sd_off * fps_b,
+            rate=rate,
+            offset_s=offset,
+            tau_mid_a=float(np.median(sa.t[ref["i"]])) if len(ref["i"]) else 0.0,
+            sigma_rate=sd_rate,
+            sigma_offset_s=sd_off,
+            alpha_a=1.0 / fps_a,
+            beta_a=0.0,
+            alpha_b=alpha_b,
+            beta_b=-b * alpha_b,
+            sigma_beta_b_s=sd_off / rate,
+            F=ref["F"] if kind in ("F", "P") else None,
+            H=ref["model"] if kind == "H" else None,
+            H_static=Hs,
+            epipole_b=ref["model"] if kind == "P" else None,
+            n_inliers=ref["n_inliers"],
+            n_associated_samples=int(len(ref["d"])),
+            residual_px=ref["sigma_px"],
+            track_pairs=reported_pairs(pairs, conf, sigma_assoc, 2 if kind == "H" else 1),
+            n_track_pairs_refined=len(pairs),
+            pair_median_max_px=pair_median_max(conf, sigma_assoc, 2 if kind == "H" else 1),
+        )
+        out["time_s"] = time.perf_counter() - t_start
+        if ref["n_inliers"] < conf.min_support:
+            return _with_candidate(ambiguous, _failed(f"refinement kept only {ref['n_inliers']} inliers", out))
+        if abs(rate - 1.0) > conf.max_rate_change:
+            return _with_candidate(ambiguous, _failed(
+                f"refinement moved the frame-rate ratio by {100 * (rate - 1):+.2f} % from the nominal fps "
+                f"(more than {100 * conf.max_rate_change:.1f} %): not trusted" + tried, out))
+        if ambiguous is not None:
+            return _with_candidate(ambiguous, out | {"status": "unreliable", "reason": ambiguous["reason"]})
+        log.info(
+            "sync %s__%s: frame_b = %.6f frame_a + %.3f (+-%.3f frames), %d inliers, %d track pairs, %.1f s",
+            names[0], names[1], a, b, out["sigma_b"], ref["n_inliers"], len(pairs), out["time_s"],
+        )
+        return out
+
+    if ambiguous is None:
+        return refine_best()
+    try:
+        return refine_best()
+    except (np.linalg.LinAlgError, ValueError, cv2.error) as exc:
+        why = f"candidate refinement failed: {type(exc).__name__}: {exc}"
+        log.info("sync %s__%s: %s", names[0], names[1], why)
+        return _with_candidate(ambiguous, {"status": "failed", "reason": why})
 
 
 def _motion_note(searches: dict, sa: Samples, segs_b: list[Segment], rate: float, F: Array | None,
