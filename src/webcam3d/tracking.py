@@ -195,6 +195,14 @@ class TrackerConf:
     BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."""
     reader_thread: bool = False
     """Decode in a second thread while the first one tracks (overlaps decode and work)."""
+    threads: int = 1
+    """Threads of the per-frame pipeline (OpenCV releases the GIL, so stages overlap on
+    several cores; tracks are identical for any value): 1 = all in one thread; 2 = a worker
+    thread decodes each frame and runs its low-res segmentation (downscale, background
+    subtraction, morphology, connected components) while the main thread measures blobs,
+    refines and associates the frames before it; 3 = decoding and segmentation in two
+    workers. The rule reserves this many cores (capped by Snakemake's --cores). csrt: > 1
+    only decodes in a second thread."""
     decode_threads: int = 1
     """FFmpeg decoding threads of the tracker's own capture (0 = FFmpeg's default, one per
     core): the rule runs on one core, where frame threading costs CPU without gaining time."""
@@ -218,6 +226,8 @@ class TrackerConf:
             raise ValueError(f"tracking segment_every must be >= 1, not {self.segment_every}")
         if self.detect_every < 1:
             raise ValueError(f"tracking detect_every must be >= 1, not {self.detect_every}")
+        if not 1 <= self.threads <= 3:
+            raise ValueError(f"tracking threads must be 1, 2 or 3, not {self.threads}")
         if not 0 < self.scale <= 1:
             raise ValueError(f"tracking scale must be in (0, 1], not {self.scale}")
 
@@ -404,25 +414,12 @@ class Detector:
         self.bg = bg.astype(np.float32)
         self.bg8 = np.clip(self.bg + 0.5, 0, 255).astype(np.uint8)
 
-    def detect(self, gray: np.ndarray, learn: bool = True, segment: bool = True) -> np.ndarray:
-        """Blobs of one frame (full-range grey or decoder luma, full resolution):
-        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey.
-        segment=False (the frames between segmentations, TrackerConf.segment_every) reuses
-        the last frame's low-res segmentation (blobs, their grown label regions) and only
-        re-measures each blob at full resolution in this frame; blobs with too little
-        full-res foreground there are dropped. Without refinement it always segments."""
+    def segment(self, gray: np.ndarray, learn: bool = True) -> tuple:
+        """The low-resolution segmentation of one frame: OpenCV calls only (they release the
+        GIL), touching no state but the background subtractor's, so a worker thread may run
+        it ahead of detect() (TrackerConf.threads). Returns (small, mask, n_labels, labels,
+        foreground pixels [M x 1 x 2] or None), consumed by detect(seg=...)."""
         c = self.conf
-        self.n += 1
-        if self.bg is None:
-            self._set_bg(gray)
-        if not segment and c.refine and self._seg is not None:
-            dets, lab, bands = self._seg
-            if not len(dets):
-                return dets
-            dets = dets.copy()
-            good = self._refine(gray, lab, dets, bands)
-            self._bg_update(gray, learn)
-            return dets[good]
         small = self._small(gray)
         # constant rate 1 / history (OpenCV's -1 uses 1 / frames seen, i.e. fast at the start):
         # a slow ship covering a pixel for hundreds of frames must not become background
@@ -438,8 +435,39 @@ class Detector:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_vclose)
         if self.k_hclose is not None:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self.k_hclose)
-        self.mask = mask
-        dets, labels, keep = self._blobs(mask, small)
+        # 16-bit labels where they fit (8-connected components: at most a quarter of the
+        # pixels); else 32-bit, as float32 (exact to 2^24) since dilate() takes no int32
+        small16 = mask.size <= 4 * 65535
+        n, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_16U if small16 else cv2.CV_32S)
+        if not small16:
+            labels = labels.astype(np.float32)
+        pts = cv2.findNonZero(mask) if n > 1 else None
+        return small, mask, n, labels, pts
+
+    def detect(self, gray: np.ndarray, learn: bool = True, segment: bool = True, seg: tuple | None = None) -> np.ndarray:
+        """Blobs of one frame (full-range grey or decoder luma, full resolution):
+        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey.
+        segment=False (the frames between segmentations, TrackerConf.segment_every) reuses
+        the last frame's low-res segmentation (blobs, their grown label regions) and only
+        re-measures each blob at full resolution in this frame; blobs with too little
+        full-res foreground there are dropped. Without refinement it always segments.
+        seg: this frame's segment(gray, learn), computed ahead (else computed here)."""
+        c = self.conf
+        self.n += 1
+        if self.bg is None:
+            self._set_bg(gray)
+        if not segment and c.refine and self._seg is not None:
+            dets, lab, bands = self._seg
+            if not len(dets):
+                return dets
+            dets = dets.copy()
+            good = self._refine(gray, lab, dets, bands)
+            self._bg_update(gray, learn)
+            return dets[good]
+        if seg is None:
+            seg = self.segment(gray, learn)
+        self.mask = seg[1]
+        dets, labels, keep = self._blobs(seg)
         if c.refine and len(dets):
             # grow each blob by one pixel (the higher label wins where two meet); kept as
             # (grown labels, flat; label -> row of dets) and looked up at refined pixels only
@@ -465,20 +493,15 @@ class Detector:
             if self.n % (10 * c.bg_update_every) == 0:
                 self._update_noise(gray)
 
-    def _blobs(self, mask: np.ndarray, small: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Connected components of the low-res mask, with their statistics computed from the
-        foreground pixels only (a few % of the image; cheaper than OpenCV's full-image stats
-        pass). Returns dets [N x 5] (x, y, w, h full-res, mean low-res grey), the label image
-        and keep [n_labels] (label -> row of dets, -1 = dropped by area)."""
-        # 16-bit labels where they fit (8-connected components: at most a quarter of the
-        # pixels); else 32-bit, as float32 (exact to 2^24) since dilate() takes no int32
-        small16 = mask.size <= 4 * 65535
-        n, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_16U if small16 else cv2.CV_32S)
-        if not small16:
-            labels = labels.astype(np.float32)
+    def _blobs(self, seg: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Blobs of a segmentation (segment()): the connected components' statistics computed
+        from the foreground pixels only (a few % of the image; cheaper than OpenCV's
+        full-image stats pass). Returns dets [N x 5] (x, y, w, h full-res, mean low-res
+        grey), the label image and keep [n_labels] (label -> row of dets, -1 = dropped by area)."""
+        small, _, n, labels, pts = seg
         if n <= 1:
             return np.zeros((0, 5)), labels, np.full(max(n, 1), -1)
-        pts = cv2.findNonZero(mask).reshape(-1, 2)
+        pts = pts.reshape(-1, 2)
         px, py = pts[:, 0], pts[:, 1]
         lab = labels[py, px].astype(np.intp)
         order = np.argsort(lab, kind="stable")
@@ -1041,13 +1064,15 @@ class DecodeProbe:
 
     def __init__(self, video: Path, budget: int):
         self.cap = cv2.VideoCapture(str(video)) if budget > 0 else None
+        self.threads = int(self.cap.get(cv2.CAP_PROP_N_THREADS)) if self.cap is not None else 0
+        """FFmpeg decoding threads of the probe's capture (its default: one per core)."""
         self.left = budget
-        self.frames, self.seconds, self.cpu = 0, 0.0, 0.0
+        self.frames, self.seconds, self.cpu, self.thread_cpu = 0, 0.0, 0.0, 0.0
 
     def run(self, n: int) -> None:
         if self.cap is None or self.left <= 0:
             return
-        t, c = time.perf_counter(), time.process_time()
+        t, c, m = time.perf_counter(), time.process_time(), time.thread_time()
         k = 0
         for k in range(1, min(n, self.left) + 1):
             if not self.cap.read()[0]:
@@ -1056,6 +1081,7 @@ class DecodeProbe:
                 break
         self.seconds += time.perf_counter() - t
         self.cpu += time.process_time() - c
+        self.thread_cpu += time.thread_time() - m  # of the calling thread only
         self.frames += k
         self.left -= k
 
@@ -1149,14 +1175,115 @@ def read_frames(video: Path, gray: bool, threaded: bool, decode_threads: int = 0
         cap.release()
 
 
+class Stage:
+    """Iterator over `src` run ahead in a worker thread, at most `depth` items ahead:
+    yields fn(item) for each item of `src` in order (the item itself when fn is None; then
+    the worker's work is fetching it from src, e.g. decoding). Exceptions raised in the
+    worker are raised in the consumer. `lock` is held while the worker works on an item:
+    `with stage.lock:` pauses it (the decode-only probe is timed while no stage runs).
+    close() stops the worker and waits for it (it also closes nothing else: the consumer
+    owns `src`)."""
+
+    _END = object()
+
+    def __init__(self, src, fn=None, depth: int = 4, name: str = "stage"):
+        self.src, self.fn = iter(src), fn
+        self.q: queue.Queue = queue.Queue(maxsize=depth)
+        self.lock = threading.Lock()
+        self.stop = threading.Event()
+        self.cpu = 0.0  # the worker's CPU seconds, once it has ended
+        self.thread = threading.Thread(target=self._work, name=name, daemon=True)
+        self.thread.start()
+
+    def _put(self, x) -> None:
+        while not self.stop.is_set():
+            try:
+                self.q.put(x, timeout=0.05)
+                return
+            except queue.Full:
+                pass
+
+    def _work(self) -> None:
+        c0 = time.thread_time()
+        try:
+            self._loop()
+        finally:
+            self.cpu = time.thread_time() - c0
+
+    def _loop(self) -> None:
+        try:
+            while not self.stop.is_set():
+                if self.fn is None:
+                    with self.lock:
+                        item = next(self.src, self._END)
+                    out = item
+                else:
+                    item = next(self.src, self._END)
+                    if item is self._END:
+                        out = item
+                    else:
+                        with self.lock:
+                            out = self.fn(item)
+                if item is self._END:
+                    break
+                self._put((True, out))
+        except BaseException as exc:  # handed to the consumer
+            self._put((False, exc))
+        self._put((True, self._END))
+
+    def __iter__(self):
+        return self
+
+    def __next__(self):
+        while True:
+            try:
+                ok, out = self.q.get(timeout=0.05)
+                break
+            except queue.Empty:
+                if self.stop.is_set() or not self.thread.is_alive() and self.q.empty():
+                    raise StopIteration from None
+        if not ok:
+            self.close()
+            raise out
+        if out is self._END:
+            self.close()
+            raise StopIteration
+        return out
+
+    def close(self) -> None:
+        self.stop.set()
+        while self.thread.is_alive():
+            try:
+                self.q.get(timeout=0.05)
+            except queue.Empty:
+                pass
+
+
+class _Paused:
+    """Context manager: holds the locks of `stages` (downstream first), i.e. no worker is
+    working while inside."""
+
+    def __init__(self, stages: list[Stage]):
+        self.stages = stages
+
+    def __enter__(self):
+        for st in reversed(self.stages):
+            st.lock.acquire()
+
+    def __exit__(self, *exc):
+        for st in self.stages:
+            st.lock.release()
+
+
 def track_video(
     video: str | Path,
     conf: TrackerConf | dict | str | None = None,
     progress: bool = True,
     fps: float | None = None,
+    max_threads: int | None = None,
 ) -> tuple[pd.DataFrame, dict]:
     """Track moving objects in one video (fps: overrides the container's frame rate, used
-    for the duration filter).
+    for the duration filter; max_threads: caps conf.threads, e.g. at the rule's cores).
 
     Returns (tracks, info): tracks in schemas.TRACKS (empty on failure), info with status
     ("ok"/"failed"), reason, frames_processed, seconds, fps (frames/s achieved, decode
@@ -1183,16 +1310,18 @@ def track_video(
     if conf.cv_threads > 0:
         cv2.setNumThreads(conf.cv_threads)
     try:
-        return _track_video(video, conf, vi, base, fps, progress)
+        return _track_video(video, conf, vi, base, fps, progress, max_threads)
     finally:
         cv2.setNumThreads(cv_threads)
 
 
-def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: float, progress: bool) -> tuple[pd.DataFrame, dict]:
+def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: float, progress: bool,
+                 max_threads: int | None = None) -> tuple[pd.DataFrame, dict]:
     """track_video after the input checks (same returns)."""
     from tqdm import tqdm
 
     t0, c0 = time.perf_counter(), time.process_time()  # tracking: all but the decode-only probe
+    m0 = time.thread_time()
     det = Detector(conf, vi["width"], vi["height"])
     mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" else None
     use_gray = mapping is not None
@@ -1200,31 +1329,64 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
         det.set_input_mapping(*mapping)
     base["decoded_as"] = "luma" if use_gray else "bgr"
     every = conf.detect_every if conf.method != "csrt" else 1
-    frames = read_frames(video, use_gray, conf.reader_thread, conf.decode_threads, every)
-    # warm-up frames come from the one decoding pass: the first ones are kept and tracked after
-    head = _head_frames(frames, conf.warmup_frames, vi["width"] * vi["height"] * (1 if use_gray else 3))
-    det.warmup(_warm_grays(head, conf.warmup_frames, det.lut if use_gray else None, use_gray))
-    base |= {"open_px_used": det.open_px, "speck_fraction": det.speck_fraction, "detect_every": every}
-    mt = MultiTracker(conf) if conf.method != "csrt" else None
-    cs = CsrtTracks(conf) if conf.method == "csrt" else None
-    n_det, n_proc = 0, 0
-    bar = tqdm(total=vi["frames"] or None, disable=not progress, unit="frame", desc=f"track {video.name}")
-    j = 0
-    probe = DecodeProbe(video, conf.decode_probe_frames)
-    chunk = 25
+    # threads (TrackerConf.threads): decoding and the low-res segmentation run ahead in
+    # worker threads (Stage), paused while the decode-only probe is timed
+    n_threads = conf.threads if max_threads is None else max(1, min(conf.threads, max_threads))
+    decode_ahead = conf.reader_thread or n_threads >= 3 or (conf.method == "csrt" and n_threads >= 2)
+    seg_ahead = n_threads >= 2 and conf.method != "csrt"
+    frames = read_frames(video, use_gray, False, conf.decode_threads, every)
+    stages: list[Stage] = []
+    src = frames
+    if decode_ahead:
+        src = Stage(frames, depth=8, name="decode")
+        stages.append(src)
+    base |= {"threads": n_threads, "decode_ahead": decode_ahead, "segment_ahead": seg_ahead}
+    probe, bar = None, None
     try:
-        for img in itertools.chain(head, frames):
+        # warm-up frames come from the one decoding pass: the first ones are kept and tracked after
+        head = _head_frames(src, conf.warmup_frames, vi["width"] * vi["height"] * (1 if use_gray else 3))
+        det.warmup(_warm_grays(head, conf.warmup_frames, det.lut if use_gray else None, use_gray))
+        base |= {"open_px_used": det.open_px, "speck_fraction": det.speck_fraction, "detect_every": every}
+        mt = MultiTracker(conf) if conf.method != "csrt" else None
+        cs = CsrtTracks(conf) if conf.method == "csrt" else None
+        n_det, n_proc = 0, 0
+        bar = tqdm(total=vi["frames"] or None, disable=not progress, unit="frame", desc=f"track {video.name}")
+        j = 0
+        probe = DecodeProbe(video, conf.decode_probe_frames)
+        base["probe_decode_threads"] = probe.threads
+        chunk = 25
+        n_seg = itertools.count()
+        size = (vi["height"], vi["width"])
+
+        def ahead(img):
+            """Worker: (frame, grey, its segmentation or None) in the main loop's order."""
+            if img is None or img.shape[:2] != size:
+                return img, None, None
+            gray = img if use_gray else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            segment = next(n_seg) % conf.segment_every == 0 or not conf.refine
+            return img, gray, det.segment(gray) if segment else None
+
+        items = itertools.chain(head, src)
+        if seg_ahead:
+            items = Stage(items, ahead, depth=4, name="segment")
+            stages.append(items)
+        else:
+            items = ((img, None, None) for img in items)
+        paused = _Paused(stages)
+        for img, gray, seg in items:
             if j % chunk == 0:
-                probe.run(chunk)
+                with paused:
+                    probe.run(chunk)
             if img is None:  # decoded, not processed (detect_every)
                 j += 1
                 bar.update()
                 continue
-            if img.shape[0] != vi["height"] or img.shape[1] != vi["width"]:
+            if img.shape[:2] != size:
                 return _failed(f"{video}: frame {j} has size {img.shape[1]}x{img.shape[0]}", **base)
-            gray = img if use_gray else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            if gray is None:
+                gray = img if use_gray else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             if mt is not None:
-                dets = det.detect(gray, segment=n_proc % conf.segment_every == 0)
+                dets = det.detect(gray, segment=n_proc % conf.segment_every == 0, seg=seg)
                 mt.step(j, dets)
                 n_proc += 1
             else:
@@ -1236,10 +1398,14 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
             j += 1
             bar.update()
     finally:
+        for st in reversed(stages):
+            st.close()
         frames.close()
-        probe.close()
-        bar.close()
+        if probe is not None:
+            probe.close()
+            bar.close()
     base["frames_processed"] = j
+    thread_cpu = [st.cpu for st in stages]
     if j < conf.min_frames:
         return _failed(f"{video}: only {j} frames decoded; tracking needs at least {conf.min_frames}", **base)
     raw = mt.finish() if mt is not None else cs.finish()
@@ -1256,9 +1422,13 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
     decode_fps = probe.fps
     # CPU time (all threads of this process) per frame: less sensitive to machine load
     cpu_ratio = (probe.cpu / probe.frames) / (cpu / j) if probe.frames and cpu > 0 and probe.cpu > 0 else float("nan")
+    # the busiest thread's CPU time bounds the wall time on free cores (threads > 1)
+    thread_cpu = [time.thread_time() - m0 - probe.thread_cpu, *thread_cpu]
+    busiest = max(thread_cpu)
+    busiest_ratio = (probe.cpu / probe.frames) / (busiest / j) if probe.frames and busiest > 0 and probe.cpu > 0 else float("nan")
     base |= {"seconds": seconds, "probe_seconds": probe.seconds, "probe_frames": probe.frames, "fps": achieved,
              "decode_fps": decode_fps, "fps_ratio": achieved / decode_fps, "cpu_seconds": cpu,
-             "cpu_ratio": cpu_ratio}
+             "cpu_ratio": cpu_ratio, "thread_cpu_seconds": thread_cpu, "busiest_thread_ratio": busiest_ratio}
     log.info(
         "%s: %d frames in %.1f s (%.0f frames/s; decode only %.0f frames/s, ratio %.2f), %d detections",
         video, j, seconds, achieved, decode_fps, achieved / decode_fps, n_det,

@@ -61,6 +61,7 @@ definitions:
       csrt_template_size: {type: integer, description: "CSRT: template size (OpenCV default 200; smaller is faster)."}
       decode_gray: {type: boolean, description: "Take the decoder's luma plane directly (FFmpeg, planar YUV; checked against the BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."}
       reader_thread: {type: boolean, description: "Decode in a second thread while the first one tracks (overlaps decode and work)."}
+      threads: {type: integer, minimum: 1, maximum: 3, description: "Threads of the per-frame pipeline (tracks identical for any value): 1 = one thread; 2 = a worker decodes and segments (downscale, background subtraction, morphology, labels) ahead of the main thread; 3 = decoding and segmentation in two workers. The tracking rule reserves this many cores (capped by --cores)."}
       min_frames: {type: integer, description: "Videos with fewer frames are refused (status failed)."}
       decode_threads: {type: integer, minimum: 0, description: "FFmpeg decoding threads of the tracker capture (0 = FFmpeg default); the rule runs on one core."}
       cv_threads: {type: integer, minimum: 0, description: "OpenCV worker threads while tracking (0 = OpenCV default); the rule runs on one core."}
