@@ -4,6 +4,13 @@
 # one camera's tracker reruns only that camera's tracking and what depends on it.
 
 
+def tracking_threads(wildcards):
+    """Cores one camera's tracking reserves: its `threads` setting (webcam3d.tracking.TrackerConf.threads,
+    default 1; no preset sets it); Snakemake caps it at --cores and the script passes the
+    granted number on."""
+    return int(w3c.stage_conf(config, DATASETS, wildcards.ds, wildcards.cam, "tracking").get("threads", 1))
+
+
 rule tracking:
     input:
         source=camera_source,
@@ -21,7 +28,7 @@ rule tracking:
     cache: True
     conda:
         "../envs/webcam3d.yaml"
-    threads: 1
+    threads: tracking_threads
     params:
         camera=camera_input,
         conf=camera_stage_conf("tracking"),

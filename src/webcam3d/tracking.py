@@ -343,7 +343,8 @@ class Detector:
         self.bg8: np.ndarray | None = None  # the same, uint8
         self.noise = 2.0
         self.thr = max(conf.refine_min_diff, conf.refine_sigma * self.noise)
-        self.n = 0
+        self.n = 0  # frames detected
+        self.n_seg = 0  # frames segmented (after the warm-up)
         self.max_area = conf.max_area_fraction * width * height
         self.lut: np.ndarray | None = None  # input grey levels -> full-range grey (luma input)
         self.box_centre = conf.centre == "box"
@@ -420,6 +421,7 @@ class Detector:
         it ahead of detect() (TrackerConf.threads). Returns (small, mask, n_labels, labels,
         foreground pixels [M x 1 x 2] or None), consumed by detect(seg=...)."""
         c = self.conf
+        self.n_seg += 1
         small = self._small(gray)
         # constant rate 1 / history (OpenCV's -1 uses 1 / frames seen, i.e. fast at the start):
         # a slow ship covering a pixel for hundreds of frames must not become background
@@ -1433,7 +1435,7 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
         "%s: %d frames in %.1f s (%.0f frames/s; decode only %.0f frames/s, ratio %.2f), %d detections",
         video, j, seconds, achieved, decode_fps, achieved / decode_fps, n_det,
     )
-    base |= {"n_detections": n_det, "n_raw_tracks": int(raw.track_id.nunique()), "dropped": dropped}
+    base |= {"n_detections": n_det, "n_segmented": det.n_seg, "n_raw_tracks": int(raw.track_id.nunique()), "dropped": dropped}
     base["background"] = det.background()
     if tracks.empty:
         why = "no detections (no motion)" if n_det == 0 else f"{n_det} detections but no track survived filtering"
@@ -1469,9 +1471,11 @@ def main(
     output_info: str | Path,
     output_png: str | Path,
     progress: bool = True,
+    max_threads: int | None = None,
 ) -> Path:
     """Rule entry: source is the camera's config entry ({video: path} or {tracks: path,
-    width, height, fps}); writes tracks.parquet, tracks.json (info) and tracks.png."""
+    width, height, fps}); writes tracks.parquet, tracks.json (info) and tracks.png.
+    max_threads: the cores granted to the rule (caps TrackerConf.threads)."""
     if source.get("tracks"):
         t0 = time.perf_counter()
         try:
@@ -1483,7 +1487,7 @@ def main(
         size = (int(source["width"]), int(source["height"])) if source.get("width") and source.get("height") else None
         background = None
     else:
-        tracks, info = track_video(source["video"], conf, progress=progress, fps=source.get("fps"))
+        tracks, info = track_video(source["video"], conf, progress=progress, fps=source.get("fps"), max_threads=max_threads)
         background = info.pop("background", None)
         size = (info.get("width", 640), info.get("height", 480))
     if info.get("status") == "ok" and not tracks.empty:

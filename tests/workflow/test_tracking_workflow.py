@@ -20,7 +20,7 @@ def _smk(workdir: Path, *args: str) -> str:
     return proc.stdout + proc.stderr
 
 
-def _config(tmp_path: Path, videos, cam1_tracking: str = "") -> Path:
+def _config(tmp_path: Path, videos, cam1_tracking: str = ", tracking: {threads: 2}") -> Path:
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(
         "datasets:\n  tiny:\n    cameras:\n"
@@ -55,6 +55,8 @@ def test_tracking_rule_and_per_camera_rerun(tmp_path, tiny_videos):
         info = json.loads((d / "tracks.json").read_text())
         assert info["status"] == "ok", info
         assert info["conf"]["min_duration_s"] == 0.5  # dataset override reached the tracker
+        # cam1's threads setting reserves 2 cores for its rule, which the script passes on
+        assert info["threads"] == (2 if cam == "cam1" else 1) and info["segment_ahead"] == (cam == "cam1")
         assert len(pd.read_parquet(d / "tracks.parquet")) > 10
         assert (d / "tracks.png").is_file()
         assert "frames/s" in (tmp_path / f"logs/tiny/tracking/{cam}.log").read_text()
