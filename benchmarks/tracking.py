@@ -9,7 +9,11 @@ ground truth (webcam3d.evaluation.tracking; reference: the middle of each object
 extent, median_error_point_px: the error against the projected 3D reference point
 instead): recall of objects visible >= 2 s, precision (points), track precision, median
 centre error, identity switches per ground-truth track, frames/s achieved and its ratio to
-the decode-only frame rate of the same video measured in the same run (all frames decoded once without processing). Then
+the decode-only frame rate of the same video measured in the same run (all frames decoded once
+without processing, plain BGR with FFmpeg's default threads, interleaved in chunks of 25 frames
+while the tracker's worker threads are paused): fps_ratio (wall clock), cpu_ratio (process CPU
+time per frame, all threads) and busiest_thread_ratio (decode-only CPU per frame over the
+busiest tracker thread's CPU per frame: the best wall ratio on free cores, one per thread). Then
 ../shared/data/real/opencv_samples/vtest.avi: tracks drawn on the background (PNG) and the
 count of tracks longer than 2 s. Tables go to stdout and to --out (Markdown + CSV).
 Missing twins are listed, not faked: generate them with `snakemake --cores 2 results/all_datasets`.
@@ -88,7 +92,8 @@ def bench_twin(tdir: Path, cfg: dict, overrides: dict) -> list[dict]:
         row = {"twin": tdir.name, "camera": cam, "status": info["status"]} | m
         row["median_error_point_px"] = m_point["median_error_px"]
         row["idsw_fragment_swap_dup"] = f"{m['id_switches_fragment']}/{m['id_switches_swap']}/{m['id_switches_duplicate']}"
-        row |= {k: info.get(k, float("nan")) for k in ("fps", "decode_fps", "fps_ratio", "cpu_ratio", "frames_processed")}
+        row |= {k: info.get(k, float("nan")) for k in ("fps", "decode_fps", "fps_ratio", "cpu_ratio", "busiest_thread_ratio",
+                                                      "threads", "probe_decode_threads", "frames_processed")}
         row["width"], row["height"] = cams[cam]["width"], cams[cam]["height"]
         row["reason"] = info.get("reason", "")
         row["conf"] = json.dumps({k: v for k, v in conf.items() if k != "decode_probe_frames"})
@@ -117,12 +122,14 @@ def bench_vtest(conf: dict, out: Path) -> dict:
         "decode_fps": info.get("decode_fps"),
         "fps_ratio": info.get("fps_ratio"),
         "cpu_ratio": info.get("cpu_ratio"),
+        "busiest_thread_ratio": info.get("busiest_thread_ratio"),
+        "threads": info.get("threads"),
         "png": str(out / "vtest_tracks.png"),
     }
 
 
 COLS = ["twin", "camera", "width", "height", "n_gt_evaluated", "recall", "precision", "precision_on_object", "track_precision",
-        "median_error_px", "median_error_point_px", "id_switches_per_gt", "idsw_fragment_swap_dup", "fps", "decode_fps", "fps_ratio", "cpu_ratio", "pass"]
+        "median_error_px", "median_error_point_px", "id_switches_per_gt", "idsw_fragment_swap_dup", "fps", "decode_fps", "fps_ratio", "cpu_ratio", "busiest_thread_ratio", "threads", "pass"]
 
 
 def markdown(df: pd.DataFrame) -> str:
