@@ -566,28 +566,36 @@ class Detector:
         pts = np.concatenate(parts) if len(parts) > 1 else parts[0]
         grown, keep = lab
         row = keep[grown[self._row_of[pts[:, 1]] + self._col_of[pts[:, 0]]].astype(np.intp)]
+        if not self.box_centre:
+            # moments without selecting the blobs' pixels first: pixels of no blob (row -1)
+            # go to an extra bin m (integer sums, exact in float64: the same values)
+            row[row < 0] = m
+            m00 = np.bincount(row, minlength=m + 1)[:m]
+            good = (m00 >= 0.25 * self.conf.min_area) & (m00 > 0)
+            if good.any():
+                p = pts.T.astype(np.float64)
+                mx = np.bincount(row, weights=p[0], minlength=m + 1)[:m]
+                my = np.bincount(row, weights=p[1], minlength=m + 1)[:m]
+                dets[good, 0] = mx[good] / m00[good] + 0.5
+                dets[good, 1] = my[good] / m00[good] + 0.5
+            return good
         sel = row >= 0
         row, px, py = row[sel], pts[sel, 0], pts[sel, 1]
         if not len(row):
             return np.zeros(m, bool)
         m00 = np.bincount(row, minlength=m)
         good = m00 >= 0.25 * self.conf.min_area
-        if self.box_centre:
-            order = np.argsort(row, kind="stable")
-            row, px, py = row[order], px[order], py[order]
-            starts = np.flatnonzero(np.r_[True, row[1:] != row[:-1]])
-            r = row[starts]
-            x0, x1 = np.minimum.reduceat(px, starts), np.maximum.reduceat(px, starts) + 1
-            y0, y1 = np.minimum.reduceat(py, starts), np.maximum.reduceat(py, starts) + 1
-            g = good[r]
-            r, x0, x1, y0, y1 = r[g], x0[g], x1[g], y0[g], y1[g]
-            dets[r, 0], dets[r, 1] = (x0 + x1) / 2, (y0 + y1) / 2
-            dets[r, 2], dets[r, 3] = x1 - x0, y1 - y0
-        else:
-            mx = np.bincount(row, weights=px, minlength=m)
-            my = np.bincount(row, weights=py, minlength=m)
-            dets[good, 0] = mx[good] / m00[good] + 0.5
-            dets[good, 1] = my[good] / m00[good] + 0.5
+        # box centres: each blob's pixels sorted together
+        order = np.argsort(row, kind="stable")
+        row, px, py = row[order], px[order], py[order]
+        starts = np.flatnonzero(np.r_[True, row[1:] != row[:-1]])
+        r = row[starts]
+        x0, x1 = np.minimum.reduceat(px, starts), np.maximum.reduceat(px, starts) + 1
+        y0, y1 = np.minimum.reduceat(py, starts), np.maximum.reduceat(py, starts) + 1
+        g = good[r]
+        r, x0, x1, y0, y1 = r[g], x0[g], x1[g], y0[g], y1[g]
+        dets[r, 0], dets[r, 1] = (x0 + x1) / 2, (y0 + y1) / 2
+        dets[r, 2], dets[r, 3] = x1 - x0, y1 - y0
         return good
 
     def background(self) -> np.ndarray | None:
