@@ -15,6 +15,10 @@ tracking:                    # per camera 2D tracks (webcam3d.tracking); overrid
   detect_every: 2            # detect on every 2nd frame, interpolate the others (score 0): halves
                              # the cost at the same accuracy on the twins (benchmarks/tracking.py);
                              # 1 = every frame
+  threads: 2                 # cores per camera's tracking: a worker thread decodes and segments while
+                             # the main thread associates (identical tracks; ~3 % more CPU, wall about
+                             # halved on 2 free cores); the rule reserves them (capped by --cores);
+                             # not a param: changing it reruns nothing
 
 matching:                    # per pair tentative matches (rules/matching.smk, webcam3d.matching)
   dedup_px: 1.5              # pooled matches closer than this in both images count once

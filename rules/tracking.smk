@@ -6,9 +6,15 @@
 
 def tracking_threads(wildcards):
     """Cores one camera's tracking reserves: its `threads` setting (webcam3d.tracking.TrackerConf.threads,
-    default 1; no preset sets it); Snakemake caps it at --cores and the script passes the
-    granted number on."""
+    default 1; no preset sets it); Snakemake caps it at --cores and the script runs that many."""
     return int(w3c.stage_conf(config, DATASETS, wildcards.ds, wildcards.cam, "tracking").get("threads", 1))
+
+
+def tracking_conf(wildcards):
+    """The camera's tracking settings without `threads`: the tracks do not depend on it
+    (tests/unit/test_tracking.py), so changing it reruns nothing."""
+    conf = w3c.stage_conf(config, DATASETS, wildcards.ds, wildcards.cam, "tracking")
+    return {k: v for k, v in conf.items() if k != "threads"}
 
 
 rule tracking:
@@ -31,7 +37,7 @@ rule tracking:
     threads: tracking_threads
     params:
         camera=camera_input,
-        conf=camera_stage_conf("tracking"),
+        conf=tracking_conf,
         code=code_version("tracking", "io", "schemas"),
     script:
         "../workflow/scripts/track.py"

@@ -47,7 +47,7 @@ import logging
 import queue
 import threading
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -1479,11 +1479,13 @@ def main(
     output_info: str | Path,
     output_png: str | Path,
     progress: bool = True,
-    max_threads: int | None = None,
+    threads: int | None = None,
 ) -> Path:
     """Rule entry: source is the camera's config entry ({video: path} or {tracks: path,
     width, height, fps}); writes tracks.parquet, tracks.json (info) and tracks.png.
-    max_threads: the cores granted to the rule (caps TrackerConf.threads)."""
+    threads: the cores granted to the rule; replaces TrackerConf.threads (at most 3)."""
+    if threads is not None and source.get("video"):
+        conf = replace(make_conf(conf), threads=max(1, min(3, int(threads))))
     if source.get("tracks"):
         t0 = time.perf_counter()
         try:
@@ -1495,7 +1497,7 @@ def main(
         size = (int(source["width"]), int(source["height"])) if source.get("width") and source.get("height") else None
         background = None
     else:
-        tracks, info = track_video(source["video"], conf, progress=progress, fps=source.get("fps"), max_threads=max_threads)
+        tracks, info = track_video(source["video"], conf, progress=progress, fps=source.get("fps"))
         background = info.pop("background", None)
         size = (info.get("width", 640), info.get("height", 480))
     if info.get("status") == "ok" and not tracks.empty:

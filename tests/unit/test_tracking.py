@@ -591,6 +591,11 @@ def test_main_writes_outputs(two_discs, tmp_path):
     assert info["conf"]["method"] == "mog2"
     img = cv2.imread(str(out / "tracks.png"))
     assert img.shape == (160, 240, 3)
+    # the rule's granted cores replace the threads setting (at most 3); the same tracks
+    main(FAST, {"video": str(path)}, out / "t2.parquet", out / "t2.json", out / "t2.png", progress=False, threads=8)
+    info2 = json.loads((out / "t2.json").read_text())
+    assert info2["threads"] == info2["conf"]["threads"] == 3 and info["threads"] == 1
+    pd.testing.assert_frame_equal(io.read_table(out / "t2.parquet", TRACKS), t)
 
 
 def test_main_failed_video_still_writes_valid_outputs(tmp_path):

@@ -61,6 +61,9 @@ def test_tracking_rule_and_per_camera_rerun(tmp_path, tiny_videos):
         assert (d / "tracks.png").is_file()
         assert "frames/s" in (tmp_path / f"logs/tiny/tracking/{cam}.log").read_text()
     assert _tracking_jobs(_smk(tmp_path, "-n", *targets, "--configfile", str(cfg))) == []
+    # the tracks do not depend on the thread count: changing it reruns nothing
+    cfg = _config(tmp_path, tiny_videos, cam1_tracking=", tracking: {threads: 1}")
+    assert _tracking_jobs(_smk(tmp_path, "-n", *targets, "--configfile", str(cfg))) == []
     # switch cam1 to CSRT: only cam1's tracking is out of date (not its frames, not cam0)
     cfg = _config(tmp_path, tiny_videos, cam1_tracking=", tracking: {preset: csrt}")
     assert _jobs(_smk(tmp_path, "-n", *targets, "--configfile", str(cfg))) == [("tracking", "cam1")]
