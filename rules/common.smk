@@ -65,11 +65,24 @@ def camera_input(wc):
     return {k: v for k, v in camera_entry(wc).items() if k not in STAGE_SECTIONS}
 
 
-def camera_stage_conf(stage):
-    """Param function: the `stage` settings of one camera (global, then dataset, then camera)."""
+def camera_stage_conf(stage, without=()):
+    """Param function: the `stage` settings of one camera (global, then dataset, then camera),
+    less the keys in `without` (settings the outputs do not depend on, e.g. threads)."""
 
     def fn(wc):
-        return w3c.stage_conf(config, DATASETS, wc.ds, wc.cam, stage)
+        conf = w3c.stage_conf(config, DATASETS, wc.ds, wc.cam, stage)
+        return {k: v for k, v in conf.items() if k not in without}
+
+    return fn
+
+
+def camera_stage_threads(stage, default=1):
+    """Threads function: the `threads` setting of one camera's `stage` (Snakemake caps it
+    at --cores)."""
+
+    def fn(wc):
+        conf = w3c.stage_conf(config, DATASETS, wc.ds, wc.cam, stage)
+        return int(conf.get("threads", default))
 
     return fn
 

@@ -1,20 +1,8 @@
 # Per camera: 2D trajectories of moving objects (or the camera's supplied tracks).
 # Settings: config `tracking:`, overridden by datasets.<ds>.tracking and by
 # datasets.<ds>.cameras.<cam>.tracking; the resolved per-camera dict is a param, so changing
-# one camera's tracker reruns only that camera's tracking and what depends on it.
-
-
-def tracking_threads(wildcards):
-    """Cores one camera's tracking reserves: its `threads` setting (webcam3d.tracking.TrackerConf.threads,
-    default 1; no preset sets it); Snakemake caps it at --cores and the script runs that many."""
-    return int(w3c.stage_conf(config, DATASETS, wildcards.ds, wildcards.cam, "tracking").get("threads", 1))
-
-
-def tracking_conf(wildcards):
-    """The camera's tracking settings without `threads`: the tracks do not depend on it
-    (tests/unit/test_tracking.py), so changing it reruns nothing."""
-    conf = w3c.stage_conf(config, DATASETS, wildcards.ds, wildcards.cam, "tracking")
-    return {k: v for k, v in conf.items() if k != "threads"}
+# one camera's tracker reruns only that camera's tracking and what depends on it; `threads`
+# (the cores the rule reserves) is left out of the param: it changes no output, reruns nothing.
 
 
 rule tracking:
@@ -34,10 +22,10 @@ rule tracking:
     cache: True
     conda:
         "../envs/webcam3d.yaml"
-    threads: tracking_threads
+    threads: camera_stage_threads("tracking")  # TrackerConf.threads (default 1; no preset sets it)
     params:
         camera=camera_input,
-        conf=tracking_conf,
+        conf=camera_stage_conf("tracking", without=("threads",)),  # tracks do not depend on threads
         code=code_version("tracking", "io", "schemas"),
     script:
         "../workflow/scripts/track.py"
