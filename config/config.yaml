@@ -16,8 +16,8 @@ tracking:                    # per camera 2D tracks (webcam3d.tracking); overrid
                              # the cost at the same accuracy on the twins (benchmarks/tracking.py);
                              # 1 = every frame
   threads: 2                 # cores per camera's tracking: a worker thread decodes and segments while
-                             # the main thread associates (identical tracks; ~3 % more CPU, wall about
-                             # halved on 2 free cores); the rule reserves them (capped by --cores);
+                             # the main thread associates (identical tracks; CPU +0-3 %, wall ratio of
+                             # timesq x1.5 at load 9); the rule reserves them (capped by --cores);
                              # not a param: changing it reruns nothing
 
 matching:                    # per pair tentative matches (rules/matching.smk, webcam3d.matching)

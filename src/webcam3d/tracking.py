@@ -22,7 +22,9 @@ segmentation's blobs at full resolution (step 4 in the blobs' grown label region
 without foreground there is dropped), so every processed frame is still measured (score 1)
 at a lower cost (timesq, m = 3: about 25 % less CPU per frame); meant for objects slower than
 one low-res pixel per segmentation interval.
-One OpenCV thread and one FFmpeg decoding thread by default (the rule runs on one core).
+One OpenCV thread and one FFmpeg decoding thread; with threads = 2 (3) decoding and the
+low-res segmentation (steps 1-3 up to the connected components) run ahead in one (two)
+worker threads: OpenCV releases the GIL, the tracks are identical.
 After the last frame: track pieces are joined across gaps (constant-velocity
 extrapolation from full-size anchors), optionally the part tracks of one rigid object
 (a ship's hull and superstructure at a constant offset, group_px > 0) joined into the
