@@ -201,7 +201,7 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
             for first in range(0, sp.n - 2, step):
                 m = min(step + 2, sp.n - first)
                 if m >= 3:
-                    add_rest(F.motion_prior_factor(s, first, m, w))
+                    add_rest(F.linear_motion_prior_factor(s, first, m, w))
         if segs:
             counts = np.array([len(r) for _, r, _ in segs])
             ends = np.cumsum(counts)
@@ -276,7 +276,8 @@ def _damping(lin: gtsam.GaussianFactorGraph, dims: dict[int, list[int]], diag: d
     """lin plus Marquardt damping lam * diag(J^T J) (floored) on every variable; dims maps a
     dimension to the keys of that dimension, damped three per factor (fewer Python-built
     factors)."""
-    damped = lin.clone()
+    damped = gtsam.GaussianFactorGraph()
+    damped.push_back(lin)  # shares lin's factors (they are not modified): no deep copy
     for dim, keys in dims.items():
         K = len(keys)
         D = np.array([diag[k] if k in diag else np.zeros(dim) for k in keys]).reshape(K, dim)

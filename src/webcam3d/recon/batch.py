@@ -116,14 +116,12 @@ class Batch:
     def _static(self, values, jac: bool) -> None:
         S = self.static
         keys, inv = np.unique(S.point_key, return_inverse=True)
-        X = np.array([values.atPoint3(int(k)) for k in keys]).reshape(-1, 3)[inv]
+        X = _point3_rows(values, keys)[inv]
         M = len(S.cam)
-        res, (Jp, Ji, Jx) = _project_rows(S.cam, X, S.uv, lambda c: _camera(values, c), jac)
-        e, W = F.robustify(res, self.rob)
-        self.s_err = e
+        self.s_err, (Hp, Hi, Hx) = _project_whitened(S.cam, X, S.uv, lambda c: _camera(values, c), self.rob, jac)
         if not jac:
             return
-        Hp, Hi, self.s_Hx = W @ Jp, W @ Ji, W @ Jx
+        self.s_Hx = Hx
         # pose / intrinsics blocks placed at the row's view in its factor's 2V rows
         V = int(S.view.max()) + 1
         r = np.arange(M)
@@ -132,18 +130,27 @@ class Batch:
         for i in range(2):
             self.s_Hp[r, 2 * S.view + i] = Hp[:, i]
             self.s_Hi[r, 2 * S.view + i] = Hi[:, i]
-        for c in np.unique(S.cam):
-            m = S.cam == c
-            self._add_diag(F.pose_key(int(c)), (Hp[m] ** 2).sum((0, 1)))
-            self._add_diag(F.intr_key(int(c)), (Hi[m] ** 2).sum((0, 1)))
-        dp = np.zeros((len(keys), 3))
-        np.add.at(dp, inv, (self.s_Hx**2).sum(1))
+        self._add_camera_diag(S.cam, {F.pose_key: Hp, F.intr_key: Hi})
+        q = Hx[:, 0] ** 2 + Hx[:, 1] ** 2
+        dp = np.stack([np.bincount(inv, weights=q[:, d], minlength=len(keys)) for d in range(3)], 1)
         self._add_diag_many(keys.tolist(), dp)
+
+    def _add_camera_diag(self, cam: Array, blocks: dict, skip: set = frozenset()) -> None:
+        """Add the squared column norms of the row blocks {key function: H [N x 2 x d]} of each
+        camera's rows to the diagonal of that camera's variable (cameras in skip left out)."""
+        cams = [c for c in np.unique(cam).tolist() if c not in skip]
+        if not cams:
+            return
+        onehot = (cam[None, :] == np.array(cams)[:, None]).astype(float)
+        for key, H in blocks.items():
+            D = onehot @ np.einsum("nij,nij->nj", H, H)
+            for c, d in zip(cams, D):
+                self._add_diag(key(int(c)), d)
 
     def _spline(self, values, jac: bool) -> None:
         S = self.spline
         N = len(S.cam)
-        ctrl = np.array([values.atPoint3(k) for k in S.ctrl_keys]).reshape(-1, 3)
+        ctrl = _point3_rows(values, S.ctrl_keys)
         alpha, beta = np.zeros(N), np.zeros(N)
         cams = np.unique(S.cam)
         for c in cams:
@@ -163,33 +170,35 @@ class Batch:
         gidx = S.ctrl_off[:, None] + seg[:, None] + np.arange(4)[None]
         P = ctrl[gidx]  # [N x 4 x 3]
         X = np.einsum("nk,nkd->nd", B, P)
-        res, (Jp, Ji, Jx) = _project_rows(
-            S.cam, X, S.uv, lambda c: S.fixed_cam[c] if c in S.fixed_cam else _camera(values, c), jac)
-        e, W = F.robustify(res, self.rob)
-        self.d_err = e
+        self.d_err, (Hp, Hi, Jx) = _project_whitened(
+            S.cam, X, S.uv, lambda c: S.fixed_cam[c] if c in S.fixed_cam else _camera(values, c), self.rob, jac)
         if not jac:
             return
-        Jx = W @ Jx
-        self.d_Hp, self.d_Hi = W @ Jp, W @ Ji
+        self.d_Hp, self.d_Hi = Hp.reshape(2 * N, 6), Hi.reshape(2 * N, 4)
         dB = np.stack([-3 * (1 - s) ** 2, 9 * s2 - 12 * s, -9 * s2 + 6 * s + 3, 3 * s2], axis=1) / (6.0 * S.h[:, None])
         V = np.einsum("nk,nkd->nd", dB, P)
         dt = np.einsum("nij,nj->ni", Jx, V)
         dt[clamped] = 0.0
-        self.d_Hs = np.stack([dt * S.frame[:, None], dt], axis=2)
-        loc = seg[:, None] - S.win_first[:, None] + np.arange(4)[None]
-        Hc = np.zeros((N, S.m_max, 2, 3))
-        Hc[np.arange(N)[:, None], loc] = B[:, :, None, None] * Jx[:, None]
-        self.d_Hc = np.ascontiguousarray(Hc.transpose(1, 0, 2, 3))  # [m_max x N x 2 x 3]: contiguous slices
-        for c in cams:
-            m = S.cam == c
-            if int(c) not in S.fixed_cam:
-                self._add_diag(F.pose_key(int(c)), (self.d_Hp[m] ** 2).sum((0, 1)))
-                self._add_diag(F.intr_key(int(c)), (self.d_Hi[m] ** 2).sum((0, 1)))
-            if S.sync_var[int(c)]:
-                self._add_diag(F.sync_key(int(c)), (self.d_Hs[m] ** 2).sum((0, 1)))
-        dc = np.zeros((len(S.ctrl_keys) + S.m_max, 3))
-        np.add.at(dc, (S.ctrl_off + S.win_first)[:, None] + np.arange(S.m_max)[None], (Hc**2).sum(2))
-        self._add_diag_many(S.ctrl_keys, dc[: len(S.ctrl_keys)])
+        Hs = np.stack([dt * S.frame[:, None], dt], axis=2)
+        self.d_Hs = Hs.reshape(2 * N, 2)
+        # control-point blocks by window slot [m_max x N x 2 x 3] (contiguous factor slices); each
+        # row touches its 4 basis control points, at slots seg - win_first + k
+        Hc = np.zeros((S.m_max, N, 2, 3))
+        r = np.arange(N)
+        loc = seg - S.win_first
+        nctrl = len(S.ctrl_keys)
+        dc = np.zeros((nctrl, 3))
+        for k in range(4):
+            Hk = B[:, k, None, None] * Jx
+            Hc[loc + k, r] = Hk
+            q = Hk[:, 0] ** 2 + Hk[:, 1] ** 2
+            gi = S.ctrl_off + seg + k
+            for d in range(3):
+                dc[:, d] += np.bincount(gi, weights=q[:, d], minlength=nctrl)
+        self.d_Hc = Hc.reshape(S.m_max, 2 * N, 3)
+        self._add_camera_diag(S.cam, {F.pose_key: Hp, F.intr_key: Hi}, skip=set(S.fixed_cam))
+        self._add_camera_diag(S.cam, {F.sync_key: Hs}, skip={c for c, var in S.sync_var.items() if not var})
+        self._add_diag_many(S.ctrl_keys, dc)
 
     # ------------------------------------------------------------ factor slices
     def static_slice(self, a: int, b: int, H) -> Array:
@@ -205,23 +214,102 @@ class Batch:
         if H is not None:
             off = 0
             if has_cam:
-                H[0] = self.d_Hp[a:b].reshape(-1, 6)
-                H[1] = self.d_Hi[a:b].reshape(-1, 4)
+                H[0] = self.d_Hp[2 * a:2 * b]
+                H[1] = self.d_Hi[2 * a:2 * b]
                 off = 2
             if has_sync:
-                H[off] = self.d_Hs[a:b].reshape(-1, 2)
+                H[off] = self.d_Hs[2 * a:2 * b]
                 off += 1
             Hc = self.d_Hc
-            n = 2 * (b - a)
+            a2, b2 = 2 * a, 2 * b
             for j in range(m):
-                H[off + j] = Hc[j, a:b].reshape(n, 3)
+                H[off + j] = Hc[j, a2:b2]
         return self.d_err[a:b].ravel()
+
+
+def _point3_rows(values, keys: Array) -> Array:
+    """Point3 values of `keys` [K] as [K x 3], read in one call instead of K Python calls.
+
+    gtsam.utilities.extractPoint3 lists every Point3 of `values` in key order (GTSAM 4.3 also
+    appends unfilled rows for the other vector-valued variables, hence the first rows only);
+    spot-checked against atPoint3, with the per-key read as the fallback."""
+    keys = np.asarray(keys).astype(np.uint64)
+    every = np.asarray(values.keys(), dtype=np.uint64)
+    every = every[np.isin(every >> np.uint64(56), _POINT3_CHARS)]
+    if len(keys) and len(every):
+        P = gtsam.utilities.extractPoint3(values)
+        idx = np.searchsorted(every, keys).clip(0, len(every) - 1)
+        if len(P) >= len(every) and np.array_equal(every[idx], keys):
+            P = P[: len(every)]
+            probe = np.unique([0, len(every) // 2, len(every) - 1])
+            if all(np.array_equal(P[i], values.atPoint3(int(every[i]))) for i in probe):
+                return P[idx]
+    return np.array([values.atPoint3(int(k)) for k in keys]).reshape(-1, 3)
+
+
+_POINT3_CHARS = np.array([ord("c"), ord("p")], np.uint64)  # symbols of the Point3 variables (factors.ctrl_key, point_key)
 
 
 def _camera(values, c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(R, t, intrinsics) of camera c in `values`."""
     T = values.atPose3(F.pose_key(c))
     return T.rotation().matrix(), T.translation(), values.atVector(F.intr_key(c))
+
+
+def _whitened_jacobians(R: Array, t: Array, intr: Array, X: Array, W: Array) -> tuple[Array, Array, Array]:
+    """Jacobians of the whitened robust residual W (uv - obs) of points X [N x 3] seen by
+    cam_from_world (R, t) with intrinsics [f, cx, cy, k]: (H_pose [N x 2 x 6], H_intr
+    [N x 2 x 4], H_point [N x 2 x 3]), i.e. W @ J of `factors.project`'s J_pose, J_intr, J_X,
+    written out elementwise (no stacked 3x3 products)."""
+    f, cx, cy, k = intr
+    Xc = X @ R.T + t
+    z = np.maximum(Xc[:, 2], 1e-6)
+    iz = 1.0 / z
+    x, y = Xc[:, 0] * iz, Xc[:, 1] * iz
+    ru2 = x * x + y * y
+    D = np.sqrt(np.maximum(1.0 - 4.0 * k * ru2, 1e-12))
+    s = 2.0 / (1.0 + D)
+    q = 1.0 / (D * (1.0 + D) ** 2)
+    ds_dru2, ds_dk = 4.0 * k * q, 4.0 * ru2 * q
+    a00, a01, a11 = s + 2.0 * ds_dru2 * x * x, 2.0 * ds_dru2 * x * y, s + 2.0 * ds_dru2 * y * y
+    fz = f * iz
+    # d uv / d Xc (2 x 3): f / z * [[a00, a01, -(a00 x + a01 y)], [a01, a11, -(a01 x + a11 y)]]
+    d0 = np.stack([a00, a01, -(a00 * x + a01 * y)], 1) * fz[:, None]
+    d1 = np.stack([a01, a11, -(a01 * x + a11 * y)], 1) * fz[:, None]
+    w00, w01, w10, w11 = W[:, 0, 0, None], W[:, 0, 1, None], W[:, 1, 0, None], W[:, 1, 1, None]
+    G = np.stack([w00 * d0 + w01 * d1, w10 * d0 + w11 * d1], 1)  # W @ d uv / d Xc
+    Hx = (G.reshape(-1, 3) @ R).reshape(-1, 2, 3)
+    Hp = np.concatenate([np.cross(X[:, None, :], Hx), Hx], axis=2)  # -Hx [X]x (row-wise X x h), Hx
+    Hi = np.empty((len(X), 2, 4))
+    xd0, xd1 = x * s, y * s
+    g0, g1 = f * x * ds_dk, f * y * ds_dk
+    Hi[:, 0, 0], Hi[:, 1, 0] = W[:, 0, 0] * xd0 + W[:, 0, 1] * xd1, W[:, 1, 0] * xd0 + W[:, 1, 1] * xd1
+    Hi[:, :, 1], Hi[:, :, 2] = W[:, :, 0], W[:, :, 1]
+    Hi[:, 0, 3], Hi[:, 1, 3] = W[:, 0, 0] * g0 + W[:, 0, 1] * g1, W[:, 1, 0] * g0 + W[:, 1, 1] * g1
+    return Hp, Hi, Hx
+
+
+def _project_whitened(cam: Array, X: Array, uv_obs: Array, camera, rob: F.Robust, jac: bool):
+    """Whitened robust residuals e [M x 2] of points X [M x 3] seen by cameras cam [M] at
+    uv_obs (camera(c) -> (R, t, intr)), and with jac their Jacobians (H_pose [M x 2 x 6],
+    H_intr [M x 2 x 4], H_point [M x 2 x 3]) = (de/dres) @ J, else (None, None, None).
+    The residuals are those of `factors.project` (same arithmetic)."""
+    M = len(cam)
+    res = np.zeros((M, 2))
+    groups = []
+    for c in np.unique(cam):
+        m = np.flatnonzero(cam == c)
+        R, t, intr = camera(int(c))
+        res[m] = F.project(R, t, intr, X[m]) - uv_obs[m]
+        groups.append((m, R, t, intr))
+    e, W = F.robustify(res, rob)
+    if not jac:
+        return e, (None, None, None)
+    H = (np.empty((M, 2, 6)), np.empty((M, 2, 4)), np.empty((M, 2, 3)))
+    for m, R, t, intr in groups:
+        for dst, src in zip(H, _whitened_jacobians(R, t, intr, X[m], W[m])):
+            dst[m] = src
+    return e, H
 
 
 def _project_rows(cam: np.ndarray, X: np.ndarray, uv_obs: np.ndarray, camera, jac: bool):

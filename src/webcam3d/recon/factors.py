@@ -338,6 +338,18 @@ def motion_prior_factor(spline: int, first: int, m: int, weight: float) -> gtsam
     return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(3 * (m - 2)), keys, partial(_motion_error, weight, m, J))
 
 
+def linear_motion_prior_factor(spline: int, first: int, m: int, weight: float) -> gtsam.LinearContainerFactor:
+    """The motion prior of `motion_prior_factor` as a built-in GTSAM factor: the prior is
+    linear in the control points (Point3, additive retraction), so a `LinearContainerFactor`
+    holding its Jacobian at the origin gives the same error and linearisation at any Values,
+    computed in C++ (no Python callback per linearisation or error evaluation)."""
+    fac = motion_prior_factor(spline, first, m, weight)
+    zero = gtsam.Values()
+    for k in fac.keys():
+        zero.insert(k, np.zeros(3))
+    return gtsam.LinearContainerFactor(fac.linearize(zero), zero)
+
+
 def _scale_error(d0: float, origin: Array, sigma: float, this, values, H):
     """Distance of camera centre from `origin` minus d0, over sigma. Error [1]."""
     T = values.atPose3(this.keys()[0])

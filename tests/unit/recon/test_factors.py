@@ -186,3 +186,35 @@ def test_batched_factors_match_direct_path():
     fb, fd = stat[0]
     assert not np.allclose(fb.unwhitenedError(w), fb.unwhitenedError(v))
     np.testing.assert_allclose(fb.unwhitenedError(w), fd.unwhitenedError(w))
+
+
+def test_linear_motion_prior_matches_custom_factor():
+    """The built-in (LinearContainerFactor) motion prior gives the CustomFactor's error and
+    linearisation at values far from its origin."""
+    rng = np.random.default_rng(5)
+    v = gtsam.Values()
+    for j in range(9):
+        v.insert(F.ctrl_key(3, j), rng.normal(0, 10, 3))
+    for first, m in ((0, 9), (2, 5)):
+        custom = F.motion_prior_factor(3, first, m, 0.7)
+        lin = F.linear_motion_prior_factor(3, first, m, 0.7)
+        assert list(lin.keys()) == list(custom.keys())
+        assert custom.error(v) > 1.0
+        np.testing.assert_allclose(lin.error(v), custom.error(v), rtol=1e-12)
+        A1, b1 = custom.linearize(v).jacobian()
+        A2, b2 = lin.linearize(v).jacobian()
+        np.testing.assert_allclose(A2, A1, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(b2, b1, rtol=1e-10, atol=1e-10)
+
+
+def test_point3_rows_reads_points_in_any_key_order():
+    """batch._point3_rows returns the Point3 values of the asked keys (any order, a subset),
+    next to other variable types, as atPoint3 does."""
+    from webcam3d.recon.batch import _point3_rows
+
+    rng = np.random.default_rng(6)
+    v = _values(rng, npts=7, nctrl=11)
+    keys = [F.ctrl_key(0, 10), F.point_key(3), F.ctrl_key(0, 0), F.point_key(0), F.ctrl_key(0, 5)]
+    want = np.array([v.atPoint3(k) for k in keys])
+    np.testing.assert_array_equal(_point3_rows(v, keys), want)
+    np.testing.assert_array_equal(_point3_rows(v, np.array(keys[::-1])), want[::-1])
