@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import gtsam
 import numpy as np
@@ -61,6 +61,8 @@ class Graph:
     fixed_cameras: bool = False
     batch: Batch | None = None
     rest: gtsam.NonlinearFactorGraph | None = None
+    priors: gtsam.NonlinearFactorGraph | None = None  # rest without the motion priors (camera-side factors)
+    motion: list = field(default_factory=list)  # per linear motion prior: (keys, whitened Jacobian A), e = A x
 
     @property
     def rows(self) -> int:
@@ -87,11 +89,17 @@ def spline_assignment(problem: Problem, state: State) -> tuple[Array, Array]:
 def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, int, float]) -> Graph:
     g = gtsam.NonlinearFactorGraph()
     rest = gtsam.NonlinearFactorGraph()  # the factors outside the batch (priors), for fast errors
+    priors = gtsam.NonlinearFactorGraph()
+    motion: list = []
     v = gtsam.Values()
 
-    def add_rest(factor):
+    def add_rest(factor, linear: tuple | None = None):
         g.add(factor)
         rest.add(factor)
+        if linear is None:
+            priors.add(factor)
+        else:
+            motion.append(linear)
     cams = sorted(state.poses)
     anchor, second, d0 = gauge
     tanchor = time_anchor(problem, state)
@@ -201,7 +209,8 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
             for first in range(0, sp.n - 2, step):
                 m = min(step + 2, sp.n - first)
                 if m >= 3:
-                    add_rest(F.linear_motion_prior_factor(s, first, m, w))
+                    fac = F.linear_motion_prior_factor(s, first, m, w)
+                    add_rest(fac, (list(fac.keys()), fac.toJacobian().jacobian()[0]))
         if segs:
             counts = np.array([len(r) for _, r, _ in segs])
             ends = np.cumsum(counts)
@@ -221,7 +230,8 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
                 ctrl_off=rep(lambda sg, o: o).astype(np.int64), ctrl_keys=ctrl_keys,
                 sync_var={c: c in sync_cams for c in cams}, fixed_sync={c: tuple(state.sync[c]) for c in cams},
                 fixed_cam=fixed if opts.fix_cameras else {}, m_max=max(sg.m for sg, _, _ in segs))
-    return Graph(g, v, static_rows, dynamic_rows, static_factors, dynamic_factors, sync_cams, opts.fix_cameras, batch, rest)
+    return Graph(g, v, static_rows, dynamic_rows, static_factors, dynamic_factors, sync_cams, opts.fix_cameras, batch, rest,
+                 priors, motion)
 
 
 def _read_back(problem: Problem, state: State, G: Graph, res: gtsam.Values) -> State:
@@ -311,42 +321,60 @@ def _evaluate(G: "Graph", values: gtsam.Values, jac: bool) -> float:
 
 
 def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, rel_tol: float = 1e-4,
-                        lam0: float = 1e-4, max_work: float = 0.0) -> tuple[gtsam.Values, int, bool]:
+                        lam0: float = 1e-4, max_work: float = 0.0, solver: str = "") -> tuple[gtsam.Values, int, bool]:
     """Levenberg-Marquardt (Marquardt scaling, Nielsen's damping update) with the batched
-    linearisation of `G.batch` and GTSAM's sparse elimination, cameras eliminated last (a
-    Schur complement on the cameras).
+    linearisation of `G.batch`.
+
+    solver "sparse" (the default, LINEAR_SOLVER) assembles the normal equations from the batch
+    in numpy and solves them with a sparse LU (webcam3d.recon.solve); "gtsam" linearises the
+    graph with GTSAM and uses its sparse elimination, cameras eliminated last (a Schur
+    complement on the cameras). Both solve the same damped system (to rounding); a graph the
+    sparse path does not support takes GTSAM's.
 
     Stops when an accepted step lowers the error by less than rel_tol (relative), when no
     damping gives a lower error, after max_iterations linearisations, or (max_work > 0) once
     iterations x residual rows reach max_work million (a budget that, unlike CPU time, gives
     the same result on a loaded machine). Returns (values, iterations, converged).
     """
+    from webcam3d.recon.solve import NormalEquations
+
     graph = G.graph
     rows = G.rows
     err = _evaluate(G, values, False)
+    normal = None
+    if (solver or LINEAR_SOLVER) == "sparse" and G.priors is not None:
+        normal = NormalEquations(G, values)
+        if not normal.supported:
+            normal = None
     last = [k for k in values.keys() if chr(gtsam.Symbol(k).chr()) in "xks"]
     dims: dict[int, list[int]] = {}
-    for k in values.keys():
+    for k in values.keys() if normal is None else []:
         dims.setdefault(6 if chr(gtsam.Symbol(k).chr()) == "x" else len(np.atleast_1d(_value_vector(values, k))), []).append(k)
     ordering = None
     lam, nu = lam0, 2.0
     for it in range(1, max_iterations + 1):
         _evaluate(G, values, True)
-        lin = graph.linearize(values)
-        if ordering is None:
-            ordering = gtsam.Ordering.ColamdConstrainedLastGaussianFactorGraph(lin, last) if last \
-                else gtsam.Ordering.ColamdGaussianFactorGraph(lin)
+        if normal is not None:
+            normal.assemble(values)
+        else:
+            lin = graph.linearize(values)
+            if ordering is None:
+                ordering = gtsam.Ordering.ColamdConstrainedLastGaussianFactorGraph(lin, last) if last \
+                    else gtsam.Ordering.ColamdGaussianFactorGraph(lin)
         diag = G.batch.diag
         floor = 1e-9 * max(G.batch.diag_max, 1.0)
         accepted = False
         for _ in range(12):
             try:
-                delta = _damping(lin, dims, diag, lam, floor).optimize(ordering)
+                if normal is not None:
+                    delta, pred = normal.solve(lam, diag, floor)
+                else:
+                    delta = _damping(lin, dims, diag, lam, floor).optimize(ordering)
+                    pred = err - lin.error(delta)
             except RuntimeError as exc:  # indeterminant linear system: more damping
                 log.debug("LM %d: %s", it, exc)
                 lam, nu = lam * nu, nu * 2
                 continue
-            pred = err - lin.error(delta)
             cand = values.retract(delta)
             e = _evaluate(G, cand, False)
             rho = (err - e) / pred if pred > 0 else -1.0
@@ -367,6 +395,9 @@ def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, r
         if max_work > 0 and it * rows >= max_work * 1e6:
             return values, it, False
     return values, max_iterations, False
+
+
+LINEAR_SOLVER = "sparse"  # levenberg_marquardt's default: "sparse" (webcam3d.recon.solve) or "gtsam"
 
 
 def optimise(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, int, float]) -> tuple[State, dict]:

@@ -121,7 +121,7 @@ class Batch:
         self.s_err, (Hp, Hi, Hx) = _project_whitened(S.cam, X, S.uv, lambda c: _camera(values, c), self.rob, jac)
         if not jac:
             return
-        self.s_Hx = Hx
+        self.s_Hx, self.s_Jp, self.s_Ji = Hx, Hp, Hi
         # pose / intrinsics blocks placed at the row's view in its factor's 2V rows
         V = int(S.view.max()) + 1
         r = np.arange(M)
@@ -175,6 +175,7 @@ class Batch:
         if not jac:
             return
         self.d_Hp, self.d_Hi = Hp.reshape(2 * N, 6), Hi.reshape(2 * N, 4)
+        self.d_Hx, self.d_B, self.d_seg = Jx, B, seg  # for webcam3d.recon.solve
         dB = np.stack([-3 * (1 - s) ** 2, 9 * s2 - 12 * s, -9 * s2 + 6 * s + 3, 3 * s2], axis=1) / (6.0 * S.h[:, None])
         V = np.einsum("nk,nkd->nd", dB, P)
         dt = np.einsum("nij,nj->ni", Jx, V)
