@@ -210,7 +210,7 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
                 m = min(step + 2, sp.n - first)
                 if m >= 3:
                     fac = F.linear_motion_prior_factor(s, first, m, w)
-                    add_rest(fac, (list(fac.keys()), fac.toJacobian().jacobian()[0]))
+                    add_rest(fac, (list(fac.keys()), F.motion_prior_matrix(m, w)))
         if segs:
             counts = np.array([len(r) for _, r, _ in segs])
             ends = np.cumsum(counts)

@@ -122,14 +122,7 @@ class Batch:
         if not jac:
             return
         self.s_Hx, self.s_Jp, self.s_Ji = Hx, Hp, Hi
-        # pose / intrinsics blocks placed at the row's view in its factor's 2V rows
-        V = int(S.view.max()) + 1
-        r = np.arange(M)
-        self.s_Hp = np.zeros((M, 2 * V, 6))
-        self.s_Hi = np.zeros((M, 2 * V, 4))
-        for i in range(2):
-            self.s_Hp[r, 2 * S.view + i] = Hp[:, i]
-            self.s_Hi[r, 2 * S.view + i] = Hi[:, i]
+        self._s_placed = None  # factor-slice layout, built when a factor asks (GTSAM linearisation)
         self._add_camera_diag(S.cam, {F.pose_key: Hp, F.intr_key: Hi})
         q = Hx[:, 0] ** 2 + Hx[:, 1] ** 2
         dp = np.stack([np.bincount(inv, weights=q[:, d], minlength=len(keys)) for d in range(3)], 1)
@@ -182,32 +175,58 @@ class Batch:
         dt[clamped] = 0.0
         Hs = np.stack([dt * S.frame[:, None], dt], axis=2)
         self.d_Hs = Hs.reshape(2 * N, 2)
-        # control-point blocks by window slot [m_max x N x 2 x 3] (contiguous factor slices); each
-        # row touches its 4 basis control points, at slots seg - win_first + k
-        Hc = np.zeros((S.m_max, N, 2, 3))
-        r = np.arange(N)
-        loc = seg - S.win_first
+        # damping diagonal of the control points: each row touches its 4 basis control points
         nctrl = len(S.ctrl_keys)
         dc = np.zeros((nctrl, 3))
         for k in range(4):
             Hk = B[:, k, None, None] * Jx
-            Hc[loc + k, r] = Hk
             q = Hk[:, 0] ** 2 + Hk[:, 1] ** 2
             gi = S.ctrl_off + seg + k
             for d in range(3):
                 dc[:, d] += np.bincount(gi, weights=q[:, d], minlength=nctrl)
-        self.d_Hc = Hc.reshape(S.m_max, 2 * N, 3)
+        self._d_Hc = None  # factor-slice layout, built when a factor asks (GTSAM linearisation)
         self._add_camera_diag(S.cam, {F.pose_key: Hp, F.intr_key: Hi}, skip=set(S.fixed_cam))
         self._add_camera_diag(S.cam, {F.sync_key: Hs}, skip={c for c, var in S.sync_var.items() if not var})
         self._add_diag_many(S.ctrl_keys, dc)
 
     # ------------------------------------------------------------ factor slices
+    def _static_placed(self) -> tuple[Array, Array]:
+        """Pose / intrinsics blocks of each static row placed at its view in its factor's 2V
+        rows: ([M x 2V x 6], [M x 2V x 4])."""
+        if self._s_placed is None:
+            S = self.static
+            M = len(S.cam)
+            V = int(S.view.max()) + 1
+            r = np.arange(M)
+            Hp, Hi = np.zeros((M, 2 * V, 6)), np.zeros((M, 2 * V, 4))
+            for i in range(2):
+                Hp[r, 2 * S.view + i] = self.s_Jp[:, i]
+                Hi[r, 2 * S.view + i] = self.s_Ji[:, i]
+            self._s_placed = (Hp, Hi)
+        return self._s_placed
+
+    @property
+    def d_Hc(self) -> Array:
+        """Control-point blocks by window slot [m_max x 2N x 3] (contiguous factor slices): row
+        n touches its 4 basis control points, at slots seg - win_first + k."""
+        if self._d_Hc is None:
+            S = self.spline
+            N = len(S.cam)
+            Hc = np.zeros((S.m_max, N, 2, 3))
+            r = np.arange(N)
+            loc = self.d_seg - S.win_first
+            for k in range(4):
+                Hc[loc + k, r] = self.d_B[:, k, None, None] * self.d_Hx
+            self._d_Hc = Hc.reshape(S.m_max, 2 * N, 3)
+        return self._d_Hc
+
     def static_slice(self, a: int, b: int, H) -> Array:
         if H is not None:
             n = 2 * (b - a)
+            s_Hp, s_Hi = self._static_placed()
             for v in range(b - a):
-                H[2 * v] = self.s_Hp[a + v, :n]
-                H[2 * v + 1] = self.s_Hi[a + v, :n]
+                H[2 * v] = s_Hp[a + v, :n]
+                H[2 * v + 1] = s_Hi[a + v, :n]
             H[b - a << 1] = self.s_Hx[a:b].reshape(n, 3)
         return self.s_err[a:b].ravel()
 

@@ -342,12 +342,35 @@ def linear_motion_prior_factor(spline: int, first: int, m: int, weight: float) -
     """The motion prior of `motion_prior_factor` as a built-in GTSAM factor: the prior is
     linear in the control points (Point3, additive retraction), so a `LinearContainerFactor`
     holding its Jacobian at the origin gives the same error and linearisation at any Values,
-    computed in C++ (no Python callback per linearisation or error evaluation)."""
-    fac = motion_prior_factor(spline, first, m, weight)
-    zero = gtsam.Values()
-    for k in fac.keys():
-        zero.insert(k, np.zeros(3))
-    return gtsam.LinearContainerFactor(fac.linearize(zero), zero)
+    computed in C++ (no Python callback per linearisation or error evaluation). Built once per
+    (m, weight) and re-keyed."""
+    keys = gtsam.KeyVector([ctrl_key(spline, first + i) for i in range(m)])
+    lin, zero = _motion_template(m, weight)[0]
+    # rekey changes the keys of the container's Gaussian factor in place: give it its own copy
+    return gtsam.LinearContainerFactor(lin.clone(), zero).rekey(keys)
+
+
+def motion_prior_matrix(m: int, weight: float) -> Array:
+    """Whitened Jacobian A [(m-2) * 3 x 3m] of the motion prior on m control points: e = A x."""
+    return _motion_template(m, weight)[1]
+
+
+_MOTION_TEMPLATES: dict[tuple[int, float], tuple] = {}
+
+
+def _motion_template(m: int, weight: float) -> tuple:
+    key = (int(m), float(weight))
+    out = _MOTION_TEMPLATES.get(key)
+    if out is None:
+        fac = motion_prior_factor(0, 0, m, weight)
+        zero = gtsam.Values()
+        for k in fac.keys():
+            zero.insert(k, np.zeros(3))
+        lin = fac.linearize(zero)
+        if len(_MOTION_TEMPLATES) > 256:
+            _MOTION_TEMPLATES.clear()
+        out = _MOTION_TEMPLATES[key] = ((lin, zero), lin.jacobian()[0])
+    return out
 
 
 def _scale_error(d0: float, origin: Array, sigma: float, this, values, H):

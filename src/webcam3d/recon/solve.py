@@ -6,9 +6,11 @@ graph with GTSAM calls one Python callback per reprojection factor and GTSAM's e
 then rebuilds each factor's Hessian; both dominate a BA here. `NormalEquations` builds the
 same system H = J^T J, g = J^T e directly from the Jacobians the `Batch` already holds (one
 vectorised pass), adds the prior factors (GTSAM linearisation of the few camera priors; the
-constant Hessian of the linear motion priors) and solves (H + damping) delta = -g with a
-sparse LU (SuperLU). The solution is that of GTSAM's elimination of the same damped system
-(tests compare them), up to rounding.
+constant Hessian of the linear motion priors) and solves (H + damping) delta = -g by a Schur
+complement on the camera-side variables: the Point3 block is banded (static points alone,
+spline control points coupled at most 3 apart) and is factored by LAPACK's banded Cholesky.
+The solution is that of GTSAM's elimination of the same damped system (tests compare them),
+up to rounding.
 
 Layout: camera-side variables (Pose3 'x' [omega, v], intrinsics 'k', sync 's') first, in key
 order, then every Point3 variable (static points 'p', spline control points 'c') in key order,
@@ -90,7 +92,13 @@ class NormalEquations:
             self.c_pos = np.searchsorted(self.point_keys, np.asarray(b.spline.ctrl_keys, dtype=np.uint64))
             self.supported &= bool(np.all(self.point_keys[self.c_pos.clip(0, max(self.ns - 1, 0))] ==
                                           np.asarray(b.spline.ctrl_keys, np.uint64)))
-        self.motion_band = self._motion_band() if self.G.motion else None
+            # a spline's control points must be consecutive Point3 columns (base + k addresses them)
+            for off, n in {(int(o), int(n)) for o, n in zip(b.spline.ctrl_off, b.spline.n)}:
+                self.supported &= bool(np.array_equal(self.c_pos[off:off + n], self.c_pos[off] + np.arange(n)))
+        try:
+            self.motion_band = self._motion_band() if self.G.motion else None
+        except NotImplementedError:
+            self.supported, self.motion_band = False, None
 
     # ------------------------------------------------------------ constant parts
     def _motion_band(self) -> Array:
@@ -111,8 +119,8 @@ class NormalEquations:
     # ------------------------------------------------------------ assembly
     def assemble(self, values: gtsam.Values) -> None:
         """The undamped blocks at `values` (G.batch must hold its Jacobians there): HCC
-        [nc x nc] and HCS [nc x 3 ns] dense, HSS [3 ns x 3 ns] sparse (block diagonal for
-        static points, banded for spline control points), gradient g = J^T e [n]."""
+        [nc x nc] and HCS [nc x 3 ns] dense, HSS [3 ns x 3 ns] in band storage (block diagonal
+        for static points, banded for spline control points), gradient g = J^T e [n]."""
         b = self.G.batch
         if not b.ready(values, True):
             raise ValueError("NormalEquations.assemble: the batch was not evaluated with Jacobians at these values")
@@ -121,7 +129,7 @@ class NormalEquations:
         HCS = np.zeros((nc, ns, 3))
         gC = np.zeros(nc)
         gS = np.zeros((ns, 3))
-        blocks = []  # (first Point3 of each block row [K], offset d, [K x 9]): block (i, i + d)
+        blocks = []  # (offset d, [ns x 9]): row i holds block (i, i + d) of HSS
         groups = []  # (camera columns, Jc [n x 2 x q], Hx [n x 2 x 3], Point3 per row [n x K], weights [n x K])
         if b.static is not None and len(b.static.cam):
             S = b.static
@@ -137,10 +145,7 @@ class NormalEquations:
             S = b.spline
             N = len(S.cam)
             Hx, e, B = b.d_Hx, b.d_err, b.d_B
-            base = self.c_pos[S.ctrl_off + b.d_seg]
-            # a spline's control points are consecutive Point3 keys: base + k addresses them
-            if not np.array_equal(self.c_pos[S.ctrl_off + b.d_seg + 3], base + 3):
-                raise NotImplementedError("NormalEquations: control points of a spline are not consecutive keys")
+            base = self.c_pos[S.ctrl_off + b.d_seg]  # columns base + k, k < 4 (checked in __init__)
             Q = _gram(Hx, Hx).reshape(N, 9)
             pos4 = base[:, None] + np.arange(4)[None]
             for d in range(4):

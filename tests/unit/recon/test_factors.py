@@ -218,3 +218,20 @@ def test_point3_rows_reads_points_in_any_key_order():
     want = np.array([v.atPoint3(k) for k in keys])
     np.testing.assert_array_equal(_point3_rows(v, keys), want)
     np.testing.assert_array_equal(_point3_rows(v, np.array(keys[::-1])), want[::-1])
+
+
+def test_motion_prior_templates_rekeyed_per_spline():
+    """Factors from the cached template carry their own keys and weight; the matrix is their Jacobian."""
+    rng = np.random.default_rng(7)
+    v = gtsam.Values()
+    for s in (1, 2):
+        for j in range(8):
+            v.insert(F.ctrl_key(s, j), rng.normal(0, 5, 3))
+    a, b = F.linear_motion_prior_factor(1, 2, 6, 0.5), F.linear_motion_prior_factor(2, 0, 6, 0.5)
+    c = F.linear_motion_prior_factor(2, 0, 6, 2.0)
+    assert list(a.keys()) == [F.ctrl_key(1, 2 + i) for i in range(6)]
+    assert list(b.keys()) == [F.ctrl_key(2, i) for i in range(6)]
+    np.testing.assert_allclose(a.error(v), F.motion_prior_factor(1, 2, 6, 0.5).error(v), rtol=1e-12)
+    np.testing.assert_allclose(c.error(v), 16 * b.error(v), rtol=1e-12)
+    x = np.concatenate([v.atPoint3(k) for k in b.keys()])
+    np.testing.assert_allclose(0.5 * np.sum((F.motion_prior_matrix(6, 0.5) @ x) ** 2), b.error(v), rtol=1e-12)
