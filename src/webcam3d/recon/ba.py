@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field, replace
+from functools import lru_cache, partial
 
 import gtsam
 import numpy as np
@@ -49,9 +50,36 @@ PP_FIXED_PX = 1e-2  # principal point "held fixed"
 FIXED_F_REL, FIXED_K = 1e-5, 1e-4  # intrinsics "held fixed"
 
 
+class LazyFactorGraph:
+    """The factors of a graph in order, each a GTSAM factor or a functools.partial that makes
+    one; `build()` returns the NonlinearFactorGraph (made once, on first use). The sparse LM
+    path (webcam3d.recon.solve) never needs the reprojection CustomFactors, only marginals and
+    the GTSAM path do, so most BAs never create them."""
+
+    def __init__(self):
+        self.items: list = []
+        self._graph: gtsam.NonlinearFactorGraph | None = None
+
+    def add(self, item) -> None:
+        if self._graph is not None:
+            raise RuntimeError("LazyFactorGraph: add after build")
+        self.items.append(item)
+
+    def size(self) -> int:
+        return len(self.items)
+
+    def build(self) -> gtsam.NonlinearFactorGraph:
+        if self._graph is None:
+            g = gtsam.NonlinearFactorGraph()
+            for item in self.items:
+                g.add(item() if isinstance(item, partial) else item)
+            self._graph = g
+        return self._graph
+
+
 @dataclass
 class Graph:
-    graph: gtsam.NonlinearFactorGraph
+    lazy: LazyFactorGraph
     values: gtsam.Values
     static_rows: list[Array]  # per static factor: rows of Problem.static in error order
     dynamic_rows: list[Array]  # per spline factor: rows of Problem.dynamic in error order
@@ -65,9 +93,22 @@ class Graph:
     motion: list = field(default_factory=list)  # per linear motion prior: (keys, whitened Jacobian A), e = A x
 
     @property
+    def graph(self) -> gtsam.NonlinearFactorGraph:
+        """The whole factor graph (reprojection CustomFactors fed by the batch, and the rest)."""
+        return self.lazy.build()
+
+    @property
     def rows(self) -> int:
         """Residual rows (observations) of the static and spline factors: the size of one linearisation."""
         return int(sum(len(r) for r in self.static_rows) + sum(len(r) for r in self.dynamic_rows))
+
+
+@lru_cache(maxsize=4096)
+def _even_subsample(n: int, cap: int) -> Array:
+    """Indices of cap evenly spaced rows out of n (rounded linspace), cached (read-only)."""
+    idx = np.round(np.linspace(0, n - 1, cap)).astype(int)
+    idx.flags.writeable = False
+    return idx
 
 
 def time_anchor(problem: Problem, state: State) -> int:
@@ -87,7 +128,7 @@ def spline_assignment(problem: Problem, state: State) -> tuple[Array, Array]:
 
 
 def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, int, float]) -> Graph:
-    g = gtsam.NonlinearFactorGraph()
+    g = LazyFactorGraph()
     rest = gtsam.NonlinearFactorGraph()  # the factors outside the batch (priors), for fast errors
     priors = gtsam.NonlinearFactorGraph()
     motion: list = []
@@ -163,7 +204,8 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
             p = int(pids[a])
             v.insert(F.point_key(p), np.asarray(state.points[p], float))
             static_factors.append(g.size())
-            g.add(F.static_factor(st.cam[rows[a:b]].tolist(), [p], st.uv[rows[a:b]][:, None], opts.robust, batch, (a, b)))
+            g.add(partial(F.static_factor, st.cam[rows[a:b]].tolist(), [p], st.uv[rows[a:b]][:, None], opts.robust, batch,
+                          (a, b)))
         static_rows = [rows]
 
     dynamic_rows, dynamic_factors = [], []
@@ -194,7 +236,7 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
             for a, b in zip(np.r_[0, cut].tolist(), np.r_[cut, len(rows_s)].tolist()):
                 rows = rows_s[a:b]
                 if cap and len(rows) > cap:  # evenly spaced in time (rows are sorted by frame)
-                    rows = rows[np.round(np.linspace(0, len(rows) - 1, cap)).astype(int)]
+                    rows = rows[_even_subsample(len(rows), cap)]
                 c, u = int(cam_s[a]), int(grp[a]) * per
                 # the spans' control points plus one span either side: sync may move times
                 first = max(0, u - 1)
@@ -216,7 +258,7 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
             ends = np.cumsum(counts)
             for (seg, rows, _), e, nr in zip(segs, ends.tolist(), counts.tolist()):
                 dynamic_factors.append(g.size())
-                g.add(F.spline_factor(seg, opts.robust, batch, (e - nr, e)))
+                g.add(partial(F.spline_factor, seg, opts.robust, batch, (e - nr, e)))
                 dynamic_rows.append(rows)
 
             def rep(fn):
@@ -409,7 +451,7 @@ def optimise(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, 
     res, iters, ok = levenberg_marquardt(G, G.values, opts.max_iterations, opts.rel_tol, max_work=opts.max_work)
     info = {"error_before": err0, "error_after": _evaluate(G, res, False), "iterations": iters,
             "method": "levenberg-marquardt", "converged": ok,
-            "factors": G.graph.size(), "seconds": time.perf_counter() - t_start, "cpu_seconds": time.process_time() - c_start,
+            "factors": G.lazy.size(), "seconds": time.perf_counter() - t_start, "cpu_seconds": time.process_time() - c_start,
             "build_seconds": t_build,
             "static_factors": len(G.static_factors), "spline_factors": len(G.dynamic_factors),
             "spline_observations": int(sum(len(r) for r in G.dynamic_rows)), "rows": G.rows}
