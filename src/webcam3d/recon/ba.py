@@ -380,7 +380,6 @@ def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, r
     """
     from webcam3d.recon.solve import NormalEquations
 
-    graph = G.graph
     rows = G.rows
     err = _evaluate(G, values, False)
     normal = None
@@ -399,7 +398,7 @@ def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, r
         if normal is not None:
             normal.assemble(values)
         else:
-            lin = graph.linearize(values)
+            lin = G.graph.linearize(values)
             if ordering is None:
                 ordering = gtsam.Ordering.ColamdConstrainedLastGaussianFactorGraph(lin, last) if last \
                     else gtsam.Ordering.ColamdGaussianFactorGraph(lin)

@@ -46,7 +46,10 @@ def _band_matvec(ab: Array, x: Array) -> Array:
 
 
 def _gram(A: Array, B: Array) -> Array:
-    """Per row n: A_n^T B_n for A [n x 2 x p], B [n x 2 x q] -> [n x p x q]."""
+    """Per row n: A_n^T B_n for A [n x 2 x p], B [n x 2 x q] -> [n x p x q] (broadcast products
+    for the small 3 x 3 case, numpy's batched matmul, faster for wider A, otherwise)."""
+    if A.shape[2] > 3:
+        return np.matmul(A.transpose(0, 2, 1), B)
     return A[:, 0, :, None] * B[:, 0, None, :] + A[:, 1, :, None] * B[:, 1, None, :]
 
 
