@@ -701,9 +701,58 @@ def rerun(stage_results: Path, out: Path, names: list[str], variants: list[str] 
     return twins(out, "rerun")
 
 
+def _metric_leaves(d, pre: str = ""):
+    if isinstance(d, dict):
+        for k, v in d.items():
+            yield from _metric_leaves(v, f"{pre}.{k}" if pre else str(k))
+    elif isinstance(d, list):
+        for i, v in enumerate(d):
+            yield from _metric_leaves(v, f"{pre}[{i}]")
+    else:
+        yield pre, d
+
+
+def compare(ref: Path, new: Path) -> pd.DataFrame:
+    """Variant by variant, metrics.json of a run (new/<twin>/variants/<v>) against a reference
+    run's (ref, e.g. the main job's results/): same status and reason, the largest relative
+    difference of any numeric entry (timings left out) and where, the entries that differ
+    otherwise, and the CPU seconds of both."""
+    rows = []
+    for m in sorted(new.glob("*/variants/*/metrics.json")):
+        twin, v = m.parts[-4], m.parts[-2]
+        r = ref / twin / "variants" / v / "metrics.json"
+        if not r.exists():
+            continue
+        a, b = io.read_json(r), io.read_json(m)
+        A, B = dict(_metric_leaves(a)), dict(_metric_leaves(b))
+        worst, where, other = 0.0, "", []
+        for k in sorted(set(A) | set(B)):
+            if "seconds" in k:
+                continue
+            x, y = A.get(k), B.get(k)
+            num = all(isinstance(z, (int, float)) and not isinstance(z, bool) for z in (x, y))
+            if not num:
+                if x != y and not (x is None and y is None):
+                    other.append(k)
+                continue
+            if not (np.isfinite(x) and np.isfinite(y)):
+                if not (x == y or (np.isnan(x) and np.isnan(y))):
+                    other.append(k)
+                continue
+            d = abs(x - y) / max(abs(x), abs(y), 1e-12)
+            if d > worst:
+                worst, where = d, k
+        rows.append({"dataset": twin, "variant": v, "status": a["status"], "status_new": b["status"],
+                     "same_reason": a.get("reason") == b.get("reason"), "max_rel_diff": worst, "where": where,
+                     "other_diffs": len(other), "first_other": other[0] if other else "",
+                     "cpu_ref": a.get("cpu_seconds"), "cpu_new": b.get("cpu_seconds"),
+                     "wall_ref": a.get("seconds"), "wall_new": b.get("seconds")})
+    return pd.DataFrame(rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", nargs="?", default="all", choices=["twins", "oracle", "rerun", "drone", "all"])
+    ap.add_argument("what", nargs="?", default="all", choices=["twins", "oracle", "rerun", "drone", "compare", "all"])
     ap.add_argument("--twins-dir", default=str(REPO / "results" / "twins"))
     ap.add_argument("--work", default="/tmp/webcam3d_recon_oracle")
     ap.add_argument("--names", default=",".join(TWINS))
@@ -724,6 +773,15 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO if a.v else logging.WARNING, stream=sys.stderr)
     pd.set_option("display.width", 250)
     pd.set_option("display.max_columns", 30)
+    if a.what == "compare":  # --results: the reference run, --work: the run to check
+        df = compare(Path(a.results), Path(a.work))
+        print(df.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+        if len(df):
+            print(f"\n{len(df)} variants: status equal {int((df.status == df.status_new).sum())}, reason equal "
+                  f"{int(df.same_reason.sum())}, largest relative difference {df.max_rel_diff.max():.3g}; CPU "
+                  f"{df.cpu_ref.sum():.0f} s -> {df.cpu_new.sum():.0f} s, largest {df.cpu_ref.max():.1f} s -> "
+                  f"{df.cpu_new.max():.1f} s")
+        return
     if a.what in ("twins", "oracle", "rerun", "all"):
         if a.what == "rerun":
             df = rerun(Path(a.results), Path(a.work), a.names.split(","), [v for v in a.variants.split(",") if v],
