@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from functools import lru_cache, partial
 
 import gtsam
 import numpy as np
@@ -49,9 +50,36 @@ PP_FIXED_PX = 1e-2  # principal point "held fixed"
 FIXED_F_REL, FIXED_K = 1e-5, 1e-4  # intrinsics "held fixed"
 
 
+class LazyFactorGraph:
+    """The factors of a graph in order, each a GTSAM factor or a functools.partial that makes
+    one; `build()` returns the NonlinearFactorGraph (made once, on first use). The sparse LM
+    path (webcam3d.recon.solve) never needs the reprojection CustomFactors, only marginals and
+    the GTSAM path do, so most BAs never create them."""
+
+    def __init__(self):
+        self.items: list = []
+        self._graph: gtsam.NonlinearFactorGraph | None = None
+
+    def add(self, item) -> None:
+        if self._graph is not None:
+            raise RuntimeError("LazyFactorGraph: add after build")
+        self.items.append(item)
+
+    def size(self) -> int:
+        return len(self.items)
+
+    def build(self) -> gtsam.NonlinearFactorGraph:
+        if self._graph is None:
+            g = gtsam.NonlinearFactorGraph()
+            for item in self.items:
+                g.add(item() if isinstance(item, partial) else item)
+            self._graph = g
+        return self._graph
+
+
 @dataclass
 class Graph:
-    graph: gtsam.NonlinearFactorGraph
+    lazy: LazyFactorGraph
     values: gtsam.Values
     static_rows: list[Array]  # per static factor: rows of Problem.static in error order
     dynamic_rows: list[Array]  # per spline factor: rows of Problem.dynamic in error order
@@ -61,11 +89,26 @@ class Graph:
     fixed_cameras: bool = False
     batch: Batch | None = None
     rest: gtsam.NonlinearFactorGraph | None = None
+    priors: gtsam.NonlinearFactorGraph | None = None  # rest without the motion priors (camera-side factors)
+    motion: list = field(default_factory=list)  # per linear motion prior: (keys, whitened Jacobian A), e = A x
+
+    @property
+    def graph(self) -> gtsam.NonlinearFactorGraph:
+        """The whole factor graph (reprojection CustomFactors fed by the batch, and the rest)."""
+        return self.lazy.build()
 
     @property
     def rows(self) -> int:
         """Residual rows (observations) of the static and spline factors: the size of one linearisation."""
         return int(sum(len(r) for r in self.static_rows) + sum(len(r) for r in self.dynamic_rows))
+
+
+@lru_cache(maxsize=4096)
+def _even_subsample(n: int, cap: int) -> Array:
+    """Indices of cap evenly spaced rows out of n (rounded linspace), cached (read-only)."""
+    idx = np.round(np.linspace(0, n - 1, cap)).astype(int)
+    idx.flags.writeable = False
+    return idx
 
 
 def time_anchor(problem: Problem, state: State) -> int:
@@ -85,13 +128,19 @@ def spline_assignment(problem: Problem, state: State) -> tuple[Array, Array]:
 
 
 def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, int, float]) -> Graph:
-    g = gtsam.NonlinearFactorGraph()
+    g = LazyFactorGraph()
     rest = gtsam.NonlinearFactorGraph()  # the factors outside the batch (priors), for fast errors
+    priors = gtsam.NonlinearFactorGraph()
+    motion: list = []
     v = gtsam.Values()
 
-    def add_rest(factor):
+    def add_rest(factor, linear: tuple | None = None):
         g.add(factor)
         rest.add(factor)
+        if linear is None:
+            priors.add(factor)
+        else:
+            motion.append(linear)
     cams = sorted(state.poses)
     anchor, second, d0 = gauge
     tanchor = time_anchor(problem, state)
@@ -155,7 +204,8 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
             p = int(pids[a])
             v.insert(F.point_key(p), np.asarray(state.points[p], float))
             static_factors.append(g.size())
-            g.add(F.static_factor(st.cam[rows[a:b]].tolist(), [p], st.uv[rows[a:b]][:, None], opts.robust, batch, (a, b)))
+            g.add(partial(F.static_factor, st.cam[rows[a:b]].tolist(), [p], st.uv[rows[a:b]][:, None], opts.robust, batch,
+                          (a, b)))
         static_rows = [rows]
 
     dynamic_rows, dynamic_factors = [], []
@@ -186,7 +236,7 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
             for a, b in zip(np.r_[0, cut].tolist(), np.r_[cut, len(rows_s)].tolist()):
                 rows = rows_s[a:b]
                 if cap and len(rows) > cap:  # evenly spaced in time (rows are sorted by frame)
-                    rows = rows[np.round(np.linspace(0, len(rows) - 1, cap)).astype(int)]
+                    rows = rows[_even_subsample(len(rows), cap)]
                 c, u = int(cam_s[a]), int(grp[a]) * per
                 # the spans' control points plus one span either side: sync may move times
                 first = max(0, u - 1)
@@ -201,13 +251,14 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
             for first in range(0, sp.n - 2, step):
                 m = min(step + 2, sp.n - first)
                 if m >= 3:
-                    add_rest(F.motion_prior_factor(s, first, m, w))
+                    fac = F.linear_motion_prior_factor(s, first, m, w)
+                    add_rest(fac, (list(fac.keys()), F.motion_prior_matrix(m, w)))
         if segs:
             counts = np.array([len(r) for _, r, _ in segs])
             ends = np.cumsum(counts)
             for (seg, rows, _), e, nr in zip(segs, ends.tolist(), counts.tolist()):
                 dynamic_factors.append(g.size())
-                g.add(F.spline_factor(seg, opts.robust, batch, (e - nr, e)))
+                g.add(partial(F.spline_factor, seg, opts.robust, batch, (e - nr, e)))
                 dynamic_rows.append(rows)
 
             def rep(fn):
@@ -221,7 +272,8 @@ def build_graph(problem: Problem, state: State, opts: BAOptions, gauge: tuple[in
                 ctrl_off=rep(lambda sg, o: o).astype(np.int64), ctrl_keys=ctrl_keys,
                 sync_var={c: c in sync_cams for c in cams}, fixed_sync={c: tuple(state.sync[c]) for c in cams},
                 fixed_cam=fixed if opts.fix_cameras else {}, m_max=max(sg.m for sg, _, _ in segs))
-    return Graph(g, v, static_rows, dynamic_rows, static_factors, dynamic_factors, sync_cams, opts.fix_cameras, batch, rest)
+    return Graph(g, v, static_rows, dynamic_rows, static_factors, dynamic_factors, sync_cams, opts.fix_cameras, batch, rest,
+                 priors, motion)
 
 
 def _read_back(problem: Problem, state: State, G: Graph, res: gtsam.Values) -> State:
@@ -276,7 +328,8 @@ def _damping(lin: gtsam.GaussianFactorGraph, dims: dict[int, list[int]], diag: d
     """lin plus Marquardt damping lam * diag(J^T J) (floored) on every variable; dims maps a
     dimension to the keys of that dimension, damped three per factor (fewer Python-built
     factors)."""
-    damped = lin.clone()
+    damped = gtsam.GaussianFactorGraph()
+    damped.push_back(lin)  # shares lin's factors (they are not modified): no deep copy
     for dim, keys in dims.items():
         K = len(keys)
         D = np.array([diag[k] if k in diag else np.zeros(dim) for k in keys]).reshape(K, dim)
@@ -310,42 +363,59 @@ def _evaluate(G: "Graph", values: gtsam.Values, jac: bool) -> float:
 
 
 def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, rel_tol: float = 1e-4,
-                        lam0: float = 1e-4, max_work: float = 0.0) -> tuple[gtsam.Values, int, bool]:
+                        lam0: float = 1e-4, max_work: float = 0.0, solver: str = "") -> tuple[gtsam.Values, int, bool]:
     """Levenberg-Marquardt (Marquardt scaling, Nielsen's damping update) with the batched
-    linearisation of `G.batch` and GTSAM's sparse elimination, cameras eliminated last (a
-    Schur complement on the cameras).
+    linearisation of `G.batch`.
+
+    solver "sparse" (the default, LINEAR_SOLVER) assembles the normal equations from the batch
+    in numpy and solves them with a sparse LU (webcam3d.recon.solve); "gtsam" linearises the
+    graph with GTSAM and uses its sparse elimination, cameras eliminated last (a Schur
+    complement on the cameras). Both solve the same damped system (to rounding); a graph the
+    sparse path does not support takes GTSAM's.
 
     Stops when an accepted step lowers the error by less than rel_tol (relative), when no
     damping gives a lower error, after max_iterations linearisations, or (max_work > 0) once
     iterations x residual rows reach max_work million (a budget that, unlike CPU time, gives
     the same result on a loaded machine). Returns (values, iterations, converged).
     """
-    graph = G.graph
+    from webcam3d.recon.solve import NormalEquations
+
     rows = G.rows
     err = _evaluate(G, values, False)
+    normal = None
+    if (solver or LINEAR_SOLVER) == "sparse" and G.priors is not None:
+        normal = NormalEquations(G, values)
+        if not normal.supported:
+            normal = None
     last = [k for k in values.keys() if chr(gtsam.Symbol(k).chr()) in "xks"]
     dims: dict[int, list[int]] = {}
-    for k in values.keys():
+    for k in values.keys() if normal is None else []:
         dims.setdefault(6 if chr(gtsam.Symbol(k).chr()) == "x" else len(np.atleast_1d(_value_vector(values, k))), []).append(k)
     ordering = None
     lam, nu = lam0, 2.0
     for it in range(1, max_iterations + 1):
         _evaluate(G, values, True)
-        lin = graph.linearize(values)
-        if ordering is None:
-            ordering = gtsam.Ordering.ColamdConstrainedLastGaussianFactorGraph(lin, last) if last \
-                else gtsam.Ordering.ColamdGaussianFactorGraph(lin)
+        if normal is not None:
+            normal.assemble(values)
+        else:
+            lin = G.graph.linearize(values)
+            if ordering is None:
+                ordering = gtsam.Ordering.ColamdConstrainedLastGaussianFactorGraph(lin, last) if last \
+                    else gtsam.Ordering.ColamdGaussianFactorGraph(lin)
         diag = G.batch.diag
         floor = 1e-9 * max(G.batch.diag_max, 1.0)
         accepted = False
         for _ in range(12):
             try:
-                delta = _damping(lin, dims, diag, lam, floor).optimize(ordering)
+                if normal is not None:
+                    delta, pred = normal.solve(lam, diag, floor)
+                else:
+                    delta = _damping(lin, dims, diag, lam, floor).optimize(ordering)
+                    pred = err - lin.error(delta)
             except RuntimeError as exc:  # indeterminant linear system: more damping
                 log.debug("LM %d: %s", it, exc)
                 lam, nu = lam * nu, nu * 2
                 continue
-            pred = err - lin.error(delta)
             cand = values.retract(delta)
             e = _evaluate(G, cand, False)
             rho = (err - e) / pred if pred > 0 else -1.0
@@ -368,6 +438,9 @@ def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, r
     return values, max_iterations, False
 
 
+LINEAR_SOLVER = "sparse"  # levenberg_marquardt's default: "sparse" (webcam3d.recon.solve) or "gtsam"
+
+
 def optimise(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, int, float]) -> tuple[State, dict]:
     """One optimisation of the whole graph; returns the new state and a summary."""
     t_start, c_start = time.perf_counter(), time.process_time()
@@ -377,7 +450,7 @@ def optimise(problem: Problem, state: State, opts: BAOptions, gauge: tuple[int, 
     res, iters, ok = levenberg_marquardt(G, G.values, opts.max_iterations, opts.rel_tol, max_work=opts.max_work)
     info = {"error_before": err0, "error_after": _evaluate(G, res, False), "iterations": iters,
             "method": "levenberg-marquardt", "converged": ok,
-            "factors": G.graph.size(), "seconds": time.perf_counter() - t_start, "cpu_seconds": time.process_time() - c_start,
+            "factors": G.lazy.size(), "seconds": time.perf_counter() - t_start, "cpu_seconds": time.process_time() - c_start,
             "build_seconds": t_build,
             "static_factors": len(G.static_factors), "spline_factors": len(G.dynamic_factors),
             "spline_observations": int(sum(len(r) for r in G.dynamic_rows)), "rows": G.rows}
