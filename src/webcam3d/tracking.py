@@ -139,6 +139,9 @@ class TrackerConf:
     appearance_weight: float = 0.3
     """Association cost per grey level of difference between a detection's mean foreground
     grey and the track's running mean, added to the distance (px); 0 = position only."""
+    colour_weight: float = 0.0
+    """Association cost per unit of Lab (a, b) distance between a detection's mean colour
+    and the track's running mean, when detections carry colour (columns 5-7: L, a, b)."""
     min_hits: int = 3
     """Detections a new track needs before it is confirmed."""
     detect_every: int = 1
@@ -159,6 +162,12 @@ class TrackerConf:
     """Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."""
     link_px_per_frame: float = 0.5
     """Joining tolerance growth per frame of gap, pixels."""
+    link_grey_max: float = 0.0
+    """Joining also needs the mean foreground grey near A's end and B's start to differ by at
+    most this many grey levels (0 = not checked)."""
+    link_colour_max: float = 0.0
+    """Joining also needs the mean colour (Lab a, b) near A's end and B's start within this
+    distance, when detections carry colour (0 = not checked)."""
     group_px: float = 0.0
     """Join tracks that are parts of one rigid object (a ship's hull and superstructure as
     separate blobs): two tracks whose boxes lie within this many pixels of each other and
@@ -596,12 +605,14 @@ class MultiTracker:
         self.misses = np.zeros(0, int)
         self.merged = np.zeros(0, int)
         self.app = np.zeros(0)  # running mean grey of each track's foreground
+        self.col = np.zeros((0, 2))  # running mean colour (Lab a, b) when detections carry it
         self.next_id = 0
-        self.out: list[np.ndarray] = []  # per step: [k x 6] track id, frame, x, y, w, h
+        self.out: list[np.ndarray] = []  # per step: [k x 9] track id, frame, x, y, w, h, grey, Lab a, b
         self.confirmed: set[int] = set()
 
     def _update(self, frame: int, ti: np.ndarray, meas: np.ndarray, r_scale: float = 1.0) -> None:
-        """Kalman update of tracks ti with measurements meas [k x 4] (x, y, w, h)."""
+        """Kalman update of tracks ti with measurements meas [k x 4+] (x, y, w, h, optional
+        mean grey, and optional L, a, b colour in columns 5-7)."""
         P = self.P[ti]
         S = P[:, :2, :2] + self.R * r_scale
         det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
@@ -610,11 +621,15 @@ class MultiTracker:
         y = meas[:, :2] - self.x[ti, :2]
         self.x[ti] = self.x[ti] + np.einsum("nij,nj->ni", K, y)
         self.P[ti] = P - K @ P[:, :2, :]
-        self.out.append(np.column_stack([self.ids[ti], np.full(len(ti), frame), meas[:, :4]]))
+        self.out.append(np.column_stack([self.ids[ti], np.full(len(ti), frame), meas[:, :4], _appearance(meas)]))
         if meas.shape[1] > 4:
             g = meas[:, 4]
             old = self.app[ti]
             self.app[ti] = np.where(np.isfinite(old), 0.8 * old + 0.2 * g, g)
+        if meas.shape[1] > 7:
+            g = meas[:, 6:8]
+            old = self.col[ti]
+            self.col[ti] = np.where(np.isfinite(old), 0.8 * old + 0.2 * g, np.where(np.isfinite(g), g, old))
         self.hits[ti] += 1
         self.misses[ti] = 0
 
@@ -658,6 +673,10 @@ class MultiTracker:
                 if np.isnan(dg).any():
                     dg[np.isnan(dg)] = 0.0
                 cost += c.appearance_weight * dg
+            if c.colour_weight > 0 and dets.shape[1] > 7:
+                dc = np.hypot(self.col[:, None, 0] - dets[None, :, 6], self.col[:, None, 1] - dets[None, :, 7])
+                dc[np.isnan(dc)] = 0.0
+                cost += c.colour_weight * dc
             big = 1e6
             cost = np.where((d <= gate[:, None]) & ~merged_t[:, None] & ~merged_d[None, :], cost, big)
             ti, di = linear_sum_assignment(cost)
@@ -678,6 +697,7 @@ class MultiTracker:
         self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
         self.hits, self.misses, self.merged = self.hits[keep], self.misses[keep], self.merged[keep]
         self.app = self.app[keep]
+        self.col = self.col[keep]
         # birth
         new = dets[~matched_d]
         if len(new):
@@ -687,7 +707,7 @@ class MultiTracker:
             P = np.tile(np.diag([c.measurement_noise**2, c.measurement_noise**2, self.v_var, self.v_var]), (m, 1, 1))
             ids = np.arange(self.next_id, self.next_id + m)
             self.next_id += m
-            self.out.append(np.column_stack([ids, np.full(m, frame), new[:, :4]]))
+            self.out.append(np.column_stack([ids, np.full(m, frame), new[:, :4], _appearance(new)]))
             self.x = np.vstack([self.x, x])
             self.P = np.concatenate([self.P, P])
             self.ids = np.concatenate([self.ids, ids])
@@ -695,6 +715,7 @@ class MultiTracker:
             self.misses = np.concatenate([self.misses, np.zeros(m, int)])
             self.merged = np.concatenate([self.merged, np.zeros(m, int)])
             self.app = np.concatenate([self.app, new[:, 4] if new.shape[1] > 4 else np.full(m, np.nan)])
+            self.col = np.concatenate([self.col, new[:, 6:8] if new.shape[1] > 7 else np.full((m, 2), np.nan)])
 
     def finish(self) -> pd.DataFrame:
         """All confirmed tracks as a raw table (measured rows only, score 1)."""
@@ -712,8 +733,21 @@ def rows_to_table(rows: dict[int, list[tuple]], score: float = 1.0) -> pd.DataFr
     return _table(np.concatenate(parts), score) if parts else empty_tracks()
 
 
+def _appearance(dets: np.ndarray) -> np.ndarray:
+    """[N x 3] mean foreground grey and colour (Lab a, b; detection columns 6, 7) of
+    detections, NaN where they carry none."""
+    out = np.full((len(dets), 3), np.nan)
+    if dets.shape[1] > 4:
+        out[:, 0] = dets[:, 4]
+    if dets.shape[1] > 7:
+        out[:, 1:] = dets[:, 6:8]
+    return out
+
+
 def _table(a: np.ndarray, score: float = 1.0) -> pd.DataFrame:
-    """Table from rows [N x 6] track id, frame, x, y, w, h."""
+    """Table from rows [N x 6] track id, frame, x, y, w, h. Rows [N x 9] also carry the
+    detections' appearance (_appearance: grey, Lab a, b), kept as columns grey, ca, cb for
+    the post-processing (link_tracklets) and dropped by bridge_gaps."""
     df = pd.DataFrame(
         {
             "track_id": a[:, 0].astype(np.int64),
@@ -724,6 +758,7 @@ def _table(a: np.ndarray, score: float = 1.0) -> pd.DataFrame:
             "h": a[:, 5],
             "score": score,
         }
+        | ({"grey": a[:, 6], "ca": a[:, 7], "cb": a[:, 8]} if a.shape[1] > 8 else {})
     )
     return df.sort_values(["track_id", "frame"]).reset_index(drop=True)
 
@@ -771,11 +806,17 @@ def _ends(tracks: pd.DataFrame, k: int = 8) -> pd.DataFrame:
     w, h = t.w.to_numpy(), t.h.to_numpy()
     area = w * h
     ids = t.track_id.to_numpy()
+    app = t[["grey", "ca", "cb"]].to_numpy(float) if "grey" in t else np.full((len(t), 3), np.nan)
+
+    def med(v: np.ndarray) -> list[float]:
+        return [float(np.nanmedian(v[:, i])) if np.isfinite(v[:, i]).any() else np.nan for i in range(v.shape[1])]
+
     recs = []
     for a, b in zip(starts, stops):
         full = area[a:b] >= 0.7 * np.median(area[a:b])
         ff_all, pp_all = (f[a:b][full], xy[a:b][full]) if full.sum() >= 2 else (f[a:b], xy[a:b])
-        rec = [ids[a], f[a], f[b - 1], float(np.median(np.minimum(w[a:b], h[a:b])))]
+        gg = app[a:b][full] if full.sum() >= 2 else app[a:b]
+        rec = [ids[a], f[a], f[b - 1], float(np.median(np.minimum(w[a:b], h[a:b]))), *med(gg[:2 * k]), *med(gg[-2 * k:])]
         for head in (True, False):
             ff, pp = (ff_all[:k], pp_all[:k]) if head else (ff_all[-k:], pp_all[-k:])
             if len(ff) >= 2 and ff[-1] > ff[0]:
@@ -786,7 +827,7 @@ def _ends(tracks: pd.DataFrame, k: int = 8) -> pd.DataFrame:
             i = 0 if head else -1
             rec += [ff[i], *pp[i], *v]
         recs.append(rec)
-    cols = ["track_id", "start", "end", "size", "sf", "sx", "sy", "svx", "svy", "ef", "ex", "ey", "evx", "evy"]
+    cols = ["track_id", "start", "end", "size", "sgrey", "sca", "scb", "egrey", "eca", "ecb", "sf", "sx", "sy", "svx", "svy", "ef", "ex", "ey", "evx", "evy"]
     return pd.DataFrame(recs, columns=cols)
 
 
@@ -816,7 +857,14 @@ def link_tracklets(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFram
     # a partly hidden object's centre shifts by up to half its size
     size = np.maximum(e["size"].to_numpy()[:, None], e["size"].to_numpy()[None, :])
     lim = conf.link_px + conf.link_px_per_frame * gap + 0.5 * size
-    cost = np.where(ok & (fwd <= lim) & (bwd <= lim), cost, 1e6)
+    ok &= (fwd <= lim) & (bwd <= lim)
+    if conf.link_grey_max > 0:  # appearance: the mean grey near A's end and B's start
+        dg = np.abs(e.egrey.to_numpy()[:, None] - e.sgrey.to_numpy()[None, :])
+        ok &= ~(dg > conf.link_grey_max)  # unknown grey (NaN) does not veto
+    if conf.link_colour_max > 0:  # colour (Lab a, b) near A's end and B's start, when known
+        dc = np.hypot(e.eca.to_numpy()[:, None] - e.sca.to_numpy()[None, :], e.ecb.to_numpy()[:, None] - e.scb.to_numpy()[None, :])
+        ok &= ~(dc > conf.link_colour_max)
+    cost = np.where(ok, cost, 1e6)
     ai, bi = linear_sum_assignment(cost)
     keep = cost[ai, bi] < 1e6
     nxt = dict(zip(ai[keep].tolist(), bi[keep].tolist()))
@@ -943,6 +991,18 @@ def filter_tracks(tracks: pd.DataFrame, fps: float, conf: TrackerConf) -> tuple[
     out["track_id"] = out.track_id.map({t: i for i, t in enumerate(first.index)}).astype(np.int64)
     out = out.sort_values(["track_id", "frame"]).reset_index(drop=True)
     return out, {"short": int(short.sum()), "stationary": int(still.sum())}
+
+
+def post_process(raw: pd.DataFrame, fps: float, conf: TrackerConf) -> tuple[pd.DataFrame, dict]:
+    """The steps after the last frame, on the raw tracks (MultiTracker.finish): pieces
+    linked across gaps, rigid parts grouped, duplicates dropped, short and stationary
+    tracks dropped, gaps bridged. Returns the tracks (schemas.TRACKS) and the counts."""
+    linked, n_links = link_tracklets(raw, conf)
+    linked, n_grouped = group_tracks(linked, fps, conf)
+    linked, n_dups = drop_duplicates(linked, conf)
+    tracks, dropped = filter_tracks(linked, fps, conf)
+    dropped |= {"links": n_links, "grouped": n_grouped, "duplicates": n_dups}
+    return bridge_gaps(tracks), dropped
 
 
 # ---------------------------------------------------------------- CSRT
@@ -1243,12 +1303,7 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
     if j < conf.min_frames:
         return _failed(f"{video}: only {j} frames decoded; tracking needs at least {conf.min_frames}", **base)
     raw = mt.finish() if mt is not None else cs.finish()
-    linked, n_links = link_tracklets(raw, conf)
-    linked, n_grouped = group_tracks(linked, fps, conf)
-    linked, n_dups = drop_duplicates(linked, conf)
-    tracks, dropped = filter_tracks(linked, fps, conf)
-    dropped |= {"links": n_links, "grouped": n_grouped, "duplicates": n_dups}
-    tracks = bridge_gaps(tracks)
+    tracks, dropped = post_process(raw, fps, conf)
     # throughput: warm-up, the pass over all frames and post-processing (not the probe)
     seconds = time.perf_counter() - t0 - probe.seconds
     cpu = time.process_time() - c0 - probe.cpu
