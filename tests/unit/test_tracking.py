@@ -22,9 +22,11 @@ from webcam3d.tracking import (
     drop_duplicates,
     filter_tracks,
     link_tracklets,
+    MultiTracker,
     luma_mapping,
     main,
     make_conf,
+    post_process,
     track_video,
 )
 
@@ -419,6 +421,64 @@ def test_link_tracklets_joins_pieces_of_one_path():
     # too long a gap: not joined
     far = _line(8, range(20 + conf.link_gap + 5, 80), 10.0, 2.0)
     assert link_tracklets(pd.concat([a, far]), conf)[1] == 0
+
+
+def test_link_tracklets_appearance_gates():
+    """A piece on the continued path but of another grey (or colour) is not joined when the
+    grey (colour) gate is set; unknown appearance (NaN) does not veto; gates off by default."""
+    a = _line(3, range(0, 20), 10.0, 2.0).assign(grey=100.0, ca=30.0, cb=0.0)
+    same = _line(8, range(32, 50), 10.0, 2.0).assign(grey=104.0, ca=28.0, cb=2.0)
+    other = same.assign(grey=150.0, ca=-30.0, cb=0.0)
+    unknown = same.assign(grey=np.nan, ca=np.nan, cb=np.nan)
+    assert link_tracklets(pd.concat([a, other]), TrackerConf())[1] == 1  # position only
+    assert link_tracklets(pd.concat([a, other]), TrackerConf(link_grey_max=15))[1] == 0
+    assert link_tracklets(pd.concat([a, same]), TrackerConf(link_grey_max=15))[1] == 1
+    assert link_tracklets(pd.concat([a, unknown]), TrackerConf(link_grey_max=15, link_colour_max=8))[1] == 1
+    grey_alike = other.assign(grey=100.0)
+    assert link_tracklets(pd.concat([a, grey_alike]), TrackerConf(link_grey_max=15))[1] == 1
+    assert link_tracklets(pd.concat([a, grey_alike]), TrackerConf(link_grey_max=15, link_colour_max=8))[1] == 0
+    # tracks without appearance columns (supplied, CSRT) link as before
+    plain = pd.concat([a, same]).drop(columns=["grey", "ca", "cb"])
+    assert link_tracklets(plain, TrackerConf(link_grey_max=15, link_colour_max=8))[1] == 1
+
+
+def _crossing_steps(tracker: MultiTracker) -> None:
+    """Two objects side by side (y 50 and 60) moving right, red-ish (Lab a +40) and green-ish
+    (a -40), equal grey; at frame 10 their detections come 5.5 / 4.5 px from the two
+    predictions, nearer the other track's (y 55.5 and 54.5)."""
+    for f in range(20):
+        ya, yb = (55.5, 54.5) if f == 10 else (50.0, 60.0)
+        x = 10.0 + 2.0 * f
+        tracker.step(f, np.array([[x, ya, 8, 8, 100, 50, 40, 0], [x, yb, 8, 8, 100, 50, -40, 0]], float))
+
+
+def test_colour_weight_keeps_identities_where_positions_swap():
+    out = {}
+    for w in (0.0, 1.0):
+        mt = MultiTracker(TrackerConf(colour_weight=w))
+        _crossing_steps(mt)
+        t = mt.finish().set_index(["track_id", "frame"])
+        red = t.xs(5, level="frame").y.idxmin()  # the track on y 50 (the red object) at frame 5
+        out[w] = t.loc[(red, 10), "y"]
+        assert {"grey", "ca", "cb"} <= set(t.columns)
+        assert t.loc[(red, 5), "ca"] == 40
+    assert out[0.0] == 54.5  # position only: the red track takes the green detection
+    assert out[1.0] == 55.5  # colour keeps it on the red one
+
+
+def test_post_process_is_the_pipeline_and_drops_appearance():
+    conf = TrackerConf()
+    a = _line(3, range(0, 20), 10.0, 2.0).assign(grey=100.0, ca=np.nan, cb=np.nan)
+    b = _line(8, range(25, 50), 10.0, 2.0).assign(grey=100.0, ca=np.nan, cb=np.nan)
+    short = _line(9, range(0, 5), 10.0, 2.0, y=90.0).assign(grey=50.0, ca=np.nan, cb=np.nan)
+    raw = pd.concat([a, b, short], ignore_index=True)
+    out, dropped = post_process(raw, 10.0, conf)
+    linked, n = link_tracklets(raw, conf)
+    expect = bridge_gaps(filter_tracks(drop_duplicates(linked, conf)[0], 10.0, conf)[0])
+    pd.testing.assert_frame_equal(out, expect)
+    assert list(out.columns) == list(TRACKS.columns)
+    assert dropped["links"] == n == 1 and dropped["short"] == 1
+    assert out.track_id.nunique() == 1 and len(out) == 50 and (out.score[20:25] == 0).all()
 
 
 def test_group_tracks_joins_the_parts_of_one_ship():
