@@ -139,9 +139,21 @@ class TrackerConf:
     appearance_weight: float = 0.3
     """Association cost per grey level of difference between a detection's mean foreground
     grey and the track's running mean, added to the distance (px); 0 = position only."""
+    colour: bool = False
+    """Decode colour frames (not the luma plane) and measure each blob's mean colour (Lab)
+    for the association (colour_weight) and the joining of pieces (link_colour_max). Needs
+    `refine`; costs the BGR decoding and conversion."""
     colour_weight: float = 0.0
     """Association cost per unit of Lab (a, b) distance between a detection's mean colour
     and the track's running mean, when detections carry colour (columns 5-7: L, a, b)."""
+    split_area_ratio: float = 0.0
+    """A merged blob (holding two or more confirmed tracks' predictions) whose box area is at
+    least this many times the largest member's typical box is split: its full-res foreground
+    pixels go to the nearest member (k-means seeded at the predictions), each member measured
+    at its part's centroid. Smaller merged blobs (or 0 = off) update none of them (coasting)."""
+    split_r_scale: float = 9.0
+    """Split: the parts' measurement noise, times measurement_noise (a part's centroid is a
+    rough measurement: the pixels of overlapping objects are shared out by distance)."""
     min_hits: int = 3
     """Detections a new track needs before it is confirmed."""
     detect_every: int = 1
@@ -351,6 +363,8 @@ class Detector:
         self.mapping = (1.0, 0.0)  # grey = a * input + b
         self.mask: np.ndarray | None = None  # low-res foreground of the last segmentation
         self._seg: tuple | None = None  # last segmentation: dets, grown label rows, bands
+        self._fg: tuple | None = None  # last refinement's foreground pixels: blob row, x, y
+        self._returned: np.ndarray | None = None  # rows of the refined dets detect() returned (None: all)
 
     def set_input_mapping(self, a: float, b: float) -> None:
         """Frames come as decoder luma y with grey = a * y + b (limited-range video): the
@@ -413,9 +427,12 @@ class Detector:
         self.bg = bg.astype(np.float32)
         self.bg8 = np.clip(self.bg + 0.5, 0, 255).astype(np.uint8)
 
-    def detect(self, gray: np.ndarray, learn: bool = True, segment: bool = True) -> np.ndarray:
+    def detect(self, gray: np.ndarray, learn: bool = True, segment: bool = True,
+               bgr: np.ndarray | None = None) -> np.ndarray:
         """Blobs of one frame (full-range grey or decoder luma, full resolution):
-        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey.
+        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey; with `bgr`
+        (the same frame in colour) [N x 8], also the mean colour (OpenCV 8-bit Lab L, a, b)
+        of each blob's full-res foreground pixels (NaN where it has none; needs `refine`).
         segment=False (the frames between segmentations, TrackerConf.segment_every) reuses
         the last frame's low-res segmentation (blobs, their grown label regions) and only
         re-measures each blob at full resolution in this frame; blobs with too little
@@ -424,14 +441,16 @@ class Detector:
         self.n += 1
         if self.bg is None:
             self._set_bg(gray)
+        self._fg, self._returned = None, None
         if not segment and c.refine and self._seg is not None:
             dets, lab, bands = self._seg
             if not len(dets):
-                return dets
+                return dets if bgr is None else np.zeros((0, 8))
             dets = dets.copy()
             good = self._refine(gray, lab, dets, bands)
             self._bg_update(gray, learn)
-            return dets[good]
+            self._returned = np.flatnonzero(good)
+            return (dets if bgr is None else self._with_colour(bgr, dets))[good]
         small = self._small(gray)
         # constant rate 1 / history (OpenCV's -1 uses 1 / frames seen, i.e. fast at the start):
         # a slow ship covering a pixel for hundreds of frames must not become background
@@ -461,7 +480,36 @@ class Detector:
         else:
             self._seg = (dets[:0], None, [])
         self._bg_update(gray, learn)
-        return dets
+        return dets if bgr is None else self._with_colour(bgr, dets)
+
+    def pixels(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The last detect()'s full-res foreground pixels by blob: (row of the returned dets,
+        x, y) (integer pixel indices; COLMAP centre = index + 0.5), None without refinement."""
+        if self._fg is None:
+            return None
+        row, px, py = self._fg
+        if self._returned is not None:
+            remap = np.full(int(row.max()) + 1 if len(row) else 1, -1)
+            ok = self._returned[self._returned < len(remap)]
+            remap[ok] = np.flatnonzero(self._returned < len(remap))
+            row = remap[row]
+            sel = row >= 0
+            row, px, py = row[sel], px[sel], py[sel]
+        return row, px, py
+
+    def _with_colour(self, bgr: np.ndarray, dets: np.ndarray) -> np.ndarray:
+        """dets [N x 5] with three columns more: the mean Lab colour of the full-res
+        foreground pixels _refine assigned to each blob (NaN where none)."""
+        col = np.full((len(dets), 3), np.nan)
+        if self._fg is not None and len(dets):
+            row, px, py = self._fg
+            pix = bgr[py, px].astype(np.float64)
+            n = np.bincount(row, minlength=len(dets))
+            has = n > 0
+            mean = np.column_stack([np.bincount(row, weights=pix[:, i], minlength=len(dets)) for i in range(3)])
+            mean = np.clip(mean[has] / n[has, None] + 0.5, 0, 255).astype(np.uint8)
+            col[has] = cv2.cvtColor(mean[:, None, :], cv2.COLOR_BGR2LAB)[:, 0, :]
+        return np.column_stack([dets, col])
 
     def _bg_update(self, gray: np.ndarray, learn: bool) -> None:
         """Masked running-average update of the full-res background every bg_update_every
@@ -554,6 +602,7 @@ class Detector:
         row, px, py = row[sel], pts[sel, 0], pts[sel, 1]
         if not len(row):
             return np.zeros(m, bool)
+        self._fg = (row, px, py)  # for _with_colour
         m00 = np.bincount(row, minlength=m)
         good = m00 >= 0.25 * self.conf.min_area
         if self.box_centre:
@@ -606,6 +655,7 @@ class MultiTracker:
         self.merged = np.zeros(0, int)
         self.app = np.zeros(0)  # running mean grey of each track's foreground
         self.col = np.zeros((0, 2))  # running mean colour (Lab a, b) when detections carry it
+        self.wh = np.zeros((0, 2))  # running mean box size (w, h)
         self.next_id = 0
         self.out: list[np.ndarray] = []  # per step: [k x 9] track id, frame, x, y, w, h, grey, Lab a, b
         self.confirmed: set[int] = set()
@@ -630,11 +680,60 @@ class MultiTracker:
             g = meas[:, 6:8]
             old = self.col[ti]
             self.col[ti] = np.where(np.isfinite(old), 0.8 * old + 0.2 * g, np.where(np.isfinite(g), g, old))
+        self.wh[ti] = 0.8 * self.wh[ti] + 0.2 * meas[:, 2:4]
         self.hits[ti] += 1
         self.misses[ti] = 0
 
-    def step(self, frame: int, dets: np.ndarray) -> None:
-        """One frame: dets [N x 4] x, y (centre), w, h, full-res pixels."""
+    def _split(self, inside: np.ndarray, merged_d: np.ndarray, dets: np.ndarray,
+               pixels: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Measurements of the tracks inside merged blobs that are big enough to hold them
+        (box area at least split_area_ratio x the largest member's typical box): the blob's
+        foreground pixels are assigned to the nearest member (distance in units of the
+        members' typical box sizes, seeded at their predictions, three k-means rounds).
+        Returns the track indices and their measurements [k x dets columns] (x, y, the
+        track's typical w, h; appearance columns the track's own)."""
+        row, px, py = pixels
+        order = np.argsort(row, kind="stable")
+        bounds = np.searchsorted(row[order], np.arange(len(dets) + 1))
+        taken = np.zeros(len(self.x), bool)
+        tis, meas = [], []
+        for j in np.flatnonzero(merged_d):
+            mem = np.flatnonzero(inside[:, j] & ~taken)
+            if len(mem) < 2:
+                continue
+            taken[mem] = True
+            sw, sh = self.wh[mem, 0], self.wh[mem, 1]
+            if dets[j, 2] * dets[j, 3] < self.c.split_area_ratio * (sw * sh).max():
+                continue
+            sel = order[bounds[j]:bounds[j + 1]]
+            if len(sel) < 4 * len(mem):
+                continue
+            x, y = px[sel] + 0.5, py[sel] + 0.5
+            cx, cy = self.x[mem, 0].copy(), self.x[mem, 1].copy()
+            for _ in range(3):
+                lab = np.argmin(((x[:, None] - cx) / sw) ** 2 + ((y[:, None] - cy) / sh) ** 2, axis=1)
+                cnt = np.bincount(lab, minlength=len(mem))
+                if (cnt == 0).any():
+                    break
+                cx = np.bincount(lab, weights=x, minlength=len(mem)) / cnt
+                cy = np.bincount(lab, weights=y, minlength=len(mem)) / cnt
+            else:
+                m = np.full((len(mem), dets.shape[1]), np.nan)
+                m[:, :4] = np.column_stack([cx, cy, sw, sh])
+                if m.shape[1] > 4:
+                    m[:, 4] = self.app[mem]
+                if m.shape[1] > 7:
+                    m[:, 6:8] = self.col[mem]
+                tis.append(mem)
+                meas.append(m)
+        if not tis:
+            return np.zeros(0, int), np.zeros((0, dets.shape[1]))
+        return np.concatenate(tis), np.concatenate(meas)
+
+    def step(self, frame: int, dets: np.ndarray, pixels: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
+        """One frame: dets [N x 4+] x, y (centre), w, h, full-res pixels (then optional
+        appearance columns); pixels (Detector.pixels()): each detection's foreground pixels,
+        used to split merged blobs (split_area_ratio)."""
         c = self.c
         n = len(self.x)
         if not n and not len(dets):
@@ -649,8 +748,11 @@ class MultiTracker:
         matched_d = np.zeros(len(dets), bool)
         if n and len(dets):
             # merged blobs: a detection whose box holds the predictions of two or more
-            # confirmed tracks updates none of them (they coast through the merge; splitting
-            # the blob's pixels among them was tried and kept duplicate tracks alive)
+            # confirmed tracks updates none of them (they coast through the merge), unless it
+            # is big enough to hold them (split_area_ratio): then its pixels are shared out.
+            # Measured (session 6): pedestrians (croatia) halve their identity switches;
+            # where cars or ships break into part tracks (timesq, branhot) the split keeps
+            # two tracks on one object alive (precision falls), so it is off by default
             confirmed = self.hits >= c.min_hits
             dx = self.x[:, None, 0] - dets[None, :, 0]
             dy = self.x[:, None, 1] - dets[None, :, 1]
@@ -658,6 +760,9 @@ class MultiTracker:
             inside &= confirmed[:, None]
             merged_d = np.count_nonzero(inside, axis=0) >= 2
             merged_t = np.count_nonzero(inside[:, merged_d], axis=1) > 0 if merged_d.any() else np.zeros(n, bool)
+            split_ti = np.zeros(0, int)
+            if c.split_area_ratio > 0 and pixels is not None and merged_d.any():
+                split_ti, split_meas = self._split(inside, merged_d, dets, pixels)
             self.merged[merged_t] += 1
             matched_t |= merged_t
             matched_d |= merged_d
@@ -687,6 +792,9 @@ class MultiTracker:
                 self.merged[ti] = 0
                 matched_t[ti] = True
                 matched_d[di] = True
+            if len(split_ti):
+                self._update(frame, split_ti, split_meas, c.split_r_scale)
+                self.merged[split_ti] = 0
             # a track merged for too long counts as missing
             self.misses[merged_t & (self.merged > 3 * self.max_gap)] += 1
         self.misses[~matched_t] += 1
@@ -697,7 +805,7 @@ class MultiTracker:
         self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
         self.hits, self.misses, self.merged = self.hits[keep], self.misses[keep], self.merged[keep]
         self.app = self.app[keep]
-        self.col = self.col[keep]
+        self.col, self.wh = self.col[keep], self.wh[keep]
         # birth
         new = dets[~matched_d]
         if len(new):
@@ -716,6 +824,7 @@ class MultiTracker:
             self.merged = np.concatenate([self.merged, np.zeros(m, int)])
             self.app = np.concatenate([self.app, new[:, 4] if new.shape[1] > 4 else np.full(m, np.nan)])
             self.col = np.concatenate([self.col, new[:, 6:8] if new.shape[1] > 7 else np.full((m, 2), np.nan)])
+            self.wh = np.concatenate([self.wh, new[:, 2:4]])
 
     def finish(self) -> pd.DataFrame:
         """All confirmed tracks as a raw table (measured rows only, score 1)."""
@@ -1254,7 +1363,8 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
 
     t0, c0 = time.perf_counter(), time.process_time()  # tracking: all but the decode-only probe
     det = Detector(conf, vi["width"], vi["height"])
-    mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" else None
+    colour = conf.colour and conf.refine and conf.method != "csrt"  # blob colours need BGR frames
+    mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" and not colour else None
     use_gray = mapping is not None
     if use_gray:
         det.set_input_mapping(*mapping)
@@ -1284,8 +1394,8 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
                 return _failed(f"{video}: frame {j} has size {img.shape[1]}x{img.shape[0]}", **base)
             gray = img if use_gray else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             if mt is not None:
-                dets = det.detect(gray, segment=n_proc % conf.segment_every == 0)
-                mt.step(j, dets)
+                dets = det.detect(gray, segment=n_proc % conf.segment_every == 0, bgr=img if colour else None)
+                mt.step(j, dets, det.pixels() if conf.split_area_ratio > 0 else None)
                 n_proc += 1
             else:
                 dets = det.detect(gray)[:, :4] if j % conf.csrt_detect_every == 0 else None

@@ -39,6 +39,9 @@ definitions:
       process_noise: {type: number, description: "Kalman acceleration noise, px / frame^2."}
       measurement_noise: {type: number, description: "Kalman measurement noise, px."}
       appearance_weight: {type: number, description: "Association cost per grey level of difference between a detection's mean foreground grey and the track's running mean, added to the distance (px); 0 = position only."}
+      colour: {type: boolean, description: "Decode colour frames (not the luma plane) and measure each blob's mean Lab colour, for colour_weight and link_colour_max; needs refine; costs the BGR decoding."}
+      split_area_ratio: {type: number, minimum: 0, description: "A merged blob (holding two or more confirmed tracks' predictions) with a box area at least this many times the largest member's typical box is split: its full-res foreground pixels go to the nearest member (k-means seeded at the predictions), each measured at its part's centroid; 0 = off (members coast through the merge)."}
+      split_r_scale: {type: number, exclusiveMinimum: 0, description: "Split: measurement noise of the parts, times measurement_noise."}
       colour_weight: {type: number, minimum: 0, description: "Association cost per unit of Lab (a, b) distance between a detection's mean colour and the track's running mean, used only when detections carry colour (the default detector gives luma only: no effect); 0 = off."}
       min_hits: {type: integer, description: "Detections a new track needs before it is confirmed."}
       detect_every: {type: integer, minimum: 1, description: "Detect and associate on every this many-th frame only (the others are decoded, their positions interpolated, score 0); 1 = every frame."}
