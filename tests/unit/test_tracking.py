@@ -16,6 +16,7 @@ from webcam3d.evaluation.tracking import EvalConf, evaluate, match_frames, meets
 from webcam3d.schemas import TRACKS
 from webcam3d.tracking import (
     CONFS,
+    Detector,
     GaussBackground,
     TrackerConf,
     bridge_gaps,
@@ -464,6 +465,90 @@ def test_colour_weight_keeps_identities_where_positions_swap():
         assert t.loc[(red, 5), "ca"] == 40
     assert out[0.0] == 54.5  # position only: the red track takes the green detection
     assert out[1.0] == 55.5  # colour keeps it on the red one
+
+
+def _square(cx: float, cy: float, r: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel indices of a 2r x 2r square centred on (cx, cy) (COLMAP: centre = index + 0.5)."""
+    xs, ys = np.meshgrid(np.arange(int(cx) - r, int(cx) + r), np.arange(int(cy) - r, int(cy) + r))
+    return xs.ravel(), ys.ravel()
+
+
+def _walk_together(tracker: MultiTracker) -> None:
+    """Objects A and B (8 x 8 px) side by side moving right; B closes in from 20 px to 10 px
+    (frames 0-9), then for frames 10-19 they are one blob (box 18 x 8 around both), then part."""
+    for f in range(30):
+        xa = 20.0 + 2 * f
+        off = 20.0 - f if f < 10 else (10.0 if f < 20 else 10.0 + (f - 19))
+        (ax, ay), (bx, by) = _square(xa, 50.0), _square(xa + off, 50.0)
+        if 10 <= f < 20:
+            dets = np.array([[xa + off / 2, 50.0, off + 8, 8, 100]])
+            row = np.zeros(len(ax) + len(bx), int)
+        else:
+            dets = np.array([[xa, 50.0, 8, 8, 100], [xa + off, 50.0, 8, 8, 100]])
+            row = np.r_[np.zeros(len(ax), int), np.ones(len(bx), int)]
+        tracker.step(f, dets, (row, np.r_[ax, bx], np.r_[ay, by]))
+
+
+def test_split_merged_blob_measures_each_track():
+    """A blob holding two tracks' predictions and big enough for both is split: each track is
+    measured at its own part (identities kept); without split_area_ratio they coast (no rows)."""
+    mt = MultiTracker(TrackerConf())
+    _walk_together(mt)
+    coast = mt.finish()
+    assert not coast.frame.between(10, 19).any()
+    assert coast.track_id.nunique() == 3  # B coasted at its closing-in speed and was lost
+    mt = MultiTracker(TrackerConf(split_area_ratio=2.0))
+    _walk_together(mt)
+    t = mt.finish()
+    assert t.track_id.nunique() == 2
+    a_id = t[(t.frame == 5)].sort_values("x").track_id.iloc[0]
+    for f in (12, 19, 25):
+        g = t[t.frame == f].set_index("track_id")
+        xa = 20.0 + 2 * f
+        off = 10.0 if f < 20 else 10.0 + (f - 19)
+        assert len(g) == 2
+        assert g.loc[a_id, "x"] == pytest.approx(xa, abs=0.6)  # A's part, A's identity
+        b_id = next(i for i in g.index if i != a_id)
+        assert g.loc[b_id, "x"] == pytest.approx(xa + off, abs=0.6)
+        assert g.loc[a_id, "w"] == pytest.approx(8.0)  # the track's own size, not the blob's
+    # too small a blob for two (a duplicate pair on one object): no split
+    small = MultiTracker(TrackerConf(split_area_ratio=3.0))
+    _walk_together(small)
+    assert not small.finish().frame.between(10, 19).any()
+
+
+def test_detector_pixels_and_colour():
+    """Detector.pixels() maps the refined pixels to the rows of the returned detections;
+    _with_colour gives each blob the mean Lab colour of its pixels (NaN without pixels)."""
+    det = Detector(TrackerConf(), 64, 48)
+    assert det.pixels() is None
+    ax, ay = _square(10.0, 10.0)
+    bx, by = _square(40.0, 30.0)
+    det._fg = (np.r_[np.zeros(len(ax), int), np.full(len(bx), 2)], np.r_[ax, bx], np.r_[ay, by])
+    det._returned = np.array([0, 2])  # blob 1 dropped
+    row, px, py = det.pixels()
+    assert sorted(set(row.tolist())) == [0, 1] and len(row) == len(ax) + len(bx)
+    assert (px[row == 1] == bx).all()
+    det._returned = None
+    bgr = np.zeros((48, 64, 3), np.uint8)
+    bgr[ay, ax] = (0, 0, 255)  # red
+    bgr[by, bx] = (0, 255, 0)  # green
+    dets = det._with_colour(bgr, np.zeros((3, 5)))
+    assert dets.shape == (3, 8)
+    red = cv2.cvtColor(np.uint8([[[0, 0, 255]]]), cv2.COLOR_BGR2LAB)[0, 0]
+    green = cv2.cvtColor(np.uint8([[[0, 255, 0]]]), cv2.COLOR_BGR2LAB)[0, 0]
+    np.testing.assert_allclose(dets[0, 5:], red)
+    assert np.isnan(dets[1, 5:]).all()
+    np.testing.assert_allclose(dets[2, 5:], green)
+    assert dets[0, 6] > 128 > dets[2, 6]  # Lab a: red positive, green negative (offset 128)
+
+
+def test_colour_option_decodes_bgr_and_tracks(two_discs):
+    p, gt = two_discs
+    tracks, info = track_video(p, FAST | {"colour": True, "colour_weight": 1.0, "link_colour_max": 10}, progress=False)
+    assert info["status"] == "ok" and info["decoded_as"] == "bgr"
+    assert list(tracks.columns) == list(TRACKS.columns)
+    assert evaluate(tracks, gt, 20.0)["recall"] == 1.0
 
 
 def test_post_process_is_the_pipeline_and_drops_appearance():
