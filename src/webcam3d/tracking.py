@@ -692,19 +692,25 @@ class MultiTracker:
         members' typical box sizes, seeded at their predictions, three k-means rounds).
         Returns the track indices and their measurements [k x dets columns] (x, y, the
         track's typical w, h; appearance columns the track's own)."""
-        row, px, py = pixels
-        order = np.argsort(row, kind="stable")
-        bounds = np.searchsorted(row[order], np.arange(len(dets) + 1))
         taken = np.zeros(len(self.x), bool)
-        tis, meas = [], []
+        todo = []  # (det, members) of the blobs big enough for their members
         for j in np.flatnonzero(merged_d):
             mem = np.flatnonzero(inside[:, j] & ~taken)
             if len(mem) < 2:
                 continue
             taken[mem] = True
+            if dets[j, 2] * dets[j, 3] >= self.c.split_area_ratio * (self.wh[mem, 0] * self.wh[mem, 1]).max():
+                todo.append((j, mem))
+        tis, meas = [], []
+        if not todo:
+            return np.zeros(0, int), np.zeros((0, dets.shape[1]))
+        row, px, py = pixels
+        keep = np.isin(row, [j for j, _ in todo])
+        row, px, py = row[keep], px[keep], py[keep]
+        order = np.argsort(row, kind="stable")
+        bounds = np.searchsorted(row[order], np.arange(len(dets) + 1))
+        for j, mem in todo:
             sw, sh = self.wh[mem, 0], self.wh[mem, 1]
-            if dets[j, 2] * dets[j, 3] < self.c.split_area_ratio * (sw * sh).max():
-                continue
             sel = order[bounds[j]:bounds[j + 1]]
             if len(sel) < 4 * len(mem):
                 continue
