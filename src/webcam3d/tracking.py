@@ -146,11 +146,16 @@ class TrackerConf:
     colour_weight: float = 0.0
     """Association cost per unit of Lab (a, b) distance between a detection's mean colour
     and the track's running mean, when detections carry colour (columns 5-7: L, a, b)."""
-    split_area_ratio: float = 0.0
+    split_area_ratio: float = 2.0
     """A merged blob (holding two or more confirmed tracks' predictions) whose box area is at
     least this many times the largest member's typical box is split: its full-res foreground
     pixels go to the nearest member (k-means seeded at the predictions), each member measured
-    at its part's centroid. Smaller merged blobs (or 0 = off) update none of them (coasting)."""
+    at its part's centroid. Smaller merged blobs (or 0 = off) update none of them (coasting).
+    Only for upright members (split_min_aspect)."""
+    split_min_aspect: float = 2.0
+    """Split: only blobs whose members are all upright (typical box height at least this many
+    times the width: people; a car's or ship's part tracks, which the split would keep alive
+    as second tracks on one object, are wide); 0 = any shape."""
     split_r_scale: float = 9.0
     """Split: the parts' measurement noise, times measurement_noise (a part's centroid is a
     rough measurement: the pixels of overlapping objects are shared out by distance)."""
@@ -699,6 +704,8 @@ class MultiTracker:
             if len(mem) < 2:
                 continue
             taken[mem] = True
+            if self.c.split_min_aspect > 0 and (self.wh[mem, 1] < self.c.split_min_aspect * self.wh[mem, 0]).any():
+                continue
             if dets[j, 2] * dets[j, 3] >= self.c.split_area_ratio * (self.wh[mem, 0] * self.wh[mem, 1]).max():
                 todo.append((j, mem))
         tis, meas = [], []
@@ -755,10 +762,10 @@ class MultiTracker:
         if n and len(dets):
             # merged blobs: a detection whose box holds the predictions of two or more
             # confirmed tracks updates none of them (they coast through the merge), unless it
-            # is big enough to hold them (split_area_ratio): then its pixels are shared out.
-            # Measured (session 6): pedestrians (croatia) halve their identity switches;
-            # where cars or ships break into part tracks (timesq, branhot) the split keeps
-            # two tracks on one object alive (precision falls), so it is off by default
+            # is big enough to hold them (split_area_ratio) and they are upright
+            # (split_min_aspect): then its pixels are shared out. Measured (session 6):
+            # pedestrians (croatia) halve their identity switches; for wide objects (cars,
+            # ships, bikes in part tracks) the split kept two tracks on one object alive
             confirmed = self.hits >= c.min_hits
             dx = self.x[:, None, 0] - dets[None, :, 0]
             dy = self.x[:, None, 1] - dets[None, :, 1]

@@ -492,12 +492,12 @@ def _walk_together(tracker: MultiTracker) -> None:
 def test_split_merged_blob_measures_each_track():
     """A blob holding two tracks' predictions and big enough for both is split: each track is
     measured at its own part (identities kept); without split_area_ratio they coast (no rows)."""
-    mt = MultiTracker(TrackerConf())
+    mt = MultiTracker(TrackerConf(split_area_ratio=0))
     _walk_together(mt)
     coast = mt.finish()
     assert not coast.frame.between(10, 19).any()
     assert coast.track_id.nunique() == 3  # B coasted at its closing-in speed and was lost
-    mt = MultiTracker(TrackerConf(split_area_ratio=2.0))
+    mt = MultiTracker(TrackerConf(split_area_ratio=2.0, split_min_aspect=0))
     _walk_together(mt)
     t = mt.finish()
     assert t.track_id.nunique() == 2
@@ -512,9 +512,13 @@ def test_split_merged_blob_measures_each_track():
         assert g.loc[b_id, "x"] == pytest.approx(xa + off, abs=0.6)
         assert g.loc[a_id, "w"] == pytest.approx(8.0)  # the track's own size, not the blob's
     # too small a blob for two (a duplicate pair on one object): no split
-    small = MultiTracker(TrackerConf(split_area_ratio=3.0))
+    small = MultiTracker(TrackerConf(split_area_ratio=3.0, split_min_aspect=0))
     _walk_together(small)
     assert not small.finish().frame.between(10, 19).any()
+    # square (not upright) members with the default split_min_aspect 2: no split
+    wide = MultiTracker(TrackerConf())
+    _walk_together(wide)
+    assert not wide.finish().frame.between(10, 19).any()
 
 
 def test_detector_pixels_and_colour():
