@@ -15,9 +15,10 @@ tracking:                    # per camera 2D tracks (webcam3d.tracking); overrid
   detect_every: 2            # detect on every 2nd frame, interpolate the others (score 0): halves
                              # the cost at the same accuracy on the twins (benchmarks/tracking.py);
                              # 1 = every frame
-  split_area_ratio: 2.0      # a merged blob this many times a member track's box is split among the
-  split_min_aspect: 2.0      # tracks it holds when they are upright (people); 0 = off / any shape
-                             # (croatia ID switches 1.12 / 1.01 -> 0.59 / 0.53, benchmarks/tracking.py)
+  split_area_ratio: 0.0      # > 0: a merged blob this many times a member track's box is split among
+  split_min_aspect: 2.0      # the tracks it holds when they are upright (people); croatia sets 2.0 in
+                             # datasets.yaml (ID switches 1.12 / 1.01 -> 0.59 / 0.53); off by default:
+                             # on timesq (-6..8 % switches) the sync of the pair then failed
 
 matching:                    # per pair tentative matches (rules/matching.smk, webcam3d.matching)
   dedup_px: 1.5              # pooled matches closer than this in both images count once

@@ -146,7 +146,7 @@ class TrackerConf:
     colour_weight: float = 0.0
     """Association cost per unit of Lab (a, b) distance between a detection's mean colour
     and the track's running mean, when detections carry colour (columns 5-7: L, a, b)."""
-    split_area_ratio: float = 2.0
+    split_area_ratio: float = 0.0
     """A merged blob (holding two or more confirmed tracks' predictions) whose box area is at
     least this many times the largest member's typical box is split: its full-res foreground
     pixels go to the nearest member (k-means seeded at the predictions), each member measured
@@ -765,7 +765,8 @@ class MultiTracker:
             # is big enough to hold them (split_area_ratio) and they are upright
             # (split_min_aspect): then its pixels are shared out. Measured (session 6):
             # pedestrians (croatia) halve their identity switches; for wide objects (cars,
-            # ships, bikes in part tracks) the split kept two tracks on one object alive
+            # ships, bikes in part tracks) the split kept two tracks on one object alive;
+            # off by default: on timesq it cut switches by 6-8 % but its sync then failed
             confirmed = self.hits >= c.min_hits
             dx = self.x[:, None, 0] - dets[None, :, 0]
             dy = self.x[:, None, 1] - dets[None, :, 1]

@@ -516,7 +516,7 @@ def test_split_merged_blob_measures_each_track():
     _walk_together(small)
     assert not small.finish().frame.between(10, 19).any()
     # square (not upright) members with the default split_min_aspect 2: no split
-    wide = MultiTracker(TrackerConf())
+    wide = MultiTracker(TrackerConf(split_area_ratio=2.0))
     _walk_together(wide)
     assert not wide.finish().frame.between(10, 19).any()
 
