@@ -19,6 +19,10 @@ tracking:                    # per camera 2D tracks (webcam3d.tracking); overrid
                              # the main thread associates (identical tracks; CPU +0-3 %, wall ratio of
                              # timesq x1.5 at load 9); the rule reserves them (capped by --cores);
                              # not a param: changing it reruns nothing
+  split_area_ratio: 0.0      # > 0: a merged blob this many times a member track's box is split among
+  split_min_aspect: 2.0      # the tracks it holds when they are upright (people); croatia sets 2.0 in
+                             # datasets.yaml (ID switches 1.12 / 1.01 -> 0.59 / 0.53); off by default:
+                             # on timesq (-6..8 % switches) the sync of the pair then failed
 
 matching:                    # per pair tentative matches (rules/matching.smk, webcam3d.matching)
   dedup_px: 1.5              # pooled matches closer than this in both images count once
