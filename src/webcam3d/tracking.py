@@ -141,13 +141,6 @@ class TrackerConf:
     appearance_weight: float = 0.3
     """Association cost per grey level of difference between a detection's mean foreground
     grey and the track's running mean, added to the distance (px); 0 = position only."""
-    colour: bool = False
-    """Decode colour frames (not the luma plane) and measure each blob's mean colour (Lab)
-    for the association (colour_weight) and the joining of pieces (link_colour_max). Needs
-    `refine`; costs the BGR decoding and conversion."""
-    colour_weight: float = 0.0
-    """Association cost per unit of Lab (a, b) distance between a detection's mean colour
-    and the track's running mean, when detections carry colour (columns 5-7: L, a, b)."""
     split_area_ratio: float = 0.0
     """A merged blob (holding two or more confirmed tracks' predictions) whose box area is at
     least this many times the largest member's typical box is split: its full-res foreground
@@ -181,12 +174,6 @@ class TrackerConf:
     """Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."""
     link_px_per_frame: float = 0.5
     """Joining tolerance growth per frame of gap, pixels."""
-    link_grey_max: float = 0.0
-    """Joining also needs the mean foreground grey near A's end and B's start to differ by at
-    most this many grey levels (0 = not checked)."""
-    link_colour_max: float = 0.0
-    """Joining also needs the mean colour (Lab a, b) near A's end and B's start within this
-    distance, when detections carry colour (0 = not checked)."""
     group_px: float = 0.0
     """Join tracks that are parts of one rigid object (a ship's hull and superstructure as
     separate blobs): two tracks whose boxes lie within this many pixels of each other and
@@ -382,7 +369,7 @@ class Detector:
         self.mask: np.ndarray | None = None  # low-res foreground of the last segmentation
         self._seg: tuple | None = None  # last segmentation: dets, grown label rows, bands
         self._fg: tuple | None = None  # last refinement's foreground pixels: blob row, x, y
-        self.keep_pixels = conf.colour or conf.split_area_ratio > 0  # _fg is needed (colour, blob split)
+        self.keep_pixels = conf.split_area_ratio > 0  # _fg is needed (blob split)
         self._returned: np.ndarray | None = None  # rows of the refined dets detect() returned (None: all)
 
     def set_input_mapping(self, a: float, b: float) -> None:
@@ -477,12 +464,9 @@ class Detector:
         pts = cv2.findNonZero(mask) if n > 1 else None
         return small, mask, n, labels, pts
 
-    def detect(self, gray: np.ndarray, learn: bool = True, segment: bool = True, seg: tuple | None = None,
-               bgr: np.ndarray | None = None) -> np.ndarray:
+    def detect(self, gray: np.ndarray, learn: bool = True, segment: bool = True, seg: tuple | None = None) -> np.ndarray:
         """Blobs of one frame (full-range grey or decoder luma, full resolution):
-        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey; with `bgr`
-        (the same frame in colour) [N x 8], also the mean colour (OpenCV 8-bit Lab L, a, b)
-        of each blob's full-res foreground pixels (NaN where it has none; needs `refine`).
+        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey.
         segment=False (the frames between segmentations, TrackerConf.segment_every) reuses
         the last frame's low-res segmentation (blobs, their grown label regions) and only
         re-measures each blob at full resolution in this frame; blobs with too little
@@ -496,12 +480,12 @@ class Detector:
         if not segment and c.refine and self._seg is not None:
             dets, lab, bands = self._seg
             if not len(dets):
-                return dets if bgr is None else np.zeros((0, 8))
+                return dets
             dets = dets.copy()
             good = self._refine(gray, lab, dets, bands)
             self._bg_update(gray, learn)
             self._returned = np.flatnonzero(good)
-            return (dets if bgr is None else self._with_colour(bgr, dets))[good]
+            return dets[good]
         if seg is None:
             seg = self.segment(gray, learn)
         self.mask = seg[1]
@@ -518,7 +502,7 @@ class Detector:
         else:
             self._seg = (dets[:0], None, [])
         self._bg_update(gray, learn)
-        return dets if bgr is None else self._with_colour(bgr, dets)
+        return dets
 
     def pixels(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """The last detect()'s full-res foreground pixels by blob: (row of the returned dets,
@@ -534,20 +518,6 @@ class Detector:
             sel = row >= 0
             row, px, py = row[sel], px[sel], py[sel]
         return row, px, py
-
-    def _with_colour(self, bgr: np.ndarray, dets: np.ndarray) -> np.ndarray:
-        """dets [N x 5] with three columns more: the mean Lab colour of the full-res
-        foreground pixels _refine assigned to each blob (NaN where none)."""
-        col = np.full((len(dets), 3), np.nan)
-        if self._fg is not None and len(dets):
-            row, px, py = self._fg
-            pix = bgr[py, px].astype(np.float64)
-            n = np.bincount(row, minlength=len(dets))
-            has = n > 0
-            mean = np.column_stack([np.bincount(row, weights=pix[:, i], minlength=len(dets)) for i in range(3)])
-            mean = np.clip(mean[has] / n[has, None] + 0.5, 0, 255).astype(np.uint8)
-            col[has] = cv2.cvtColor(mean[:, None, :], cv2.COLOR_BGR2LAB)[:, 0, :]
-        return np.column_stack([dets, col])
 
     def _bg_update(self, gray: np.ndarray, learn: bool) -> None:
         """Masked running-average update of the full-res background every bg_update_every
@@ -638,7 +608,7 @@ class Detector:
             if self.keep_pixels:
                 sel = row < m
                 if sel.any():
-                    self._fg = (row[sel], pts[sel, 0], pts[sel, 1])  # for pixels() and _with_colour
+                    self._fg = (row[sel], pts[sel, 0], pts[sel, 1])  # for pixels()
             m00 = np.bincount(row, minlength=m + 1)[:m]
             good = (m00 >= 0.25 * self.conf.min_area) & (m00 > 0)
             if good.any():
@@ -652,7 +622,7 @@ class Detector:
         row, px, py = row[sel], pts[sel, 0], pts[sel, 1]
         if not len(row):
             return np.zeros(m, bool)
-        self._fg = (row, px, py)  # for _with_colour
+        self._fg = (row, px, py)  # for pixels()
         m00 = np.bincount(row, minlength=m)
         good = m00 >= 0.25 * self.conf.min_area
         # box centres: each blob's pixels sorted together
@@ -699,15 +669,14 @@ class MultiTracker:
         self.misses = np.zeros(0, int)
         self.merged = np.zeros(0, int)
         self.app = np.zeros(0)  # running mean grey of each track's foreground
-        self.col = np.zeros((0, 2))  # running mean colour (Lab a, b) when detections carry it
         self.wh = np.zeros((0, 2))  # running mean box size (w, h)
         self.next_id = 0
-        self.out: list[np.ndarray] = []  # per step: [k x 9] track id, frame, x, y, w, h, grey, Lab a, b
+        self.out: list[np.ndarray] = []  # per step: [k x 6] track id, frame, x, y, w, h
         self.confirmed: set[int] = set()
 
     def _update(self, frame: int, ti: np.ndarray, meas: np.ndarray, r_scale: float = 1.0) -> None:
         """Kalman update of tracks ti with measurements meas [k x 4+] (x, y, w, h, optional
-        mean grey, and optional L, a, b colour in columns 5-7)."""
+        mean grey)."""
         P = self.P[ti]
         S = P[:, :2, :2] + self.R * r_scale
         det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
@@ -716,15 +685,11 @@ class MultiTracker:
         y = meas[:, :2] - self.x[ti, :2]
         self.x[ti] = self.x[ti] + np.einsum("nij,nj->ni", K, y)
         self.P[ti] = P - K @ P[:, :2, :]
-        self.out.append(np.column_stack([self.ids[ti], np.full(len(ti), frame), meas[:, :4], _appearance(meas)]))
+        self.out.append(np.column_stack([self.ids[ti], np.full(len(ti), frame), meas[:, :4]]))
         if meas.shape[1] > 4:
             g = meas[:, 4]
             old = self.app[ti]
             self.app[ti] = np.where(np.isfinite(old), 0.8 * old + 0.2 * g, g)
-        if meas.shape[1] > 7:
-            g = meas[:, 6:8]
-            old = self.col[ti]
-            self.col[ti] = np.where(np.isfinite(old), 0.8 * old + 0.2 * g, np.where(np.isfinite(g), g, old))
         self.wh[ti] = 0.8 * self.wh[ti] + 0.2 * meas[:, 2:4]
         self.hits[ti] += 1
         self.misses[ti] = 0
@@ -775,8 +740,6 @@ class MultiTracker:
                 m[:, :4] = np.column_stack([cx, cy, sw, sh])
                 if m.shape[1] > 4:
                     m[:, 4] = self.app[mem]
-                if m.shape[1] > 7:
-                    m[:, 6:8] = self.col[mem]
                 tis.append(mem)
                 meas.append(m)
         if not tis:
@@ -804,7 +767,8 @@ class MultiTracker:
             # confirmed tracks updates none of them (they coast through the merge), unless it
             # is big enough to hold them (split_area_ratio) and they are upright
             # (split_min_aspect): then its pixels are shared out. Measured (session 6):
-            # pedestrians (croatia) halve their identity switches; for wide objects (cars,
+            # pedestrians (croatia) halve their identity switches, but croatia's
+            # reconstruction then misses and its sync margin shrinks; for wide objects (cars,
             # ships, bikes in part tracks) the split kept two tracks on one object alive;
             # off by default: on timesq it cut switches by 6-8 % but its sync then failed
             confirmed = self.hits >= c.min_hits
@@ -832,10 +796,6 @@ class MultiTracker:
                 if np.isnan(dg).any():
                     dg[np.isnan(dg)] = 0.0
                 cost += c.appearance_weight * dg
-            if c.colour_weight > 0 and dets.shape[1] > 7:
-                dc = np.hypot(self.col[:, None, 0] - dets[None, :, 6], self.col[:, None, 1] - dets[None, :, 7])
-                dc[np.isnan(dc)] = 0.0
-                cost += c.colour_weight * dc
             big = 1e6
             cost = np.where((d <= gate[:, None]) & ~merged_t[:, None] & ~merged_d[None, :], cost, big)
             ti, di = linear_sum_assignment(cost)
@@ -859,7 +819,7 @@ class MultiTracker:
         self.x, self.P, self.ids = self.x[keep], self.P[keep], self.ids[keep]
         self.hits, self.misses, self.merged = self.hits[keep], self.misses[keep], self.merged[keep]
         self.app = self.app[keep]
-        self.col, self.wh = self.col[keep], self.wh[keep]
+        self.wh = self.wh[keep]
         # birth
         new = dets[~matched_d]
         if len(new):
@@ -869,7 +829,7 @@ class MultiTracker:
             P = np.tile(np.diag([c.measurement_noise**2, c.measurement_noise**2, self.v_var, self.v_var]), (m, 1, 1))
             ids = np.arange(self.next_id, self.next_id + m)
             self.next_id += m
-            self.out.append(np.column_stack([ids, np.full(m, frame), new[:, :4], _appearance(new)]))
+            self.out.append(np.column_stack([ids, np.full(m, frame), new[:, :4]]))
             self.x = np.vstack([self.x, x])
             self.P = np.concatenate([self.P, P])
             self.ids = np.concatenate([self.ids, ids])
@@ -877,7 +837,6 @@ class MultiTracker:
             self.misses = np.concatenate([self.misses, np.zeros(m, int)])
             self.merged = np.concatenate([self.merged, np.zeros(m, int)])
             self.app = np.concatenate([self.app, new[:, 4] if new.shape[1] > 4 else np.full(m, np.nan)])
-            self.col = np.concatenate([self.col, new[:, 6:8] if new.shape[1] > 7 else np.full((m, 2), np.nan)])
             self.wh = np.concatenate([self.wh, new[:, 2:4]])
 
     def finish(self) -> pd.DataFrame:
@@ -896,21 +855,8 @@ def rows_to_table(rows: dict[int, list[tuple]], score: float = 1.0) -> pd.DataFr
     return _table(np.concatenate(parts), score) if parts else empty_tracks()
 
 
-def _appearance(dets: np.ndarray) -> np.ndarray:
-    """[N x 3] mean foreground grey and colour (Lab a, b; detection columns 6, 7) of
-    detections, NaN where they carry none."""
-    out = np.full((len(dets), 3), np.nan)
-    if dets.shape[1] > 4:
-        out[:, 0] = dets[:, 4]
-    if dets.shape[1] > 7:
-        out[:, 1:] = dets[:, 6:8]
-    return out
-
-
 def _table(a: np.ndarray, score: float = 1.0) -> pd.DataFrame:
-    """Table from rows [N x 6] track id, frame, x, y, w, h. Rows [N x 9] also carry the
-    detections' appearance (_appearance: grey, Lab a, b), kept as columns grey, ca, cb for
-    the post-processing (link_tracklets) and dropped by bridge_gaps."""
+    """Table from rows [N x 6] track id, frame, x, y, w, h."""
     df = pd.DataFrame(
         {
             "track_id": a[:, 0].astype(np.int64),
@@ -921,7 +867,6 @@ def _table(a: np.ndarray, score: float = 1.0) -> pd.DataFrame:
             "h": a[:, 5],
             "score": score,
         }
-        | ({"grey": a[:, 6], "ca": a[:, 7], "cb": a[:, 8]} if a.shape[1] > 8 else {})
     )
     return df.sort_values(["track_id", "frame"]).reset_index(drop=True)
 
@@ -969,17 +914,11 @@ def _ends(tracks: pd.DataFrame, k: int = 8) -> pd.DataFrame:
     w, h = t.w.to_numpy(), t.h.to_numpy()
     area = w * h
     ids = t.track_id.to_numpy()
-    app = t[["grey", "ca", "cb"]].to_numpy(float) if "grey" in t else np.full((len(t), 3), np.nan)
-
-    def med(v: np.ndarray) -> list[float]:
-        return [float(np.nanmedian(v[:, i])) if np.isfinite(v[:, i]).any() else np.nan for i in range(v.shape[1])]
-
     recs = []
     for a, b in zip(starts, stops):
         full = area[a:b] >= 0.7 * np.median(area[a:b])
         ff_all, pp_all = (f[a:b][full], xy[a:b][full]) if full.sum() >= 2 else (f[a:b], xy[a:b])
-        gg = app[a:b][full] if full.sum() >= 2 else app[a:b]
-        rec = [ids[a], f[a], f[b - 1], float(np.median(np.minimum(w[a:b], h[a:b]))), *med(gg[:2 * k]), *med(gg[-2 * k:])]
+        rec = [ids[a], f[a], f[b - 1], float(np.median(np.minimum(w[a:b], h[a:b])))]
         for head in (True, False):
             ff, pp = (ff_all[:k], pp_all[:k]) if head else (ff_all[-k:], pp_all[-k:])
             if len(ff) >= 2 and ff[-1] > ff[0]:
@@ -990,7 +929,7 @@ def _ends(tracks: pd.DataFrame, k: int = 8) -> pd.DataFrame:
             i = 0 if head else -1
             rec += [ff[i], *pp[i], *v]
         recs.append(rec)
-    cols = ["track_id", "start", "end", "size", "sgrey", "sca", "scb", "egrey", "eca", "ecb", "sf", "sx", "sy", "svx", "svy", "ef", "ex", "ey", "evx", "evy"]
+    cols = ["track_id", "start", "end", "size", "sf", "sx", "sy", "svx", "svy", "ef", "ex", "ey", "evx", "evy"]
     return pd.DataFrame(recs, columns=cols)
 
 
@@ -1020,14 +959,7 @@ def link_tracklets(tracks: pd.DataFrame, conf: TrackerConf) -> tuple[pd.DataFram
     # a partly hidden object's centre shifts by up to half its size
     size = np.maximum(e["size"].to_numpy()[:, None], e["size"].to_numpy()[None, :])
     lim = conf.link_px + conf.link_px_per_frame * gap + 0.5 * size
-    ok &= (fwd <= lim) & (bwd <= lim)
-    if conf.link_grey_max > 0:  # appearance: the mean grey near A's end and B's start
-        dg = np.abs(e.egrey.to_numpy()[:, None] - e.sgrey.to_numpy()[None, :])
-        ok &= ~(dg > conf.link_grey_max)  # unknown grey (NaN) does not veto
-    if conf.link_colour_max > 0:  # colour (Lab a, b) near A's end and B's start, when known
-        dc = np.hypot(e.eca.to_numpy()[:, None] - e.sca.to_numpy()[None, :], e.ecb.to_numpy()[:, None] - e.scb.to_numpy()[None, :])
-        ok &= ~(dc > conf.link_colour_max)
-    cost = np.where(ok, cost, 1e6)
+    cost = np.where(ok & (fwd <= lim) & (bwd <= lim), cost, 1e6)
     ai, bi = linear_sum_assignment(cost)
     keep = cost[ai, bi] < 1e6
     nxt = dict(zip(ai[keep].tolist(), bi[keep].tolist()))
@@ -1523,8 +1455,7 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
     t0, c0 = time.perf_counter(), time.process_time()  # tracking: all but the decode-only probe
     m0 = time.thread_time()
     det = Detector(conf, vi["width"], vi["height"])
-    colour = conf.colour and conf.refine and conf.method != "csrt"  # blob colours need BGR frames
-    mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" and not colour else None
+    mapping = luma_mapping(video) if conf.decode_gray and conf.method != "csrt" else None
     use_gray = mapping is not None
     if use_gray:
         det.set_input_mapping(*mapping)
@@ -1587,7 +1518,7 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
             if gray is None:
                 gray = img if use_gray else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             if mt is not None:
-                dets = det.detect(gray, segment=n_proc % conf.segment_every == 0, seg=seg, bgr=img if colour else None)
+                dets = det.detect(gray, segment=n_proc % conf.segment_every == 0, seg=seg)
                 mt.step(j, dets, det.pixels() if conf.split_area_ratio > 0 else None)
                 n_proc += 1
             else:

@@ -502,49 +502,6 @@ def test_link_tracklets_joins_pieces_of_one_path():
     assert link_tracklets(pd.concat([a, far]), conf)[1] == 0
 
 
-def test_link_tracklets_appearance_gates():
-    """A piece on the continued path but of another grey (or colour) is not joined when the
-    grey (colour) gate is set; unknown appearance (NaN) does not veto; gates off by default."""
-    a = _line(3, range(0, 20), 10.0, 2.0).assign(grey=100.0, ca=30.0, cb=0.0)
-    same = _line(8, range(32, 50), 10.0, 2.0).assign(grey=104.0, ca=28.0, cb=2.0)
-    other = same.assign(grey=150.0, ca=-30.0, cb=0.0)
-    unknown = same.assign(grey=np.nan, ca=np.nan, cb=np.nan)
-    assert link_tracklets(pd.concat([a, other]), TrackerConf())[1] == 1  # position only
-    assert link_tracklets(pd.concat([a, other]), TrackerConf(link_grey_max=15))[1] == 0
-    assert link_tracklets(pd.concat([a, same]), TrackerConf(link_grey_max=15))[1] == 1
-    assert link_tracklets(pd.concat([a, unknown]), TrackerConf(link_grey_max=15, link_colour_max=8))[1] == 1
-    grey_alike = other.assign(grey=100.0)
-    assert link_tracklets(pd.concat([a, grey_alike]), TrackerConf(link_grey_max=15))[1] == 1
-    assert link_tracklets(pd.concat([a, grey_alike]), TrackerConf(link_grey_max=15, link_colour_max=8))[1] == 0
-    # tracks without appearance columns (supplied, CSRT) link as before
-    plain = pd.concat([a, same]).drop(columns=["grey", "ca", "cb"])
-    assert link_tracklets(plain, TrackerConf(link_grey_max=15, link_colour_max=8))[1] == 1
-
-
-def _crossing_steps(tracker: MultiTracker) -> None:
-    """Two objects side by side (y 50 and 60) moving right, red-ish (Lab a +40) and green-ish
-    (a -40), equal grey; at frame 10 their detections come 5.5 / 4.5 px from the two
-    predictions, nearer the other track's (y 55.5 and 54.5)."""
-    for f in range(20):
-        ya, yb = (55.5, 54.5) if f == 10 else (50.0, 60.0)
-        x = 10.0 + 2.0 * f
-        tracker.step(f, np.array([[x, ya, 8, 8, 100, 50, 40, 0], [x, yb, 8, 8, 100, 50, -40, 0]], float))
-
-
-def test_colour_weight_keeps_identities_where_positions_swap():
-    out = {}
-    for w in (0.0, 1.0):
-        mt = MultiTracker(TrackerConf(colour_weight=w))
-        _crossing_steps(mt)
-        t = mt.finish().set_index(["track_id", "frame"])
-        red = t.xs(5, level="frame").y.idxmin()  # the track on y 50 (the red object) at frame 5
-        out[w] = t.loc[(red, 10), "y"]
-        assert {"grey", "ca", "cb"} <= set(t.columns)
-        assert t.loc[(red, 5), "ca"] == 40
-    assert out[0.0] == 54.5  # position only: the red track takes the green detection
-    assert out[1.0] == 55.5  # colour keeps it on the red one
-
-
 def _square(cx: float, cy: float, r: int = 4) -> tuple[np.ndarray, np.ndarray]:
     """Pixel indices of a 2r x 2r square centred on (cx, cy) (COLMAP: centre = index + 0.5)."""
     xs, ys = np.meshgrid(np.arange(int(cx) - r, int(cx) + r), np.arange(int(cy) - r, int(cy) + r))
@@ -599,9 +556,8 @@ def test_split_merged_blob_measures_each_track():
     assert not wide.finish().frame.between(10, 19).any()
 
 
-def test_detector_pixels_and_colour():
-    """Detector.pixels() maps the refined pixels to the rows of the returned detections;
-    _with_colour gives each blob the mean Lab colour of its pixels (NaN without pixels)."""
+def test_detector_pixels():
+    """Detector.pixels() maps the refined pixels to the rows of the returned detections."""
     det = Detector(TrackerConf(), 64, 48)
     assert det.pixels() is None
     ax, ay = _square(10.0, 10.0)
@@ -611,33 +567,13 @@ def test_detector_pixels_and_colour():
     row, px, py = det.pixels()
     assert sorted(set(row.tolist())) == [0, 1] and len(row) == len(ax) + len(bx)
     assert (px[row == 1] == bx).all()
-    det._returned = None
-    bgr = np.zeros((48, 64, 3), np.uint8)
-    bgr[ay, ax] = (0, 0, 255)  # red
-    bgr[by, bx] = (0, 255, 0)  # green
-    dets = det._with_colour(bgr, np.zeros((3, 5)))
-    assert dets.shape == (3, 8)
-    red = cv2.cvtColor(np.uint8([[[0, 0, 255]]]), cv2.COLOR_BGR2LAB)[0, 0]
-    green = cv2.cvtColor(np.uint8([[[0, 255, 0]]]), cv2.COLOR_BGR2LAB)[0, 0]
-    np.testing.assert_allclose(dets[0, 5:], red)
-    assert np.isnan(dets[1, 5:]).all()
-    np.testing.assert_allclose(dets[2, 5:], green)
-    assert dets[0, 6] > 128 > dets[2, 6]  # Lab a: red positive, green negative (offset 128)
 
 
-def test_colour_option_decodes_bgr_and_tracks(two_discs):
-    p, gt = two_discs
-    tracks, info = track_video(p, FAST | {"colour": True, "colour_weight": 1.0, "link_colour_max": 10}, progress=False)
-    assert info["status"] == "ok" and info["decoded_as"] == "bgr"
-    assert list(tracks.columns) == list(TRACKS.columns)
-    assert evaluate(tracks, gt, 20.0)["recall"] == 1.0
-
-
-def test_post_process_is_the_pipeline_and_drops_appearance():
+def test_post_process_is_the_pipeline():
     conf = TrackerConf()
-    a = _line(3, range(0, 20), 10.0, 2.0).assign(grey=100.0, ca=np.nan, cb=np.nan)
-    b = _line(8, range(25, 50), 10.0, 2.0).assign(grey=100.0, ca=np.nan, cb=np.nan)
-    short = _line(9, range(0, 5), 10.0, 2.0, y=90.0).assign(grey=50.0, ca=np.nan, cb=np.nan)
+    a = _line(3, range(0, 20), 10.0, 2.0)
+    b = _line(8, range(25, 50), 10.0, 2.0)
+    short = _line(9, range(0, 5), 10.0, 2.0, y=90.0)
     raw = pd.concat([a, b, short], ignore_index=True)
     out, dropped = post_process(raw, 10.0, conf)
     linked, n = link_tracklets(raw, conf)

@@ -39,11 +39,9 @@ definitions:
       process_noise: {type: number, description: "Kalman acceleration noise, px / frame^2."}
       measurement_noise: {type: number, description: "Kalman measurement noise, px."}
       appearance_weight: {type: number, description: "Association cost per grey level of difference between a detection's mean foreground grey and the track's running mean, added to the distance (px); 0 = position only."}
-      colour: {type: boolean, description: "Decode colour frames (not the luma plane) and measure each blob's mean Lab colour, for colour_weight and link_colour_max; needs refine; costs the BGR decoding."}
       split_area_ratio: {type: number, minimum: 0, description: "A merged blob (holding two or more confirmed tracks' predictions) with a box area at least this many times the largest member's typical box is split: its full-res foreground pixels go to the nearest member (k-means seeded at the predictions), each measured at its part's centroid; 0 = off (members coast through the merge)."}
       split_min_aspect: {type: number, minimum: 0, description: "Split: only blobs whose members are all upright (typical box height at least this many times the width: people, not the part tracks of cars or ships); 0 = any shape."}
       split_r_scale: {type: number, exclusiveMinimum: 0, description: "Split: measurement noise of the parts, times measurement_noise."}
-      colour_weight: {type: number, minimum: 0, description: "Association cost per unit of Lab (a, b) distance between a detection's mean colour and the track's running mean, used only when detections carry colour (the default detector gives luma only: no effect); 0 = off."}
       min_hits: {type: integer, description: "Detections a new track needs before it is confirmed."}
       detect_every: {type: integer, minimum: 1, description: "Detect and associate on every this many-th frame only (the others are decoded, their positions interpolated, score 0); 1 = every frame."}
       segment_every: {type: integer, minimum: 1, description: "Segment (background subtraction, morphology, connected components) only every this many-th processed frame; the frames between re-measure the last segmentation's blobs at full resolution (positions measured every frame, score 1). For objects moving less than one low-res pixel per frame; needs refine. 1 = every frame."}
@@ -51,8 +49,6 @@ definitions:
       link_gap: {type: integer, description: "Track pieces separated by up to this many frames may be joined (0 = off)."}
       link_px: {type: number, description: "Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."}
       link_px_per_frame: {type: number, description: "Joining tolerance growth per frame of gap, pixels."}
-      link_grey_max: {type: number, minimum: 0, description: "Joining also needs the mean foreground grey near the first piece's end and the second's start within this many grey levels (0 = not checked)."}
-      link_colour_max: {type: number, minimum: 0, description: "Joining also needs the mean colour (Lab a, b) near the first piece's end and the second's start within this distance, when detections carry colour (0 = not checked)."}
       group_px: {type: number, minimum: 0, description: "Join tracks that are parts of one rigid object (a ship's hull and superstructure as separate blobs): boxes within this many pixels and a constant offset over their common frames give one track, the union of their boxes (0 = off; for sparse large objects, not crowds)."}
       group_tol_px: {type: number, minimum: 0, description: "Grouping: largest change of the offset between the two tracks (90th percentile), pixels."}
       group_min_s: {type: number, minimum: 0, description: "Grouping: shortest time two tracks must share, seconds."}
