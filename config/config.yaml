@@ -20,9 +20,11 @@ tracking:                    # per camera 2D tracks (webcam3d.tracking); overrid
                              # timesq x1.5 at load 9); the rule reserves them (capped by --cores);
                              # not a param: changing it reruns nothing
   split_area_ratio: 0.0      # > 0: a merged blob this many times a member track's box is split among
-  split_min_aspect: 2.0      # the tracks it holds when they are upright (people); croatia sets 2.0 in
-                             # datasets.yaml (ID switches 1.12 / 1.01 -> 0.59 / 0.53); off by default:
-                             # on timesq (-6..8 % switches) the sync of the pair then failed
+  split_min_aspect: 2.0      # the tracks it holds when they are upright (people). Off by default: on
+                             # croatia (2.0) it halves ID switches (1.12 / 1.01 -> 0.59 / 0.53) but the
+                             # reconstruction then misses (single-magsac-SD_sc rotation 0.487 -> 0.517
+                             # deg > 0.5, 3D trajectory error 0.22 -> 1.13 % > 1 %) and the sync peak
+                             # ratio falls 22.7 -> 2.24 (threshold 2.0); on timesq the pair's sync failed
 
 matching:                    # per pair tentative matches (rules/matching.smk, webcam3d.matching)
   dedup_px: 1.5              # pooled matches closer than this in both images count once

@@ -1,9 +1,7 @@
 # The nine default datasets: synthetic twins of the paper's Table 1 (Wu, Schindler, Albl),
 # generated with exact ground truth by `webcam3d.synth` (rules/synth.smk).
 datasets:
-  croatia:                   # pedestrians walking in groups: merged blobs split among the upright tracks
-    twin: croatia            # they hold (ID switches per track 1.12 / 1.01 -> 0.59 / 0.53; sync 0.043 -> 0.040 frame)
-    tracking: {split_area_ratio: 2.0}
+  croatia: {twin: croatia}
   newyork:
     twin: newyork
     cameras:                 # distant planes of a few pixels in the wide cam1: finer detection
