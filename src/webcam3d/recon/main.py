@@ -104,7 +104,7 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
         metrics["status"] = "unreliable"
         metrics["reason"] = "; ".join(r for r in (metrics["reason"], "ambiguous: " + res.info["ambiguous"]) if r)
     why = plane_prior_verdict(res.info.get("plane_prior"), opts)
-    if why and metrics["status"] == "ok":
+    if why and metrics["status"] != "failed":  # also beside another reason (an unresolved ambiguity): it says why
         metrics["status"] = "unreliable"
         metrics["reason"] = "; ".join(r for r in (metrics["reason"], why) if r)
     why = static_consistency_verdict(res.info.get("static_consistency"), opts)
@@ -151,10 +151,12 @@ def static_consistency_verdict(rec: dict | None, opts: ReconOptions) -> str:
     joint solution lies far outside their uncertainty (chi-square above
     sanity_max_static_chi2): the trajectory observations contradict the static ones (a
     systematic error of the 2D track points, a wrong association or synchronisation) and,
-    being more numerous, moved the cameras."""
+    being more numerous, moved the cameras. sanity_max_static_chi2 0 (the default): no verdict,
+    since a correct reconstruction whose static matches alone are in a flat focal valley
+    (croatia SD_sc: chi-square 283) is not told apart from a wrong one (branhot SD_sc: 684)."""
     if not rec or "chi2" not in rec or not np.isfinite(rec["chi2"]):
         return ""
-    if rec["chi2"] <= opts.sanity_max_static_chi2:
+    if opts.sanity_max_static_chi2 <= 0 or rec["chi2"] <= opts.sanity_max_static_chi2:
         return ""
     moves = [f"{n} {v['rotation_change_deg']:.1f} deg rotation, {v['translation_direction_change_deg']:.1f} deg translation "
              f"direction, {v['focal_change_rel']:+.0%} focal" for n, v in rec["static_only_moves"].items()

@@ -102,10 +102,16 @@ def angle_deg(n1: Array, n2: Array) -> float:
 
 def find_relation(state: State, scale: float, thr_rel: float = 0.005, min_traj_frac: float = 0.8,
                   min_static_frac: float = 0.15, min_static_points: int = 30, max_planes: int = 3,
-                  max_dev_deg: float = 15.0, dt: float = 0.25, seed: int = 0) -> tuple[PlaneRelation | None, str]:
+                  max_dev_deg: float = 15.0, dt: float = 0.25, seed: int = 0,
+                  min_aspect: float = 0.2) -> tuple[PlaneRelation | None, str]:
     """Fit the trajectory plane and up to max_planes dominant static planes (sequential RANSAC,
     threshold thr_rel * scale), and keep the static planes within max_dev_deg of parallel or
-    perpendicular to the trajectory plane. Returns (relation, "") or (None, reason)."""
+    perpendicular to the trajectory plane. Returns (relation, "") or (None, reason).
+
+    Trajectories that are nearly collinear (the second singular value of their plane inliers
+    below min_aspect times the first: objects on one straight street, branhot 0.09) do not
+    define a plane: its normal may turn about the line at almost no cost, so no relation is
+    formed (croatia 0.66, timesq 0.43-0.64)."""
     rng = np.random.default_rng(seed)
     T, keys = trajectory_samples(state, dt)
     if len(T) < 20:
@@ -116,6 +122,10 @@ def find_relation(state: State, scale: float, thr_rel: float = 0.005, min_traj_f
         return None, (f"the trajectories do not lie on one plane ({inl_t.mean():.0%} of samples within "
                       f"{thr_rel:.1%} of the scene distance, need {min_traj_frac:.0%})")
     _, n_t = fit_plane(T[inl_t])
+    sv = np.linalg.svd(T[inl_t] - T[inl_t].mean(0), compute_uv=False)
+    if sv[1] < min_aspect * sv[0]:
+        return None, (f"the trajectories are nearly collinear (spread across their line {sv[1] / sv[0]:.2f} of the "
+                      f"spread along it, need {min_aspect:g}): no trajectory plane")
     ids = np.array(sorted(state.points), np.int64)
     if len(ids) < min_static_points:
         return None, f"too few static points ({len(ids)}) for a static plane"

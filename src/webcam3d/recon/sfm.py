@@ -90,9 +90,10 @@ class ReconOptions:
     plane_prior_stop_change: float = 0.6  # ... and stops at once (not met) when the probes predict a minimiser beyond this
     plane_prior_max_sigma_rel: float = 0.05  # focal 1-sigma after the search above this: unreliable (prior not decisive)
     plane_prior_min_cost_rise: float = 0.01  # BA cost rising less (of itself) over +-10 % focal (curvature): flat valley, focal unobservable
+    plane_prior_min_aspect: float = 0.2  # trajectories whose cross-line spread is below this fraction of their length: collinear, no plane
     static_check: bool = True  # SD settings: re-optimise on the static matches alone and measure how much the joint solution contradicts them
     static_check_work: float = 0.1  # work budget of that static-only BA (million row-iterations)
-    sanity_max_static_chi2: float = 50.0  # its chi-square (static cost excess in units of the measured static noise) above this: unreliable
+    sanity_max_static_chi2: float = 0.0  # its chi-square (static cost excess in units of the measured static noise) above this: unreliable; 0 = recorded only (croatia SD_sc, correct: 283; branhot SD_sc, wrong: 684)
     seed: int = 0
 
     @property
@@ -554,7 +555,7 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
     scale = scene_scale(state)
     if use_s and use_d and state.splines:
         rel, why = planes.find_relation(state, scale, opts.plane_prior_thr_rel, max_dev_deg=opts.plane_prior_max_dev_deg,
-                                        seed=opts.seed)
+                                        seed=opts.seed, min_aspect=opts.plane_prior_min_aspect)
     elif use_d:
         rel, why = None, "no static points in the BA (dynamic only)"
     else:

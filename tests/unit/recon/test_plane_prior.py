@@ -167,3 +167,22 @@ def test_probe_cost_rise_drops_a_diverged_probe():
     assert one == pytest.approx(full, rel=0.1)
     # both sides diverged: unknown
     assert np.isnan(probe_cost_rise(x, np.array([1e9, 100.0, 1e9]), np.radians(1.0))[0])
+
+
+def test_nearly_collinear_trajectories_define_no_plane():
+    """Objects on one straight street (branhot: spread across the line 0.09 of its length): the
+    trajectory plane may turn about the line, so no relation is formed; four lanes are a plane."""
+    _, _, state, _ = degenerate_scene()
+    rel, why = planes.find_relation(state, 60.0)
+    assert rel is not None and why == ""
+    t = np.arange(0, 30, 1 / FPS)
+
+    def lane(o):  # 40 m along x, 0.5 m of wiggle across it
+        return np.column_stack([-18 + 1.3 * t + 2 * o, 10 + 0.5 * np.sin(0.25 * t + o), np.ones_like(t)])
+
+    line = {o: fit_spline(t, lane(o), 0.5, smooth=1e-3, t0=t[0] - 1e-6, t_end=t[-1] + 1e-6) for o in range(4)}
+    rel, why = planes.find_relation(State(poses=state.poses, intr=state.intr, points=state.points, splines=line,
+                                          spline_object={o: o for o in range(4)}), 60.0)
+    assert rel is None and "nearly collinear" in why
+    assert planes.find_relation(State(poses=state.poses, intr=state.intr, points=state.points, splines=line,
+                                      spline_object={o: o for o in range(4)}), 60.0, min_aspect=0.0)[0] is not None

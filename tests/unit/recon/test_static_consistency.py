@@ -38,7 +38,7 @@ def _joint(bias_px: float):
                   points={i: gt["points"][i] for i in range(len(gt["points"]))}, splines=splines,
                   spline_object={0: 0, 1: 1}, static_inlier=np.ones(len(problem.static), bool),
                   dynamic_inlier=np.ones(len(problem.dynamic), bool))
-    opts = ReconOptions(setting="SD_un")
+    opts = ReconOptions(setting="SD_un", sanity_max_static_chi2=50.0)
     gauge = (0, 1, float(np.linalg.norm(cams[0].pose.centre - cams[1].pose.centre)))
     state, _ = optimise(problem, state, replace(opts.ba(motion_sigma=1.0), max_iterations=20), gauge)
     return problem, state, gauge, opts
@@ -67,7 +67,8 @@ def test_static_consistency_only_for_static_plus_dynamic_settings():
 
 
 def test_static_consistency_verdict_thresholds():
-    o = ReconOptions()
+    assert static_consistency_verdict({"chi2": 1e6, "sigma_static_px": 0.1, "static_only_moves": {}}, ReconOptions()) == ""  # off
+    o = ReconOptions(sanity_max_static_chi2=50.0)
     rec = {"chi2": 49.0, "sigma_static_px": 0.12, "static_only_moves": {
         "cam0": {"focal_change_rel": -0.2},
         "cam1": {"rotation_change_deg": 2.5, "translation_direction_change_deg": 35.0, "focal_change_rel": -0.25}}}
