@@ -1,7 +1,8 @@
 # Per camera: 2D trajectories of moving objects (or the camera's supplied tracks).
 # Settings: config `tracking:`, overridden by datasets.<ds>.tracking and by
 # datasets.<ds>.cameras.<cam>.tracking; the resolved per-camera dict is a param, so changing
-# one camera's tracker reruns only that camera's tracking and what depends on it.
+# one camera's tracker reruns only that camera's tracking and what depends on it; `threads`
+# (the cores the rule reserves) is left out of the param: it changes no output, reruns nothing.
 
 
 rule tracking:
@@ -21,10 +22,10 @@ rule tracking:
     cache: True
     conda:
         "../envs/webcam3d.yaml"
-    threads: 1
+    threads: camera_stage_threads("tracking")  # TrackerConf.threads (default 1; no preset sets it)
     params:
         camera=camera_input,
-        conf=camera_stage_conf("tracking"),
+        conf=camera_stage_conf("tracking", without=("threads",)),  # tracks do not depend on threads
         code=code_version("tracking", "io", "schemas"),
     script:
         "../workflow/scripts/track.py"

@@ -20,7 +20,7 @@ def _smk(workdir: Path, *args: str) -> str:
     return proc.stdout + proc.stderr
 
 
-def _config(tmp_path: Path, videos, cam1_tracking: str = "") -> Path:
+def _config(tmp_path: Path, videos, cam1_tracking: str = ", tracking: {threads: 2}") -> Path:
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(
         "datasets:\n  tiny:\n    cameras:\n"
@@ -55,9 +55,14 @@ def test_tracking_rule_and_per_camera_rerun(tmp_path, tiny_videos):
         info = json.loads((d / "tracks.json").read_text())
         assert info["status"] == "ok", info
         assert info["conf"]["min_duration_s"] == 0.5  # dataset override reached the tracker
+        # cam1's threads setting reserves 2 cores for its rule, which the script passes on
+        assert info["threads"] == (2 if cam == "cam1" else 1) and info["segment_ahead"] == (cam == "cam1")
         assert len(pd.read_parquet(d / "tracks.parquet")) > 10
         assert (d / "tracks.png").is_file()
         assert "frames/s" in (tmp_path / f"logs/tiny/tracking/{cam}.log").read_text()
+    assert _tracking_jobs(_smk(tmp_path, "-n", *targets, "--configfile", str(cfg))) == []
+    # the tracks do not depend on the thread count: changing it reruns nothing
+    cfg = _config(tmp_path, tiny_videos, cam1_tracking=", tracking: {threads: 1}")
     assert _tracking_jobs(_smk(tmp_path, "-n", *targets, "--configfile", str(cfg))) == []
     # switch cam1 to CSRT: only cam1's tracking is out of date (not its frames, not cam0)
     cfg = _config(tmp_path, tiny_videos, cam1_tracking=", tracking: {preset: csrt}")
