@@ -206,6 +206,3 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   plane_prior_max_sigma_rel: 0.05  # focal 1-sigma after the search above this: unreliable (the prior is not decisive)
   plane_prior_min_cost_rise: 0.01  # the BA cost rises less than this (of itself) over +-10 % focal: a flat valley (focal unobservable from reprojections; unreliable without a relation)
   plane_prior_min_aspect: 0.2      # trajectories whose spread across their line is below this fraction of the spread along it are collinear: no trajectory plane (branhot 0.09)
-  static_check: true               # SD settings: re-optimise on the static matches alone and record the chi-square of the joint solution's static cost excess
-  static_check_work: 0.1           # ... work budget of that static-only BA (million residual rows x LM iterations)
-  sanity_max_static_chi2: 0.0      # ... a chi-square above this is unreliable; 0 = recorded only (croatia SD_sc, correct: 283; branhot SD_sc, wrong: 684)

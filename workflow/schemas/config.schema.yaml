@@ -241,9 +241,6 @@ properties:
       plane_prior_max_sigma_rel: {type: number, exclusiveMinimum: 0, default: 0.05}
       plane_prior_min_cost_rise: {type: number, minimum: 0, default: 0.01}
       plane_prior_min_aspect: {type: number, minimum: 0, maximum: 1, default: 0.2}
-      static_check: {type: boolean, default: true}
-      static_check_work: {type: number, minimum: 0, default: 0.1}
-      sanity_max_static_chi2: {type: number, minimum: 0, default: 0.0}
   verification:
     type: object
     additionalProperties: false

@@ -107,11 +107,6 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     if why and metrics["status"] != "failed":  # also beside another reason (an unresolved ambiguity): it says why
         metrics["status"] = "unreliable"
         metrics["reason"] = "; ".join(r for r in (metrics["reason"], why) if r)
-    why = static_consistency_verdict(res.info.get("static_consistency"), opts)
-    if why and metrics["status"] != "failed":
-        # said even when the variant is already unreliable for another reason: it is the measured cause
-        metrics["status"] = "unreliable"
-        metrics["reason"] = "; ".join(r for r in (metrics["reason"], why) if r)
     why = pose_sigma_verdict(res.info.get("pose_sigmas"), opts)
     if why and metrics["status"] == "ok":
         metrics["status"] = "unreliable"
@@ -143,27 +138,6 @@ def plane_prior_verdict(rec: dict | None, opts: ReconOptions) -> str:
                 f"+-{rec['probe_step_rel']:.0%} focal (a family of reconstructions fits equally) and no ground-plane "
                 f"prior ({rec['reason']})")
     return ""
-
-
-def static_consistency_verdict(rec: dict | None, opts: ReconOptions) -> str:
-    """Why a static + dynamic variant is unreliable from sfm.static_consistency, or "": the
-    static matches alone, re-optimised from the joint solution, fit so much better that the
-    joint solution lies far outside their uncertainty (chi-square above
-    sanity_max_static_chi2): the trajectory observations contradict the static ones (a
-    systematic error of the 2D track points, a wrong association or synchronisation) and,
-    being more numerous, moved the cameras. sanity_max_static_chi2 0 (the default): no verdict,
-    since a correct reconstruction whose static matches alone are in a flat focal valley
-    (croatia SD_sc: chi-square 283) is not told apart from a wrong one (branhot SD_sc: 684)."""
-    if not rec or "chi2" not in rec or not np.isfinite(rec["chi2"]):
-        return ""
-    if opts.sanity_max_static_chi2 <= 0 or rec["chi2"] <= opts.sanity_max_static_chi2:
-        return ""
-    moves = [f"{n} {v['rotation_change_deg']:.1f} deg rotation, {v['translation_direction_change_deg']:.1f} deg translation "
-             f"direction, {v['focal_change_rel']:+.0%} focal" for n, v in rec["static_only_moves"].items()
-             if "rotation_change_deg" in v]
-    return (f"static and dynamic correspondences disagree: the static matches alone fit with chi-square {rec['chi2']:.0f} "
-            f"less (> {opts.sanity_max_static_chi2:g}; static noise {rec['sigma_static_px']:.2f} px) and move "
-            + "; ".join(moves))
 
 
 def pose_sigma_verdict(sigmas: dict | None, opts: ReconOptions) -> str:

@@ -91,9 +91,6 @@ class ReconOptions:
     plane_prior_max_sigma_rel: float = 0.05  # focal 1-sigma after the search above this: unreliable (prior not decisive)
     plane_prior_min_cost_rise: float = 0.01  # BA cost rising less (of itself) over +-10 % focal (curvature): flat valley, focal unobservable
     plane_prior_min_aspect: float = 0.2  # trajectories whose cross-line spread is below this fraction of their length: collinear, no plane
-    static_check: bool = True  # SD settings: re-optimise on the static matches alone and measure how much the joint solution contradicts them
-    static_check_work: float = 0.1  # work budget of that static-only BA (million row-iterations)
-    sanity_max_static_chi2: float = 0.0  # its chi-square (static cost excess in units of the measured static noise) above this: unreliable; 0 = recorded only (croatia SD_sc, correct: 283; branhot SD_sc, wrong: 684)
     seed: int = 0
 
     @property
@@ -652,62 +649,6 @@ def plane_prior(problem: Problem, state: State, opts: ReconOptions, gauge) -> tu
     return new, rec
 
 
-def static_consistency(problem: Problem, state: State, opts: ReconOptions, gauge) -> dict:
-    """Do the static matches agree with a static + dynamic solution? The cameras, intrinsics
-    and points are re-optimised on the static observations alone (the BA's inliers, from the
-    joint solution, within static_check_work) and the excess of the static cost at the joint
-    solution over that static-only optimum is expressed as a chi-square in units of the static
-    noise measured at the optimum:
-
-        chi2 = (sum |e_joint|^2 - sum |e_static|^2) / sigma^2,  sigma^2 = sum |e_static|^2 / dof
-
-    (dof = 2 x rows - 3 x points - 8 x cameras). If the trajectory observations are
-    consistent with the static ones, the joint solution lies within the static solution's
-    uncertainty and chi2 is of the order of the camera degrees of freedom; trajectory
-    observations with a systematic error (branhot: 2D track points 1.4 / 2.0 px below the
-    projection of the true object point in the two cameras, all objects on two lines parallel
-    to the baseline) pull the cameras far outside it, and their 5x more numerous rows
-    outweigh the static ones in the joint cost. Also records how far the static-only optimum
-    moves the poses and focals (relative to gauge[0]).
-    Returns {} where there is nothing to compare (not a static + dynamic setting, no structure)."""
-    use_s, use_d, _ = opts.flags
-    if not (use_s and use_d and state.splines and len(state.points) >= 8 and len(state.poses) >= 2):
-        return {}
-    t0, c0 = time.perf_counter(), time.process_time()
-    es0, _ = residuals(problem, state)
-    keep = (state.static_inlier if state.static_inlier is not None else np.ones(len(es0), bool)) & np.isfinite(es0)
-    bo = replace(opts.ba(use_dynamic=False, optimise_sync=False), max_iterations=opts.final_max_iterations,
-                 rel_tol=1e-5, max_work=opts.static_check_work)
-    new, inf = optimise(problem, state, bo, gauge)
-    es1, _ = residuals(problem, new)
-    keep &= np.isfinite(es1)
-    if keep.sum() < 8:
-        return {}
-    # noise from the static-only optimum, corrected for the fitted parameters (3 per point, ~8 per camera:
-    # two views leave one residual degree of freedom per point)
-    dof = 2 * int(keep.sum()) - 3 * len(np.unique(problem.static.point_id[keep])) - 8 * len(state.poses)
-    if dof < 8:
-        return {}
-    sigma = float(np.sqrt(np.sum(es1[keep] ** 2) / dof))
-    excess = float(np.sum(es0[keep] ** 2) - np.sum(es1[keep] ** 2))
-    anchor = gauge[0]
-    moved = {}
-    for c in sorted(state.poses):
-        rec = {"focal_change_rel": float(new.intr[c][0] / state.intr[c][0] - 1)}
-        if c != anchor:
-            Ra, Rb = state.poses[c].R @ state.poses[anchor].R.T, new.poses[c].R @ new.poses[anchor].R.T
-            da = state.poses[anchor].R @ (state.poses[c].centre - state.poses[anchor].centre)
-            db = new.poses[anchor].R @ (new.poses[c].centre - new.poses[anchor].centre)
-            rec["rotation_change_deg"] = float(np.degrees(np.arccos(np.clip((np.trace(Ra.T @ Rb) - 1) / 2, -1, 1))))
-            rec["translation_direction_change_deg"] = float(np.degrees(np.arccos(np.clip(
-                da @ db / max(np.linalg.norm(da) * np.linalg.norm(db), 1e-300), -1, 1))))
-        moved[problem.names[c]] = rec
-    return {"chi2": excess / max(sigma**2, 1e-12), "static_rows": int(keep.sum()), "dof": dof, "sigma_static_px": sigma,
-            "rms_joint_px": float(np.sqrt(np.mean(es0[keep] ** 2))), "rms_static_only_px": float(np.sqrt(np.mean(es1[keep] ** 2))),
-            "static_only_moves": moved, "iterations": inf["iterations"],
-            "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
-
-
 def fit_score(problem: Problem, state: State) -> float:
     """Median reprojection error (px) over every static and trajectory observation of the
     registered cameras, outliers included (comparable between two reconstructions of the
@@ -761,12 +702,6 @@ def reconstruct(problem: Problem, opts: ReconOptions) -> Result:
         except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:  # a probe BA failed: keep the reconstruction
             log.warning("plane prior skipped: %s", exc)
             info["plane_prior"] = {"applied": False, "reason": f"probe failed: {type(exc).__name__}: {exc}"[:300]}
-    if opts.static_check:
-        try:
-            info["static_consistency"] = static_consistency(problem, state, opts, gauge)
-        except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:  # the static BA failed: no verdict
-            log.warning("static consistency check skipped: %s", exc)
-            info["static_consistency"] = {"reason": f"static BA failed: {type(exc).__name__}: {exc}"[:300]}
     thr = opts.outlier_px * 2
     covariances = marginal_covariances(state)
     c_sig = time.process_time()
