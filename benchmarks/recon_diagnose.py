@@ -25,22 +25,28 @@ from webcam3d.recon.inputs import load_problem
 REPO = Path(__file__).resolve().parents[1]
 
 
+def load_twin_variant(results: Path, twins_dir: Path, twin: str, variant: str):
+    """A workflow variant's reconstruction problem on a finished job's stage outputs, with
+    this checkout's config/config.yaml: (problem, options, ground truth, control points or None)."""
+    conf = yaml.safe_load((REPO / "config" / "config.yaml").read_text())["reconstruction"]
+    init, est, setting = rm.parse_variant(variant)
+    ds, tw = results / twin, twins_dir / twin
+    cams = sorted(p.name for p in (ds / "cams").iterdir())
+    meta = {c: io.read_json(ds / "cams" / c / "camera.json") for c in cams}
+    problem, _ = load_problem(ds, meta, init, est, list(conf["matchers"]))
+    cp_file = tw / "control_points.csv"
+    cp = io.read_control_points(cp_file) if cp_file.is_file() else None
+    return problem, rm.options_from_conf(conf, setting, est), rm.read_ground_truth(tw / "ground_truth"), cp
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--twin", default="rottpor")
     ap.add_argument("--variant", default="single-magsac-SO")
-    ap.add_argument("--results", default="/work/main/results")
-    ap.add_argument("--twins-dir", default="/work/main/results/twins")
+    ap.add_argument("--results", type=Path, default=REPO / "results")
+    ap.add_argument("--twins-dir", type=Path, default=REPO / "results" / "twins")
     a = ap.parse_args()
-    conf = yaml.safe_load((REPO / "config" / "config.yaml").read_text())["reconstruction"]
-    init, est, setting = rm.parse_variant(a.variant)
-    ds, tw = Path(a.results) / a.twin, Path(a.twins_dir) / a.twin
-    cams = sorted(p.name for p in (ds / "cams").iterdir())
-    meta = {c: io.read_json(ds / "cams" / c / "camera.json") for c in cams}
-    problem, _ = load_problem(ds, meta, init, est, list(conf["matchers"]))
-    opts = rm.options_from_conf(conf, setting, est)
-    gt = rm.read_ground_truth(tw / "ground_truth")
-    cp = io.read_control_points(tw / "control_points.csv")
+    problem, opts, gt, cp = load_twin_variant(a.results, a.twins_dir, a.twin, a.variant)
     res = sfm.reconstruct(problem, opts)
     st = res.state
 

@@ -16,23 +16,22 @@ from __future__ import annotations
 
 import argparse
 import logging
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from webcam3d import io
 from webcam3d.camera import Pose
 from webcam3d.recon import evaluate as ev
-from webcam3d.recon import main as rm
 from webcam3d.recon import sfm
 from webcam3d.recon.ba import optimise, residuals
-from webcam3d.recon.inputs import load_problem
 from webcam3d.recon.problem import State
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "benchmarks"))
+from recon_diagnose import load_twin_variant  # noqa: E402
 
 
 def huber(e: np.ndarray, k: float = 2.0) -> np.ndarray:
@@ -99,21 +98,13 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--twin", default="branhot")
     ap.add_argument("--variant", default="single-ransac-SD_sc")
-    ap.add_argument("--results", default="/work/main/results")
-    ap.add_argument("--twins-dir", default="/work/main/results/twins")
+    ap.add_argument("--results", type=Path, default=REPO / "results")
+    ap.add_argument("--twins-dir", type=Path, default=REPO / "results" / "twins")
     ap.add_argument("--skip", default="", help="comma list of steps to skip: so,free")
     a = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     skip = set(a.skip.split(","))
-    conf = yaml.safe_load((REPO / "config" / "config.yaml").read_text())["reconstruction"]
-    init, est, setting = rm.parse_variant(a.variant)
-    ds, tw = Path(a.results) / a.twin, Path(a.twins_dir) / a.twin
-    cams = sorted(p.name for p in (ds / "cams").iterdir())
-    meta = {c: io.read_json(ds / "cams" / c / "camera.json") for c in cams}
-    problem, _ = load_problem(ds, meta, init, est, list(conf["matchers"]))
-    opts = rm.options_from_conf(conf, setting, est)
-    gt = rm.read_ground_truth(tw / "ground_truth")
-    cp = io.read_control_points(tw / "control_points.csv") if (tw / "control_points.csv").is_file() else None
+    problem, opts, gt, cp = load_twin_variant(a.results, a.twins_dir, a.twin, a.variant)
     print(f"{a.twin} {a.variant}: {len(problem.static)} static, {len(problem.dynamic)} dynamic observations; "
           f"calibration focals {[round(c.intrinsics.f, 1) for c in problem.cams]}")
     t0 = time.process_time()
