@@ -697,7 +697,9 @@ def rerun(stage_results: Path, out: Path, names: list[str], variants: list[str] 
             m = io.read_json(out / name / "variants" / v / "metrics.json")
             print(f"{name} {v}: {m['status']} in {time.perf_counter() - t0:.1f} s wall, {m.get('cpu_seconds', 0):.1f} s CPU "
                   f"{m.get('reason', '')[:100]}", flush=True)
-        recon.choose_recommended(sorted((out / name / "variants").glob("*")), out / name / "reconstruction")
+        # in the order the workflow passes them (config order): without an ok variant the first unreliable one wins
+        recon.choose_recommended([out / name / "variants" / v for v in variants or conf["variants"]],
+                                 out / name / "reconstruction")
     return twins(out, "rerun")
 
 
