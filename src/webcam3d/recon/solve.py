@@ -98,15 +98,15 @@ class NormalEquations:
             # a spline's control points must be consecutive Point3 columns (base + k addresses them)
             for off, n in {(int(o), int(n)) for o, n in zip(b.spline.ctrl_off, b.spline.n)}:
                 self.supported &= bool(np.array_equal(self.c_pos[off:off + n], self.c_pos[off] + np.arange(n)))
-        try:
-            self.motion_band = self._motion_band() if self.G.motion else None
-        except NotImplementedError:
-            self.supported, self.motion_band = False, None
+        self.motion_band = self._motion_band() if self.G.motion else None
+        if self.G.motion and self.motion_band is None:  # a prior couples columns outside the band: GTSAM path
+            self.supported = False
 
     # ------------------------------------------------------------ constant parts
-    def _motion_band(self) -> Array:
+    def _motion_band(self) -> Array | None:
         """Hessian A^T A of the linear motion priors over the Point3 columns, in the upper band
-        storage of `_band` (second differences couple control points at most 2 apart)."""
+        storage of `_band` (second differences couple control points at most 2 apart); None
+        when a prior couples columns farther apart than the band holds."""
         ab = np.zeros((BAND + 1, 3 * self.ns))
         for keys, A in self.G.motion:
             pos = np.searchsorted(self.point_keys, np.asarray(keys, np.uint64))
@@ -115,7 +115,7 @@ class NormalEquations:
             i, j = np.nonzero(np.triu(Hm) != 0)
             r, c = idx[i], idx[j]
             if np.any(c - r > BAND) or np.any(c < r):
-                raise NotImplementedError("NormalEquations: a motion prior outside the band")
+                return None
             np.add.at(ab, (BAND + r - c, c), Hm[i, j])
         return ab
 
