@@ -368,7 +368,8 @@ def levenberg_marquardt(G: "Graph", values: gtsam.Values, max_iterations: int, r
     linearisation of `G.batch`.
 
     solver "sparse" (the default, LINEAR_SOLVER) assembles the normal equations from the batch
-    in numpy and solves them with a sparse LU (webcam3d.recon.solve); "gtsam" linearises the
+    in numpy and solves them by a Schur complement on the cameras with a banded Cholesky of the
+    points (webcam3d.recon.solve); "gtsam" linearises the
     graph with GTSAM and uses its sparse elimination, cameras eliminated last (a Schur
     complement on the cameras). Both solve the same damped system (to rounding); a graph the
     sparse path does not support takes GTSAM's.
@@ -486,6 +487,24 @@ def reject_outliers(problem: Problem, state: State, thr_px: float, opts: BAOptio
     return state, n
 
 
+def _marginals(state: State) -> gtsam.Marginals:
+    """GTSAM Marginals of the last optimisation of `state` (raises RuntimeError where the
+    system is indeterminant), computed once per optimisation: marginal_covariances and
+    relative_pose_sigmas share them (each costs a full linearisation and a factorisation)."""
+    G, res = state._graph, state._result
+    cached = getattr(state, "_marginals_of", None)
+    if cached is None or cached[0] is not G or cached[1] is not res:
+        _evaluate(G, res, True)
+        try:
+            m = gtsam.Marginals(G.graph, res)
+        except RuntimeError as exc:
+            m = exc
+        cached = state._marginals_of = (G, res, m)
+    if isinstance(cached[2], RuntimeError):
+        raise cached[2]
+    return cached[2]
+
+
 def marginal_covariances(state: State) -> dict[str, Array]:
     """Marginal covariances of poses (6x6, tangent [omega, v]), intrinsics and sync from the
     last optimisation of `state` (empty if unavailable)."""
@@ -494,8 +513,7 @@ def marginal_covariances(state: State) -> dict[str, Array]:
         return {}
     out = {}
     try:
-        _evaluate(G, res, True)
-        M = gtsam.Marginals(G.graph, res)
+        M = _marginals(state)
         for c in state.poses if not G.fixed_cameras else []:
             out[f"pose_{c}"] = M.marginalCovariance(F.pose_key(c))
             out[f"intr_{c}"] = M.marginalCovariance(F.intr_key(c))
@@ -513,14 +531,12 @@ def _dense_camera_covariance(G: "Graph", values: gtsam.Values, cams: list[int],
     covariance of the poses of `cams` [6C x 6C] and their focal variances from the SVD
     pseudo-inverse of the whitened dense Jacobian. None when the system has more than
     max_columns unknowns."""
-    lin = G.graph.linearize(values)
     keys = [F.pose_key(c) for c in cams] + [F.intr_key(c) for c in cams]
-    rest = [k for k in values.keys() if k not in set(keys)]
-    dims = [6] * len(cams) + [4] * len(cams)
-    n = sum(dims) + sum(len(np.atleast_1d(_value_vector(values, k))) if chr(gtsam.Symbol(k).chr()) != "x" else 6
-                        for k in rest)
-    if n > max_columns:
+    kset = set(keys)
+    rest = [k for k in values.keys() if k not in kset]
+    if values.dim() > max_columns:
         return None
+    lin = G.graph.linearize(values)
     order = gtsam.Ordering()
     for k in keys + rest:
         order.push_back(k)
@@ -550,12 +566,12 @@ def relative_pose_sigmas(state: State, anchor: int) -> dict[int, dict[str, float
     if G is None or G.fixed_cameras or anchor not in state.poses or len(state.poses) < 2:
         return {}
     cams = [anchor] + [c for c in sorted(state.poses) if c != anchor]
-    _evaluate(G, res, True)
     try:
-        M = gtsam.Marginals(G.graph, res)
+        M = _marginals(state)
         C = M.jointMarginalCovariance(gtsam.KeyVector([F.pose_key(c) for c in cams])).fullMatrix()
         f_var = {c: float(M.marginalCovariance(F.intr_key(c))[0, 0]) for c in cams}
     except RuntimeError as exc:  # indeterminant, or too poorly conditioned for Cholesky
+        _evaluate(G, res, True)  # the graph's callbacks read the batch armed at res
         dense = _dense_camera_covariance(G, res, cams)
         if dense is None:
             log.warning("relative pose sigmas unavailable: %s", str(exc)[:200])

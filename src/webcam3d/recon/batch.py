@@ -330,23 +330,3 @@ def _project_whitened(cam: Array, X: Array, uv_obs: Array, camera, rob: F.Robust
         for dst, src in zip(H, _whitened_jacobians(R, t, intr, X[m], W[m])):
             dst[m] = src
     return e, H
-
-
-def _project_rows(cam: np.ndarray, X: np.ndarray, uv_obs: np.ndarray, camera, jac: bool):
-    """Reprojection residuals [M x 2] of points X [M x 3] seen by cameras cam [M] at uv_obs,
-    camera(c) -> (R, t, intr); with jac also (J_pose [M x 2 x 6], J_intr [M x 2 x 4],
-    J_point [M x 2 x 3]), else (None, None, None)."""
-    M = len(cam)
-    res = np.zeros((M, 2))
-    J = (np.zeros((M, 2, 6)), np.zeros((M, 2, 4)), np.zeros((M, 2, 3))) if jac else (None, None, None)
-    for c in np.unique(cam):
-        m = cam == c
-        R, t, intr = camera(int(c))
-        if jac:
-            uv, blocks = F.project(R, t, intr, X[m], jac=True)
-            for dst, src in zip(J, blocks):
-                dst[m] = src
-        else:
-            uv = F.project(R, t, intr, X[m])
-        res[m] = uv - uv_obs[m]
-    return res, J

@@ -22,7 +22,7 @@ them themselves (the path the Jacobian tests check).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
+from functools import lru_cache, partial
 
 import gtsam
 import numpy as np
@@ -355,22 +355,20 @@ def motion_prior_matrix(m: int, weight: float) -> Array:
     return _motion_template(m, weight)[1]
 
 
-_MOTION_TEMPLATES: dict[tuple[int, float], tuple] = {}
-
-
 def _motion_template(m: int, weight: float) -> tuple:
-    key = (int(m), float(weight))
-    out = _MOTION_TEMPLATES.get(key)
-    if out is None:
-        fac = motion_prior_factor(0, 0, m, weight)
-        zero = gtsam.Values()
-        for k in fac.keys():
-            zero.insert(k, np.zeros(3))
-        lin = fac.linearize(zero)
-        if len(_MOTION_TEMPLATES) > 256:
-            _MOTION_TEMPLATES.clear()
-        out = _MOTION_TEMPLATES[key] = ((lin, zero), lin.jacobian()[0])
-    return out
+    return _motion_template_cached(int(m), float(weight))
+
+
+@lru_cache(maxsize=256)
+def _motion_template_cached(m: int, weight: float) -> tuple:
+    """((linearised motion prior of m control points at the origin, its zero Values), its
+    Jacobian A): the same for every spline of that length and weight, re-keyed by the caller."""
+    fac = motion_prior_factor(0, 0, m, weight)
+    zero = gtsam.Values()
+    for k in fac.keys():
+        zero.insert(k, np.zeros(3))
+    lin = fac.linearize(zero)
+    return (lin, zero), lin.jacobian()[0]
 
 
 def _scale_error(d0: float, origin: Array, sigma: float, this, values, H):

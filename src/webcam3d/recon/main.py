@@ -97,20 +97,16 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
         metrics["status"] = "failed"
         metrics["reason"] = "sanity check: " + "; ".join(broken)
     elif far:
-        metrics["status"] = "unreliable"
-        metrics["reason"] = "; ".join(r for r in (metrics["reason"], "the focal moved " + ", ".join(
-            f"{n} {z:.1f} sigma" for n, z in far.items()) + f" (> {opts.sanity_max_focal_sigmas:g}) from its calibration") if r)
+        _mark_unreliable(metrics, "the focal moved " + ", ".join(f"{n} {z:.1f} sigma" for n, z in far.items())
+                         + f" (> {opts.sanity_max_focal_sigmas:g}) from its calibration")
     elif res.info.get("ambiguous"):
-        metrics["status"] = "unreliable"
-        metrics["reason"] = "; ".join(r for r in (metrics["reason"], "ambiguous: " + res.info["ambiguous"]) if r)
+        _mark_unreliable(metrics, "ambiguous: " + res.info["ambiguous"])
     why = plane_prior_verdict(res.info.get("plane_prior"), opts)
     if why and metrics["status"] != "failed":  # also beside another reason (an unresolved ambiguity): it says why
-        metrics["status"] = "unreliable"
-        metrics["reason"] = "; ".join(r for r in (metrics["reason"], why) if r)
+        _mark_unreliable(metrics, why)
     why = pose_sigma_verdict(res.info.get("pose_sigmas"), opts)
     if why and metrics["status"] == "ok":
-        metrics["status"] = "unreliable"
-        metrics["reason"] = "; ".join(r for r in (metrics["reason"], why) if r)
+        _mark_unreliable(metrics, why)
     if gt is not None:
         traj = trajectories_table(problem, st)
         metrics["ground_truth"] = ev.gt_errors(problem, st, gt["cameras"], gt.get("objects"), gt.get("points"), traj,
@@ -118,6 +114,12 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     metrics["seconds"] = time.perf_counter() - t0
     metrics["cpu_seconds"] = time.process_time() - c0  # this process's CPU time: wall time without contention
     return res, metrics
+
+
+def _mark_unreliable(metrics: dict, why: str) -> None:
+    """Status unreliable, `why` appended to the reason."""
+    metrics["status"] = "unreliable"
+    metrics["reason"] = "; ".join(r for r in (metrics["reason"], why) if r)
 
 
 def plane_prior_verdict(rec: dict | None, opts: ReconOptions) -> str:

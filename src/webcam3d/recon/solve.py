@@ -26,10 +26,10 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from webcam3d.recon import factors as F
+from webcam3d.recon.batch import _POINT3_CHARS, _point3_rows
 
 Array = np.ndarray
 _CAM_CHARS = {ord("x"): 6, ord("s"): 2}  # intrinsics 'k': dimension read from the Values
-_POINT_CHARS = (ord("c"), ord("p"))
 
 
 BAND = 11  # scalar half-bandwidth of the Point3 block: control points up to 3 apart, 3 columns each
@@ -75,9 +75,9 @@ class NormalEquations:
         self.G = G
         keys = np.asarray(values.keys(), dtype=np.uint64)
         ch = (keys >> np.uint64(56)).astype(int)
-        self.supported = bool(np.isin(ch, list(_CAM_CHARS) + [ord("k")] + list(_POINT_CHARS)).all())
-        cam = keys[~np.isin(ch, _POINT_CHARS)]
-        self.point_keys = keys[np.isin(ch, _POINT_CHARS)]
+        self.supported = bool(np.isin(ch, list(_CAM_CHARS) + [ord("k")] + [int(c) for c in _POINT3_CHARS]).all())
+        cam = keys[~np.isin(ch, _POINT3_CHARS)]
+        self.point_keys = keys[np.isin(ch, _POINT3_CHARS)]
         self.cam_keys = [int(k) for k in cam]
         dims = [_CAM_CHARS.get(int(k) >> 56) or len(values.atVector(int(k))) for k in self.cam_keys]
         self.cam_dim = dict(zip(self.cam_keys, dims))
@@ -186,8 +186,6 @@ class NormalEquations:
         # motion priors: e = A x (linear, zero at the origin), g = A^T A x
         self.HSS = self._band(blocks)
         if self.motion_band is not None:
-            from webcam3d.recon.batch import _point3_rows
-
             self.HSS += self.motion_band
             gS = gS + _band_matvec(self.motion_band, _point3_rows(values, self.point_keys).ravel())
         self.HCC, self.HCS, self.gC, self.gS = HCC, HCS.reshape(nc, 3 * ns), gC, gS
