@@ -447,8 +447,8 @@ def _sync_one(job: tuple) -> tuple:
     return (a, b), r | {"benchmark_cpu_s": time.process_time() - c0}
 
 
-def estimated_sync(ds: Path, names: list[str], sync_conf: dict | None = None, jobs: int = 1,
-                   cycle_tol_frames: float = 2.0) -> tuple[list[tuple[float, float]], dict]:
+def estimated_sync(ds: Path, names: list[str], sync_conf: dict | None = None,
+                   jobs: int = 1) -> tuple[list[tuple[float, float]], dict]:
     """(alpha, beta) per camera on cam0's clock, estimated by webcam3d.sync from the detections
     alone (no offsets given), and the joint solve's record. Every pair, as the workflow does
     (config: all pairs), so that ambiguous pairs' candidates can be checked around cycles
@@ -472,7 +472,7 @@ def estimated_sync(ds: Path, names: list[str], sync_conf: dict | None = None, jo
             pairs = dict(pool.map(_sync_one, todo, chunksize=1))
     else:
         pairs = dict(map(_sync_one, todo))
-    glob = solve_cameras(names, fps, pairs, cycle_tol_frames=cycle_tol_frames)
+    glob = solve_cameras(names, fps, pairs)  # the workflow's default cycle tolerance
     glob["pairs_cpu_s"] = sum(r["benchmark_cpu_s"] for r in pairs.values()) if jobs > 1 else 0.0
     print(f"sync pairs: " + ", ".join(f"{a}__{b} {r['status']}" + (f" (candidate {r['candidate']['status']}, "
                                                                    f"peak ratio {r['peak_ratio']:.2f})" if "candidate" in r else "")
@@ -486,7 +486,7 @@ def estimated_sync(ds: Path, names: list[str], sync_conf: dict | None = None, jo
 
 
 def drone(sync_mode: str, knot: float, priors: list[str] | None = None, conf: dict | None = None,
-          dataset: int = 3, sync_conf: dict | None = None, jobs: int = 1, evaluate: bool = True) -> pd.DataFrame:
+          dataset: int = 3, sync_conf: dict | None = None, jobs: int = 1) -> pd.DataFrame:
     ds = DRONE / f"dataset{dataset}"
     if sync_mode == "gt" and dataset != 3:
         raise SystemExit(f"dataset{dataset} has no ground-truth synchronisation: run with --sync estimated")

@@ -22,7 +22,7 @@ rule tracking:
     cache: True
     conda:
         "../envs/webcam3d.yaml"
-    threads: camera_stage_threads("tracking")  # TrackerConf.threads (default 1; no preset sets it)
+    threads: camera_stage_threads("tracking")  # tracking.threads (config default 2; library default 1)
     params:
         camera=camera_input,
         conf=camera_stage_conf("tracking", without=("threads",)),  # tracks do not depend on threads

@@ -339,6 +339,7 @@ def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, ra
     n = len(offsets)
     step = offsets[1] - offsets[0] if n > 1 else 1.0
     pad = 1 if exact else 0
+    na = int(sa.seg.max()) + 1 if len(sa.seg) else 1  # segment groups of a (min_rows)
     for kb, s in enumerate(segs_b):
         # offsets for which sample i maps into s: t0 <= rate t_i + o <= t1
         lo = np.ceil((s.t0 - rate * sa.t - offsets[0]) / step - 1e-9).astype(int) - pad
@@ -356,7 +357,7 @@ def _grid_correspondences(sa: Samples, segs_b: list[Segment], offsets: Array, ra
             if len(i) == 0:
                 continue
         if min_rows > 1:
-            _, g_inv, g_cnt = np.unique(j.astype(np.int64) * (int(sa.seg.max()) + 1) + sa.seg[i], return_inverse=True,
+            _, g_inv, g_cnt = np.unique(j.astype(np.int64) * na + sa.seg[i], return_inverse=True,
                                         return_counts=True)
             m = g_cnt[g_inv] >= min_rows
             if not m.all():
@@ -977,14 +978,14 @@ def pair_median_max(conf: SyncConf, sigma_px: float, residual_dims: int = 2) -> 
 
 
 def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array, conf: SyncConf,
-                sigma_px: float = float("nan"), residual_dims: int = 2) -> list[dict]:
+                sigma_px: float = float("nan")) -> list[dict]:
     """Associated track pairs (track_a, track_b) from per-sample associations (best b per sample).
 
     A pair is kept when it has >= min_pair_inliers inlier samples, an inlier fraction >=
-    min_pair_ratio over its samples, a median residual <= pair_median_max(conf, sigma_px,
-    residual_dims) (sigma_px: residual scale of the fit; residual_dims 1: d are Sampson distances,
-    2: transfer distances; the median of a chance pairing that fits within the inlier threshold is
-    not that of Gaussian noise), and, greedily by inlier count, neither of its
+    min_pair_ratio over its samples, a median residual <= pair_median_max(conf, sigma_px)
+    (sigma_px: residual scale of the fit; the bound of 2-D transfer distances: the median of a
+    chance pairing that fits within the inlier threshold is not that of Gaussian noise; the
+    1-D bound of Sampson residuals is applied to the reported pairs, reported_pairs), and, greedily by inlier count, neither of its
     tracks is already paired with another track over an overlapping time interval (one object
     per track at any time; sequential fragments of one object are allowed).
     Returns rows sorted by inlier count: track_a, track_b, n_samples, n_inliers, inlier_ratio,
@@ -993,7 +994,7 @@ def track_pairs(sa: Samples, segs_b: list[Segment], i: Array, k: Array, d: Array
         return []
     ta, tb = sa.track[i], np.array([segs_b[kk].track_id for kk in k])
     df = pd.DataFrame({"a": ta, "b": tb, "d": d, "t": sa.t[i], "inl": d < conf.inlier_px})
-    med_max = pair_median_max(conf, sigma_px, residual_dims)
+    med_max = pair_median_max(conf, sigma_px)
     cand = []
     for (a, b), g in df.groupby(["a", "b"], sort=True):
         n_inl = int(g.inl.sum())
@@ -1329,6 +1330,7 @@ def sync_pair(
         cov = ref["cov"]
         sd_rate, sd_off = (float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1]))) if np.all(np.isfinite(cov)) else (np.nan, np.nan)
         alpha_b = 1.0 / (a * fps_a)
+        dims = 2 if kind == "H" else 1  # transfer (H) or Sampson residuals: the pairs' median bound
         out = base | dict(
             status="ok",
             reason="",
@@ -1353,9 +1355,9 @@ def sync_pair(
             n_inliers=ref["n_inliers"],
             n_associated_samples=int(len(ref["d"])),
             residual_px=ref["sigma_px"],
-            track_pairs=reported_pairs(pairs, conf, sigma_assoc, 2 if kind == "H" else 1),
+            track_pairs=reported_pairs(pairs, conf, sigma_assoc, dims),
             n_track_pairs_refined=len(pairs),
-            pair_median_max_px=pair_median_max(conf, sigma_assoc, 2 if kind == "H" else 1),
+            pair_median_max_px=pair_median_max(conf, sigma_assoc, dims),
         )
         out["time_s"] = time.perf_counter() - t_start
         if ref["n_inliers"] < conf.min_support:
@@ -1582,15 +1584,13 @@ def solve_cameras(
             per_cam[c] = dict(alpha=None, beta=None, fps=fps[c], status="failed",
                               reason=f"no successful sync chain to the reference camera {cameras[0]}")
     # cycle residuals over triangles of successful pairs (i -> j -> k vs i -> k), at tau_i = 0
-    def mapping(ci, cj):  # over all successful pairs (accepted candidates too), rejected ones included
-        return _edge(ok, ci, cj)
-
     cycles = []
     for n1 in range(len(cameras)):
         for n2 in range(n1 + 1, len(cameras)):
             for n3 in range(n2 + 1, len(cameras)):
                 ci, cj, ck = cameras[n1], cameras[n2], cameras[n3]
-                m_ij, m_jk, m_ik = mapping(ci, cj), mapping(cj, ck), mapping(ci, ck)
+                # over all successful pairs (accepted candidates too), rejected ones included
+                m_ij, m_jk, m_ik = _edge(ok, ci, cj), _edge(ok, cj, ck), _edge(ok, ci, ck)
                 if None in (m_ij, m_jk, m_ik):
                     continue
                 rate = m_jk[0] * m_ij[0]
@@ -1601,9 +1601,9 @@ def solve_cameras(
                     offset_residual_frames=float((off - m_ik[1]) * fps[ck]),
                     rate_residual=float(rate - m_ik[0]),
                 ))
+    direct = connected({k: v for k, v in used.items() if k not in accepted}) if accepted else reach
     for c in cameras:
-        if per_cam[c]["status"] == "ok" and c != cameras[0] and not (connected({k: v for k, v in used.items()
-                                                                               if k not in accepted}) >= {c}):
+        if per_cam[c]["status"] == "ok" and c != cameras[0] and c not in direct:
             per_cam[c]["reason"] = "synchronised through candidate edges accepted by cycle consistency"
     return dict(
         reference=cameras[0],

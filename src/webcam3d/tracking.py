@@ -220,7 +220,8 @@ class TrackerConf:
     only decodes in a second thread."""
     decode_threads: int = 1
     """FFmpeg decoding threads of the tracker's own capture (0 = FFmpeg's default, one per
-    core): the rule runs on one core, where frame threading costs CPU without gaining time."""
+    core): the pipeline's own threads (`threads`) use the cores the rule reserves; FFmpeg's frame
+    threading on top costs CPU without gaining time."""
     min_frames: int = 10
     """Videos with fewer frames are refused (status failed)."""
     cv_threads: int = 1
@@ -1250,60 +1251,29 @@ def luma_mapping(video: Path) -> tuple[float, float] | None:
     return (float(a), float(b)) if 0.8 < a < 1.4 else None
 
 
-def read_frames(video: Path, gray: bool, threaded: bool, decode_threads: int = 0, every: int = 1):
-    """Yield decoded frames in order (grey if `gray`, else BGR); with `threaded`, a second
-    thread decodes ahead into a bounded queue (OpenCV releases the GIL while decoding);
-    decode_threads > 0 sets FFmpeg's decoding threads (0 = its default). With every > 1 only
-    every every-th frame is retrieved; the others are decoded (grabbed) and yielded as None."""
+def read_frames(video: Path, gray: bool, decode_threads: int = 0, every: int = 1):
+    """Yield decoded frames in order (grey if `gray`, else BGR); decode_threads > 0 sets
+    FFmpeg's decoding threads (0 = its default). With every > 1 only every every-th frame is
+    retrieved; the others are decoded (grabbed) and yielded as None. Decoding ahead in a
+    worker thread: Stage(read_frames(...))."""
     params = [cv2.CAP_PROP_N_THREADS, decode_threads] if decode_threads > 0 else []
     cap = cv2.VideoCapture(str(video), cv2.CAP_FFMPEG, params) if params else cv2.VideoCapture(str(video))
     if params and not cap.isOpened():  # another backend
         cap = cv2.VideoCapture(str(video))
     if gray:
         cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)
-    if not threaded:
-        try:
-            for j in itertools.count():
-                if j % every:
-                    if not cap.grab():
-                        return
-                    yield None
-                    continue
-                ok, img = cap.read()
-                if not ok:
-                    return
-                yield img
-        finally:
-            cap.release()
-    q: queue.Queue = queue.Queue(maxsize=32)
-    stop = threading.Event()
-
-    end = object()
-
-    def work() -> None:
+    try:
         for j in itertools.count():
-            if stop.is_set():
-                return
             if j % every:
-                ok, img = cap.grab(), None
-            else:
-                ok, img = cap.read()
-            q.put(img if ok else end)
+                if not cap.grab():
+                    return
+                yield None
+                continue
+            ok, img = cap.read()
             if not ok:
                 return
-
-    th = threading.Thread(target=work, name="decode", daemon=True)
-    th.start()
-    try:
-        while (img := q.get()) is not end:
             yield img
     finally:
-        stop.set()
-        while th.is_alive():
-            try:
-                q.get(timeout=0.05)
-            except queue.Empty:
-                pass
         cap.release()
 
 
@@ -1466,7 +1436,7 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
     n_threads = conf.threads if max_threads is None else max(1, min(conf.threads, max_threads))
     decode_ahead = conf.reader_thread or n_threads >= 3 or (conf.method == "csrt" and n_threads >= 2)
     seg_ahead = n_threads >= 2 and conf.method != "csrt"
-    frames = read_frames(video, use_gray, False, conf.decode_threads, every)
+    frames = read_frames(video, use_gray, conf.decode_threads, every)
     stages: list[Stage] = []
     src = frames
     if decode_ahead:

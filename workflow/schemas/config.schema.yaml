@@ -66,8 +66,8 @@ definitions:
       reader_thread: {type: boolean, description: "Decode in a second thread while the first one tracks (overlaps decode and work)."}
       threads: {type: integer, minimum: 1, maximum: 3, description: "Threads of the per-frame pipeline (tracks identical for any value): 1 = one thread; 2 = a worker decodes and segments (downscale, background subtraction, morphology, labels) ahead of the main thread; 3 = decoding and segmentation in two workers. The tracking rule reserves this many cores (capped by --cores)."}
       min_frames: {type: integer, description: "Videos with fewer frames are refused (status failed)."}
-      decode_threads: {type: integer, minimum: 0, description: "FFmpeg decoding threads of the tracker capture (0 = FFmpeg default); the rule runs on one core."}
-      cv_threads: {type: integer, minimum: 0, description: "OpenCV worker threads while tracking (0 = OpenCV default); the rule runs on one core."}
+      decode_threads: {type: integer, minimum: 0, description: "FFmpeg decoding threads of the tracker capture (0 = FFmpeg default); the cores the rule reserves go to `threads`."}
+      cv_threads: {type: integer, minimum: 0, description: "OpenCV worker threads while tracking (0 = OpenCV default); the cores the rule reserves go to `threads`."}
       decode_probe_frames: {type: integer, description: "Frames decoded without processing, in chunks of 25 interleaved with the tracking, to measure the decode-only frame rate under the same load (0 = off)."}
   camera:
     type: object
