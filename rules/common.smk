@@ -65,6 +65,19 @@ def camera_input(wc):
     return {k: v for k, v in camera_entry(wc).items() if k not in STAGE_SECTIONS}
 
 
+def tracking_background(wc):
+    """The frames stage's background of a camera whose tracker starts from it
+    (tracking.background: video), else nothing: the other trackers do not depend on it.
+    """
+    conf = w3c.stage_conf(config, DATASETS, wc.ds, wc.cam, "tracking")
+    video = camera_entry(wc).get("video")
+    return (
+        f"results/{wc.ds}/cams/{wc.cam}/background.png"
+        if video and conf.get("background") == "video"
+        else []
+    )
+
+
 def camera_stage_conf(stage, without=()):
     """Param function: the `stage` settings of one camera (global, then dataset, then camera),
     less the keys in `without` (settings the outputs do not depend on, e.g. threads)."""

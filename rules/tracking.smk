@@ -8,6 +8,7 @@
 rule tracking:
     input:
         source=camera_source,
+        background=tracking_background,
     output:
         tracks="results/{ds}/cams/{cam}/tracks.parquet",
         info="results/{ds}/cams/{cam}/tracks.json",

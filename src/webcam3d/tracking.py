@@ -94,6 +94,13 @@ class TrackerConf:
     """Let MOG2/KNN mark shadows (then removed from the foreground); slower."""
     warmup_frames: int = 60
     """Frames (every third of the first 3 x this many) used to learn the background first."""
+    background: str = "start"
+    """Initial background: "start" (temporal median of the warm-up frames) or "video" (temporal
+    median of frames sampled evenly over the whole video: the frames stage's background.png,
+    passed to track_video; computed there when not given). With "start" a slow object
+    present during the warm-up (a ship crossing the view in minutes) is learnt as
+    background and later found only in parts; "video" needs each pixel free for over
+    half of the video."""
     open_px: int = -1
     """Morphological opening radius on the low-res mask (removes noise specks and satellite
     fragments; at scale 0.25 radius 1 also removes objects under ~12 px); 0 = off; -1 = auto:
@@ -246,6 +253,8 @@ class TrackerConf:
             raise ValueError(f"tracking threads must be 1, 2 or 3, not {self.threads}")
         if not 0 < self.scale <= 1:
             raise ValueError(f"tracking scale must be in (0, 1], not {self.scale}")
+        if self.background not in ("start", "video"):
+            raise ValueError(f"tracking background must be start or video, not {self.background!r}")
 
 
 CONFS: dict[str, dict[str, Any]] = {
@@ -388,17 +397,21 @@ class Detector:
         small = cv2.resize(gray, self.small, interpolation=self.interp) if self.conf.scale < 1 else gray
         return small if (self.lut is None or full_range) else cv2.LUT(small, self.lut)
 
-    def warmup(self, grays: list[np.ndarray]) -> None:
+    def warmup(self, grays: list[np.ndarray], background: np.ndarray | None = None) -> None:
         """Learn the background from full-range grey frames (BGR converted) spread over the
-        start of the video. The temporal median of (at most 9 of) them is the initial full-res
-        background (converted to the input's grey levels); all of them, downscaled, with
-        pixels far from the downscaled median replaced by it (moving objects removed, sensor
-        noise kept), train the background subtractor, so slow objects present during warm-up
-        are not learnt. Also decides the automatic opening from their speckle statistics."""
+        start of the video. The initial full-res background (converted to the input's grey
+        levels) is `background` (full-range grey [H x W], e.g. the whole video's temporal
+        median) or else the temporal median of (at most 9 of) the frames; all frames,
+        downscaled, with pixels far from the downscaled background replaced by it (moving
+        objects removed, sensor noise kept), train the background subtractor. Also decides
+        the automatic opening from their speckle statistics."""
         if not grays:
             return
-        sub = np.stack(grays[:: max(1, -(-len(grays) // 9))], axis=-1)
-        med = np.partition(sub, sub.shape[-1] // 2, axis=-1)[..., sub.shape[-1] // 2]
+        if background is None:
+            sub = np.stack(grays[:: max(1, -(-len(grays) // 9))], axis=-1)
+            med = np.partition(sub, sub.shape[-1] // 2, axis=-1)[..., sub.shape[-1] // 2]
+        else:
+            med = background
         a, b = self.mapping
         self._set_bg(med if self.lut is None else (med.astype(np.float32) - b) / a)
         mid = grays[len(grays) // 2]
@@ -1383,9 +1396,12 @@ def track_video(
     progress: bool = True,
     fps: float | None = None,
     max_threads: int | None = None,
+    background: np.ndarray | None = None,
 ) -> tuple[pd.DataFrame, dict]:
     """Track moving objects in one video (fps: overrides the container's frame rate, used
-    for the duration filter; max_threads: caps conf.threads, e.g. at the rule's cores).
+    for the duration filter; max_threads: caps conf.threads, e.g. at the rule's cores;
+    background: the whole video's background, BGR or full-range grey [H x W], used when
+    conf.background is "video" (else sampled here, webcam3d.frames.sample_video)).
 
     Returns (tracks, info): tracks in schemas.TRACKS (empty on failure), info with status
     ("ok"/"failed"), reason, frames_processed, seconds, fps (frames/s achieved, decode
@@ -1408,17 +1424,39 @@ def track_video(
     base |= {"video_fps": fps, "width": vi["width"], "height": vi["height"]}
     if 0 < vi["frames"] < conf.min_frames:
         return _failed(f"{video}: only {vi['frames']} frames; tracking needs at least {conf.min_frames}", **base)
+    bg = None
+    if conf.background == "video" and conf.method != "csrt":
+        try:
+            bg = _video_background(video, vi, background, progress)
+        except io.InputError as exc:
+            return _failed(str(exc), **base)
+    base["initial_background"] = "start" if bg is None else "video"
     cv_threads = cv2.getNumThreads()
     if conf.cv_threads > 0:
         cv2.setNumThreads(conf.cv_threads)
     try:
-        return _track_video(video, conf, vi, base, fps, progress, max_threads)
+        return _track_video(video, conf, vi, base, fps, progress, max_threads, bg)
     finally:
         cv2.setNumThreads(cv_threads)
 
 
+def _video_background(video: Path, vi: dict, background: np.ndarray | None, progress: bool) -> np.ndarray:
+    """Full-range grey background [H x W] for TrackerConf.background "video": the given one
+    (BGR or grey; InputError when its size is not the video's), else the temporal median of
+    frames sampled over the whole video (as the frames stage does)."""
+    if background is None:
+        from webcam3d.frames import FramesConf, sample_video
+
+        background = sample_video(str(video), FramesConf(), progress=progress)[1]
+        log.info("%s: background sampled over the whole video", video)
+    if background.shape[:2] != (vi["height"], vi["width"]):
+        raise io.InputError(f"{video}: background is {background.shape[1]}x{background.shape[0]}, "
+                            f"the video {vi['width']}x{vi['height']}")
+    return background if background.ndim == 2 else cv2.cvtColor(background, cv2.COLOR_BGR2GRAY)
+
+
 def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: float, progress: bool,
-                 max_threads: int | None = None) -> tuple[pd.DataFrame, dict]:
+                 max_threads: int | None = None, background: np.ndarray | None = None) -> tuple[pd.DataFrame, dict]:
     """track_video after the input checks (same returns)."""
     from tqdm import tqdm
 
@@ -1447,7 +1485,7 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
     try:
         # warm-up frames come from the one decoding pass: the first ones are kept and tracked after
         head = _head_frames(src, conf.warmup_frames, vi["width"] * vi["height"] * (1 if use_gray else 3))
-        det.warmup(_warm_grays(head, conf.warmup_frames, det.lut if use_gray else None, use_gray))
+        det.warmup(_warm_grays(head, conf.warmup_frames, det.lut if use_gray else None, use_gray), background)
         base |= {"open_px_used": det.open_px, "speck_fraction": det.speck_fraction, "detect_every": every}
         mt = MultiTracker(conf) if conf.method != "csrt" else None
         cs = CsrtTracks(conf) if conf.method == "csrt" else None
@@ -1567,10 +1605,12 @@ def main(
     output_png: str | Path,
     progress: bool = True,
     threads: int | None = None,
+    background: str | Path | None = None,
 ) -> Path:
     """Rule entry: source is the camera's config entry ({video: path} or {tracks: path,
     width, height, fps}); writes tracks.parquet, tracks.json (info) and tracks.png.
-    threads: the cores granted to the rule; replaces TrackerConf.threads (at most 3)."""
+    threads: the cores granted to the rule; replaces TrackerConf.threads (at most 3).
+    background: the frames stage's background.png (used with TrackerConf.background "video")."""
     if threads is not None and source.get("video"):
         conf = replace(make_conf(conf), threads=max(1, min(3, int(threads))))
     if source.get("tracks"):
@@ -1584,7 +1624,8 @@ def main(
         size = (int(source["width"]), int(source["height"])) if source.get("width") and source.get("height") else None
         background = None
     else:
-        tracks, info = track_video(source["video"], conf, progress=progress, fps=source.get("fps"))
+        bg = io.read_image(background) if background else None
+        tracks, info = track_video(source["video"], conf, progress=progress, fps=source.get("fps"), background=bg)
         background = info.pop("background", None)
         size = (info.get("width", 640), info.get("height", 480))
     if info.get("status") == "ok" and not tracks.empty:

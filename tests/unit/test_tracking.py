@@ -729,3 +729,44 @@ def test_slow_long_object_is_not_learnt_into_the_background(tmp_path):
         widths[history] = float(np.median(late.w)) if len(late) else 0.0
     assert widths[3000] >= 45, widths
     assert widths[100] < 35, widths
+
+
+def test_background_from_the_whole_video_keeps_a_slow_object_present_at_the_start(tmp_path):
+    """A bar crawling at 0.5 px/frame from frame 0 overlaps itself during the warm-up (90
+    frames): the warm-up median ("start") holds its middle, which is then missing from its
+    detections; the whole video's median ("video": each pixel is covered for a third of the
+    video) does not."""
+    p = tmp_path / "slow.mp4"
+    objs = [{"p0": (40.0, 80.0), "v": (0.5, 0.0), "r": 0, "colour": 230, "frames": (0, 299), "bar": (50, 6)}]
+    gt = make_video(p, objects=objs, n_frames=300)
+    widths, errors = {}, {}
+    for bg in ("start", "video"):
+        tracks, info = track_video(p, FAST | {"history": 3000, "min_motion_px": 5.0, "background": bg}, progress=False)
+        assert info["initial_background"] == bg
+        early = tracks[(tracks.frame >= 40) & (tracks.frame < 120) & (tracks.score > 0)]
+        widths[bg] = float(early.groupby("frame").w.max().median()) if len(early) else 0.0
+        m = evaluate(tracks, gt, 20.0)
+        errors[bg] = (m["recall"], m["precision"], m["median_error_px"])
+    assert widths["video"] >= 45 > widths["start"], widths
+    assert errors["video"][0] == 1.0 and errors["video"][1] >= 0.95 and errors["video"][2] < 1.5, errors
+
+
+def test_supplied_background_is_used_and_checked(two_discs, tmp_path):
+    p, gt = two_discs
+    from webcam3d.frames import FramesConf, sample_video
+
+    bg = sample_video(str(p), FramesConf(), progress=False)[1]
+    conf = FAST | {"background": "video"}
+    sampled, _ = track_video(p, conf, progress=False)
+    given, info = track_video(p, conf, progress=False, background=bg)
+    pd.testing.assert_frame_equal(sampled, given)  # the same median as the frames stage's
+    bad, info = track_video(p, conf, progress=False, background=bg[:10])
+    assert bad.empty and info["status"] == "failed" and "background is 240x10" in info["reason"]
+    with pytest.raises(ValueError, match="background must be start or video"):
+        make_conf({"background": "first"})
+    # the rule entry reads the frames stage's PNG
+    io.write_image(bg, tmp_path / "background.png")
+    out = tmp_path / "o"
+    main(conf, {"video": str(p)}, out / "t.parquet", out / "t.json", out / "t.png", progress=False,
+         background=tmp_path / "background.png")
+    pd.testing.assert_frame_equal(io.read_table(out / "t.parquet", TRACKS), given, check_dtype=False)

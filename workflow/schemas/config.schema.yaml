@@ -18,6 +18,7 @@ definitions:
       gauss_fg_rate: {type: number, minimum: 0, description: "gauss: learning rate of foreground pixels mean as a fraction of the background rate."}
       n_mixtures: {type: integer, description: "MOG2 Gaussians per pixel."}
       detect_shadows: {type: boolean, description: "Let MOG2/KNN mark shadows (then removed from the foreground); slower."}
+      background: {type: string, enum: [start, video], description: "Initial background: 'start' (temporal median of the warm-up frames) or 'video' (the frames stage's temporal median over the whole video: a slow object present at the start is not learnt as background)."}
       warmup_frames: {type: integer, description: "Frames (every third of the first 3 x this many) used to learn the background first."}
       open_px: {type: integer, description: "Morphological opening radius on the low-res mask (removes noise specks and satellite fragments; at scale 0.25 radius 1 also removes objects under ~12 px); 0 = off; -1 = auto: radius 1 when specks dominate the foreground of the warm-up frames (more than `speck_fraction` of the blobs have at most 2 low-res pixels), else off."}
       speck_fraction: {type: number, description: "Auto opening: fraction of tiny blobs above which the mask is opened."}
