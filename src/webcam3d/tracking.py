@@ -158,6 +158,13 @@ class TrackerConf:
     """Split: only blobs whose members are all upright (typical box height at least this many
     times the width: people; a car's or ship's part tracks, which the split would keep alive
     as second tracks on one object, are wide); 0 = any shape."""
+    split_assign: str = "kmeans"
+    """Split: how a merged blob's pixels are shared out: "kmeans" (nearest member in units of
+    its typical box size, seeded at the predictions, three k-means rounds) or "depth" (the
+    members' predicted boxes, typical size at the prediction: a pixel inside several boxes
+    goes to the one whose box reaches lowest in the image, i.e. the nearest object on a
+    ground or water plane, which hides the others; a pixel inside none to the nearest in
+    box units; no iterations; for ships overlapping in a band near the horizon)."""
     split_r_scale: float = 9.0
     """Split: the parts' measurement noise, times measurement_noise (a part's centroid is a
     rough measurement: the pixels of overlapping objects are shared out by distance)."""
@@ -253,6 +260,8 @@ class TrackerConf:
             raise ValueError(f"tracking threads must be 1, 2 or 3, not {self.threads}")
         if not 0 < self.scale <= 1:
             raise ValueError(f"tracking scale must be in (0, 1], not {self.scale}")
+        if self.split_assign not in ("kmeans", "depth"):
+            raise ValueError(f"tracking split_assign must be kmeans or depth, not {self.split_assign!r}")
         if self.background not in ("start", "video"):
             raise ValueError(f"tracking background must be start or video, not {self.background!r}")
 
@@ -742,6 +751,14 @@ class MultiTracker:
                 continue
             x, y = px[sel] + 0.5, py[sel] + 0.5
             cx, cy = self.x[mem, 0].copy(), self.x[mem, 1].copy()
+            if self.c.split_assign == "depth":
+                m = self._split_depth(x, y, cx, cy, sw, sh, dets.shape[1], self.c.centre == "box")
+                if m is not None:
+                    if m.shape[1] > 4:
+                        m[:, 4] = self.app[mem]
+                    tis.append(mem)
+                    meas.append(m)
+                continue
             for _ in range(3):
                 lab = np.argmin(((x[:, None] - cx) / sw) ** 2 + ((y[:, None] - cy) / sh) ** 2, axis=1)
                 cnt = np.bincount(lab, minlength=len(mem))
@@ -759,6 +776,43 @@ class MultiTracker:
         if not tis:
             return np.zeros(0, int), np.zeros((0, dets.shape[1]))
         return np.concatenate(tis), np.concatenate(meas)
+
+    @staticmethod
+    def _split_depth(x: np.ndarray, y: np.ndarray, cx: np.ndarray, cy: np.ndarray, sw: np.ndarray, sh: np.ndarray,
+                     ncols: int, box: bool = False) -> np.ndarray | None:
+        """split_assign "depth": pixels (x, y) [P] (pixel centres) of one merged blob shared
+        out among its k members (predicted centres cx, cy and typical sizes sw, sh [k]):
+        inside several members' predicted boxes a pixel goes to the box reaching lowest in
+        the image (the nearest object hides the others); outside all, the boxes grown by one
+        pixel (prediction error) decide the same way; outside those, the nearest member in
+        box units. Returns [k x ncols] measurements (centre of each
+        member's pixels: centroid, or with box=True (TrackerConf.centre "box") the middle of
+        the bounding box of its pixels inside its predicted box; its typical w, h; other
+        columns NaN) or None when a member gets no pixel."""
+        ax, ay = np.abs(x[:, None] - cx), np.abs(y[:, None] - cy)
+        exact = (ax <= 0.5 * sw) & (ay <= 0.5 * sh)
+        inside = (ax <= 0.5 * sw + 1) & (ay <= 0.5 * sh + 1)
+        # the boxes themselves first, their one-pixel margins (prediction error) second
+        inside = np.where(exact.any(axis=1)[:, None], exact, inside)
+        bottom = np.where(inside, (cy + 0.5 * sh)[None, :], -np.inf)
+        near = np.argmin(((x[:, None] - cx) / sw) ** 2 + ((y[:, None] - cy) / sh) ** 2, axis=1)
+        lab = np.where(inside.any(axis=1), np.argmax(bottom, axis=1), near)
+        k = len(cx)
+        cnt = np.bincount(lab, minlength=k)
+        if (cnt == 0).any():
+            return None
+        m = np.full((k, ncols), np.nan)
+        m[:, 0] = np.bincount(lab, weights=x, minlength=k) / cnt
+        m[:, 1] = np.bincount(lab, weights=y, minlength=k) / cnt
+        if box:
+            own = inside[np.arange(len(x)), lab]
+            for i in range(k):
+                sel = own & (lab == i)
+                if sel.any():  # pixel centres: the box spans half a pixel beyond them
+                    m[i, 0] = 0.5 * (x[sel].min() + x[sel].max())
+                    m[i, 1] = 0.5 * (y[sel].min() + y[sel].max())
+        m[:, 2], m[:, 3] = sw, sh
+        return m
 
     def step(self, frame: int, dets: np.ndarray, pixels: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
         """One frame: dets [N x 4+] x, y (centre), w, h, full-res pixels (then optional

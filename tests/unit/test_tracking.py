@@ -556,6 +556,88 @@ def test_split_merged_blob_measures_each_track():
     assert not wide.finish().frame.between(10, 19).any()
 
 
+def _box_pixels(cx: float, cy: float, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel indices of a w x h box centred on (cx, cy) (COLMAP: centre = index + 0.5)."""
+    xs, ys = np.meshgrid(np.arange(round(cx - w / 2), round(cx + w / 2)), np.arange(round(cy - h / 2), round(cy + h / 2)))
+    return xs.ravel(), ys.ravel()
+
+
+def test_split_depth_gives_overlap_to_the_lowest_box():
+    """split_assign "depth": pixels inside two predicted boxes go to the box reaching lower
+    in the image (the nearer ship, in front); the far ship is measured on its visible part."""
+    # far ship A: 40 x 10 centred (50, 50); near ship B: 40 x 10 centred (70, 53), in front
+    ax, ay = _box_pixels(50, 50, 40, 10)
+    bx, by = _box_pixels(70, 53, 40, 10)
+    pix = set(zip(ax.tolist(), ay.tolist())) | set(zip(bx.tolist(), by.tolist()))
+    x, y = (np.array(v, float) + 0.5 for v in zip(*sorted(pix)))
+    cx, cy, sw, sh = np.array([50.0, 70.0]), np.array([50.0, 53.0]), np.array([40.0, 40.0]), np.array([10.0, 10.0])
+    box = MultiTracker._split_depth(x, y, cx, cy, sw, sh, 5, box=True)
+    assert box.shape == (2, 5) and np.isnan(box[:, 4]).all()
+    # B owns its whole box; A's visible pixels (left part and the strip above B) span its box
+    np.testing.assert_allclose(box[1, :2], [70.0, 53.0], atol=0.51)
+    np.testing.assert_allclose(box[0, :2], [50.0, 50.0], atol=0.51)
+    np.testing.assert_allclose(box[:, 2:4], [[40, 10], [40, 10]])
+    # centroids: B's within a pixel (the one-pixel margin takes a rim of A), A's pulled to its left part
+    mom = MultiTracker._split_depth(x, y, cx, cy, sw, sh, 4)
+    np.testing.assert_allclose(mom[1, :2], [70.0, 53.0], atol=1.0)
+    assert mom[0, 0] < 45
+    # the order of the members does not matter
+    rev = MultiTracker._split_depth(x, y, cx[::-1], cy[::-1], sw, sh, 4)
+    np.testing.assert_allclose(rev[::-1], mom)
+    # a member without a pixel: no measurement
+    assert MultiTracker._split_depth(x, y, np.array([50.0, 500.0]), cy, sw, sh, 4) is None
+
+
+def _ships_cross(tracker: MultiTracker, merged_frames: range, speed: float = 1.0, n: int = 80) -> None:
+    """Ships A (far, 30 x 8, y 50, moving right at `speed` px/frame from x 40) and B (near,
+    30 x 8, y 54, moving left from x 120): detected apart, but as one blob (their union) in
+    `merged_frames`."""
+    for f in range(n):
+        xa, xb = 40.0 + speed * f, 120.0 - speed * f
+        (ax, ay), (bx, by) = _box_pixels(xa, 50, 30, 8), _box_pixels(xb, 54, 30, 8)
+        if f in merged_frames:
+            pix = sorted(set(zip(ax.tolist(), ay.tolist())) | set(zip(bx.tolist(), by.tolist())))
+            px, py = (np.array(v) for v in zip(*pix))
+            x0, x1, y0, y1 = px.min(), px.max() + 1, py.min(), py.max() + 1
+            dets = np.array([[(x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0, 100]])
+            row = np.zeros(len(px), int)
+        else:
+            dets = np.array([[xa, 50, 30, 8, 100], [xb, 54, 30, 8, 100]])
+            row, px, py = np.r_[np.zeros(len(ax), int), np.ones(len(bx), int)], np.r_[ax, bx], np.r_[ay, by]
+        tracker.step(f, dets, (row, px, py))
+
+
+def test_split_depth_keeps_crossing_ships_apart():
+    """Two wide objects crossing one in front of the other: with the depth split each keeps
+    its identity and is measured at the middle of its visible extent (box centres)."""
+    conf = dict(split_area_ratio=1.2, split_min_aspect=0, split_assign="depth", centre="box")
+    mt = MultiTracker(TrackerConf(**conf))
+    _ships_cross(mt, range(20, 60))
+    t = mt.finish()
+    assert t.track_id.nunique() == 2
+    a_id = t[t.frame == 5].sort_values("x").track_id.iloc[0]
+    a = t[t.track_id == a_id].set_index("frame")
+    b = t[t.track_id != a_id].set_index("frame")
+    assert a.index.max() == 79 and b.index.max() == 79
+    merged = np.arange(20, 60)
+    # B (in front) exact; A on its visible extent (its full box while the strip above B
+    # shows its full width; the strip alone where B hides all of A's bottom rows)
+    err_b = np.hypot(b.loc[merged, "x"] - (120.0 - merged), b.loc[merged, "y"] - 54.0)
+    err_a = np.abs(a.loc[merged, "x"] - (40.0 + merged))
+    assert np.median(err_b) <= 0.5 and err_b.max() <= 1.6
+    assert np.median(err_a) <= 0.5 and err_a.max() <= 3.1
+    # the default k-means split on the same blobs: not better than depth
+    km = MultiTracker(TrackerConf(**conf | {"split_assign": "kmeans"}))
+    _ships_cross(km, range(20, 60))
+    tk = km.finish()
+    ka = tk[tk.track_id == tk[tk.frame == 5].sort_values("x").track_id.iloc[0]].set_index("frame")
+    err_k = np.abs(ka.reindex(merged).x.to_numpy() - (40.0 + merged))
+    err_d = np.abs(a.loc[merged, "x"].to_numpy() - (40.0 + merged))
+    assert np.nanmedian(err_d) <= np.nanmedian(err_k) + 1e-9
+    with pytest.raises(ValueError, match="split_assign"):
+        TrackerConf(split_assign="nearest")
+
+
 def test_detector_pixels():
     """Detector.pixels() maps the refined pixels to the rows of the returned detections."""
     det = Detector(TrackerConf(), 64, 48)
