@@ -840,9 +840,10 @@ class MultiTracker:
             # ships, bikes in part tracks) the split kept two tracks on one object alive;
             # off by default: on timesq it cut switches by 6-8 % but its sync then failed
             confirmed = self.hits >= c.min_hits
-            dx = self.x[:, None, 0] - dets[None, :, 0]
-            dy = self.x[:, None, 1] - dets[None, :, 1]
-            inside = (np.abs(dx) <= 0.5 * dets[None, :, 2]) & (np.abs(dy) <= 0.5 * dets[None, :, 3])
+            dx = np.subtract.outer(self.x[:, 0], dets[:, 0])
+            dy = np.subtract.outer(self.x[:, 1], dets[:, 1])
+            adx, ady = np.abs(dx), np.abs(dy)
+            inside = (adx <= 0.5 * dets[:, 2]) & (ady <= 0.5 * dets[:, 3])
             inside &= confirmed[:, None]
             merged_d = np.count_nonzero(inside, axis=0) >= 2
             merged_t = np.count_nonzero(inside[:, merged_d], axis=1) > 0 if merged_d.any() else np.zeros(n, bool)
@@ -856,16 +857,22 @@ class MultiTracker:
             gate = np.clip(c.gate_sigma * sig, c.min_gate_px, c.gate_px)
             # a young track does not know its velocity yet: fast objects need a wider gate
             gate = np.where(confirmed, gate, np.maximum(gate, c.birth_gate_px))
-            d = np.hypot(dx, dy)
+            # the cost of the pairs within the gate (distance, plus the appearance term),
+            # else big; computed only where |dx| and |dy| are within it (hypot is at least
+            # either, exactly): a fraction of the pairs
+            pair = (adx <= gate[:, None]) & (ady <= gate[:, None]) & ~merged_t[:, None] & ~merged_d
+            ti, di = np.nonzero(pair)
+            d = np.hypot(dx[ti, di], dy[ti, di])
             # confirmed tracks first: tentative ones pay a penalty larger than any gate
-            cost = d + np.where(confirmed, 0.0, 2 * c.gate_px)[:, None]
+            cost_p = d + np.where(confirmed[ti], 0.0, 2 * c.gate_px)
             if c.appearance_weight > 0 and dets.shape[1] > 4:
-                dg = np.abs(self.app[:, None] - dets[None, :, 4])
-                if np.isnan(dg).any():
-                    dg[np.isnan(dg)] = 0.0
-                cost += c.appearance_weight * dg
+                dg = np.abs(self.app[ti] - dets[di, 4])
+                dg[np.isnan(dg)] = 0.0
+                cost_p += c.appearance_weight * dg
             big = 1e6
-            cost = np.where((d <= gate[:, None]) & ~merged_t[:, None] & ~merged_d[None, :], cost, big)
+            cost = np.full((n, len(dets)), big)
+            ok = d <= gate[ti]
+            cost[ti[ok], di[ok]] = cost_p[ok]
             ti, di = linear_sum_assignment(cost)
             ok = cost[ti, di] < big
             ti, di = ti[ok], di[ok]
