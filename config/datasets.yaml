@@ -2,23 +2,31 @@
 # generated with exact ground truth by `webcam3d.synth` (rules/synth.smk).
 datasets:
   croatia: {twin: croatia}
-  newyork:
+  newyork:                   # ships and planes: the ships' settings below (cam0 precision 0.61 -> 0.79, 7.8 -> 4.3 px)
     twin: newyork
+    tracking: {background: video, history: 5000}
     cameras:                 # distant planes of a few pixels in the wide cam1: finer detection
       cam1: {tracking: {scale: 0.5, open_px: 0, min_area: 4, segment_every: 3}}  # slow (< 1 px/frame), 4x the pixels: segment every 3rd processed frame
   timesq:                    # detections on every frame: with detect_every 2 (interpolated crowd positions)
     twin: timesq             # the recommended SO's 3D trajectory error was 3.3 %, with 1 it is 0.30 %
     tracking: {detect_every: 1}
+  # Ships: the initial background from the whole video (a slow ship present at the start is
+  # not part of it) and a background model with a long memory (MOG2 history 5000 frames: a
+  # hull crossing at < 1.5 px/frame does not fade into it and break up): precision 0.46-0.77
+  # -> 0.94-0.99, median error 7.5-17 -> 2.9-4.6 px, ID switches per track 2.2-13 -> 0.4-2.1;
+  # recall falls where ships cross one another (one blob; docs/benchmarks/tracking_twins.txt)
   aalshav:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput)
     twin: aalshav
-    tracking: {segment_every: 2}
-  branhot: {twin: branhot}
+    tracking: {segment_every: 2, background: video, history: 5000}
+  branhot:
+    twin: branhot
+    tracking: {background: video, history: 5000}
   branpor:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput)
     twin: branpor
-    tracking: {segment_every: 2}
+    tracking: {segment_every: 2, background: video, history: 5000}
   rottpor:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput)
     twin: rottpor
-    tracking: {segment_every: 2}
+    tracking: {segment_every: 2, background: video, history: 5000}
     cameras:                 # not in cam1: its ID switches rose (5.4 -> 7.3 per track), its throughput was met
       cam1: {tracking: {segment_every: 1}}
   texair:
@@ -28,4 +36,4 @@ datasets:
       cam1: {tracking: {birth_gate_px: 150, gate_px: 60, centre: box}}
   lauwhav:                   # slow ships: segment every 2nd processed frame; part tracks of one ship joined
     twin: lauwhav
-    tracking: {segment_every: 2, group_px: 15, group_tol_px: 5}
+    tracking: {segment_every: 2, group_px: 15, group_tol_px: 5, background: video, history: 5000}
