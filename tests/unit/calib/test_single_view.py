@@ -149,7 +149,9 @@ def test_inconsistent_triplet_is_unreliable(cam):
     # beyond their 1-sigma: the evidence contradicts itself -> unreliable, never ok
     arcs = corner_line_arcs(cam)
     rec0 = sv.calibrate_from_arcs(arcs, 640, 480)
-    assert rec0["manhattan"]["third"] is not None and rec0["triplet_inconsistency_sigma"] < 1e-3
+    # exact arcs: rounding noise only, which depends on the CPU's floating-point paths
+    # (1.3e-3 sigma on an AMD EPYC, < 1e-3 on the earlier machines); the sheared case is > 2.5
+    assert rec0["manhattan"]["third"] is not None and rec0["triplet_inconsistency_sigma"] < 1e-2
     fam = [i for i, a in enumerate(arcs) if np.ptp(a[:, 1]) > 2 * np.ptp(a[:, 0])]  # the near-vertical family
     bent = [a + np.column_stack([0.02 * (a[:, 1] - 240.0), np.zeros(len(a))]) if i in fam else a for i, a in enumerate(arcs)]
     rec = sv.calibrate_from_arcs(bent, 640, 480)
