@@ -13,7 +13,7 @@ datasets:
   # Ships: the initial background from the whole video (a slow ship present at the start is
   # not part of it) and a background model with a long memory (MOG2 history 5000 frames: a
   # hull crossing at < 1.5 px/frame does not fade into it and break up): precision 0.46-0.77
-  # -> 0.94-0.99, median error 7.5-17 -> 2.9-4.6 px, ID switches per track 2.2-13 -> 0.4-2.1;
+  # -> 0.91-0.99, median error 1.8-17 -> 1.8-4.6 px, ID switches per track 0.8-13 -> 0.4-2.1;
   # recall falls where ships cross one another (one blob; docs/benchmarks/tracking_twins.txt)
   aalshav:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput)
     twin: aalshav
