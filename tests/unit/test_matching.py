@@ -89,6 +89,25 @@ def test_learned_matcher_smoke_offline(monkeypatch):
     err = _h_error(m)
     assert np.median(err) < 1.5 and np.mean(err < 3) > 0.9
     assert ((m["score"] >= 0) & (m["score"] <= 1)).all()
+    assert info["torch_cpu_capability"] == mt.torch_cpu_capability()
+
+
+def test_torch_cpu_kernels_pinned_before_import():
+    """A fresh process that matches gets torch's AVX2 kernels on an AVX2+FMA CPU (whatever
+    better ones it has: the same matches on every such machine), its default detection
+    elsewhere, and a capability the user set is kept."""
+    import os
+    import subprocess
+    import sys
+
+    from numpy._core._multiarray_umath import __cpu_features__ as feats
+
+    code = "from webcam3d import matching; print(matching.torch_cpu_capability())"
+    env = {k: v for k, v in os.environ.items() if k != "ATEN_CPU_CAPABILITY"}
+    run = lambda e: subprocess.run([sys.executable, "-c", code], env=e, capture_output=True, text=True, check=True).stdout.split()[-1]
+    if feats.get("AVX2") and feats.get("FMA3"):
+        assert run(env) == "AVX2"
+    assert run(env | {"ATEN_CPU_CAPABILITY": "default"}) == "DEFAULT"
 
 
 @pytest.mark.slow
