@@ -17,8 +17,8 @@ for ds in sys.argv[1:]:
     for cam in ("cam0", "cam1"):
         t = pd.read_parquet(f"results/{ds}/cams/{cam}/tracks.parquet")
         g = v[(v.camera == cam) & (v.visible_fraction > 0)].copy()
-        g["cx"], g["cy"] = (g.x0 + g.x1 + 1) / 2, (g.y0 + g.y1 + 1) / 2
-        g["w"], g["h"] = g.x1 - g.x0 + 1, g.y1 - g.y0 + 1
+        g["cx"], g["cy"] = (g.x0 + g.x1) / 2, (g.y0 + g.y1) / 2  # x1, y1: pixel edges (max index + 1)
+        g["w"], g["h"] = g.x1 - g.x0, g.y1 - g.y0
         g["r"] = np.maximum(5, 0.5 * np.hypot(g.w, g.h))
         rows = []
         tg = t.groupby("frame"); gg = g.groupby("frame")

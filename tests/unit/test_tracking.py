@@ -118,6 +118,26 @@ def two_discs(tmp_path_factory):
     return p, gt
 
 
+def test_centre_is_unbiased_on_a_sharp_rectangle(tmp_path):
+    """A sharp 10 x 30 px rectangle (columns x0..x0+9, rows 100..129: centre x0 + 5, 115 in
+    pixel-edge coordinates) moving 1 px/frame: the tracked centre has no offset of its own
+    (session 8: the twins' pedestrians show dy +0.5-1.0 px against their GT box, this is the
+    tracker's share)."""
+    rng = np.random.default_rng(0)
+    bg = rng.integers(90, 110, (240, 320)).astype(np.uint8)
+    frames = []
+    for f in range(150):
+        img = bg.copy()
+        img[100:130, 20 + f:30 + f] = 230
+        frames.append(cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
+    p = tmp_path / "rect.mp4"
+    io.write_video(p, frames, 25.0, (320, 240))
+    t, info = track_video(p, {"decode_probe_frames": 0}, progress=False)
+    t = t[t.score > 0]
+    assert info["status"] == "ok" and len(t) > 100
+    assert abs(np.median(t.x - (25 + t.frame))) < 0.1 and abs(np.median(t.y - 115)) < 0.15
+
+
 # ---------------------------------------------------------------- conf
 def test_presets_and_conf():
     assert set(CONFS) == {"mog2", "knn", "gauss", "csrt"}
