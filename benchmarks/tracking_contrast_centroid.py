@@ -7,25 +7,30 @@ middle from the box centre, and the fraction of the box they fill.
     PYTHONPATH=src .venv/bin/python benchmarks/tracking_contrast_centroid.py croatia cam0
 """
 import sys
-import numpy as np, cv2, pandas as pd
+
+import numpy as np
+import pandas as pd
+
+from webcam3d import io
+
 ds, cam = sys.argv[1], sys.argv[2]
-v = pd.read_parquet(f"results/twins/{ds}/ground_truth/visibility.parquet"); v = v[v.camera == cam]
-bg = cv2.cvtColor(cv2.imread(f"results/twins/{ds}/background_{cam}.png"), cv2.COLOR_BGR2GRAY).astype(np.int16)
-cap = cv2.VideoCapture(f"results/twins/{ds}/{cam}.mp4")
+twin = f"results/twins/{ds}"
+vis = pd.read_parquet(f"{twin}/ground_truth/visibility.parquet")
+vis = vis[(vis.camera == cam) & (vis.visible_fraction > 0.95)]
+by_frame = dict(tuple(vis.groupby("frame")))
+bg = io.read_image(f"{twin}/background_{cam}.png", gray=True).astype(np.int16)
 rows = []
-for f in range(0, 600):
-    ok, img = cap.read()
-    if not ok: break
-    if f % 10: continue
-    g = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).astype(np.int16)
-    d = np.abs(g - bg)
-    for o in v[(v.frame == f) & (v.visible_fraction > 0.95)].itertuples():
-        x0, y0, x1, y1 = int(o.x0), int(o.y0), int(o.x1), int(o.y1)
+for f, img in io.iter_frames(f"{twin}/{cam}.mp4", set(range(0, 600, 10)), gray=True):
+    d = np.abs(img.astype(np.int16) - bg)
+    for o in by_frame.get(f, vis.iloc[:0]).itertuples():
+        x0, y0, x1, y1 = int(o.x0), int(o.y0), int(o.x1), int(o.y1)  # x1, y1: pixel edges
         sub = d[y0:y1, x0:x1]
         for thr in (3, 10, 20):
             ys, xs = np.nonzero(sub > thr)
-            if len(ys) < 5: continue
-            rows.append((thr, xs.mean() + 0.5 + x0 - (x0 + x1) / 2, ys.mean() + 0.5 + y0 - (y0 + y1) / 2,
-                         (ys.max() + 1 + ys.min()) / 2 + y0 - (y0 + y1) / 2, len(ys) / sub.size))
+            if len(ys) < 5:
+                continue
+            # pixel centres at index + 0.5; the box centre at (x0 + x1) / 2
+            rows.append((thr, xs.mean() + 0.5 - (x1 - x0) / 2, ys.mean() + 0.5 - (y1 - y0) / 2,
+                         (ys.max() + 1 + ys.min()) / 2 - (y1 - y0) / 2, len(ys) / sub.size))
 r = pd.DataFrame(rows, columns=["thr", "dx_centroid", "dy_centroid", "dy_extent", "fill"])
 print(ds, cam, r.groupby("thr").median().round(2).to_string())

@@ -3,36 +3,35 @@ centre, per twin camera (issue 3, session 8: ships' error along the hull and a d
 
     PYTHONPATH=src .venv/bin/python benchmarks/tracking_offsets.py lauwhav aalshav croatia
 
-Reads the main job's results/<twin>/cams/<cam>/tracks.parquet and the twin's visibility table;
-per frame, track points are matched one-to-one (Hungarian) to visible objects within the
-evaluation's radius (max(5, half the box diagonal), as webcam3d.evaluation.tracking). Prints the
-median |error|, signed dx, dy, |dx|, |dy|, the GT and track box sizes, and the error split by
-visible_fraction > 0.95 (unoccluded) or not.
+Reads the main job's results/<twin>/cams/<cam>/tracks.parquet and the twin's visibility table,
+matches them exactly as the tracking benchmark does (webcam3d.evaluation.tracking.match_frames,
+box reference) and prints, over the matched measured points (score > 0, as median_error_px): the median |error|, signed dx, dy, |dx|,
+|dy|, the GT and track box sizes, and the error split by visible_fraction > 0.95 (unoccluded).
 """
 import sys
-import numpy as np, pandas as pd
-from scipy.optimize import linear_sum_assignment
+
+import numpy as np
+import pandas as pd
+
+from webcam3d.evaluation.tracking import match_frames, reference_centres
+
 for ds in sys.argv[1:]:
-    v = pd.read_parquet(f"results/twins/{ds}/ground_truth/visibility.parquet")
+    vis = pd.read_parquet(f"results/twins/{ds}/ground_truth/visibility.parquet")
     for cam in ("cam0", "cam1"):
         t = pd.read_parquet(f"results/{ds}/cams/{cam}/tracks.parquet")
-        g = v[(v.camera == cam) & (v.visible_fraction > 0)].copy()
-        g["cx"], g["cy"] = (g.x0 + g.x1) / 2, (g.y0 + g.y1) / 2  # x1, y1: pixel edges (max index + 1)
-        g["w"], g["h"] = g.x1 - g.x0, g.y1 - g.y0
-        g["r"] = np.maximum(5, 0.5 * np.hypot(g.w, g.h))
-        rows = []
-        tg = t.groupby("frame"); gg = g.groupby("frame")
-        for f, gf in gg:
-            if f not in tg.groups: continue
-            tf = tg.get_group(f)
-            d = np.hypot(gf.cx.values[:, None] - tf.x.values[None], gf.cy.values[:, None] - tf.y.values[None])
-            c = np.where(d <= gf.r.values[:, None], d, 1e6)
-            i, j = linear_sum_assignment(c)
-            ok = c[i, j] < 1e6
-            for a, b in zip(i[ok], j[ok]):
-                rows.append((tf.x.values[b] - gf.cx.values[a], tf.y.values[b] - gf.cy.values[a], gf.w.values[a], gf.h.values[a], gf.visible_fraction.values[a], tf.w.values[b], tf.h.values[b]))
-        r = pd.DataFrame(rows, columns=["dx", "dy", "gw", "gh", "vis", "tw", "th"])
-        e = np.hypot(r.dx, r.dy)
-        full = r.vis > 0.95
-        print(f"{ds} {cam}: n {len(r)} median |e| {e.median():.2f}  median dx {r.dx.median():+.2f} dy {r.dy.median():+.2f}  |dx| {r.dx.abs().median():.2f} |dy| {r.dy.abs().median():.2f}"
-              f"  GT box {r.gw.median():.0f}x{r.gh.median():.0f} track box {r.tw.median():.0f}x{r.th.median():.0f}  unoccluded: |e| {e[full].median():.2f} (n {full.sum()}), occluded: {e[~full].median():.2f}")
+        g = vis[vis.camera == cam]
+        m = match_frames(t, g)
+        # matched, measured points (bridged ones, score 0, are not in median_error_px either);
+        # match_frames keeps the tracks' index
+        m = m[(m.object_id >= 0) & (m.score > 0)].join(t[["w", "h"]])
+        g = g.set_index(["frame", "object_id"]).loc[pd.MultiIndex.from_arrays([m.frame, m.object_id])]
+        c = reference_centres(g)
+        dx, dy = m.x.to_numpy() - c[:, 0], m.y.to_numpy() - c[:, 1]
+        e = np.hypot(dx, dy)
+        full = g.visible_fraction.to_numpy() > 0.95
+        md = np.median
+        print(f"{ds} {cam}: n {len(m)} median |e| {md(e):.2f}  median dx {md(dx):+.2f} dy {md(dy):+.2f}"
+              f"  |dx| {md(np.abs(dx)):.2f} |dy| {md(np.abs(dy)):.2f}"
+              f"  GT box {md(g.x1 - g.x0):.0f}x{md(g.y1 - g.y0):.0f} track box {md(m.w):.0f}x{md(m.h):.0f}"
+              f"  unoccluded: |e| {md(e[full]) if full.any() else float('nan'):.2f} (n {full.sum()}),"
+              f" occluded: {md(e[~full]) if (~full).any() else float('nan'):.2f}")

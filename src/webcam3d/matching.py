@@ -196,16 +196,20 @@ does not check the CPU for a requested capability) and only where the user has n
 ATEN_CPU_CAPABILITY; it must be set before torch is imported."""
 
 
+def cpu_has_avx2_fma() -> bool:
+    """Whether this CPU runs torch's AVX2 kernels (AVX2 and FMA, as numpy detects them)."""
+    from numpy._core._multiarray_umath import __cpu_features__ as feats
+
+    return bool(feats.get("AVX2") and feats.get("FMA3"))
+
+
 def _torch():
     """torch, imported with TORCH_CPU_CAPABILITY pinned where the CPU supports it."""
     import os
     import sys
 
-    if "torch" not in sys.modules and "ATEN_CPU_CAPABILITY" not in os.environ:
-        from numpy._core._multiarray_umath import __cpu_features__ as feats
-
-        if feats.get("AVX2") and feats.get("FMA3"):
-            os.environ["ATEN_CPU_CAPABILITY"] = TORCH_CPU_CAPABILITY
+    if "torch" not in sys.modules and "ATEN_CPU_CAPABILITY" not in os.environ and cpu_has_avx2_fma():
+        os.environ["ATEN_CPU_CAPABILITY"] = TORCH_CPU_CAPABILITY
     import torch
 
     return torch

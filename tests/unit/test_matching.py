@@ -100,12 +100,10 @@ def test_torch_cpu_kernels_pinned_before_import():
     import subprocess
     import sys
 
-    from numpy._core._multiarray_umath import __cpu_features__ as feats
-
     code = "from webcam3d import matching; print(matching.torch_cpu_capability())"
     env = {k: v for k, v in os.environ.items() if k != "ATEN_CPU_CAPABILITY"}
     run = lambda e: subprocess.run([sys.executable, "-c", code], env=e, capture_output=True, text=True, check=True).stdout.split()[-1]
-    if feats.get("AVX2") and feats.get("FMA3"):
+    if mt.cpu_has_avx2_fma():
         assert run(env) == "AVX2"
     assert run(env | {"ATEN_CPU_CAPABILITY": "default"}) == "DEFAULT"
 
