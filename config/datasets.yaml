@@ -4,7 +4,7 @@ datasets:
   croatia: {twin: croatia}
   newyork:                   # ships and planes: the ships' settings below (cam0 precision 0.61 -> 0.79, 7.8 -> 4.3 px)
     twin: newyork
-    tracking: {background: video, history: 5000}
+    tracking: {background: video, history: 5000, centre: box}
     cameras:                 # distant planes of a few pixels in the wide cam1: finer detection
       cam1: {tracking: {scale: 0.5, open_px: 0, min_area: 4, segment_every: 3}}  # slow (< 1 px/frame), 4x the pixels: segment every 3rd processed frame
   timesq:                    # detections on every frame: with detect_every 2 (interpolated crowd positions)
@@ -14,19 +14,22 @@ datasets:
   # not part of it) and a background model with a long memory (MOG2 history 5000 frames: a
   # hull crossing at < 1.5 px/frame does not fade into it and break up): precision 0.46-0.77
   # -> 0.91-0.99, median error 1.8-17 -> 1.8-4.6 px, ID switches per track 0.8-13 -> 0.4-2.1;
-  # recall falls where ships cross one another (one blob; docs/benchmarks/tracking_twins.txt)
+  # recall falls where ships cross one another (one blob; docs/benchmarks/tracking_twins.txt).
+  # Ships report the middle of their visible extent (centre: box; the filter still follows the
+  # centroid, which sits where the hull contrasts most): median error 2.4-4.6 -> 0.5-2.1 px,
+  # switches and recall about the same (docs/benchmarks/tracking_twins.txt, session 9)
   aalshav:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput)
     twin: aalshav
-    tracking: {segment_every: 2, background: video, history: 5000}
+    tracking: {segment_every: 2, background: video, history: 5000, centre: box}
   branhot:
     twin: branhot
-    tracking: {background: video, history: 5000}
+    tracking: {background: video, history: 5000, centre: box}
   branpor:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput)
     twin: branpor
-    tracking: {segment_every: 2, background: video, history: 5000}
+    tracking: {segment_every: 2, background: video, history: 5000, centre: box}
   rottpor:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput)
     twin: rottpor
-    tracking: {segment_every: 2, background: video, history: 5000}
+    tracking: {segment_every: 2, background: video, history: 5000, centre: box}
     cameras:                 # not in cam1: its ID switches rose (5.4 -> 7.3 per track), its throughput was met
       cam1: {tracking: {segment_every: 1}}
   texair:
@@ -36,4 +39,4 @@ datasets:
       cam1: {tracking: {birth_gate_px: 150, gate_px: 60, centre: box}}
   lauwhav:                   # slow ships: segment every 2nd processed frame; part tracks of one ship joined
     twin: lauwhav
-    tracking: {segment_every: 2, group_px: 15, group_tol_px: 5, background: video, history: 5000}
+    tracking: {segment_every: 2, group_px: 15, group_tol_px: 5, background: video, history: 5000, centre: box}

@@ -123,8 +123,11 @@ class TrackerConf:
     refine: bool = True
     """Refine each blob's centre and box at full resolution (difference to background)."""
     centre: str = "moments"
-    """Object centre: "moments" (centroid of the refined foreground) or "box" (middle of its
-    bounding box; less biased by the mass distribution, more by noise at the edges)."""
+    """Reported object centre: "moments" (centroid of the refined foreground) or "box" (middle
+    of its full-res bounding box, with the box's own w, h: the middle of the visible extent,
+    not pulled towards the high-contrast parts; its edges are noisier). Association and the
+    Kalman filter always follow the centroid (box middles as measurements raised the identity
+    switches on croatia and the ship twins: docs/benchmarks/tracking_twins.txt)."""
     refine_sigma: float = 4.0
     """Full-res refinement threshold in robust noise sigmas of the background difference."""
     refine_min_diff: float = 10.0
@@ -489,7 +492,9 @@ class Detector:
 
     def detect(self, gray: np.ndarray, learn: bool = True, segment: bool = True, seg: tuple | None = None) -> np.ndarray:
         """Blobs of one frame (full-range grey or decoder luma, full resolution):
-        [N x 5] x, y (centre, full-res px, COLMAP convention), w, h, mean grey.
+        [N x 5] x, y (centroid, full-res px, COLMAP convention), w, h, mean grey; with
+        TrackerConf.centre "box" [N x 9], columns 5-8 the reported box (x, y of its middle,
+        w, h; reported()).
         segment=False (the frames between segmentations, TrackerConf.segment_every) reuses
         the last frame's low-res segmentation (blobs, their grown label regions) and only
         re-measures each blob at full resolution in this frame; blobs with too little
@@ -557,10 +562,10 @@ class Detector:
         """Blobs of a segmentation (segment()): the connected components' statistics computed
         from the foreground pixels only (a few % of the image; cheaper than OpenCV's
         full-image stats pass). Returns dets [N x 5] (x, y, w, h full-res, mean low-res
-        grey), the label image and keep [n_labels] (label -> row of dets, -1 = dropped by area)."""
+        grey; centre "box": [N x 9], the low-res box in columns 5-8), the label image and keep [n_labels] (label -> row of dets, -1 = dropped by area)."""
         small, _, n, labels, pts = seg
         if n <= 1:
-            return np.zeros((0, 5)), labels, np.full(max(n, 1), -1)
+            return np.zeros((0, 9 if self.box_centre else 5)), labels, np.full(max(n, 1), -1)
         pts = pts.reshape(-1, 2)
         px, py = pts[:, 0], pts[:, 1]
         lab = labels[py, px].astype(np.intp)
@@ -581,6 +586,8 @@ class Detector:
             (sxm[ok] + 0.5) * self.sx, (sym[ok] + 0.5) * self.sy,
             (x1 - x0 + 1)[ok] * self.sx, (y1 - y0 + 1)[ok] * self.sy, grey[ok],
         ])
+        if self.box_centre:  # the reported box (reported()), low-res until refined
+            dets = np.column_stack([dets, (x0 + x1 + 1)[ok] * self.sx / 2, (y0 + y1 + 1)[ok] * self.sy / 2, dets[:, 2:4]])
         self._lbox = np.column_stack([x0[ok], y0[ok], x1[ok] + 1, y1[ok] + 1])  # low-res, exclusive
         return dets, labels, keep
 
@@ -603,8 +610,8 @@ class Detector:
 
     def _refine(self, gray: np.ndarray, lab: tuple[np.ndarray, np.ndarray], dets: np.ndarray,
                 bands: list[tuple[int, int, int, int]]) -> np.ndarray:
-        """Replace the low-res centres (and boxes with centre="box") in `dets` by those of the
-        full-res foreground (difference to the full-res background above threshold) lying
+        """Replace the low-res centroids (and the reported boxes with centre="box") in `dets`
+        by those of the full-res foreground (difference to the full-res background above threshold) lying
         within one low-res pixel of the blob's own low-res pixels (`lab`: (grown, keep): per
         low-res pixel, flat, the label of the blob grown by one pixel that holds it (0 = none;
         where two blobs are that close, the higher label takes the pixel), and per label the
@@ -624,42 +631,47 @@ class Detector:
         pts = np.concatenate(parts) if len(parts) > 1 else parts[0]
         grown, keep = lab
         row = keep[grown[self._row_of[pts[:, 1]] + self._col_of[pts[:, 0]]].astype(np.intp)]
-        if not self.box_centre:
-            # moments without selecting the blobs' pixels first: pixels of no blob (row -1)
-            # go to an extra bin m (integer sums, exact in float64: the same values)
-            row[row < 0] = m
-            if self.keep_pixels:
-                sel = row < m
-                if sel.any():
-                    self._fg = (row[sel], pts[sel, 0], pts[sel, 1])  # for pixels()
-            m00 = np.bincount(row, minlength=m + 1)[:m]
-            good = (m00 >= 0.25 * self.conf.min_area) & (m00 > 0)
-            if good.any():
-                p = pts.T.astype(np.float64)
-                mx = np.bincount(row, weights=p[0], minlength=m + 1)[:m]
-                my = np.bincount(row, weights=p[1], minlength=m + 1)[:m]
-                dets[good, 0] = mx[good] / m00[good] + 0.5
-                dets[good, 1] = my[good] / m00[good] + 0.5
-            return good
-        sel = row >= 0
-        row, px, py = row[sel], pts[sel, 0], pts[sel, 1]
-        if not len(row):
-            return np.zeros(m, bool)
-        self._fg = (row, px, py)  # for pixels()
-        m00 = np.bincount(row, minlength=m)
-        good = m00 >= 0.25 * self.conf.min_area
-        # box centres: each blob's pixels sorted together
-        order = np.argsort(row, kind="stable")
-        row, px, py = row[order], px[order], py[order]
-        starts = np.flatnonzero(np.r_[True, row[1:] != row[:-1]])
-        r = row[starts]
-        x0, x1 = np.minimum.reduceat(px, starts), np.maximum.reduceat(px, starts) + 1
-        y0, y1 = np.minimum.reduceat(py, starts), np.maximum.reduceat(py, starts) + 1
-        g = good[r]
-        r, x0, x1, y0, y1 = r[g], x0[g], x1[g], y0[g], y1[g]
-        dets[r, 0], dets[r, 1] = (x0 + x1) / 2, (y0 + y1) / 2
-        dets[r, 2], dets[r, 3] = x1 - x0, y1 - y0
+        # moments without selecting the blobs' pixels first: pixels of no blob (row -1) go to
+        # an extra bin m (integer sums, exact in float64: the same values)
+        row[row < 0] = m
+        if self.keep_pixels:
+            sel = row < m
+            if sel.any():
+                self._fg = (row[sel], pts[sel, 0], pts[sel, 1])  # for pixels()
+        m00 = np.bincount(row, minlength=m + 1)[:m]
+        good = (m00 >= 0.25 * self.conf.min_area) & (m00 > 0)
+        if good.any():
+            p = pts.T.astype(np.float64)
+            mx = np.bincount(row, weights=p[0], minlength=m + 1)[:m]
+            my = np.bincount(row, weights=p[1], minlength=m + 1)[:m]
+            dets[good, 0] = mx[good] / m00[good] + 0.5
+            dets[good, 1] = my[good] / m00[good] + 0.5
+            if self.box_centre:
+                self._refine_boxes(dets, good, row, pts)
         return good
+
+    @staticmethod
+    def _refine_boxes(dets: np.ndarray, good: np.ndarray, row: np.ndarray, pts: np.ndarray) -> None:
+        """The reported boxes (columns 5-8) of the refined blobs `good`: the bounding boxes of
+        their full-res foreground pixels pts [P x 2] (row: their row of dets, len(dets) = no
+        blob). They come band by band in raster order (_refine: findNonZero), so a run of
+        consecutive pixels of one blob in one image row is ordered by x: the extents are
+        taken over the runs' ends (a tenth of the pixels; no sort of the pixels)."""
+        px, py = pts[:, 0], pts[:, 1]
+        brk = np.flatnonzero((row[1:] != row[:-1]) | (py[1:] != py[:-1])) + 1
+        first, last = np.r_[0, brk], np.r_[brk, len(row)] - 1
+        order = np.argsort(row[first], kind="stable")
+        first, last = first[order], last[order]
+        r = row[first]
+        starts = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
+        r = r[starts]
+        x0, x1 = np.minimum.reduceat(px[first], starts), np.maximum.reduceat(px[last], starts) + 1
+        y0, y1 = np.minimum.reduceat(py[first], starts), np.maximum.reduceat(py[first], starts) + 1
+        g = r < len(dets)
+        g[g] = good[r[g]]
+        r, x0, x1, y0, y1 = r[g], x0[g], x1[g], y0[g], y1[g]
+        dets[r, 5], dets[r, 6] = (x0 + x1) / 2, (y0 + y1) / 2
+        dets[r, 7], dets[r, 8] = x1 - x0, y1 - y0
 
     def background(self) -> np.ndarray | None:
         """The full-res background, full-range grey (uint8), or None before any frame."""
@@ -669,6 +681,16 @@ class Detector:
 
 
 # ---------------------------------------------------------------- association
+def reported(dets: np.ndarray) -> np.ndarray:
+    """[N x 4] x, y, w, h that tracks report for detections or measurements (Detector.detect
+    columns): the reported box (columns 5-8, TrackerConf.centre "box") where it is set, else
+    the centroid and box (columns 0-3)."""
+    if dets.shape[1] < 9:
+        return dets[:, :4]
+    box = dets[:, 5:9]
+    return np.where(np.isfinite(box[:, :1]), box, dets[:, :4])
+
+
 class MultiTracker:
     """Constant-velocity Kalman filters (state x, y, vx, vy per track, batched) with
     Hungarian assignment and gating, birth after `min_hits`, death after `max_gap` misses."""
@@ -699,7 +721,7 @@ class MultiTracker:
 
     def _update(self, frame: int, ti: np.ndarray, meas: np.ndarray, r_scale: float = 1.0) -> None:
         """Kalman update of tracks ti with measurements meas [k x 4+] (x, y, w, h, optional
-        mean grey)."""
+        mean grey and reported box: Detector.detect columns)."""
         P = self.P[ti]
         S = P[:, :2, :2] + self.R * r_scale
         det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
@@ -708,7 +730,7 @@ class MultiTracker:
         y = meas[:, :2] - self.x[ti, :2]
         self.x[ti] = self.x[ti] + np.einsum("nij,nj->ni", K, y)
         self.P[ti] = P - K @ P[:, :2, :]
-        self.out.append(np.column_stack([self.ids[ti], np.full(len(ti), frame), meas[:, :4]]))
+        self.out.append(np.column_stack([self.ids[ti], np.full(len(ti), frame), reported(meas)]))
         if meas.shape[1] > 4:
             g = meas[:, 4]
             old = self.app[ti]
@@ -752,7 +774,7 @@ class MultiTracker:
             x, y = px[sel] + 0.5, py[sel] + 0.5
             cx, cy = self.x[mem, 0].copy(), self.x[mem, 1].copy()
             if self.c.split_assign == "depth":
-                m = self._split_depth(x, y, cx, cy, sw, sh, dets.shape[1], self.c.centre == "box")
+                m = self._split_depth(x, y, cx, cy, sw, sh, dets.shape[1])
                 if m is not None:
                     if m.shape[1] > 4:
                         m[:, 4] = self.app[mem]
@@ -779,16 +801,16 @@ class MultiTracker:
 
     @staticmethod
     def _split_depth(x: np.ndarray, y: np.ndarray, cx: np.ndarray, cy: np.ndarray, sw: np.ndarray, sh: np.ndarray,
-                     ncols: int, box: bool = False) -> np.ndarray | None:
+                     ncols: int) -> np.ndarray | None:
         """split_assign "depth": pixels (x, y) [P] (pixel centres) of one merged blob shared
         out among its k members (predicted centres cx, cy and typical sizes sw, sh [k]):
         inside several members' predicted boxes a pixel goes to the box reaching lowest in
         the image (the nearest object hides the others); outside all, the boxes grown by one
         pixel (prediction error) decide the same way; outside those, the nearest member in
-        box units. Returns [k x ncols] measurements (centre of each
-        member's pixels: centroid, or with box=True (TrackerConf.centre "box") the middle of
-        the bounding box of its pixels inside its predicted box; its typical w, h; other
-        columns NaN) or None when a member gets no pixel."""
+        box units. Returns [k x ncols] measurements (the centroid of each member's pixels,
+        its typical w, h; with ncols 9 (TrackerConf.centre "box") the reported box in columns
+        5-8: the middle of the bounding box of its pixels inside its predicted box, its
+        typical w, h; other columns NaN) or None when a member gets no pixel."""
         ax, ay = np.abs(x[:, None] - cx), np.abs(y[:, None] - cy)
         exact = (ax <= 0.5 * sw) & (ay <= 0.5 * sh)
         inside = (ax <= 0.5 * sw + 1) & (ay <= 0.5 * sh + 1)
@@ -804,14 +826,15 @@ class MultiTracker:
         m = np.full((k, ncols), np.nan)
         m[:, 0] = np.bincount(lab, weights=x, minlength=k) / cnt
         m[:, 1] = np.bincount(lab, weights=y, minlength=k) / cnt
-        if box:
+        m[:, 2], m[:, 3] = sw, sh
+        if ncols >= 9:
             own = inside[np.arange(len(x)), lab]
             for i in range(k):
                 sel = own & (lab == i)
                 if sel.any():  # pixel centres: the box spans half a pixel beyond them
-                    m[i, 0] = 0.5 * (x[sel].min() + x[sel].max())
-                    m[i, 1] = 0.5 * (y[sel].min() + y[sel].max())
-        m[:, 2], m[:, 3] = sw, sh
+                    m[i, 5] = 0.5 * (x[sel].min() + x[sel].max())
+                    m[i, 6] = 0.5 * (y[sel].min() + y[sel].max())
+                    m[i, 7], m[i, 8] = sw[i], sh[i]
         return m
 
     def step(self, frame: int, dets: np.ndarray, pixels: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
@@ -904,7 +927,7 @@ class MultiTracker:
             P = np.tile(np.diag([c.measurement_noise**2, c.measurement_noise**2, self.v_var, self.v_var]), (m, 1, 1))
             ids = np.arange(self.next_id, self.next_id + m)
             self.next_id += m
-            self.out.append(np.column_stack([ids, np.full(m, frame), new[:, :4]]))
+            self.out.append(np.column_stack([ids, np.full(m, frame), reported(new)]))
             self.x = np.vstack([self.x, x])
             self.P = np.concatenate([self.P, P])
             self.ids = np.concatenate([self.ids, ids])
@@ -1591,7 +1614,7 @@ def _track_video(video: Path, conf: TrackerConf, vi: dict, base: dict, fps: floa
                 mt.step(j, dets, det.pixels() if conf.split_area_ratio > 0 else None)
                 n_proc += 1
             else:
-                dets = det.detect(gray)[:, :4] if j % conf.csrt_detect_every == 0 else None
+                dets = reported(det.detect(gray)) if j % conf.csrt_detect_every == 0 else None
                 cs.step(j, img, dets)
             n_det += 0 if dets is None else len(dets)
             if j < len(head):

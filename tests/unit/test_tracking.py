@@ -29,6 +29,7 @@ from webcam3d.tracking import (
     main,
     make_conf,
     post_process,
+    reported,
     track_video,
 )
 
@@ -136,6 +137,78 @@ def test_centre_is_unbiased_on_a_sharp_rectangle(tmp_path):
     t = t[t.score > 0]
     assert info["status"] == "ok" and len(t) > 100
     assert abs(np.median(t.x - (25 + t.frame))) < 0.1 and abs(np.median(t.y - 115)) < 0.15
+
+
+def test_centre_box_reports_the_box_middle_and_associates_on_the_centroid(tmp_path):
+    """An L-shaped object (a 10 x 30 px bar with a 10 x 8 px foot to its right at the bottom:
+    box 20 x 30, its centroid 2.9 px left of and 2.3 px below the box middle; moderate
+    contrast on a quiet background, where the codec's ringing stays below the threshold)
+    moving 1 px/frame:
+    centre "box" reports the box middle and the box's own w, h; the association (centroid)
+    is the same as with centre "moments", so the tracks hold the same frames."""
+    rng = np.random.default_rng(1)
+    bg = rng.integers(95, 105, (240, 320)).astype(np.uint8)
+    frames = []
+    for f in range(150):
+        img = bg.copy()
+        img[100:130, 20 + f:30 + f] = 150
+        img[122:130, 30 + f:40 + f] = 150
+        frames.append(cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
+    p = tmp_path / "ell.mp4"
+    io.write_video(p, frames, 25.0, (320, 240))
+    out = {}
+    for centre in ("moments", "box"):
+        t, info = track_video(p, {"decode_probe_frames": 0, "centre": centre}, progress=False)
+        assert info["status"] == "ok"
+        out[centre] = t
+    box, mom = out["box"], out["moments"]
+    assert box[["track_id", "frame", "score"]].equals(mom[["track_id", "frame", "score"]])
+    b = box[box.score > 0]
+    assert abs(np.median(b.x - (30 + b.frame))) < 0.1 and abs(np.median(b.y - 115)) < 0.15
+    assert np.median(b.w) == 20 and np.median(b.h) == 30
+    m = mom[mom.score > 0]
+    assert np.median(m.x - (30 + m.frame)) < -2.5 and np.median(m.y - 115) > 2.0
+
+
+def test_tracks_report_the_box_and_filter_the_centroid():
+    """MultiTracker: the Kalman state follows columns 0-1 (centroid), the rows it writes are
+    the reported box (columns 5-8, reported()) where set."""
+    rng = np.random.default_rng(3)
+    mt = MultiTracker(TrackerConf())
+    for f in range(30):
+        c = np.array([20.0 + 2 * f, 50.0])
+        box = c + rng.uniform(-4, 4, 2)  # a jittery box middle, 3 px right of the centroid
+        mt.step(f, np.array([[*c, 10, 30, 100, box[0] + 3, box[1], 12, 30]]))
+    np.testing.assert_allclose(mt.x[0], [78.0, 50.0, 2.0, 0.0], atol=1e-3)
+    t = mt.finish()
+    assert (t.w == 12).all() and np.all(np.abs(t.x - (23.0 + 2 * t.frame)) <= 4)
+    assert np.abs(t.x - (23.0 + 2 * t.frame)).max() > 1
+    np.testing.assert_array_equal(reported(np.array([[1.0, 2, 3, 4, 5] + [np.nan] * 4])), [[1.0, 2, 3, 4]])
+
+
+def test_refine_boxes_equals_the_per_blob_extents():
+    """Detector._refine_boxes (runs of raster-ordered pixels) gives each blob's bounding box,
+    also where blobs interleave within an image row; pixels of no blob (row = len(dets)) and
+    blobs not refined are left out."""
+    rng = np.random.default_rng(2)
+    m = 5
+    pts, rows = [], []
+    for y0, y1 in ((10, 40), (60, 90)):  # two bands, raster order within each
+        lab = rng.integers(0, m + 1, (y1 - y0, 120))  # label m: no blob
+        ys, xs = np.nonzero(rng.random(lab.shape) < 0.3)
+        pts.append(np.column_stack([xs, ys + y0]))
+        rows.append(lab[ys, xs])
+    pts, row = np.concatenate(pts).astype(np.int32), np.concatenate(rows)
+    good = np.array([True, True, False, True, True])
+    dets = np.full((m, 9), np.nan)
+    Detector._refine_boxes(dets, good, row, pts)
+    for i in range(m):
+        if not good[i]:
+            assert np.isnan(dets[i, 5:9]).all()
+            continue
+        x, y = pts[row == i, 0], pts[row == i, 1]
+        x0, x1, y0, y1 = x.min(), x.max() + 1, y.min(), y.max() + 1
+        np.testing.assert_array_equal(dets[i, 5:9], [(x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0])
 
 
 # ---------------------------------------------------------------- conf
@@ -591,14 +664,16 @@ def test_split_depth_gives_overlap_to_the_lowest_box():
     pix = set(zip(ax.tolist(), ay.tolist())) | set(zip(bx.tolist(), by.tolist()))
     x, y = (np.array(v, float) + 0.5 for v in zip(*sorted(pix)))
     cx, cy, sw, sh = np.array([50.0, 70.0]), np.array([50.0, 53.0]), np.array([40.0, 40.0]), np.array([10.0, 10.0])
-    box = MultiTracker._split_depth(x, y, cx, cy, sw, sh, 5, box=True)
-    assert box.shape == (2, 5) and np.isnan(box[:, 4]).all()
+    box = MultiTracker._split_depth(x, y, cx, cy, sw, sh, 9)  # with the reported box (centre "box")
+    assert box.shape == (2, 9) and np.isnan(box[:, 4]).all()
     # B owns its whole box; A's visible pixels (left part and the strip above B) span its box
-    np.testing.assert_allclose(box[1, :2], [70.0, 53.0], atol=0.51)
-    np.testing.assert_allclose(box[0, :2], [50.0, 50.0], atol=0.51)
+    np.testing.assert_allclose(box[1, 5:7], [70.0, 53.0], atol=0.51)
+    np.testing.assert_allclose(box[0, 5:7], [50.0, 50.0], atol=0.51)
+    np.testing.assert_allclose(box[:, 7:9], [[40, 10], [40, 10]])
     np.testing.assert_allclose(box[:, 2:4], [[40, 10], [40, 10]])
     # centroids: B's within a pixel (the one-pixel margin takes a rim of A), A's pulled to its left part
     mom = MultiTracker._split_depth(x, y, cx, cy, sw, sh, 4)
+    np.testing.assert_allclose(box[:, :4], mom)
     np.testing.assert_allclose(mom[1, :2], [70.0, 53.0], atol=1.0)
     assert mom[0, 0] < 45
     # the order of the members does not matter
@@ -611,7 +686,8 @@ def test_split_depth_gives_overlap_to_the_lowest_box():
 def _ships_cross(tracker: MultiTracker, merged_frames: range, speed: float = 1.0, n: int = 80) -> None:
     """Ships A (far, 30 x 8, y 50, moving right at `speed` px/frame from x 40) and B (near,
     30 x 8, y 54, moving left from x 120): detected apart, but as one blob (their union) in
-    `merged_frames`."""
+    `merged_frames`. Detections with the reported box (Detector.detect columns with centre
+    "box"; a uniform box, so centroid = box middle)."""
     for f in range(n):
         xa, xb = 40.0 + speed * f, 120.0 - speed * f
         (ax, ay), (bx, by) = _box_pixels(xa, 50, 30, 8), _box_pixels(xb, 54, 30, 8)
@@ -624,12 +700,15 @@ def _ships_cross(tracker: MultiTracker, merged_frames: range, speed: float = 1.0
         else:
             dets = np.array([[xa, 50, 30, 8, 100], [xb, 54, 30, 8, 100]])
             row, px, py = np.r_[np.zeros(len(ax), int), np.ones(len(bx), int)], np.r_[ax, bx], np.r_[ay, by]
-        tracker.step(f, dets, (row, px, py))
+        tracker.step(f, np.column_stack([dets, dets[:, :4]]), (row, px, py))
 
 
 def test_split_depth_keeps_crossing_ships_apart():
     """Two wide objects crossing one in front of the other: with the depth split each keeps
-    its identity and is measured at the middle of its visible extent (box centres)."""
+    its identity and is reported at the middle of its visible extent (centre "box"). (Since
+    the Kalman state follows the centroid, also for centre "box", the hidden ship's state is
+    pulled to its visible part: it is on par with the k-means split here (median 0.50 vs
+    0.47 px), where it was exact while the state followed the box middle.)"""
     conf = dict(split_area_ratio=1.2, split_min_aspect=0, split_assign="depth", centre="box")
     mt = MultiTracker(TrackerConf(**conf))
     _ships_cross(mt, range(20, 60))
@@ -646,14 +725,6 @@ def test_split_depth_keeps_crossing_ships_apart():
     err_a = np.abs(a.loc[merged, "x"] - (40.0 + merged))
     assert np.median(err_b) <= 0.5 and err_b.max() <= 1.6
     assert np.median(err_a) <= 0.5 and err_a.max() <= 3.1
-    # the default k-means split on the same blobs: not better than depth
-    km = MultiTracker(TrackerConf(**conf | {"split_assign": "kmeans"}))
-    _ships_cross(km, range(20, 60))
-    tk = km.finish()
-    ka = tk[tk.track_id == tk[tk.frame == 5].sort_values("x").track_id.iloc[0]].set_index("frame")
-    err_k = np.abs(ka.reindex(merged).x.to_numpy() - (40.0 + merged))
-    err_d = np.abs(a.loc[merged, "x"].to_numpy() - (40.0 + merged))
-    assert np.nanmedian(err_d) <= np.nanmedian(err_k) + 1e-9
     with pytest.raises(ValueError, match="split_assign"):
         TrackerConf(split_assign="nearest")
 

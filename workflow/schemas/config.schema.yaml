@@ -28,7 +28,7 @@ definitions:
       min_area: {type: number, description: "Smallest blob area, full-res pixels."}
       max_area_fraction: {type: number, description: "Largest blob area as a fraction of the image (bigger = lighting change, ignored)."}
       refine: {type: boolean, description: "Refine each blob's centre and box at full resolution (difference to background)."}
-      centre: {type: string, enum: [moments, box], description: "Object centre: 'moments' (centroid of the refined foreground) or 'box' (middle of its bounding box; less biased by the mass distribution, more by noise at the edges)."}
+      centre: {type: string, enum: [moments, box], description: "Reported object centre: 'moments' (centroid of the refined foreground) or 'box' (middle of its full-res bounding box, with its w, h: the middle of the visible extent, less biased by the mass distribution, more by noise at the edges). Association always follows the centroid."}
       refine_sigma: {type: number, description: "Full-res refinement threshold in robust noise sigmas of the background difference."}
       refine_min_diff: {type: number, description: "Lower bound of the refinement threshold, grey levels."}
       bg_update_every: {type: integer, description: "Update the full-res background every this many frames (masked running average)."}
