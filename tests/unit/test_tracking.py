@@ -119,20 +119,27 @@ def two_discs(tmp_path_factory):
     return p, gt
 
 
+def _moving_shape_video(path: Path, rects: list[tuple[int, int, int, int]], grey: int, noise: tuple[int, int],
+                        seed: int) -> Path:
+    """A 320 x 240 video of 150 frames: uniform noise in [noise) on which the rectangles
+    (rows y0:y1, columns x0:x1 of frame 0) of grey level `grey` move right by 1 px/frame."""
+    bg = np.random.default_rng(seed).integers(*noise, (240, 320)).astype(np.uint8)
+    frames = []
+    for f in range(150):
+        img = bg.copy()
+        for y0, y1, x0, x1 in rects:
+            img[y0:y1, x0 + f:x1 + f] = grey
+        frames.append(cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
+    io.write_video(path, frames, 25.0, (320, 240))
+    return path
+
+
 def test_centre_is_unbiased_on_a_sharp_rectangle(tmp_path):
     """A sharp 10 x 30 px rectangle (columns x0..x0+9, rows 100..129: centre x0 + 5, 115 in
     pixel-edge coordinates) moving 1 px/frame: the tracked centre has no offset of its own
     (session 8: the twins' pedestrians show dy +0.5-1.0 px against their GT box, this is the
     tracker's share)."""
-    rng = np.random.default_rng(0)
-    bg = rng.integers(90, 110, (240, 320)).astype(np.uint8)
-    frames = []
-    for f in range(150):
-        img = bg.copy()
-        img[100:130, 20 + f:30 + f] = 230
-        frames.append(cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
-    p = tmp_path / "rect.mp4"
-    io.write_video(p, frames, 25.0, (320, 240))
+    p = _moving_shape_video(tmp_path / "rect.mp4", [(100, 130, 20, 30)], 230, (90, 110), seed=0)
     t, info = track_video(p, {"decode_probe_frames": 0}, progress=False)
     t = t[t.score > 0]
     assert info["status"] == "ok" and len(t) > 100
@@ -143,19 +150,9 @@ def test_centre_box_reports_the_box_middle_and_associates_on_the_centroid(tmp_pa
     """An L-shaped object (a 10 x 30 px bar with a 10 x 8 px foot to its right at the bottom:
     box 20 x 30, its centroid 2.9 px left of and 2.3 px below the box middle; moderate
     contrast on a quiet background, where the codec's ringing stays below the threshold)
-    moving 1 px/frame:
-    centre "box" reports the box middle and the box's own w, h; the association (centroid)
+    moving 1 px/frame: centre "box" reports the box middle and the box's own w, h; the association (centroid)
     is the same as with centre "moments", so the tracks hold the same frames."""
-    rng = np.random.default_rng(1)
-    bg = rng.integers(95, 105, (240, 320)).astype(np.uint8)
-    frames = []
-    for f in range(150):
-        img = bg.copy()
-        img[100:130, 20 + f:30 + f] = 150
-        img[122:130, 30 + f:40 + f] = 150
-        frames.append(cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
-    p = tmp_path / "ell.mp4"
-    io.write_video(p, frames, 25.0, (320, 240))
+    p = _moving_shape_video(tmp_path / "ell.mp4", [(100, 130, 20, 30), (122, 130, 30, 40)], 150, (95, 105), seed=1)
     out = {}
     for centre in ("moments", "box"):
         t, info = track_video(p, {"decode_probe_frames": 0, "centre": centre}, progress=False)
