@@ -20,7 +20,7 @@ datasets:
   # -> 0.91-0.99, median error 1.8-17 -> 1.8-4.6 px, ID switches per track 0.8-13 -> 0.4-2.1;
   # recall falls where ships cross one another (one blob; docs/benchmarks/tracking_twins.txt).
   # Ships report the middle of their visible extent (centre: box; the filter still follows the
-  # centroid, which sits where the hull contrasts most): median error 2.4-4.6 -> 0.5-2.1 px,
+  # centroid, which sits where the hull contrasts most): median error 1.8-4.6 -> 0.5-2.1 px,
   # switches and recall about the same (docs/benchmarks/tracking_twins.txt, session 9)
   aalshav:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput)
     twin: aalshav
