@@ -562,7 +562,8 @@ class Detector:
         """Blobs of a segmentation (segment()): the connected components' statistics computed
         from the foreground pixels only (a few % of the image; cheaper than OpenCV's
         full-image stats pass). Returns dets [N x 5] (x, y, w, h full-res, mean low-res
-        grey; centre "box": [N x 9], the low-res box in columns 5-8), the label image and keep [n_labels] (label -> row of dets, -1 = dropped by area)."""
+        grey; centre "box": [N x 9], the low-res box in columns 5-8), the label image and
+        keep [n_labels] (label -> row of dets, -1 = dropped by area)."""
         small, _, n, labels, pts = seg
         if n <= 1:
             return np.zeros((0, 9 if self.box_centre else 5)), labels, np.full(max(n, 1), -1)
@@ -587,7 +588,8 @@ class Detector:
             (x1 - x0 + 1)[ok] * self.sx, (y1 - y0 + 1)[ok] * self.sy, grey[ok],
         ])
         if self.box_centre:  # the reported box (reported()), low-res until refined
-            dets = np.column_stack([dets, (x0 + x1 + 1)[ok] * self.sx / 2, (y0 + y1 + 1)[ok] * self.sy / 2, dets[:, 2:4]])
+            mid = np.column_stack([(x0 + x1 + 1)[ok] * self.sx / 2, (y0 + y1 + 1)[ok] * self.sy / 2])
+            dets = np.column_stack([dets, mid, dets[:, 2:4]])
         self._lbox = np.column_stack([x0[ok], y0[ok], x1[ok] + 1, y1[ok] + 1])  # low-res, exclusive
         return dets, labels, keep
 
@@ -611,8 +613,8 @@ class Detector:
     def _refine(self, gray: np.ndarray, lab: tuple[np.ndarray, np.ndarray], dets: np.ndarray,
                 bands: list[tuple[int, int, int, int]]) -> np.ndarray:
         """Replace the low-res centroids (and the reported boxes with centre="box") in `dets`
-        by those of the full-res foreground (difference to the full-res background above threshold) lying
-        within one low-res pixel of the blob's own low-res pixels (`lab`: (grown, keep): per
+        by those of the full-res foreground (difference to the full-res background above
+        threshold) lying within one low-res pixel of the blob's own low-res pixels (`lab`: (grown, keep): per
         low-res pixel, flat, the label of the blob grown by one pixel that holds it (0 = none;
         where two blobs are that close, the higher label takes the pixel), and per label the
         row of `dets` (-1 = none); `bands`: full-res regions
@@ -656,7 +658,7 @@ class Detector:
         their full-res foreground pixels pts [P x 2] (row: their row of dets, len(dets) = no
         blob). They come band by band in raster order (_refine: findNonZero), so a run of
         consecutive pixels of one blob in one image row is ordered by x: the extents are
-        taken over the runs' ends (a tenth of the pixels; no sort of the pixels)."""
+        taken over the runs' ends (far fewer than the pixels; no sort of the pixels)."""
         px, py = pts[:, 0], pts[:, 1]
         brk = np.flatnonzero((row[1:] != row[:-1]) | (py[1:] != py[:-1])) + 1
         first, last = np.r_[0, brk], np.r_[brk, len(row)] - 1
