@@ -150,8 +150,9 @@ def test_centre_box_reports_the_box_middle_and_associates_on_the_centroid(tmp_pa
     """An L-shaped object (a 10 x 30 px bar with a 10 x 8 px foot to its right at the bottom:
     box 20 x 30, its centroid 2.9 px left of and 2.3 px below the box middle; moderate
     contrast on a quiet background, where the codec's ringing stays below the threshold)
-    moving 1 px/frame: centre "box" reports the box middle and the box's own w, h; the association (centroid)
-    is the same as with centre "moments", so the tracks hold the same frames."""
+    moving 1 px/frame: centre "box" reports the box middle and the box's own w, h; the
+    association (centroid) is the same as with centre "moments", so the tracks hold the same
+    frames."""
     p = _moving_shape_video(tmp_path / "ell.mp4", [(100, 130, 20, 30), (122, 130, 30, 40)], 150, (95, 105), seed=1)
     out = {}
     for centre in ("moments", "box"):
