@@ -26,8 +26,10 @@ import tracking as bench  # noqa: E402  (benchmarks/tracking.py: the workflow's 
 
 from webcam3d import tracking as T  # noqa: E402
 
-SERIAL = {T: ["luma_mapping", "_head_frames", "_warm_grays", "post_process", "link_tracklets", "group_tracks",
-              "drop_duplicates", "filter_tracks", "bridge_gaps"], T.Detector: ["warmup"]}
+SERIAL = [(T, "luma_mapping"), (T, "_head_frames"), (T, "_warm_grays"), (T.Detector, "warmup"), (T, "post_process")]
+"""The main thread's steps before and after the per-frame loop (the worker idles)."""
+PARTS = [(T, n) for n in ("link_tracklets", "group_tracks", "drop_duplicates", "filter_tracks", "bridge_gaps")]
+"""Parts of post_process, timed within it."""
 
 
 def _timed(owner, name: str, acc: dict) -> None:
@@ -54,15 +56,14 @@ def main() -> None:
     if not video.is_file():
         sys.exit(f"{video}: no such twin video (make it with `snakemake --cores 2 results/all_datasets`)")
     acc: dict[str, float] = {}
-    for owner, names in SERIAL.items():
-        for name in names:
-            _timed(owner, name, acc)
+    for owner, name in SERIAL + PARTS:
+        _timed(owner, name, acc)
     conf = bench.camera_conf(bench.load_config([]), args.twin, args.camera, {})
     for _ in range(args.repeat):
         acc.clear()
         _, info = T.track_video(video, conf, progress=False)
         main_cpu, *workers = info["thread_cpu_seconds"]
-        serial = sum(acc.get(k, 0.0) for k in ("luma_mapping", "_head_frames", "_warm_grays", "warmup", "post_process"))
+        serial = sum(acc.get(name, 0.0) for _, name in SERIAL)
         print(f"{args.twin}/{args.camera}: tracking wall {info['seconds']:.2f} s (fps_ratio {info['fps_ratio']:.3f}), "
               f"serial steps {serial:.2f} s ({serial / info['seconds']:.0%}); CPU main {main_cpu:.2f} s, "
               f"workers {', '.join(f'{w:.2f}' for w in workers) or '-'} s")

@@ -614,8 +614,8 @@ class Detector:
                 bands: list[tuple[int, int, int, int]]) -> np.ndarray:
         """Replace the low-res centroids (and the reported boxes with centre="box") in `dets`
         by those of the full-res foreground (difference to the full-res background above
-        threshold) lying within one low-res pixel of the blob's own low-res pixels (`lab`: (grown, keep): per
-        low-res pixel, flat, the label of the blob grown by one pixel that holds it (0 = none;
+        threshold) lying within one low-res pixel of the blob's own low-res pixels (`lab`:
+        (grown, keep): per low-res pixel, flat, the label of the blob grown by one pixel that holds it (0 = none;
         where two blobs are that close, the higher label takes the pixel), and per label the
         row of `dets` (-1 = none); `bands`: full-res regions
         holding the blobs, _bands()).
@@ -888,6 +888,8 @@ class MultiTracker:
             pair = (adx <= gate[:, None]) & (ady <= gate[:, None]) & ~merged_t[:, None] & ~merged_d
             ti, di = np.nonzero(pair)
             d = np.hypot(dx[ti, di], dy[ti, di])
+            ok = d <= gate[ti]
+            ti, di, d = ti[ok], di[ok], d[ok]
             # confirmed tracks first: tentative ones pay a penalty larger than any gate
             cost_p = d + np.where(confirmed[ti], 0.0, 2 * c.gate_px)
             if c.appearance_weight > 0 and dets.shape[1] > 4:
@@ -896,8 +898,7 @@ class MultiTracker:
                 cost_p += c.appearance_weight * dg
             big = 1e6
             cost = np.full((n, len(dets)), big)
-            ok = d <= gate[ti]
-            cost[ti[ok], di[ok]] = cost_p[ok]
+            cost[ti, di] = cost_p
             ti, di = linear_sum_assignment(cost)
             ok = cost[ti, di] < big
             ti, di = ti[ok], di[ok]
