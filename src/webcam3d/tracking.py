@@ -343,6 +343,19 @@ class GaussBackground:
         return fg
 
 
+def median_frames(frames: list[np.ndarray]) -> np.ndarray:
+    """Per-pixel median of a few frames (element n // 2 of the sorted n values, as
+    np.partition gives it): an odd-even transposition sort with cv2.min / cv2.max, n rounds
+    of whole-image compare-exchanges (n <= ~15; nine 960 x 540 frames: 6 ms, np.partition
+    along a stacked axis 50 ms)."""
+    p = list(frames)
+    n = len(p)
+    for r in range(n):
+        for i in range(r % 2, n - 1, 2):
+            p[i], p[i + 1] = cv2.min(p[i], p[i + 1]), cv2.max(p[i], p[i + 1])
+    return p[n // 2]
+
+
 def _kernel(r: int) -> np.ndarray | None:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)) if r > 0 else None
 
@@ -420,8 +433,7 @@ class Detector:
         if not grays:
             return
         if background is None:
-            sub = np.stack(grays[:: max(1, -(-len(grays) // 9))], axis=-1)
-            med = np.partition(sub, sub.shape[-1] // 2, axis=-1)[..., sub.shape[-1] // 2]
+            med = median_frames(grays[:: max(1, -(-len(grays) // 9))])
         else:
             med = background
         a, b = self.mapping

@@ -28,6 +28,7 @@ from webcam3d.tracking import (
     luma_mapping,
     main,
     make_conf,
+    median_frames,
     post_process,
     reported,
     track_video,
@@ -266,6 +267,18 @@ def test_gauss_background_model():
     assert (m[20:30, 30:40] > 0).mean() > 0.95 and (m > 0).sum() < 1.2 * 100
     after = model.apply(noisy[2], learningRate=0.002)
     assert (after[20:30, 30:40] > 0).mean() < 0.05, "no trail once the object has gone"
+
+
+def test_median_frames_equals_numpy():
+    """The warm-up median: element n // 2 of each pixel's sorted values, for any n,
+    the inputs untouched."""
+    rng = np.random.default_rng(2)
+    for n in range(1, 12):
+        frames = [rng.integers(0, 256, (7, 9), dtype=np.uint8) for _ in range(n)]
+        copies = [f.copy() for f in frames]
+        ref = np.partition(np.stack(frames, axis=-1), n // 2, axis=-1)[..., n // 2]
+        assert np.array_equal(median_frames(frames), ref), n
+        assert all(np.array_equal(f, c) for f, c in zip(frames, copies))
 
 
 def test_switch_kinds():
