@@ -1,0 +1,52 @@
+"""Why objects are not recalled: for each twin camera, the evaluated objects (visible >= 2 s)
+that the tracks cover in < 50 % of their visible frames, and how often their box touches
+another object's box in view (gap <= 2 px: one foreground blob for a background subtractor)
+(issue 3, session 10: the ships' recall).
+
+    PYTHONPATH=src .venv/bin/python benchmarks/tracking_recall_misses.py aalshav lauwhav ...
+
+Reads the main job's results/<twin>/cams/<cam>/tracks.parquet and the twin's visibility table,
+matches them exactly as the tracking benchmark does (webcam3d.evaluation.tracking.match_frames,
+box reference, EvalConf defaults) and prints per camera: the objects not recalled, how many of
+them touch another object in >= 90 % of their visible frames and of their missed frames, the
+recalled objects that do, and the share of touching frames among missed and matched frames.
+"""
+import json
+import sys
+
+import numpy as np
+import pandas as pd
+
+from webcam3d.evaluation.tracking import EvalConf, match_frames
+
+TOUCH_PX = 2.0
+conf = EvalConf()
+for ds in sys.argv[1:]:
+    vis_all = pd.read_parquet(f"results/twins/{ds}/ground_truth/visibility.parquet")
+    cams = json.loads(open(f"results/twins/{ds}/ground_truth/cameras.json").read())
+    for cam in sorted(cams):
+        vis = vis_all[vis_all.camera == cam]
+        m = match_frames(pd.read_parquet(f"results/{ds}/cams/{cam}/tracks.parquet"), vis, conf)
+        v = vis[vis.visible_fraction >= conf.min_visible]
+        n_vis = v.groupby("object_id").frame.nunique()
+        v = v[v.object_id.isin(n_vis.index[n_vis >= conf.min_visible_s * cams[cam]["fps"]])].copy()
+        hit = set(zip(m.object_id[m.object_id >= 0].tolist(), m.frame[m.object_id >= 0].tolist()))
+        v["hit"] = [(o, f) in hit for o, f in zip(v.object_id.tolist(), v.frame.tolist())]
+        in_view = vis[vis.visible_fraction > 0]
+        boxes = {f: g[["object_id", "x0", "y0", "x1", "y1"]].to_numpy() for f, g in in_view.groupby("frame")}
+        touch = []
+        for r in v[["frame", "object_id", "x0", "y0", "x1", "y1"]].itertuples(index=False):
+            o = boxes[r.frame]
+            o = o[o[:, 0] != r.object_id]
+            gx = np.maximum(o[:, 1] - r.x1, r.x0 - o[:, 3])
+            gy = np.maximum(o[:, 2] - r.y1, r.y0 - o[:, 4])
+            touch.append(bool(((gx <= TOUCH_PX) & (gy <= TOUCH_PX)).any()))
+        v["touch"] = touch
+        s = v.groupby("object_id").agg(cover=("hit", "mean"), touch=("touch", "mean"))
+        s["miss_touch"] = v[~v.hit].groupby("object_id").touch.mean()
+        missed = s[s.cover < conf.covered_fraction]
+        print(f"{ds} {cam}: {len(missed)} of {len(s)} objects not recalled; of them touching another object in "
+              f">= 90 % of their visible frames {int((missed.touch >= 0.9).sum())}, of their missed frames "
+              f"{int((missed.miss_touch >= 0.9).sum())}; recalled ones touching in >= 90 % "
+              f"{int((s[s.cover >= conf.covered_fraction].touch >= 0.9).sum())}; share of frames touching: "
+              f"missed {v[~v.hit].touch.mean():.2f}, matched {v[v.hit].touch.mean():.2f}")
