@@ -5,10 +5,13 @@ datasets:
   # newyork: ships and planes. The ships' settings below (cam0 precision 0.61 -> 0.79, 7.8 -> 4.3 px);
   # its small ships break into bow and stern blobs, whose part tracks are joined (group_px: cam0
   # precision 0.80 -> 0.86, 2.1 -> 1.5 px, cam1 recall 0.29 -> 0.33; not on the other ship twins:
-  # aalshav precision 0.95-0.98 -> 0.85-0.88, branpor cam0 recall 0.80 -> 0.68)
+  # aalshav precision 0.95-0.98 -> 0.85-0.88, branpor cam0 recall 0.80 -> 0.68); the part tracks
+  # that still swap bow and stern are dropped as duplicates of a longer track within 15 px, and
+  # pieces are joined across 60 frames: cam0 precision 0.86 -> 0.92, switches 2.0 -> 0.95
+  # (dup_px 12-20 alike; on the other ship twins dup_px 12 changes nothing; session 10)
   newyork:
     twin: newyork
-    tracking: {background: video, history: 5000, centre: box, group_px: 15, group_tol_px: 10}
+    tracking: {background: video, history: 5000, centre: box, group_px: 15, group_tol_px: 10, dup_px: 15, link_gap: 60}
     cameras:                 # distant planes of a few pixels in the wide cam1: finer detection
       cam1: {tracking: {scale: 0.5, open_px: 0, min_area: 4, segment_every: 3}}  # slow (< 1 px/frame), 4x the pixels: segment every 3rd processed frame
   timesq:                    # detections on every frame: with detect_every 2 (interpolated crowd positions)
