@@ -13,6 +13,7 @@ recalled objects that do, and the share of touching frames among missed and matc
 """
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -23,7 +24,7 @@ TOUCH_PX = 2.0
 conf = EvalConf()
 for ds in sys.argv[1:]:
     vis_all = pd.read_parquet(f"results/twins/{ds}/ground_truth/visibility.parquet")
-    cams = json.loads(open(f"results/twins/{ds}/ground_truth/cameras.json").read())
+    cams = json.loads(Path(f"results/twins/{ds}/ground_truth/cameras.json").read_text())
     for cam in sorted(cams):
         vis = vis_all[vis_all.camera == cam]
         m = match_frames(pd.read_parquet(f"results/{ds}/cams/{cam}/tracks.parquet"), vis, conf)
