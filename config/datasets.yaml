@@ -34,11 +34,9 @@ datasets:
   branpor:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput)
     twin: branpor
     tracking: {segment_every: 2, background: video, history: 5000, centre: box}
-  rottpor:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput)
-    twin: rottpor
+  rottpor:                   # slow ships (< 1.5 px/frame): segment every 2nd processed frame (throughput;
+    twin: rottpor            # cam1 too since session 10: fps ratio 0.48 -> 0.59, switches 1.2 -> 1.4, recall 0.60 -> 0.64)
     tracking: {segment_every: 2, background: video, history: 5000, centre: box}
-    cameras:                 # not in cam1: its ID switches rose (5.4 -> 7.3 per track), its throughput was met
-      cam1: {tracking: {segment_every: 1}}
   texair:
     twin: texair
     cameras:                 # tracker per camera: tiny distant jets in cam0, fast big ones in the 10x zoom
