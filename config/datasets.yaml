@@ -13,7 +13,9 @@ datasets:
     twin: newyork
     tracking: {background: video, history: 5000, centre: box, group_px: 15, group_tol_px: 10, dup_px: 15, link_gap: 60}
     cameras:                 # distant planes of a few pixels in the wide cam1: finer detection
-      cam1: {tracking: {scale: 0.5, open_px: 0, min_area: 4, segment_every: 3}}  # slow (< 1 px/frame), 4x the pixels: segment every 3rd processed frame
+      # slow (< 1 px/frame), 4x the pixels: segment every 3rd processed frame; gauss (as texair cam0):
+      # fps ratio 0.47 -> 0.71, recall, precision, error and switches the same (session 10)
+      cam1: {tracking: {scale: 0.5, open_px: 0, min_area: 4, segment_every: 3, method: gauss}}
   timesq:                    # detections on every frame: with detect_every 2 (interpolated crowd positions)
     twin: timesq             # the recommended SO's 3D trajectory error was 3.3 %, with 1 it is 0.30 %
     tracking: {detect_every: 1}
