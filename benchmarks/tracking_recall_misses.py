@@ -6,8 +6,8 @@ another object's box in view (gap <= 2 px: one foreground blob for a background 
     PYTHONPATH=src .venv/bin/python benchmarks/tracking_recall_misses.py aalshav lauwhav ...
 
 Reads the main job's results/<twin>/cams/<cam>/tracks.parquet and the twin's visibility table,
-matches them exactly as the tracking benchmark does (webcam3d.evaluation.tracking.match_frames,
-box reference, EvalConf defaults) and prints per camera: the objects not recalled, how many of
+matches them exactly as the tracking benchmark does (webcam3d.evaluation.tracking.match_frames and
+visible_hits, box reference, EvalConf defaults) and prints per camera: the objects not recalled, how many of
 them touch another object in >= 90 % of their visible frames and of their missed frames, the
 recalled objects that do, and the share of touching frames among missed and matched frames.
 """
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from webcam3d.evaluation.tracking import EvalConf, match_frames
+from webcam3d.evaluation.tracking import EvalConf, match_frames, visible_hits
 
 TOUCH_PX = 2.0
 conf = EvalConf()
@@ -28,11 +28,7 @@ for ds in sys.argv[1:]:
     for cam in sorted(cams):
         vis = vis_all[vis_all.camera == cam]
         m = match_frames(pd.read_parquet(f"results/{ds}/cams/{cam}/tracks.parquet"), vis, conf)
-        v = vis[vis.visible_fraction >= conf.min_visible]
-        n_vis = v.groupby("object_id").frame.nunique()
-        v = v[v.object_id.isin(n_vis.index[n_vis >= conf.min_visible_s * cams[cam]["fps"]])].copy()
-        hit = set(zip(m.object_id[m.object_id >= 0].tolist(), m.frame[m.object_id >= 0].tolist()))
-        v["hit"] = [(o, f) in hit for o, f in zip(v.object_id.tolist(), v.frame.tolist())]
+        v = visible_hits(m, vis, cams[cam]["fps"], conf)
         in_view = vis[vis.visible_fraction > 0]
         boxes = {f: g[["object_id", "x0", "y0", "x1", "y1"]].to_numpy() for f, g in in_view.groupby("frame")}
         touch = []

@@ -627,10 +627,10 @@ class Detector:
         """Replace the low-res centroids (and the reported boxes with centre="box") in `dets`
         by those of the full-res foreground (difference to the full-res background above
         threshold) lying within one low-res pixel of the blob's own low-res pixels (`lab`:
-        (grown, keep): per low-res pixel, flat, the label of the blob grown by one pixel that holds it (0 = none;
-        where two blobs are that close, the higher label takes the pixel), and per label the
-        row of `dets` (-1 = none); `bands`: full-res regions
-        holding the blobs, _bands()).
+        (grown, keep): per low-res pixel, flat, the label of the blob grown by one pixel that
+        holds it (0 = none; where two blobs are that close, the higher label takes the pixel),
+        and per label the row of `dets` (-1 = none); `bands`: full-res regions holding the
+        blobs, _bands()).
         Blobs with too little full-res foreground keep their values. Vectorised over all
         blobs (one pass over the foreground pixels). Returns [N] bool: refined."""
         parts = []

@@ -130,14 +130,12 @@ def evaluate(tracks: pd.DataFrame, gt: pd.DataFrame, fps: float, conf: EvalConf 
     tracks: schemas.TRACKS table; gt: visibility rows of this camera; fps: camera frame rate.
     """
     m = match_frames(tracks, gt, conf)
-    vis = gt[gt.visible_fraction >= conf.min_visible]
-    n_vis = vis.groupby("object_id").frame.nunique()
-    evaluated = n_vis.index[n_vis >= conf.min_visible_s * fps]
     matched = m[m.object_id >= 0]
     # recall over visible frames of evaluated objects
-    vis_keys = vis[vis.object_id.isin(evaluated)][["object_id", "frame"]]
-    hit = vis_keys.merge(matched[["object_id", "frame"]].drop_duplicates(), how="left", indicator=True)
-    cover = (hit._merge == "both").groupby(hit.object_id).mean() if len(hit) else pd.Series(dtype=float)
+    hit = visible_hits(m, gt, fps, conf)
+    n_vis = hit.groupby("object_id").frame.nunique()
+    evaluated = n_vis.index
+    cover = hit.hit.groupby(hit.object_id).mean() if len(hit) else pd.Series(dtype=float)
     recalled = int((cover >= conf.covered_fraction).sum())
     kinds = switch_kinds(m, gt, evaluated, conf)
     sw = sum(kinds.values())
@@ -170,6 +168,18 @@ def evaluate(tracks: pd.DataFrame, gt: pd.DataFrame, fps: float, conf: EvalConf 
         "id_switches_swap": kinds["swap"],
         "id_switches_duplicate": kinds["duplicate"],
     }
+
+
+def visible_hits(m: pd.DataFrame, gt: pd.DataFrame, fps: float, conf: EvalConf = EvalConf()) -> pd.DataFrame:
+    """The visible frames (visible_fraction >= min_visible) of the objects that recall
+    evaluates (visible for at least min_visible_s): their visibility rows, with hit = the
+    object is matched there (match_frames output `m`)."""
+    vis = gt[gt.visible_fraction >= conf.min_visible]
+    n_vis = vis.groupby("object_id").frame.nunique()
+    vis = vis[vis.object_id.isin(n_vis.index[n_vis >= conf.min_visible_s * fps])]
+    matched = m.loc[m.object_id >= 0, ["object_id", "frame"]].drop_duplicates()
+    hit = vis.merge(matched, how="left", on=["object_id", "frame"], indicator=True)
+    return hit.assign(hit=(hit._merge == "both").to_numpy()).drop(columns="_merge")
 
 
 def switch_kinds(m: pd.DataFrame, gt: pd.DataFrame, objects, conf: EvalConf = EvalConf()) -> dict[str, int]:
