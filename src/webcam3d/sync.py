@@ -1091,7 +1091,10 @@ def _search(sa_c: Samples, sa: Samples, segs_b: list[Segment], offs: Array, rate
     fine.sort(key=lambda x: -x[0])
     if not fine:
         fine = [(0.0, float("nan"), None)]
-    second = fine[1] if len(fine) > 1 else (0.0, float("nan"), None)
+    # a rival's fine search can climb the flank of the best peak (its window ends next to it):
+    # peaks closer than peak_nms_s after the fine search are one peak, as before it
+    rivals = [f for f in fine[1:] if not abs(f[1] - fine[0][1]) <= conf.peak_nms_s]
+    second = rivals[0] if rivals else (0.0, float("nan"), None)
     return dict(
         coarse=sc,
         peak_score=fine[0][0],
