@@ -197,16 +197,73 @@ def _dir_angle(a: Array, b: Array) -> float:
     return float(np.degrees(np.arccos(np.clip(a @ b, -1, 1))))
 
 
+def observation_identities(problem: Problem, visibility: pd.DataFrame) -> Array:
+    """The true object each dynamic observation shows, [M] (-1: none): the nearest object in
+    view of that camera and frame (visibility rows of a twin: camera, frame, object_id, box
+    x0..y1, distorted px) whose box centre is within max(5 px, half its box diagonal), the
+    matching radius of the tracking evaluation (webcam3d.evaluation.tracking.EvalConf)."""
+    dyn = problem.dynamic
+    out = np.full(len(dyn), -1, np.int64)
+    vis = visibility[visibility.visible_fraction > 0]
+    names = problem.names
+    for c in np.unique(dyn.cam):
+        g = vis[vis.camera == names[c]]
+        if g.empty:
+            continue
+        idx = np.flatnonzero(dyn.cam == c)
+        by_frame = {int(f): r for f, r in g.groupby("frame")}
+        frames = np.rint(dyn.frame[idx]).astype(np.int64)
+        for f in np.unique(frames):
+            r = by_frame.get(int(f))
+            if r is None:
+                continue
+            k = idx[frames == f]
+            centre = np.column_stack([(r.x0 + r.x1).to_numpy(float) / 2, (r.y0 + r.y1).to_numpy(float) / 2])
+            radius = np.maximum(5.0, 0.5 * np.hypot(r.x1 - r.x0, r.y1 - r.y0).to_numpy(float))
+            d = np.linalg.norm(dyn.uv[k][:, None] - centre[None], axis=2)
+            d[d > radius[None]] = np.inf
+            j = d.argmin(1)
+            hit = np.isfinite(d[np.arange(len(k)), j])
+            out[k[hit]] = r.object_id.to_numpy()[j[hit]]
+    return out
+
+
+def sample_identities(t: Array, t_obs: Array, ids_obs: Array, window_s: float = 0.5) -> Array:
+    """For samples at times t [n] of one trajectory: the true object its observation nearest in
+    time shows (observations at times t_obs with identities ids_obs, -1 = none; only those
+    within window_s count), [n] (-1: none). The samples of trajectories_table are at the
+    observations' own times, so each gets the identity of the observation it comes from."""
+    out = np.full(len(t), -1, np.int64)
+    ok = ids_obs >= 0
+    if not ok.any():
+        return out
+    order = np.argsort(t_obs[ok], kind="stable")
+    to, io_ = t_obs[ok][order], ids_obs[ok][order]
+    j = np.clip(np.searchsorted(to, t), 1, len(to) - 1) if len(to) > 1 else np.zeros(len(t), np.int64)
+    if len(to) > 1:
+        j = np.where(np.abs(to[j - 1] - t) <= np.abs(to[j] - t), j - 1, j)
+    near = np.abs(to[j] - t) <= window_s
+    out[near] = io_[j[near]]
+    return out
+
+
 def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, float, float]],
               gt_objects: pd.DataFrame | None = None, gt_points: pd.DataFrame | None = None,
-              trajectories: pd.DataFrame | None = None, cp_points: dict | None = None) -> dict:
+              trajectories: pd.DataFrame | None = None, cp_points: dict | None = None,
+              visibility: pd.DataFrame | None = None) -> dict:
     """Ground-truth errors. gt_cams: {name: (Camera, fps, t0)} (io.read_gt_cameras);
     gt_objects: object_id, t (world clock), x, y, z; gt_points: point_id, x, y, z (true 3D
     control points); trajectories: object_id, t (reference clock), x, y, z of this
-    reconstruction; cp_points: {point_id: X} control points triangulated by it (e_cp).
+    reconstruction; cp_points: {point_id: X} control points triangulated by it (e_cp);
+    visibility: the twin's 2D ground truth (observation_identities).
 
-    Trajectories are matched to true objects by time and position (after a camera-based
-    similarity); the 3D errors are after a similarity (Umeyama) on trajectory samples and
+    Each trajectory sample is compared with the true object its observations show around
+    that time (sample_identities; needs visibility): a trajectory whose tracks follow one
+    person and then, in both cameras, another who met them is right in 3D, and its identity
+    change is a tracking error (counted by the tracking evaluation), not a 3D one. Samples
+    without such an identity, and every sample without visibility, are compared with the one
+    true object the whole trajectory is closest to by time and position (after a camera-based
+    similarity). The 3D errors are after a similarity (Umeyama) on trajectory samples and
     camera centres; static 3D error = triangulated control points against the true ones."""
     names = problem.names
     reg = [c for c in sorted(state.poses) if names[c] in gt_cams]
@@ -267,10 +324,16 @@ def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, f
         t0_ref = gt_cams[names[problem.ref]][2] if names[problem.ref] in gt_cams else 0.0
         src, dst = [], []
         gts = []  # per true object: sorted times [n], positions [n x 3]
+        gt_index = {}
         for gid, g in gt_objects.sort_values("t").groupby("object_id"):
+            gt_index[gid] = len(gts)
             gts.append((g.t.to_numpy(float), g[["x", "y", "z"]].to_numpy(float)))
         g_lo = np.array([g[0][0] for g in gts])
         g_hi = np.array([g[0][-1] for g in gts])
+        if visibility is not None and len(problem.dynamic):
+            ids_obs = observation_identities(problem, visibility)
+            t_obs = state.times(problem.dynamic) + t0_ref
+        n_relabelled = 0
         for oid, tr in trajectories.groupby("object_id"):
             Xe = tr[["x", "y", "z"]].to_numpy(float)
             tw = tr.t.to_numpy(float) + t0_ref
@@ -293,16 +356,28 @@ def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, f
                 Xg = np.column_stack([np.interp(tw[inside], gt_t, gt_X[:, k]) for k in range(3)])
                 d = np.median(np.linalg.norm(Ye[inside] - Xg, axis=1))
                 if best is None or d < best[0]:
-                    best = (d, Xe[inside], Xg)
-            if best is not None:
-                src.append(best[1])
-                dst.append(best[2])
+                    best = (d, gi, inside)
+            # per sample: the object its observations show, else the trajectory's closest one
+            gi_s = np.full(len(tw), best[1] if best is not None else -1)
+            if visibility is not None and len(problem.dynamic):
+                mine = problem.dynamic.object_id == oid
+                seen = sample_identities(tw, t_obs[mine], ids_obs[mine])
+                seen_i = np.array([gt_index.get(o, -1) for o in seen.tolist()], np.int64)
+                n_relabelled += int(((seen_i >= 0) & (seen_i != gi_s)).sum())
+                gi_s = np.where(seen_i >= 0, seen_i, gi_s)
+            for gi in np.unique(gi_s[gi_s >= 0]):
+                gt_t, gt_X = gts[gi]
+                m = (gi_s == gi) & (tw >= gt_t[0]) & (tw <= gt_t[-1])
+                if m.any():
+                    src.append(Xe[m])
+                    dst.append(np.column_stack([np.interp(tw[m], gt_t, gt_X[:, k]) for k in range(3)]))
         if src:
             src, dst = np.concatenate(src), np.concatenate(dst)
             Ce = np.array([est_p[c][1] for c in reg])
             s2, R2, t2 = umeyama(np.concatenate([src, Ce]), np.concatenate([dst, Cg]))
             e3 = np.linalg.norm(s2 * src @ R2.T + t2 - dst, axis=1)
-            out["trajectory_3d_error"] = {"median": float(np.median(e3)), "mean": float(e3.mean()), "n": int(len(e3))}
+            out["trajectory_3d_error"] = {"median": float(np.median(e3)), "mean": float(e3.mean()), "n": int(len(e3)),
+                                          "relabelled": n_relabelled}
             if dist:
                 out["trajectory_3d_error_pct"] = 100 * float(np.median(e3)) / dist
             s, Ra, ta = s2, R2, t2

@@ -110,7 +110,7 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     if gt is not None:
         traj = trajectories_table(problem, st)
         metrics["ground_truth"] = ev.gt_errors(problem, st, gt["cameras"], gt.get("objects"), gt.get("points"), traj,
-                                                 cp_points)
+                                                 cp_points, gt.get("visibility"))
     metrics["seconds"] = time.perf_counter() - t0
     metrics["cpu_seconds"] = time.process_time() - c0  # this process's CPU time: wall time without contention
     return res, metrics
@@ -276,6 +276,8 @@ def read_ground_truth(gt_dir: str | Path | None) -> dict | None:
         gt["objects"] = io.read_table(gt_dir / "objects.parquet", OBJECTS)
     if (gt_dir / "points3d.parquet").is_file():
         gt["points"] = pd.read_parquet(gt_dir / "points3d.parquet")
+    if (gt_dir / "visibility.parquet").is_file():
+        gt["visibility"] = pd.read_parquet(gt_dir / "visibility.parquet")
     return gt
 
 
