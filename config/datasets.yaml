@@ -18,7 +18,11 @@ datasets:
       cam1: {tracking: {scale: 0.5, open_px: 0, min_area: 4, segment_every: 3, method: gauss}}
   timesq:                    # detections on every frame: with detect_every 2 (interpolated crowd positions)
     twin: timesq             # the recommended SO's 3D trajectory error was 3.3 %, with 1 it is 0.30 %
-    tracking: {detect_every: 1}
+    # merged blobs split among the tracks they hold (session 11): ID switches 2.52 / 3.07 ->
+    # 2.38 / 2.83, recall 0.92 / 0.86 -> 0.93 / 0.89; the recommended SO's sync error 0.15 -> 0.10
+    # frame, 3D trajectory error 0.51 -> 0.42 %; costs ~25 % of the throughput (0.36 -> 0.28).
+    # Not on croatia: its ok variants' rotation error 0.34-0.44 -> 0.49-0.58 deg (> 0.5)
+    tracking: {detect_every: 1, split_area_ratio: 2.0}
   # Ships: the initial background from the whole video (a slow ship present at the start is
   # not part of it) and a background model with a long memory (MOG2 history 5000 frames: a
   # hull crossing at < 1.5 px/frame does not fade into it and break up): precision 0.46-0.77
