@@ -239,9 +239,9 @@ def sample_identities(t: Array, t_obs: Array, ids_obs: Array, window_s: float = 
         return out
     order = np.argsort(t_obs[ok], kind="stable")
     to, io_ = t_obs[ok][order], ids_obs[ok][order]
-    j = np.clip(np.searchsorted(to, t), 1, len(to) - 1) if len(to) > 1 else np.zeros(len(t), np.int64)
-    if len(to) > 1:
-        j = np.where(np.abs(to[j - 1] - t) <= np.abs(to[j] - t), j - 1, j)
+    hi = np.searchsorted(to, t).clip(0, len(to) - 1)
+    lo = (hi - 1).clip(0)
+    j = np.where(np.abs(to[lo] - t) <= np.abs(to[hi] - t), lo, hi)
     near = np.abs(to[j] - t) <= window_s
     out[near] = io_[j[near]]
     return out
@@ -257,8 +257,8 @@ def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, f
     reconstruction; cp_points: {point_id: X} control points triangulated by it (e_cp);
     visibility: the twin's 2D ground truth (observation_identities).
 
-    Each trajectory sample is compared with the true object its observations show around
-    that time (sample_identities; needs visibility): a trajectory whose tracks follow one
+    Each trajectory sample is compared with the true object its observation shows
+    (sample_identities; needs visibility): a trajectory whose tracks follow one
     person and then, in both cameras, another who met them is right in 3D, and its identity
     change is a tracking error (counted by the tracking evaluation), not a 3D one. Samples
     without such an identity, and every sample without visibility, are compared with the one
@@ -330,7 +330,8 @@ def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, f
             gts.append((g.t.to_numpy(float), g[["x", "y", "z"]].to_numpy(float)))
         g_lo = np.array([g[0][0] for g in gts])
         g_hi = np.array([g[0][-1] for g in gts])
-        if visibility is not None and len(problem.dynamic):
+        seen_obs = visibility is not None and len(problem.dynamic) > 0
+        if seen_obs:
             ids_obs = observation_identities(problem, visibility)
             t_obs = state.times(problem.dynamic) + t0_ref
         n_relabelled = 0
@@ -359,7 +360,7 @@ def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, f
                     best = (d, gi, inside)
             # per sample: the object its observations show, else the trajectory's closest one
             gi_s = np.full(len(tw), best[1] if best is not None else -1)
-            if visibility is not None and len(problem.dynamic):
+            if seen_obs:
                 mine = problem.dynamic.object_id == oid
                 seen = sample_identities(tw, t_obs[mine], ids_obs[mine])
                 seen_i = np.array([gt_index.get(o, -1) for o in seen.tolist()], np.int64)
