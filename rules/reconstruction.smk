@@ -21,7 +21,7 @@ rule reconstruct_variant:
         entry=dataset_entry,
         ds_dir="results/{ds}",
         variant="{variant}",  # part of the cache key: variants share inputs and the other params
-        code=code_version("recon", "camera", "io", "schemas"),
+        code=code_version("recon", "camera", "io", "schemas", "evaluation"),
     script:
         "../workflow/scripts/reconstruct_variant.py"
 

@@ -9,6 +9,7 @@ import pandas as pd
 from scipy.optimize import least_squares
 
 from webcam3d.camera import Camera
+from webcam3d.evaluation.tracking import EvalConf, reference_centres
 from webcam3d.recon import geometry as geo
 from webcam3d.recon.ba import residuals
 from webcam3d.recon.factors import project
@@ -200,31 +201,35 @@ def _dir_angle(a: Array, b: Array) -> float:
 def observation_identities(problem: Problem, visibility: pd.DataFrame) -> Array:
     """The true object each dynamic observation shows, [M] (-1: none): the nearest object in
     view of that camera and frame (visibility rows of a twin: camera, frame, object_id, box
-    x0..y1, distorted px) whose box centre is within max(5 px, half its box diagonal), the
-    matching radius of the tracking evaluation (webcam3d.evaluation.tracking.EvalConf)."""
+    x0..y1, distorted px) within the tracking evaluation's matching radius, from its box
+    centre (webcam3d.evaluation.tracking: reference_centres, EvalConf)."""
     dyn = problem.dynamic
     out = np.full(len(dyn), -1, np.int64)
+    ec = EvalConf()
     vis = visibility[visibility.visible_fraction > 0]
-    names = problem.names
     for c in np.unique(dyn.cam):
-        g = vis[vis.camera == names[c]]
+        g = vis[vis.camera == problem.names[c]].sort_values("frame", kind="stable")
         if g.empty:
             continue
         idx = np.flatnonzero(dyn.cam == c)
-        by_frame = {int(f): r for f, r in g.groupby("frame")}
-        frames = np.rint(dyn.frame[idx]).astype(np.int64)
-        for f in np.unique(frames):
-            r = by_frame.get(int(f))
-            if r is None:
-                continue
-            k = idx[frames == f]
-            centre = np.column_stack([(r.x0 + r.x1).to_numpy(float) / 2, (r.y0 + r.y1).to_numpy(float) / 2])
-            radius = np.maximum(5.0, 0.5 * np.hypot(r.x1 - r.x0, r.y1 - r.y0).to_numpy(float))
-            d = np.linalg.norm(dyn.uv[k][:, None] - centre[None], axis=2)
-            d[d > radius[None]] = np.inf
-            j = d.argmin(1)
-            hit = np.isfinite(d[np.arange(len(k)), j])
-            out[k[hit]] = r.object_id.to_numpy()[j[hit]]
+        fv = g.frame.to_numpy(np.int64)
+        centre = reference_centres(g, ec.reference)
+        radius = np.maximum(ec.min_radius_px, ec.radius_fraction * np.hypot(g.x1 - g.x0, g.y1 - g.y0).to_numpy(float))
+        # every (observation, object in view in its frame) pair
+        fo = np.rint(dyn.frame[idx]).astype(np.int64)
+        lo = np.searchsorted(fv, fo, "left")
+        n = np.searchsorted(fv, fo, "right") - lo
+        obs = np.repeat(np.arange(len(idx)), n)
+        row = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + np.repeat(lo, n)
+        d = np.linalg.norm(dyn.uv[idx][obs] - centre[row], axis=1)
+        ok = d <= radius[row]
+        if not ok.any():
+            continue
+        obs, row, d = obs[ok], row[ok], d[ok]
+        first = np.lexsort((row, d, obs))  # per observation the nearest (the first row on ties)
+        obs, row = obs[first], row[first]
+        keep = np.r_[True, obs[1:] != obs[:-1]]
+        out[idx[obs[keep]]] = g.object_id.to_numpy()[row[keep]]
     return out
 
 
