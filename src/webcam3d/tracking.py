@@ -210,6 +210,12 @@ class TrackerConf:
     """Fraction of a track's frames that must be close to a longer track to drop it."""
     min_duration_s: float = 1.0
     """Tracks shorter than this are dropped."""
+    merge_rule: str = "unclaimed"
+    """When a detection counts as a merged blob (its tracks coast, or share it out with
+    split_area_ratio): "inside" (its box holds the predictions of two or more confirmed
+    tracks) or "unclaimed" (the same, but a prediction inside two boxes belongs only to the
+    one that the assignment without merges gives it: an object half hidden behind another
+    one but detected on its own keeps its detection)."""
     min_motion_px: float = 10.0
     """Tracks whose centre never moves further than this from its median are dropped."""
     csrt_detect_every: int = 5
@@ -265,6 +271,8 @@ class TrackerConf:
             raise ValueError(f"tracking scale must be in (0, 1], not {self.scale}")
         if self.split_assign not in ("kmeans", "depth"):
             raise ValueError(f"tracking split_assign must be kmeans or depth, not {self.split_assign!r}")
+        if self.merge_rule not in ("inside", "unclaimed"):
+            raise ValueError(f"tracking merge_rule must be inside or unclaimed, not {self.merge_rule!r}")
         if self.background not in ("start", "video"):
             raise ValueError(f"tracking background must be start or video, not {self.background!r}")
 
@@ -851,6 +859,33 @@ class MultiTracker:
                     m[i, 7], m[i, 8] = sw[i], sh[i]
         return m
 
+    def _assign(self, dets: np.ndarray, dx: np.ndarray, dy: np.ndarray, adx: np.ndarray, ady: np.ndarray,
+                gate: np.ndarray, confirmed: np.ndarray, skip_t: np.ndarray, skip_d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Hungarian assignment of predictions to detections (dx, dy: prediction minus
+        detection, adx, ady their absolute values) within each track's gate, the tracks
+        skip_t and detections skip_d left out. Returns the matched track and detection indices."""
+        c = self.c
+        # the cost of the pairs within the gate (distance, plus the appearance term),
+        # else big; computed only where |dx| and |dy| are within it (hypot is at least
+        # either, exactly): a fraction of the pairs
+        pair = (adx <= gate[:, None]) & (ady <= gate[:, None]) & ~skip_t[:, None] & ~skip_d
+        ti, di = np.nonzero(pair)
+        d = np.hypot(dx[ti, di], dy[ti, di])
+        ok = d <= gate[ti]
+        ti, di, d = ti[ok], di[ok], d[ok]
+        # confirmed tracks first: tentative ones pay a penalty larger than any gate
+        cost_p = d + np.where(confirmed[ti], 0.0, 2 * c.gate_px)
+        if c.appearance_weight > 0 and dets.shape[1] > 4:
+            dg = np.abs(self.app[ti] - dets[di, 4])
+            dg[np.isnan(dg)] = 0.0
+            cost_p += c.appearance_weight * dg
+        big = 1e6
+        cost = np.full((len(self.x), len(dets)), big)
+        cost[ti, di] = cost_p
+        ti, di = linear_sum_assignment(cost)
+        ok = cost[ti, di] < big
+        return ti[ok], di[ok]
+
     def step(self, frame: int, dets: np.ndarray, pixels: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
         """One frame: dets [N x 4+] x, y (centre), w, h, full-res pixels (then optional
         appearance columns); pixels (Detector.pixels()): each detection's foreground pixels,
@@ -869,8 +904,8 @@ class MultiTracker:
         matched_d = np.zeros(len(dets), bool)
         if n and len(dets):
             # merged blobs: a detection whose box holds the predictions of two or more
-            # confirmed tracks updates none of them (they coast through the merge), unless it
-            # is big enough to hold them (split_area_ratio) and they are upright
+            # confirmed tracks (merge_rule) updates none of them (they coast through the
+            # merge), unless it is big enough to hold them (split_area_ratio) and they are upright
             # (split_min_aspect): then its pixels are shared out. Measured (session 6):
             # pedestrians (croatia) halve their identity switches, but croatia's
             # reconstruction then misses and its sync margin shrinks; for wide objects (cars,
@@ -882,38 +917,28 @@ class MultiTracker:
             adx, ady = np.abs(dx), np.abs(dy)
             inside = (adx <= 0.5 * dets[:, 2]) & (ady <= 0.5 * dets[:, 3])
             inside &= confirmed[:, None]
+            sig = np.sqrt(np.maximum(self.P[:, 0, 0], self.P[:, 1, 1]) + c.measurement_noise**2)
+            gate = np.clip(c.gate_sigma * sig, c.min_gate_px, c.gate_px)
+            # a young track does not know its velocity yet: fast objects need a wider gate
+            gate = np.where(confirmed, gate, np.maximum(gate, c.birth_gate_px))
+            no_t, no_d = np.zeros(n, bool), np.zeros(len(dets), bool)
+            if c.merge_rule == "unclaimed" and (np.count_nonzero(inside, axis=0) >= 2).any():
+                # a prediction inside two boxes, one of which the assignment without merges
+                # gives it, belongs to that one only (an object half hidden behind another
+                # one, detected on its own)
+                ti, di = self._assign(dets, dx, dy, adx, ady, gate, confirmed, no_t, no_d)
+                own = np.zeros_like(inside)
+                own[ti, di] = inside[ti, di]
+                inside &= own | ~own.any(axis=1, keepdims=True)
             merged_d = np.count_nonzero(inside, axis=0) >= 2
-            merged_t = np.count_nonzero(inside[:, merged_d], axis=1) > 0 if merged_d.any() else np.zeros(n, bool)
+            merged_t = np.count_nonzero(inside[:, merged_d], axis=1) > 0 if merged_d.any() else no_t
             split_ti = np.zeros(0, int)
             if c.split_area_ratio > 0 and pixels is not None and merged_d.any():
                 split_ti, split_meas = self._split(inside, merged_d, dets, pixels)
             self.merged[merged_t] += 1
             matched_t |= merged_t
             matched_d |= merged_d
-            sig = np.sqrt(np.maximum(self.P[:, 0, 0], self.P[:, 1, 1]) + c.measurement_noise**2)
-            gate = np.clip(c.gate_sigma * sig, c.min_gate_px, c.gate_px)
-            # a young track does not know its velocity yet: fast objects need a wider gate
-            gate = np.where(confirmed, gate, np.maximum(gate, c.birth_gate_px))
-            # the cost of the pairs within the gate (distance, plus the appearance term),
-            # else big; computed only where |dx| and |dy| are within it (hypot is at least
-            # either, exactly): a fraction of the pairs
-            pair = (adx <= gate[:, None]) & (ady <= gate[:, None]) & ~merged_t[:, None] & ~merged_d
-            ti, di = np.nonzero(pair)
-            d = np.hypot(dx[ti, di], dy[ti, di])
-            ok = d <= gate[ti]
-            ti, di, d = ti[ok], di[ok], d[ok]
-            # confirmed tracks first: tentative ones pay a penalty larger than any gate
-            cost_p = d + np.where(confirmed[ti], 0.0, 2 * c.gate_px)
-            if c.appearance_weight > 0 and dets.shape[1] > 4:
-                dg = np.abs(self.app[ti] - dets[di, 4])
-                dg[np.isnan(dg)] = 0.0
-                cost_p += c.appearance_weight * dg
-            big = 1e6
-            cost = np.full((n, len(dets)), big)
-            cost[ti, di] = cost_p
-            ti, di = linear_sum_assignment(cost)
-            ok = cost[ti, di] < big
-            ti, di = ti[ok], di[ok]
+            ti, di = self._assign(dets, dx, dy, adx, ady, gate, confirmed, merged_t, merged_d)
             if len(ti):
                 self._update(frame, ti, dets[di])
                 self.merged[ti] = 0

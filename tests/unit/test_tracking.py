@@ -660,6 +660,38 @@ def test_split_merged_blob_measures_each_track():
     assert not wide.finish().frame.between(10, 19).any()
 
 
+def _pass_behind(tracker: MultiTracker) -> None:
+    """A (20 x 20 px) moves right along y = 50 while B (6 x 6 px), detected on its own,
+    moves left along y = 54 and passes in front of or behind it: in frames 25-35 B's centre
+    lies inside A's box, each with its own detection."""
+    for f in range(40):
+        a, b = (20.0 + f, 50.0), (80.0 - f, 54.0)
+        tracker.step(f, np.array([[*a, 20, 20], [*b, 6, 6]]))
+
+
+def test_merge_rule_unclaimed_keeps_an_object_detected_on_its_own():
+    """A box that holds a second track's prediction is a merged blob under merge_rule
+    "inside" (both coast, B's track breaks); under "unclaimed" B's own detection claims it and both
+    tracks are measured throughout with their identities. One blob holding both
+    predictions is a merge under either rule."""
+    inside = MultiTracker(TrackerConf(merge_rule="inside"))
+    _pass_behind(inside)
+    t = inside.finish()
+    assert t.track_id.nunique() == 3 and not t[t.track_id == 0].frame.between(25, 35).any()
+    mt = MultiTracker(TrackerConf(merge_rule="unclaimed"))
+    _pass_behind(mt)
+    t = mt.finish()
+    assert t.track_id.nunique() == 2 and len(t) == 80
+    a_id = t[(t.frame == 0) & (t.x == 20.0)].track_id.item()
+    assert (t[t.track_id == a_id].y == 50.0).all()
+    for rule in ("inside", "unclaimed"):
+        walk = MultiTracker(TrackerConf(merge_rule=rule))
+        _walk_together(walk)
+        assert not walk.finish().frame.between(10, 19).any()
+    with pytest.raises(ValueError, match="merge_rule"):
+        TrackerConf(merge_rule="nearest")
+
+
 def _box_pixels(cx: float, cy: float, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
     """Pixel indices of a w x h box centred on (cx, cy) (COLMAP: centre = index + 0.5)."""
     xs, ys = np.meshgrid(np.arange(round(cx - w / 2), round(cx + w / 2)), np.arange(round(cy - h / 2), round(cy + h / 2)))
