@@ -132,12 +132,12 @@ COLS = ["twin", "camera", "width", "height", "n_gt_evaluated", "recall", "precis
         "median_error_px", "median_error_point_px", "id_switches_per_gt", "idsw_fragment_swap_dup", "fps", "decode_fps", "fps_ratio", "cpu_ratio", "busiest_thread_ratio", "threads", "pass"]
 
 
-def markdown(df: pd.DataFrame) -> str:
-    head = "| " + " | ".join(COLS) + " |\n|" + "---|" * len(COLS) + "\n"
+def markdown(df: pd.DataFrame, cols: list[str] = COLS) -> str:
+    head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
     lines = []
     for _, r in df.iterrows():
         cells = []
-        for c in COLS:
+        for c in cols:
             v = r[c]
             if isinstance(v, float):
                 cells.append("nan" if not np.isfinite(v) else (f"{v:.0f}" if c in ("fps", "decode_fps") else f"{v:.3g}"))
