@@ -168,6 +168,12 @@ class TrackerConf:
     goes to the one whose box reaches lowest in the image, i.e. the nearest object on a
     ground or water plane, which hides the others; a pixel inside none to the nearest in
     box units; no iterations; for ships overlapping in a band near the horizon)."""
+    merge_rule: str = "unclaimed"
+    """When a detection counts as a merged blob (its tracks coast, or share it out with
+    split_area_ratio): "inside" (its box holds the predictions of two or more confirmed
+    tracks) or "unclaimed" (the same, but a prediction inside two boxes belongs only to the
+    one that the assignment without merges gives it: an object half hidden behind another
+    one but detected on its own keeps its detection)."""
     split_r_scale: float = 9.0
     """Split: the parts' measurement noise, times measurement_noise (a part's centroid is a
     rough measurement: the pixels of overlapping objects are shared out by distance)."""
@@ -210,12 +216,6 @@ class TrackerConf:
     """Fraction of a track's frames that must be close to a longer track to drop it."""
     min_duration_s: float = 1.0
     """Tracks shorter than this are dropped."""
-    merge_rule: str = "unclaimed"
-    """When a detection counts as a merged blob (its tracks coast, or share it out with
-    split_area_ratio): "inside" (its box holds the predictions of two or more confirmed
-    tracks) or "unclaimed" (the same, but a prediction inside two boxes belongs only to the
-    one that the assignment without merges gives it: an object half hidden behind another
-    one but detected on its own keeps its detection)."""
     min_motion_px: float = 10.0
     """Tracks whose centre never moves further than this from its median are dropped."""
     csrt_detect_every: int = 5

@@ -671,8 +671,8 @@ def _pass_behind(tracker: MultiTracker) -> None:
 
 def test_merge_rule_unclaimed_keeps_an_object_detected_on_its_own():
     """A box that holds a second track's prediction is a merged blob under merge_rule
-    "inside" (both coast, B's track breaks); under "unclaimed" B's own detection claims it and both
-    tracks are measured throughout with their identities. One blob holding both
+    "inside" (both coast, B's track breaks); under "unclaimed" B's own detection claims B,
+    and both tracks are measured throughout with their identities. One blob holding both
     predictions is a merge under either rule."""
     inside = MultiTracker(TrackerConf(merge_rule="inside"))
     _pass_behind(inside)
