@@ -23,7 +23,9 @@ exactly as benchmarks/tracking.py scores the real tracks (webcam3d.evaluation.tr
 recall_bound_blobs: the largest recall that one point per blob (merged mode) can give, with
 the best possible association (recall_bound): each blob matched, in each frame, to whichever
 of its members serves recall best. A background subtractor sees touching objects as one blob,
-so no detector of that kind, ours included, can pass this, whatever it does after. Boxes are
+so no detector that reports one point per blob can pass this, whatever it does after (a blob
+split among the tracks inside it, split_area_ratio, goes beyond that, but only for members
+that already have a track of their own). Boxes are
 a little larger than silhouettes (a ship's box holds empty corners above its bow and stern),
 so touching boxes may hide a thin gap between the pixels: the bound is close, not exact.
 
