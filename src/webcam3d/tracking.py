@@ -922,11 +922,12 @@ class MultiTracker:
             # a young track does not know its velocity yet: fast objects need a wider gate
             gate = np.where(confirmed, gate, np.maximum(gate, c.birth_gate_px))
             no_t, no_d = np.zeros(n, bool), np.zeros(len(dets), bool)
+            pre = None  # the assignment without merges, when the rule needed it
             if c.merge_rule == "unclaimed" and (np.count_nonzero(inside, axis=0) >= 2).any():
                 # a prediction inside two boxes, one of which the assignment without merges
                 # gives it, belongs to that one only (an object half hidden behind another
                 # one, detected on its own)
-                ti, di = self._assign(dets, dx, dy, adx, ady, gate, confirmed, no_t, no_d)
+                pre = ti, di = self._assign(dets, dx, dy, adx, ady, gate, confirmed, no_t, no_d)
                 own = np.zeros_like(inside)
                 own[ti, di] = inside[ti, di]
                 inside &= own | ~own.any(axis=1, keepdims=True)
@@ -938,7 +939,10 @@ class MultiTracker:
             self.merged[merged_t] += 1
             matched_t |= merged_t
             matched_d |= merged_d
-            ti, di = self._assign(dets, dx, dy, adx, ady, gate, confirmed, merged_t, merged_d)
+            if pre is not None and not merged_d.any():
+                ti, di = pre  # nothing left out: the same assignment
+            else:
+                ti, di = self._assign(dets, dx, dy, adx, ady, gate, confirmed, merged_t, merged_d)
             if len(ti):
                 self._update(frame, ti, dets[di])
                 self.merged[ti] = 0

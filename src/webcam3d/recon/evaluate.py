@@ -198,6 +198,11 @@ def _dir_angle(a: Array, b: Array) -> float:
     return float(np.degrees(np.arccos(np.clip(a @ b, -1, 1))))
 
 
+def _position_at(t: Array, gt_t: Array, gt_X: Array) -> Array:
+    """[n x 3] a true object's position at times t, linearly interpolated (times gt_t sorted)."""
+    return np.column_stack([np.interp(t, gt_t, gt_X[:, k]) for k in range(3)])
+
+
 def observation_identities(problem: Problem, visibility: pd.DataFrame) -> Array:
     """The true object each dynamic observation shows, [M] (-1: none): the nearest object in
     view of that camera and frame (visibility rows of a twin: camera, frame, object_id, box
@@ -355,14 +360,14 @@ def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, f
                 # a quick look at a few samples first, the full comparison for the closest ones
                 pi = probe[inside[probe]]
                 if len(pi):
-                    Xp = np.column_stack([np.interp(tw[pi], gt_t, gt_X[:, k]) for k in range(3)])
+                    Xp = _position_at(tw[pi], gt_t, gt_X)
                     cands.append((float(np.median(np.linalg.norm(Ye[pi] - Xp, axis=1))), gi, inside))
             for _, gi, inside in sorted(cands, key=lambda c: c[0])[:3]:
                 gt_t, gt_X = gts[gi]
-                Xg = np.column_stack([np.interp(tw[inside], gt_t, gt_X[:, k]) for k in range(3)])
+                Xg = _position_at(tw[inside], gt_t, gt_X)
                 d = np.median(np.linalg.norm(Ye[inside] - Xg, axis=1))
                 if best is None or d < best[0]:
-                    best = (d, gi, inside)
+                    best = (d, gi)
             # per sample: the object its observations show, else the trajectory's closest one
             gi_s = np.full(len(tw), best[1] if best is not None else -1)
             if seen_obs:
@@ -376,7 +381,7 @@ def gt_errors(problem: Problem, state: State, gt_cams: dict[str, tuple[Camera, f
                 m = (gi_s == gi) & (tw >= gt_t[0]) & (tw <= gt_t[-1])
                 if m.any():
                     src.append(Xe[m])
-                    dst.append(np.column_stack([np.interp(tw[m], gt_t, gt_X[:, k]) for k in range(3)]))
+                    dst.append(_position_at(tw[m], gt_t, gt_X))
         if src:
             src, dst = np.concatenate(src), np.concatenate(dst)
             Ce = np.array([est_p[c][1] for c in reg])
