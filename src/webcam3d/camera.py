@@ -14,6 +14,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from webcam3d.geometry import (  # noqa: F401  (the camera model's distortion and epipolar tools)
+    apply_homography,
+    distort_normalized,
+    sampson_distance,
+    skew,
+    transfer_error,
+    undistort_normalized,
+)
+
 Array = np.ndarray
 
 
@@ -63,31 +72,6 @@ class Intrinsics:
     def max_valid_radius(self) -> float:
         """Largest distorted normalised radius for which the model is monotonic (inf if k<=0)."""
         return np.inf if self.k <= 0 else 1.0 / np.sqrt(self.k)
-
-
-def undistort_normalized(xd: Array, k: float) -> Array:
-    """Division model: x_u = x_d / (1 + k r_d^2). xd: [N x 2]."""
-    xd = np.asarray(xd, float)
-    r2 = np.sum(xd**2, axis=-1, keepdims=True)
-    return xd / (1.0 + k * r2)
-
-
-def distort_normalized(xu: Array, k: float) -> Array:
-    """Inverse of undistort_normalized. Points with no real preimage become NaN.
-
-    r_u = r_d / (1 + k r_d^2)  =>  k r_u r_d^2 - r_d + r_u = 0, smallest positive root.
-    """
-    xu = np.asarray(xu, float)
-    ru = np.linalg.norm(xu, axis=-1, keepdims=True)
-    if k == 0.0:
-        return xu.copy()
-    disc = 1.0 - 4.0 * k * ru**2
-    with np.errstate(invalid="ignore", divide="ignore"):
-        # numerically stable form of (1 - sqrt(disc)) / (2 k r_u): 2 r_u / (1 + sqrt(disc))
-        rd = 2.0 * ru / (1.0 + np.sqrt(disc))
-        scale = np.where(ru > 0, rd / np.where(ru > 0, ru, 1.0), 1.0)
-    scale = np.where(disc >= 0, scale, np.nan)
-    return xu * scale
 
 
 @dataclass(frozen=True)
@@ -168,40 +152,12 @@ class Camera:
         )
 
 
-def skew(v: Array) -> Array:
-    """[v]_x [3 x 3] of a 3-vector: skew(v) @ w = v x w."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def apply_homography(H: Array, x: Array) -> Array:
-    """H [3 x 3] applied to points x [N x 2] -> [N x 2] (NaN/inf at the line at infinity)."""
-    h = x @ H[:, :2].T + H[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return h[:, :2] / h[:, 2:3]
-
-
-def transfer_error(H: Array, xa: Array, xb: Array) -> Array:
-    """Transfer residual x_b - H(x_a) [N x 2] (px of b) of x_b ~ H x_a."""
-    return xb - apply_homography(H, xa)
-
-
 def fundamental_from_cameras(a: Camera, b: Camera) -> Array:
     """F with x_b^T F x_a = 0 for undistorted pinhole pixels of a and b."""
     b_from_a = b.pose.compose(a.pose.inverse())
     E = skew(b_from_a.t) @ b_from_a.R
     F = np.linalg.inv(b.intrinsics.K).T @ E @ np.linalg.inv(a.intrinsics.K)
     return F / np.linalg.norm(F)
-
-
-def sampson_distance(F: Array, xa: Array, xb: Array) -> Array:
-    """Sampson distance (px) of correspondences xa [N x 2] -> xb [N x 2] under x_b^T F x_a = 0."""
-    ha = np.column_stack([xa, np.ones(len(xa))])
-    hb = np.column_stack([xb, np.ones(len(xb))])
-    Fa = ha @ F.T
-    Ftb = hb @ F
-    num = np.sum(hb * Fa, axis=1)
-    den = Fa[:, 0] ** 2 + Fa[:, 1] ** 2 + Ftb[:, 0] ** 2 + Ftb[:, 1] ** 2
-    return np.abs(num) / np.sqrt(np.maximum(den, 1e-300))
 
 
 def ray_angle_error_deg(est: Intrinsics, true: Intrinsics, grid: int = 32) -> float:
