@@ -36,7 +36,8 @@ sys.path.insert(0, str(REPO / "src"))
 
 from webcam3d import io  # noqa: E402
 from webcam3d.evaluation.tracking import TARGETS, EvalConf, evaluate, meets_targets  # noqa: E402
-from webcam3d.tracking import draw_tracks, make_conf, track_video  # noqa: E402
+from webcam3d.report.tracks_figure import draw_tracks  # noqa: E402
+from webcam3d.tracking import make_conf, track_video  # noqa: E402
 
 TWINS = ["croatia", "newyork", "timesq", "aalshav", "branhot", "branpor", "rottpor", "texair", "lauwhav"]
 VTEST = next(

@@ -1,11 +1,13 @@
-"""Rule adapter: track one camera's moving objects (or load its supplied tracks)."""
+"""Rule adapter: track one camera's moving objects (or load its supplied tracks), then draw them."""
 import logging
 
 from webcam3d import tracking
+from webcam3d.report import tracks_figure
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
 out = snakemake.output
-tracking.main(
-    snakemake.params.conf, snakemake.params.camera, out.tracks, out.info, out.png, progress=False, threads=snakemake.threads,
+background, tracks, size = tracking.main(
+    snakemake.params.conf, snakemake.params.camera, out.tracks, out.info, progress=False, threads=snakemake.threads,
     background=snakemake.input.get("background") or None,
 )
+tracks_figure.main(background, tracks, size, out.png)

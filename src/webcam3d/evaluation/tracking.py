@@ -7,15 +7,14 @@ convention). The reference a track point is compared with is, by default
 the box (x0, y0)-(x1, y1) around its visible pixels. The projected object reference point
 (x, y) is not what an image-based tracker can see: a ship's reference point sits 0.5 m
 above the waterline while its visible hull, superstructure and mast extend about 4 m x size
-above that (up to ~20 px in the ship twins), and a half-occluded object's visible middle is
-not its 3D centre. `reference="point"` scores against (x, y) instead. For each frame,
-track points and ground-truth centres are matched one-to-one within a radius
-of max(`min_radius_px`, `radius_fraction` x the ground-truth box diagonal), as in CLEAR-MOT
-(Bernardin & Stiefelhagen 2008; py-motmetrics): an object keeps the track it was last matched
-to while that track is within the radius, the rest are matched by Hungarian assignment on the
-distance. (Before session 5 the continuity was kept per track instead of per object: a track
-that had once been matched to an object kept a claim on it, so two tracks on one object could
-take turns and each turn counted as an identity switch.) Metrics:
+above that, and a half-occluded object's visible middle is not its 3D centre.
+`reference="point"` scores against (x, y) instead. For each frame, track points and
+ground-truth centres are matched one-to-one within a radius of max(`min_radius_px`,
+`radius_fraction` x the ground-truth box diagonal), as in CLEAR-MOT (Bernardin &
+Stiefelhagen 2008; py-motmetrics): an object keeps the track it was last matched to while
+that track is within the radius, the rest are matched by Hungarian assignment on the
+distance (continuity per object, not per track: two tracks on one object cannot take turns
+and count each turn as an identity switch). Metrics:
 
 - recall: fraction of the ground-truth objects visible (visible_fraction >= `min_visible`)
   for at least `min_visible_s` seconds that are matched in at least `covered_fraction` of
@@ -213,7 +212,7 @@ def switch_kinds(m: pd.DataFrame, gt: pd.DataFrame, objects, conf: EvalConf = Ev
 
 
 TARGETS = {"recall": 0.80, "precision": 0.90, "median_error_px": 2.0, "id_switches_per_gt": 0.2, "fps_ratio": 0.5}
-"""Acceptance targets of issue 3 (recall/precision at least, error/switches below, ratio at least)."""
+"""Acceptance targets of the tracker (recall/precision at least, error/switches below, ratio at least)."""
 
 
 def meets_targets(metrics: dict) -> dict[str, bool]:
