@@ -357,7 +357,7 @@ def run_stage(names, results: Path, twins_dir: Path, out: Path, conf: dict) -> N
     pair (one process, single-threaded numpy advised: OMP_NUM_THREADS=1)."""
     import os
 
-    from webcam3d.sync import main_pair
+    from webcam3d.sync import PairInputs, main_pair
 
     print(f"\n## twins, sync stage re-run on {results} (our own tracks and calibration), load {os.getloadavg()}")
     print(TWIN_HEAD)
@@ -369,10 +369,11 @@ def run_stage(names, results: Path, twins_dir: Path, out: Path, conf: dict) -> N
             o.mkdir(parents=True, exist_ok=True)
             opt = lambda p: p if p.is_file() else None  # noqa: E731
             c0 = time.process_time()
-            r = main_pair(conf, cam / ca / "tracks.parquet", cam / cb / "tracks.parquet", cam / ca / "camera.json",
-                          cam / cb / "camera.json", opt(pd_ / "verified_learned_magsac.json"), o / "sync.json",
-                          o / "sync.png", names=(ca, cb), calib_a=opt(cam / ca / "calib_single.json"),
-                          calib_b=opt(cam / cb / "calib_single.json"), calib_two_view=opt(pd_ / "calib_two_view.json"))
+            inputs = PairInputs(cam / ca / "tracks.parquet", cam / cb / "tracks.parquet", cam / ca / "camera.json",
+                                cam / cb / "camera.json", verified=opt(pd_ / "verified_learned_magsac.json"),
+                                calib_a=opt(cam / ca / "calib_single.json"), calib_b=opt(cam / cb / "calib_single.json"),
+                                calib_two_view=opt(pd_ / "calib_two_view.json"))
+            r = main_pair(conf, inputs, o / "sync.json", (ca, cb)).record
             print(_score_twin_record(r, name, twins_dir, results, time.process_time() - c0))
             sys.stdout.flush()
 
@@ -407,7 +408,8 @@ def run_truth(names, results: Path, twins_dir: Path, conf: SyncConf, gt_tracks: 
     track of b at the true mapped time."""
     from webcam3d import io, schemas
     from webcam3d.camera import fundamental_from_cameras
-    from webcam3d.sync import _search, epipolar_motion, fit_segments, sample_segments, subsample
+    from webcam3d.sync import epipolar_motion, fit_segments, sample_segments, subsample
+    from webcam3d.sync.search import _search
 
     src = "ground-truth object centres + 0.5 px noise (visibility.parquet)" if gt_tracks else f"our own tracks ({results})"
     print(f"\n## twins: sync determinability with the TRUE F on {src}; offsets on the camera clocks tau_b = tau_a + offset")
@@ -480,9 +482,9 @@ TWIN_FPS = [(15, 10), (30, 25), (29, 29), (20, 18), (15, 15), (20, 15), (25, 15)
 
 
 def run_proxies(conf: SyncConf) -> None:
-    """Stand-ins for the twins while they are not generated: tests/unit/synthetic_sync scenes
+    """Stand-ins for the twins while they are not generated: tests/unit/sync/synthetic_sync scenes
     (walkers on a ground plane, 0.5 px noise) at the twins' fps pairs, offsets up to ±125 s."""
-    sys.path.insert(0, str(REPO / "tests" / "unit"))
+    sys.path.insert(0, str(REPO / "tests" / "unit" / "sync"))
     from synthetic_sync import scene, two_cameras
 
     from webcam3d.camera import fundamental_from_cameras

@@ -1,13 +1,16 @@
-"""Rule adapter: synchronise one camera pair from its tracks (webcam3d.sync.main_pair)."""
+"""Rule adapter: synchronise one camera pair from its tracks (webcam3d.sync.main_pair) and draw
+its figure (webcam3d.report.sync_figure)."""
 import logging
 
 from webcam3d import sync
+from webcam3d.report import sync_figure
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
-i, o = snakemake.input, snakemake.output
-sync.main_pair(
-    snakemake.params.conf, i.tracks_a, i.tracks_b, i.camera_a, i.camera_b, i.get("verified"), o.json, o.png,
-    names=tuple(snakemake.params.cams), calib_a=i.get("calib_a"), calib_b=i.get("calib_b"),
-    use_calibration=snakemake.params.use_calibration, calib_two_view=i.get("calib_two_view"),
-    use_two_view=snakemake.params.use_two_view, verified_matches=i.get("verified_matches"),
+i, o, params = snakemake.input, snakemake.output, snakemake.params
+inputs = sync.PairInputs(
+    i.tracks_a, i.tracks_b, i.camera_a, i.camera_b, verified=i.get("verified"),
+    verified_matches=i.get("verified_matches"), calib_a=i.get("calib_a"), calib_b=i.get("calib_b"),
+    calib_two_view=i.get("calib_two_view"), use_calibration=params.use_calibration, use_two_view=params.use_two_view,
 )
+rec, tracks_a, tracks_b = sync.main_pair(params.conf, inputs, o.json, names=tuple(params.cams))
+sync_figure.plot_pair(rec, tracks_a, tracks_b, o.png)
