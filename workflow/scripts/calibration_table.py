@@ -2,9 +2,9 @@
 import logging
 from pathlib import Path
 
-from webcam3d.calib import tables
+from webcam3d.report import calibration_table
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
 i = snakemake.input
 gt_dir = Path(i.gt[0]).parent if i.gt else None
-tables.main(i.single, i.two, gt_dir, snakemake.wildcards.ds, snakemake.output[0])
+calibration_table.main(i.single, i.two, gt_dir, snakemake.wildcards.ds, snakemake.output[0])

@@ -21,7 +21,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from webcam3d.calib.two_view import bougnoux_f2, centre_scale, principal_axes_distance
+from webcam3d.calib.coords import centre_scale
+from webcam3d.calib.focal import bougnoux_f2, principal_axes_distance
 from webcam3d.camera import Camera, fundamental_from_cameras
 
 Array = np.ndarray

@@ -34,8 +34,10 @@ import cv2
 import numpy as np
 
 from webcam3d import io
-from webcam3d.calib.single_view import SingleViewConf, calibrate_single_view, undistort_image
-from webcam3d.calib.two_view import TwoViewConf, calibrate_two_view, centre_scale
+from webcam3d.calib.coords import centre_scale
+from webcam3d.calib.options import SingleViewConf, TwoViewConf
+from webcam3d.calib.single_view import calibrate_single_view, undistort_image
+from webcam3d.calib.two_view import calibrate_two_view
 from webcam3d.schemas import MATCHES
 
 log = logging.getLogger(__name__)

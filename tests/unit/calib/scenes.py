@@ -1,5 +1,6 @@
-"""Synthetic Manhattan scenes for the calibration tests: a room corner with checkerboards on
-the floor (z=0) and two walls (x=0, y=0), seen by a division-model camera."""
+"""Synthetic scenes for the calibration tests: a room corner with checkerboards on the floor
+(z=0) and two walls (x=0, y=0), seen by a division-model camera (single view); camera pairs
+with exact or noisy correspondences (two views)."""
 
 from __future__ import annotations
 
@@ -60,3 +61,39 @@ def corner_line_arcs(cam: Camera, square=0.5, extent=8.0, n=60, noise=0.0, seed=
                 sel = np.linspace(0, len(seg) - 1, n).astype(int)
                 arcs.append(seg[sel] + rng.normal(0, noise, (n, 2)) if noise else seg[sel])
     return arcs
+
+
+# b's optical axis passes 0.19 (scaled units) from a's: focal from F is well posed (a 1 % error of
+# the principal points moves the focal lengths by < 8 %). With target_b=(1, 0, 1) the axes nearly
+# meet (0.03) and the same error moves them by 61 %.
+WELL_POSED_B = (3.0, 0.0, -3.0)
+
+
+def pair_scene(n=400, seed=0, target_b=WELL_POSED_B, ka=-0.25, kb=-0.1):
+    """Two division-model cameras (1280 x 720, f 900; 1920 x 1080, f 1500) and the exact
+    distorted pixels [n x 2] of random points seen by both."""
+    rng = np.random.default_rng(seed)
+    ia = Intrinsics.centred(1280, 720, 900.0, ka)
+    ib = Intrinsics.centred(1920, 1080, 1500.0, kb)
+    a = Camera("a", ia, Pose.look_at([0, -20, 5], [0, 0, 0]))
+    b = Camera("b", ib, Pose.look_at([15, -12, 8], target_b))
+    X = rng.uniform([-8, -8, -2], [8, 8, 6], (4 * n, 3))
+    ua, _ = a.project(X)
+    ub, _ = b.project(X)
+    m = a.in_image(ua) & b.in_image(ub)
+    return a, b, ua[m][:n], ub[m][:n]
+
+
+def webcam_pair(seed):
+    """Webcam-like pair: high cameras looking at roughly the same far area (ill-posed for two focals)."""
+    rng = np.random.default_rng(seed)
+    ia = Intrinsics.centred(1920, 1080, 1500.0, -0.2)
+    ib = Intrinsics.centred(1280, 720, 1000.0, -0.1)
+    a = Camera("a", ia, Pose.look_at([0, 0, 15], [0, 60, 2]))
+    b = Camera("b", ib, Pose.look_at([35, 10, 12], [3, 55, 2]))
+    X = np.r_[np.c_[rng.uniform(-40, 40, 3000), rng.uniform(20, 150, 3000), np.zeros(3000)],
+              np.c_[rng.uniform(-40, 40, 3000), rng.choice([90, 120, 150], 3000), rng.uniform(0, 25, 3000)]]
+    ua, ub = a.project(X)[0], b.project(X)[0]
+    m = a.in_image(ua) & b.in_image(ub)
+    sel = rng.choice(m.sum(), 500, replace=False)
+    return ua[m][sel] + rng.normal(0, 0.7, (500, 2)), ub[m][sel] + rng.normal(0, 0.7, (500, 2))

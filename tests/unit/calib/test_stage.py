@@ -84,9 +84,9 @@ def test_conf_errors():
 
 
 def test_main_two_view_anchor(tmp_path):
-    from test_two_view import _webcam_pair
+    from scenes import webcam_pair
 
-    ua, ub = _webcam_pair(0)
+    ua, ub = webcam_pair(0)
     io.write_json({"width": 1920, "height": 1080}, tmp_path / "a.json")
     io.write_json({"width": 1280, "height": 720}, tmp_path / "b.json")
     _write_matches(tmp_path / "v.parquet", ua, ub)

@@ -1,58 +1,20 @@
-"""Two-view calibration: 12-point solver, LO-RANSAC + refinement, focal lengths from F."""
+"""Two-view calibration: LO-RANSAC + refinement, distortions, focal lengths from F, anchors."""
 
 import numpy as np
 import pytest
 
+from scenes import pair_scene, webcam_pair
 from webcam3d.calib import two_view as tv
 from webcam3d.camera import Camera, Intrinsics, Pose, fundamental_from_cameras, ray_angle_error_deg
-
-
-# b's optical axis passes 0.19 (scaled units) from a's: focal from F is well posed (a 1 % error of
-# the principal points moves the focal lengths by < 8 %). With target_b=(1, 0, 1) the axes nearly
-# meet (0.03) and the same error moves them by 61 %: see test_stability_checks.
-WELL_POSED_B = (3.0, 0.0, -3.0)
-
-
-def _scene(n=400, seed=0, target_b=WELL_POSED_B, ka=-0.25, kb=-0.1):
-    rng = np.random.default_rng(seed)
-    ia = Intrinsics.centred(1280, 720, 900.0, ka)
-    ib = Intrinsics.centred(1920, 1080, 1500.0, kb)
-    a = Camera("a", ia, Pose.look_at([0, -20, 5], [0, 0, 0]))
-    b = Camera("b", ib, Pose.look_at([15, -12, 8], target_b))
-    X = rng.uniform([-8, -8, -2], [8, 8, 6], (4 * n, 3))
-    ua, _ = a.project(X)
-    ub, _ = b.project(X)
-    m = a.in_image(ua) & b.in_image(ub)
-    return a, b, ua[m][:n], ub[m][:n]
 
 
 def _rel(x, y):
     return abs(x - y) / abs(y)
 
-
-def test_solve_12pt_exact():
-    a, b, ua, ub = _scene(12)
-    ca, sa = tv.centre_scale(1280, 720)
-    cb, sb = tv.centre_scale(1920, 1080)
-    F, la, lb, idx = tv.solve_12pt((ua - ca) / sa, (ub - cb) / sb)
-    assert F.shape[1:] == (3, 3) and len(la) == len(lb) == len(idx) >= 1
-    true_la = a.intrinsics.k * (sa / a.intrinsics.f) ** 2
-    true_lb = b.intrinsics.k * (sb / b.intrinsics.f) ** 2
-    j = np.argmin(np.abs(la - true_la))
-    assert _rel(la[j], true_la) < 1e-6 and _rel(lb[j], true_lb) < 1e-6
-    err = tv.sampson_distorted(F[j], la[j], lb[j], (ua - ca) / sa, (ub - cb) / sb, sa, sb)
-    assert err.max() < 1e-6
-
-
-def test_solve_12pt_shape_error():
-    with pytest.raises(ValueError):
-        tv.solve_12pt(np.zeros((3, 11, 2)), np.zeros((3, 11, 2)))
-
-
 def test_calibrate_exact():
     import time
 
-    a, b, ua, ub = _scene(300)
+    a, b, ua, ub = pair_scene(300)
     cpu = time.process_time()
     rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
     cpu = time.process_time() - cpu
@@ -65,9 +27,8 @@ def test_calibrate_exact():
     assert np.abs(F - Fg).max() < 1e-6  # F acts on undistorted pinhole pixels
     assert rec["n_inliers"] == 300 and cpu < 5  # CPU time: the wall clock depends on the machine's load
 
-
 def test_calibrate_noise_outliers():
-    a, b, ua, ub = _scene(400, seed=3)
+    a, b, ua, ub = pair_scene(400, seed=3)
     rng = np.random.default_rng(7)
     ua = ua + rng.normal(0, 0.5, ua.shape)
     ub = ub + rng.normal(0, 0.5, ub.shape)
@@ -85,16 +46,14 @@ def test_calibrate_noise_outliers():
     assert (inl & out).sum() < 0.05 * out.sum() and (inl & ~out).sum() > 0.9 * (~out).sum()
     assert 0.3 < rec["rms_sampson_px"] < 0.8
 
-
 def test_swap_convention():
-    a, b, ua, ub = _scene(200, seed=5)
+    a, b, ua, ub = pair_scene(200, seed=5)
     r1 = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
     r2 = tv.calibrate_two_view(ub, ua, (1920, 1080), (1280, 720))
     assert r2["k_a"] == pytest.approx(r1["k_b"], rel=1e-6) and r2["k_b"] == pytest.approx(r1["k_a"], rel=1e-6)
     assert r2["f_a"] == pytest.approx(r1["f_b"], rel=1e-6) and r2["f_b"] == pytest.approx(r1["f_a"], rel=1e-6)
     F1, F2 = r1["F"], r2["F"].T
     assert np.abs(F1 - F2 * np.sign(F1[2, 2] * F2[2, 2])).max() < 1e-6
-
 
 def test_degenerate_coplanar_axes():
     # both optical axes pass through the origin: coplanar, focal lengths not determined by F
@@ -110,48 +69,21 @@ def test_degenerate_coplanar_axes():
     assert rec["status"] in ("unreliable", "failed")
     assert "coplanar" in rec["reason"] or "unstable" in rec["reason"] or "impossible" in rec["reason"]
 
-
 def test_too_few_and_small_coverage():
-    a, b, ua, ub = _scene(20)
+    a, b, ua, ub = pair_scene(20)
     rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
     assert rec["status"] == "failed" and "too few" in rec["reason"]
-    a, b, ua, ub = _scene(2000, seed=1)
+    a, b, ua, ub = pair_scene(2000, seed=1)
     small = (np.abs(ua - [640, 360]) < [60, 40]).all(1)
     rec = tv.calibrate_two_view(ua[small], ub[small], (1280, 720), (1920, 1080))
     assert rec["status"] in ("unreliable", "failed")
-
 
 def test_input_errors():
     with pytest.raises(ValueError):
         tv.calibrate_two_view(np.zeros((20, 2)), np.zeros((19, 2)), (10, 10), (10, 10))
 
-
-def test_bougnoux_known():
-    a, b, _, _ = _scene(12)
-    F = fundamental_from_cameras(a, b)
-    T = lambda c: np.array([[1, 0, c[0]], [0, 1, c[1]], [0, 0, 1.0]])  # centred -> pixels
-    Fc = T([960, 540]).T @ F @ T([640, 360])
-    f2a, f2b = tv.bougnoux_f2(Fc)
-    assert np.sqrt(f2a) == pytest.approx(900.0, rel=1e-9) and np.sqrt(f2b) == pytest.approx(1500.0, rel=1e-9)
-
-
-def _webcam_pair(seed):
-    """Webcam-like pair: high cameras looking at roughly the same far area (ill-posed for two focals)."""
-    rng = np.random.default_rng(seed)
-    ia = Intrinsics.centred(1920, 1080, 1500.0, -0.2)
-    ib = Intrinsics.centred(1280, 720, 1000.0, -0.1)
-    a = Camera("a", ia, Pose.look_at([0, 0, 15], [0, 60, 2]))
-    b = Camera("b", ib, Pose.look_at([35, 10, 12], [3, 55, 2]))
-    X = np.r_[np.c_[rng.uniform(-40, 40, 3000), rng.uniform(20, 150, 3000), np.zeros(3000)],
-              np.c_[rng.uniform(-40, 40, 3000), rng.choice([90, 120, 150], 3000), rng.uniform(0, 25, 3000)]]
-    ua, ub = a.project(X)[0], b.project(X)[0]
-    m = a.in_image(ua) & b.in_image(ub)
-    sel = rng.choice(m.sum(), 500, replace=False)
-    return ua[m][sel] + rng.normal(0, 0.7, (500, 2)), ub[m][sel] + rng.normal(0, 0.7, (500, 2))
-
-
 def test_anchored_focal():
-    ua, ub = _webcam_pair(0)
+    ua, ub = webcam_pair(0)
     pure = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720))
     assert pure["status"] in ("unreliable", "failed") and pure["focal_source"] == "two-view"
     rec = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720), f_known_a=(1500.0, 15.0))
@@ -162,131 +94,47 @@ def test_anchored_focal():
     # the pure values stay in the record
     assert rec["f_a_two_view"] == pure["f_a_two_view"] or np.isnan(pure["f_a_two_view"])
 
-
-def test_focal_given_other_exact():
-    a, b, _, _ = _scene(12)
-    F = fundamental_from_cameras(a, b)
-    T = lambda c: np.array([[1, 0, c[0]], [0, 1, c[1]], [0, 0, 1.0]])  # noqa: E731
-    sa, sb = 640.0, 960.0  # scaled coordinates as in calibrate_two_view
-    Fs = np.diag([sb, sb, 1.0]) @ T([960, 540]).T @ F @ T([640, 360]) @ np.diag([sa, sa, 1.0])
-    fb, resid = tv.focal_given_other(Fs, 900.0 / sa, "a")
-    assert fb * sb == pytest.approx(1500.0, rel=1e-6) and resid < 1e-8
-    fa, _ = tv.focal_given_other(Fs, 1500.0 / sb, "b")
-    assert fa * sa == pytest.approx(900.0, rel=1e-6)
-
-
 def test_stability_checks():
     # nearly meeting optical axes, exact centred principal points: the two-focal solution is
     # right here, but it would move by 61 % with a 1 % principal-point error -> unreliable
-    a, b, ua, ub = _scene(300, target_b=(1.0, 0.0, 1.0))
+    a, b, ua, ub = pair_scene(300, target_b=(1.0, 0.0, 1.0))
     rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
     assert rec["status"] == "unreliable" and "principal points" in rec["reason"]
     assert rec["focal_pp_sensitivity"] > 0.3
     assert _rel(rec["f_a"], 900.0) < 1e-4  # the values are kept
-    a, b, ua, ub = _scene(300)
+    a, b, ua, ub = pair_scene(300)
     rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
     assert rec["focal_pp_sensitivity"] < 0.1 and max(rec["focal_bootstrap_spread"]) < 1e-6
 
-
-def test_bootstrap_spread_grows_with_noise():
-    a, b, ua, ub = _scene(300, seed=4)
-    ca, sa = tv.centre_scale(1280, 720)
-    cb, sb = tv.centre_scale(1920, 1080)
-    la, lb = a.intrinsics.k * (sa / 900.0) ** 2, b.intrinsics.k * (sb / 1500.0) ** 2
-    f0 = np.array([900.0 / sa, 1500.0 / sb])
-    exact = tv.bootstrap_focals((ua - ca) / sa, (ub - cb) / sb, la, lb, 20)
-    assert exact.shape == (20, 2) and np.allclose(exact, f0, rtol=1e-6)
-    rng = np.random.default_rng(0)
-    spreads = []
-    for sd in (0.5, 3.0):
-        na, nb = ua + rng.normal(0, sd, ua.shape), ub + rng.normal(0, sd, ub.shape)
-        spreads.append(tv.bootstrap_spread(tv.bootstrap_focals((na - ca) / sa, (nb - cb) / sb, la, lb, 40), f0).max())
-    assert 0 < spreads[0] < spreads[1]
-    assert tv.bootstrap_spread(np.full((10, 2), np.nan), f0).tolist() == [np.inf, np.inf]
-
-
-def test_pp_sensitivity_convention():
-    a, b, _, _ = _scene(12)
-    F = fundamental_from_cameras(a, b)
-    T = lambda c, s: np.array([[s, 0, c[0]], [0, s, c[1]], [0, 0, 1.0]])  # noqa: E731
-    Fs = T([960, 540], 960).T @ F @ T([640, 360], 640)
-    Fs /= np.linalg.norm(Fs)
-    assert tv.focal_pp_sensitivity(Fs, 0.0, 0.0) == pytest.approx(0.0, abs=1e-12)
-    # moving the origins by d then evaluating at -d gives back the original F
-    G = tv.shift_principal_points(tv.shift_principal_points(Fs, [0.01, -0.02], [0.03, 0.0]), [-0.01, 0.02], [-0.03, 0.0])
-    assert np.abs(G - Fs * np.sign(G[2, 2] * Fs[2, 2])).max() < 1e-12
-    # F with principal points off the centres: shifting to the true ones recovers the focals
-    a2 = Camera("a", Intrinsics(1280, 720, 900.0, 652.0, 354.0), a.pose)
-    F2 = fundamental_from_cameras(a2, b)
-    F2s = T([960, 540], 960).T @ F2 @ T([640, 360], 640)
-    f2 = tv.bougnoux_f2(tv.shift_principal_points(F2s / np.linalg.norm(F2s), [12 / 640, -6 / 640], [0, 0]))
-    assert np.sqrt(f2[0]) * 640 == pytest.approx(900.0, rel=1e-9)
-
-
-def test_homography_distortion_on_a_planar_scene():
-    # matches on one plane (ground, z = 0): F and the epipolar-only distortion estimate are
-    # ill-conditioned; the homography model recovers both distortions
-    rng = np.random.default_rng(11)
-    ia, ib = Intrinsics.centred(1280, 720, 900.0, -0.3), Intrinsics.centred(1280, 720, 1000.0, -0.15)
-    a = Camera("a", ia, Pose.look_at([0, -20, 8], [0, 0, 0]))
-    b = Camera("b", ib, Pose.look_at([14, -14, 9], [2, 1, 0]))
-    X = np.c_[rng.uniform(-15, 15, 6000), rng.uniform(-12, 15, 6000), np.zeros(6000)]
-    ua, ub = a.project(X)[0], b.project(X)[0]
-    m = a.in_image(ua) & b.in_image(ub)
-    ua, ub = ua[m][:500] + rng.normal(0, 0.5, (500, 2)), ub[m][:500] + rng.normal(0, 0.5, (500, 2))
-    sa = 640.0
-    la, lb = -0.3 * (sa / 900) ** 2, -0.15 * (sa / 1000) ** 2
-    c = np.array([640.0, 360.0])
-    hd = tv.refine_homography_distortion((ua - c) / sa, (ub - c) / sa, 0.0, 0.0, sa, sa, 2.0, (-0.7, 1.0))
-    assert _rel(hd["lam_a"], la) < 0.02 and _rel(hd["lam_b"], lb) < 0.03 and hd["rms_px"] < 1.6  # 2-D transfer error, noise in both images
-    rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1280, 720))
-    assert rec["distortion_source"].startswith("homography") and rec["status"] != "ok"
-    for est, true, f in ((rec["k_pix_a"], ia, 900.0), (rec["k_pix_b"], ib, 1000.0)):
-        assert ray_angle_error_deg(Intrinsics.centred(1280, 720, f, est * f**2), true) < 0.1
-    off = tv.calibrate_two_view(ua, ub, (1280, 720), (1280, 720), tv.TwoViewConf(homography_distortion=False))
-    assert off["distortion_source"] == "fundamental"
-
-
-def test_ransac_needed_edge_cases():
-    # a tiny inlier fraction (w**12 below the float resolution next to 1) must not overflow
-    assert tv._ransac_needed(0.03, 0.999, 20000) == 20000
-    assert tv._ransac_needed(0.0, 0.999, 20000) == 20000
-    assert tv._ransac_needed(1.0, 0.999, 20000) == tv.SAMPLE_SIZE
-    n = tv._ransac_needed(0.8, 0.999, 20000)
-    assert n == int(np.ceil(np.log(0.001) / np.log(1 - 0.8**12)))
-
-
 def test_few_matches_mostly_outliers_do_not_crash():
     rng = np.random.default_rng(9)
-    a, b, ua, ub = _scene(10)
+    a, b, ua, ub = pair_scene(10)
     ua = np.r_[ua, rng.uniform([0, 0], [1280, 720], (40, 2))]
     ub = np.r_[ub, rng.uniform([0, 0], [1920, 1080], (40, 2))]
     rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080), tv.TwoViewConf(max_iters=2000))
     assert rec["status"] == "failed" and rec["reason"]
 
-
 def test_distortion_cross_check_with_single_view():
     assert tv.distortion_disagreement(-0.1, -0.1, 1280, 720) == 0.0
     d = tv.distortion_disagreement(-0.1, 0.0, 1280, 720)  # corner r = 1.147 (scaled), s = 640
     assert d == pytest.approx((1.1471 / (1 - 0.1 * 1.1471**2) - 1.1471) * 640, rel=1e-3)
-    a, b, ua, ub = _scene(300)
+    a, b, ua, ub = pair_scene(300)
     la = a.intrinsics.k * (640 / 900.0) ** 2
     good = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080), lam_single_a=la * 1.02)
     assert good["status"] == "ok" and good["distortion_vs_single_a_px"] < 5.0  # 2 % off: 3.5 px at the corner
     bad = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080), lam_single_a=0.3 * la)
     assert bad["status"] == "unreliable" and "disagrees with its single-view" in bad["reason"]
 
-
 def test_record_says_which_method_gave_each_focal():
     # well posed pair: both focals from F, the pure sub-record equals the product
-    a, b, ua, ub = _scene(300)
+    a, b, ua, ub = pair_scene(300)
     rec = tv.calibrate_two_view(ua, ub, (1280, 720), (1920, 1080))
     assert rec["focal_method_a"] == rec["focal_method_b"] == "two_view"
     assert rec["pure"]["status"] == rec["status"] == "ok"
     assert rec["pure"]["f_a"] == rec["f_a"] and rec["pure"]["k_b"] == pytest.approx(rec["k_b"])
     # ill-posed pair with a known focal of a: f_a from the single view, f_b from F given it; the
     # pure two-view result (status, reason, focals) is kept in "pure"
-    ua, ub = _webcam_pair(0)
+    ua, ub = webcam_pair(0)
     rec = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720), f_known_a=(1500.0, 15.0))
     assert rec["status"] == "ok", rec["reason"]
     assert (rec["focal_method_a"], rec["focal_method_b"]) == ("single_view", "from_F_given_other")
@@ -300,9 +148,8 @@ def test_record_says_which_method_gave_each_focal():
     bad = tv.calibrate_two_view(ua[:10], ub[:10], (1920, 1080), (1280, 720))
     assert bad["focal_method_a"] is None and bad["focal_method_b"] is None and bad["pure"] is None
 
-
 def test_anchored_camera_keeps_its_single_view_distortion():
-    ua, ub = _webcam_pair(0)
+    ua, ub = webcam_pair(0)
     lam_a = -0.2 * (960 / 1500.0) ** 2  # the true distortion of a (scaled coordinates), as a single view gives it
     rec = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720), f_known_a=(1500.0, 15.0), lam_single_a=lam_a)
     assert rec["status"] == "ok", rec["reason"]
@@ -312,11 +159,10 @@ def test_anchored_camera_keeps_its_single_view_distortion():
     wrong = tv.calibrate_two_view(ua, ub, (1920, 1080), (1280, 720), f_known_a=(1500.0, 15.0), lam_single_a=lam_a + 0.1)
     assert wrong["status"] != "ok"
 
-
 def test_line_distortion_adopted_only_when_the_matches_accept_it():
     # noisy well-posed pair: the true distortion (as straight lines over the whole image give it)
     # is accepted by the matches; one that moves the image corner by ~40 px is refused
-    a, b, ua, ub = _scene(400, seed=3)
+    a, b, ua, ub = pair_scene(400, seed=3)
     rng = np.random.default_rng(1)
     ua, ub = ua + rng.normal(0, 0.5, ua.shape), ub + rng.normal(0, 0.5, ub.shape)
     lam_a = -0.25 * (640 / 900.0) ** 2

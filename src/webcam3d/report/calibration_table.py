@@ -11,7 +11,9 @@ import numpy as np
 import pandas as pd
 
 from webcam3d import io
-from webcam3d.camera import Intrinsics, ray_angle_error_deg
+from webcam3d.camera import Intrinsics
+from webcam3d.evaluation.calibration import calibration_errors
+from webcam3d.evaluation.ground_truth import gt_intrinsics
 
 
 def _two_view_for(cam: str, two: dict[str, dict]) -> dict | None:
@@ -51,14 +53,7 @@ def calibration_rows(ds: str, single: dict[str, dict], two: dict[str, dict], gt:
         }
         g = (gt or {}).get(cam)
         if g is not None:
-            row |= {"f_gt": g.f, "k_gt": g.k}
-            for tag, params, k_pix in (("single", s.get("params"), s.get("k_pix")), ("two", t.get("params"), t.get("k_pix"))):
-                f_est = params[0] if params else np.nan
-                row[f"f_err_{tag}_pct"] = 100 * abs(f_est - g.f) / g.f if np.isfinite(f_est) else np.nan
-                kp = _num(k_pix)
-                # distortion alone: the true focal and principal point with the estimated k_pix
-                row[f"ray_dist_{tag}_deg"] = (ray_angle_error_deg(Intrinsics(g.width, g.height, g.f, g.cx, g.cy, kp * g.f**2), g)
-                                              if np.isfinite(kp) else np.nan)
+            row |= calibration_errors(g, s, t)
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -67,10 +62,7 @@ def main(single_jsons: list[str | Path], two_jsons: list[str | Path], gt_dir: st
     """results/{ds}/calibration.csv from the dataset's calibration records."""
     single = {Path(p).parent.name: io.read_json(p) for p in single_jsons}
     two = {Path(p).parent.name: io.read_json(p) for p in two_jsons}
-    gt = None
-    if gt_dir and (Path(gt_dir) / "cameras.json").is_file():
-        gt = {name: cam.intrinsics for name, (cam, _fps, _t0) in io.read_gt_cameras(gt_dir).items()}
-    df = calibration_rows(ds, single, two, gt)
+    df = calibration_rows(ds, single, two, gt_intrinsics(gt_dir))
     Path(output).parent.mkdir(parents=True, exist_ok=True)
     df.to_csv(output, index=False)
     return Path(output)
