@@ -26,12 +26,10 @@ import pandas as pd
 
 from webcam3d import matching as mt
 from webcam3d import verification as vf
-from webcam3d.camera import sampson_distance
+from webcam3d.geometry import sampson_distance
 
 REPO = Path(__file__).resolve().parents[1]
-REAL = REPO.parent / "shared" / "data" / "real"
-if not REAL.is_dir():
-    REAL = Path("/work/shared/data/real")
+REAL = REPO.parent / "shared" / "data" / "real"  # ../shared/data/real beside the repository
 CACHE = Path(os.environ.get("WEBCAM3D_BENCH_CACHE", REPO / ".cache" / "bench_matching"))  # git-ignored scratch
 
 

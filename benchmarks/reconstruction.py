@@ -34,16 +34,14 @@ from scipy.spatial import cKDTree
 
 from webcam3d import io
 from webcam3d.camera import Intrinsics
-from webcam3d.recon.evaluate import umeyama
+from webcam3d.evaluation.reconstruction import umeyama
 from webcam3d.recon.main import parse_variant, run_variant
 from webcam3d.recon.output import trajectories_table
 from webcam3d.recon.problem import CameraInit, DynamicObs, Problem
 from webcam3d.recon.sfm import ReconOptions
 
 REPO = Path(__file__).resolve().parents[1]
-REAL = REPO.parent / "shared" / "data" / "real"
-if not REAL.is_dir():
-    REAL = Path("/work/shared/data/real")
+REAL = REPO.parent / "shared" / "data" / "real"  # ../shared/data/real beside the repository
 DRONE = REAL / "drone"
 
 # dataset3/README.md, row "Ref. camera 0": frame i of cam0 <-> frame alpha * i + beta of cam k
@@ -546,7 +544,7 @@ ORACLE_NOTE = ("oracle inputs: tracks = true projections + 0.5 px noise, true as
 
 
 def plane_note(rec: dict | None) -> str:
-    """Short note on the ground-plane prior / focal probe of a variant (sfm.plane_prior)."""
+    """Short note on the ground-plane prior / focal probe of a variant (focal_search.plane_prior)."""
     if not rec:
         return ""
     if rec.get("applied"):
@@ -653,6 +651,17 @@ def oracle_inputs(twin_dir: Path, out: Path, seed: int = 0, f_rel: float = 0.05,
             "ground_truth": str(twin_dir / "ground_truth"), "reference": ref}
 
 
+def reconstruct_variant(conf: dict, entry: dict, ds_dir: Path, variant: str, output: Path) -> Path:
+    """A variant as the workflow's rule makes it (workflow/scripts/reconstruct_variant.py): the
+    stage, then its ground-truth errors, then the variant directory."""
+    from webcam3d.evaluation import reconstruction as evaluation
+    from webcam3d.recon import main as recon
+
+    problem, result, metrics = recon.reconstruct_variant(conf, entry, ds_dir, variant)
+    metrics = evaluation.add_ground_truth(metrics, problem, result, evaluation.read_ground_truth(entry.get("ground_truth")))
+    return recon.write_variant(output, problem, result, metrics)
+
+
 def twins_oracle(twins_dir: Path, work: Path, names: list[str], settings: list[str], conf: dict | None = None,
                  tag: str = "single-magsac") -> pd.DataFrame:
     from webcam3d.recon import main as recon
@@ -666,7 +675,7 @@ def twins_oracle(twins_dir: Path, work: Path, names: list[str], settings: list[s
         entry = oracle_inputs(tdir, work / name)
         for s in settings:
             t0 = time.perf_counter()
-            recon.main(conf, entry, work / name, f"single-magsac-{s}", work / name / "variants" / f"{tag}-{s}")
+            reconstruct_variant(conf, entry, work / name, f"single-magsac-{s}", work / name / "variants" / f"{tag}-{s}")
             print(f"{name} {s}: {time.perf_counter() - t0:.1f} s", flush=True)
         recon.choose_recommended(sorted((work / name / "variants").glob(f"{tag}-*")), work / name / "reconstruction")
     print(ORACLE_NOTE)
@@ -693,7 +702,7 @@ def rerun(stage_results: Path, out: Path, names: list[str], variants: list[str] 
                  "ground_truth": str(tw / "ground_truth"), "reference": cams[0]}
         for v in variants or conf["variants"]:
             t0 = time.perf_counter()
-            recon.main(conf, entry, stage_results / name, v, out / name / "variants" / v)
+            reconstruct_variant(conf, entry, stage_results / name, v, out / name / "variants" / v)
             m = io.read_json(out / name / "variants" / v / "metrics.json")
             print(f"{name} {v}: {m['status']} in {time.perf_counter() - t0:.1f} s wall, {m.get('cpu_seconds', 0):.1f} s CPU "
                   f"{m.get('reason', '')[:100]}", flush=True)

@@ -82,20 +82,19 @@ class MatchConf:
 
 
 CONFS: dict[str, MatchConf] = {
-    "sift": MatchConf(method="sift", resolutions=(None,),  # issue baseline: 8000, ratio 0.8
+    "sift": MatchConf(method="sift", resolutions=(None,),  # plain SIFT: 8000 features, ratio 0.8
                       sift=SiftConf(contrast_threshold=0.04, root_sift=False)),
     "sift-plus": MatchConf(method="sift", resolutions=(None,), sift=SiftConf()),
     # workflow default: RootSIFT, contrast 0.02, ratio 0.8 and mutual nearest neighbours
-    # (one-to-one): on the twins 98-100 % precision where the baseline gave 94 % (croatia) and
-    # 68 % (rottpor, many-to-one matches along the horizon), with more correct matches
+    # (one-to-one: no many-to-one matches, e.g. along a horizon of repeated features)
     "sift-mutual": MatchConf(method="sift", resolutions=(None,), sift=SiftConf(mutual=True)),
     # default: ALIKED-n16 at the original resolution (webcam frames are <= 1920 px wide),
-    # 4096 keypoints; 1024 px loses most matches of small overlaps (WILDTRACK, benchmark)
+    # 4096 keypoints; a 1024 px working resolution loses most matches of small overlaps
     "aliked+lightglue": MatchConf(method="learned", resolutions=(None,)),
     "aliked+lightglue-1024": MatchConf(method="learned", resolutions=(1024,)),
     "disk+lightglue": MatchConf(method="learned", resolutions=(None,),
                                 learned=LearnedConf(features="disk", max_keypoints=4096)),
-    # several scales pooled (wide baselines with scale differences, e.g. WILDTRACK)
+    # several scales pooled (wide baselines with scale differences)
     "aliked+lightglue-ms": MatchConf(method="learned", resolutions=(1024, None)),
 }
 """Named presets (hloc style). `match_conf(name, **overrides)` builds a variant."""
@@ -187,13 +186,11 @@ _WEIGHTS = {"aliked": "aliked_lightglue.pth", "disk": "disk_lightglue.pth"}
 
 TORCH_CPU_CAPABILITY = "avx2"
 """torch's CPU kernels for the learned matcher, pinned so that a machine with AVX-512 (or
-without AVX2 dispatch) gives the same matches as one with AVX2: the kernels round differently
-(ALIKED+LightGlue keypoints move by ~1e-4 px, measured: ATEN_CPU_CAPABILITY default vs avx2 on
-branhot), and an ill-conditioned two-view calibration downstream amplifies that into a different
-result (branhot's sync: ok with one, ambiguous with the other;
-docs/benchmarks/tracking_twins.txt, session 8). Set only on x86 CPUs with AVX2 and FMA (torch
-does not check the CPU for a requested capability) and only where the user has not set
-ATEN_CPU_CAPABILITY; it must be set before torch is imported."""
+without AVX2 dispatch) gives the same matches as one with AVX2: the kernels round differently,
+which moves ALIKED+LightGlue keypoints slightly, and an ill-conditioned two-view calibration
+or synchronisation downstream can amplify that into a different result. Set only on x86 CPUs
+with AVX2 and FMA (torch does not check the CPU for a requested capability) and only where the
+user has not set ATEN_CPU_CAPABILITY; it must be set before torch is imported."""
 
 
 def cpu_has_avx2_fma() -> bool:

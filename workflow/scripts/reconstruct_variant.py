@@ -1,8 +1,13 @@
-"""Rule adapter: reconstruct one variant {init}-{estimator}-{setting} of a dataset."""
+"""Rule adapter: reconstruct one variant {init}-{estimator}-{setting} of a dataset, with the
+ground-truth errors added to its metrics where the dataset has ground truth."""
 import logging
 
+from webcam3d.evaluation import reconstruction as evaluation
 from webcam3d.recon import main as recon
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
 p = snakemake.params
-recon.main(p.conf, p.entry, p.ds_dir, p.variant, snakemake.output[0])
+problem, result, metrics = recon.reconstruct_variant(p.conf, p.entry, p.ds_dir, p.variant)
+gt = evaluation.read_ground_truth(p.entry.get("ground_truth"))
+metrics = evaluation.add_ground_truth(metrics, problem, result, gt)
+recon.write_variant(snakemake.output[0], problem, result, metrics)

@@ -13,7 +13,7 @@ factor as a square-root robust residual (0.5 |e|^2 = rho(|r|), with its exact Ja
 `robustify`), so one factor can hold many observations without one outlier down-weighting
 all of them, and Gauss-Newton minimises the true robust cost.
 
-In a graph (webcam3d.recon.ba) the factors are small (one static point; one camera and two
+In a graph (webcam3d.recon.graph) the factors are small (one static point; one camera and two
 knot spans of a spline) so that GTSAM sees the true sparsity, and take their numbers from a
 `webcam3d.recon.batch.Batch` evaluated once per Values; on any other Values they compute
 them themselves (the path the Jacobian tests check).
@@ -27,6 +27,7 @@ from functools import lru_cache, partial
 import gtsam
 import numpy as np
 
+from webcam3d.geometry import skew
 from webcam3d.recon.spline import basis
 
 Array = np.ndarray
@@ -55,15 +56,6 @@ def ctrl_key(spline: int, j: int) -> int:
 
 
 # ---------------------------------------------------------------- projection
-def _skew(X: Array) -> Array:
-    """[N x 3] -> [N x 3 x 3] cross-product matrices."""
-    Z = np.zeros((len(X), 3, 3))
-    Z[:, 0, 1], Z[:, 0, 2] = -X[:, 2], X[:, 1]
-    Z[:, 1, 0], Z[:, 1, 2] = X[:, 2], -X[:, 0]
-    Z[:, 2, 0], Z[:, 2, 1] = -X[:, 1], X[:, 0]
-    return Z
-
-
 def project(R: Array, t: Array, intr: Array, X: Array, jac: bool = False):
     """Project world points X [N x 3] with cam_from_world (R, t) and intrinsics [f, cx, cy, k].
 
@@ -92,7 +84,7 @@ def project(R: Array, t: Array, intr: Array, X: Array, jac: bool = False):
     dxu_dXc[:, :, 2] = -xu / z[:, None]
     duv_dXc = f * np.einsum("nij,njk->nik", dxd_dxu, dxu_dXc)
     J_X = duv_dXc @ R
-    J_pose = np.concatenate([-J_X @ _skew(X), duv_dXc @ R], axis=2)
+    J_pose = np.concatenate([-J_X @ skew(X), duv_dXc @ R], axis=2)
     J_intr = np.zeros((n, 2, 4))
     J_intr[:, :, 0] = xd
     J_intr[:, 0, 1] = 1.0
@@ -380,7 +372,7 @@ def _scale_error(d0: float, origin: Array, sigma: float, this, values, H):
     d = np.linalg.norm(v)
     if H is not None:
         # T * Exp([omega, v]): C' = C + [C]x omega - v (first order)
-        dC = np.hstack([_skew(C[None])[0], -np.eye(3)])
+        dC = np.hstack([skew(C), -np.eye(3)])
         H[0] = (v / max(d, 1e-12) @ dC / sigma).reshape(1, 6)
     return np.array([(d - d0) / sigma])
 

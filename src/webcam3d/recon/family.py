@@ -12,7 +12,7 @@ Distortion k (focal-normalised) is rescaled so the distortion in pixels is uncha
 Structure (static points, spline control points) is mapped by H. The gauge scale (distance
 of camera `second` from `cam`) is kept.
 
-This gives the probe BAs of the ground-plane prior (webcam3d.recon.sfm.plane_prior) a start
+This gives the probe BAs of the ground-plane prior (webcam3d.recon.focal_search.plane_prior) a start
 on the valley floor instead of a start they need tens of LM iterations to slide from.
 """
 

@@ -6,7 +6,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from webcam3d.camera import Pose, skew, undistort_normalized
+from webcam3d.camera import Pose
+from webcam3d.geometry import sampson_distance, skew, undistort_normalized
 from webcam3d.recon.factors import project
 
 Array = np.ndarray
@@ -55,14 +56,9 @@ def reprojection_errors(R: Array, t: Array, intr: Array, X: Array, uv: Array) ->
 
 
 def sampson_normalized(pose: Pose, xa: Array, xb: Array) -> Array:
-    """Sampson distance [N] (normalised units) of correspondences xa, xb [N x 2] to the
+    """|Sampson distance| [N] (normalised units) of correspondences xa, xb [N x 2] to the
     essential matrix [t]x R of b_from_a `pose`."""
-    E = skew(pose.t) @ pose.R
-    ha, hb = np.c_[xa, np.ones(len(xa))], np.c_[xb, np.ones(len(xb))]
-    Ex, Etx = ha @ E.T, hb @ E
-    den = np.sqrt(Ex[:, 0] ** 2 + Ex[:, 1] ** 2 + Etx[:, 0] ** 2 + Etx[:, 1] ** 2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.abs(np.sum(hb * Ex, 1)) / den
+    return sampson_distance(skew(pose.t) @ pose.R, xa, xb)
 
 
 def two_view_depths(pose: Pose, xa: Array, xb: Array) -> tuple[Array, Array]:

@@ -2,7 +2,9 @@
 choice of the recommended variant.
 
 Output of a variant directory (DESIGN.md contract): sparse/ (COLMAP text model),
-cameras.parquet, trajectories.parquet, metrics.json.
+cameras.parquet, trajectories.parquet, metrics.json. The stage uses no ground truth: the rule
+adapter adds its errors to the metrics (webcam3d.evaluation.reconstruction.add_ground_truth)
+before the directory is written.
 """
 
 from __future__ import annotations
@@ -18,10 +20,11 @@ import numpy as np
 import pandas as pd
 
 from webcam3d import io
-from webcam3d.recon import evaluate as ev
+from webcam3d.recon.metrics import e_cp, e_static, e_traj, front_fraction, sanity, scene_baseline_ratio
+from webcam3d.recon.options import SETTINGS, InitError, ReconOptions, Result
 from webcam3d.recon.output import cameras_table, colmap_description, trajectories_table
 from webcam3d.recon.problem import Problem
-from webcam3d.recon.sfm import SETTINGS, InitError, ReconOptions, Result, reconstruct
+from webcam3d.recon.sfm import reconstruct
 from webcam3d.schemas import CAMERAS, TRAJECTORIES
 
 log = logging.getLogger(__name__)
@@ -45,9 +48,10 @@ def options_from_conf(conf: dict, setting: str, estimator: str) -> ReconOptions:
     return ReconOptions(setting=setting, estimator=estimator, **kw)
 
 
-def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFrame | None = None,
-                gt: dict | None = None) -> tuple[Result | None, dict]:
-    """Reconstruct and evaluate. Returns (result or None, metrics record with status)."""
+def run_variant(problem: Problem, opts: ReconOptions,
+                control_points: pd.DataFrame | None = None) -> tuple[Result | None, dict]:
+    """Reconstruct and assess without ground truth. Returns (result or None, metrics record
+    with status); the result carries the control points triangulated for e_cp."""
     t0, c0 = time.perf_counter(), time.process_time()
     try:
         res = reconstruct(problem, opts)
@@ -61,13 +65,12 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
                       "setting": opts.setting, "seconds": time.perf_counter() - t0,
                       "cpu_seconds": time.process_time() - c0}
     st = res.state
-    cp_points: dict = {}
     metrics = {
         "status": "ok", "reason": "", "setting": opts.setting, "estimator": opts.estimator,
         "registered": res.info["registered"], "n_cameras": len(problem.cams),
-        "e_cp": ev.e_cp(problem, st, control_points, cp_points) if control_points is not None else None,
-        "e_traj": ev.e_traj(problem, st) if len(problem.dynamic) else None,
-        "e_static": ev.e_static(problem, st) if len(problem.static) else None,
+        "e_cp": e_cp(problem, st, control_points, res.control_points) if control_points is not None else None,
+        "e_traj": e_traj(problem, st) if len(problem.dynamic) else None,
+        "e_static": e_static(problem, st) if len(problem.static) else None,
         "sync": {problem.names[c]: {"alpha": st.sync[c][0], "beta": st.sync[c][1]} for c in st.poses},
         "intrinsics": {problem.names[c]: list(st.intr[c]) for c in st.poses},
         "reconstruction": {k: v for k, v in res.info.items() if k != "ba"},
@@ -86,9 +89,9 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     if len(res.info["registered"]) < len(problem.cams):
         missing = sorted(set(problem.names) - set(res.info["registered"]))
         metrics["reason"] = f"cameras not registered: {missing}"
-    front, ratio = ev.front_fraction(problem, st), ev.scene_baseline_ratio(st)
+    front, ratio = front_fraction(problem, st), scene_baseline_ratio(st)
     metrics["sanity"] = {"front_fraction": front, "scene_baseline_ratio": ratio}
-    broken = ev.sanity(metrics, front, ratio, opts.sanity_max_e_cp_px, opts.sanity_max_e_traj_px,
+    broken = sanity(metrics, front, ratio, opts.sanity_max_e_cp_px, opts.sanity_max_e_traj_px,
                        opts.sanity_min_front, opts.sanity_max_scene_baseline)
     drift = focal_drift(problem, st, opts)
     metrics["sanity"]["focal_drift_sigmas"] = drift
@@ -107,10 +110,6 @@ def run_variant(problem: Problem, opts: ReconOptions, control_points: pd.DataFra
     why = pose_sigma_verdict(res.info.get("pose_sigmas"), opts)
     if why and metrics["status"] == "ok":
         _mark_unreliable(metrics, why)
-    if gt is not None:
-        traj = trajectories_table(problem, st)
-        metrics["ground_truth"] = ev.gt_errors(problem, st, gt["cameras"], gt.get("objects"), gt.get("points"), traj,
-                                                 cp_points, gt.get("visibility"))
     metrics["seconds"] = time.perf_counter() - t0
     metrics["cpu_seconds"] = time.process_time() - c0  # this process's CPU time: wall time without contention
     return res, metrics
@@ -123,7 +122,7 @@ def _mark_unreliable(metrics: dict, why: str) -> None:
 
 
 def plane_prior_verdict(rec: dict | None, opts: ReconOptions) -> str:
-    """Why a variant is unreliable after the ground-plane prior (sfm.plane_prior), or "": the
+    """Why a variant is unreliable after the ground-plane prior (focal_search.plane_prior), or "": the
     relation is still violated, the prior did not pin the focal down, or (no relation) the
     BA cost is flat along the focal family so nothing determines the focal."""
     if not rec:
@@ -144,7 +143,7 @@ def plane_prior_verdict(rec: dict | None, opts: ReconOptions) -> str:
 
 def pose_sigma_verdict(sigmas: dict | None, opts: ReconOptions) -> str:
     """Why a variant is unreliable from the marginal 1-sigmas of its final BA
-    (ba.relative_pose_sigmas, {camera: {translation_direction_deg, rotation_deg, focal_rel}}),
+    (marginals.relative_pose_sigmas, {camera: {translation_direction_deg, rotation_deg, focal_rel}}),
     or "": a translation direction or a focal that the data leave this uncertain is not a
     result, however small the reprojection errors (a far scene with a short baseline, or
     the focal family of a near-degenerate pair, fits a wide range of poses equally)."""
@@ -265,30 +264,15 @@ def camera_meta(ds_conf: dict) -> dict[str, dict]:
     return meta
 
 
-def read_ground_truth(gt_dir: str | Path | None) -> dict | None:
-    if not gt_dir or not (Path(gt_dir) / "cameras.json").is_file():
-        return None
-    from webcam3d.schemas import OBJECTS
+def reconstruct_variant(conf: dict, ds_conf: dict, ds_dir: str | Path,
+                        variant: str) -> tuple[Problem, Result | None, dict]:
+    """Reconstruct variant `variant` of the dataset whose stage outputs are in ds_dir
+    (results/{ds}): (problem, result or None, metrics record).
 
-    gt_dir = Path(gt_dir)
-    gt = {"cameras": io.read_gt_cameras(gt_dir)}
-    if (gt_dir / "objects.parquet").is_file():
-        gt["objects"] = io.read_table(gt_dir / "objects.parquet", OBJECTS)
-    if (gt_dir / "points3d.parquet").is_file():
-        gt["points"] = pd.read_parquet(gt_dir / "points3d.parquet")
-    if (gt_dir / "visibility.parquet").is_file():
-        gt["visibility"] = pd.read_parquet(gt_dir / "visibility.parquet")
-    return gt
-
-
-def main(conf: dict, ds_conf: dict, ds_dir: str | Path, variant: str, output: str | Path) -> Path:
-    """Rule entry: reconstruct variant `variant` of the dataset whose stage outputs are in
-    ds_dir (results/{ds}) and write the reconstruction directory `output`.
-
-    ds_conf: the resolved dataset entry (cameras, control_points, ground_truth, reference).
-    Camera facts come from ds_dir/cams/{cam}/camera.json (frames stage) or the entry; known
-    intrinsics given in the entry (`intrinsics: {f, cx, cy, k}`) replace the calibration as
-    the initial value and prior centre."""
+    ds_conf: the resolved dataset entry (cameras, control_points, reference). Camera facts
+    come from ds_dir/cams/{cam}/camera.json (frames stage) or the entry; known intrinsics given
+    in the entry (`intrinsics: {f, cx, cy, k}`) replace the calibration as the initial value and
+    prior centre."""
     from dataclasses import replace as dc_replace
 
     from webcam3d.camera import Intrinsics
@@ -316,10 +300,16 @@ def main(conf: dict, ds_conf: dict, ds_dir: str | Path, variant: str, output: st
     log.info("%s: %d static observations, %d dynamic observations; %s", variant, len(problem.static),
              len(problem.dynamic), "; ".join(notes) or "all inputs present")
     cp = io.read_control_points(ds_conf["control_points"]) if ds_conf.get("control_points") else None
-    gt = read_ground_truth(ds_conf.get("ground_truth"))
-    res, metrics = run_variant(problem, options_from_conf(conf, setting, estimator), cp, gt)
+    res, metrics = run_variant(problem, options_from_conf(conf, setting, estimator), cp)
     metrics["variant"] = variant
     metrics["input_notes"] = notes
     log.info("%s: %s %s in %.1f s (%.1f s CPU)", variant, metrics["status"], metrics.get("reason", ""), metrics["seconds"],
              metrics["cpu_seconds"])
+    return problem, res, metrics
+
+
+def main(conf: dict, ds_conf: dict, ds_dir: str | Path, variant: str, output: str | Path) -> Path:
+    """Rule entry without ground truth: reconstruct_variant, then write the reconstruction
+    directory `output` (write_variant)."""
+    problem, res, metrics = reconstruct_variant(conf, ds_conf, ds_dir, variant)
     return write_variant(output, problem, res, metrics)

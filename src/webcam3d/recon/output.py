@@ -38,7 +38,7 @@ def cameras_table(problem: Problem, state: State) -> pd.DataFrame:
 def trajectories_table(problem: Problem, state: State, step_s: float | None = None) -> pd.DataFrame:
     """Samples of every spline at the reference-clock times of its observations (or every
     step_s seconds): object_id, t, x, y, z, segment (spline piece)."""
-    from webcam3d.recon.ba import spline_assignment
+    from webcam3d.recon.graph import spline_assignment
 
     parts = []
     sid, t = spline_assignment(problem, state)

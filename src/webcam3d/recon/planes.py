@@ -4,21 +4,20 @@ the static structure.
 Why: when two cameras' principal axes are nearly coplanar, the focal lengths are not
 observable from the correspondences: a one-parameter family of metric reconstructions
 (focal of one camera, and with it the other focal, the rotation and all structure) explains
-every observation equally well (benchmarks/focal_family.py measures it on the twins:
-0.002 px Sampson change for +-20 % focal on croatia). Along that family a projective
-distortion of 3D space changes angles between planes. Physically, objects (people, cars,
-ships) move on the ground, which is horizontal, and the dominant static planes of a built
-scene are either the ground itself or walls, which are vertical. So the plane fitted to the
-trajectories should be parallel or perpendicular to each dominant static plane. Measured on
-the croatia family: the facade-to-trajectory-plane angle leaves 90 degrees by about 1.8
-degrees per 5 % focal error, while the acceleration of the trajectories falls monotonically
-with the focal (a minimum-acceleration prior has no minimum at the truth).
+every observation equally well (benchmarks/experiments/focal_family.py measures the family). Along that
+family a projective distortion of 3D space changes angles between planes. Physically, objects
+(people, cars, ships) move on the ground, which is horizontal, and the dominant static planes
+of a built scene are either the ground itself or walls, which are vertical. So the plane
+fitted to the trajectories should be parallel or perpendicular to each dominant static plane:
+the angle between a facade and the trajectory plane leaves 90 degrees as the focal leaves the
+true one, while the acceleration of the trajectories falls monotonically with the focal (a
+minimum-acceleration prior has no minimum at the truth).
 
 The relation (parallel or perpendicular) is chosen from the reconstruction itself: a static
 plane within `max_dev_deg` of parallel (perpendicular) to the trajectory plane is taken as
 parallel (perpendicular); planes in between carry no prior. Nothing here uses ground truth.
 
-Frames: all points in the reconstruction's world frame (the gauge of webcam3d.recon.ba).
+Frames: all points in the reconstruction's world frame (the gauge of webcam3d.recon.graph).
 """
 
 from __future__ import annotations
@@ -109,9 +108,8 @@ def find_relation(state: State, scale: float, thr_rel: float = 0.005, min_traj_f
     perpendicular to the trajectory plane. Returns (relation, "") or (None, reason).
 
     Trajectories that are nearly collinear (the second singular value of their plane inliers
-    below min_aspect times the first: objects on one straight street, branhot 0.09) do not
-    define a plane: its normal may turn about the line at almost no cost, so no relation is
-    formed (croatia 0.66, timesq 0.43-0.64)."""
+    below min_aspect times the first: objects on one straight street) do not define a plane:
+    its normal may turn about the line at almost no cost, so no relation is formed."""
     rng = np.random.default_rng(seed)
     T, keys = trajectory_samples(state, dt)
     if len(T) < 20:

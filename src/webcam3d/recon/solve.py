@@ -1,6 +1,6 @@
 """Sparse normal equations of one bundle-adjustment graph, assembled in numpy from its batch.
 
-`webcam3d.recon.ba.levenberg_marquardt` needs, per iteration, the Gauss-Newton system of the
+`webcam3d.recon.lm.levenberg_marquardt` needs, per iteration, the Gauss-Newton system of the
 whole graph at the current Values and its solution for a few damping values. Linearising the
 graph with GTSAM calls one Python callback per reprojection factor and GTSAM's elimination
 then rebuilds each factor's Hessian; both dominate a BA here. `NormalEquations` builds the
@@ -69,7 +69,7 @@ def _rowsum(pos: Array, w: Array | None, vals: Array, size: int) -> Array:
 
 
 class NormalEquations:
-    """Gauss-Newton system of `G` (a webcam3d.recon.ba.Graph) over the keys of `values`."""
+    """Gauss-Newton system of `G` (a webcam3d.recon.graph.Graph) over the keys of `values`."""
 
     def __init__(self, G, values: gtsam.Values):
         self.G = G
@@ -212,7 +212,7 @@ class NormalEquations:
 
     # ------------------------------------------------------------ solve
     def damping_diagonal(self, diag: dict[int, Array], lam: float, floor: float) -> Array:
-        """lam * max(diag(J^T J), floor) per column (Marquardt scaling, as ba._damping)."""
+        """lam * max(diag(J^T J), floor) per column (Marquardt scaling, as lm._damping)."""
         D = np.zeros(self.n)
         for k, o, d in self.key_cols:
             v = diag.get(k)

@@ -67,7 +67,7 @@ def test_missing_inputs_degrade(tmp_path):
 def test_focal_sigma_from_calibration(tmp_path):
     """The calibration's reported focal sigma travels to the camera's prior; where none is
     reported (or the generic guess is used) the prior stays the config's f_prior_rel."""
-    from webcam3d.recon.ba import BAOptions, build_graph
+    from webcam3d.recon.graph import BAOptions, build_graph
     from webcam3d.recon.problem import State
     import gtsam
 

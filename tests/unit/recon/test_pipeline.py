@@ -15,6 +15,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from synthetic import perturbed, scene, trajectory  # noqa: E402
 
 from webcam3d import io  # noqa: E402
+from webcam3d.evaluation.reconstruction import add_ground_truth  # noqa: E402
 from webcam3d.recon.main import choose_recommended, parse_variant, run_variant, variant_score, write_variant  # noqa: E402
 from webcam3d.recon.problem import DynamicObs, Problem, StaticObs  # noqa: E402
 from webcam3d.recon.sfm import ReconOptions  # noqa: E402
@@ -40,7 +41,11 @@ def synth():
 @pytest.fixture(scope="module")
 def runs(synth):
     p, gtd, cp = synth
-    return {s: run_variant(p, ReconOptions(setting=s), cp, gtd) for s in ("SO", "DO", "SD_un", "SD_sc")}
+    out = {}
+    for s in ("SO", "DO", "SD_un", "SD_sc"):
+        res, m = run_variant(p, ReconOptions(setting=s), cp)
+        out[s] = (res, add_ground_truth(m, p, res, gtd))
+    return out
 
 
 @pytest.mark.parametrize("setting", ["SO", "DO", "SD_un", "SD_sc"])
@@ -153,8 +158,9 @@ def test_graph_grain_and_iterations_stay_small(synth, runs):
     the batch evaluated a few times per LM iteration, and LM converging well inside its cap."""
     from dataclasses import replace
 
-    from webcam3d.recon.ba import build_graph, levenberg_marquardt
-    from webcam3d.recon.sfm import scene_scale
+    from webcam3d.recon.graph import build_graph
+    from webcam3d.recon.lm import levenberg_marquardt
+    from webcam3d.recon.structure import scene_scale
 
     p, _, _ = synth
     res, m = runs["SD_sc"]

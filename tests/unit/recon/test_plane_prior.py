@@ -1,4 +1,4 @@
-"""Ground-plane prior (webcam3d.recon.planes, family, sfm.plane_prior): on a pair whose
+"""Ground-plane prior (webcam3d.recon.planes, family, focal_search.plane_prior): on a pair whose
 principal axes intersect, a family of reconstructions fits equally well; the trajectory
 plane perpendicular to the facade picks the true focal."""
 
@@ -10,9 +10,10 @@ import pytest
 from webcam3d.camera import Camera, Intrinsics, Pose
 from webcam3d.recon import family, planes
 from webcam3d.recon.ba import optimise
+from webcam3d.recon.focal_search import plane_prior
 from webcam3d.recon.main import plane_prior_verdict
+from webcam3d.recon.options import ReconOptions
 from webcam3d.recon.problem import CameraInit, DynamicObs, Problem, State, StaticObs
-from webcam3d.recon.sfm import ReconOptions, plane_prior
 from webcam3d.recon.spline import fit_spline
 
 FPS = 10.0
@@ -152,9 +153,9 @@ def test_static_only_variant_of_a_facing_pair_reports_the_unobservable_focal():
 
 
 def test_probe_cost_rise_drops_a_diverged_probe():
-    from webcam3d.recon.sfm import probe_cost_rise
+    from webcam3d.recon.focal_search import probe_cost_rise
     x = np.log(np.array([0.9, 1.0, 1.1]))
-    # a flat valley (0.4 % over +10 %) with the -10 % probe diverged (branhot single-magsac-SO, main job of session 4)
+    # a flat valley (0.4 % over +10 %) with the -10 % probe diverged
     E = np.array([4.27e14, 280.39, 281.42])
     rise, n = probe_cost_rise(x, E, np.radians(1.0))
     assert n == 1 and 0 < rise < 0.01
@@ -170,7 +171,7 @@ def test_probe_cost_rise_drops_a_diverged_probe():
 
 
 def test_nearly_collinear_trajectories_define_no_plane():
-    """Objects on one straight street (branhot: spread across the line 0.09 of its length): the
+    """Objects on one straight street (spread across the line 0.09 of its length): the
     trajectory plane may turn about the line, so no relation is formed; four lanes are a plane."""
     _, _, state, _ = degenerate_scene()
     rel, why = planes.find_relation(state, 60.0)

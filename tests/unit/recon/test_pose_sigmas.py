@@ -1,6 +1,6 @@
-"""Marginal 1-sigmas of the relative poses (webcam3d.recon.ba.relative_pose_sigmas), the
+"""Marginal 1-sigmas of the relative poses (webcam3d.recon.marginals.relative_pose_sigmas), the
 verdict built on them (main.pose_sigma_verdict), the observability probe's consistency rule
-(sfm.probe_cost_rise) and the early stop of the plane-prior search."""
+(focal_search.probe_cost_rise) and the early stop of the plane-prior search."""
 
 from __future__ import annotations
 
@@ -16,10 +16,12 @@ sys.path.insert(0, str(Path(__file__).parent))
 from synthetic import scene  # noqa: E402
 from test_plane_prior import degenerate_scene, wrong_member  # noqa: E402
 
-from webcam3d.recon.ba import optimise, relative_pose_sigmas  # noqa: E402
+from webcam3d.recon.ba import optimise  # noqa: E402
+from webcam3d.recon.focal_search import plane_prior, probe_cost_rise  # noqa: E402
 from webcam3d.recon.main import pose_sigma_verdict  # noqa: E402
+from webcam3d.recon.marginals import relative_pose_sigmas  # noqa: E402
+from webcam3d.recon.options import ReconOptions  # noqa: E402
 from webcam3d.recon.problem import Problem, State, StaticObs  # noqa: E402
-from webcam3d.recon.sfm import ReconOptions, plane_prior, probe_cost_rise  # noqa: E402
 
 
 def _static_state(gt, problem):
@@ -91,19 +93,19 @@ def test_plane_prior_search_stops_when_the_minimiser_is_predicted_beyond_range()
 
 
 def test_probe_cost_rise_drops_a_probe_off_the_valley_when_the_centre_is_a_minimum():
-    """newyork single-magsac-SO (session-4 main job): the -10 % probe BA converged into another
-    basin (12265 against 25.6; below the 1000x divergence rule) and read as a steep valley. The
+    """A -10 % probe BA that converged into another basin (12265 against 25.6; below the 1000x
+    divergence rule) reads as a steep valley. The
     centre is the free-focal BA minimum, so a parabola through the probes whose minimum lies
     far below it is impossible: that probe is off the valley, the rise comes from the other side."""
     x = np.log(np.array([0.9, 1.0, 1.1]))
     E = np.array([12265.5, 25.6, 25.99])
     rise_old, _ = probe_cost_rise(x, E, np.radians(1.0))
-    assert rise_old > 100  # as the main job read it: observable
+    assert rise_old > 100  # without centre_is_minimum: observable
     rise, n = probe_cost_rise(x, E, np.radians(1.0), centre_is_minimum=True)
     assert n == 1 and rise == pytest.approx((25.99 - 25.6) / 25.6 * (0.1 / np.log(1.1)) ** 2, rel=1e-6)
-    # a consistent valley (timesq single-ransac-SO: parabola minimum 0.5 % below the centre) is kept as it was
+    # a consistent valley (parabola minimum 0.5 % below the centre) is kept
     Et = np.array([104.92, 93.49, 96.37])
     assert probe_cost_rise(x, Et, np.radians(1.0), centre_is_minimum=True) == probe_cost_rise(x, Et, np.radians(1.0))
-    # branhot single-magsac-SO with a probe in a local minimum (539.7 against 280.4): dropped, flat valley
+    # a probe in a local minimum (539.7 against 280.4): dropped, flat valley
     rise_b, n_b = probe_cost_rise(x, np.array([539.66, 280.39, 281.42]), np.radians(1.0), centre_is_minimum=True)
     assert n_b == 1 and 0 < rise_b < 0.01

@@ -6,7 +6,7 @@ import cv2  # noqa: F401  (before pycolmap)
 import pytest
 
 from webcam3d.camera import Camera, Intrinsics, Pose
-from webcam3d.recon import evaluate as ev
+from webcam3d.recon import metrics as ev
 from webcam3d.recon import geometry as geo
 from webcam3d.recon.problem import CameraInit, Problem, State, StaticObs
 from webcam3d.recon.sfm import InitError, ReconOptions, Tracks2D, initialise

@@ -15,7 +15,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from test_plane_prior import degenerate_scene  # noqa: E402
 
 from webcam3d.camera import Pose  # noqa: E402
-from webcam3d.recon import ba  # noqa: E402
+from webcam3d.recon import graph, lm  # noqa: E402
 from webcam3d.recon.sfm import ReconOptions  # noqa: E402
 from webcam3d.recon.solve import BAND, NormalEquations, _band_matvec  # noqa: E402
 from webcam3d.recon.spline import Spline  # noqa: E402
@@ -43,10 +43,10 @@ def _gtsam_step(G, values, lam):
         else gtsam.Ordering.ColamdGaussianFactorGraph(lin)
     dims: dict[int, list[int]] = {}
     for k in values.keys():
-        dims.setdefault(6 if chr(gtsam.Symbol(k).chr()) == "x" else len(np.atleast_1d(ba._value_vector(values, k))),
+        dims.setdefault(6 if chr(gtsam.Symbol(k).chr()) == "x" else len(np.atleast_1d(lm._value_vector(values, k))),
                         []).append(k)
     floor = 1e-9 * max(G.batch.diag_max, 1.0)
-    delta = ba._damping(lin, dims, G.batch.diag, lam, floor).optimize(order)
+    delta = lm._damping(lin, dims, G.batch.diag, lam, floor).optimize(order)
     return lin, delta, floor
 
 
@@ -60,9 +60,9 @@ def test_step_gradient_and_prediction_match_gtsam(case):
     st = _perturbed_state(state)
     setting = "SD_un" if case == "fixed cameras" else case
     opts = replace(ReconOptions(setting=setting).ba(motion_sigma=1.0), **CASES[case])
-    G = ba.build_graph(problem, st, opts, gauge)
+    G = graph.build_graph(problem, st, opts, gauge)
     v = G.values
-    err = ba._evaluate(G, v, True)
+    err = lm.evaluate_at(G, v, True)
     ne = NormalEquations(G, v)
     assert ne.supported
     ne.assemble(v)
@@ -87,16 +87,16 @@ def test_levenberg_marquardt_same_result_with_either_solver():
     opts = ReconOptions(setting="SD_un").ba(motion_sigma=1.0)
     out = {}
     for solver in ("gtsam", "sparse"):
-        G = ba.build_graph(problem, st, opts, gauge)
-        res, iters, _ = ba.levenberg_marquardt(G, G.values, 30, 1e-6, solver=solver)
-        out[solver] = (ba._evaluate(G, res, False), iters, res)
+        G = graph.build_graph(problem, st, opts, gauge)
+        res, iters, _ = lm.levenberg_marquardt(G, G.values, 30, 1e-6, solver=solver)
+        out[solver] = (lm.evaluate_at(G, res, False), iters, res)
     (e1, i1, r1), (e2, i2, r2) = out["gtsam"], out["sparse"]
     assert e2 == pytest.approx(e1, rel=1e-8) and i1 == i2
-    e0 = ba._evaluate(ba.build_graph(problem, st, opts, gauge), ba.build_graph(problem, st, opts, gauge).values, False)
+    e0 = lm.evaluate_at(graph.build_graph(problem, st, opts, gauge), graph.build_graph(problem, st, opts, gauge).values, False)
     assert e1 < 0.5 * e0
     for k in r1.keys():
-        a, b = ba._value_vector(r1, k) if chr(gtsam.Symbol(k).chr()) != "x" else r1.atPose3(k).matrix(), \
-            ba._value_vector(r2, k) if chr(gtsam.Symbol(k).chr()) != "x" else r2.atPose3(k).matrix()
+        a, b = lm._value_vector(r1, k) if chr(gtsam.Symbol(k).chr()) != "x" else r1.atPose3(k).matrix(), \
+            lm._value_vector(r2, k) if chr(gtsam.Symbol(k).chr()) != "x" else r2.atPose3(k).matrix()
         np.testing.assert_allclose(b, a, rtol=1e-7, atol=1e-7)
 
 
@@ -117,8 +117,8 @@ def test_not_positive_definite_raises_runtime_error():
     """A negative damping makes the Point3 block indefinite: RuntimeError (LM then damps more)."""
     _, problem, state, gauge = degenerate_scene()
     opts = ReconOptions(setting="SD_un").ba(motion_sigma=1.0)
-    G = ba.build_graph(problem, _perturbed_state(state), opts, gauge)
-    ba._evaluate(G, G.values, True)
+    G = graph.build_graph(problem, _perturbed_state(state), opts, gauge)
+    lm.evaluate_at(G, G.values, True)
     ne = NormalEquations(G, G.values)
     ne.assemble(G.values)
     with pytest.raises(RuntimeError):

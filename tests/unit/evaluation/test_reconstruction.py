@@ -1,4 +1,4 @@
-"""Ground-truth evaluation of a reconstruction (webcam3d.recon.evaluate): trajectory samples are
+"""Ground-truth evaluation of a reconstruction (webcam3d.evaluation.reconstruction): trajectory samples are
 compared with the true object their observations show."""
 
 import sys
@@ -8,10 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[1] / "recon"))
 from synthetic import scene, trajectory  # noqa: E402
 
-from webcam3d.recon.evaluate import gt_errors, observation_identities, sample_identities  # noqa: E402
+from webcam3d.evaluation.reconstruction import gt_errors, observation_identities, sample_identities  # noqa: E402
 from webcam3d.recon.problem import DynamicObs, Problem, State  # noqa: E402
 
 SWITCH_T = 7.0  # world time at which the composite trajectory goes from object 0 to object 1

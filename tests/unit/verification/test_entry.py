@@ -6,7 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from webcam3d.camera import Camera, Intrinsics, Pose, fundamental_from_cameras, sampson_distance
+from webcam3d.camera import Camera, Intrinsics, Pose, fundamental_from_cameras
+from webcam3d.geometry import sampson_distance
 from webcam3d.verification import (
     ReliabilityConf,
     VerifyConf,
@@ -203,12 +204,12 @@ def test_main_writes_valid_outputs_and_uses_calibration(tmp_path):
     assert {"f_status", "f_reason", "H", "homography_fraction", "zero_parallax"} <= set(rec)
 
 
-# SIFT-mutual tentative matches of the rottpor twin (backgrounds 1280x720 and 960x540, session-3
-# main job): xa, ya, xb, yb (distorted px) and whether the true cameras accept the match
-# (Sampson < 2 px). Sky points at infinity (one homography) plus a row of harbour features
-# along the horizon, which the epipolar lines run along: MAGSAC++ finds an F with as many
-# inliers as the true one that takes 3 wrong horizon matches (90 % precision, was "ok").
-ROTTPOR_SIFT = np.array([
+# SIFT-mutual tentative matches of a harbour twin (backgrounds 1280x720 and 960x540): xa, ya,
+# xb, yb (distorted px) and whether the true cameras accept the match (Sampson < 2 px). Sky
+# points at infinity (one homography) plus a row of harbour features along the horizon, which
+# the epipolar lines run along: MAGSAC++ finds an F with as many inliers as the true one that
+# takes 3 wrong horizon matches (90 % precision).
+HARBOUR_SIFT = np.array([
     [608.51, 88.45, 658.90, 119.54, 1],
     [625.41, 122.81, 671.51, 139.68, 1],
     [1092.29, 458.51, 832.36, 343.82, 0],
@@ -255,7 +256,7 @@ ROTTPOR_SIFT = np.array([
 
 
 def test_ambiguous_parallax_is_unreliable_and_not_verified():
-    xa, xb, truth = ROTTPOR_SIFT[:, :2], ROTTPOR_SIFT[:, 2:4], ROTTPOR_SIFT[:, 4].astype(bool)
+    xa, xb, truth = HARBOUR_SIFT[:, :2], HARBOUR_SIFT[:, 2:4], HARBOUR_SIFT[:, 4].astype(bool)
     v = verify_points(xa, xb, (1280, 720), (960, 540), VerifyConf(estimator="magsac"))
     assert v.status == "unreliable" and "F ambiguous" in v.reason, v.reason
     c = v.checks

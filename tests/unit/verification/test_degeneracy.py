@@ -1,5 +1,5 @@
 """Tests of the F-degeneracy flag, the resampled-F stability and the inlier-support checks of
-webcam3d.verification (session 3)."""
+webcam3d.verification."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""webcam3d.recon.ba.build_graph edge cases."""
+"""webcam3d.recon.graph.build_graph edge cases."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from test_plane_prior import degenerate_scene  # noqa: E402
 
-from webcam3d.recon.ba import build_graph, optimise  # noqa: E402
+from webcam3d.recon.ba import optimise  # noqa: E402
+from webcam3d.recon.graph import build_graph  # noqa: E402
 from webcam3d.recon.sfm import ReconOptions  # noqa: E402
 
 
