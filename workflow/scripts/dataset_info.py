@@ -2,7 +2,8 @@
 import logging
 from pathlib import Path
 
-from webcam3d import io, summary
+from webcam3d import io
+from webcam3d.report import summary
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
 infos = {Path(p).parent.name: io.read_json(p) for p in snakemake.input.cameras}

@@ -3,10 +3,10 @@ import logging
 import time
 from pathlib import Path
 
-from webcam3d import report
+from webcam3d.report.pages import dataset_report
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
 t = time.time()
 ds_dir = Path(snakemake.input.dataset).parent
-report.dataset_report(ds_dir, snakemake.output[0], name=snakemake.wildcards.ds, gt_dir=snakemake.params.gt_dir)
+dataset_report(ds_dir, snakemake.output[0], name=snakemake.wildcards.ds, gt_dir=snakemake.params.gt_dir)
 logging.info("wrote %s in %.1f s", snakemake.output[0], time.time() - t)

@@ -1,13 +1,6 @@
-"""Everything a person looks at: the HTML reports, every figure and the summary tables."""
+"""Everything a person looks at: the HTML reports, every figure and the summary tables.
 
-from webcam3d.report.pages import (  # noqa: F401
-    collect,
-    dataset_report,
-    gt_cameras,
-    gt_sync,
-    overall_error,
-    stage_status,
-    summary_report,
-    sync_section,
-    undistort_image,
-)
+collect reads one results/{ds}/ directory; html holds the page pieces; sections and figures
+build the dataset page (pages), summary_page the index of all datasets; summary and
+calibration_table write the all-datasets tables. Ground-truth comparisons come from
+webcam3d.evaluation."""

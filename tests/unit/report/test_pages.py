@@ -1,5 +1,5 @@
-"""Reports: numbers come from the workflow files, missing stages say "not run", pages are
-self-contained and render in headless Chromium (Debian package `chromium`)."""
+"""The dataset report page: numbers come from the workflow files, missing stages say "not
+run", pages are self-contained and render in headless Chromium (Debian package `chromium`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
@@ -15,24 +14,8 @@ import cv2
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from report_fixture import make_dataset_dir  # noqa: E402
-
-from webcam3d.report import collect, dataset_report, gt_sync, summary_report, undistort_image  # noqa: E402
-
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 TABLES = ["dataset-table", "matching-table", "calibration-table", "sync-table", "reconstruction-table"]
-
-
-@pytest.fixture(scope="module")
-def site(tmp_path_factory):
-    root = tmp_path_factory.mktemp("site")
-    full, gt = make_dataset_dir(root, "demo")
-    bare, _ = make_dataset_dir(root, "bare", stages=())
-    dataset_report(full, full / "report.html", gt_dir=gt)
-    dataset_report(bare, bare / "report.html")
-    summary_report([full, bare], root / "results/all_datasets/index.html", gt_dirs={"demo": str(gt)})
-    return root, full, bare
 
 
 def text(path: Path) -> str:
@@ -71,46 +54,6 @@ def test_missing_stages_say_not_run(site):
     for tid in ("matching-table", "calibration-table", "sync-table", "reconstruction-table"):
         table = h.split(f'id="{tid}"', 1)[1].split("</table>", 1)[0]
         assert "not run" in table, tid
-
-
-def test_summary_links_and_status(site):
-    root, _, _ = site
-    h = (root / "results/all_datasets/index.html").read_text()
-    assert 'href="../demo/report.html"' in h and 'href="../bare/report.html"' in h
-    stages = h.split('id="stages-table"', 1)[1].split("</table>", 1)[0]
-    assert stages.count("not run") >= 4  # bare: calibration, matching, sync, reconstruction
-    assert "failed" in stages  # demo: one camera's single-view calibration failed
-
-
-def test_gt_sync_convention():
-    gt = {"a": {"fps": 25.0, "t0": 2.0}, "b": {"fps": 10.0, "t0": 0.5}}
-    s = gt_sync(gt, "a")
-    assert s["a"] == (0.04, 0.0) and s["b"] == (0.1, -1.5)
-
-
-def test_undistort_image_straightens_lines():
-    """A straight line imaged through the division model is curved; undistorting with the
-    same k straightens it again (pinhole f, cx, cy unchanged)."""
-    from webcam3d.camera import Intrinsics
-
-    i = Intrinsics(320, 240, 200.0, 160.0, 120.0, -0.3)
-    img = np.zeros((240, 320, 3), np.uint8)
-    xs = np.linspace(-0.7, 0.7, 400)
-    uv = i.normalized_to_pixels(np.column_stack([xs, np.full_like(xs, 0.45)]))
-    for u, v in uv.astype(int):
-        cv2.circle(img, (u, v), 1, (255, 255, 255), -1)
-    und = undistort_image(img, i.f, i.cx, i.cy, i.k)
-    rows = [np.nonzero(und[:, x, 0] > 128)[0].mean() for x in range(60, 260, 20) if (und[:, x, 0] > 128).any()]
-    assert np.ptp(rows) < 3.0  # straight again
-    rows_d = [np.nonzero(img[:, x, 0] > 128)[0].mean() for x in range(60, 260, 20)]
-    assert np.ptp(rows_d) > 4.0  # and it was curved
-
-
-def test_collect_without_any_file(tmp_path):
-    c = collect(tmp_path)
-    assert c["cameras"] == [] and c["recon_metrics"] is None
-    dataset_report(tmp_path, tmp_path / "r.html")
-    assert "not run" in (tmp_path / "r.html").read_text()
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -153,22 +96,3 @@ def test_pages_render_in_headless_chromium(site, tmp_path):
         if docs is not None:
             docs.mkdir(exist_ok=True)
             shutil.copy(png, docs / shot)
-
-
-def test_sync_section_names_candidates_accepted_by_cycles(tmp_path):
-    """A pair whose candidate the joint solve accepted shows the candidate's numbers and says so."""
-    from webcam3d.io import read_json, write_json
-    from webcam3d.report import sync_section
-
-    d, gt = make_dataset_dir(tmp_path, "cyc", stages=("sync",))
-    sj = next((d / "pairs").glob("*/sync.json"))
-    rec = read_json(sj)
-    write_json({"status": "failed", "reason": "ambiguous offset", "candidate": rec | {"status": "unreliable",
-                                                                                   "beta_b": 1.2875}}, sj)
-    pair = sj.parent.name
-    html_ = sync_section(collect(d, gt))
-    assert "accepted by cycle consistency" not in html_ and "1.288" not in html_
-    write_json({"pairs_accepted_by_cycles": [pair], "cycle_tol_frames": 2.0,
-                "candidates": {pair: {"accepted": True, "reason": "closes the triangles via cam9"}}}, d / "sync.json")
-    html_ = sync_section(collect(d, gt))
-    assert f"accepted by cycle consistency: {pair}" in html_ and "closes the triangles via cam9" in html_ and "1.288" in html_

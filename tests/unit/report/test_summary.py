@@ -1,7 +1,8 @@
 import pandas as pd
 
-from webcam3d import io, summary
+from webcam3d import io
 from webcam3d.io import write_json
+from webcam3d.report import summary
 
 
 def test_all_datasets_tables(tmp_path):
@@ -38,7 +39,7 @@ def _metrics(status="ok", e_traj=0.5, rot=0.1, focal=1.0, traj3d=0.5, e_cp=0.4):
 
 
 def test_reconstruction_table_verdicts(tmp_path):
-    from webcam3d.summary import write_reconstruction_table
+    from webcam3d.report.summary import write_reconstruction_table
 
     good, bad = tmp_path / "good", tmp_path / "bad"
     for d, variants, best in [(good, {"two-magsac-SO": _metrics(e_traj=2.0), "two-magsac-SD_sc": _metrics()}, "two-magsac-SD_sc"),
@@ -57,7 +58,7 @@ def test_reconstruction_table_verdicts(tmp_path):
 
 
 def test_sync_table_errors_against_ground_truth(tmp_path):
-    from webcam3d.summary import write_sync_table
+    from webcam3d.report.summary import write_sync_table
 
     d = tmp_path / "ds"
     write_json({"reference": "cam0", "cameras": {

@@ -8,7 +8,9 @@ from pathlib import Path
 import pandas as pd
 
 from webcam3d.io import read_json, write_json
-from webcam3d.report import gt_cameras, gt_sync, overall_error
+from webcam3d.evaluation.ground_truth import gt_cameras, gt_sync
+from webcam3d.evaluation.sync import camera_sync_errors
+from webcam3d.report.collect import overall_error
 
 
 def dataset_record(ds: str, entry: dict, camera_infos: dict[str, dict], manifest: dict | None) -> dict:
@@ -106,7 +108,7 @@ def write_matching_table(matching_parquets: list[str | Path], out_dir: str | Pat
     return out / "matching.md"
 
 
-# Issue 7's acceptance targets for the recommended variant of a twin (ground truth known).
+# Acceptance targets for the recommended variant of a dataset with ground truth.
 RECON_TARGETS = {"rotation error (deg)": 0.5, "translation dir. error (deg)": 2.0, "focal error (%)": 3.0,
                  "e_cp mean (px)": 2.0, "e_traj median (px)": 1.0, "trajectory 3D error (% of distance)": 1.0}
 
@@ -132,7 +134,7 @@ def reconstruction_row(ds: str, variant: str, m: dict) -> dict:
 
 
 def recon_verdict(row: dict, rows_of_dataset: list[dict]) -> str:
-    """'met' when the recommended variant meets every target of issue 7 (and SD_sc's e_traj is
+    """'met' when the recommended variant meets every target of RECON_TARGETS (and SD_sc's e_traj is
     at most SO's for the same init/estimator), else the list of misses; 'failed: reason' when it
     is not ok; '' for an ok reconstruction without ground truth."""
     if row["status"] != "ok":
@@ -175,7 +177,7 @@ def write_reconstruction_table(ds_dirs: list[str | Path], out_dir: str | Path) -
     with_gt = int((rec_table["verdict"] != "").sum())  # ok without ground truth has no verdict
     (out / "reconstruction.md").write_text(
         "# Reconstruction\n\n## Recommended variant per dataset\n\n"
-        f"Targets (issue 7): {', '.join(f'{k} <= {v:g}' for k, v in RECON_TARGETS.items())}; "
+        f"Targets: {', '.join(f'{k} <= {v:g}' for k, v in RECON_TARGETS.items())}; "
         f"met on {met} of {with_gt} datasets judged (failed or with ground truth).\n\n"
         + to_markdown(rec_table.round(3)) + "\n## Every variant\n\n" + to_markdown(table.round(3)))
     return out / "reconstruction.md"
@@ -193,10 +195,7 @@ def sync_row(ds: str, sync: dict, gt: dict[str, tuple[float, float]], fps: dict[
                "alpha (s/frame)": c.get("alpha"), "beta (s)": c.get("beta"),
                "beta error (frames)": None, "alpha error (%)": None}
         if cam in gt and c.get("alpha") is not None:
-            a_gt, b_gt = gt[cam]
-            faster = max(fps.values()) if fps else 1.0
-            row["beta error (frames)"] = abs(c["beta"] - b_gt) * faster
-            row["alpha error (%)"] = 100 * abs(c["alpha"] - a_gt) / a_gt
+            row["beta error (frames)"], row["alpha error (%)"] = camera_sync_errors(c, gt[cam], fps)
         rows.append(row)
     return rows
 
@@ -217,6 +216,6 @@ def write_sync_table(ds_dirs: list[str | Path], out_dir: str | Path, gt_dirs: di
     table = pd.DataFrame(rows, columns=cols)
     table.to_csv(out / "sync.csv", index=False)
     (out / "sync.md").write_text("# Synchronisation (per camera, to the reference clock)\n\n"
-                                 "Targets (issue 6): beta error <= 0.25 frame of the faster camera, alpha error <= 0.1 %.\n\n"
+                                 "Targets: beta error <= 0.25 frame of the faster camera, alpha error <= 0.1 %.\n\n"
                                  + to_markdown(table.round(4)))
     return out / "sync.md"

@@ -1,0 +1,26 @@
+"""Report sections: the sync table names candidates accepted by cycle consistency."""
+
+from __future__ import annotations
+
+from report_fixture import make_dataset_dir
+
+from webcam3d.report.collect import collect
+
+
+def test_sync_section_names_candidates_accepted_by_cycles(tmp_path):
+    """A pair whose candidate the joint solve accepted shows the candidate's numbers and says so."""
+    from webcam3d.io import read_json, write_json
+    from webcam3d.report.sections import sync_section
+
+    d, gt = make_dataset_dir(tmp_path, "cyc", stages=("sync",))
+    sj = next((d / "pairs").glob("*/sync.json"))
+    rec = read_json(sj)
+    write_json({"status": "failed", "reason": "ambiguous offset", "candidate": rec | {"status": "unreliable",
+                                                                                   "beta_b": 1.2875}}, sj)
+    pair = sj.parent.name
+    html_ = sync_section(collect(d, gt))
+    assert "accepted by cycle consistency" not in html_ and "1.288" not in html_
+    write_json({"pairs_accepted_by_cycles": [pair], "cycle_tol_frames": 2.0,
+                "candidates": {pair: {"accepted": True, "reason": "closes the triangles via cam9"}}}, d / "sync.json")
+    html_ = sync_section(collect(d, gt))
+    assert f"accepted by cycle consistency: {pair}" in html_ and "closes the triangles via cam9" in html_ and "1.288" in html_
