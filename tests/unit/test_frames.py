@@ -46,7 +46,7 @@ def test_fps_override(tmp_path):
 def test_background_equals_object_free_render_of_a_twin(tmp_path):
     """The workflow's background (temporal median of sampled frames) equals the exact
     object-free, noise-free render of a synthetic twin within noise and compression."""
-    from tests.unit.test_synth import tiny_spec
+    from tests.unit.synth.common import tiny_spec
     from webcam3d import io
     from webcam3d.synth import generate_twin
 

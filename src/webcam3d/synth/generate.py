@@ -183,6 +183,82 @@ def object_table(world: World) -> pd.DataFrame:
     return df
 
 
+def write_static_truth(world: World, seed: int, out: Path) -> None:
+    """Ground truth that needs no rendering: ground_truth/{cameras.json, objects.parquet,
+    points3d.parquet} and control_points.csv."""
+    spec = world.spec
+    gt = out / "ground_truth"
+    io.write_json({cam.name: io.camera_record(cam, fps, t0) for cam, fps, t0 in world.cams}, gt / "cameras.json")
+    io.write_table(object_table(world), gt / "objects.parquet", OBJECTS)
+    Xcp, uvs = control_points(world, spec.control_points, _rngs(spec, seed + 7919, 1)[0])
+    io.write_table(pd.DataFrame({"point_id": np.arange(len(Xcp)), "x": Xcp[:, 0], "y": Xcp[:, 1], "z": Xcp[:, 2]}), gt / "points3d.parquet", POINTS3D)
+    cp = pd.concat(
+        [pd.DataFrame({"point_id": np.arange(len(Xcp)), "camera": cam.name, "x": uv[:, 0], "y": uv[:, 1]}) for (cam, _, _), uv in zip(world.cams, uvs)],
+        ignore_index=True,
+    )
+    CONTROL_POINTS.validate(cp, "control_points.csv")
+    cp.to_csv(out / "control_points.csv", index=False, float_format="%.4f")
+
+
+def render_camera(world: World, cam: Camera, fps: float, t0: float, rng: np.random.Generator, out: Path, timings: dict[str, float], vis_rows: list, progress: bool) -> int:
+    """Write background_<cam>.png and <cam>.mp4 of one camera; appends the per-frame
+    visibility records to vis_rows and the static/video times to timings. Returns the
+    number of frames."""
+    spec = world.spec
+    ss = spec.supersample
+    t1 = time.perf_counter()
+    img, depth, rays = render_static(world.scene, cam, ss)
+    io.write_image(to_u8(img[..., ::-1]), out / f"background_{cam.name}.png")
+    timings[f"static_{cam.name}"] = time.perf_counter() - t1
+    log.info("twin %s: static render of %s (%dx%d, ss=%d) in %.1f s", spec.name, cam.name, cam.intrinsics.width, cam.intrinsics.height, ss, timings[f"static_{cam.name}"])
+    t1 = time.perf_counter()
+    rend = CameraRenderer(cam, world.scene, world.objects, ss, img, depth, rays)
+    offset = codec_offset(rend.static_u8, fps, out / f".codec_{cam.name}.mp4")
+    noise = SensorNoise(rend.static_u8, spec.noise_sigma, spec.noise_gain, rng, offset=offset)
+    nf = n_frames(spec, fps)
+
+    def gen():
+        for j in tqdm(range(nf), desc=f"{spec.name}/{cam.name}", unit="frame", disable=not progress, mininterval=2.0):
+            frame, vis = rend.render(t0 + j / fps)
+            if len(vis["object_id"]):
+                vis_rows.append(pd.DataFrame({"camera": cam.name, "frame": j, **vis}))
+            yield noise(frame)
+
+    io.write_video(out / f"{cam.name}.mp4", gen(), fps, (cam.intrinsics.width, cam.intrinsics.height))
+    timings[f"video_{cam.name}"] = time.perf_counter() - t1
+    log.info("twin %s: %d frames of %s at %g fps in %.1f s", spec.name, nf, cam.name, fps, timings[f"video_{cam.name}"])
+    return nf
+
+
+def visibility_table(vis_rows: list[pd.DataFrame]) -> pd.DataFrame:
+    """The per-frame records of all cameras as one table (columns: camera, frame, VIS_COLUMNS)."""
+    cols = ["camera", "frame", *VIS_COLUMNS]
+    vis_df = pd.concat(vis_rows, ignore_index=True) if vis_rows else pd.DataFrame({c: [] for c in cols})
+    return vis_df[cols].astype({"frame": np.int64, "object_id": np.int64})
+
+
+def make_manifest(world: World, seed: int, frames: dict[str, int], n_both: int, seen: pd.Series, timings: dict[str, float]) -> dict:
+    """manifest.json of a generated twin. seen: number of cameras in which each object
+    covers at least 4 pixels in some frame."""
+    spec = world.spec
+    return {
+        "twin": spec.name,
+        "seed": int(seed),
+        "description": spec.description,
+        "cameras": {
+            cam.name: {"width": cam.intrinsics.width, "height": cam.intrinsics.height, "fps": fps, "t0": t0, "frames": frames[cam.name]}
+            for cam, fps, t0 in world.cams
+        },
+        "frames": frames,
+        "kinds": sorted(set(world.objects.kind)),
+        "objects": len(world.objects),
+        "objects_in_both": n_both,
+        "objects_seen_by_all": int((seen == len(world.cams)).sum()),
+        "duration": spec.duration,
+        "timings": timings,
+    }
+
+
 def generate_twin(name: str | TwinSpec, out_dir: str | Path, seed: int = 0, duration: float | None = None, progress: bool = True, **overrides) -> dict:
     """Render twin `name` into out_dir (see module doc of webcam3d.synth); returns the manifest.
 
@@ -199,67 +275,18 @@ def generate_twin(name: str | TwinSpec, out_dir: str | Path, seed: int = 0, dura
     try:
         world = build_world(spec, seed)
         timings: dict[str, float] = {}
-        ss = spec.supersample
-        # ground truth that needs no rendering
-        io.write_json({cam.name: io.camera_record(cam, fps, t0) for cam, fps, t0 in world.cams}, gt / "cameras.json")
-        io.write_table(object_table(world), gt / "objects.parquet", OBJECTS)
-        Xcp, uvs = control_points(world, spec.control_points, _rngs(spec, seed + 7919, 1)[0])
-        io.write_table(pd.DataFrame({"point_id": np.arange(len(Xcp)), "x": Xcp[:, 0], "y": Xcp[:, 1], "z": Xcp[:, 2]}), gt / "points3d.parquet", POINTS3D)
-        cp = pd.concat(
-            [pd.DataFrame({"point_id": np.arange(len(Xcp)), "camera": cam.name, "x": uv[:, 0], "y": uv[:, 1]}) for (cam, _, _), uv in zip(world.cams, uvs)],
-            ignore_index=True,
-        )
-        CONTROL_POINTS.validate(cp, "control_points.csv")
-        cp.to_csv(out / "control_points.csv", index=False, float_format="%.4f")
-        vis_rows = []
+        write_static_truth(world, seed, out)
+        vis_rows: list[pd.DataFrame] = []
         frames = {}
         for (cam, fps, t0), rng in zip(world.cams, world.noise_rngs):
-            t1 = time.perf_counter()
-            img, depth, rays = render_static(world.scene, cam, ss)
-            io.write_image(to_u8(img[..., ::-1]), out / f"background_{cam.name}.png")
-            timings[f"static_{cam.name}"] = time.perf_counter() - t1
-            log.info("twin %s: static render of %s (%dx%d, ss=%d) in %.1f s", spec.name, cam.name, cam.intrinsics.width, cam.intrinsics.height, ss, timings[f"static_{cam.name}"])
-            t1 = time.perf_counter()
-            rend = CameraRenderer(cam, world.scene, world.objects, ss, img, depth, rays)
-            offset = codec_offset(rend.static_u8, fps, out / f".codec_{cam.name}.mp4")
-            noise = SensorNoise(rend.static_u8, spec.noise_sigma, spec.noise_gain, rng, offset=offset)
-            nf = n_frames(spec, fps)
-            frames[cam.name] = nf
-
-            def gen(cam=cam, fps=fps, t0=t0, nf=nf, rend=rend, noise=noise):
-                for j in tqdm(range(nf), desc=f"{spec.name}/{cam.name}", unit="frame", disable=not progress, mininterval=2.0):
-                    frame, vis = rend.render(t0 + j / fps)
-                    if len(vis["object_id"]):
-                        vis_rows.append(pd.DataFrame({"camera": cam.name, "frame": j, **vis}))
-                    yield noise(frame)
-
-            io.write_video(out / f"{cam.name}.mp4", gen(), fps, (cam.intrinsics.width, cam.intrinsics.height))
-            timings[f"video_{cam.name}"] = time.perf_counter() - t1
-            log.info("twin %s: %d frames of %s at %g fps in %.1f s", spec.name, nf, cam.name, fps, timings[f"video_{cam.name}"])
-        cols = ["camera", "frame", *VIS_COLUMNS]
-        vis_df = pd.concat(vis_rows, ignore_index=True) if vis_rows else pd.DataFrame({c: [] for c in cols})
-        vis_df = vis_df[cols].astype({"frame": np.int64, "object_id": np.int64})
+            frames[cam.name] = render_camera(world, cam, fps, t0, rng, out, timings, vis_rows, progress)
+        vis_df = visibility_table(vis_rows)
         io.write_table(vis_df, gt / "visibility.parquet", VISIBILITY)
         n_both = objects_in_both(world)
         seen = vis_df[vis_df.pixels >= 4].groupby("object_id").camera.nunique()
         timings["total"] = time.perf_counter() - t_start
         timings["cpu_total"] = time.process_time() - cpu_start
-        manifest = {
-            "twin": spec.name,
-            "seed": int(seed),
-            "description": spec.description,
-            "cameras": {
-                cam.name: {"width": cam.intrinsics.width, "height": cam.intrinsics.height, "fps": fps, "t0": t0, "frames": frames[cam.name]}
-                for cam, fps, t0 in world.cams
-            },
-            "frames": frames,
-            "kinds": sorted(set(world.objects.kind)),
-            "objects": len(world.objects),
-            "objects_in_both": n_both,
-            "objects_seen_by_all": int((seen == len(world.cams)).sum()),
-            "duration": spec.duration,
-            "timings": timings,
-        }
+        manifest = make_manifest(world, seed, frames, n_both, seen, timings)
         io.write_json(manifest, out / "manifest.json")
         log.info("twin %s: %d objects (%d in both), %s frames in %.1f s", spec.name, len(world.objects), n_both, frames, timings["total"])
         return manifest

@@ -107,7 +107,7 @@ class CameraRenderer:
         self.pbuf = np.full(self.W * self.H, -1, np.int64)  # per pixel
         self.tpix = np.full(self.W * self.H, np.inf)
         self.cnt = np.zeros(self.W * self.H, np.int64)
-        S = ss * ss
+        self.S = ss * ss  # sub-pixel samples per pixel
         self.sub = np.array([a * self.W * ss + b for a in range(ss) for b in range(ss)], np.int64)  # [S]
         self.sun = scene.sun
         self.sky = scene.sky
@@ -139,138 +139,170 @@ class CameraRenderer:
         if owner is not None:
             owner[:] = -1
         ob = self.objects
-        ss = self.ss
-        S = ss * ss
-        Wss = self.W * ss
         out = self.static_u8.copy()
-        empty = {k: np.zeros(0, np.int64 if k == "object_id" else float) for k in VIS_COLUMNS}
         if not len(ob):
-            return out, empty
+            return out, _no_records()
         alive = np.flatnonzero((ob.t_in <= t) & (t <= ob.t_out))
         if not len(alive):
-            return out, empty
+            return out, _no_records()
         alive = alive[np.argsort(self.kind_id[alive], kind="stable")]
         P = ob.position(t, alive)
         R = ob.rotation(t, alive)
         bb = self.boxes(P, R, self.half[alive])
         keep = np.flatnonzero(bb[:, 2] > bb[:, 0])
         if not len(keep):
-            return out, empty
-        # rays per object, contiguous, in object frames scaled by 1/size
+            return out, _no_records()
+        key, lobj, isbig, o, d = self._object_rays(alive, keep, bb, P, R)
+        gid = alive[lobj]
+        t_obj, nrm, prim = self._cast(o, d, gid)
+        hit = np.flatnonzero(np.isfinite(t_obj))
+        hb, hs = hit[isbig[hit]], hit[~isbig[hit]]
+        n = len(alive)
+        n_alone = np.bincount(lobj[hs], minlength=n) + self.S * np.bincount(lobj[hb], minlength=n)
+        ws = self._nearest_small(hs, key, t_obj)
+        wb, wbn, wbp = self._nearest_big(hb, key, t_obj)
+        ws, wbw, win, wpix, wwt = self._merge(ws, wb, wbn, wbp, key, t_obj)
+        c = self._shade(R[lobj[win]], nrm[win], gid[win], prim[win], t_obj[win], wwt)
+        self._composite(out, c, wpix, wwt)
+        if owner is not None:
+            self._fill_owner(owner, key, gid, ws, wb, wbw)
+        return out, self._records(alive, P, lobj[win], wpix, wwt, n_alone)
+
+    def _box_samples(self, x0: int, y0: int, x1: int, y1: int) -> tuple[Array, Array, bool]:
+        """Samples cast for one object box: (sub-pixel sample index [m], world ray [m x 3],
+        small). A small box casts every sub-pixel sample; a big one casts one ray per pixel
+        centre, indexed by the pixel's first sub-pixel sample."""
+        ss = self.ss
+        Wss = self.W * ss
+        small = (x1 - x0) * (y1 - y0) <= self.small_px
+        if small:
+            rows, cols = np.arange(y0 * ss, y1 * ss), np.arange(x0 * ss, x1 * ss)
+            key = (rows[:, None] * Wss + cols[None, :]).ravel()
+            D = self.rays_flat[key]
+        else:
+            rows, cols = np.arange(y0, y1), np.arange(x0, x1)
+            pixk = (rows[:, None] * self.W + cols[None, :]).ravel()
+            D = self.centre_rays[pixk]
+            key = (rows[:, None] * ss * Wss + cols[None, :] * ss).ravel()  # first sub-sample
+        return key, D, small
+
+    def _object_rays(self, alive: Array, keep: Array, bb: Array, P: Array, R: Array) -> tuple[Array, Array, Array, Array, Array]:
+        """Rays of the objects `keep` (indices into `alive`), contiguous per object, in object
+        frames scaled by 1/size: (sample index, object index into alive, big, origin, direction)."""
         keys, objs, big, o_l, d_l = [], [], [], [], []
         for k in keep:
             x0, y0, x1, y1 = bb[k]
-            small = (x1 - x0) * (y1 - y0) <= self.small_px
-            if small:
-                rows, cols = np.arange(y0 * ss, y1 * ss), np.arange(x0 * ss, x1 * ss)
-                key = (rows[:, None] * Wss + cols[None, :]).ravel()
-                D = self.rays_flat[key]
-            else:
-                rows, cols = np.arange(y0, y1), np.arange(x0, x1)
-                pixk = (rows[:, None] * self.W + cols[None, :]).ravel()
-                D = self.centre_rays[pixk]
-                key = (rows[:, None] * ss * Wss + cols[None, :] * ss).ravel()  # first sub-sample
-            size = ob.size[alive[k]]
+            key, D, small = self._box_samples(x0, y0, x1, y1)
+            size = self.objects.size[alive[k]]
             keys.append(key)
             objs.append(np.full(len(key), k, np.int64))
             big.append(np.full(len(key), not small))
             d_l.append(D.astype(float) @ R[k])
             o_l.append(np.broadcast_to((self.C - P[k]) @ R[k] / size, (len(key), 3)))
-        key = np.concatenate(keys)
-        lobj = np.concatenate(objs)
-        isbig = np.concatenate(big)
-        o = np.concatenate(o_l)
-        d = np.concatenate(d_l)
-        gid = alive[lobj]
-        t_obj = np.full(len(key), np.inf)
-        nrm = np.zeros((len(key), 3))
-        prim = np.full(len(key), -1, np.int8)
+        return np.concatenate(keys), np.concatenate(objs), np.concatenate(big), np.concatenate(o_l), np.concatenate(d_l)
+
+    def _cast(self, o: Array, d: Array, gid: Array) -> tuple[Array, Array, Array]:
+        """Intersect the rays (sorted by kind) with their objects: (world distance t [m], inf
+        where missed; normal [m x 3] object frame; primitive index [m], -1 where missed)."""
+        t_obj = np.full(len(gid), np.inf)
+        nrm = np.zeros((len(gid), 3))
+        prim = np.full(len(gid), -1, np.int8)
         kid = self.kind_id[gid]
         bounds = np.flatnonzero(np.r_[True, kid[1:] != kid[:-1], True])
         for a, b in zip(bounds[:-1], bounds[1:]):
-            # move ray origins to the point nearest the object (float64), then cast the
-            # short remaining problem in float32 without cancellation
-            oo, dd = o[a:b], d[a:b]
-            s0 = -np.einsum("ij,ij->i", oo, dd)
-            near = (oo + s0[:, None] * dd).astype(np.float32)
-            tk, nk, pk = intersect_kind(KIND_ORDER[kid[a]], near, dd.astype(np.float32), (-s0).astype(np.float32))
-            t_obj[a:b] = (tk + s0) * ob.size[gid[a:b]]
-            nrm[a:b], prim[a:b] = nk, pk
-        hit = np.flatnonzero(np.isfinite(t_obj))
-        hb, hs = hit[isbig[hit]], hit[~isbig[hit]]
-        n = len(alive)
-        n_alone = np.bincount(lobj[hs], minlength=n) + S * np.bincount(lobj[hb], minlength=n)
-        # small objects: depth test per sub-pixel sample, nearest object per sample
-        # (written far to near, the last write wins)
+            tk, nrm[a:b], prim[a:b] = _cast_kind(KIND_ORDER[kid[a]], o[a:b], d[a:b])
+            t_obj[a:b] = tk * self.objects.size[gid[a:b]]
+        return t_obj, nrm, prim
+
+    def _pixel(self, key: Array) -> Array:
+        """Pixel index (row-major, W per row) of sub-pixel sample indices."""
+        Wss = self.W * self.ss
+        return (key // Wss // self.ss) * self.W + (key % Wss) // self.ss
+
+    def _nearest_small(self, hs: Array, key: Array, t_obj: Array) -> Array:
+        """Hits of small objects in front of the static depth at their sub-pixel sample and
+        nearest of all small hits there (written far to near, the last write wins)."""
         vs = hs[t_obj[hs] < self.depth_flat[key[hs]]]
         order = vs[np.argsort(-t_obj[vs], kind="stable")]
         self.buf[key[order]] = order
         ws = vs[self.buf[key[vs]] == vs]
         self.buf[key[vs]] = -1
-        # big objects: one ray per pixel, depth-tested against the pixel's S static samples
+        return ws
+
+    def _nearest_big(self, hb: Array, key: Array, t_obj: Array) -> tuple[Array, Array, Array]:
+        """Hits of big objects (one ray per pixel) depth-tested against the pixel's S static
+        samples, nearest of all big hits per pixel: (hit, samples in front [1..S], pixel)."""
         kb = key[hb]
         nvb = (t_obj[hb][:, None] < self.depth_flat[kb[:, None] + self.sub[None, :]]).sum(1)
         sel = nvb > 0
         vb, nvb = hb[sel], nvb[sel]
-        pb = (key[vb] // Wss // ss) * self.W + (key[vb] % Wss) // ss
+        pb = self._pixel(key[vb])
         order = np.argsort(-t_obj[vb], kind="stable")
         self.pbuf[pb[order]] = order
         wm = self.pbuf[pb] == np.arange(len(vb))
         self.pbuf[pb] = -1
-        wb, wbn, wbp = vb[wm], nvb[wm], pb[wm]
-        # merge: small samples in front of a big object's pixel take their share of it
-        ps = (key[ws] // Wss // ss) * self.W + (key[ws] % Wss) // ss
+        return vb[wm], nvb[wm], pb[wm]
+
+    def _merge(self, ws: Array, wb: Array, wbn: Array, wbp: Array, key: Array, t_obj: Array) -> tuple[Array, Array, Array, Array, Array]:
+        """Small samples in front of a big object's pixel take their share of it; small
+        samples behind it drop out. Returns (small winners, big winners' weights, and every
+        drawn hit with its pixel and weight in sub-pixel samples)."""
+        ps = self._pixel(key[ws])
         self.tpix[wbp] = t_obj[wb]
         keep = t_obj[ws] < self.tpix[ps]
         self.tpix[wbp] = np.inf
         ws, ps = ws[keep], ps[keep]
         np.add.at(self.cnt, ps, 1)
-        wbw = np.maximum(0, np.minimum(wbn, S - self.cnt[wbp]))
+        wbw = np.maximum(0, np.minimum(wbn, self.S - self.cnt[wbp]))
         self.cnt[ps] = 0
         win = np.concatenate([ws, wb])
         wpix = np.concatenate([ps, wbp])
         wwt = np.concatenate([np.ones(len(ws), np.int64), wbw])
         sel = wwt > 0
-        win, wpix, wwt = win[sel], wpix[sel], wwt[sel]
-        # shade: albedo * (ambient + diffuse), hazed by distance
-        nw = np.einsum("nij,nj->ni", R[lobj[win]], nrm[win])
+        return ws, wbw, win[sel], wpix[sel], wwt[sel]
+
+    def _shade(self, R: Array, nrm: Array, gid: Array, prim: Array, t: Array, wwt: Array) -> Array:
+        """BGR colour [m x 3] of drawn hits times their weight: albedo * (ambient + diffuse),
+        hazed by distance. R: the objects' rotations; nrm: object-frame normals; gid: object
+        ids; prim: primitive hit; t: distance (m)."""
+        nw = np.einsum("nij,nj->ni", R, nrm)
         lam = np.clip(nw @ self.sun, 0, 1)
         amb = self.sky.ambient
-        shade = np.where(self.emissive[gid[win]], 1.0, amb + (1 - amb) * lam)
-        c = self.colours[gid[win], prim[win]] * shade[:, None]
-        a = np.exp(-t_obj[win] / self.sky.haze_distance)[:, None]
-        c = (c * a + np.asarray(self.sky.haze_rgb) * (1 - a))[:, ::-1] * wwt[:, None]  # BGR
+        shade = np.where(self.emissive[gid], 1.0, amb + (1 - amb) * lam)
+        c = self.colours[gid, prim] * shade[:, None]
+        a = np.exp(-t / self.sky.haze_distance)[:, None]
+        return (c * a + np.asarray(self.sky.haze_rgb) * (1 - a))[:, ::-1] * wwt[:, None]  # BGR
+
+    def _composite(self, out: Array, c: Array, wpix: Array, wwt: Array) -> None:
+        """Blend the weighted colours into `out` by coverage: each pixel keeps the static
+        image for the share of its S samples no object covers."""
         upix, inv = np.unique(wpix, return_inverse=True)
         acc = np.stack([np.bincount(inv, weights=c[:, ch], minlength=len(upix)) for ch in range(3)], 1)
         cnt = np.bincount(inv, weights=wwt, minlength=len(upix))
-        newc = self.static_flat[upix] * (1 - cnt / S)[:, None] + acc / S
+        newc = self.static_flat[upix] * (1 - cnt / self.S)[:, None] + acc / self.S
         out.reshape(-1, 3)[upix] = to_u8(newc)
-        if owner is not None:
-            of = owner.reshape(-1)
-            of[key[ws]] = gid[ws]
-            big_w = wb[wbw > 0]
-            of[(key[big_w][:, None] + self.sub[None, :]).ravel()] = np.repeat(gid[big_w], S)
-        # per-object records: visible mask bbox (pixel edges), visible fraction
-        lw = lobj[win]
-        px, py = wpix % self.W, wpix // self.W
+
+    def _fill_owner(self, owner: Array, key: Array, gid: Array, ws: Array, wb: Array, wbw: Array) -> None:
+        """Write the object id seen at each drawn sub-pixel sample into `owner`."""
+        of = owner.reshape(-1)
+        of[key[ws]] = gid[ws]
+        big_w = wb[wbw > 0]
+        of[(key[big_w][:, None] + self.sub[None, :]).ravel()] = np.repeat(gid[big_w], self.S)
+
+    def _records(self, alive: Array, P: Array, lw: Array, wpix: Array, wwt: Array, n_alone: Array) -> dict[str, Array]:
+        """Per-object records (VIS_COLUMNS) of the objects with any hit, by object id:
+        projected centre, visible mask bbox (pixel edges), visible fraction, pixels.
+        lw: object index (into alive) of each drawn hit; n_alone: samples hit per object
+        without occlusion."""
+        n = len(alive)
         n_vis = np.bincount(lw, weights=wwt, minlength=n)
         drawn = np.flatnonzero(n_alone > 0)
-        x0 = np.full(n, np.nan)
-        y0, x1, y1 = x0.copy(), x0.copy(), x0.copy()
-        if len(win):
-            so = np.argsort(lw, kind="stable")
-            lws = lw[so]
-            starts = np.flatnonzero(np.r_[True, lws[1:] != lws[:-1]])
-            ids = lws[starts]
-            x0[ids] = np.minimum.reduceat(px[so], starts)
-            x1[ids] = np.maximum.reduceat(px[so], starts) + 1
-            y0[ids] = np.minimum.reduceat(py[so], starts)
-            y1[ids] = np.maximum.reduceat(py[so], starts) + 1
+        x0, y0, x1, y1 = _mask_boxes(lw, wpix % self.W, wpix // self.W, n)
         uvc, _ = self.cam.project(P[drawn])
         order = np.argsort(alive[drawn])
         drawn = drawn[order]
         uvc = uvc[order]
-        rec = {
+        return {
             "object_id": alive[drawn].astype(np.int64),
             "x": uvc[:, 0],
             "y": uvc[:, 1],
@@ -279,9 +311,41 @@ class CameraRenderer:
             "x1": x1[drawn],
             "y1": y1[drawn],
             "visible_fraction": n_vis[drawn] / n_alone[drawn],
-            "pixels": n_vis[drawn] / S,
+            "pixels": n_vis[drawn] / self.S,
         }
-        return out, rec
+
+
+def _no_records() -> dict[str, Array]:
+    """Empty per-object records (no object drawn)."""
+    return {k: np.zeros(0, np.int64 if k == "object_id" else float) for k in VIS_COLUMNS}
+
+
+def _cast_kind(kind: str, o: Array, d: Array) -> tuple[Array, Array, Array]:
+    """Rays o + t d (object frame scaled by 1/size, float64) against the size-1 shape of
+    `kind`: (t [m], inf where missed; normal [m x 3]; primitive index [m]). The origins move
+    to the point of each ray nearest the object (float64) and the short remaining problem is
+    cast in float32, without cancellation."""
+    s0 = -np.einsum("ij,ij->i", o, d)
+    near = (o + s0[:, None] * d).astype(np.float32)
+    tk, nk, pk = intersect_kind(kind, near, d.astype(np.float32), (-s0).astype(np.float32))
+    return tk + s0, nk, pk
+
+
+def _mask_boxes(lw: Array, px: Array, py: Array, n: int) -> tuple[Array, Array, Array, Array]:
+    """Bounding boxes (x0, y0, x1, y1 [n], pixel edges; NaN where none) of the pixels px, py
+    drawn for each object index lw in [0, n)."""
+    x0 = np.full(n, np.nan)
+    y0, x1, y1 = x0.copy(), x0.copy(), x0.copy()
+    if len(lw):
+        so = np.argsort(lw, kind="stable")
+        lws = lw[so]
+        starts = np.flatnonzero(np.r_[True, lws[1:] != lws[:-1]])
+        ids = lws[starts]
+        x0[ids] = np.minimum.reduceat(px[so], starts)
+        x1[ids] = np.maximum.reduceat(px[so], starts) + 1
+        y0[ids] = np.minimum.reduceat(py[so], starts)
+        y1[ids] = np.maximum.reduceat(py[so], starts) + 1
+    return x0, y0, x1, y1
 
 
 def to_u8(img: Array) -> Array:
@@ -290,7 +354,7 @@ def to_u8(img: Array) -> Array:
 
 def codec_offset(img_u8: Array, fps: float, tmp: str | Path) -> Array:
     """Per-channel mean shift (DN, BGR) that a round trip through the mp4v writer and
-    OpenCV's decoder applies to `img_u8` (a colour-conversion mismatch of about -2 DN);
+    OpenCV's decoder applies to `img_u8` (their colour conversions do not match exactly);
     adding it before encoding makes decoded frames unbiased."""
     import cv2
 

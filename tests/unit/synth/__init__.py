@@ -1,0 +1,1 @@
+"""Tests of webcam3d.synth, one file per module (test_<module>.py)."""
