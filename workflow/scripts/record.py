@@ -1,18 +1,20 @@
-"""Rule `record`: one stream URL -> recordings/{name}/ (webcam3d.record)."""
+"""Rule `record`: one `recordings:` entry -> recordings/{name}/ (webcam3d.app.record); a
+recording that is not ok fails the rule with one line naming it."""
 
 import logging
+import os
 import shutil
+import sys
 from pathlib import Path
 
-from webcam3d.record import RecordConf, record
+from webcam3d.app.record import record_entry
+from webcam3d.io import InputError
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-e = snakemake.params.entry
-conf = RecordConf(
-    duration_s=e["duration"],
-    segment_s=e.get("segment", 300.0),
-    fps=e.get("fps"),
-    reconnect_wait_s=e.get("reconnect_wait", 1.0),
-)
-out = record(e["url"], Path(snakemake.output[0]).parent, conf)
-shutil.copy(out / "recording.json", snakemake.output[0])
+out = Path(snakemake.output[0])
+try:
+    record_entry(snakemake.wildcards.name, snakemake.params.entry, out.parent, os.environ)
+except (InputError, OSError) as exc:
+    logging.error("%s", exc)
+    sys.exit(f"webcam3d: {exc}")
+shutil.copy(out.parent / "recording.json", out)

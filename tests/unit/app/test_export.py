@@ -8,11 +8,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from recon_fixture import make_recon_dir, scene  # noqa: E402
 
-from webcam3d.cli import main as cli_main  # noqa: E402
-from webcam3d.export import export, frustum_mesh, image_corner_rays, palette  # noqa: E402
+from webcam3d.app.cli import main as cli_main  # noqa: E402
+from webcam3d.app.export import export, frustum_mesh, image_corner_rays, palette  # noqa: E402
 from webcam3d.io import InputError, read_json, read_ply_vertices, write_ply  # noqa: E402
 
 
@@ -97,3 +97,44 @@ def test_cli_export(recon, tmp_path, capsys):
     assert "points.ply" in capsys.readouterr().out
     assert cli_main(["export", str(tmp_path / "nope"), str(tmp_path / "cli2")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def _cut(path: Path, keep: float) -> None:
+    data = path.read_bytes()
+    path.write_bytes(data[: int(len(data) * keep)])
+
+
+@pytest.mark.parametrize(
+    "damage,msg",
+    [
+        (lambda s: (s / "points3D.txt").unlink(), r"incomplete COLMAP model \(no points3D.txt\)"),
+        (lambda s: [(s / f).unlink() for f in ("cameras.txt", "images.txt")], "no cameras.txt, images.txt"),
+        (lambda s: _cut(s / "points3D.txt", 0.5), "points3D.txt: COLMAP model file is cut short"),
+        (lambda s: _cut(s / "images.txt", 0.7), "images.txt: COLMAP model file is cut short"),
+        (lambda s: _cut(s / "cameras.txt", 0.9), "cameras.txt: COLMAP model file is cut short"),
+        # cut at a line boundary: fewer lines than the header promises
+        (lambda s: (s / "points3D.txt").write_text("".join((s / "points3D.txt").read_text().splitlines(True)[:-3])),
+         r"points3D.txt: COLMAP model file is cut short \(57 data lines, its header promises 60\)"),
+    ],
+)
+def test_export_of_a_half_written_sparse_fails_with_one_line(tmp_path, capsys, damage, msg):
+    recon = make_recon_dir(tmp_path / "r")
+    damage(recon / "sparse")
+    with pytest.raises(InputError, match=msg):
+        export(recon, tmp_path / "e")
+    assert not (tmp_path / "e").exists(), "nothing written before the check"
+    assert cli_main(["export", str(recon), str(tmp_path / "e2")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("webcam3d: error:") and "sparse" in err
+
+
+def test_export_of_an_empty_model(tmp_path):
+    from webcam3d.io import write_colmap_text
+
+    recon = make_recon_dir(tmp_path / "r")
+    import shutil
+
+    shutil.rmtree(recon / "sparse")
+    write_colmap_text(recon / "sparse", [])  # what a failed reconstruction writes
+    export(recon, tmp_path / "e")
+    assert len(pd.read_csv(tmp_path / "e" / "points.csv")) == 0
