@@ -1,9 +1,14 @@
-"""Run every bad input of issue 8 through the real commands and write docs/bad_inputs.md:
-what the user sees (exit status and the message), and whether any input file was changed.
+"""Bad inputs and faults through the real commands; writes docs/bad_inputs.md: what the user
+sees (exit status and the message), and whether any input file was changed.
 
-    PYTHONPATH=src .venv/bin/python benchmarks/bad_inputs.py [--out docs/bad_inputs.md]
+    PYTHONPATH=src .venv/bin/python benchmarks/bad_inputs.py --table   # the checked table, ~1 min
+    PYTHONPATH=src .venv/bin/python benchmarks/bad_inputs.py           # the end-to-end runs, ~20 min
 
-Each case runs in its own temporary directory; inputs are hashed before and after.
+--table runs every row of tests/unit/test_bad_inputs.py (the inputs checked before the first
+job and the CLI's refusals; that test asserts each row and that the page lists them) and
+rewrites that section of the page; without it, the cases that need whole workflow runs (no
+overlap, no motion, a read-only folder, kill -9) rewrite theirs. Each case runs in its own
+temporary directory; inputs are hashed before and after.
 """
 
 from __future__ import annotations
@@ -40,7 +45,7 @@ def smk(wd: Path, *args: str) -> list[str]:
 
 
 def cli(*args: str) -> list[str]:
-    return [PY, "-m", "webcam3d.cli", *args]
+    return [PY, "-m", "webcam3d.app.cli", *args]
 
 
 def video(path: Path, n: int = 30, motion: bool = True, seed: int = 0, size=(160, 120)) -> Path:
@@ -94,7 +99,8 @@ def case_results(wd: Path, ds: str = "bad") -> str:
     if not rep.is_file():
         return ""
     sys.path.insert(0, str(REPO / "src"))
-    from webcam3d.report import collect, stage_status
+    from webcam3d.report.collect import collect
+    from webcam3d.report.summary_page import stage_status
 
     st = stage_status(collect(wd / f"results/{ds}"))
     return "report written; stages: " + ", ".join(f"{k} {v}" for k, v in st.items())
@@ -102,51 +108,12 @@ def case_results(wd: Path, ds: str = "bad") -> str:
 
 # ------------------------------------------------------------------ the cases
 def cases(tmp: Path):
+    """The cases that need whole workflow runs (the others are rows of the checked table)."""
     good = video(tmp / "good0.mp4")
     good1 = video(tmp / "good1.mp4", seed=1)
 
     def c(name, setup):
         return name, setup
-
-    def typo(wd):
-        cfg = config(wd, f"datasets:\n  bad:\n    cameras:\n      cam0: {{vidoe: {good}}}\n      cam1: {{video: {good1}}}\n")
-        return smk(wd, "-n", "--configfile", str(cfg)), [cfg]
-
-    def unknown_top(wd):
-        cfg = config(wd, "framez: {n_samples: 10}\n")
-        return smk(wd, "-n", "--configfile", str(cfg)), [cfg]
-
-    def missing(wd):
-        cfg = two_cams(wd, wd / "nope.mp4", good1)
-        return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg]
-
-    def corrupt(wd):
-        bad = wd / "corrupt.mp4"
-        bad.write_bytes(np.random.default_rng(0).integers(0, 256, 20000, dtype=np.uint8).tobytes())
-        cfg = two_cams(wd, bad, good1)
-        return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, bad]
-
-    def truncated(wd):
-        full = video(wd / "full.mp4", n=40)
-        cut = wd / "truncated.mp4"
-        cut.write_bytes(full.read_bytes()[: full.stat().st_size // 2])
-        cfg = two_cams(wd, cut, good1)
-        return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, cut]
-
-    def empty(wd):
-        z = wd / "empty.mp4"
-        z.write_bytes(b"")
-        cfg = two_cams(wd, z, good1)
-        return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, z]
-
-    def few(wd):
-        f = video(wd / "few.mp4", n=3)
-        cfg = two_cams(wd, f, good1)
-        return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, f]
-
-    def single(wd):
-        cfg = config(wd, f"datasets:\n  bad:\n    cameras:\n      cam0: {{video: {good}}}\n")
-        return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg]
 
     def no_overlap(wd):
         a = video(wd / "sceneA.mp4", seed=10)
@@ -160,14 +127,6 @@ def cases(tmp: Path):
         cfg = two_cams(wd, a, b)
         return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, a, b]
 
-    def odd_ds(wd):
-        cfg = config(wd, f"datasets:\n  'my harbour!':\n    cameras:\n      cam0: {{video: {good}}}\n      cam1: {{video: {good1}}}\n")
-        return smk(wd, "-n", "--configfile", str(cfg)), [cfg]
-
-    def odd_cam(wd):
-        cfg = config(wd, f"datasets:\n  bad:\n    cameras:\n      cam_0: {{video: {good}}}\n      cam1: {{video: {good1}}}\n")
-        return smk(wd, "-n", "--configfile", str(cfg)), [cfg]
-
     def readonly(wd):
         out = wd / "ro"
         out.mkdir()
@@ -178,17 +137,6 @@ def cases(tmp: Path):
         ro = subprocess.run(["mount", "--bind", "-o", "ro", str(out), str(out)], capture_output=True)
         return smk(out, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg], ro.returncode == 0
 
-    def wrong_type(wd):
-        cfg = config(wd, "frames: {n_samples: many}\n")
-        return smk(wd, "-n", "--configfile", str(cfg)), [cfg]
-
-    def bad_tracks(wd):
-        t = wd / "cam1_tracks.txt"
-        t.write_text("frame x y\n0 10.5\n1 abc 12\n")
-        cfg = config(wd, f"datasets:\n  bad:\n    cameras:\n      cam0: {{video: {good}}}\n"
-                         f"      cam1: {{tracks: {t}, fps: 10, width: 160, height: 120}}\n")
-        return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, t]
-
     def third_no_overlap(wd):
         a = video(wd / "same0.mp4", seed=3)
         b = video(wd / "same1.mp4", seed=3)  # the same scene as cam0
@@ -197,40 +145,15 @@ def cases(tmp: Path):
                          f"      cam1: {{video: {b}}}\n      cam2: {{video: {other}}}\n")
         return smk(wd, "--configfile", str(cfg), "--", "results/bad/report.html"), [cfg, a, b, other]
 
-    def bad_url(wd):
-        return cli("record", "ftp://cam.example.com/live", "--duration", "2", "--out", str(wd / "rec")), []
-
-    def no_scheme(wd):
-        return cli("record", str(good), "--duration", "2", "--out", str(wd / "rec")), [good]
-
     def unreachable(wd):
         return cli("record", "http://127.0.0.1:9/stream.mjpg", "--duration", "2", "--timeout", "1", "--out", str(wd / "rec")), []
 
-    def export_nothing(wd):
-        (wd / "notrecon").mkdir()
-        return cli("export", str(wd / "notrecon"), str(wd / "out")), []
-
     return [
-        c("config typo (`vidoe:`)", typo),
-        c("unknown top-level config key (`framez:`)", unknown_top),
-        c("config value of the wrong type (`n_samples: many`)", wrong_type),
-        c("missing video file", missing),
-        c("unreadable video (random bytes)", corrupt),
-        c("truncated video (first half of an mp4)", truncated),
-        c("zero-length video", empty),
-        c("too few frames (3)", few),
-        c("a single camera", single),
         c("two cameras with no overlap (different scenes)", no_overlap),
         c("videos with no motion (same static scene)", no_motion),
         c("a third camera that overlaps neither of the others", third_no_overlap),
-        c("malformed supplied tracks file (missing and non-numeric columns)", bad_tracks),
-        c("dataset name with odd characters (`my harbour!`)", odd_ds),
-        c("camera name with odd characters (`cam_0`)", odd_cam),
         c("read-only output directory", readonly),
-        c("record: unsupported URL scheme (ftp)", bad_url),
-        c("record: a plain path instead of a URL", no_scheme),
         c("record: nothing listens at the URL", unreachable),
-        c("export: directory without a reconstruction", export_nothing),
     ]
 
 
@@ -296,7 +219,17 @@ def _json_no_timing(p: Path) -> dict:
     return d
 
 
+RUNS_BEGIN, RUNS_END = "<!-- runs of benchmarks/bad_inputs.py -->", "<!-- end of runs -->"
+
+
+def replace_section(text: str, begin: str, end: str, body: str) -> str:
+    """`text` with what lies between the markers `begin` and `end` replaced by `body`."""
+    head, rest = text.split(begin, 1)
+    return f"{head}{begin}\n{body}\n{end}{rest.split(end, 1)[1]}"
+
+
 def run(out: Path) -> None:
+    """The end-to-end cases and kill -9: their section of the page."""
     tmp = Path(tempfile.mkdtemp(prefix="webcam3d-bad-"))
     rows = []
     for name, setup in cases(tmp):
@@ -310,39 +243,42 @@ def run(out: Path) -> None:
         before = digest(inputs)
         t = time.time()
         p = subprocess.run(cmd, capture_output=True, text=True, env=env(), timeout=1800)
-        log = p.stdout + p.stderr
-        seen = message(log)
+        seen = message(p.stdout + p.stderr)
         extra = case_results(wd if "read-only" not in name else wd / "ro")
         if p.returncode == 0 and extra:
             seen, extra = extra, ""
         unchanged = digest(inputs) == before
-        shown = " ".join(c if "/" not in c or c.startswith("-") else Path(c).name for c in cmd[2:] if c not in (
-            "-s", str(REPO / "Snakefile"), "--directory", str(wd), "--workflow-profile",
-            str(REPO / "workflow/profiles/default")))
         rows.append((name + note, p.returncode, seen + (f" — {extra}" if extra else ""),
-                     "unchanged" if unchanged else "CHANGED", f"{time.time() - t:.1f}", shown))
+                     "unchanged" if unchanged else "CHANGED", f"{time.time() - t:.1f}"))
         subprocess.run(["umount", str(wd / "ro")], capture_output=True) if (wd / "ro").exists() else None
         print(f"{name}: rc={p.returncode} {seen[:150]}", file=sys.stderr)
     k = kill9_resume(tmp)
-    lines = [
-        "# Bad inputs: what the user sees",
-        "",
-        "Produced by `PYTHONPATH=src .venv/bin/python benchmarks/bad_inputs.py` (each case actually run, in its own",
-        "temporary directory, through the default workflow profile or the `webcam3d` CLI; inputs hashed before and",
-        "after). \"Message\" is the line the user reads: the one-line error, or for a job that failed, the error line",
-        "Snakemake shows from the job's log; when the workflow completed, the stage statuses of the report.",
-        "",
-        "| case | exit | message | inputs | s |",
-        "|---|---|---|---|---|",
-    ]
-    for name, rc, seen, unch, dt, _ in rows:
+    lines = ["| case | exit | message | inputs | s |", "|---|---|---|---|---|"]
+    for name, rc, seen, unch, dt in rows:
         seen = seen.replace(str(tmp), "<tmp>").replace("|", "\\|")
         lines.append(f"| {name} | {rc} | {seen} | {unch} | {dt} |")
     lines.append(f"| {k[0]} | – | {k[1]} | {k[2]} | – |")
     lines += ["", f"Run on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; commands: `snakemake ... --configfile my.yaml`"
-              " (targets `results/bad/report.html`, or `-n` for configuration cases) and `webcam3d record|export ...`.", ""]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(lines))
+              " (target `results/bad/report.html`) and `webcam3d record ...`."]
+    out.write_text(replace_section(out.read_text(), RUNS_BEGIN, RUNS_END, "\n".join(lines)))
+    shutil.rmtree(tmp, ignore_errors=True)
+    print(out)
+
+
+def run_table(out: Path) -> None:
+    """Every row of tests/unit/test_bad_inputs.py: its section of the page."""
+    sys.path.insert(0, str(REPO))
+    from tests.unit.test_bad_inputs import CASES, DOC_BEGIN, DOC_END, doc_table, run_case, shown
+
+    tmp = Path(tempfile.mkdtemp(prefix="webcam3d-bad-"))
+    results = {}
+    for i, case in enumerate(CASES):
+        wd = tmp / str(i)
+        wd.mkdir()
+        rc, msg = run_case(case, wd)
+        results[case.name] = (rc, shown(msg, wd))
+        print(f"{case.name}: rc={rc} {results[case.name][1][:150]}", file=sys.stderr)
+    out.write_text(replace_section(out.read_text(), DOC_BEGIN, DOC_END, doc_table(results)))
     shutil.rmtree(tmp, ignore_errors=True)
     print(out)
 
@@ -350,4 +286,6 @@ def run(out: Path) -> None:
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "bad_inputs.md")
-    run(ap.parse_args().out)
+    ap.add_argument("--table", action="store_true", help="run the rows of tests/unit/test_bad_inputs.py instead")
+    args = ap.parse_args()
+    (run_table if args.table else run)(args.out)

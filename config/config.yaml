@@ -10,21 +10,37 @@ frames:
 
 tracking:                    # per camera 2D tracks (webcam3d.tracking); override per dataset
   preset: mog2               # with datasets.<ds>.tracking or per camera with
-                             # datasets.<ds>.cameras.<cam>.tracking; presets mog2 | knn | gauss | csrt,
+                             # datasets.<ds>.cameras.<cam>.tracking; tracker presets mog2 | knn | gauss | csrt
+                             # (webcam3d.tracking.CONFS), `scene: <name>` picks settings from scenes.tracking,
                              # any webcam3d.tracking.TrackerConf key may be set (e.g. max_gap: 10)
-  detect_every: 2            # detect on every 2nd frame, interpolate the others (score 0): halves
-                             # the cost at the same accuracy on the twins (benchmarks/tracking.py);
-                             # 1 = every frame
+  detect_every: 2            # detect on every 2nd frame, interpolate the others (score 0): about half
+                             # the cost (benchmarks/tracking.py); 1 = every frame
   threads: 2                 # cores per camera's tracking: a worker thread decodes and segments while
-                             # the main thread associates (identical tracks; CPU +0-3 %, wall ratio of
-                             # timesq x1.5 at load 9); the rule reserves them (capped by --cores);
-                             # not a param: changing it reruns nothing
+                             # the main thread associates (identical tracks for any value); the rule
+                             # reserves them (capped by --cores); not a param: changing it reruns nothing
   split_area_ratio: 0.0      # > 0: a merged blob this many times a member track's box is split among
-  split_min_aspect: 2.0      # the tracks it holds when they are upright (people). Off by default: on
-                             # croatia (2.0) it halves ID switches (1.12 / 1.01 -> 0.59 / 0.53) but the
-                             # reconstruction then misses (single-magsac-SD_sc rotation 0.487 -> 0.517
-                             # deg > 0.5, 3D trajectory error 0.22 -> 1.13 % > 1 %) and the sync peak
-                             # ratio falls 22.7 -> 2.24 (threshold 2.0); on timesq the pair's sync failed
+  split_min_aspect: 2.0      # the tracks it holds when they are upright (people); 0.0 = off (the
+                             # members coast through the merge)
+
+scenes:                      # named settings for kinds of scene; a stage section (global, dataset or
+  tracking:                  # camera) selects one with `scene: <name>`, and its own keys win
+    ships:                   # ships: slow hulls that must not fade into the background model
+      background: video      # initial background from the whole video (a ship present at the start is not in it)
+      history: 5000          # long background memory: a slow hull does not fade into the model
+      centre: box            # report the middle of the visible extent (a hull's centroid sits where it contrasts most)
+    slow_ships:              # ships moving less than one low-res pixel per frame: as ships, and
+      segment_every: 2       # segmenting every 2nd processed frame (the others re-measure its blobs)
+      background: video
+      history: 5000
+      centre: box
+    crowd:                   # dense pedestrian crowds: people merge into one blob often
+      detect_every: 1        # detect on every frame (no interpolated positions)
+      split_area_ratio: 2.0  # merged blobs of upright people are split among the tracks they hold
+    distant_aircraft:        # planes of a few pixels far away: finer detection
+      scale: 0.5             # background subtraction at half resolution
+      open_px: 0             # no opening (it would remove the planes)
+      min_area: 4            # blobs from 4 px
+      method: gauss          # one running Gaussian per pixel (cheaper than MOG2)
 
 matching:                    # per pair tentative matches (rules/matching.smk, webcam3d.matching)
   dedup_px: 1.5              # pooled matches closer than this in both images count once
@@ -34,7 +50,7 @@ matching:                    # per pair tentative matches (rules/matching.smk, w
     resolutions: [null]      # long image side per scale (null = original size), pooled
   learned:                   # the `learned` matcher (ALIKED+LightGlue default, weights offline)
     presets: [aliked+lightglue]
-    resolutions: [null]      # original size: 1024 px loses small overlaps (benchmarks/matching.py)
+    resolutions: [null]      # original size (a downscaled image loses small overlaps)
 
 verification:                # per pair F + reliability (webcam3d.verification)
   threshold_px: 1.5          # RANSAC inlier threshold / MAGSAC++ max sigma, original pixels
@@ -69,7 +85,7 @@ calibration:                 # self-calibration (rules/calibration.smk, webcam3d
   estimator: magsac          # ... and estimator (falls back to the tentative matches when not ok)
   anchor_single: true        # two-view: when F gives no stable pair of focals, keep a camera's
                              # single-view focal (status ok) and take the other one from F
-  two_view:                  # webcam3d.calib.two_view.TwoViewConf (all keys optional)
+  two_view:                  # webcam3d.calib.options.TwoViewConf (all keys optional)
     threshold_px: 2.0        # inlier threshold, distorted Sampson error (px)
     min_inliers: 30
     min_coverage: 0.05       # inliers' convex hull / image area below this -> unreliable
@@ -97,7 +113,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   search_range_s: 180.0      # offsets searched: |offset| <= this (s)
   coarse_step_s: 0.2         # grid step of the coarse offset search (s)
   fine_step_s: 0.02          # grid step around each peak (s)
-  fine_coarsen: 1            # fine search: first every n-th step, then fine_step_s around its best (3 saves ~15 % CPU but lowers rival peaks: less conservative peak ratios)
+  fine_coarsen: 1            # fine search: first every n-th step, then fine_step_s around its best (> 1 is cheaper but can miss rival peaks: less conservative peak ratios)
   sample_hz: 10.0            # samples per second of camera a's tracks
   coarse_max_samples: 500    # samples of a used on the coarse grid (even subset)
   fine_max_samples: 2500     # samples of a used by the fine search (even subset)
@@ -117,7 +133,7 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   n_peaks: 5
   peak_nms_s: 1.0            # peaks closer than this are one peak
   min_peak_ratio: 1.3        # best peak / second peak (fine scores), else ambiguous
-  min_peak_ratio_trajectory: 2.0  # ... for F, H and the plane + parallax epipole fitted to the trajectories (chance pairings reach 1.3-1.5)
+  min_peak_ratio_trajectory: 2.0  # ... for F, H and the plane + parallax epipole fitted to the trajectories (chance pairings of tracks score higher than with a static F)
   models: [F, H]             # trajectory-only models tried when no static F (H: planar motion)
   stop_at_good_model: true   # trajectory models searched H first; a good (distinct) H peak ends the search (F degenerate for planar motion)
   check_static: true         # vet a good static F: trajectory models fitted at its peak must not explain far more
@@ -127,11 +143,11 @@ sync:                        # webcam3d.sync (trajectory-based synchronisation)
   refine_rounds: 4           # refinements on the associated track pairs, until they no longer change
   refine_max_samples: 4000   # correspondences used per refinement step (even subset)
   pair_hyp_multiplicity: 2.0  # candidates per sample of a above which track-pair H hypotheses replace MAGSAC++
-  pair_hyp_max: 40           # track-pair hypotheses per offset (half on the coarse grid; 20 missed branhot with one seed in three)
+  pair_hyp_max: 40           # track-pair hypotheses per offset (half on the coarse grid)
   parallax: true             # plane + parallax model F = [e_b]_x H when a homography explains the static matches
   parallax_hyp: 12           # plane + parallax: epipole hypotheses scored per offset (coarse grid)
   parallax_hyp_fine: 4       # ... on the fine grids
-  parallax_coarse_samples: 500  # plane + parallax: samples of a used by the coarse search (250 leaves no candidate pair on the twins)
+  parallax_coarse_samples: 500  # plane + parallax: samples of a used by the coarse search (a candidate track pair needs 2 x score_pair_min of them)
   parallax_fine_samples: 1000  # plane + parallax: samples of a used by the fine search
   parallax_fine_peaks: 3     # plane + parallax: coarse peaks searched again on the fine grid (best and rivals)
   static_H_px: 2.0           # inlier threshold of the static homography fitted to the verified matches (px)
@@ -163,7 +179,7 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   ba_rounds: 3               # final BA + outlier rejection rounds
   max_iterations: 30         # Levenberg-Marquardt iteration cap of the structure-only trajectory refinement (SO)
   final_rel_tol: 1.0e-5      # the final BA rounds of SO stop when a step lowers the error by less than this fraction
-  final_rel_tol_dynamic: 1.0e-3  # ... of DO, SD_un, SD_sc (1e-5 let the weakly constrained focal drift: oracle aalshav DO 5 -> 11 %)
+  final_rel_tol_dynamic: 1.0e-3  # ... of DO, SD_un, SD_sc (a tighter tolerance lets a weakly constrained focal drift)
   final_max_iterations: 100  # ... or after this many LM iterations
   final_work: 0.5            # ... or after this many million residual rows x LM iterations (each round; 0 = none): a deterministic budget, not CPU seconds
   local_iterations: 5        # LM iteration cap of the intermediate BAs (after each camera registration)
@@ -191,7 +207,7 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   sanity_max_focal_sigma_rel: 0.075  # ... or whose focal 1-sigma (same marginals, fraction of the focal) exceeds this
   # ground-plane prior (SD_un, SD_sc; SO and DO only probe whether the focal is observable; webcam3d.recon.planes): objects move on the ground, which is level, and the
   # dominant static planes are the ground or plumb walls, so the trajectory plane is parallel or perpendicular to each;
-  # fixes the focal along the family of equally fitting reconstructions of near-degenerate pairs (croatia, branhot)
+  # fixes the focal along the family of equally fitting reconstructions of near-degenerate pairs
   plane_prior: true
   plane_prior_sigma_deg: 1.0       # how far ground and walls are believed to be from level / plumb
   plane_prior_max_dev_deg: 15.0    # a static plane this close to parallel (perpendicular) to the trajectory plane is taken as such
@@ -205,4 +221,4 @@ reconstruction:              # per dataset and variant: GTSAM factor graph (rule
   plane_prior_stop_change: 0.6     # ... and stops at once (prior not met) when its probes predict a minimiser beyond this
   plane_prior_max_sigma_rel: 0.05  # focal 1-sigma after the search above this: unreliable (the prior is not decisive)
   plane_prior_min_cost_rise: 0.01  # the BA cost rises less than this (of itself) over +-10 % focal: a flat valley (focal unobservable from reprojections; unreliable without a relation)
-  plane_prior_min_aspect: 0.2      # trajectories whose spread across their line is below this fraction of the spread along it are collinear: no trajectory plane (branhot 0.09)
+  plane_prior_min_aspect: 0.2      # trajectories whose spread across their line is below this fraction of the spread along it are collinear: no trajectory plane

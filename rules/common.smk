@@ -1,22 +1,33 @@
 # Input functions, wildcard constraints and the validated configuration.
-# Real logic (validation, dataset resolution, per-camera settings) is in webcam3d.config.
+# Real logic (validation, dataset resolution, per-camera settings) is in webcam3d.config;
+# the twins' camera names come from webcam3d.synth (only the workflow knows the generator).
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(workflow.basedir) / "src"))
 
 from webcam3d import config as w3c
-from webcam3d.provenance import code_version
+from webcam3d import synth as w3synth
+from webcam3d.provenance import code_for
 from webcam3d.cache import check_writable, setup_output_cache
 
+# per-camera stage sections (datasets.<ds>.cameras.<cam>.<stage>), settings of that stage only
+STAGE_SECTIONS = ("tracking",)
+
+# Every input is checked here, before the first job: the config files as written (keys given
+# twice), the merged config against the schema, each dataset's files (videos probed; tracks,
+# control points and ground truth read row by row) and the presets. A YAML syntax error in a
+# --configfile stops Snakemake itself before this file runs.
 try:
-    config = w3c.validate(
+    config, DATASETS = w3c.prepare(
         config,
         w3c.load_schema(Path(workflow.basedir) / "workflow/schemas/config.schema.yaml"),
+        twins={t: w3synth.twin_cameras(t) for t in w3synth.TWINS},
+        stages=STAGE_SECTIONS,
+        files=workflow.configfiles,
     )
-    DATASETS = w3c.resolve_datasets(config)
 except w3c.ConfigError as exc:
-    sys.exit(f"webcam3d: configuration error: {exc}")
+    sys.exit(w3c.exit_message(exc))
 
 try:
     check_writable(Path.cwd())
@@ -38,6 +49,12 @@ def has_rule(name):
     return name in {r.name for r in workflow.rules}
 
 
+def script_code(script):
+    """The `code` param of a rule: hash of the webcam3d modules that its script
+    workflow/scripts/<script> imports, followed transitively (webcam3d.provenance)."""
+    return code_for(Path(workflow.basedir) / "workflow/scripts" / script)
+
+
 def cameras(ds):
     return sorted(DATASETS[ds]["cameras"])
 
@@ -54,9 +71,6 @@ def camera_source(wc):
     """The camera's video, or its supplied tracks file."""
     c = camera_entry(wc)
     return c.get("video") or c["tracks"]
-
-
-STAGE_SECTIONS = ("tracking",)
 
 
 def camera_input(wc):

@@ -90,7 +90,7 @@ def video_info(path: str | Path) -> dict:
     """width, height, fps and frame count of a video; InputError if it cannot be opened."""
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"{path}: video file does not exist")
+        raise InputError(f"{path}: video file does not exist" if not path.exists() else f"{path}: is not a file")
     cap = cv2.VideoCapture(str(path))
     try:
         if not cap.isOpened():
@@ -106,7 +106,31 @@ def video_info(path: str | Path) -> dict:
             raise InputError(f"{path}: video opens but no frame can be decoded")
     finally:
         cap.release()
+    if info["frames"] <= 0:
+        info["frames"] = count_frames(path)
     return info
+
+
+def count_frames(path: str | Path) -> int:
+    """Frames of a video whose container holds no frame count (an MJPEG stream such as a
+    recorder segment): its packets, read without decoding (decoding every frame where the
+    backend cannot); a JPEG image cut short at the end of an MJPEG stream is not counted."""
+    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    try:
+        if not cap.isOpened() or not cap.set(cv2.CAP_PROP_FORMAT, -1):  # -1: packets, undecoded
+            cap.release()
+            cap = cv2.VideoCapture(str(path))
+        n = 0
+        while cap.grab():
+            n += 1
+    finally:
+        cap.release()
+    with Path(path).open("rb") as fh:
+        first = fh.read(2)
+        fh.seek(max(0, Path(path).stat().st_size - 2))
+        last = fh.read(2)
+    jpeg_cut = first == b"\xff\xd8" and last != b"\xff\xd9"  # starts as JPEG, lacks the end-of-image marker
+    return max(0, n - 1) if jpeg_cut else n
 
 
 def iter_frames(path: str | Path, frames: set[int] | None = None, gray: bool = False):
@@ -180,61 +204,21 @@ def read_gt_cameras(gt_dir: str | Path) -> dict[str, tuple[Camera, float, float]
     return {name: camera_from_record(name, rec) for name, rec in recs.items()}
 
 
-def read_control_points(path: str | Path) -> pd.DataFrame:
-    from webcam3d.schemas import CONTROL_POINTS
+def read_control_points(path: str | Path, cameras: dict[str, tuple[int, int] | None] | None = None) -> pd.DataFrame:
+    """Control points CSV (point_id, camera, x, y), checked row by row (webcam3d.supplied)."""
+    from webcam3d.supplied import read_control_points as read
 
-    try:
-        df = pd.read_csv(path)
-    except Exception as exc:  # noqa: BLE001
-        raise InputError(f"{path}: cannot read control points CSV ({exc})") from exc
-    return CONTROL_POINTS.validate(df, str(path))
+    return read(path, cameras)
 
 
 # ---------------------------------------------------------------- user-supplied tracks
-def read_supplied_tracks(path: str | Path) -> pd.DataFrame:
-    """Tracks a user supplies instead of video: CSV/Parquet/whitespace text with frame, x, y
-    [, track_id]. Drone-style files (`frame x y`, optional header, `0 0` = missing, 1-based
-    frames) load as they are; duplicate frames keep the first valid row."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: tracks file does not exist")
-    if path.suffix == ".parquet":
-        df = pd.read_parquet(path)
-    else:
-        rows = []
-        for line in path.read_text().splitlines():
-            parts = line.replace(",", " ").split()
-            if not parts:
-                continue
-            try:
-                rows.append([float(v) for v in parts])
-            except ValueError:
-                continue  # header line
-        if not rows:
-            raise InputError(f"{path}: no numeric rows (expected columns frame x y [track_id])")
-        width = len(rows[0])
-        if width not in (3, 4) or any(len(r) != width for r in rows):
-            raise InputError(f"{path}: expected 3 or 4 numeric columns (frame x y [track_id])")
-        cols = ["frame", "x", "y", "track_id"][:width]
-        df = pd.DataFrame(rows, columns=cols)
-    if not {"frame", "x", "y"} <= set(df.columns):
-        raise InputError(f"{path}: needs columns frame, x, y")
-    if "track_id" not in df:
-        df["track_id"] = 0
-    df = df[~((df.x == 0) & (df.y == 0))].dropna(subset=["x", "y"])
-    df = df.drop_duplicates(subset=["track_id", "frame"], keep="first")
-    out = pd.DataFrame(
-        {
-            "track_id": df.track_id.astype(np.int64),
-            "frame": df.frame.astype(np.int64),
-            "x": df.x.astype(float),
-            "y": df.y.astype(float),
-            "w": df["w"].astype(float) if "w" in df else 0.0,
-            "h": df["h"].astype(float) if "h" in df else 0.0,
-            "score": df["score"].astype(float) if "score" in df else 1.0,
-        }
-    )
-    return out.sort_values(["track_id", "frame"]).reset_index(drop=True)
+def read_supplied_tracks(path: str | Path, width: int | None = None, height: int | None = None) -> pd.DataFrame:
+    """Tracks a user supplies instead of video (CSV/Parquet/whitespace text with frame, x, y
+    [, track_id]), checked row by row (webcam3d.supplied.read_tracks). Drone-style files
+    (`frame x y`, optional header, `0 0` = missing, 1-based frames) load as they are."""
+    from webcam3d.supplied import read_tracks
+
+    return read_tracks(path, width, height)
 
 
 # ---------------------------------------------------------------- reconstructions (COLMAP text model)

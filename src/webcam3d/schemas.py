@@ -1,6 +1,7 @@
 """One schema per Parquet artefact, checked on write and on read (webcam3d.io).
 
-A schema maps column name -> numpy dtype kind: "i" integer, "f" float, "U" string, "b" bool.
+A schema maps column name -> numpy dtype kind: "i" integer, "f" float, "U" string, "b" bool,
+"id" an identifier (integer or string).
 Extra columns are allowed (documented per table); missing columns or wrong kinds are errors.
 """
 
@@ -28,6 +29,8 @@ class TableSchema:
                 "f": pd.api.types.is_float_dtype(actual) or pd.api.types.is_integer_dtype(actual),
                 "U": pd.api.types.is_string_dtype(actual) or pd.api.types.is_object_dtype(actual),
                 "b": pd.api.types.is_bool_dtype(actual),
+                "id": (pd.api.types.is_integer_dtype(actual) or pd.api.types.is_string_dtype(actual)
+                       or pd.api.types.is_object_dtype(actual)),
             }[kind]
             if not ok and len(df):
                 raise ValueError(f"{self.name} table{where}: column {col!r} has dtype {actual}, expected kind {kind!r}")
@@ -45,8 +48,9 @@ TRACKS = TableSchema(
 OBJECTS = TableSchema("objects", {"object_id": "i", "kind": "U", "t": "f", "x": "f", "y": "f", "z": "f"})
 """Ground-truth 3D object centres on the world clock (metres, seconds)."""
 
-CONTROL_POINTS = TableSchema("control_points", {"point_id": "i", "camera": "U", "x": "f", "y": "f"})
-"""Control points in distorted pixels (CSV, DESIGN.md input contract)."""
+CONTROL_POINTS = TableSchema("control_points", {"point_id": "id", "camera": "U", "x": "f", "y": "f"})
+"""Control points in distorted pixels (CSV, DESIGN.md input contract); a point id is any text
+(integer ids are read as integers)."""
 
 MATCHES = TableSchema("matches", {"xa": "f", "ya": "f", "xb": "f", "yb": "f", "score": "f"})
 """Point correspondences between cameras a and b of a pair, distorted pixels."""
@@ -106,12 +110,12 @@ VISIBILITY = TableSchema(
 occluded); visible_fraction: visible sub-pixel samples / samples the object would cover with
 no occluders (in-image part). Extra column `pixels`: visible area in pixels."""
 
-POINTS3D = TableSchema("points3d", {"point_id": "i", "x": "f", "y": "f", "z": "f"})
-"""Synthetic ground truth: 3D positions (world, m) of the control points."""
+POINTS3D = TableSchema("points3d", {"point_id": "id", "x": "f", "y": "f", "z": "f"})
+"""Ground truth: 3D positions (world, m) of the control points, by their point_id."""
 
 RECORDING = TableSchema("recording", {"segment": "i", "frame": "i", "wall_time": "f"})
-"""Per-frame receive times of a stream recording (webcam3d.record): frame = index within the
-mp4 segment, wall_time = Unix seconds on the recording machine's clock. Extra columns:
+"""Per-frame receive times of a stream recording (webcam3d.app.record): frame = index within the
+MJPEG segment, wall_time = Unix seconds on the recording machine's clock. Extra columns:
 index (frame number over the whole recording), connection (0 = first connection)."""
 
 # Every schema above, by name. Computed so that adding a schema is a one-place change.

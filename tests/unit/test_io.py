@@ -39,8 +39,56 @@ def test_supplied_tracks_drone_format(tmp_path):
     assert list(df.frame) == [2, 3] and list(df.x) == [10.5, 11.0]
     schemas.TRACKS.validate(df)
     p.write_text("a b\n")
-    with pytest.raises(io.InputError, match="no numeric rows"):
+    with pytest.raises(io.InputError, match="no data rows"):
         io.read_supplied_tracks(p)
+
+
+def test_supplied_tracks_header_names_the_columns(tmp_path):
+    p = tmp_path / "t.csv"
+    p.write_text("track_id,frame,x,y\n7,2,10.5,20.5\n7,3,11,21\n8,3,50,60\n")
+    df = io.read_supplied_tracks(p, 160, 120)
+    assert list(df.track_id) == [7, 7, 8] and list(df.frame) == [2, 3, 3] and list(df.x) == [10.5, 11.0, 50.0]
+    p.write_text("frame x y track_id\n1 10 20 0\n1 30 40 1\n")  # positional order, two objects
+    assert list(io.read_supplied_tracks(p).track_id) == [0, 1]
+
+
+def test_supplied_tracks_parquet(tmp_path):
+    p = tmp_path / "t.parquet"
+    pd.DataFrame({"frame": [0, 1], "x": [1.0, 2.0], "y": [3.0, 4.0], "w": [5.0, 5.0]}).to_parquet(p)
+    df = io.read_supplied_tracks(p)
+    assert list(df.w) == [5.0, 5.0] and list(df.score) == [1.0, 1.0] and list(df.track_id) == [0, 0]
+
+
+def test_supplied_tracks_one_line_per_problem(tmp_path):
+    p = tmp_path / "t.txt"
+    p.write_text("frame x y\n" + "".join(f"{i} inf 5\n" for i in range(8)))
+    with pytest.raises(io.InputError) as err:
+        io.read_supplied_tracks(p)
+    lines = str(err.value).splitlines()
+    assert [ln.split(": ", 1)[0] for ln in lines[:5]] == [f"{p} line {n}" for n in range(2, 7)]
+    assert lines[5] == f"{p}: 3 more problems like these" and len(lines) == 6
+
+
+def test_control_point_ids_may_be_text(tmp_path):
+    p = tmp_path / "cp.csv"
+    p.write_text("point_id,camera,x,y\ncp00,cam0,1.5,2\ntower,cam0,3,4\ntower,cam1,5,6\n")
+    df = io.read_control_points(p, {"cam0": (160, 120), "cam1": (160, 120)})
+    assert list(df.point_id) == ["cp00", "tower", "tower"] and list(df.camera) == ["cam0", "cam0", "cam1"]
+    schemas.CONTROL_POINTS.validate(df)
+    p.write_text("point_id,camera,x,y\n3,cam0,1.5,2\n00,cam1,3,4\n")  # 00 is not the integer 0
+    assert list(io.read_control_points(p).point_id) == ["3", "00"]
+    p.write_text("point_id,camera,x,y\n3,cam0,1.5,2\n0,cam1,3,4\n")
+    df = io.read_control_points(p)
+    assert df.point_id.dtype == np.int64 and list(df.point_id) == [3, 0]
+
+
+def test_control_points_read_as_pandas_reads_them(tmp_path):
+    """Integer ids: the same table as pandas' reader gives (the twins' e_cp depend on it)."""
+    p = tmp_path / "cp.csv"
+    rng = np.random.default_rng(0)
+    pd.DataFrame({"point_id": np.repeat(np.arange(20), 2), "camera": ["cam0", "cam1"] * 20,
+                  "x": rng.uniform(0, 640, 40), "y": rng.uniform(0, 480, 40)}).to_csv(p, index=False, float_format="%.4f")
+    pd.testing.assert_frame_equal(io.read_control_points(p), pd.read_csv(p))
 
 
 def test_drone_files_load_as_they_are():

@@ -9,75 +9,76 @@ definitions:
     description: tracker settings (webcam3d.tracking.TrackerConf; unset keys take the preset's values)
     properties:
       preset: {type: string, enum: [mog2, knn, gauss, csrt], description: "named preset (webcam3d.tracking.CONFS)"}
+      scene: {type: string, pattern: "^[A-Za-z0-9_-]+$", description: "preset of `scenes.tracking` for this kind of scene: its settings apply at this level (global, dataset or camera) except the keys this section sets itself"}
       method: {type: string, enum: [mog2, knn, gauss, csrt], description: "Detector/tracker: mog2, knn or gauss (background subtraction: MOG2, KNN or one running Gaussian per pixel, then Kalman/Hungarian) or csrt."}
-      scale: {type: number, description: "Background subtraction runs on frames resized by this factor (speed; centres are refined at full resolution when `refine` is set)."}
+      scale: {type: number, exclusiveMinimum: 0, maximum: 1, description: "Background subtraction runs on frames resized by this factor (speed; centres are refined at full resolution when `refine` is set)."}
       downscale: {type: string, enum: [area, linear, nearest], description: "Interpolation of the downscaling: 'area' (averages, least noise, slowest), 'linear', 'nearest' (fastest, full-res noise)."}
-      history: {type: integer, description: "Frames of history of the background model."}
-      var_threshold: {type: number, description: "MOG2 squared Mahalanobis threshold (KNN: `dist2_threshold` below)."}
-      dist2_threshold: {type: number, description: "KNN squared distance threshold."}
+      history: {type: integer, minimum: 1, description: "Frames of history of the background model."}
+      var_threshold: {type: number, exclusiveMinimum: 0, description: "MOG2 squared Mahalanobis threshold (KNN: `dist2_threshold` below)."}
+      dist2_threshold: {type: number, exclusiveMinimum: 0, description: "KNN squared distance threshold."}
       gauss_fg_rate: {type: number, minimum: 0, description: "gauss: learning rate of foreground pixels mean as a fraction of the background rate."}
-      n_mixtures: {type: integer, description: "MOG2 Gaussians per pixel."}
+      n_mixtures: {type: integer, minimum: 1, description: "MOG2 Gaussians per pixel."}
       detect_shadows: {type: boolean, description: "Let MOG2/KNN mark shadows (then removed from the foreground); slower."}
       background: {type: string, enum: [start, video], description: "Initial background: 'start' (temporal median of the warm-up frames) or 'video' (the frames stage's temporal median over the whole video: a slow object present at the start is not learnt as background)."}
-      warmup_frames: {type: integer, description: "Frames (every third of the first 3 x this many) used to learn the background first."}
-      open_px: {type: integer, description: "Morphological opening radius on the low-res mask (removes noise specks and satellite fragments; at scale 0.25 radius 1 also removes objects under ~12 px); 0 = off; -1 = auto: radius 1 when specks dominate the foreground of the warm-up frames (more than `speck_fraction` of the blobs have at most 2 low-res pixels), else off."}
-      speck_fraction: {type: number, description: "Auto opening: fraction of tiny blobs above which the mask is opened."}
-      close_px: {type: integer, description: "Morphological closing radius on the low-res mask (joins fragments); 0 = off."}
-      close_vertical_px: {type: integer, description: "Vertical-only closing radius on the low-res mask: joins the stacked parts of upright objects (a person's top and legs) without joining side-by-side neighbours; 0 = off."}
-      close_horizontal_px: {type: integer, description: "Horizontal-only closing radius on the low-res mask: joins the parts of long, low objects (a ship's bow, superstructure and stern); 0 = off."}
-      min_area: {type: number, description: "Smallest blob area, full-res pixels."}
-      max_area_fraction: {type: number, description: "Largest blob area as a fraction of the image (bigger = lighting change, ignored)."}
+      warmup_frames: {type: integer, minimum: 0, description: "Frames (every third of the first 3 x this many) used to learn the background first."}
+      open_px: {type: integer, minimum: -1, description: "Morphological opening radius on the low-res mask (removes noise specks and satellite fragments; at scale 0.25 radius 1 also removes objects under ~12 px); 0 = off; -1 = auto: radius 1 when specks dominate the foreground of the warm-up frames (more than `speck_fraction` of the blobs have at most 2 low-res pixels), else off."}
+      speck_fraction: {type: number, minimum: 0, maximum: 1, description: "Auto opening: fraction of tiny blobs above which the mask is opened."}
+      close_px: {type: integer, minimum: 0, description: "Morphological closing radius on the low-res mask (joins fragments); 0 = off."}
+      close_vertical_px: {type: integer, minimum: 0, description: "Vertical-only closing radius on the low-res mask: joins the stacked parts of upright objects (a person's top and legs) without joining side-by-side neighbours; 0 = off."}
+      close_horizontal_px: {type: integer, minimum: 0, description: "Horizontal-only closing radius on the low-res mask: joins the parts of long, low objects (a ship's bow, superstructure and stern); 0 = off."}
+      min_area: {type: number, minimum: 0, description: "Smallest blob area, full-res pixels."}
+      max_area_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, description: "Largest blob area as a fraction of the image (bigger = lighting change, ignored)."}
       refine: {type: boolean, description: "Refine each blob's centre and box at full resolution (difference to background)."}
       centre: {type: string, enum: [moments, box], description: "Reported object centre: 'moments' (centroid of the refined foreground) or 'box' (middle of its full-res bounding box, with its w, h: the middle of the visible extent, less biased by the mass distribution, more by noise at the edges). Association always follows the centroid."}
-      refine_sigma: {type: number, description: "Full-res refinement threshold in robust noise sigmas of the background difference."}
-      refine_min_diff: {type: number, description: "Lower bound of the refinement threshold, grey levels."}
-      bg_update_every: {type: integer, description: "Update the full-res background every this many frames (masked running average)."}
-      bg_alpha: {type: number, description: "Running-average rate of the full-res background update."}
-      gate_px: {type: number, description: "Largest distance between a track's prediction and a detection it may take."}
-      birth_gate_px: {type: number, description: "Gate of tracks not yet confirmed (unknown velocity), pixels."}
-      gate_sigma: {type: number, description: "Gate in sigmas of the Kalman innovation (clipped to [min_gate_px, gate_px])."}
-      min_gate_px: {type: number, description: "Smallest gate radius."}
-      process_noise: {type: number, description: "Kalman acceleration noise, px / frame^2."}
-      measurement_noise: {type: number, description: "Kalman measurement noise, px."}
-      appearance_weight: {type: number, description: "Association cost per grey level of difference between a detection's mean foreground grey and the track's running mean, added to the distance (px); 0 = position only."}
+      refine_sigma: {type: number, minimum: 0, description: "Full-res refinement threshold in robust noise sigmas of the background difference."}
+      refine_min_diff: {type: number, minimum: 0, description: "Lower bound of the refinement threshold, grey levels."}
+      bg_update_every: {type: integer, minimum: 1, description: "Update the full-res background every this many frames (masked running average)."}
+      bg_alpha: {type: number, minimum: 0, maximum: 1, description: "Running-average rate of the full-res background update."}
+      gate_px: {type: number, exclusiveMinimum: 0, description: "Largest distance between a track's prediction and a detection it may take."}
+      birth_gate_px: {type: number, exclusiveMinimum: 0, description: "Gate of tracks not yet confirmed (unknown velocity), pixels."}
+      gate_sigma: {type: number, exclusiveMinimum: 0, description: "Gate in sigmas of the Kalman innovation (clipped to [min_gate_px, gate_px])."}
+      min_gate_px: {type: number, minimum: 0, description: "Smallest gate radius."}
+      process_noise: {type: number, minimum: 0, description: "Kalman acceleration noise, px / frame^2."}
+      measurement_noise: {type: number, exclusiveMinimum: 0, description: "Kalman measurement noise, px."}
+      appearance_weight: {type: number, minimum: 0, description: "Association cost per grey level of difference between a detection's mean foreground grey and the track's running mean, added to the distance (px); 0 = position only."}
       split_area_ratio: {type: number, minimum: 0, description: "A merged blob (holding two or more confirmed tracks' predictions) with a box area at least this many times the largest member's typical box is split: its full-res foreground pixels go to the nearest member (k-means seeded at the predictions), each measured at its part's centroid; 0 = off (members coast through the merge)."}
       split_min_aspect: {type: number, minimum: 0, description: "Split: only blobs whose members are all upright (typical box height at least this many times the width: people, not the part tracks of cars or ships); 0 = any shape."}
       split_assign: {type: string, enum: [kmeans, depth], description: "Split: how a merged blob's pixels are shared out: kmeans (nearest member in box units, seeded at the predictions) or depth (the members' predicted boxes; a pixel in several goes to the box reaching lowest in the image, the nearest object; ships in a band near the horizon)."}
       merge_rule: {type: string, enum: [inside, unclaimed], description: "When a detection counts as a merged blob (its tracks coast, or share it out with split_area_ratio): inside (its box holds the predictions of two or more confirmed tracks) or unclaimed (the same, but a prediction inside two boxes belongs only to the one the assignment gives it: an object half hidden behind another one, detected on its own, keeps its detection)."}
       split_r_scale: {type: number, exclusiveMinimum: 0, description: "Split: measurement noise of the parts, times measurement_noise."}
-      min_hits: {type: integer, description: "Detections a new track needs before it is confirmed."}
+      min_hits: {type: integer, minimum: 1, description: "Detections a new track needs before it is confirmed."}
       detect_every: {type: integer, minimum: 1, description: "Detect and associate on every this many-th frame only (the others are decoded, their positions interpolated, score 0); 1 = every frame."}
       segment_every: {type: integer, minimum: 1, description: "Segment (background subtraction, morphology, connected components) only every this many-th processed frame; the frames between re-measure the last segmentation's blobs at full resolution (positions measured every frame, score 1). For objects moving less than one low-res pixel per frame; needs refine. 1 = every frame."}
-      max_gap: {type: integer, description: "Missed frames a confirmed track survives (coasting); such gaps are bridged."}
-      link_gap: {type: integer, description: "Track pieces separated by up to this many frames may be joined (0 = off)."}
-      link_px: {type: number, description: "Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."}
-      link_px_per_frame: {type: number, description: "Joining tolerance growth per frame of gap, pixels."}
+      max_gap: {type: integer, minimum: 0, description: "Missed frames a confirmed track survives (coasting); such gaps are bridged."}
+      link_gap: {type: integer, minimum: 0, description: "Track pieces separated by up to this many frames may be joined (0 = off)."}
+      link_px: {type: number, minimum: 0, description: "Joining tolerance at a one-frame gap, pixels (constant-velocity extrapolation)."}
+      link_px_per_frame: {type: number, minimum: 0, description: "Joining tolerance growth per frame of gap, pixels."}
       group_px: {type: number, minimum: 0, description: "Join tracks that are parts of one rigid object (a ship's hull and superstructure as separate blobs): boxes within this many pixels and a constant offset over their common frames give one track, the union of their boxes (0 = off; for sparse large objects, not crowds)."}
       group_tol_px: {type: number, minimum: 0, description: "Grouping: largest change of the offset between the two tracks (90th percentile), pixels."}
       group_min_s: {type: number, minimum: 0, description: "Grouping: shortest time two tracks must share, seconds."}
       group_min_overlap: {type: number, minimum: 0, maximum: 1, description: "Grouping: the shared frames must cover at least this fraction of the shorter track."}
-      dup_px: {type: number, description: "A track within this distance of a longer one over most of its frames is a duplicate."}
-      dup_fraction: {type: number, description: "Fraction of a track's frames that must be close to a longer track to drop it."}
-      min_duration_s: {type: number, description: "Tracks shorter than this are dropped."}
-      min_motion_px: {type: number, description: "Tracks whose centre never moves further than this from its median are dropped."}
-      csrt_detect_every: {type: integer, description: "CSRT: run the detector every this many frames to start and check trackers."}
-      csrt_min_area: {type: number, description: "CSRT: smallest blob area that starts a tracker, full-res pixels."}
-      csrt_max_unsupported: {type: integer, description: "CSRT: detection rounds without a supporting blob after which a tracker stops."}
-      csrt_max_trackers: {type: integer, description: "CSRT: most simultaneous trackers (they are slow)."}
-      csrt_template_size: {type: integer, description: "CSRT: template size (OpenCV default 200; smaller is faster)."}
+      dup_px: {type: number, minimum: 0, description: "A track within this distance of a longer one over most of its frames is a duplicate."}
+      dup_fraction: {type: number, minimum: 0, maximum: 1, description: "Fraction of a track's frames that must be close to a longer track to drop it."}
+      min_duration_s: {type: number, minimum: 0, description: "Tracks shorter than this are dropped."}
+      min_motion_px: {type: number, minimum: 0, description: "Tracks whose centre never moves further than this from its median are dropped."}
+      csrt_detect_every: {type: integer, minimum: 1, description: "CSRT: run the detector every this many frames to start and check trackers."}
+      csrt_min_area: {type: number, minimum: 0, description: "CSRT: smallest blob area that starts a tracker, full-res pixels."}
+      csrt_max_unsupported: {type: integer, minimum: 0, description: "CSRT: detection rounds without a supporting blob after which a tracker stops."}
+      csrt_max_trackers: {type: integer, minimum: 1, description: "CSRT: most simultaneous trackers (they are slow)."}
+      csrt_template_size: {type: integer, minimum: 1, description: "CSRT: template size (OpenCV default 200; smaller is faster)."}
       decode_gray: {type: boolean, description: "Take the decoder's luma plane directly (FFmpeg, planar YUV; checked against the BGR frame, falls back to BGR + conversion) instead of decoding to BGR: faster."}
       reader_thread: {type: boolean, description: "Decode in a second thread while the first one tracks (overlaps decode and work)."}
       threads: {type: integer, minimum: 1, maximum: 3, description: "Threads of the per-frame pipeline (tracks identical for any value): 1 = one thread; 2 = a worker decodes and segments (downscale, background subtraction, morphology, labels) ahead of the main thread; 3 = decoding and segmentation in two workers. The tracking rule reserves this many cores (capped by --cores)."}
-      min_frames: {type: integer, description: "Videos with fewer frames are refused (status failed)."}
+      min_frames: {type: integer, minimum: 1, description: "Videos with fewer frames are refused (status failed)."}
       decode_threads: {type: integer, minimum: 0, description: "FFmpeg decoding threads of the tracker capture (0 = FFmpeg default); the cores the rule reserves go to `threads`."}
       cv_threads: {type: integer, minimum: 0, description: "OpenCV worker threads while tracking (0 = OpenCV default); the cores the rule reserves go to `threads`."}
-      decode_probe_frames: {type: integer, description: "Frames decoded without processing, in chunks of 25 interleaved with the tracking, to measure the decode-only frame rate under the same load (0 = off)."}
+      decode_probe_frames: {type: integer, minimum: 0, description: "Frames decoded without processing, in chunks of 25 interleaved with the tracking, to measure the decode-only frame rate under the same load (0 = off)."}
   camera:
     type: object
     additionalProperties: false
     properties:
       video: {type: string, description: path of the camera's video file}
-      tracks: {type: string, description: "CSV/Parquet/text of frame, x, y[, track_id] instead of a video"}
+      tracks: {type: string, description: "CSV/Parquet/text of frame, x, y[, track_id] instead of a video (without track_id: one object, one row per frame; x = y = 0: no detection)"}
       fps: {type: number, exclusiveMinimum: 0, description: overrides the container's frame rate}
       width: {type: integer, minimum: 1}
       height: {type: integer, minimum: 1}
@@ -100,13 +101,13 @@ definitions:
         type: string
         enum: [croatia, newyork, timesq, aalshav, branhot, branpor, rottpor, texair, lauwhav]
         description: generate this synthetic twin instead of reading videos
-      seed: {type: integer, description: twin seed (defaults to the global seed)}
+      seed: {type: integer, minimum: 0, description: twin seed (defaults to the global seed)}
       duration: {type: number, exclusiveMinimum: 0, description: twin duration override (s)}
       cameras:
         type: object
         propertyNames: {pattern: "^[A-Za-z0-9-]+$"}
         additionalProperties: {$ref: "#/definitions/camera"}
-      control_points: {type: string, description: "CSV point_id, camera, x, y (distorted px)"}
+      control_points: {type: string, description: "CSV with the header point_id, camera, x, y (distorted px; a point id is any text)"}
       ground_truth: {type: string, description: folder with cameras.json and objects.parquet}
       reference: {type: string, description: reference camera (default the first by name)}
       pairs:
@@ -119,7 +120,7 @@ definitions:
       - required: [cameras]
         not: {required: [twin]}
 properties:
-  seed: {type: integer, default: 0}
+  seed: {type: integer, minimum: 0, default: 0}
   twins_dir: {type: string, default: results/twins}
   frames:
     type: object
@@ -132,11 +133,23 @@ properties:
     $ref: "#/definitions/tracking"
     default: {}
     description: global tracker settings (overridden by datasets.<ds>.tracking, then datasets.<ds>.cameras.<cam>.tracking)
+  scenes:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: "named settings for kinds of scene, per stage; a stage section (global, dataset or camera) selects one with `scene: <name>`"
+    properties:
+      tracking:
+        type: object
+        default: {}
+        description: "tracker presets ({name: tracking settings}); a preset cannot itself select a scene"
+        propertyNames: {pattern: "^[A-Za-z0-9_-]+$"}
+        additionalProperties: {$ref: "#/definitions/tracking"}
 
   recordings:
     type: object
     default: {}
-    description: "live streams to record with `snakemake recordings/<name>` (rules/record.smk, webcam3d.record)"
+    description: "live streams to record with `snakemake recordings/<name>` (rules/record.smk, webcam3d.app.record)"
     propertyNames: {pattern: "^[A-Za-z0-9_-]+$"}
     additionalProperties:
       type: object
@@ -145,9 +158,11 @@ properties:
       properties:
         url: {type: string, pattern: "^(https?|rtsp|file)://", description: "http(s)://, rtsp:// or file:// URL OpenCV/FFmpeg can open"}
         duration: {type: number, exclusiveMinimum: 0, description: seconds to record}
-        segment: {type: number, exclusiveMinimum: 0, default: 300, description: mp4 segment length (s)}
-        fps: {type: number, exclusiveMinimum: 0, description: nominal fps written into the mp4 (default the stream's)}
+        segment: {type: number, exclusiveMinimum: 0, default: 300, description: segment length (s)}
+        fps: {type: number, exclusiveMinimum: 0, description: "nominal fps, stored in recording.json (default the stream's)"}
         reconnect_wait: {type: number, minimum: 0, default: 1.0, description: seconds between reconnect attempts}
+        credentials_env: {type: string, pattern: "^[A-Za-z_][A-Za-z0-9_]*$", description: "environment variable holding user:password for the url (kept out of every file)"}
+        credentials_file: {type: string, minLength: 1, description: "file whose first line is user:password for the url (kept out of every file)"}
   matching:
     type: object
     additionalProperties: false
@@ -176,8 +191,6 @@ properties:
       learned:
         <<: *matcher_section
         default: {presets: [aliked+lightglue], resolutions: [null]}
-
-        default: {presets: [aliked+lightglue], resolutions: [1024]}
   reconstruction:
     type: object
     additionalProperties: false
@@ -254,7 +267,7 @@ properties:
       confidence: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.9999}
       max_iters: {type: integer, minimum: 1, default: 10000}
       min_tentatives: {type: integer, minimum: 8, default: 15}
-      seed: {type: integer, default: 0}
+      seed: {type: integer, minimum: 0, default: 0}
       use_calibration: {type: boolean, default: true, description: undistort with calib_single.json when its status is ok}
       draw_max: {type: integer, minimum: 0, default: 300}
       reliability:
@@ -332,6 +345,16 @@ properties:
           max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.04, description: focal 1-sigma (vanishing points and principal point) / focal above this -> unreliable}
           pp_radius_frac: {type: number, minimum: 0, maximum: 0.2, default: 0.01, description: plausible principal-point error (fraction of the long side) included in the focal 1-sigma}
           max_triplet_sigma: {type: number, exclusiveMinimum: 0, default: 2.5, description: orthogonal triplet whose pairwise focals disagree by more than this many sigma -> unreliable}
+          orientation_bins: {type: integer, minimum: 1, description: "tangent-angle bins for splitting edge chains (two offset sets; unset: webcam3d.calib.single_view.SingleViewConf's default, as every key without a default here)"}
+          trim_px: {type: number, minimum: 0, description: pixels dropped at both ends of each edge chain}
+          bridge_px: {type: integer, minimum: 0, description: "gaps up to about 2 x this many pixels inside a chain are bridged (0: off)"}
+          max_arc_rms_px: {type: number, exclusiveMinimum: 0, description: an arc must fit a circle in the distorted image within this rms (px)}
+          lam_grid: {type: integer, minimum: 2, description: "distortion values searched between lam_min and lam_max"}
+          vp_hypotheses: {type: integer, minimum: 1, description: vanishing-point hypotheses sampled}
+          vp_max: {type: integer, minimum: 1, description: most vanishing points kept}
+          vp_min_lines: {type: integer, minimum: 2, description: fewest lines supporting a vanishing point}
+          f_min_scaled: {type: number, exclusiveMinimum: 0, description: "smallest plausible focal, in units of half the long image side"}
+          f_max_scaled: {type: number, exclusiveMinimum: 0, description: "largest plausible focal, in the same units"}
 
   sync:
     type: object
