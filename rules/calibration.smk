@@ -21,7 +21,7 @@ rule calib_single:
         "../envs/webcam3d.yaml"
     params:
         conf=config["calibration"] | {"seed": config["seed"]},
-        code=code_version("calib", "camera", "io"),
+        code=script_code("calib_single.py"),
     script:
         "../workflow/scripts/calib_single.py"
 
@@ -56,7 +56,7 @@ rule calib_two_view:
         "../envs/webcam3d.yaml"
     params:
         conf=config["calibration"] | {"seed": config["seed"]},
-        code=code_version("calib", "camera", "io", "schemas"),
+        code=script_code("calib_two_view.py"),
     script:
         "../workflow/scripts/calib_two_view.py"
 
@@ -71,6 +71,6 @@ rule calibration_table:
     conda:
         "../envs/webcam3d.yaml"
     params:
-        code=code_version("calib", "camera", "io"),
+        code=script_code("calibration_table.py"),
     script:
         "../workflow/scripts/calibration_table.py"

@@ -16,6 +16,6 @@ rule frames:
     params:
         camera=camera_input,
         conf=config["frames"],
-        code=code_version("frames", "io", "schemas"),
+        code=script_code("frames.py"),
     script:
         "../workflow/scripts/frames.py"

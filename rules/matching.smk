@@ -23,7 +23,7 @@ rule match_pair:
     params:
         conf=matcher_conf,
         extra_frames=config["matching"]["extra_frames"],
-        code=code_version("matching", "io", "schemas"),
+        code=script_code("match_pair.py"),
     script:
         "../workflow/scripts/match_pair.py"
 
@@ -48,7 +48,7 @@ rule verify_pair:
         "../envs/webcam3d.yaml"
     params:
         conf=config["verification"],
-        code=code_version("verification", "matching", "io", "schemas", "camera"),
+        code=script_code("verify_pair.py"),
     script:
         "../workflow/scripts/verify_pair.py"
 
@@ -63,6 +63,6 @@ rule matching_summary:
     conda:
         "../envs/webcam3d.yaml"
     params:
-        code=code_version("verification", "io", "schemas"),
+        code=script_code("matching_summary.py"),
     script:
         "../workflow/scripts/matching_summary.py"

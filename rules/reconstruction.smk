@@ -1,5 +1,5 @@
 # Per dataset: one factor-graph reconstruction per variant {init}-{estimator}-{setting}, and the
-# recommended one. Logic in webcam3d.recon (sfm, ba, factors, evaluate, main).
+# recommended one. Logic in webcam3d.recon; ground-truth errors from webcam3d.evaluation.
 
 
 wildcard_constraints:
@@ -21,7 +21,7 @@ rule reconstruct_variant:
         entry=dataset_entry,
         ds_dir="results/{ds}",
         variant="{variant}",  # part of the cache key: variants share inputs and the other params
-        code=code_version("recon", "camera", "io", "schemas", "evaluation"),
+        code=script_code("reconstruct_variant.py"),
     script:
         "../workflow/scripts/reconstruct_variant.py"
 
@@ -36,6 +36,6 @@ rule recommended_reconstruction:
     conda:
         "../envs/webcam3d.yaml"
     params:
-        code=code_version("recon", "io"),
+        code=script_code("recommended_reconstruction.py"),
     script:
         "../workflow/scripts/recommended_reconstruction.py"

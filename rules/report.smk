@@ -22,6 +22,6 @@ rule report:
         "../envs/webcam3d.yaml"
     params:
         gt_dir=report_gt_dir,
-        code=code_version("report", "camera"),
+        code=script_code("report.py"),
     script:
         "../workflow/scripts/report.py"

@@ -13,7 +13,7 @@ rule dataset_info:
         "../envs/webcam3d.yaml"
     params:
         entry=dataset_entry,
-        code=code_version("summary", "io"),
+        code=script_code("dataset_info.py"),
     script:
         "../workflow/scripts/dataset_info.py"
 
@@ -34,6 +34,6 @@ rule all_datasets:
         "../envs/webcam3d.yaml"
     params:
         gt_dirs=all_gt_dirs,
-        code=code_version("summary", "io", "report", "camera", "calib"),
+        code=script_code("all_datasets.py"),
     script:
         "../workflow/scripts/all_datasets.py"

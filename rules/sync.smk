@@ -23,7 +23,7 @@ rule sync_pair:
         use_calibration=config["sync"]["use_calibration"],
         use_two_view=config["sync"].get("use_two_view", True),
         cams=sync_pair_cams,
-        code=code_version("sync", "io", "schemas"),
+        code=script_code("sync_pair.py"),
     script:
         "../workflow/scripts/sync_pair.py"
 
@@ -41,6 +41,6 @@ rule sync_dataset:
         cameras=sync_camera_order,
         max_residual_frames=config["sync"]["max_residual_frames"],
         cycle_tol_frames=config["sync"].get("cycle_tol_frames", 2.0),
-        code=code_version("sync", "io"),
+        code=script_code("sync_dataset.py"),
     script:
         "../workflow/scripts/sync_dataset.py"

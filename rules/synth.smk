@@ -31,6 +31,6 @@ for _ds, _twin in TWINS.items():
             spec=dataclasses.asdict(w3synth.TWINS[_twin]),
             seed=DATASETS[_ds].get("seed", config["seed"]),
             duration=DATASETS[_ds].get("duration"),
-            code=code_version("synth", "camera", "io", "schemas"),
+            code=script_code("synth_twin.py"),
         script:
             "../workflow/scripts/synth_twin.py"

@@ -27,6 +27,6 @@ rule tracking:
     params:
         camera=camera_input,
         conf=camera_stage_conf("tracking", without=("threads",)),  # tracks do not depend on threads
-        code=code_version("tracking", "io", "schemas"),
+        code=script_code("track.py"),
     script:
         "../workflow/scripts/track.py"

@@ -84,8 +84,9 @@ def test_partial_rebuild_and_restore_from_cache(tmp_path, tiny_videos):
 
 
 def test_library_code_change_triggers_rerun(tmp_path, tiny_videos):
-    """A rule's `code` param is the hash of the library modules its script imports
-    (webcam3d.provenance.code_version): editing one reruns exactly the rules that import it."""
+    """A rule's `code` param is the hash of the library modules its script reaches through
+    imports (webcam3d.provenance.code_for): editing one reruns the rules that reach it
+    (tests/workflow/test_code_hashes.py shows that nothing else reruns)."""
     repo = copy_repo(tmp_path / "repo")
     wd = tmp_path / "wd"
     wd.mkdir()
