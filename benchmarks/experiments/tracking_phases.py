@@ -1,8 +1,7 @@
 """Where one camera's tracking wall time goes: the serial steps before and after the
-threaded per-frame loop, and each thread's CPU (issue 3, session 9: the fixed cost on short
-clips).
+threaded per-frame loop, and each thread's CPU (the fixed cost on short clips).
 
-    OMP_NUM_THREADS=1 PYTHONPATH=src .venv/bin/python benchmarks/tracking_phases.py croatia cam1 [--repeat 2]
+    OMP_NUM_THREADS=1 PYTHONPATH=src .venv/bin/python benchmarks/experiments/tracking_phases.py croatia cam1 [--repeat 2]
 
 Runs webcam3d.tracking.track_video on results/twins/<twin>/<cam>.mp4 with the workflow's
 settings for that camera (as benchmarks/tracking.py resolves them), timing (perf_counter) the
@@ -18,17 +17,18 @@ import sys
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "src"))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
 import tracking as bench  # noqa: E402  (benchmarks/tracking.py: the workflow's settings)
 
-from webcam3d import tracking as T  # noqa: E402
+from webcam3d.tracking import postprocess as P  # noqa: E402
+from webcam3d.tracking import video as T  # noqa: E402
 
 SERIAL = [(T, "luma_mapping"), (T, "_head_frames"), (T, "_warm_grays"), (T.Detector, "warmup"), (T, "post_process")]
 """The main thread's steps before and after the per-frame loop (the worker idles)."""
-PARTS = [(T, n) for n in ("link_tracklets", "group_tracks", "drop_duplicates", "filter_tracks", "bridge_gaps")]
+PARTS = [(P, n) for n in ("link_tracklets", "group_tracks", "drop_duplicates", "filter_tracks", "bridge_gaps")]
 """Parts of post_process, timed within it."""
 
 

@@ -16,7 +16,7 @@ each pair of planes is printed; `off` is its departure from the nearest of 0 / 9
 A relation is decisive if `off` moves by well over its noise (~0.5 deg) per 5 % focal and is
 smallest at s = 1.
 
-    PYTHONPATH=src python benchmarks/static_plane_family.py --twin croatia [--results /work/main/results]
+    PYTHONPATH=src python benchmarks/experiments/static_plane_family.py --twin croatia [--results results]
 """
 
 from __future__ import annotations

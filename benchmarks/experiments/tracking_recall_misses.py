@@ -3,7 +3,7 @@ that the tracks cover in < 50 % of their visible frames, and how often their box
 another object's box in view (gap <= 2 px: one foreground blob for a background subtractor)
 (issue 3, session 10: the ships' recall).
 
-    PYTHONPATH=src .venv/bin/python benchmarks/tracking_recall_misses.py aalshav lauwhav ...
+    PYTHONPATH=src .venv/bin/python benchmarks/experiments/tracking_recall_misses.py aalshav lauwhav ...
 
 Reads the main job's results/<twin>/cams/<cam>/tracks.parquet and the twin's visibility table,
 matches them exactly as the tracking benchmark does (webcam3d.evaluation.tracking.match_frames and

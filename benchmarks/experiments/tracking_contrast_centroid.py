@@ -4,7 +4,7 @@ inside the ground-truth visible box that differ from the twin's true background 
 3 / 10 / 20 grey levels; prints the median offset of their centroid and of their extent's
 middle from the box centre, and the fraction of the box they fill.
 
-    PYTHONPATH=src .venv/bin/python benchmarks/tracking_contrast_centroid.py croatia cam0
+    PYTHONPATH=src .venv/bin/python benchmarks/experiments/tracking_contrast_centroid.py croatia cam0
 """
 import sys
 

@@ -3,7 +3,7 @@ matches are correct (issue 7, rottpor): does the reconstruction fit the matches 
 truth does, where do the matches and the control points lie in the images, and does the
 truth's focal as the initial value help? Ground truth is used to diagnose only.
 
-    PYTHONPATH=src python benchmarks/recon_diagnose.py --twin rottpor [--variant single-magsac-SO]
+    PYTHONPATH=src python benchmarks/experiments/recon_diagnose.py --twin rottpor [--variant single-magsac-SO]
 """
 
 from __future__ import annotations
@@ -16,13 +16,15 @@ import numpy as np
 import yaml
 
 from webcam3d import io
-from webcam3d.camera import Camera, Intrinsics, fundamental_from_cameras, sampson_distance
-from webcam3d.recon import evaluate as ev
+from webcam3d.camera import Camera, Intrinsics, fundamental_from_cameras
+from webcam3d.evaluation import reconstruction as gt_eval
+from webcam3d.geometry import sampson_distance
 from webcam3d.recon import main as rm
+from webcam3d.recon import metrics as ev
 from webcam3d.recon import sfm
 from webcam3d.recon.inputs import load_problem
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def load_twin_variant(results: Path, twins_dir: Path, twin: str, variant: str):
@@ -36,7 +38,7 @@ def load_twin_variant(results: Path, twins_dir: Path, twin: str, variant: str):
     problem, _ = load_problem(ds, meta, init, est, list(conf["matchers"]))
     cp_file = tw / "control_points.csv"
     cp = io.read_control_points(cp_file) if cp_file.is_file() else None
-    return problem, rm.options_from_conf(conf, setting, est), rm.read_ground_truth(tw / "ground_truth"), cp
+    return problem, rm.options_from_conf(conf, setting, est), gt_eval.read_ground_truth(tw / "ground_truth"), cp
 
 
 def main() -> None:
@@ -66,7 +68,7 @@ def main() -> None:
     p = cp.pivot_table(index="point_id", columns="camera", values=["x", "y"])
     ca = np.c_[p[("x", problem.names[0])], p[("y", problem.names[0])]]
     cb = np.c_[p[("x", problem.names[1])], p[("y", problem.names[1])]]
-    g = ev.gt_errors(problem, st, gt["cameras"])
+    g = gt_eval.gt_errors(problem, st, gt["cameras"])
     print(f"{a.twin} {a.variant}: rotation error {g['rotation_error_deg']:.2f} deg, translation direction "
           f"{g['translation_direction_error_deg']:.1f} deg, focal {g['focal_error_pct']:.1f} %")
     print(f"  {len(ua)} static matches: Sampson median {np.median(samp(est_c, ua, ub)):.3f} px under the reconstruction, "
@@ -84,7 +86,7 @@ def main() -> None:
             init_c.append(replace(c, intrinsics=Intrinsics(Ig.width, Ig.height, Ig.f * s, Ig.width / 2, Ig.height / 2, Ig.k)))
         p2 = replace(problem, cams=init_c)
         r2 = sfm.reconstruct(p2, opts)
-        g2 = ev.gt_errors(p2, r2.state, gt["cameras"])
+        g2 = gt_eval.gt_errors(p2, r2.state, gt["cameras"])
         sig = r2.info.get("pose_sigmas") or {}
         s1 = sig.get(problem.names[1], {})
         print(f"    s {s:.1f}: rotation {g2['rotation_error_deg']:.2f} deg, translation direction "

@@ -2,7 +2,7 @@
 by association alone, given ideal detections, and by any detector that finds moving objects
 as foreground blobs.
 
-    PYTHONPATH=src .venv/bin/python benchmarks/tracking_oracle.py [--twins-dir results/twins] [--only croatia ...]
+    PYTHONPATH=src .venv/bin/python benchmarks/experiments/tracking_oracle.py [--twins-dir results/twins] [--only croatia ...]
                                                                  [--touch-px 2] [--set key=value ...]
 
 For every twin camera the twin's visibility table (the true visible box of each object in each
@@ -15,7 +15,7 @@ exactly as benchmarks/tracking.py scores the real tracks (webcam3d.evaluation.tr
   on its own, even where it touches or is half hidden by another one. What remains is the
   association's own share of the misses.
 - "merged": the same boxes, but boxes that touch (gap <= --touch-px, 2 px as in
-  benchmarks/tracking_recall_misses.py) are joined into one detection, transitively: what a
+  benchmarks/experiments/tracking_recall_misses.py) are joined into one detection, transitively: what a
   perfect background subtractor delivers, since touching objects form one foreground blob.
   This bounds every detector that finds objects by their difference to the background, ours
   included, with our association.
@@ -47,7 +47,7 @@ from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "src"))
 sys.path.insert(0, str(REPO / "benchmarks"))
 

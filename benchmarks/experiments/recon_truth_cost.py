@@ -9,7 +9,7 @@ compares data costs over the observations that are inliers in both, per kind (st
 dynamic) and per object; then runs the final BA rounds from the truth and from the
 static-only (SO) reconstruction and reports where they end.
 
-    PYTHONPATH=src python benchmarks/recon_truth_cost.py --twin branhot --variant single-ransac-SD_sc
+    PYTHONPATH=src python benchmarks/experiments/recon_truth_cost.py --twin branhot --variant single-ransac-SD_sc
 """
 
 from __future__ import annotations
@@ -24,12 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from webcam3d.camera import Pose
-from webcam3d.recon import evaluate as ev
+from webcam3d.evaluation.reconstruction import gt_errors
 from webcam3d.recon import sfm
 from webcam3d.recon.ba import optimise, residuals
+from webcam3d.recon.metrics import e_cp
 from webcam3d.recon.problem import State
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "benchmarks"))
 from recon_diagnose import load_twin_variant  # noqa: E402
 
@@ -86,8 +87,8 @@ def costs(problem, st: State, keep_s: np.ndarray, keep_d: np.ndarray) -> dict:
 
 
 def describe(tag, problem, st, gt, cp) -> str:
-    g = ev.gt_errors(problem, st, gt["cameras"])
-    e = ev.e_cp(problem, st, cp)["all"]["mean"] if cp is not None else np.nan
+    g = gt_errors(problem, st, gt["cameras"])
+    e = e_cp(problem, st, cp)["all"]["mean"] if cp is not None else np.nan
     foc = {problem.names[c]: round(float(st.intr[c][0]), 1) for c in sorted(st.intr) if c in st.poses}
     sy = {problem.names[c]: round(float(st.sync[c][1]), 4) for c in sorted(st.sync) if c != problem.ref}
     return (f"{tag}: rotation {g['rotation_error_deg']:.2f} deg, tdir {g['translation_direction_error_deg']:.2f} deg, "

@@ -18,7 +18,7 @@ is what a BA sees), f_b error, and the priors:
 - height_sd: spread (m) of object-centre heights above the ground plane (the same for all
   pedestrians in truth).
 
-    PYTHONPATH=src python benchmarks/focal_family.py --twin croatia [--pp-centre]
+    PYTHONPATH=src python benchmarks/experiments/focal_family.py --twin croatia [--pp-centre]
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from webcam3d import io
 from webcam3d.camera import skew
 from webcam3d.recon.planes import fit_plane
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def project(K, R, t, X):

@@ -1,7 +1,7 @@
 """Where a tracker's centre error lies: signed offsets of track points from the ground-truth box
 centre, per twin camera (issue 3, session 8: ships' error along the hull and a downward bias).
 
-    PYTHONPATH=src .venv/bin/python benchmarks/tracking_offsets.py lauwhav aalshav croatia
+    PYTHONPATH=src .venv/bin/python benchmarks/experiments/tracking_offsets.py lauwhav aalshav croatia
 
 Reads the main job's results/<twin>/cams/<cam>/tracks.parquet and the twin's visibility table,
 matches them exactly as the tracking benchmark does (webcam3d.evaluation.tracking.match_frames,
