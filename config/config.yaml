@@ -48,9 +48,11 @@ matching:                    # per pair tentative matches (rules/matching.smk, w
   sift:                      # the `sift` matcher: presets pooled, see webcam3d.matching.CONFS
     presets: [sift-mutual]   # RootSIFT, ratio 0.8, mutual NN ([sift]: the plain OpenCV baseline)
     resolutions: [null]      # long image side per scale (null = original size), pooled
+    max_long_side: 1920      # cap of the working resolution: larger images are downscaled to it
   learned:                   # the `learned` matcher (ALIKED+LightGlue default, weights offline)
     presets: [aliked+lightglue]
-    resolutions: [null]      # original size (a downscaled image loses small overlaps)
+    resolutions: [null]      # original size (a downscaled image loses small overlaps) ...
+    max_long_side: 1920      # ... up to this long side: bounds time and memory for any input size
 
 verification:                # per pair F + reliability (webcam3d.verification)
   threshold_px: 1.5          # RANSAC inlier threshold / MAGSAC++ max sigma, original pixels

@@ -1,5 +1,7 @@
 # Self-calibration: single view per camera (lines, vanishing points) and two views per pair
-# (F with two division distortions, then both focals). Logic in webcam3d.calib.
+# (F with two division distortions, then both focals). Logic in webcam3d.calib. Cameras that
+# supply only tracks, and their pairs, have no images to calibrate from: the table lists them
+# with the status "no images (tracks only)".
 
 
 rule calib_single:
@@ -19,6 +21,8 @@ rule calib_single:
         "logs/benchmark/{ds}/calib_single/{cam}.tsv"
     conda:
         "../envs/webcam3d.yaml"
+    resources:
+        mem_mb=MEM_MB["calib_single"],
     params:
         conf=config["calibration"] | {"seed": config["seed"]},
         code=script_code("calib_single.py"),
@@ -54,6 +58,8 @@ rule calib_two_view:
         "logs/benchmark/{ds}/calib_two_view/{pair}.tsv"
     conda:
         "../envs/webcam3d.yaml"
+    resources:
+        mem_mb=MEM_MB["calib_two_view"],
     params:
         conf=config["calibration"] | {"seed": config["seed"]},
         code=script_code("calib_two_view.py"),
@@ -71,6 +77,7 @@ rule calibration_table:
     conda:
         "../envs/webcam3d.yaml"
     params:
+        tracks_only=tracks_only_of_dataset,
         code=script_code("calibration_table.py"),
     script:
         "../workflow/scripts/calibration_table.py"

@@ -7,6 +7,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(workflow.basedir) / "src"))
 
 from webcam3d import config as w3c
+from webcam3d import sources as w3src
 from webcam3d import synth as w3synth
 from webcam3d.provenance import code_for
 from webcam3d.cache import check_writable, setup_output_cache
@@ -37,6 +38,23 @@ setup_output_cache(Path.cwd())  # --cache (workflow/profiles/default) needs a lo
 
 TWINS = {ds: e["twin"] for ds, e in DATASETS.items() if e["twin"]}
 
+# Memory (MB) each heavy job reserves (`resources: mem_mb`): a little above the peak resident
+# memory measured on the twins and on a 3840x2160 pair (docs/benchmarks/<stage>.md). The
+# learned matcher's peak is bounded by matching.<matcher>.max_long_side.
+MEM_MB = {
+    "synth": 1500,
+    "frames": 1000,
+    "tracking": 1500,
+    "match_sift": 1500,
+    "match_learned": 6000,
+    "verify": 1000,
+    "calib_single": 1000,
+    "calib_two_view": 1000,
+    "sync": 1500,
+    "reconstruction": 3000,
+    "report": 1500,
+}
+
 
 wildcard_constraints:
     ds="|".join(DATASETS) or "NONE",
@@ -63,6 +81,44 @@ def pairs(ds):
     return DATASETS[ds]["pairs"]
 
 
+# Cameras that supply only tracks have no images: no frames, single-view calibration or static
+# matching (nor verification, two-view calibration) is scheduled for them or their pairs; the
+# stages that summarise those give them the status w3src.NO_IMAGES (webcam3d.sources).
+def image_cameras(ds):
+    """Cameras of the dataset that have images (a video)."""
+    return [c for c in cameras(ds) if w3src.has_images(DATASETS[ds]["cameras"][c])]
+
+
+def image_pairs(ds):
+    """Pairs of the dataset whose two cameras have images (the pairs that are matched)."""
+    return [
+        p
+        for p in pairs(ds)
+        if not w3src.pair_without_images(p, DATASETS[ds]["cameras"])
+    ]
+
+
+def pair_has_images(wc):
+    return not w3src.pair_without_images(wc.pair, DATASETS[wc.ds]["cameras"])
+
+
+def tracks_only_of_dataset(wc):
+    """Param function: the dataset's cameras without images."""
+    return w3src.tracks_only(DATASETS[wc.ds]["cameras"])
+
+
+def pairs_without_images_of_dataset(wc):
+    """Param function: {pair: its cameras without images} for the pairs that are not matched."""
+    cams = DATASETS[wc.ds]["cameras"]
+    without = {p: w3src.pair_without_images(p, cams) for p in pairs(wc.ds)}
+    return {p: c for p, c in without.items() if c}
+
+
+def tracks_only_of_pair(wc):
+    """Param function: the pair's cameras without images."""
+    return w3src.pair_without_images(wc.pair, DATASETS[wc.ds]["cameras"])
+
+
 def camera_entry(wc):
     return DATASETS[wc.ds]["cameras"][wc.cam]
 
@@ -71,6 +127,16 @@ def camera_source(wc):
     """The camera's video, or its supplied tracks file."""
     c = camera_entry(wc)
     return c.get("video") or c["tracks"]
+
+
+def camera_video(wc):
+    """The camera's video; a camera that supplies only tracks has no frames or background."""
+    c = camera_entry(wc)
+    if not w3src.has_images(c):
+        raise ValueError(
+            f"datasets.{wc.ds}.cameras.{wc.cam}: {w3src.no_images_reason([wc.cam], 'to sample frames from')}"
+        )
+    return c["video"]
 
 
 def camera_input(wc):
@@ -195,17 +261,22 @@ def pair_calibration(wc):
     }
 
 
+def match_mem_mb(wc):
+    """Resources function: the memory a tentative-matching job reserves (per matcher)."""
+    return MEM_MB[f"match_{wc.matcher}"]
+
+
 def matcher_conf(wc):
     """The `matching.<matcher>` settings plus the shared dedup radius."""
     return config["matching"][wc.matcher] | {"dedup_px": config["matching"]["dedup_px"]}
 
 
 def pair_matching_outputs(ds):
-    """Every verified record of a dataset (all pairs, matchers, estimators)."""
+    """Every verified record of a dataset (pairs with images, all matchers, estimators)."""
     return expand(
         "results/{ds}/pairs/{pair}/verified_{matcher}_{estimator}.json",
         ds=ds,
-        pair=pairs(ds),
+        pair=image_pairs(ds),
         matcher=["sift", "learned"],
         estimator=["ransac", "magsac"],
     )
@@ -247,9 +318,11 @@ def calibration_table_inputs(wc):
     gt = DATASETS[wc.ds].get("ground_truth")
     return {
         "single": [
-            f"results/{wc.ds}/cams/{c}/calib_single.json" for c in cameras(wc.ds)
+            f"results/{wc.ds}/cams/{c}/calib_single.json" for c in image_cameras(wc.ds)
         ],
-        "two": [f"results/{wc.ds}/pairs/{p}/calib_two_view.json" for p in pairs(wc.ds)],
+        "two": [
+            f"results/{wc.ds}/pairs/{p}/calib_two_view.json" for p in image_pairs(wc.ds)
+        ],
         "gt": [f"{gt}/cameras.json"] if gt else [],
     }
 
@@ -294,7 +367,7 @@ def sync_conf(wc):
 def sync_pair_inputs(wc):
     """Tracks and camera facts of both cameras, the verified static F (sync.static_F), the
     single-view calibrations (sync.use_calibration) and the two-view calibration
-    (sync.use_two_view) when a rule makes them."""
+    (sync.use_two_view) when a rule makes them and both cameras have images."""
     a, b = sync_pair_cams(wc)
     out = {
         "tracks_a": f"results/{wc.ds}/cams/{a}/tracks.parquet",
@@ -302,6 +375,8 @@ def sync_pair_inputs(wc):
         "camera_a": f"results/{wc.ds}/cams/{a}/camera.json",
         "camera_b": f"results/{wc.ds}/cams/{b}/camera.json",
     }
+    if not pair_has_images(wc):
+        return out
     sf = config["sync"].get("static_F")
     if sf and has_rule("verify_pair"):
         stem = f"results/{wc.ds}/pairs/{wc.pair}/verified_{sf['matcher']}_{sf['estimator']}"
@@ -338,14 +413,18 @@ def recon_inputs(wc):
     out["verified"] = expand(
         "results/{ds}/pairs/{pair}/verified_{matcher}_{estimator}.json",
         ds=ds,
-        pair=prs,
+        pair=image_pairs(ds),
         matcher=config["reconstruction"]["matchers"],
         estimator=estimator,
     )
     if has_rule("calib_single"):
-        out["calib_single"] = [f"results/{ds}/cams/{c}/calib_single.json" for c in cams]
+        out["calib_single"] = [
+            f"results/{ds}/cams/{c}/calib_single.json" for c in image_cameras(ds)
+        ]
     if init == "two" and has_rule("calib_two_view"):
-        out["calib_two"] = [f"results/{ds}/pairs/{p}/calib_two_view.json" for p in prs]
+        out["calib_two"] = [
+            f"results/{ds}/pairs/{p}/calib_two_view.json" for p in image_pairs(ds)
+        ]
     if has_rule("tracking"):
         out["tracks"] = [f"results/{ds}/cams/{c}/tracks.parquet" for c in cams]
     if has_rule("sync_pair"):
@@ -388,9 +467,13 @@ def report_stage_inputs(wc):
     if has_rule("tracking"):
         out += [f"results/{wc.ds}/cams/{c}/tracks.json" for c in cams]
     if has_rule("calib_single"):
-        out += [f"results/{wc.ds}/cams/{c}/calib_single.json" for c in cams]
+        out += [
+            f"results/{wc.ds}/cams/{c}/calib_single.json" for c in image_cameras(wc.ds)
+        ]
     if has_rule("calib_two_view"):
-        out += [f"results/{wc.ds}/pairs/{p}/calib_two_view.json" for p in prs]
+        out += [
+            f"results/{wc.ds}/pairs/{p}/calib_two_view.json" for p in image_pairs(wc.ds)
+        ]
     if has_rule("sync_pair"):
         out += [f"results/{wc.ds}/pairs/{p}/sync.json" for p in prs]
     if has_rule("recommended_reconstruction"):

@@ -1,5 +1,7 @@
 # Per camera pair: tentative static matches (SIFT, learned) and their robust verification
 # (RANSAC, MAGSAC++) with a reliability status. Logic in webcam3d.matching / .verification.
+# Only pairs whose two cameras have images are matched; the summary lists the others with the
+# status "no images (tracks only)".
 
 
 wildcard_constraints:
@@ -20,6 +22,8 @@ rule match_pair:
     conda:
         "../envs/webcam3d.yaml"
     threads: 2
+    resources:
+        mem_mb=match_mem_mb,
     params:
         conf=matcher_conf,
         extra_frames=config["matching"]["extra_frames"],
@@ -46,6 +50,8 @@ rule verify_pair:
         "logs/{ds}/verification/{pair}_{matcher}_{estimator}.log",
     conda:
         "../envs/webcam3d.yaml"
+    resources:
+        mem_mb=MEM_MB["verify"],
     params:
         conf=config["verification"],
         code=script_code("verify_pair.py"),
@@ -63,6 +69,7 @@ rule matching_summary:
     conda:
         "../envs/webcam3d.yaml"
     params:
+        without_images=pairs_without_images_of_dataset,
         code=script_code("matching_summary.py"),
     script:
         "../workflow/scripts/matching_summary.py"

@@ -16,6 +16,8 @@ rule reconstruct_variant:
     cache: True
     conda:
         "../envs/webcam3d.yaml"
+    resources:
+        mem_mb=MEM_MB["reconstruction"],
     params:
         conf=config["reconstruction"],
         entry=dataset_entry,

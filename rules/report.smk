@@ -20,6 +20,8 @@ rule report:
         "logs/{ds}/report.log",
     conda:
         "../envs/webcam3d.yaml"
+    resources:
+        mem_mb=MEM_MB["report"],
     params:
         gt_dir=report_gt_dir,
         code=script_code("report.py"),

@@ -18,11 +18,14 @@ rule sync_pair:
         "logs/benchmark/{ds}/sync/{pair}.tsv"
     conda:
         "../envs/webcam3d.yaml"
+    resources:
+        mem_mb=MEM_MB["sync"],
     params:
         conf=sync_conf,
         use_calibration=config["sync"]["use_calibration"],
         use_two_view=config["sync"].get("use_two_view", True),
         cams=sync_pair_cams,
+        tracks_only=tracks_only_of_pair,
         code=script_code("sync_pair.py"),
     script:
         "../workflow/scripts/sync_pair.py"

@@ -26,6 +26,8 @@ for _ds, _twin in TWINS.items():
         cache: True
         conda:
             "../envs/webcam3d.yaml"
+        resources:
+            mem_mb=MEM_MB["synth"],
         params:
             twin=_twin,
             spec=dataclasses.asdict(w3synth.TWINS[_twin]),

@@ -24,6 +24,8 @@ rule tracking:
     conda:
         "../envs/webcam3d.yaml"
     threads: camera_stage_threads("tracking")  # tracking.threads (config default 2; library default 1)
+    resources:
+        mem_mb=MEM_MB["tracking"],
     params:
         camera=camera_input,
         conf=camera_stage_conf("tracking", without=("threads",)),  # tracks do not depend on threads

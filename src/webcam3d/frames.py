@@ -1,6 +1,6 @@
-"""Per camera: sample frames evenly over the video and build a clean static background
-(temporal median of the samples: moving objects vanish where they cover a pixel less than
-half of the time)."""
+"""Per camera: its facts (size, fps, frame count), and for a camera with a video, frames
+sampled evenly over it and a clean static background (temporal median of the samples: moving
+objects vanish where they cover a pixel less than half of the time)."""
 
 from __future__ import annotations
 
@@ -68,13 +68,22 @@ def sample_video(video: str, conf: FramesConf, fps: float | None = None, progres
     return frames, background, info
 
 
-def tracks_camera(tracks, width: int, height: int, fps: float):
-    """A camera that supplies tracks instead of video: frames from the tracks, a uniform
-    grey background (no static content can be matched), info."""
-    frames = np.unique(tracks["frame"].to_numpy()) if len(tracks) else np.zeros(0, np.int64)
-    table = pd.DataFrame({"frame": frames.astype(np.int64), "t": frames / float(fps)})
-    background = np.full((height, width, 3), 128, np.uint8)
-    n = int(frames.max()) + 1 if len(frames) else 0
-    info = {"width": width, "height": height, "fps": float(fps), "frames": n, "duration": n / fps,
-            "n_samples": 0, "background": "none (camera supplies tracks)"}
-    return table, background, info
+def camera_facts(camera: dict) -> dict:
+    """Facts of one camera entry (video or supplied tracks; fps, width, height overrides):
+    width, height, fps, frames, duration and `images` (whether it has images: a camera that
+    supplies only tracks has none, webcam3d.sources). A video is probed, not decoded."""
+    from webcam3d.io import read_supplied_tracks
+    from webcam3d.sources import NO_IMAGES
+
+    if camera.get("video"):
+        video = camera["video"]
+        info = video_info(video)
+        fps = float(camera.get("fps") or info["fps"])
+        if not fps > 0:
+            raise InputError(f"{video}: frame rate unknown; give `fps:` for this camera")
+        return info | {"fps": fps, "container_fps": info["fps"], "duration": info["frames"] / fps, "images": True}
+    tracks = read_supplied_tracks(camera["tracks"])
+    width, height, fps = int(camera["width"]), int(camera["height"]), float(camera["fps"])
+    n = int(tracks["frame"].max()) + 1 if len(tracks) else 0
+    return {"width": width, "height": height, "fps": fps, "frames": n, "duration": n / fps, "images": False,
+            "background": NO_IMAGES}

@@ -8,9 +8,11 @@ downloads (LightGlue would fetch missing weights from the web otherwise).
 
 Coordinates: every keypoint and match is in distorted pixels of the ORIGINAL image, COLMAP
 convention (centre of the top-left pixel is (0.5, 0.5)). Images are resized to a working
-resolution per scale (`MatchConf.resolutions`, long side in px, None = original size);
-matches from several scales, several matchers (`match_pooled`) and several frame pairs are
-concatenated and near-duplicates removed.
+resolution per scale (`MatchConf.resolutions`, long side in px, None = original size), never
+above `MatchConf.max_long_side` (which bounds time and memory for any input size: an image
+whose long side is within the cap is used as it is); keypoints are scaled back to the
+original image. Matches from several scales, several matchers (`match_pooled`) and several
+frame pairs are concatenated and near-duplicates removed.
 """
 
 from __future__ import annotations
@@ -61,12 +63,15 @@ class MatchConf:
     """One matcher at one or more working resolutions.
 
     method: "sift" or "learned". resolutions: long image side in px per scale (None = original
-    size); matches of all scales are pooled. threads: torch/OpenCV threads (cores given).
-    dedup_px: pooled matches closer than this in both images are one match (best score kept).
+    size); matches of all scales are pooled. max_long_side: cap of every working resolution
+    (long side, px; None = no cap): a larger image is downscaled to it, a smaller one is left
+    as it is. threads: torch/OpenCV threads (cores given). dedup_px: pooled matches closer
+    than this in both images are one match (best score kept).
     """
 
     method: str = "learned"
     resolutions: tuple[int | None, ...] = (1024,)
+    max_long_side: int | None = 1920
     sift: SiftConf = field(default_factory=SiftConf)
     learned: LearnedConf = field(default_factory=LearnedConf)
     threads: int = 2
@@ -79,6 +84,15 @@ class MatchConf:
             raise ValueError(f"LearnedConf.features must be 'aliked' or 'disk', got {self.learned.features!r}")
         if not self.resolutions:
             raise ValueError("MatchConf.resolutions must name at least one working resolution")
+        if self.max_long_side is not None and self.max_long_side < 64:
+            raise ValueError(f"MatchConf.max_long_side must be at least 64 px or None, got {self.max_long_side}")
+
+    def working_long_side(self, resolution: int | None) -> int | None:
+        """The long side one scale works at: `resolution` (None = original), capped at
+        max_long_side; None means the original size."""
+        if self.max_long_side is None:
+            return resolution
+        return self.max_long_side if resolution is None else min(resolution, self.max_long_side)
 
 
 CONFS: dict[str, MatchConf] = {
@@ -88,7 +102,7 @@ CONFS: dict[str, MatchConf] = {
     # workflow default: RootSIFT, contrast 0.02, ratio 0.8 and mutual nearest neighbours
     # (one-to-one: no many-to-one matches, e.g. along a horizon of repeated features)
     "sift-mutual": MatchConf(method="sift", resolutions=(None,), sift=SiftConf(mutual=True)),
-    # default: ALIKED-n16 at the original resolution (webcam frames are <= 1920 px wide),
+    # default: ALIKED-n16 at the original resolution up to the 1920 px cap (max_long_side),
     # 4096 keypoints; a 1024 px working resolution loses most matches of small overlaps
     "aliked+lightglue": MatchConf(method="learned", resolutions=(None,)),
     "aliked+lightglue-1024": MatchConf(method="learned", resolutions=(1024,)),
@@ -285,9 +299,10 @@ def match_learned(fa: Features, fb: Features, conf: LearnedConf, threads: int = 
 
 def extract(img: Array, conf: MatchConf) -> list[Features]:
     """Features of one image at every working resolution of `conf`."""
+    sides = [conf.working_long_side(r) for r in conf.resolutions]
     if conf.method == "sift":
-        return [extract_sift(img, conf.sift, r) for r in conf.resolutions]
-    return [extract_learned(img, conf.learned, r, conf.threads) for r in conf.resolutions]
+        return [extract_sift(img, conf.sift, r) for r in sides]
+    return [extract_learned(img, conf.learned, r, conf.threads) for r in sides]
 
 
 def match_features(fa: list[Features], fb: list[Features], conf: MatchConf) -> pd.DataFrame:
@@ -336,7 +351,8 @@ def match_images(img_a: Array, img_b: Array, conf: MatchConf) -> tuple[pd.DataFr
     """Tentative matches between two images (BGR or grey arrays).
 
     Returns (MATCHES table in distorted original pixels, info dict with n_keypoints_a/_b,
-    n_matches, seconds, method, resolutions)."""
+    n_matches, seconds, method, resolutions, max_long_side and the working / original scale
+    of each image per resolution, scales_a / scales_b: 1.0 where the image was used as it is)."""
     t0 = time.perf_counter()
     fa, fb = extract(img_a, conf), extract(img_b, conf)
     m = match_features(fa, fb, conf)
@@ -344,6 +360,9 @@ def match_images(img_a: Array, img_b: Array, conf: MatchConf) -> tuple[pd.DataFr
         "method": conf.method,
         "features": conf.learned.features if conf.method == "learned" else "sift",
         "resolutions": list(conf.resolutions),
+        "max_long_side": conf.max_long_side,
+        "scales_a": [f.scale for f in fa],
+        "scales_b": [f.scale for f in fb],
         "n_keypoints_a": int(sum(len(f.keypoints) for f in fa)),
         "n_keypoints_b": int(sum(len(f.keypoints) for f in fb)),
         "n_matches": len(m),
@@ -411,8 +430,9 @@ def confs_from_dict(d: dict | None) -> list[MatchConf]:
     """Matcher settings of one `matching.<matcher>` config section -> the MatchConfs to pool.
 
     Keys: presets (names in CONFS, pooled; default ["aliked+lightglue"]), resolutions (long
-    side per scale, null = original; default: each preset's own), threads, dedup_px, and
-    `sift` / `learned` dicts overriding SiftConf / LearnedConf fields."""
+    side per scale, null = original; default: each preset's own), max_long_side (cap of the
+    working resolution, null = none; default MatchConf's), threads, dedup_px, and `sift` /
+    `learned` dicts overriding SiftConf / LearnedConf fields."""
     d = dict(d or {})
     out = []
     for name in d.get("presets") or ["aliked+lightglue"]:
@@ -420,7 +440,7 @@ def confs_from_dict(d: dict | None) -> list[MatchConf]:
         over = {}
         if d.get("resolutions"):
             over["resolutions"] = tuple(d["resolutions"])
-        for k in ("threads", "dedup_px"):
+        for k in ("threads", "dedup_px", "max_long_side"):
             if k in d:
                 over[k] = d[k]
         if d.get("sift"):
@@ -444,6 +464,8 @@ def main(conf: dict, image_a: str | Path, image_b: str | Path, output: str | Pat
     m, info = match_pooled([p[0] for p in pairs], [p[1] for p in pairs], confs,
                            dedup_px=float(conf.get("dedup_px", 1.5)) if conf else 1.5)
     info |= {"presets": list((conf or {}).get("presets") or ["aliked+lightglue"]), "n_frame_pairs": len(pairs),
+             "max_long_side": confs[0].max_long_side if len({c.max_long_side for c in confs}) == 1
+             else [c.max_long_side for c in confs],
              "size_a": [img_a.shape[1], img_a.shape[0]], "size_b": [img_b.shape[1], img_b.shape[0]]}
     log.info("%s x %s: %d tentative matches (%d/%d keypoints) in %.1f s", image_a, image_b, len(m),
              info["n_keypoints_a"], info["n_keypoints_b"], info["seconds"])

@@ -185,3 +185,45 @@ def test_sift_mutual_preset_is_one_to_one_and_precise():
     for cols in (["xa", "ya"], ["xb", "yb"]):
         assert not m.duplicated(subset=cols).any()
     assert np.mean(_h_error(m) < 1.5) >= np.mean(_h_error(base) < 1.5) - 0.01
+
+
+# ---------------------------------------------------------------- working-resolution cap
+def test_working_long_side_caps_every_scale():
+    c = mt.MatchConf(resolutions=(None, 1024, 4000), max_long_side=1920)
+    assert [c.working_long_side(r) for r in c.resolutions] == [1920, 1024, 1920]
+    assert mt.MatchConf(resolutions=(None,), max_long_side=None).working_long_side(None) is None
+    assert mt.CONFS["aliked+lightglue"].max_long_side == 1920
+    with pytest.raises(ValueError, match="max_long_side"):
+        mt.MatchConf(max_long_side=10)
+
+
+@pytest.mark.parametrize("preset", ["sift-mutual", "aliked+lightglue"])
+def test_cap_is_a_no_op_for_images_within_it(preset):
+    """An image whose long side is within the cap is matched as it is: the same matches,
+    bit for bit, as without a cap (and scale 1 recorded)."""
+    a, b = _pair()
+    runs = [mt.match_images(a, b, mt.match_conf(preset, resolutions=(None,), max_long_side=cap)) for cap in (None, 320, 1920)]
+    for m, info in runs[1:]:
+        pd.testing.assert_frame_equal(m, runs[0][0], check_exact=True)
+        assert info["scales_a"] == info["scales_b"] == [1.0]
+    assert runs[2][1]["max_long_side"] == 1920 and len(runs[0][0]) > 50
+
+
+@pytest.mark.parametrize("preset", ["sift-mutual", "aliked+lightglue"])
+def test_cap_downscales_large_images_and_keeps_full_resolution_coordinates(preset):
+    """A 2560 x 1920 pair matched under a 640 px cap: the working images are 640 x 480
+    (scale 0.25, recorded), the matches are in the original pixels (they fit the true
+    full-resolution homography and span the whole 2560 px image)."""
+    s = 8.0
+    small = _texture()
+    a = cv2.resize(small, (320 * 8, 240 * 8), interpolation=cv2.INTER_CUBIC)
+    S = np.diag([s, s, 1.0])
+    h_full = S @ H_AB @ np.linalg.inv(S)  # OpenCV pixel centres: the scale is about (0, 0) to first order
+    b = cv2.warpPerspective(a, h_full, (a.shape[1], a.shape[0]), flags=cv2.INTER_LINEAR, borderValue=(128, 128, 128))
+    m, info = mt.match_images(a, b, mt.match_conf(preset, resolutions=(None,), max_long_side=640))
+    assert info["scales_a"] == info["scales_b"] == [0.25] and len(m) > 50
+    xa, xb = mt.matches_array(m)
+    pa = cv2.perspectiveTransform((xa - 0.5).reshape(-1, 1, 2), h_full).reshape(-1, 2) + 0.5
+    err = np.linalg.norm(pa - xb, axis=1)
+    assert np.median(err) < 4 * 1.5 and np.mean(err < 4 * 3) > 0.8  # working-resolution accuracy times 1 / scale
+    assert xa[:, 0].max() > 1800 and xa[:, 1].max() > 1300  # original pixels, not the 640 px working image

@@ -8,7 +8,7 @@ Takes ~1.5 min alone, ~4.5 min on a loaded 2-core machine.
 
 STAGE is the per-camera cached rule the demonstration runs on and CHANGE the per-camera
 setting it flips: the tracking rule and the camera's tracker preset (mog2 -> knn). TARGET is
-the camera's tracks and the dataset summary, so `frames` (also cached) is upstream.
+the camera's tracks and the dataset summary (from the cameras' facts, rule `camera`).
 """
 
 from __future__ import annotations
@@ -97,7 +97,7 @@ def test_library_code_change_triggers_rerun(tmp_path, tiny_videos):
     lib.write_text(lib.read_text() + "\n# an edit to the library\n")
     again = snakemake(wd, *args, repo=repo)
     ran = jobs_run(again.log)
-    assert sorted(w for r, w in ran if r == "frames") == ["cam=cam0, ds=tiny", "cam=cam1, ds=tiny"], ran
+    assert sorted(w for r, w in ran if r == "camera") == ["cam=cam0, ds=tiny", "cam=cam1, ds=tiny"], ran
     assert "Params have changed" in again.log and "code" in again.log
 
 
@@ -106,9 +106,9 @@ def test_relative_cache_location_is_made_absolute(tmp_path, tiny_videos, value):
     wd = tmp_path / "wd"
     wd.mkdir()
     cfg = write_config(tmp_path / "tiny.yaml", tiny_videos, {})
-    snakemake(wd, "--cores", "1", "--configfile", str(cfg), "--", "results/tiny/dataset.json",
+    snakemake(wd, "--cores", "1", "--configfile", str(cfg), "--", "results/tiny/cams/cam0/background.png",
               extra_env={"SNAKEMAKE_OUTPUT_CACHE": value})
-    link = wd / "results/tiny/cams/cam0/camera.json"
+    link = wd / "results/tiny/cams/cam0/background.png"
     assert link.is_symlink() and Path(link.readlink()).is_absolute()
     assert (wd / value).is_dir() and link.resolve().parent == (wd / value).resolve()
 

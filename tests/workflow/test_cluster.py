@@ -24,7 +24,7 @@ def tiny(tmp_path: Path, videos) -> Path:
 
 def test_cluster_generic_matches_local_run(tmp_path, tiny_videos):
     cfg = tiny(tmp_path, tiny_videos)
-    target = ("--configfile", str(cfg), "--", "results/tiny/dataset.json")
+    target = ("--configfile", str(cfg), "--", "results/tiny/dataset.json", "results/tiny/cams/cam1/background.png")
     local, cluster = tmp_path / "local", tmp_path / "cluster"
     local.mkdir(), cluster.mkdir()
     snakemake(local, "--cores", "2", *target)
@@ -40,9 +40,9 @@ def test_cluster_generic_matches_local_run(tmp_path, tiny_videos):
     )
     ran = jobs_run(proc.log)
     submitted = proc.log.count("with external jobid")
-    assert submitted == len(ran) == 3, proc.log[-3000:]
+    assert submitted == len(ran) == 4, proc.log[-3000:]  # camera x 2, frames of cam1, dataset_info
     rcs = sorted(jobs_dir.glob("*.rc"))
-    assert len(rcs) == 3 and all(p.read_text().strip() == "0" for p in rcs)
+    assert len(rcs) == 4 and all(p.read_text().strip() == "0" for p in rcs)
     for rel in ("results/tiny/cams/cam1/frames.parquet", "results/tiny/cams/cam1/background.png"):
         assert (cluster / rel).read_bytes() == (local / rel).read_bytes(), rel
     for rel in ("results/tiny/dataset.json", "results/tiny/cams/cam0/camera.json"):

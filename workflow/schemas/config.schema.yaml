@@ -174,7 +174,7 @@ properties:
       sift: &matcher_section
         type: object
         additionalProperties: false
-        default: {presets: [sift-mutual], resolutions: [null]}
+        default: {presets: [sift-mutual], resolutions: [null], max_long_side: 1920}
         properties:
           presets:
             type: array
@@ -186,11 +186,16 @@ properties:
             minItems: 1
             items: {type: [integer, "null"], minimum: 64}
             description: working resolution (long side, px; null = original) per scale, pooled
+          max_long_side:
+            type: [integer, "null"]
+            minimum: 64
+            default: 1920
+            description: cap of every working resolution (long side, px; null = no cap); a larger image is downscaled to it, keypoints scaled back
           sift: {type: object, description: SiftConf overrides (n_features, ratio, contrast_threshold, root_sift, mutual)}
           learned: {type: object, description: LearnedConf overrides (features, aliked_model, max_keypoints, ...)}
       learned:
         <<: *matcher_section
-        default: {presets: [aliked+lightglue], resolutions: [null]}
+        default: {presets: [aliked+lightglue], resolutions: [null], max_long_side: 1920}
   reconstruction:
     type: object
     additionalProperties: false

@@ -1,4 +1,5 @@
-"""Rule adapter: one dataset's calibration table (results/{ds}/calibration.csv)."""
+"""Rule adapter: one dataset's calibration table (results/{ds}/calibration.csv); cameras that
+supply only tracks are listed with the status "no images (tracks only)"."""
 import logging
 from pathlib import Path
 
@@ -7,4 +8,5 @@ from webcam3d.report import calibration_table
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
 i = snakemake.input
 gt_dir = Path(i.gt[0]).parent if i.gt else None
-calibration_table.main(i.single, i.two, gt_dir, snakemake.wildcards.ds, snakemake.output[0])
+calibration_table.main(i.single, i.two, gt_dir, snakemake.wildcards.ds, snakemake.output[0],
+                       tracks_only=snakemake.params.tracks_only)

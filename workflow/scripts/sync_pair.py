@@ -11,6 +11,7 @@ inputs = sync.PairInputs(
     i.tracks_a, i.tracks_b, i.camera_a, i.camera_b, verified=i.get("verified"),
     verified_matches=i.get("verified_matches"), calib_a=i.get("calib_a"), calib_b=i.get("calib_b"),
     calib_two_view=i.get("calib_two_view"), use_calibration=params.use_calibration, use_two_view=params.use_two_view,
+    tracks_only=tuple(params.tracks_only),
 )
 rec, tracks_a, tracks_b = sync.main_pair(params.conf, inputs, o.json, names=tuple(params.cams))
 sync_figure.plot_pair(rec, tracks_a, tracks_b, o.png)

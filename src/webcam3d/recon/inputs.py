@@ -8,6 +8,8 @@ Reads, per dataset directory `results/{ds}/`:
 - cams/{cam}/tracks.parquet: 2D trajectories; sync.json (per camera alpha, beta on the
   reference clock) and pairs/{a}__{b}/sync.json (associated track pairs): dynamic observations.
 Missing or failed inputs degrade to what is available; every fallback is listed in `notes`.
+Cameras that supply only tracks (`tracks_only`) have no calibration or static matches from
+images; the notes say so (webcam3d.sources.NO_IMAGES).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from webcam3d import io
 from webcam3d.camera import Intrinsics
 from webcam3d.recon.problem import CameraInit, DynamicObs, Problem, StaticObs
 from webcam3d.schemas import MATCHES, TRACKS
+from webcam3d.sources import NO_IMAGES
 
 
 def pair_id(a: str, b: str) -> str:
@@ -58,7 +61,8 @@ def _read_json_opt(path: Path) -> dict | None:
 
 
 def initial_intrinsics(ds_dir: Path, names: list[str], meta: dict[str, dict], init: str,
-                       notes: list[str], sigmas: dict[str, float] | None = None) -> dict[str, Intrinsics]:
+                       notes: list[str], sigmas: dict[str, float] | None = None,
+                       tracks_only: tuple[str, ...] = ()) -> dict[str, Intrinsics]:
     """Per camera initial SIMPLE_DIVISION intrinsics from the single- or two-view calibration,
     falling back to the other one, then to a generic guess (f = 0.8 * max(w, h), k = 0).
 
@@ -84,7 +88,8 @@ def initial_intrinsics(ds_dir: Path, names: list[str], meta: dict[str, dict], in
         first, second = (from_single, from_two) if init == "single" else (from_two, from_single)
         val = first or second
         if first is None:
-            notes.append(f"{n}: no {init}-view calibration, " + ("used the other one" if second else "generic guess"))
+            what = f"{NO_IMAGES}, no calibration from images" if n in tracks_only else f"no {init}-view calibration"
+            notes.append(f"{n}: {what}, " + ("used the other one" if second else "generic guess"))
         if val is None:
             val = (0.8 * max(w, h), w / 2, h / 2, 0.0)
         out[n] = Intrinsics(w, h, *val)
@@ -118,15 +123,20 @@ def read_sync(ds_dir: Path, names: list[str], fps: dict[str, float], notes: list
 
 
 def static_tracks(ds_dir: Path, names: list[str], matchers: list[str], estimator: str, notes: list[str],
-                  decimals: int = 1) -> StaticObs:
+                  decimals: int = 1, tracks_only: tuple[str, ...] = ()) -> StaticObs:
     """Chain pairwise verified matches into multi-view tracks (keypoints identified by their
-    rounded coordinates); tracks seen twice in one camera are dropped."""
+    rounded coordinates); tracks seen twice in one camera are dropped. Pairs with a camera in
+    tracks_only (no images) have no static matches."""
     uf = UnionFind()
     nodes: dict[tuple[int, float, float], np.ndarray] = {}
     idx = {n: i for i, n in enumerate(names)}
+    skipped = []
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
             lo, hi = sorted((a, b))
+            if a in tracks_only or b in tracks_only:
+                skipped.append(pair_id(a, b))
+                continue
             for m in matchers:
                 base = ds_dir / "pairs" / pair_id(a, b) / f"verified_{m}_{estimator}"
                 status = _read_json_opt(base.with_suffix(".json"))
@@ -139,6 +149,8 @@ def static_tracks(ds_dir: Path, names: list[str], matchers: list[str], estimator
                     nodes.setdefault(na, np.array([xa, ya]))
                     nodes.setdefault(nb, np.array([xb, yb]))
                     uf.union(na, nb)
+    if skipped:
+        notes.append(f"{', '.join(skipped)}: {NO_IMAGES}, no static matches")
     if not nodes:
         notes.append(f"no verified matches for estimator {estimator}")
         return StaticObs.empty()
@@ -227,18 +239,21 @@ def dynamic_observations(ds_dir: Path, names: list[str], notes: list[str],
 
 
 def load_problem(ds_dir: str | Path, meta: dict[str, dict], init: str, estimator: str,
-                 matchers: list[str], prior: dict[str, str] | None = None) -> tuple[Problem, list[str]]:
+                 matchers: list[str], prior: dict[str, str] | None = None,
+                 tracks_only: tuple[str, ...] = ()) -> tuple[Problem, list[str]]:
     """Problem for variant (init, estimator) of the dataset in ds_dir; meta: per camera
-    width, height, fps. Returns (problem, notes on fallbacks)."""
+    width, height, fps; tracks_only: cameras without images. Returns (problem, notes on
+    fallbacks)."""
     ds_dir = Path(ds_dir)
     names = sorted(meta)
     notes: list[str] = []
     sig: dict[str, float] = {}
-    intr = initial_intrinsics(ds_dir, names, meta, init, notes, sig)
+    intr = initial_intrinsics(ds_dir, names, meta, init, notes, sig, tracks_only)
     fps = {n: float(meta[n]["fps"]) for n in names}
     sync, ref = read_sync(ds_dir, names, fps, notes)
     cams = [CameraInit(n, intr[n], fps[n], sync[n][0], sync[n][1], (prior or {}).get(n, "weak"), sig.get(n))
             for n in names]
-    problem = Problem(cams, names.index(ref), static_tracks(ds_dir, names, matchers, estimator, notes),
+    problem = Problem(cams, names.index(ref), static_tracks(ds_dir, names, matchers, estimator, notes,
+                                                            tracks_only=tracks_only),
                       dynamic_observations(ds_dir, names, notes))
     return problem, notes

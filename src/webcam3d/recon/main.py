@@ -277,6 +277,7 @@ def reconstruct_variant(conf: dict, ds_conf: dict, ds_dir: str | Path,
 
     from webcam3d.camera import Intrinsics
     from webcam3d.recon.inputs import load_problem
+    from webcam3d.sources import tracks_only
 
     ds_dir = Path(ds_dir)
     init, estimator, setting = parse_variant(variant)
@@ -284,7 +285,8 @@ def reconstruct_variant(conf: dict, ds_conf: dict, ds_dir: str | Path,
     for name, c in ds_conf["cameras"].items():
         rec = ds_dir / "cams" / name / "camera.json"
         meta[name] = io.read_json(rec) if rec.is_file() else camera_meta({"cameras": {name: c}})[name]
-    problem, notes = load_problem(ds_dir, meta, init, estimator, list(conf.get("matchers", ["sift", "learned"])))
+    problem, notes = load_problem(ds_dir, meta, init, estimator, list(conf.get("matchers", ["sift", "learned"])),
+                                  tracks_only=tuple(tracks_only(ds_conf["cameras"])))
     for i, cam in enumerate(problem.cams):
         given = ds_conf["cameras"][cam.name].get("intrinsics")
         if given:

@@ -14,6 +14,7 @@ from webcam3d import io
 from webcam3d.camera import Intrinsics
 from webcam3d.evaluation.calibration import calibration_errors
 from webcam3d.evaluation.ground_truth import gt_intrinsics
+from webcam3d.sources import NO_IMAGES, no_images_reason
 
 
 def _two_view_for(cam: str, two: dict[str, dict]) -> dict | None:
@@ -38,13 +39,17 @@ def _num(x) -> float:
     return float(x) if x is not None else float("nan")
 
 
-def calibration_rows(ds: str, single: dict[str, dict], two: dict[str, dict], gt: dict[str, Intrinsics] | None = None) -> pd.DataFrame:
+def calibration_rows(ds: str, single: dict[str, dict], two: dict[str, dict], gt: dict[str, Intrinsics] | None = None,
+                     tracks_only: list[str] = ()) -> pd.DataFrame:
     """single: {camera: calib_single record}; two: {pair: calib_two_view record};
-    gt: {camera: true Intrinsics} (optional). Returns one row per camera."""
+    gt: {camera: true Intrinsics} (optional); tracks_only: cameras without images (no
+    calibration from images: status NO_IMAGES, single and two view). One row per camera."""
     rows = []
-    for cam in sorted(single):
-        s = single[cam]
-        t = _two_view_for(cam, two) or {}
+    for cam in sorted(set(single) | set(tracks_only)):
+        if cam in tracks_only:
+            s, t = {"status": NO_IMAGES, "reason": no_images_reason([cam], "to calibrate from")}, {"status": NO_IMAGES}
+        else:
+            s, t = single[cam], _two_view_for(cam, two) or {}
         row = {
             "dataset": ds, "camera": cam,
             "f_single": _num(s.get("f")), "k_single": _num(s.get("k")), "status_single": s.get("status"),
@@ -58,11 +63,13 @@ def calibration_rows(ds: str, single: dict[str, dict], two: dict[str, dict], gt:
     return pd.DataFrame(rows)
 
 
-def main(single_jsons: list[str | Path], two_jsons: list[str | Path], gt_dir: str | Path | None, ds: str, output: str | Path) -> Path:
-    """results/{ds}/calibration.csv from the dataset's calibration records."""
+def main(single_jsons: list[str | Path], two_jsons: list[str | Path], gt_dir: str | Path | None, ds: str, output: str | Path,
+         tracks_only: list[str] = ()) -> Path:
+    """results/{ds}/calibration.csv from the dataset's calibration records; tracks_only: its
+    cameras without images (rows with status NO_IMAGES)."""
     single = {Path(p).parent.name: io.read_json(p) for p in single_jsons}
     two = {Path(p).parent.name: io.read_json(p) for p in two_jsons}
-    df = calibration_rows(ds, single, two, gt_intrinsics(gt_dir))
+    df = calibration_rows(ds, single, two, gt_intrinsics(gt_dir), list(tracks_only))
     Path(output).parent.mkdir(parents=True, exist_ok=True)
     df.to_csv(output, index=False)
     return Path(output)

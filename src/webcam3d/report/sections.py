@@ -17,6 +17,12 @@ from webcam3d.evaluation.sync import beta_error_s, pair_sync_truth
 from webcam3d.report.collect import calib_fk, json_or_none, overall_error, stat
 from webcam3d.report.figures import matches_figures, score_curve, svg_curve, undistortion_figures
 from webcam3d.report.html import NOT_RUN, flat, fmt, html_table, source_note, status_cell
+from webcam3d.sources import NO_IMAGES, no_images_reason
+
+
+def _tracks_only(c: dict, cams: list[str]) -> list[str]:
+    """The cameras among `cams` whose camera.json says they have no images (`images: false`)."""
+    return [cam for cam in cams if (c["camera_info"].get(cam) or {}).get("images", True) is False]
 
 
 def dataset_section(c: dict) -> str:
@@ -65,8 +71,10 @@ def matching_section(c: dict) -> str:
     for p in c["pairs"]:
         tabs = c["pair_tables"].get(p, {})
         recs = {k: v for k, v in c["pair_json"].get(p, {}).items() if k not in ("sync", "calib_two_view")}
+        without = _tracks_only(c, p.split("__"))
         if not tabs and not recs:
-            rows.append([p, f'<span class="notrun">{NOT_RUN}</span>', "", "", ""])
+            rows.append([p, status_cell({"status": NO_IMAGES, "reason": no_images_reason(without, "to match")})
+                         if without else f'<span class="notrun">{NOT_RUN}</span>', "", "", ""])
         for name, df in tabs.items():
             n = "unreadable" if df is None else len(df)
             score = df["score"].mean() if df is not None and "score" in df and len(df) else None
@@ -89,7 +97,10 @@ def calibration_section(c: dict) -> str:
     for cam in c["cameras"]:
         g = c["gt"].get(cam, {})
         fg, kg = gt_focal_k(g)
-        sources = [("single view", c["calib_single"].get(cam))]
+        single = c["calib_single"].get(cam)
+        if single is None and _tracks_only(c, [cam]):
+            single = {"status": NO_IMAGES, "reason": no_images_reason([cam], "to calibrate from")}
+        sources = [("single view", single)]
         for p, recs in c["pair_json"].items():
             if cam in p.split("__") and recs.get("calib_two_view") is not None:
                 r = recs["calib_two_view"]

@@ -46,7 +46,7 @@ def main_pair(conf: dict | SyncConf, inputs: PairInputs, out_json: PathLike, nam
              px.note, h_note, "undistorted" if px.undistort else "distorted")
     rec = sync_pair(ta, tb, fa, fb, conf, F=px.F, names=names, H_static=H)
     rec |= {"static_F_note": px.note, "static_H_note": h_note, "pixels": "undistorted" if px.undistort else "distorted",
-            "undistortion_source": px.source}
+            "undistortion_source": px.source, "tracks_only": list(inputs.tracks_only)}
     io.write_json(rec, out_json)
     return PairResult(rec, ta, tb)
 

@@ -24,7 +24,9 @@ class PairInputs:
     camera; optional (None) verified-match JSON (F, status "ok" = reliable, frame "distorted" /
     "undistorted") and its matches table (xa, ya, xb, yb in distorted px; default: the JSON's
     sibling .parquet), calib_single.json per camera and calib_two_view.json. use_calibration /
-    use_two_view: whether the single-view / two-view calibrations may undistort the tracks."""
+    use_two_view: whether the single-view / two-view calibrations may undistort the tracks.
+    tracks_only: the cameras of the pair that supply only tracks (no images: no static F or
+    calibration from images exists for the pair; the tracks are used as they are)."""
 
     tracks_a: PathLike
     tracks_b: PathLike
@@ -37,6 +39,7 @@ class PairInputs:
     calib_two_view: PathLike | None = None
     use_calibration: bool = True
     use_two_view: bool = True
+    tracks_only: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -64,8 +67,12 @@ def pair_pixels(inp: PairInputs, ja: dict, jb: dict) -> PairPixels:
     3. else raw distorted pixels, with the verified F when it is in "distorted" pixels.
     Whatever the static F, the trajectory models vet it (SyncConf.check_static)."""
     from webcam3d import io
+    from webcam3d.sources import NO_IMAGES, no_images_reason
     from webcam3d.verification import usable_F
 
+    if inp.tracks_only:
+        return PairPixels(None, None, None, False, "none",
+                          f"{NO_IMAGES}: {no_images_reason(list(inp.tracks_only), 'for a static F or calibration')}")
     ia = _intrinsics_from_calib(inp.calib_a, ja) if inp.use_calibration else None
     ib = _intrinsics_from_calib(inp.calib_b, jb) if inp.use_calibration else None
     have_calib = ia is not None and ib is not None

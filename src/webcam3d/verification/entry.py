@@ -181,12 +181,16 @@ def main(conf: dict, estimator: str, matches: str | Path, image_a: str | Path, i
     return io.write_table(out, output, MATCHES)
 
 
-def summary_table(records: list[str | Path]) -> pd.DataFrame:
+def summary_table(records: list[str | Path], without_images: dict[str, list[str]] | None = None,
+                  matchers: tuple[str, ...] = ("sift", "learned"),
+                  estimators: tuple[str, ...] = ("ransac", "magsac")) -> pd.DataFrame:
     """MATCHING_SUMMARY rows from verified_{matcher}_{estimator}.json records (the pair is the
     record's folder name, matcher and estimator come from the file name), plus the extra
     column f_status (F determined "ok" / "degenerate" / "unstable" / "none"; "" for records
-    written before it existed)."""
+    written before it existed). without_images: {pair: its cameras that supply only tracks},
+    pairs that were not matched: one row per matcher and estimator with status NO_IMAGES."""
     from webcam3d import io
+    from webcam3d.sources import NO_IMAGES, no_images_reason
 
     rows = []
     for p in map(Path, records):
@@ -196,5 +200,9 @@ def summary_table(records: list[str | Path]) -> pd.DataFrame:
                      "tentative": int(rec["n_tentative"]), "verified": int(rec["n_inliers"]),
                      "status": rec["status"], "confidence": float(rec["confidence"]), "reason": rec["reason"],
                      "f_status": rec.get("f_status", "")})
+    for pair, cams in sorted((without_images or {}).items()):
+        rows += [{"pair": pair, "matcher": m, "estimator": e, "tentative": 0, "verified": 0, "status": NO_IMAGES,
+                  "confidence": 0.0, "reason": no_images_reason(cams, "to match"), "f_status": "none"}
+                 for m in matchers for e in estimators]
     cols = ["pair", "matcher", "estimator", "tentative", "verified", "status", "confidence", "reason", "f_status"]
     return pd.DataFrame(rows, columns=cols).astype({"tentative": "int64", "verified": "int64", "confidence": float})

@@ -111,3 +111,14 @@ def test_candidate_associations_only_when_accepted_by_cycles(tmp_path):
     io.write_json(sj, tmp_path / "sync.json")
     p, _ = load_problem(tmp_path, META, "single", "magsac", ["sift"])
     assert len(np.unique(p.dynamic.object_id)) == 1 and sorted(np.unique(p.dynamic.cam)) == [0, 1, 2]
+
+
+def test_tracks_only_cameras_have_no_static_matches_or_image_calibration(tmp_path):
+    """A camera without images: its pairs' matches are not read (even where files exist), and
+    the notes say "no images (tracks only)" instead of a missing calibration."""
+    _write_dataset(tmp_path)
+    p, notes = load_problem(tmp_path, META, "single", "magsac", ["sift"], tracks_only=("cam2",))
+    assert sorted(np.bincount(p.static.point_id)) == [2, 2]  # the cam0__cam2 match is not chained
+    assert any(n.startswith("cam2: no images (tracks only), no calibration from images") for n in notes), notes
+    assert any("cam0__cam2, cam1__cam2: no images (tracks only), no static matches" in n for n in notes), notes
+    assert len(np.unique(p.dynamic.object_id)) == 1  # trajectories of every camera still count

@@ -38,3 +38,13 @@ def test_write_all(tmp_path):
                   "status_two": ["failed"]}).to_csv(tmp_path / "a.csv", index=False)
     csv, md = tables.write_all([tmp_path / "a.csv"], tmp_path / "all")
     assert "| d | c0 | 1000 |" in md.read_text() and len(pd.read_csv(csv)) == 1
+
+
+def test_tracks_only_cameras_are_listed_without_images(tmp_path):
+    from webcam3d.sources import NO_IMAGES
+
+    single = {"cam0": {"status": "ok", "f": 800.0, "k": -0.1}}
+    df = tables.calibration_rows("ds", single, {}, None, tracks_only=["cam1", "cam2"]).set_index("camera")
+    assert list(df.index) == ["cam0", "cam1", "cam2"]
+    assert (df.loc[["cam1", "cam2"], ["status_single", "status_two"]] == NO_IMAGES).all().all()
+    assert df.loc["cam0", "status_single"] == "ok" and df.loc["cam0", "status_two"] == "missing"

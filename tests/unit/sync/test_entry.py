@@ -73,3 +73,19 @@ def test_main_pair_two_view_undistorts_distorted_tracks(tmp_path, data):
     rec2, *_ = main_pair({"search_range_s": 130.0, "check_static": False, "models": ["F"]}, inputs2, out / "sync2.json",
                          names=("cam0", "cam1"))
     assert rec2["undistortion_source"] == "none" and rec2["F_source"] == "trajectories"
+
+
+def test_pair_without_images_is_synchronised_from_tracks_alone(tmp_path, data):
+    """A pair with a camera that supplies only tracks: no static F or calibration is looked
+    for (none exists), the record says why, and the tracks still synchronise."""
+    from webcam3d import io, schemas
+    from webcam3d.sync import PairInputs, main_pair
+
+    ta, tb, fa, fb, _ = data
+    paths = [(io.write_table(t, tmp_path / c / "tracks.parquet", schemas.TRACKS),
+              io.write_json({"width": 1280, "height": 720, "fps": f, "frames": 9000}, tmp_path / c / "camera.json"))
+             for c, t, f in (("cam0", ta, fa), ("t1", tb, fb))]
+    inputs = PairInputs(paths[0][0], paths[1][0], paths[0][1], paths[1][1], tracks_only=("t1",))
+    rec, _, _ = main_pair({"search_range_s": 130.0}, inputs, tmp_path / "sync.json", names=("cam0", "t1"))
+    assert rec["static_F_note"].startswith("no images (tracks only): t1 supplies only tracks")
+    assert rec["tracks_only"] == ["t1"] and rec["pixels"] == "distorted" and rec["status"] in ("ok", "unreliable")

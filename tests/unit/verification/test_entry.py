@@ -289,3 +289,15 @@ def test_bootstrap_frequency_and_contested_parallax():
     # no resampling: everything confirmed (frequency 1)
     b0 = bootstrap_stability(xa, xb, inl, VerifyConf(reliability=ReliabilityConf(n_bootstrap=0)), F, (W, H), (W, H))
     assert (b0["frequency"] == 1.0).all()
+
+
+def test_summary_table_lists_pairs_without_images():
+    from webcam3d import schemas
+    from webcam3d.sources import NO_IMAGES
+    from webcam3d.verification import summary_table
+
+    table = summary_table([], without_images={"a__t0": ["t0"], "t0__t1": ["t0", "t1"]})
+    schemas.MATCHING_SUMMARY.validate(table)
+    assert len(table) == 2 * 4 and set(table["status"]) == {NO_IMAGES}
+    assert (table[["tentative", "verified"]] == 0).all().all()
+    assert set(table[table.pair == "t0__t1"]["reason"]) == {"t0, t1 supply only tracks: no image to match"}

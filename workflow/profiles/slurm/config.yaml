@@ -8,8 +8,9 @@
 # workflow with --executor cluster-generic and a submit script that starts each job as a
 # detached process with a scrubbed environment).
 #
-# Edit slurm_partition / slurm_account for your site. Resources are per rule job; mem_mb and
-# runtime (minutes) are what a twin of the paper's size needs with headroom.
+# Edit slurm_partition / slurm_account for your site. Resources are per rule job: every heavy
+# rule declares its own mem_mb (rules/common.smk MEM_MB, measured peaks in docs/benchmarks/);
+# runtime (minutes) is what a twin of the paper's size needs with headroom.
 executor: slurm
 jobs: 100                      # jobs in the queue at once
 latency-wait: 60               # seconds to wait for outputs to appear on the shared FS
@@ -31,9 +32,8 @@ default-resources:
 set-threads:
   frames: 1
 set-resources:
-  # per camera: decodes the whole video once
+  # per camera: decodes the sampled frames of the video once
   frames:
-    mem_mb: 2000
     runtime: 30
   # per dataset/all datasets: small JSON/table work
   dataset_info:
@@ -42,9 +42,7 @@ set-resources:
   all_datasets:
     mem_mb: 1000
     runtime: 10
-  # Stages added by the other rules (names from rules/*.smk; uncomment as they land):
-  # tracking:          {mem_mb: 4000, runtime: 120}                      # per camera, CSRT over all frames
-  # match_learned:     {mem_mb: 8000, runtime: 60, cpus_per_task: 4}     # per pair, ALIKED+LightGlue on CPU
-  # reconstruction:    {mem_mb: 8000, runtime: 120, cpus_per_task: 4}    # per dataset/variant, GTSAM
-  # synth_<dataset>:   {mem_mb: 4000, runtime: 60}                       # per twin, rendering
-  # record:            {mem_mb: 1000, runtime: <duration in minutes + 10>}
+  tracking:
+    runtime: 120               # per camera, every frame of the video
+  reconstruct_variant:
+    runtime: 120               # per dataset and variant, GTSAM
