@@ -1,12 +1,14 @@
 """Matching and verification benchmark (issue 4).
 
-    PYTHONPATH=src nice -n 10 python benchmarks/matching.py [twins|magsac|wildtrack|timing|all]
+    PYTHONPATH=src nice -n 10 python benchmarks/matching.py [twins|magsac|wildtrack|timing|memory|all]
 
 Tables: (1) twins: tentative / verified / correct per matcher and estimator (paper Table 2
 layout) with precision against the true epipolar geometry; (2) magsac_pairs: mean distance
 of the hand-annotated correspondences to the epipolar lines, RANSAC vs MAGSAC++; (3)
 WILDTRACK: correct verified matches (Sampson < 3 px against the given calibration) for all
-21 pairs and which pairs the reliability check passes; (4) time per pair per matcher.
+21 pairs and which pairs the reliability check passes; (4) time per pair per matcher; (5)
+peak memory of one learned match job on a 3840x2160 pair, with and without the working-
+resolution cap (`memory`, not part of `all`).
 """
 
 from __future__ import annotations
@@ -482,9 +484,50 @@ def bench_timing(repeats: int = 1) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+# ---------------------------------------------------------------- peak memory
+_PEAK_CHILD = """
+import resource, sys, time
+from webcam3d import matching
+t0 = time.perf_counter()
+matching.main({"presets": [sys.argv[1]], "max_long_side": None if sys.argv[2] == "none" else int(sys.argv[2])},
+              sys.argv[3], sys.argv[4], sys.argv[5] + ".parquet", sys.argv[5] + ".json")
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, time.perf_counter() - t0)
+"""
+
+
+def bench_memory(size=(3840, 2160), caps=(1920, None), presets=("aliked+lightglue", "sift-mutual")) -> pd.DataFrame:
+    """Peak resident memory of one tentative-matching job (webcam3d.matching.main, as the
+    match_pair rule runs it, each in a fresh process) on WILDTRACK C1, C4 resized to `size`,
+    per preset and working-resolution cap (None = no cap)."""
+    import json
+    import subprocess
+
+    CACHE.mkdir(parents=True, exist_ok=True)
+    root = REAL / "wildtrack" / "images_or"
+    imgs = []
+    for c in ("C1", "C4"):
+        out = CACHE / f"{c}_{size[0]}x{size[1]}.png"
+        cv2.imwrite(str(out), cv2.resize(cv2.imread(str(root / f"{c}.jpg")), size, interpolation=cv2.INTER_CUBIC))
+        imgs.append(str(out))
+    env = os.environ | {"PYTHONPATH": str(REPO / "src")}
+    rows = []
+    for preset in presets:
+        for cap in caps:
+            stem = CACHE / f"mem_{preset}_{cap}"
+            proc = subprocess.run([sys.executable, "-c", _PEAK_CHILD, preset, str(cap).lower(), *imgs, str(stem)],
+                                  env=env, capture_output=True, text=True, check=True)
+            kb, wall = proc.stdout.split()[-2:]
+            info = json.loads(Path(f"{stem}.json").read_text())
+            rows.append({"preset": preset, "image": f"{size[0]}x{size[1]}", "max_long_side": cap,
+                         "working scale": info["scales_a"][0], "matches": info["n_matches"],
+                         "peak RSS (MB)": int(kb) / 1024, "wall s": float(wall)})
+    return pd.DataFrame(rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", nargs="?", default="all", choices=["twins", "magsac", "wildtrack", "c7", "timing", "all"])
+    ap.add_argument("what", nargs="?", default="all",
+                    choices=["twins", "magsac", "wildtrack", "c7", "timing", "memory", "all"])
     ap.add_argument("--twins-dir", action="append", help="folder(s) with twins (first holding a twin wins); "
                     "default results/twins")
     ap.add_argument("--true-calib", action="store_true", help="verify twins on pixels undistorted with the true intrinsics")
@@ -523,6 +566,9 @@ def main() -> None:
     if args.what in ("timing", "all"):
         print("\n## time per 1280x720 pair (2 threads, shared machine: load1 = 1-min load average)")
         print(bench_timing().round(2).to_string(index=False))
+    if args.what == "memory":
+        print("\n## peak memory of one matching job on a 3840x2160 pair (fresh process each)")
+        print(bench_memory().round(2).to_string(index=False))
     if args.what in ("magsac", "all"):
         print("\n## magsac_pairs: mean epipolar distance (px) of the annotated correspondences")
         print(bench_magsac().round(2).to_string(index=False))
