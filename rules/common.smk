@@ -39,17 +39,16 @@ setup_output_cache(Path.cwd())  # --cache (workflow/profiles/default) needs a lo
 TWINS = {ds: e["twin"] for ds, e in DATASETS.items() if e["twin"]}
 
 # Memory (MB) each heavy job reserves (`resources: mem_mb`): a little above the peak resident
-# memory measured on the twins and on a 3840x2160 pair (docs/benchmarks/<stage>.md). The
+# memory measured on the twins and on 3840x2160 inputs (docs/benchmarks/workflow.md). The
 # learned matcher's peak is bounded by matching.<matcher>.max_long_side.
 MEM_MB = {
     "synth": 1500,
-    "frames": 1000,
-    "tracking": 1500,
+    "tracking": 2500,
     "match_sift": 1500,
     "match_learned": 6000,
     "verify": 1000,
-    "calib_single": 1000,
-    "calib_two_view": 1000,
+    "calib_single": 1500,
+    "calib_two_view": 1500,
     "sync": 1500,
     "reconstruction": 3000,
     "report": 1500,
@@ -259,6 +258,20 @@ def pair_calibration(wc):
         "calib_a": f"results/{wc.ds}/cams/{a}/calib_single.json",
         "calib_b": f"results/{wc.ds}/cams/{b}/calib_single.json",
     }
+
+
+def frames_mem_mb(wc, input):
+    """Resources function: the memory of the camera's frames job, from its video's size
+    (webcam3d.frames.peak_memory_mb; Snakemake evaluates it again once the video exists, so
+    the 1920x1080 assumed for a twin not yet rendered only shows in a dry run)."""
+    from webcam3d import frames
+    from webcam3d.io import video_info
+
+    size = (1920, 1080)
+    if Path(input.video).is_file():
+        info = video_info(input.video)
+        size = (info["width"], info["height"])
+    return frames.peak_memory_mb(*size, frames.FramesConf.from_dict(config["frames"]))
 
 
 def match_mem_mb(wc):

@@ -30,7 +30,7 @@ rule frames:
     conda:
         "../envs/webcam3d.yaml"
     resources:
-        mem_mb=MEM_MB["frames"],
+        mem_mb=frames_mem_mb,
     params:
         camera=camera_input,  # the camera's identity (video, fps): part of the cache key
         conf=config["frames"],

@@ -34,6 +34,22 @@ def sample_indices(n_frames: int, n_samples: int) -> np.ndarray:
     return np.unique(np.linspace(0, n_frames - 1, min(n_samples, n_frames)).round().astype(np.int64))
 
 
+def median_image(stack: np.ndarray, rows: int = 64) -> np.ndarray:
+    """Per-pixel median of a stack [n x H x W x C] of uint8 images, rounded to uint8, computed
+    in strips of `rows` image rows so that only one strip is ever copied."""
+    out = np.empty(stack.shape[1:], np.uint8)
+    for r in range(0, stack.shape[1], rows):
+        out[r : r + rows] = np.median(stack[:, r : r + rows], axis=0).round().astype(np.uint8)
+    return out
+
+
+def peak_memory_mb(width: int, height: int, conf: FramesConf, channels: int = 3) -> int:
+    """Memory (MB) a frames job needs for a video of this size: the sampled frames held at once
+    (conf.n_samples x width x height x channels bytes, plus 5 % for the decoder) and 500 MB for
+    the interpreter and its libraries (measured peaks: docs/benchmarks/workflow.md)."""
+    return int(500 + 1.05 * conf.n_samples * width * height * channels / 2**20)
+
+
 def sample_video(video: str, conf: FramesConf, fps: float | None = None, progress: bool = True):
     """-> (frames table [frame, t], background BGR uint8 [H x W x 3], info dict).
 
@@ -47,14 +63,18 @@ def sample_video(video: str, conf: FramesConf, fps: float | None = None, progres
     if n < conf.min_frames:
         raise InputError(f"{video}: only {n} frames, at least {conf.min_frames} needed")
     idx = sample_indices(n, conf.n_samples)
-    wanted = set(idx.tolist())
-    imgs, got = [], []
-    for j, img in tqdm(iter_frames(video, wanted), total=len(idx), disable=not progress, desc="sampling"):
-        imgs.append(img)
+    stack, got = None, []
+    for j, img in tqdm(iter_frames(video, set(idx.tolist())), total=len(idx), disable=not progress, desc="sampling"):
+        if stack is None:
+            stack = np.empty((len(idx), *img.shape), img.dtype)
+        if img.shape != stack.shape[1:]:
+            raise InputError(f"{video}: frame {j} is {img.shape[1]}x{img.shape[0]}, the first sampled frame "
+                             f"{stack.shape[2]}x{stack.shape[1]}: the frame size changes within the video")
+        stack[len(got)] = img
         got.append(j)
     if len(got) < min(conf.min_frames, len(idx)):
         raise InputError(f"{video}: only {len(got)} of {len(idx)} sampled frames could be decoded")
-    background = np.median(np.stack(imgs), axis=0).round().astype(np.uint8)
+    background = median_image(stack[: len(got)])
     frames = pd.DataFrame({"frame": np.asarray(got, dtype=np.int64), "t": np.asarray(got) / fps})
     info |= {
         "fps": fps,

@@ -62,3 +62,18 @@ def test_background_equals_object_free_render_of_a_twin(tmp_path):
         assert np.percentile(diff.max(axis=2), 99) < 25, cam  # measured 14-15 DN
         blurred = np.abs(cv2.GaussianBlur(bg.astype(float), (5, 5), 1.5) - cv2.GaussianBlur(exact, (5, 5), 1.5))
         assert blurred.max() < 25, cam  # no object-sized residue left behind (measured p99 4.6)
+
+
+def test_median_image_in_strips_equals_the_whole_stack_median():
+    rng = np.random.default_rng(0)
+    stack = rng.integers(0, 256, (7, 50, 31, 3), dtype=np.uint8)
+    whole = np.median(stack, axis=0).round().astype(np.uint8)
+    for rows in (1, 16, 64):
+        np.testing.assert_array_equal(frames.median_image(stack, rows=rows), whole)
+
+
+def test_peak_memory_grows_with_the_frames_held():
+    conf = frames.FramesConf(n_samples=60)
+    small, large = frames.peak_memory_mb(1280, 720, conf), frames.peak_memory_mb(3840, 2160, conf)
+    held = 60 * 3840 * 2160 * 3 / 2**20  # the sampled 4K frames held at once, MB
+    assert large > held > small and large - small > 8 * 60 * 1280 * 720 * 3 / 2**20
