@@ -2,8 +2,9 @@
 
     python benchmarks/compare_results.py OLD/results NEW/results [--ignore-key KEY ...]
 
-Every .parquet, .csv and .json present in both trees (the twins excepted) is compared: tables
-with DataFrame.equals, JSON records value by value. Keys and columns that measure the run
+Every .parquet, .csv, .json, .txt and .bin (COLMAP models) present in both trees (the twins
+excepted) is compared: tables with DataFrame.equals, JSON records value by value, .txt and .bin byte
+for byte. Keys and columns that measure the run
 rather than the result (times, throughput, threads, code hashes, versions) are left out, and
 so are the keys named with --ignore-key (e.g. a key the new code adds). Prints the counts,
 then one line per differing file with the key paths that differ; exits 1 if any differ.
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 from pathlib import Path
@@ -53,12 +55,19 @@ def table_diff(a: pd.DataFrame, b: pd.DataFrame, ignore: set[str]) -> list[str]:
 def read(p: Path):
     if p.suffix == ".json":
         return json.loads(p.read_text())
+    if p.suffix in (".bin", ".txt"):
+        return p.read_bytes()
     return pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
 
 
 def result_files(root: Path) -> set[Path]:
-    return {p.relative_to(root) for p in root.rglob("*") if p.suffix in (".parquet", ".csv", ".json")
-            and p.is_file() and p.relative_to(root).parts[0] != "twins"}
+    """The result files below root, through the symlinks of cached outputs (twins left out)."""
+    out = set()
+    for d, _, names in os.walk(root, followlinks=True):
+        rel = Path(d).relative_to(root)
+        if rel.parts[:1] != ("twins",):
+            out |= {rel / n for n in names if Path(n).suffix in (".parquet", ".csv", ".json", ".txt", ".bin")}
+    return out
 
 
 def main() -> int:
@@ -72,7 +81,10 @@ def main() -> int:
     same, differ = 0, []
     for rel in sorted(fo & fn):
         a, b = read(args.old / rel), read(args.new / rel)
-        d = json_diff(a, b, ignore) if rel.suffix == ".json" else table_diff(a, b, ignore)
+        if rel.suffix in (".bin", ".txt"):
+            d = [] if a == b else ["bytes"]
+        else:
+            d = json_diff(a, b, ignore) if rel.suffix == ".json" else table_diff(a, b, ignore)
         if d:
             differ.append(f"{rel}: {', '.join(d[:6])}" + (f" (+{len(d) - 6})" if len(d) > 6 else ""))
         else:
