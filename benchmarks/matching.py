@@ -519,7 +519,7 @@ def bench_memory(size=(3840, 2160), caps=(1920, None), presets=("aliked+lightglu
             kb, wall = proc.stdout.split()[-2:]
             info = json.loads(Path(f"{stem}.json").read_text())
             rows.append({"preset": preset, "image": f"{size[0]}x{size[1]}", "max_long_side": cap,
-                         "working scale": info["scales_a"][0], "matches": info["n_matches"],
+                         "working scale": info["parts"][0]["scales_a"][0], "matches": info["n_matches"],
                          "peak RSS (MB)": int(kb) / 1024, "wall s": float(wall)})
     return pd.DataFrame(rows)
 

@@ -49,7 +49,7 @@ MEM_MB = {
     "verify": 1000,
     "calib_single": 1500,
     "calib_two_view": 1500,
-    "sync": 1500,
+    "sync": 2500,
     "reconstruction": 3000,
     "report": 1500,
 }
