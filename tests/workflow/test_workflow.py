@@ -31,11 +31,12 @@ def tiny_config(tmp_path: Path, videos, extra: str = "") -> Path:
 
 def test_tiny_dataset_builds_and_reruns_nothing(tmp_path, tiny_videos):
     cfg = tiny_config(tmp_path, tiny_videos)
-    run_snakemake(tmp_path, "--cores", "2", "results/tiny/dataset.json", "--configfile", str(cfg))
+    targets = ("results/tiny/dataset.json", "results/tiny/cams/cam1/background.png")
+    run_snakemake(tmp_path, "--cores", "2", *targets, "--configfile", str(cfg))
     rec = json.loads((tmp_path / "results/tiny/dataset.json").read_text())
     assert rec["cameras"] == ["cam0", "cam1"] and rec["fps"]["cam0"] == 10.0
     assert (tmp_path / "results/tiny/cams/cam1/background.png").is_file()
-    again = run_snakemake(tmp_path, "--cores", "2", "results/tiny/dataset.json", "--configfile", str(cfg))
+    again = run_snakemake(tmp_path, "--cores", "2", *targets, "--configfile", str(cfg))
     assert "Nothing to be done" in again.stdout + again.stderr
 
 
