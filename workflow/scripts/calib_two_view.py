@@ -2,8 +2,10 @@
 import logging
 
 from webcam3d.calib import stage
+from webcam3d.app.rule_errors import one_line_input_errors
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
+one_line_input_errors()
 i, o = snakemake.input, snakemake.output
 conf = {k: v for k, v in snakemake.params.conf.items() if k in ("two_view", "seed")}
 stage.main_two_view(

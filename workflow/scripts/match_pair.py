@@ -3,8 +3,10 @@ import logging
 
 from webcam3d import io, matching, schemas
 from webcam3d.frames import sample_indices
+from webcam3d.app.rule_errors import one_line_input_errors
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
+one_line_input_errors()
 inp, n_extra = snakemake.input, snakemake.params.extra_frames
 extra = []
 if n_extra and "video_a" in inp.keys():

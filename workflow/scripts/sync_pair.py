@@ -4,8 +4,10 @@ import logging
 
 from webcam3d import sync
 from webcam3d.report import sync_figure
+from webcam3d.app.rule_errors import one_line_input_errors
 
 logging.basicConfig(filename=snakemake.log[0], level=logging.INFO, format="%(asctime)s %(message)s")
+one_line_input_errors()
 i, o, params = snakemake.input, snakemake.output, snakemake.params
 inputs = sync.PairInputs(
     i.tracks_a, i.tracks_b, i.camera_a, i.camera_b, verified=i.get("verified"),
