@@ -67,3 +67,28 @@ def test_snakefmt_is_clean():
         [sys.executable, "-m", "snakefmt", "--check", "Snakefile", "rules"], cwd=REPO, capture_output=True, text=True
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_a_video_that_stops_decoding_fails_its_job_in_one_line(tmp_path, tiny_videos):
+    """The container lists 40 frames (the check before the first job passes), the file holds 6:
+    the frames job ends with one line naming the file, on the console and in its log."""
+    import cv2
+    import numpy as np
+
+    full = tmp_path / "full.avi"
+    w = cv2.VideoWriter(str(full), cv2.VideoWriter_fourcc(*"MJPG"), 10, (160, 120))
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        w.write(rng.integers(0, 255, (120, 160, 3), dtype=np.uint8))
+    w.release()
+    cut = tmp_path / "cut.avi"
+    cut.write_bytes(full.read_bytes()[: full.stat().st_size // 6])
+    cfg = tmp_path / "cut.yaml"
+    cfg.write_text(f"datasets:\n  cut:\n    cameras:\n      cam0: {{video: {cut}}}\n      cam1: {{video: {tiny_videos[1]}}}\n")
+    proc = run_snakemake(tmp_path, "--cores", "1", "--configfile", str(cfg), "--", "results/cut/cams/cam0/background.png",
+                         check=False)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0 and "Traceback" not in out
+    line = [ln for ln in out.splitlines() if ln.startswith("webcam3d: ")]
+    assert len(line) == 1 and f"{cut}: only " in line[0] and "sampled frames could be decoded" in line[0], out[-2000:]
+    assert "sampled frames could be decoded" in (tmp_path / "logs/cut/frames/cam0.log").read_text()
