@@ -24,5 +24,6 @@ dependencies:
       - torchvision==0.29.1
       - kornia==0.9.2
       - packaging>=23
+      - psutil==7.2.2
       - pytest==9.2.0
       - snakefmt==2.1.0
