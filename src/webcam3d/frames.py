@@ -50,15 +50,21 @@ def peak_memory_mb(width: int, height: int, conf: FramesConf, channels: int = 3)
     return int(500 + 1.05 * conf.n_samples * width * height * channels / 2**20)
 
 
+def video_fps(video: str, fps: float | None, info: dict) -> float:
+    """The camera's frame rate: `fps` when given, else the container's (info from video_info)."""
+    fps = float(fps or info["fps"])
+    if not fps > 0:
+        raise InputError(f"{video}: frame rate unknown; give `fps:` for this camera")
+    return fps
+
+
 def sample_video(video: str, conf: FramesConf, fps: float | None = None, progress: bool = True):
     """-> (frames table [frame, t], background BGR uint8 [H x W x 3], info dict).
 
     t = frame / fps on the camera's own clock; fps from the container unless given."""
     t0 = time.perf_counter()
     info = video_info(video)
-    fps = float(fps or info["fps"])
-    if not fps > 0:
-        raise InputError(f"{video}: frame rate unknown; give `fps:` for this camera")
+    fps = video_fps(video, fps, info)
     n = info["frames"]
     if n < conf.min_frames:
         raise InputError(f"{video}: only {n} frames, at least {conf.min_frames} needed")
@@ -98,9 +104,7 @@ def camera_facts(camera: dict) -> dict:
     if camera.get("video"):
         video = camera["video"]
         info = video_info(video)
-        fps = float(camera.get("fps") or info["fps"])
-        if not fps > 0:
-            raise InputError(f"{video}: frame rate unknown; give `fps:` for this camera")
+        fps = video_fps(video, camera.get("fps"), info)
         return info | {"fps": fps, "container_fps": info["fps"], "duration": info["frames"] / fps, "images": True}
     tracks = read_supplied_tracks(camera["tracks"])
     width, height, fps = int(camera["width"]), int(camera["height"]), float(camera["fps"])
