@@ -28,7 +28,6 @@ RESERVED_DATASET_NAMES = ("all_datasets", "twins")
 ORDERED_KEYS = (
     ("calibration.two_view.lam_min", "calibration.two_view.lam_max"),
     ("calibration.single.lam_min", "calibration.single.lam_max"),
-    ("calibration.single.canny_low", "calibration.single.canny_high"),
     ("calibration.single.f_min_scaled", "calibration.single.f_max_scaled"),
 )
 

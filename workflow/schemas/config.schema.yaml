@@ -337,9 +337,11 @@ properties:
         additionalProperties: false
         default: {}
         properties:
-          canny_low: {type: number, minimum: 0, default: 40.0}
-          canny_high: {type: number, minimum: 0, default: 120.0}
-          blur_sigma: {type: number, minimum: 0, default: 1.2}
+          blur_sigma: {type: number, minimum: 0, default: 1.0, description: Gaussian blur (px) of the gradient that line-segment points are moved to}
+          segment_min_px: {type: number, minimum: 1, default: 10.0, description: shorter LSD line segments are dropped (px per 1000 px of the long side)}
+          trim_px: {type: number, minimum: 0, default: 2.0, description: points dropped at both ends of each line segment (px)}
+          link_gap_frac: {type: number, minimum: 0, default: 0.012, description: segments whose ends are this close (fraction of the long side) may continue each other}
+          link_turn_deg: {type: number, minimum: 0, maximum: 90, default: 12.0, description: ... when their directions turn by at most this (degrees)}
           min_arc_px: {type: number, minimum: 5, default: 40.0}
           line_rms_px: {type: number, exclusiveMinimum: 0, default: 1.0}
           lam_min: {type: number, default: -0.7}
@@ -350,10 +352,9 @@ properties:
           max_rel_focal_std: {type: number, exclusiveMinimum: 0, default: 0.04, description: focal 1-sigma (vanishing points and principal point) / focal above this -> unreliable}
           pp_radius_frac: {type: number, minimum: 0, maximum: 0.2, default: 0.01, description: plausible principal-point error (fraction of the long side) included in the focal 1-sigma}
           max_triplet_sigma: {type: number, exclusiveMinimum: 0, default: 2.5, description: orthogonal triplet whose pairwise focals disagree by more than this many sigma -> unreliable}
-          orientation_bins: {type: integer, minimum: 1, description: "tangent-angle bins for splitting edge chains (two offset sets; unset: webcam3d.calib.single_view.SingleViewConf's default, as every key without a default here)"}
-          trim_px: {type: number, minimum: 0, description: pixels dropped at both ends of each edge chain}
-          bridge_px: {type: integer, minimum: 0, description: "gaps up to about 2 x this many pixels inside a chain are bridged (0: off)"}
+          rival_score_ratio: {type: number, exclusiveMinimum: 0, default: 0.5, description: another orthogonal pair of vanishing points whose focal disagrees by more than max_triplet_sigma and max_rel_focal_std and that scores at least this fraction of the chosen pair's score -> unreliable}
           max_arc_rms_px: {type: number, exclusiveMinimum: 0, description: an arc must fit a circle in the distorted image within this rms (px)}
+          max_arc_points: {type: integer, minimum: 3, description: the distortion search scores each arc on at most this many of its points}
           lam_grid: {type: integer, minimum: 2, description: "distortion values searched between lam_min and lam_max"}
           vp_hypotheses: {type: integer, minimum: 1, description: vanishing-point hypotheses sampled}
           vp_max: {type: integer, minimum: 1, description: most vanishing points kept}

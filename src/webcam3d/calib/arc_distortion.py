@@ -72,17 +72,18 @@ def arc_lambda_candidates(arcs_q: list[Array]) -> Array:
 def estimate_division(arcs_q: list[Array], weights: Array, scale: float, conf: SingleViewConf = SingleViewConf(),
                       r2max: float = 2.0) -> dict:
     """Robust lam from arcs (scaled coordinates): candidates from single arcs (RANSAC with a
-    one-arc sample) and a grid, truncated-quadratic score over all arcs, then a bounded 1-D
-    refinement on the inlier arcs. Returns dict(lam, inliers [n] bool, rms_px [n], informative)."""
+    one-arc sample) and a grid, truncated-quadratic score over all arcs (each on at most
+    conf.max_arc_points of its points), then a bounded 1-D refinement on the inlier arcs (all points). Returns dict(lam, inliers [n] bool, rms_px [n], informative)."""
     if len(arcs_q) == 0:
         raise ValueError("estimate_division: no arcs")
     A = pack(arcs_q, weights)
+    thin = pack([_thin(a, conf.max_arc_points) for a in arcs_q], weights)
     tau = conf.line_rms_px / scale
     lo = max(conf.lam_min, -0.9 / r2max)
 
     def cost(lam: float) -> float:
-        _, rms = arc_lines(A, lam)
-        return float(np.sum(A.weight * np.minimum(rms, tau) ** 2))
+        _, rms = arc_lines(thin, lam)
+        return float(np.sum(thin.weight * np.minimum(rms, tau) ** 2))
 
     cands = arc_lambda_candidates(arcs_q)
     cands = cands[np.isfinite(cands) & (cands >= lo) & (cands <= conf.lam_max)]
@@ -117,6 +118,11 @@ def estimate_division(arcs_q: list[Array], weights: Array, scale: float, conf: S
     sigma2 = c0 / max(float(np.sum(A.weight[inl])), 1e-12) if inl.any() else np.nan
     lam_std = float(np.sqrt(2 * sigma2 * np.sum(A.weight[inl]) / npts / curv)) if curv > 0 else float("inf")
     return {"lam": lam, "inliers": inl, "rms_px": rms * scale, "informative": informative, "lam_std": lam_std}
+
+
+def _thin(a: Array, k: int) -> Array:
+    """At most k points of a, evenly spaced through the array."""
+    return a if len(a) <= k else a[np.linspace(0, len(a) - 1, k).astype(int)]
 
 
 def merge_collinear(arcs_q: list[Array], lam: float, tol: float, angle_deg: float = 1.0) -> list[Array]:

@@ -37,14 +37,14 @@ class TwoViewConf:
 class SingleViewConf:
     """Options of `calibrate_single_view` (defaults in config/config.yaml, section calibration)."""
 
-    canny_low: float = 40.0
-    canny_high: float = 120.0
-    blur_sigma: float = 1.2
-    orientation_bins: int = 8  # tangent-angle bins for edge-chain splitting (two offset sets)
-    min_arc_px: float = 40.0  # arcs with fewer edge pixels are dropped (scaled with image size / 1000)
-    trim_px: float = 4.0  # pixels dropped at both ends of each chain
-    bridge_px: int = 0  # gaps up to about 2 * bridge_px pixels inside a chain are bridged (0: off)
+    blur_sigma: float = 1.0  # Gaussian blur (px) of the gradient the segment points are moved to
+    segment_min_px: float = 10.0  # shorter LSD segments are dropped (scaled with image size / 1000)
+    trim_px: float = 2.0  # points dropped at both ends of each segment
+    link_gap_frac: float = 0.012  # segments whose ends are this close (fraction of the long side) may continue each other
+    link_turn_deg: float = 12.0  # ... when their directions turn by at most this
+    min_arc_px: float = 40.0  # arcs with fewer edge points are dropped (scaled with image size / 1000)
     max_arc_rms_px: float = 0.8  # arc must be a clean circle in the distorted image
+    max_arc_points: int = 64  # the distortion search scores each arc on at most this many of its points
     line_rms_px: float = 1.0  # arc counts as straightened when its rms residual is below this
     lam_min: float = -0.7
     lam_max: float = 0.5
@@ -60,4 +60,5 @@ class SingleViewConf:
     max_rel_focal_std: float = 0.04  # focal 1-sigma (VPs and principal point) / focal above this -> unreliable
     pp_radius_frac: float = 0.01  # plausible principal-point error (fraction of the long side, as two_view), part of the 1-sigma
     max_triplet_sigma: float = 2.5  # orthogonal triplet: pairwise focals further apart (in 1-sigma, ~99 %) -> unreliable
+    rival_score_ratio: float = 0.5  # another orthogonal pair whose focal disagrees (as above, and beyond max_rel_focal_std) scoring this much of the chosen one's -> unreliable
     seed: int = 0

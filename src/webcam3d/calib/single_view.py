@@ -1,5 +1,5 @@
 """Single-view self-calibration from straight scene lines (after Lochman et al. 2021, in spirit):
-edge chains -> circular arcs (calib.arcs) -> division parameter that straightens them
+LSD line segments chained into circular arcs (calib.arcs) -> division parameter that straightens them
 (calib.arc_distortion) -> vanishing points -> focal length from orthogonal vanishing directions
 (calib.vanishing; principal point at the image centre).
 
@@ -123,7 +123,7 @@ def _focal(rec: dict, vps: list[dict], m: dict, lens: Array, conf: SingleViewCon
     Fills the record's focal fields; returns (status, reason)."""
     width, height, s, lam = rec["width"], rec["height"], rec["scale"], rec["lam"]
     r_pp = conf.pp_radius_frac * max(width, height) / s
-    manh = {"pair": m["pair"], "third": m["third"], "third_angle_deg": m["third_angle_deg"]}
+    manh = {"pair": m["pair"], "third": m["third"], "third_angle_deg": m["third_angle_deg"], "rival": m["rival"]}
     spread, incons, inconsistent = _triplet_check(vps, m, s, conf)
     pairs = [m["pair"]] if m["third"] is None else [m["pair"], (m["pair"][0], m["third"]), (m["pair"][1], m["third"])]
     best = min(pairs, key=lambda ij: _pair_rel(vps, *ij, r_pp)[0])
@@ -143,6 +143,11 @@ def _focal(rec: dict, vps: list[dict], m: dict, lens: Array, conf: SingleViewCon
     rec["confidence"] = float(np.clip(frac * (1.0 if m["third"] is not None else 0.6) / (1 + rel / conf.max_rel_focal_std), 0, 1))
     if inconsistent:
         return "unreliable", inconsistent
+    rival = m["rival"]
+    if rival is not None and rival["score"] >= conf.rival_score_ratio * m["score"]:
+        return "unreliable", (f"two orthogonal interpretations of the lines disagree: focal {m['f_scaled'] * s:.0f} px from vanishing "
+                              f"points {m['pair'][0]}, {m['pair'][1]} or {rival['f_scaled'] * s:.0f} px from {rival['pair'][0]}, "
+                              f"{rival['pair'][1]}, with {100 * rival['score'] / m['score']:.0f} % of its support")
     if rel > conf.max_rel_focal_std:
         return "unreliable", (f"focal from vanishing points unstable (relative 1-sigma {rel:.3f} > {conf.max_rel_focal_std}: "
                               f"{rel_vp:.3f} from the lines, {pp_sens:.3f} from a principal-point error of "

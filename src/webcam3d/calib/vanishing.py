@@ -165,26 +165,36 @@ def focal_pp_sensitivity_vp(v1: Array, v2: Array, r: float, n_dir: int = 8) -> f
 
 
 def choose_manhattan(vps: list[dict], conf: SingleViewConf = SingleViewConf()) -> dict | None:
-    """Best orthogonal pair (and third VP when one is consistent) among detected VPs.
-    Returns dict(f_scaled, f_std, pair, third, support) or None."""
-    best = None
-    for i in range(len(vps)):
-        for j in range(i + 1, len(vps)):
-            f = focal_from_vps(vps[i]["v"], vps[j]["v"])
-            if not (np.isfinite(f) and conf.f_min_scaled <= f <= conf.f_max_scaled):
-                continue
-            std = focal_std_vps(vps[i], vps[j])
-            n3 = np.cross(_ray(vps[i]["v"], f), _ray(vps[j]["v"], f))
-            third, ang3 = None, 90.0
-            for k in range(len(vps)):
-                if k in (i, j):
-                    continue
-                a = np.degrees(np.arccos(min(1.0, abs(float(n3 @ _ray(vps[k]["v"], f))) / np.linalg.norm(n3))))
-                if a < conf.ortho_tol_deg and a < ang3:
-                    third, ang3 = k, a
-            support = vps[i]["support"] + vps[j]["support"] + (vps[third]["support"] if third is not None else 0)
-            score = support * (1.0 if third is not None else 0.7) / (1.0 + (std / f) / conf.max_rel_focal_std)
-            if best is None or score > best["score"]:
-                best = {"f_scaled": f, "f_std": std, "pair": (i, j), "third": third, "third_angle_deg": ang3,
-                        "support": support, "score": score}
-    return best
+    """Best orthogonal pair (and third VP when one is consistent) among detected VPs, scored by
+    support, a consistent third VP and the focal's 1-sigma. Returns dict(f_scaled, f_std, pair,
+    third, third_angle_deg, support, score, rival) or None; rival is the best-scoring other pair
+    whose focal disagrees with the chosen one by more than conf.max_triplet_sigma and by more than
+    conf.max_rel_focal_std relative (None if none)."""
+    cands = [c for i in range(len(vps)) for j in range(i + 1, len(vps)) if (c := _candidate(vps, i, j, conf)) is not None]
+    if not cands:
+        return None
+    best = max(cands, key=lambda c: c["score"])
+    tol = [max(conf.max_triplet_sigma * np.hypot(c["f_std"], best["f_std"]), conf.max_rel_focal_std * best["f_scaled"]) for c in cands]
+    rivals = [c for c, t in zip(cands, tol) if abs(c["f_scaled"] - best["f_scaled"]) > t]
+    rival = max(rivals, key=lambda c: c["score"], default=None)
+    return best | {"rival": None if rival is None else {k: rival[k] for k in ("f_scaled", "pair", "third", "score")}}
+
+
+def _candidate(vps: list[dict], i: int, j: int, conf: SingleViewConf) -> dict | None:
+    """The orthogonal interpretation of VPs i, j (with the best third VP within ortho_tol_deg of
+    orthogonal to both), or None when their focal is not real or implausible."""
+    f = focal_from_vps(vps[i]["v"], vps[j]["v"])
+    if not (np.isfinite(f) and conf.f_min_scaled <= f <= conf.f_max_scaled):
+        return None
+    std = focal_std_vps(vps[i], vps[j])
+    n3 = np.cross(_ray(vps[i]["v"], f), _ray(vps[j]["v"], f))
+    third, ang3 = None, 90.0
+    for k in range(len(vps)):
+        if k in (i, j):
+            continue
+        a = np.degrees(np.arccos(min(1.0, abs(float(n3 @ _ray(vps[k]["v"], f))) / np.linalg.norm(n3))))
+        if a < conf.ortho_tol_deg and a < ang3:
+            third, ang3 = k, a
+    support = vps[i]["support"] + vps[j]["support"] + (vps[third]["support"] if third is not None else 0)
+    score = support * (1.0 if third is not None else 0.7) / (1.0 + (std / f) / conf.max_rel_focal_std)
+    return {"f_scaled": f, "f_std": std, "pair": (i, j), "third": third, "third_angle_deg": ang3, "support": support, "score": score}
