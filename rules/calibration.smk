@@ -10,9 +10,9 @@ rule calib_single:
         camera="results/{ds}/cams/{cam}/camera.json",
     output:
         calib="results/{ds}/cams/{cam}/calib_single.json",
-        undistorted=report(
-            "results/{ds}/cams/{cam}/undistorted_single.png",
-            caption="../workflow/report/calib_undistorted.rst",
+        figure=report(
+            "results/{ds}/cams/{cam}/calib_single.png",
+            caption="../workflow/report/calib_single.rst",
             category="Calibration",
         ),
     log:

@@ -32,7 +32,7 @@ def test_calibration_rules(tmp_path):
     for cam in ("cam0", "cam1"):
         rec = json.loads((tmp_path / f"results/tiny/cams/{cam}/calib_single.json").read_text())
         assert rec["status"] in ("ok", "unreliable", "failed") and rec["reason"]
-        assert (tmp_path / f"results/tiny/cams/{cam}/undistorted_single.png").is_file()
+        assert (tmp_path / f"results/tiny/cams/{cam}/calib_single.png").is_file()
     rec = json.loads((tmp_path / "results/tiny/pairs/cam0__cam1/calib_two_view.json").read_text())
     assert rec["status"] in ("ok", "unreliable", "failed") and "matches:" in rec["reason"]
     assert (tmp_path / "results/tiny/pairs/cam0__cam1/undistorted_two_view_b.png").is_file()

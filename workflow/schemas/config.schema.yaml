@@ -356,6 +356,7 @@ properties:
           max_arc_rms_px: {type: number, exclusiveMinimum: 0, description: an arc must fit a circle in the distorted image within this rms (px)}
           max_arc_points: {type: integer, minimum: 3, description: the distortion search scores each arc on at most this many of its points}
           lam_grid: {type: integer, minimum: 2, description: "distortion values searched between lam_min and lam_max"}
+          vp_lam_window: {type: number, minimum: 0, default: 0.08, description: "the distortion is refined by the lines' straightness and convergence to their vanishing points together, within this of the straightness-only estimate (0: off)"}
           vp_hypotheses: {type: integer, minimum: 1, description: vanishing-point hypotheses sampled}
           vp_max: {type: integer, minimum: 1, description: most vanishing points kept}
           vp_min_lines: {type: integer, minimum: 2, description: fewest lines supporting a vanishing point}

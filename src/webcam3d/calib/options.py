@@ -51,6 +51,7 @@ class SingleViewConf:
     lam_grid: int = 121
     min_arcs: int = 8
     vp_angle_deg: float = 1.5  # line-to-vanishing-point consistency
+    vp_lam_window: float = 0.08  # lam refined by straightness and convergence within this of the straightness estimate (0: off)
     vp_hypotheses: int = 600
     vp_max: int = 5
     vp_min_lines: int = 5

@@ -25,6 +25,7 @@ from webcam3d.calib.options import SingleViewConf
 from webcam3d.calib.vanishing import (
     choose_manhattan,
     detect_vanishing_points,
+    refine_distortion,
     focal_from_vps,
     focal_pp_sensitivity_vp,
     focal_std_vps,
@@ -36,7 +37,7 @@ from webcam3d.calib.vanishing import (
 Array = np.ndarray
 log = logging.getLogger(__name__)
 
-__all__ = ["SingleViewConf", "calibrate_single_view", "calibrate_from_arcs", "undistort_image"]
+__all__ = ["SingleViewConf", "calibrate_single_view", "single_view_with_arcs", "calibrate_from_arcs", "undistort_image"]
 
 
 def calibrate_from_arcs(arcs: list[Array], width: int, height: int, conf: SingleViewConf = SingleViewConf()) -> dict:
@@ -57,8 +58,7 @@ def calibrate_from_arcs(arcs: list[Array], width: int, height: int, conf: Single
                n_arcs_informative=int(d["informative"].sum()))
     if inl.sum() < conf.min_arcs:
         return _done(rec, t0, "failed", f"only {int(inl.sum())} arcs are straight under one distortion: no usable line structure")
-    lines, mids, lens = line_segments(pack(arcs_q, weights), lam, inl)
-    vps = detect_vanishing_points(lines, mids, lens, conf)
+    lam, lines, mids, lens, vps = _joint(arcs_q, weights, inl, lam, rec, conf)
     rec["n_vps"] = len(vps)
     rec["vps"] = [{"v": vp["v"], "n_lines": len(vp["lines"]), "support": vp["support"]} for vp in vps]
     m = choose_manhattan(vps, conf)
@@ -67,6 +67,25 @@ def calibrate_from_arcs(arcs: list[Array], width: int, height: int, conf: Single
                      "with a plausible focal length (distortion estimate kept)")
     status, reason = _focal(rec, vps, m, lens, conf)
     return _done(rec, t0, status, reason)
+
+
+def _joint(arcs_q: list[Array], weights: Array, inl: Array, lam: float, rec: dict, conf: SingleViewConf) -> tuple:
+    """Vanishing points of the straight arcs, then lam refined by their straightness and
+    convergence together (refine_distortion) and the vanishing points found again with it.
+    Records lam_lines (straightness alone) and lam. Returns (lam, lines, mids, lens, vps)."""
+    A = pack(arcs_q, weights)
+    lines, mids, lens = line_segments(A, lam, inl)
+    vps = detect_vanishing_points(lines, mids, lens, conf)
+    rec["lam_lines"] = lam
+    if len(vps) >= 2 and conf.vp_lam_window > 0:
+        sel = np.flatnonzero(inl)
+        r2max = float(np.sum((np.array([rec["width"], rec["height"]]) / 2 / rec["scale"]) ** 2))
+        lam = refine_distortion(pack([arcs_q[i] for i in sel], weights[sel]), [np.asarray(vp["lines"]) for vp in vps], lam,
+                                conf.vp_lam_window, (max(conf.lam_min, -0.9 / r2max), conf.lam_max))
+        lines, mids, lens = line_segments(A, lam, inl)
+        vps = detect_vanishing_points(lines, mids, lens, conf)
+    rec.update(lam=lam, k_pix=lam / rec["scale"] ** 2)
+    return lam, lines, mids, lens, vps
 
 
 def _done(rec: dict, t0: float, status: str, reason: str) -> dict:
@@ -158,12 +177,17 @@ def _focal(rec: dict, vps: list[dict], m: dict, lens: Array, conf: SingleViewCon
 
 def calibrate_single_view(image: Array, conf: SingleViewConf = SingleViewConf()) -> dict:
     """Single-view calibration of a background image ([H x W] grey or [H x W x 3] BGR uint8)."""
+    return single_view_with_arcs(image, conf)[0]
+
+
+def single_view_with_arcs(image: Array, conf: SingleViewConf = SingleViewConf()) -> tuple[dict, list[Array]]:
+    """`calibrate_single_view`'s record and the arcs it calibrated from ([M_i x 2] distorted px)."""
     t0 = time.perf_counter()
     gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
     arcs = detect_arcs(gray, conf)
     rec = calibrate_from_arcs(arcs, gray.shape[1], gray.shape[0], conf)
     rec["seconds"] = time.perf_counter() - t0
-    return rec
+    return rec, arcs
 
 
 def undistort_image(image: Array, lam: float, out_scale: float | None = None) -> Array:

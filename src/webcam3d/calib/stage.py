@@ -1,6 +1,7 @@
 """Calibration stage entry points (file in, file out) for the rules in rules/calibration.smk.
 
-- `main_single`: background.png (+ camera.json) -> calib_single.json, undistorted_single.png
+- `main_single`: background.png (+ camera.json) -> calib_single.json, calib_single.png (the figure of
+  webcam3d.calib.figure: arcs by vanishing point beside the undistorted image)
 - `main_two_view`: verified matches of a pair (falling back to tentative matches with our own
   robust estimation when verification failed) -> calib_two_view.json, undistorted PNGs.
 Records are in the COLMAP SIMPLE_DIVISION convention: params = [f, cx, cy, k].
@@ -36,7 +37,8 @@ import numpy as np
 from webcam3d import io
 from webcam3d.calib.coords import centre_scale
 from webcam3d.calib.options import SingleViewConf, TwoViewConf
-from webcam3d.calib.single_view import calibrate_single_view, undistort_image
+from webcam3d.calib.figure import label_image, single_view_figure
+from webcam3d.calib.single_view import single_view_with_arcs, undistort_image
 from webcam3d.calib.two_view import calibrate_two_view
 from webcam3d.schemas import MATCHES
 
@@ -75,16 +77,16 @@ def _size(camera_json: str | Path | None, image: np.ndarray) -> tuple[int, int]:
 
 
 def main_single(conf: dict | None, background: str | Path, camera_json: str | Path | None,
-                output: str | Path, undistorted: str | Path | None = None) -> Path:
-    """Single-view calibration of one camera's background image."""
+                output: str | Path, figure: str | Path | None = None) -> Path:
+    """Single-view calibration of one camera's background image (and its figure)."""
     img = io.read_image(background)
     _size(camera_json, img)
-    rec = calibrate_single_view(img, single_conf(conf))
+    sconf = single_conf(conf)
+    rec, arcs = single_view_with_arcs(img, sconf)
     rec["camera"] = Path(background).parent.name
     io.write_json(rec, output)
-    if undistorted:
-        lam = rec["lam"] if np.isfinite(rec["lam"]) else 0.0
-        io.write_image(_annotate(undistort_image(img, lam), f"single-view: {rec['status']}"), undistorted)
+    if figure:
+        io.write_image(single_view_figure(img, arcs, rec, sconf), figure)
     return Path(output)
 
 
@@ -146,7 +148,7 @@ def main_two_view(conf: dict | None, verified: str | Path, verified_json: str | 
         if bg and out:
             img = io.read_image(bg)
             lam = lam if lam is not None and np.isfinite(lam) else 0.0
-            io.write_image(_annotate(undistort_image(img, lam), f"two-view ({tag}): {rec['status']}"), out)
+            io.write_image(label_image(undistort_image(img, lam), f"two-view ({tag}): {rec['status']}"), out)
     return Path(output)
 
 
@@ -175,13 +177,6 @@ def _single_lam(path: str | Path | None, require_ok: bool = True) -> float | Non
         return float(lam) if rec.get("status") == "ok" else None
     min_arcs = (rec.get("conf") or {}).get("min_arcs", SingleViewConf().min_arcs)
     return float(lam) if int(rec.get("n_arcs_straight", 0)) >= min_arcs else None
-
-
-def _annotate(img: np.ndarray, text: str) -> np.ndarray:
-    out = img.copy() if img.ndim == 3 else cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-    scale = max(out.shape[1] / 1600, 0.5)
-    cv2.putText(out, text, (10, int(30 * scale) + 5), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 255, 255), max(1, int(2 * scale)), cv2.LINE_AA)
-    return out
 
 
 __all__ = ["main_single", "main_two_view", "load_matches", "prefilter", "single_conf", "two_view_conf", "centre_scale"]

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from scipy.optimize import minimize_scalar
+
 from webcam3d.calib.arc_distortion import ArcSet, arc_lines
 from webcam3d.calib.options import SingleViewConf
 from webcam3d.geometry import undistort_normalized
@@ -31,7 +33,7 @@ def line_segments(A: ArcSet, lam: float, sel: Array) -> tuple[Array, Array, Arra
     return lines[sel], np.array(mids).reshape(-1, 2), np.array(lens)
 
 
-def _vp_consistency(v: Array, lines: Array, mids: Array) -> Array:
+def vp_consistency(v: Array, lines: Array, mids: Array) -> Array:
     """Angle (deg) between each line and the line from its midpoint to VP v ([M x 3] or [3])."""
     v = np.atleast_2d(v)
     m = np.column_stack([mids, np.ones(len(mids))])
@@ -63,18 +65,18 @@ def detect_vanishing_points(lines: Array, mids: Array, lens: Array, conf: Single
         v = v[nv > 1e-12] / nv[nv > 1e-12, None]
         if len(v) == 0:
             break
-        ang = _vp_consistency(v, lines[idx], mids[idx])
+        ang = vp_consistency(v, lines[idx], mids[idx])
         score = ((ang < conf.vp_angle_deg) * lens[idx][None]).sum(1)
         best = v[np.argmax(score)]
         for _it in range(3):  # refine on inliers: min sum len (l . v)^2 with unit lines
-            inl = idx[_vp_consistency(best, lines[idx], mids[idx])[0] < conf.vp_angle_deg]
+            inl = idx[vp_consistency(best, lines[idx], mids[idx])[0] < conf.vp_angle_deg]
             if len(inl) < 2:
                 break
             L = lines[inl] / np.linalg.norm(lines[inl], axis=1, keepdims=True)
             H = (L * lens[inl, None]).T @ L
             evals, evecs = np.linalg.eigh(H)
             best = evecs[:, 0] * np.sign(evecs[2, 0] if abs(evecs[2, 0]) > 1e-12 else 1.0)
-        inl = idx[_vp_consistency(best, lines[idx], mids[idx])[0] < conf.vp_angle_deg]
+        inl = idx[vp_consistency(best, lines[idx], mids[idx])[0] < conf.vp_angle_deg]
         if len(inl) < conf.vp_min_lines:
             break
         L = lines[inl] / np.linalg.norm(lines[inl], axis=1, keepdims=True)
@@ -85,6 +87,29 @@ def detect_vanishing_points(lines: Array, mids: Array, lens: Array, conf: Single
         vps.append({"v": best, "lines": inl, "support": float(lens[inl].sum()), "cov": cov})
         free[inl] = False
     return vps
+
+
+def refine_distortion(A: ArcSet, members: list[Array], lam0: float, window: float, bounds: tuple[float, float]) -> float:
+    """lam (within window of lam0 and inside bounds) minimising the squared distances of the
+    undistorted points of arcs A: an arc of a vanishing point (members: arc indices per VP) to
+    the line through its centroid and the VP (re-estimated for each lam), any other arc to its
+    own line. Lines that must both straighten and converge fix lam better than straightness alone."""
+
+    def cost(lam: float) -> float:
+        lines, _ = arc_lines(A, lam)
+        u = undistort_normalized(A.q, lam)
+        cnt = np.bincount(A.idx, minlength=A.n).astype(float)
+        mid = np.column_stack([np.bincount(A.idx, u[:, 0], A.n), np.bincount(A.idx, u[:, 1], A.n), cnt]) / cnt[:, None]
+        for mem in members:
+            v = np.linalg.eigh((lines[mem] * A.weight[mem, None]).T @ lines[mem])[1][:, 0]
+            lv = np.cross(mid[mem], v)
+            lines[mem] = lv / np.maximum(np.linalg.norm(lv[:, :2], axis=1, keepdims=True), 1e-15)
+        r = lines[A.idx, 0] * u[:, 0] + lines[A.idx, 1] * u[:, 1] + lines[A.idx, 2]
+        return float(np.sum(r * r))
+
+    lo, hi = max(bounds[0], lam0 - window), min(bounds[1], lam0 + window)
+    res = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-7})
+    return float(res.x) if res.fun < cost(lam0) else lam0
 
 
 def focal_from_vps(v1: Array, v2: Array) -> float:

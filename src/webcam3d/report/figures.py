@@ -60,6 +60,17 @@ def undistort_image(img: np.ndarray, f: float, cx: float, cy: float, k: float) -
     return geometry.undistort_image(img, k, (cx, cy), f, border=(40, 40, 40))
 
 
+def single_view_figures(c: dict) -> str:
+    """Per camera: the single-view calibration's figure (cams/<cam>/calib_single.png), when made."""
+    out = []
+    for cam in c["cameras"]:
+        path = c["dir"] / "cams" / cam / "calib_single.png"
+        if path.is_file():
+            out.append(img_tag(path, f"{cam}: single view, line arcs coloured by vanishing point (left; red, green, blue: the "
+                               "orthogonal directions of the focal) and the background undistorted with their distortion (right)"))
+    return "".join(out)
+
+
 def undistortion_figures(c: dict) -> str:
     """Per camera: its background and the background undistorted with the reconstruction's
     SIMPLE_DIVISION camera, else with an ok single-view calibration (centred principal point)."""

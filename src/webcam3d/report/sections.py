@@ -15,7 +15,7 @@ from webcam3d.evaluation.ground_truth import gt_focal_k, gt_sync
 from webcam3d.evaluation.matching import gt_match_errors
 from webcam3d.evaluation.sync import beta_error_s, pair_sync_truth
 from webcam3d.report.collect import calib_fk, json_or_none, overall_error, stat
-from webcam3d.report.figures import matches_figures, score_curve, svg_curve, undistortion_figures
+from webcam3d.report.figures import matches_figures, score_curve, single_view_figures, svg_curve, undistortion_figures
 from webcam3d.report.html import NOT_RUN, flat, fmt, html_table, source_note, status_cell
 from webcam3d.sources import NO_IMAGES, no_images_reason
 
@@ -118,7 +118,7 @@ def calibration_section(c: dict) -> str:
             rows.append([cam, label, status_cell(rec), f, k, fg, kg, ferr])
     if not rows:
         rows = [["–", "–", f'<span class="notrun">{NOT_RUN}</span>', None, None, None, None, None]]
-    figs = undistortion_figures(c)
+    figs = single_view_figures(c) + undistortion_figures(c)
     return ('<section id="calibration"><h2>Calibration</h2>'
             + html_table("calibration-table", ["camera", "method", "status", "f (px)", "k", "GT f (px)", "GT k", "f error (%)"],
                          rows, gt_cols={"GT f (px)", "GT k", "f error (%)"}, raw={2})

@@ -32,10 +32,10 @@ def test_main_single(tmp_path):
     io.write_image(img, tmp_path / "cam0/background.png")
     io.write_json({"width": 640, "height": 480, "fps": 10.0}, tmp_path / "cam0/camera.json")
     out = stage.main_single({"seed": 0}, tmp_path / "cam0/background.png", tmp_path / "cam0/camera.json",
-                            tmp_path / "cam0/calib_single.json", tmp_path / "cam0/undistorted_single.png")
+                            tmp_path / "cam0/calib_single.json", tmp_path / "cam0/calib_single.png")
     rec = io.read_json(out)
     assert rec["status"] == "ok" and rec["params"][0] == pytest.approx(420.0, rel=0.02)
-    assert io.read_image(tmp_path / "cam0/undistorted_single.png").shape == (480, 640, 3)
+    assert io.read_image(tmp_path / "cam0/calib_single.png").shape == (480, 1280, 3)
     io.write_json({"width": 320, "height": 480}, tmp_path / "cam0/camera.json")
     with pytest.raises(io.InputError):
         stage.main_single({}, tmp_path / "cam0/background.png", tmp_path / "cam0/camera.json", tmp_path / "x.json")

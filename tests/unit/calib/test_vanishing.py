@@ -41,3 +41,23 @@ def test_focal_pp_sensitivity_vp():
     s1, s2 = vanishing.focal_pp_sensitivity_vp(v1, v2, 0.01), vanishing.focal_pp_sensitivity_vp(v1, v2, 0.04)
     assert 0 < s1 < s2
     assert vanishing.focal_pp_sensitivity_vp(v1, np.array([1.0, 0.0, 0.0]), 0.01) == np.inf
+
+
+def test_refine_distortion_recovers_lam_from_straightness_and_convergence(cam):
+    from scenes import corner_line_arcs
+
+    from webcam3d.calib.arc_distortion import pack
+    from webcam3d.calib.coords import centre_scale
+
+    arcs = corner_line_arcs(cam, noise=0.3, seed=2)
+    c, s = centre_scale(cam.intrinsics.width, cam.intrinsics.height)
+    lam_true = cam.intrinsics.k * (s / cam.intrinsics.f) ** 2
+    arcs_q = [(a - c) / s for a in arcs]
+    A = pack(arcs_q, np.array([len(a) for a in arcs], float))
+    lines, mids, lens = vanishing.line_segments(A, lam_true, np.ones(len(arcs), bool))
+    members = [np.asarray(vp["lines"]) for vp in vanishing.detect_vanishing_points(lines, mids, lens)]
+    assert len(members) == 3
+    lam = vanishing.refine_distortion(A, members, lam_true + 0.05, 0.08, (-0.7, 0.5))
+    assert lam == pytest.approx(lam_true, abs=0.005)
+    # the window bounds the search: a start far off stays within it
+    assert vanishing.refine_distortion(A, members, lam_true + 0.3, 0.08, (-0.7, 0.5)) >= lam_true + 0.3 - 0.08 - 1e-9
