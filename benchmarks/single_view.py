@@ -4,7 +4,8 @@
 
 One row per camera: the product's `calibrate_single_view` on the image the workflow would
 calibrate from (WILDTRACK: the one frame; caliscope, pose2sim: the temporal median of 60 sampled
-frames, as the frames stage makes it; twins: results/twins/<name>/background_cam*.png), against
+frames, as the frames stage makes it; twins: the workflow's background, results/<name>/cams/<cam>/background.png,
+else the render's results/twins/<name>/background_cam*.png), against
 - WILDTRACK: the OpenCV intrinsics per camera; caliscope: camera_array.toml (K of the stored,
   unrotated frames, OpenCV k1 k2 p1 p2 k3); pose2sim: Calib.qca.txt (focal and principal point in
   1/64 px, radial/tangential coefficients read as OpenCV's); twins: ground_truth/cameras.json.
@@ -84,7 +85,7 @@ def pose2sim() -> list[tuple[str, np.ndarray, tuple]]:
     return out
 
 
-def twins(twins_dir: Path) -> list[tuple[str, np.ndarray, tuple]]:
+def twins(twins_dir: Path, workflow_dir: Path) -> list[tuple[str, np.ndarray, tuple]]:
     out = []
     for name in TWIN_NAMES:
         d = twins_dir / name
@@ -92,18 +93,18 @@ def twins(twins_dir: Path) -> list[tuple[str, np.ndarray, tuple]]:
             print(f"twin {name}: not generated in {twins_dir}, skipped")
             continue
         for cam, (c, _fps, _t0) in sorted(io.read_gt_cameras(d / "ground_truth").items()):
-            bg = d / f"background_{cam}.png"
-            if bg.is_file():
+            bg = next((p for p in (workflow_dir / name / "cams" / cam / "background.png", d / f"background_{cam}.png") if p.is_file()), None)
+            if bg is not None:
                 out.append((f"{name}/{cam}", io.read_image(bg), ("division", c.intrinsics)))
     return out
 
 
-def evaluate(set_name: str, items: list) -> list[dict]:
+def evaluate(set_name: str, items: list, conf: sv.SingleViewConf = sv.SingleViewConf()) -> list[dict]:
     rows = []
     for cam, img, gt in items:
         h, w = img.shape[:2]
         t0 = time.perf_counter()
-        rec = sv.calibrate_single_view(img)
+        rec = sv.calibrate_single_view(img, conf)
         dt = time.perf_counter() - t0
         if gt[0] == "opencv":
             K, dist = gt[1], gt[2]
@@ -141,13 +142,18 @@ def summary(rows: list[dict]) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sets", default="wildtrack,caliscope,pose2sim,twins")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a SingleViewConf option other than its default, e.g. --set vp_lam_window=0 (repeatable)")
     ap.add_argument("--twins-dir", default=str(REPO / "results" / "twins"))
+    ap.add_argument("--results-dir", default=str(REPO / "results"), help="twins: the workflow's backgrounds (<dir>/<twin>/cams/<cam>/background.png) "
+                    "when present, else the rendered ones")
     args = ap.parse_args()
-    loaders = {"wildtrack": wildtrack, "caliscope": caliscope, "pose2sim": pose2sim, "twins": lambda: twins(Path(args.twins_dir))}
+    loaders = {"wildtrack": wildtrack, "caliscope": caliscope, "pose2sim": pose2sim, "twins": lambda: twins(Path(args.twins_dir), Path(args.results_dir))}
     print(f"{'set':9} {'cam':14} {'status':10} {'f':>6} {'f_true':>6} {'f_err%':>6} {'sd%':>5} {'ray':>5} {'arcs':>5} {'lines':>5} {'s':>5}  reason")
+    conf = sv.SingleViewConf(**{k: type(getattr(sv.SingleViewConf(), k))(v) for k, v in (kv.split("=", 1) for kv in args.set)})
     rows = []
     for s in args.sets.split(","):
-        rows += evaluate(s, loaders[s]())
+        rows += evaluate(s, loaders[s](), conf)
     summary(rows)
 
 
