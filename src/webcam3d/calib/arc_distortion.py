@@ -73,7 +73,8 @@ def estimate_division(arcs_q: list[Array], weights: Array, scale: float, conf: S
                       r2max: float = 2.0) -> dict:
     """Robust lam from arcs (scaled coordinates): candidates from single arcs (RANSAC with a
     one-arc sample) and a grid, truncated-quadratic score over all arcs (each on at most
-    conf.max_arc_points of its points), then a bounded 1-D refinement on the inlier arcs (all points). Returns dict(lam, inliers [n] bool, rms_px [n], informative)."""
+    conf.max_arc_points of its points), then a bounded 1-D refinement on the inlier arcs (all
+    points). Returns dict(lam, inliers [n] bool, rms_px [n], informative)."""
     if len(arcs_q) == 0:
         raise ValueError("estimate_division: no arcs")
     A = pack(arcs_q, weights)

@@ -25,11 +25,11 @@ from webcam3d.calib.options import SingleViewConf
 from webcam3d.calib.vanishing import (
     choose_manhattan,
     detect_vanishing_points,
-    refine_distortion,
     focal_from_vps,
     focal_pp_sensitivity_vp,
     focal_std_vps,
     line_segments,
+    refine_distortion,
     triplet_focal_spread,
     triplet_inconsistency,
 )

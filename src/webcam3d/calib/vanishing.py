@@ -8,7 +8,6 @@ f~^2 = -(x1 x2 + y1 y2) / (w1 w2), f = f~ * s.
 from __future__ import annotations
 
 import numpy as np
-
 from scipy.optimize import minimize_scalar
 
 from webcam3d.calib.arc_distortion import ArcSet, arc_lines
