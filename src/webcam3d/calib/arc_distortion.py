@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from webcam3d.calib.coords import lam_lower_bound
 from webcam3d.calib.options import SingleViewConf
 from webcam3d.geometry import undistort_normalized
 
@@ -80,7 +81,7 @@ def estimate_division(arcs_q: list[Array], weights: Array, scale: float, conf: S
     A = pack(arcs_q, weights)
     thin = pack([_thin(a, conf.max_arc_points) for a in arcs_q], weights)
     tau = conf.line_rms_px / scale
-    lo = max(conf.lam_min, -0.9 / r2max)
+    lo = lam_lower_bound(conf.lam_min, r2max)
 
     def cost(lam: float) -> float:
         _, rms = arc_lines(thin, lam)

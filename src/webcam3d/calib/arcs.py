@@ -72,7 +72,7 @@ def segment_points(gray: Array, segs: Array, blur_sigma: float, trim: float, rea
     q = p + (offs[j] + 0.5 * np.clip(sub, -0.5, 0.5))[:, None] * nrm + 0.5
     along = t * length[seg]
     keep = (b > 0) & (along >= trim) & (along <= length[seg] - trim)
-    return [q[(seg == i) & keep] for i in range(len(segs))]
+    return np.split(q[keep], np.cumsum(np.bincount(seg[keep], minlength=len(segs)))[:-1])
 
 
 def _sample(img: Array, xy: Array) -> Array:
@@ -115,7 +115,7 @@ def _chain(pts: list[Array], links: list[tuple[int, int]], max_rms: float) -> li
     circle within max_rms px. Returns the points of every chain."""
     n = len(pts)
     parent = list(range(n))
-    members = {i: [i] for i in range(n)}
+    chains = dict(enumerate(pts))  # root -> the chain's points
     used: set[int] = set()
 
     def find(i: int) -> int:
@@ -128,12 +128,16 @@ def _chain(pts: list[Array], links: list[tuple[int, int]], max_rms: float) -> li
         if e1 in used or e2 in used:
             continue
         ri, rj = find(e1 % n), find(e2 % n)
-        if ri == rj or _circle_rms(np.concatenate([pts[k] for k in members[ri] + members[rj]]))[0] > max_rms:
+        if ri == rj:
+            continue
+        joined = np.concatenate([chains[ri], chains[rj]])
+        if _circle_rms(joined)[0] > max_rms:
             continue
         used.update((e1, e2))
         parent[rj] = ri
-        members[ri] += members.pop(rj)
-    return [np.concatenate([pts[k] for k in ms]) for ms in members.values()]
+        chains[ri] = joined
+        del chains[rj]
+    return list(chains.values())
 
 
 def _circle_rms(p: Array) -> tuple[float, float]:

@@ -18,6 +18,17 @@ def centre_scale(width: int, height: int) -> tuple[Array, float]:
     return np.array([width / 2.0, height / 2.0]), max(width, height) / 2.0
 
 
+def corner_r2(width: int, height: int) -> float:
+    """Squared radius of the image corner in scaled coordinates."""
+    _c, s = centre_scale(width, height)
+    return float(np.sum((np.array([width, height]) / 2 / s) ** 2))
+
+
+def lam_lower_bound(lam_min: float, r2max: float) -> float:
+    """Smallest lam allowed: lam_min, and 1 + lam r^2 > 0.1 up to the squared radius r2max."""
+    return max(lam_min, -0.9 / r2max)
+
+
 def lift(q: Array, lam: float | Array) -> Array:
     """q [..., N x 2] -> homogeneous undistorted (q, 1 + lam |q|^2) [..., N x 3].
     lam must broadcast against q[..., 0]."""

@@ -10,8 +10,7 @@ from webcam3d.calib.arc_distortion import arc_lines, pack
 from webcam3d.calib.coords import centre_scale
 from webcam3d.calib.options import SingleViewConf
 from webcam3d.calib.single_view import undistort_image
-from webcam3d.calib.vanishing import vp_consistency
-from webcam3d.geometry import undistort_normalized
+from webcam3d.calib.vanishing import line_segments, vp_consistency
 
 Array = np.ndarray
 
@@ -32,19 +31,17 @@ def arc_labels(arcs: list[Array], rec: dict, conf: SingleViewConf = SingleViewCo
     c, s = centre_scale(rec["width"], rec["height"])
     arcs_q = [(np.asarray(a, float) - c) / s for a in arcs]
     A = pack(arcs_q, np.array([len(a) for a in arcs_q], float))
-    lines, rms = arc_lines(A, lam)
+    _, rms = arc_lines(A, lam)
     straight = rms < conf.line_rms_px / s
     labels[straight] = -1
     vps = rec.get("vps") or []
     if not vps or not straight.any():
         return labels
-    u = undistort_normalized(A.q, lam)
-    cnt = np.bincount(A.idx, minlength=A.n)
-    mids = np.column_stack([np.bincount(A.idx, u[:, 0], A.n), np.bincount(A.idx, u[:, 1], A.n)]) / cnt[:, None]
-    ang = vp_consistency(np.array([v["v"] for v in vps]), lines, mids)  # [n_vps x n_arcs]
+    lines, mids, _ = line_segments(A, lam, straight)
+    ang = vp_consistency(np.array([v["v"] for v in vps]), lines, mids)  # [n_vps x n_straight]
     best = np.argmin(ang, axis=0)
-    hit = straight & (ang[best, np.arange(len(arcs))] < conf.vp_angle_deg)
-    labels[hit] = best[hit]
+    hit = ang[best, np.arange(len(best))] < conf.vp_angle_deg
+    labels[np.flatnonzero(straight)[hit]] = best[hit]
     return labels
 
 
@@ -59,16 +56,19 @@ def single_view_figure(image: Array, arcs: list[Array], rec: dict, conf: SingleV
     m = rec.get("manhattan") or {}
     order = [i for i in (*(m.get("pair") or ()), m.get("third")) if i is not None]
     colour = {i: MANHATTAN_COLOURS[j] for j, i in enumerate(order)}
-    thick = max(1, round(max(img.shape[:2]) / 640))
-    for a, lab in zip(arcs, labels):
-        col = CURVED_COLOUR if lab == -2 else STRAIGHT_COLOUR if lab == -1 else colour.get(int(lab), OTHER_COLOUR)
+    cols = np.array([CURVED_COLOUR if lab == -2 else STRAIGHT_COLOUR if lab == -1 else colour.get(int(lab), OTHER_COLOUR)
+                     for lab in labels], np.uint8).reshape(-1, 3)
+    # index of the last arc drawn at each pixel (a later arc covers an earlier one), widened by a max filter
+    last = np.full(img.shape[:2], -1.0, np.float32)
+    for i, a in enumerate(arcs):
         p = np.round(np.asarray(a) - 0.5).astype(int)
         ok = (p[:, 0] >= 0) & (p[:, 0] < img.shape[1]) & (p[:, 1] >= 0) & (p[:, 1] < img.shape[0])
-        mask = np.zeros(img.shape[:2], np.uint8)
-        mask[p[ok, 1], p[ok, 0]] = 1
-        if thick > 1:
-            mask = cv2.dilate(mask, np.ones((thick, thick), np.uint8))
-        left[mask > 0] = col
+        last[p[ok, 1], p[ok, 0]] = i
+    thick = max(1, round(max(img.shape[:2]) / 640))
+    if thick > 1:
+        last = cv2.dilate(last, np.ones((thick, thick), np.uint8))
+    drawn = last >= 0
+    left[drawn] = cols[last[drawn].astype(int)]
     lam = rec.get("lam")
     lam = float(lam) if lam is not None and np.isfinite(lam) else 0.0
     right = undistort_image(img, lam)

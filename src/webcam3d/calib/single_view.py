@@ -20,7 +20,7 @@ import numpy as np
 from webcam3d import geometry
 from webcam3d.calib.arc_distortion import estimate_division, merge_collinear, pack
 from webcam3d.calib.arcs import detect_arcs
-from webcam3d.calib.coords import centre_scale
+from webcam3d.calib.coords import centre_scale, corner_r2, lam_lower_bound
 from webcam3d.calib.options import SingleViewConf
 from webcam3d.calib.vanishing import (
     choose_manhattan,
@@ -79,9 +79,9 @@ def _joint(arcs_q: list[Array], weights: Array, inl: Array, lam: float, rec: dic
     rec["lam_lines"] = lam
     if len(vps) >= 2 and conf.vp_lam_window > 0:
         sel = np.flatnonzero(inl)
-        r2max = float(np.sum((np.array([rec["width"], rec["height"]]) / 2 / rec["scale"]) ** 2))
+        lo = lam_lower_bound(conf.lam_min, corner_r2(rec["width"], rec["height"]))
         lam = refine_distortion(pack([arcs_q[i] for i in sel], weights[sel]), [np.asarray(vp["lines"]) for vp in vps], lam,
-                                conf.vp_lam_window, (max(conf.lam_min, -0.9 / r2max), conf.lam_max))
+                                conf.vp_lam_window, (lo, conf.lam_max))
         lines, mids, lens = line_segments(A, lam, inl)
         vps = detect_vanishing_points(lines, mids, lens, conf)
     rec.update(lam=lam, k_pix=lam / rec["scale"] ** 2)
@@ -100,7 +100,7 @@ def _distortion(arcs: list[Array], width: int, height: int, conf: SingleViewConf
     c, s = centre_scale(width, height)
     arcs_q = [(np.asarray(a, float) - c) / s for a in arcs]
     weights = np.array([len(a) for a in arcs], float)
-    r2max = float(np.sum((np.array([width, height]) / 2 / s) ** 2))
+    r2max = corner_r2(width, height)
     d = estimate_division(arcs_q, weights, s, conf, r2max)
     for _ in range(2):
         arcs_q = merge_collinear(arcs_q, d["lam"], conf.line_rms_px / s)

@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from webcam3d.calib.anchored import anchored_focals
-from webcam3d.calib.coords import centre_scale, distortion_disagreement
+from webcam3d.calib.coords import centre_scale, corner_r2, distortion_disagreement, lam_lower_bound
 from webcam3d.calib.focal import bougnoux_f2, bougnoux_std, focal_pp_sensitivity, principal_axes_distance
 from webcam3d.calib.options import TwoViewConf
 from webcam3d.calib.pair_distortion import adopt_line_distortion, homography_inliers, refine_homography_distortion
@@ -198,8 +198,8 @@ def _pair(xa: Array, xb: Array, ok: Array, size_a: tuple[int, int], size_b: tupl
     ca, sa = centre_scale(wa, ha)
     cb, sb = centre_scale(wb, hb)
     qa_all, qb_all = (xa - ca) / sa, (xb - cb) / sb
-    r2max = (float(np.sum((np.array([wa, ha]) / 2 / sa) ** 2)), float(np.sum((np.array([wb, hb]) / 2 / sb) ** 2)))
-    lam_bounds = (max(conf.lam_min, -0.9 / max(r2max)), conf.lam_max)
+    r2max = (corner_r2(wa, ha), corner_r2(wb, hb))
+    lam_bounds = (lam_lower_bound(conf.lam_min, max(r2max)), conf.lam_max)
     return _Pair(xa, xb, ok, qa_all[ok], qb_all[ok], wa, ha, wb, hb, ca, cb, sa, sb, r2max, lam_bounds)
 
 
