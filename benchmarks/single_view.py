@@ -126,17 +126,22 @@ def _short(reason: str, n: int = 110) -> str:
     return reason if len(reason) <= n else reason[: n - 3] + "..."
 
 
+def _counts(rs: list[dict]) -> tuple[int, int, int]:
+    """(within 5 % whatever the status, ok within 5 %, ok above 10 %) of rows rs."""
+    within = sum(1 for r in rs if np.isfinite(r["f_err"]) and r["f_err"] <= 5)
+    ok5 = sum(1 for r in rs if r["status"] == "ok" and r["f_err"] <= 5)
+    bad = sum(1 for r in rs if r["status"] == "ok" and not r["f_err"] <= 10)
+    return within, ok5, bad
+
+
 def summary(rows: list[dict]) -> None:
     print("\nsummary per set: within 5 % (any status) / ok within 5 % / ok above 10 % (false confidence) / cameras; median s")
     for s in dict.fromkeys(r["set"] for r in rows):
         rs = [r for r in rows if r["set"] == s]
-        within = sum(1 for r in rs if np.isfinite(r["f_err"]) and r["f_err"] <= 5)
-        ok5 = sum(1 for r in rs if r["status"] == "ok" and r["f_err"] <= 5)
-        bad = sum(1 for r in rs if r["status"] == "ok" and not r["f_err"] <= 10)
+        within, ok5, bad = _counts(rs)
         print(f"{s:9} {within:2d} / {ok5:2d} / {bad:2d} / {len(rs):2d}; {np.median([r['s'] for r in rs]):.1f} s")
-    bad = sum(1 for r in rows if r["status"] == "ok" and not r["f_err"] <= 10)
-    print(f"all      ok within 5 %: {sum(1 for r in rows if r['status'] == 'ok' and r['f_err'] <= 5)} of {len(rows)}; "
-          f"false confidence (ok, error > 10 %): {bad}; slowest {max(r['s'] for r in rows):.1f} s")
+    _, ok5, bad = _counts(rows)
+    print(f"all      ok within 5 %: {ok5} of {len(rows)}; false confidence (ok, error > 10 %): {bad}; slowest {max(r['s'] for r in rows):.1f} s")
 
 
 def main() -> None:
